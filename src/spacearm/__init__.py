@@ -1,0 +1,16 @@
+"""spacearm: control of space manipulators for active debris removal."""
+
+from spacearm.controllers import CONTROLLERS, CTC, NSMCTC, PD, SMC
+from spacearm.disturbances import SineDisturbance
+from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm, Payload
+from spacearm.simulation import Actuator, JointLimits, Sensor, SimResult, simulate, simulate_batch
+from spacearm.trajectories import TRAJECTORIES, Quintic, SetPoint, Sine, Tabulated
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CONTROLLERS", "CTC", "NSMCTC", "PD", "SMC", "TRAJECTORIES", "Actuator", "ArmParams",
+    "BaseParams", "FixedBaseArm", "FreeFloatingArm", "JointLimits", "Payload", "Quintic",
+    "Sensor", "SetPoint", "SimResult", "Sine", "SineDisturbance", "Tabulated", "simulate",
+    "simulate_batch",
+]

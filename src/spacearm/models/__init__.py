@@ -1,0 +1,9 @@
+"""Plants: the fixed-base arm of the paper and the free-floating extension."""
+
+from spacearm.models.fixed_base import FixedBaseArm
+from spacearm.models.free_floating import FreeFloatingArm
+from spacearm.models.params import ArmParams, BaseParams, Payload
+
+MODELS = {"fixed": FixedBaseArm, "free-floating": FreeFloatingArm}
+
+__all__ = ["ArmParams", "BaseParams", "FixedBaseArm", "FreeFloatingArm", "MODELS", "Payload"]

@@ -1,0 +1,189 @@
+"""Compiled (numba) dynamics shared by the simulator and the controllers.
+
+Two plants, chosen by an integer code so that one compiled kernel serves all:
+
+* ``PLANT_FIXED``: state ``(q1, q2, qd1, qd2)``, paper eq. (2)-(3);
+* ``PLANT_FREE``: state ``(x0, y0, th0, q1, q2, xd0, yd0, thd0, qd1, qd2)``,
+  the free-floating base, unactuated.
+
+and two joint-space models a controller can hold of the plant:
+
+* ``MODEL_FIXED``: the fixed-base ``M(q), C(q, qd), G(q)``;
+* ``MODEL_GIM``: the generalized inertia matrix ``H*(q)`` of a free-floating
+  arm with zero momentum (Umetani & Yoshida 1989), its Christoffel matrix, and
+  no gravity.  With zero momentum the base coordinates are cyclic and the
+  Routhian is ``1/2 qd^T H*(q) qd``, so ``H* qdd + C* qd = tau`` exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from spacearm._jit import jit
+
+from spacearm.models import _generated as gen
+
+PLANT_FIXED = 0
+PLANT_FREE = 1
+MODEL_FIXED = 0
+MODEL_GIM = 1
+
+STATE_SIZE = {PLANT_FIXED: 4, PLANT_FREE: 10}
+# indices of (q1, q2) and (qd1, qd2) in each plant's state
+JOINT_POS = {PLANT_FIXED: (0, 1), PLANT_FREE: (3, 4)}
+JOINT_VEL = {PLANT_FIXED: (2, 3), PLANT_FREE: (8, 9)}
+
+
+@jit
+def joint_offset(plant):
+    """Index of q1 in the state; velocities start at half the state."""
+    return 0 if plant == PLANT_FIXED else 3
+
+
+@jit
+def solve_spd(A, b, n, L, out):
+    """Solve A x = b for a symmetric positive definite n x n A (Cholesky).
+
+    ``L`` is an n x n workspace; ``out`` receives x.  Allocation free.
+    """
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if d <= 0.0:
+            for i in range(n):
+                out[i] = np.nan
+            return
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            v = A[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / L[j, j]
+    for i in range(n):
+        v = b[i]
+        for k in range(i):
+            v -= L[i, k] * out[k]
+        out[i] = v / L[i, i]
+    for i in range(n - 1, -1, -1):
+        v = out[i]
+        for k in range(i + 1, n):
+            v -= L[k, i] * out[k]
+        out[i] = v / L[i, i]
+
+
+DYN_WORK = 5 * 25 + 2 * 5 + 8 + 9 + 6   # used by the dynamics (see _views)
+CTRL_WORK = DYN_WORK                     # start of the controllers' scratch
+WORK_SIZE = DYN_WORK + 64
+
+
+@jit
+def make_work():
+    """One flat scratch array for the dynamics, allocated once per run.
+
+    A single array (not a tuple of them) keeps calls cheap in the hot loop;
+    :func:`_views` carves it into the matrices each function needs.
+    """
+    return np.zeros(WORK_SIZE)
+
+
+@jit
+def _views(work):
+    """(M5, C5, L5, D1, D2, v5, r5, dH, Hbb_inv, X) as views into ``work``."""
+    M5 = work[0:25].reshape((5, 5))
+    C5 = work[25:50].reshape((5, 5))
+    L5 = work[50:75].reshape((5, 5))
+    D1 = work[75:100].reshape((5, 5))
+    D2 = work[100:125].reshape((5, 5))
+    v5 = work[125:130]
+    r5 = work[130:135]
+    dH = work[135:143].reshape((2, 2, 2))
+    Hbb_inv = work[143:152].reshape((3, 3))
+    X = work[152:158].reshape((3, 2))
+    return M5, C5, L5, D1, D2, v5, r5, dH, Hbb_inv, X
+
+
+@jit
+def plant_accel(plant, p, x, tau1, tau2, work, acc):
+    """Accelerations of ``plant`` at state ``x`` under joint torques.
+
+    ``acc`` receives ``qdd`` (2) or ``xdd`` (5).  Paper eq. (2):
+    ``M qdd = tau - C qd - G`` (the disturbance is folded into ``tau``).
+    """
+    if plant == PLANT_FIXED:
+        acc[0], acc[1] = gen.fb_accel(p, x[0], x[1], x[2], x[3], tau1, tau2)
+    else:
+        M5, C5, L5, D1, D2, v5, r5, _, _, _ = _views(work)
+        gen.ff_terms(p, x[0], x[1], x[2], x[3], x[4],
+                     x[5], x[6], x[7], x[8], x[9], M5, C5)
+        for i in range(5):
+            v = 0.0
+            for j in range(5):
+                v -= C5[i, j] * x[5 + j]
+            r5[i] = v
+        r5[3] += tau1
+        r5[4] += tau2
+        solve_spd(M5, r5, 5, L5, acc)
+
+
+@jit
+def gim_terms(p, q1, q2, qd1, qd2, work, M, C):
+    """Generalized inertia matrix H*(q) and its Christoffel matrix C*(q, qd).
+
+    H* = Hmm - Hbm^T Hbb^-1 Hbm with b the base (x0, y0, th0) and m the
+    joints, from the free-floating mass matrix at th0 = 0 (H* does not depend
+    on the base pose).  dH*/dq_k comes from dM/dq_k by the chain rule,
+    d(Hbb^-1) = -Hbb^-1 dHbb Hbb^-1.
+    """
+    M5, C5, L5, D1, D2, v5, r5, dH, Hbb_inv, X = _views(work)
+    gen.ff_mass(p, 0.0, 0.0, 0.0, q1, q2, M5)
+    gen.ff_mass_dq1(p, 0.0, 0.0, 0.0, q1, q2, D1)
+    gen.ff_mass_dq2(p, 0.0, 0.0, 0.0, q1, q2, D2)
+    Hbb = np.ascontiguousarray(M5[:3, :3])
+    Hbb_inv[:, :] = np.linalg.inv(Hbb)
+    Hbm = np.ascontiguousarray(M5[:3, 3:])
+    X[:, :] = Hbb_inv @ Hbm  # Hbb^-1 Hbm (3x2)
+    M[:, :] = M5[3:, 3:] - np.ascontiguousarray(Hbm.T) @ X
+    for k in range(2):
+        D = D1 if k == 0 else D2
+        dHbb = np.ascontiguousarray(D[:3, :3])
+        dHbm = np.ascontiguousarray(D[:3, 3:])
+        # d(Hbm^T Hbb^-1 Hbm) = dHbm^T X + X^T dHbm - X^T dHbb X
+        XT = np.ascontiguousarray(X.T)
+        dH[k, :, :] = D[3:, 3:] - (np.ascontiguousarray(dHbm.T) @ X + XT @ dHbm
+                                   - XT @ dHbb @ X)
+    qd = (qd1, qd2)
+    for i in range(2):
+        for j in range(2):
+            c = 0.0
+            for k in range(2):
+                c += 0.5 * (dH[k, i, j] + dH[j, i, k] - dH[i, j, k]) * qd[k]
+            C[i, j] = c
+
+
+@jit(inline="always")
+def joint_model_terms(model, p, q1, q2, qd1, qd2, work, M, C, G):
+    """A controller's joint-space model: M (2x2), C (2x2), G (2,)."""
+    if model == MODEL_FIXED:
+        gen.fb_terms(p, q1, q2, qd1, qd2, M, C, G)
+    else:
+        gim_terms(p, q1, q2, qd1, qd2, work, M, C)
+        G[0] = 0.0
+        G[1] = 0.0
+
+
+@jit
+def mass_matrices(plant, p, q):
+    """Joint-space mass matrices along a path: q is (N, 2), result (N, 2, 2).
+
+    For ``PLANT_FREE`` this is the generalized inertia matrix H*(q).
+    """
+    n = q.shape[0]
+    out = np.zeros((n, 2, 2))
+    work = make_work()
+    C = np.zeros((2, 2))
+    for k in range(n):
+        if plant == PLANT_FIXED:
+            gen.fb_mass(p, q[k, 0], q[k, 1], out[k])
+        else:
+            gim_terms(p, q[k, 0], q[k, 1], 0.0, 0.0, work, out[k], C)
+    return out

@@ -1,0 +1,263 @@
+"""``simulate`` and ``simulate_batch``: the Python face of the compiled kernel.
+
+The Python layer validates and packs inputs, calls
+:func:`spacearm.simulation.kernel.run_batch` once, and wraps the logs in
+:class:`SimResult`.  A single run is a batch of one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from spacearm.controllers.base import LOG_NAMES, LOG_SIZE, Controller, model_code_and_vector
+from spacearm.disturbances import SineDisturbance
+from spacearm.simulation import kernel
+from spacearm.simulation.hardware import Actuator, JointLimits, Sensor
+from spacearm.trajectories import Trajectory
+from spacearm.validation import SpacearmError, check_positive, check_real
+
+
+@dataclass
+class SimResult:
+    """One closed-loop run, logged at every ``stride``-th control sample.
+
+    Attributes
+    ----------
+    t : (N,) times [s]
+    q, qd : (N, 2) joint positions [rad] and rates [rad/s] (true, not measured)
+    tau : (N, 2) torque applied over the following control period [N m]
+    q_ref, qd_ref, qdd_ref : (N, 2) the reference at the same times
+    x : (N, n) the plant's full state
+    internals : dict of (N,) arrays, the controller's logged quantities
+        (``s1``, ``s2``, adapted gains...; see ``controllers.base.LOG_NAMES``)
+    success : bool, and ``message`` saying why a run stopped
+    status : ``kernel.STATUS_*``; ``t_fail`` and ``joint`` (0-based) when it failed
+    controller_state : the controller's explicit state at the end
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    qdd_ref: np.ndarray
+    x: np.ndarray
+    internals: dict[str, np.ndarray]
+    success: bool
+    message: str
+    status: int
+    controller_state: np.ndarray
+    plant: object = None
+    controller: object = None
+    sample_time: float = 0.0
+    t_fail: float = math.nan
+    joint: int = -1
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def e(self) -> np.ndarray:
+        """Tracking error e = q - q_d (paper eq. 4)."""
+        return self.q - self.q_ref
+
+    @property
+    def ed(self) -> np.ndarray:
+        """e' = qd - qd_d (paper eq. 5)."""
+        return self.qd - self.qd_ref
+
+    @property
+    def s(self) -> np.ndarray:
+        """The controller's sliding variable (N, 2)."""
+        return np.column_stack([self.internals["s1"], self.internals["s2"]])
+
+
+def _check_reference(reference) -> Trajectory:
+    if not isinstance(reference, Trajectory):
+        raise SpacearmError(
+            f"reference: expected a Trajectory, got {type(reference).__name__}")
+    return reference
+
+
+def _broadcast(name: str, value, n: int, default):
+    if value is None:
+        value = default
+    if isinstance(value, Sequence) and not isinstance(value, (str, tuple)):
+        if len(value) != n:
+            raise SpacearmError(f"{name}: expected {n} entries (one per run), got {len(value)}")
+        return list(value)
+    return [value] * n
+
+
+def _message(status: int, t_fail: float, joint: int, limits: JointLimits, bound: float) -> str:
+    if status == kernel.STATUS_OK:
+        return "completed"
+    if status == kernel.STATUS_NONFINITE:
+        return f"diverged: non-finite state or torque at t = {t_fail:.4f} s"
+    if status == kernel.STATUS_BOUND:
+        return f"diverged: |state| exceeded the bound {bound:g} at t = {t_fail:.4f} s"
+    lo, hi = limits.lower[joint], limits.upper[joint]
+    return (f"joint {joint + 1} left its safe region [{lo:.4g}, {hi:.4g}] rad "
+            f"at t = {t_fail:.4f} s")
+
+
+def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
+                   dt: float | None = None, *, x0=None, disturbance=None, sensor=None,
+                   actuator=None, limits=None, bound: float = 1e6, log_every: int = 1,
+                   t0: float = 0.0, controller_state=None) -> list[SimResult]:
+    """Run many closed loops through the compiled kernel in one call.
+
+    Every argument that may differ per run takes one value for all, or a list
+    with one entry per run.  All plants must be of one class, all controllers
+    of one class with one model class and one sample time (the kernel's loop
+    is shared); their parameters are free to differ.
+
+    Parameters
+    ----------
+    plants : plant model or list of them (``FixedBaseArm``, ``FreeFloatingArm``)
+    controllers : controller or list of them
+    reference : Trajectory
+    t_final : float
+        Duration [s]; rounded down to whole control periods.
+    dt : float, optional
+        RK4 step [s]; the controller's sample time must be a whole multiple
+        of it.  Default: the sample time (one step per period).
+    x0 : initial plant states (default: at rest on the reference at ``t0``;
+        the free-floating plant with zero momentum)
+    disturbance, sensor, actuator, limits : per-run hardware and disturbance
+    bound : float
+        A run whose |state| exceeds it stops as diverged.
+    log_every : int
+        Log every n-th control sample.
+    t0 : float
+        Start time [s] (for runs continued from another).
+    controller_state : initial controller states (default: each controller's
+        ``initial_state()``)
+    """
+    _check_reference(reference)
+    n = len(plants) if isinstance(plants, (list, tuple)) else (
+        len(controllers) if isinstance(controllers, (list, tuple)) else 1)
+    plants = _broadcast("plants", list(plants) if isinstance(plants, tuple) else plants, n, None)
+    ctrls = _broadcast("controllers", list(controllers) if isinstance(controllers, tuple)
+                       else controllers, n, None)
+    for c in ctrls:
+        if not isinstance(c, Controller):
+            raise SpacearmError(f"controller: expected a Controller, got {type(c).__name__}")
+    for p in plants:
+        if not hasattr(p, "plant_code"):
+            raise SpacearmError(
+                f"plant: expected FixedBaseArm or FreeFloatingArm, got {type(p).__name__}")
+    if len({type(p) for p in plants}) != 1:
+        raise SpacearmError("plants: a batch takes plants of one class")
+    if len({(type(c), c.sample_time, type(c.model)) for c in ctrls}) != 1:
+        raise SpacearmError(
+            "controllers: a batch takes controllers of one class, model class and sample time")
+    plant0, ctrl0 = plants[0], ctrls[0]
+    ts = ctrl0.sample_time
+    t_final = check_positive("t_final", t_final)
+    t0 = check_real("t0", t0)
+    dt = ts if dt is None else check_positive("dt", dt)
+    n_sub = round(ts / dt)
+    if n_sub < 1 or abs(n_sub * dt - ts) > 1e-9 * ts:
+        raise SpacearmError(
+            f"dt: expected the sample time {ts:g} s to be a whole multiple of dt, got {dt:g}")
+    bound = check_positive("bound", bound)
+    if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
+        raise SpacearmError(f"log_every: expected a whole number >= 1, got {log_every!r}")
+    n_steps = int(math.floor(t_final / ts + 1e-9))
+    if n_steps < 1:
+        raise SpacearmError(f"t_final: expected at least one sample period ({ts:g} s)")
+    t_samples = t0 + ts * np.arange(n_steps + 1)
+    qr, qdr, qddr = reference.evaluate(t_samples)
+    ref = np.ascontiguousarray(np.hstack([qr, qdr, qddr]))
+    if not np.all(np.isfinite(ref)):
+        raise SpacearmError("reference: non-finite values over the run")
+
+    nx = plant0.state_size
+    if x0 is None:
+        x0s = [p.zero_momentum_state(qr[0], qdr[0]) if hasattr(p, "zero_momentum_state")
+               else p.initial_state(qr[0], qdr[0]) for p in plants]
+    else:
+        x0s = _broadcast("x0", x0 if not isinstance(x0, np.ndarray) or x0.ndim == 1
+                         else list(x0), n, None)
+    X0 = np.zeros((n, nx))
+    for b, x in enumerate(x0s):
+        a = np.asarray(x, dtype=float)
+        if a.shape != (nx,) or not np.all(np.isfinite(a)):
+            raise SpacearmError(f"x0: expected {nx} finite numbers per run, got shape {a.shape}")
+        X0[b] = a
+    dists = _broadcast("disturbance", disturbance, n, SineDisturbance.none())
+    sensors = _broadcast("sensor", sensor, n, Sensor())
+    acts = _broadcast("actuator", actuator, n, Actuator())
+    lims = _broadcast("limits", limits, n, JointLimits())
+    for name, items, cls in (("disturbance", dists, SineDisturbance), ("sensor", sensors, Sensor),
+                             ("actuator", acts, Actuator), ("limits", lims, JointLimits)):
+        for it in items:
+            if not isinstance(it, cls):
+                raise SpacearmError(f"{name}: expected {cls.__name__}, got {type(it).__name__}")
+
+    PP = np.stack([p.vector for p in plants])
+    DIST = np.stack([d.vector() for d in dists])
+    ACT = np.stack([a.vector() for a in acts])
+    MEAS = np.stack([s.vector() for s in sensors])
+    LIM = np.stack([np.array([*lm.lower, *lm.upper, bound]) for lm in lims])
+    model_code = model_code_and_vector(ctrl0.model)[0]
+    MP = np.stack([model_code_and_vector(c.model)[1] for c in ctrls])
+    CP = np.stack([c.params_vector() for c in ctrls])
+    if controller_state is None:
+        CS = np.stack([c.initial_state() for c in ctrls])
+    else:
+        states = _broadcast("controller_state", controller_state if not isinstance(
+            controller_state, np.ndarray) or controller_state.ndim == 1
+            else list(controller_state), n, None)
+        CS = np.stack([np.asarray(s, float) for s in states])
+        if CS.shape[1] != ctrls[0].initial_state().size:
+            raise SpacearmError("controller_state: wrong size for this controller")
+    n_log = n_steps // log_every + 1
+    # rows past a failure are never read (results are sliced to n_logged)
+    x_log = np.empty((n, n_log, nx))
+    tau_log = np.empty((n, n_log, 2))
+    c_log = np.empty((n, n_log, LOG_SIZE))
+    out = np.zeros((n, 4), dtype=np.int64)
+    _, run_serial, run_batch = kernel.kernels(plant0.plant_code, ctrl0.code, model_code)
+    run = run_batch if n > 1 else run_serial
+    run(PP, X0, DIST, ACT, MEAS, LIM, CP, CS, MP, ref, t0, n_sub, dt, log_every,
+        x_log, tau_log, c_log, out)
+
+    results = []
+    idx_all = np.arange(0, n_steps + 1, log_every)
+    for b in range(n):
+        status, n_ok, joint, k_fail = (int(v) for v in out[b])
+        rows = slice(0, n_ok)
+        idx = idx_all[rows]
+        x = x_log[b, rows]
+        q, qd = plants[b].joint_state(x)
+        t_fail = t0 + (k_fail + 1) * ts if status != kernel.STATUS_OK else math.nan
+        results.append(SimResult(
+            t=t_samples[idx], q=q, qd=qd, tau=tau_log[b, rows], q_ref=qr[idx], qd_ref=qdr[idx],
+            qdd_ref=qddr[idx], x=x,
+            internals={name: c_log[b, rows, i] for i, name in enumerate(LOG_NAMES)},
+            success=status == kernel.STATUS_OK,
+            message=_message(status, t_fail, joint, lims[b], bound), status=status,
+            controller_state=CS[b], plant=plants[b], controller=ctrls[b], sample_time=ts,
+            t_fail=t_fail, joint=joint,
+            meta={"dt": dt, "n_sub": n_sub, "log_every": log_every,
+                  "disturbance": dists[b], "sensor": sensors[b], "actuator": acts[b],
+                  "limits": lims[b]}))
+    return results
+
+
+def simulate(plant, controller, reference: Trajectory, t_final: float,
+             dt: float | None = None, **options) -> SimResult:
+    """Simulate one closed loop; see :func:`simulate_batch` for the options.
+
+    Returns
+    -------
+    SimResult
+        ``success`` is False, with the reason in ``message``, when the run
+        diverged or a joint left its safe region; the logs stop there.
+    """
+    return simulate_batch(plant, controller, reference, t_final, dt, **options)[0]

@@ -1,0 +1,61 @@
+"""Small validators shared by parameters, controllers and scenarios.
+
+Each raises :class:`ValueError` whose message starts with the name of the
+offending argument, so that the CLI can print it as a one-line error.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+
+class SpacearmError(ValueError):
+    """An input a user can correct (bad argument, scenario key, file)."""
+
+
+def check_real(name: str, value: object) -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise SpacearmError(f"{name}: expected a number, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(v):
+        raise SpacearmError(f"{name}: expected a finite number, got {value!r}")
+    return v
+
+
+def check_positive(name: str, value: object) -> float:
+    v = check_real(name, value)
+    if v <= 0:
+        raise SpacearmError(f"{name}: expected a number > 0, got {value!r}")
+    return v
+
+
+def check_nonnegative(name: str, value: object) -> float:
+    v = check_real(name, value)
+    if v < 0:
+        raise SpacearmError(f"{name}: expected a number >= 0, got {value!r}")
+    return v
+
+
+def check_pair(name: str, value: object, *, positive: bool = False,
+               nonnegative: bool = False) -> tuple[float, float]:
+    """A per-joint pair; a scalar is broadcast to both joints."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = (value, value)
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
+        raise SpacearmError(f"{name}: expected two numbers (one per joint), got {value!r}")
+    out = []
+    for i, v in enumerate(value):
+        item = f"{name}[{i}]"
+        if positive:
+            out.append(check_positive(item, v))
+        elif nonnegative:
+            out.append(check_nonnegative(item, v))
+        else:
+            out.append(check_real(item, v))
+    return (out[0], out[1])
