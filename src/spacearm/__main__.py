@@ -1,0 +1,3 @@
+from spacearm.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,300 @@
+"""Scenarios: an experiment as a TOML file, validated on load.
+
+Packaged scenarios live in ``scenarios/data/NAME.toml`` (``SCENARIOS``); a
+user copies one, edits it and passes its path.  Angles in scenario files are
+in degrees (keys ending ``_deg``); everything else is SI.
+
+>>> sc = load_scenario("paper")
+>>> result = run(sc, controller="nsmctc")
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from spacearm.controllers import CONTROLLERS, SWITCHING, Controller
+from spacearm.controllers.nsmctc import VARIANTS
+from spacearm.disturbances import SineDisturbance
+from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
+from spacearm.scenarios.schema import Field, ScenarioError, dump_toml, read_toml, validate
+from spacearm.simulation import Actuator, JointLimits, Sensor, SimResult, simulate
+from spacearm.trajectories import Quintic, SetPoint, Sine, Trajectory
+from spacearm.validation import SpacearmError
+
+DATA = Path(__file__).parent / "data"
+SCENARIOS = {p.stem: p for p in sorted(DATA.glob("*.toml"))}
+
+INF = math.inf
+_POS = {"lo": 0.0, "lo_open": True}
+_NONNEG = {"lo": 0.0}
+
+
+def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
+    """Schema of a controller's table, read off its dataclass fields."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        if f.name in ("model", "sample_time"):
+            continue
+        d = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if isinstance(d, bool):
+            out[f.name] = Field("bool")
+        elif isinstance(d, str):
+            choices = tuple(SWITCHING) if f.name == "switching" else (
+                VARIANTS if f.name == "variant" else ())
+            out[f.name] = Field("str", choices=choices)
+        elif isinstance(d, (int, float)):
+            out[f.name] = Field("float")
+        elif isinstance(d, tuple) and len(d) == 2:
+            out[f.name] = Field("pair")
+        elif isinstance(d, tuple):
+            out[f.name] = Field("floats", size=len(d))
+    return out
+
+
+TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
+    "scenario": {
+        "kind": Field("str", "tracking", choices=("tracking",)),
+        "name": Field("str"),
+        "description": Field("str", ""),
+        "t_final": Field("float", 20.0, **_POS, hi=3600.0),
+        "dt": Field("float", 1e-3, **_POS, hi=1.0, doc="RK4 step [s]"),
+        "sample_time": Field("float", 1e-3, **_POS, hi=1.0, doc="control period [s]"),
+        "trajectory": Field("str", "sine", choices=("sine", "poly", "setpoint")),
+        "initial_q_deg": Field("pair", doc="initial joint angles; default: on the reference"),
+        "log_every": Field("int", 1, lo=1, hi=100000),
+    },
+    "arm": {  # the controllers' nominal model of the links
+        "m": Field("pair", (1.0, 1.0), **_POS),
+        "l": Field("pair", (1.0, 1.0), **_POS),
+        "lc": Field("pair", (1.0, 1.0)),
+        "I": Field("pair", (0.0, 0.0), **_NONNEG),
+        "g": Field("float", 9.8),
+    },
+    "plant": {  # the true plant, relative to the nominal arm
+        "model": Field("str", "fixed", choices=("fixed", "free-floating")),
+        "mass_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
+        "inertia_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
+    },
+    "base": {
+        "m": Field("float", 100.0, **_POS),
+        "I": Field("float", 20.0, **_POS),
+        "mount": Field("pair", (0.5, 0.0)),
+    },
+    "disturbance": {
+        "amplitude": Field("pair", (0.0, 0.0)),
+        "omega": Field("pair", (1.0, 1.0), **_NONNEG),
+        "phase": Field("pair", (0.0, 0.0)),
+        "bias": Field("pair", (0.0, 0.0)),
+    },
+    "sensor": {
+        "noise_q": Field("pair", (0.0, 0.0), **_NONNEG),
+        "noise_qd": Field("pair", (0.0, 0.0), **_NONNEG),
+        "delay": Field("int", 0, lo=0, hi=10000),
+        "seed": Field("int", 0, lo=0, hi=2**31 - 1),
+    },
+    "actuator": {
+        "effectiveness": Field("pair", (1.0, 1.0), lo=0.0, hi=1.0),
+        "tau_max": Field("pair", (INF, INF), **_POS, allow_inf=True),
+    },
+    "limits": {
+        "lower_deg": Field("pair", (-INF, -INF), allow_inf=True),
+        "upper_deg": Field("pair", (INF, INF), allow_inf=True),
+        "bound": Field("float", 1e6, **_POS),
+    },
+    "trajectory": {
+        "sine": {
+            "offset_deg": Field("pair", (27.5, 42.5)),
+            "amplitude_deg": Field("pair", (27.5, 42.5)),
+            "period": Field("float", 10.0, **_POS),
+            "phase": Field("float", -math.pi / 2),
+        },
+        "poly": {
+            "times": Field("floats", (0.0, 5.0, 10.0)),
+            "waypoints_deg": Field("pairs", ((0.0, 0.0), (55.0, 85.0), (0.0, 0.0))),
+        },
+        "setpoint": {"q_deg": Field("pair", (45.0, 45.0))},
+    },
+    "controllers": {name: _controller_fields(cls) for name, cls in CONTROLLERS.items()},
+    "metrics": {
+        "band": Field("float", 1e-3, **_POS, doc="convergence band [rad]"),
+        "hf_cutoff": Field("float", 50.0, **_POS, doc="chattering cut-off [Hz]"),
+    },
+}
+
+
+@dataclass
+class Scenario:
+    """A loaded, validated scenario and the objects it builds."""
+
+    name: str
+    source: str
+    doc: dict
+    plant: object
+    model: object
+    t_final: float
+    dt: float
+    sample_time: float
+    trajectory: str
+    disturbance: SineDisturbance
+    sensor: Sensor
+    actuator: Actuator
+    limits: JointLimits
+    bound: float
+    log_every: int
+    initial_q: tuple[float, float] | None
+    metrics: dict = field(default_factory=dict)
+
+    def reference(self, name: str | None = None) -> Trajectory:
+        """The scenario's reference, or another of its trajectory tables."""
+        name = name or self.trajectory
+        t = self.doc["trajectory"]
+        rad = np.radians
+        if name == "sine":
+            s = t["sine"]
+            return Sine(offset=tuple(rad(s["offset_deg"])), amplitude=tuple(rad(s["amplitude_deg"])),
+                        period=s["period"], phase=s["phase"])
+        if name == "poly":
+            p = t["poly"]
+            if len(p["times"]) != len(p["waypoints_deg"]):
+                raise ScenarioError(f"{self.source}: [trajectory.poly] times and waypoints_deg "
+                                    "must have the same length")
+            return Quintic(times=p["times"],
+                           waypoints=tuple(tuple(rad(w)) for w in p["waypoints_deg"]))
+        if name == "setpoint":
+            return SetPoint(q=tuple(rad(t["setpoint"]["q_deg"])))
+        raise ScenarioError(f"trajectory: expected sine, poly or setpoint, got {name!r}")
+
+    def controller(self, name: str, **overrides) -> Controller:
+        """The named controller with the scenario's gains (and any overrides)."""
+        if name not in CONTROLLERS:
+            raise SpacearmError(
+                f"controller: expected one of {', '.join(CONTROLLERS)}, got {name!r}")
+        params = dict(self.doc["controllers"][name])
+        params.update(overrides)
+        try:
+            return CONTROLLERS[name](model=self.model, sample_time=self.sample_time, **params)
+        except SpacearmError as exc:
+            raise ScenarioError(f"{self.source}: [controllers.{name}] {exc}") from None
+
+    def initial_state(self, reference: Trajectory):
+        if self.initial_q is None:
+            return None
+        q0 = np.radians(self.initial_q)
+        _, qd0, _ = reference.evaluate([0.0])
+        if isinstance(self.plant, FreeFloatingArm):
+            return self.plant.zero_momentum_state(q0, qd0[0])
+        return self.plant.initial_state(q0, qd0[0])
+
+    def to_toml(self, header: str = "") -> str:
+        return dump_toml(self.doc, header)
+
+
+def _resolve(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if str(name_or_path) in SCENARIOS:
+        return SCENARIOS[str(name_or_path)]
+    if p.suffix == ".toml" or p.exists():
+        return p
+    raise ScenarioError(
+        f"scenario: {name_or_path!r} is neither a packaged scenario "
+        f"({', '.join(SCENARIOS)}) nor a .toml file")
+
+
+def load_document(name_or_path: str | Path) -> tuple[Path, dict]:
+    """Path and raw TOML document of a scenario (packaged name or file)."""
+    path = _resolve(name_or_path)
+    return path, read_toml(path)
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a tracking scenario (packaged name or TOML path)."""
+    path, raw = load_document(name_or_path)
+    kind = raw.get("scenario", {}).get("kind", "tracking") if isinstance(
+        raw.get("scenario"), dict) else "tracking"
+    if kind != "tracking":
+        raise ScenarioError(f"{path}: [scenario] kind is {kind!r}; this command takes a "
+                            "tracking scenario (use 'spacearm mission' for capture scenarios)")
+    return build_scenario(raw, str(path))
+
+
+def build_scenario(raw: dict, source: str) -> Scenario:
+    doc = validate(raw, TRACKING_SCHEMA, source)
+    sc, arm, plant, base = doc["scenario"], doc["arm"], doc["plant"], doc["base"]
+    if "name" not in sc:
+        sc["name"] = Path(source).stem
+    try:
+        nominal = ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"], I=arm["I"], g=arm["g"])
+        true_arm = dataclasses.replace(
+            nominal,
+            m=tuple(a * b for a, b in zip(nominal.m, plant["mass_scale"])),
+            I=tuple(a * b * c for a, b, c in zip(nominal.I, plant["mass_scale"],
+                                                  plant["inertia_scale"])))
+        if plant["model"] == "fixed":
+            plant_model = FixedBaseArm(true_arm)
+            model = FixedBaseArm(nominal)
+        else:
+            bp = BaseParams(m=base["m"], I=base["I"], mount=base["mount"])
+            plant_model = FreeFloatingArm(dataclasses.replace(true_arm, g=0.0), bp)
+            model = FreeFloatingArm(dataclasses.replace(nominal, g=0.0), bp)
+        dist = SineDisturbance(**doc["disturbance"])
+        sensor = Sensor(**doc["sensor"])
+        actuator = Actuator(**doc["actuator"])
+        lim = doc["limits"]
+        limits = JointLimits(lower=tuple(np.radians(lim["lower_deg"])),
+                             upper=tuple(np.radians(lim["upper_deg"])))
+    except ScenarioError:
+        raise
+    except SpacearmError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+    if round(sc["sample_time"] / sc["dt"]) * sc["dt"] - sc["sample_time"] > 1e-12:
+        raise ScenarioError(f"{source}: [scenario] sample_time: expected a whole multiple "
+                            f"of dt = {sc['dt']:g}, got {sc['sample_time']:g}")
+    scenario = Scenario(
+        name=sc["name"], source=source, doc=doc, plant=plant_model, model=model,
+        t_final=sc["t_final"], dt=sc["dt"], sample_time=sc["sample_time"],
+        trajectory=sc["trajectory"], disturbance=dist, sensor=sensor, actuator=actuator,
+        limits=limits, bound=lim["bound"], log_every=sc["log_every"],
+        initial_q=sc.get("initial_q_deg"), metrics=doc["metrics"])
+    # build every controller and reference once, so that a bad value fails at load
+    for name in CONTROLLERS:
+        scenario.controller(name)
+    for name in ("sine", "poly", "setpoint"):
+        try:
+            scenario.reference(name)
+        except ScenarioError:
+            raise
+        except SpacearmError as exc:
+            raise ScenarioError(f"{source}: [trajectory.{name}] {exc}") from None
+    return scenario
+
+
+def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc", *,
+        trajectory: str | None = None, t_final: float | None = None, **options) -> SimResult:
+    """Simulate one controller on a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario, or a packaged name or TOML path
+    controller : name in ``CONTROLLERS`` (gains from the scenario) or a Controller
+    trajectory : ``sine``, ``poly`` or ``setpoint`` (default: the scenario's)
+    t_final : duration [s] (default: the scenario's)
+    options : passed on to :func:`spacearm.simulate`
+    """
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    ctrl = sc.controller(controller) if isinstance(controller, str) else controller
+    ref = sc.reference(trajectory)
+    kw = dict(disturbance=sc.disturbance, sensor=sc.sensor, actuator=sc.actuator,
+              limits=sc.limits, bound=sc.bound, log_every=sc.log_every,
+              x0=sc.initial_state(ref))
+    kw.update(options)
+    return simulate(sc.plant, ctrl, ref, t_final or sc.t_final, sc.dt, **kw)
+
+
+__all__ = ["SCENARIOS", "TRACKING_SCHEMA", "Field", "Scenario", "ScenarioError",
+           "build_scenario", "load_document", "load_scenario", "run", "validate"]
