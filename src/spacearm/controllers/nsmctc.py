@@ -41,7 +41,7 @@ from spacearm._jit import jit
 
 from spacearm.controllers.base import CTRL_NSMCTC, Controller, gains
 from spacearm.models.compiled import CTRL_WORK, joint_model_terms
-from spacearm.validation import SpacearmError, check_nonnegative, check_pair
+from spacearm.validation import SpacearmError, check_nonnegative, check_pair, check_positive
 
 N_HIDDEN = 10
 N_INPUT = 4  # s, sin s, q, qd
@@ -54,7 +54,8 @@ _P_BOX = 23        # kp_min, kp_max, kd_min, kd_max, l1_min, l1_max, l2_min, l2_
 _P_FLAGS = 32      # adapt_gains, adapt_slope, network, literal
 _P_TS = 36         # sample time
 _P_ZSCALE = 37     # input scales (4)
-_P_V = 41          # hidden input weights (10 x 4), then biases (10)
+_P_LNMAX = 41      # bound on the equivalent slope Lambda_N used in the reference
+_P_V = 42          # hidden input weights (10 x 4), then biases (10)
 _P_SIZE = _P_V + N_HIDDEN * N_INPUT + N_HIDDEN
 
 # state vector layout
@@ -106,6 +107,11 @@ class NSMCTC(Controller):
         Projection bounds [min, max] of each adapted quantity.
     w_max : float
         Bound on each network output weight [N m].
+    slope_max : float, optional
+        Bound on the equivalent slope Lambda_N = Lambda1/Lambda2 (eq. 61) used in
+        the sliding reference [1/s]; default 0.2 / sample_time, the fastest
+        surface a sampled loop follows without oscillating (the paper's
+        2000 1/s needs a sample time below 0.1 ms).
     adapt_gains, adapt_slope, network : bool
         Switch off each adaptive part (ablation).
     variant : str
@@ -126,13 +132,14 @@ class NSMCTC(Controller):
     eta_kd: float = 0.7
     eta_lam1: float = 0.7
     eta_lam2: float = 0.7
-    eta_w: float = 0.5
+    eta_w: float = 5.0
     k0: tuple[float, float] = (0.001, 0.001)
     kp_box: tuple[float, float] = (1.0, 400.0)
     kd_box: tuple[float, float] = (1.0, 60.0)
     lam1_box: tuple[float, float] = (1.0, 400.0)
     lam2_box: tuple[float, float] = (0.01, 1.0)
     w_max: float = 20.0
+    slope_max: float | None = None
     adapt_gains: bool = True
     adapt_slope: bool = True
     network: bool = True
@@ -147,6 +154,8 @@ class NSMCTC(Controller):
             object.__setattr__(self, name, gains(name, getattr(self, name)))
         for name in ("lam1", "lam2"):
             object.__setattr__(self, name, gains(name, getattr(self, name), positive=True))
+        if self.slope_max is not None:
+            object.__setattr__(self, "slope_max", check_positive("slope_max", self.slope_max))
         for name in ("eta_kp", "eta_kd", "eta_lam1", "eta_lam2", "eta_w", "w_max"):
             object.__setattr__(self, name, check_nonnegative(name, getattr(self, name)))
         for name in ("kp_box", "kd_box", "lam1_box", "lam2_box"):
@@ -183,6 +192,8 @@ class NSMCTC(Controller):
         p[_P_TS] = self.sample_time
         # input scales: s and sin s are O(1); q [rad], qd [rad/s]
         p[_P_ZSCALE:_P_ZSCALE + 4] = (1.0, 1.0, 1.0, 1.0)
+        p[_P_LNMAX] = (self.slope_max if self.slope_max is not None
+                       else 0.2 / self.sample_time)
         p[_P_V:] = _default_hidden()
         return p
 
@@ -239,10 +250,17 @@ def nsmctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
         l2 = cs[_S_L2 + i]
         yv[i] = l1 * e[i] + l2 * ed[i]                       # eq. (27)
         s[i] = math.tanh(yv[i])                              # eq. (28)
-        v[i] = r[4 + i] - kd * ed[i] - kp * e[i]             # eq. (22)-(23)
         lam_eq = l1 / l2                                     # eq. (61)
-        vr[i] = r[2 + i] - lam_eq * e[i]                     # eq. (8)
-        ar[i] = r[4 + i] - lam_eq * ed[i]                    # eq. (9)
+        if literal:
+            v[i] = r[4 + i] - kd * ed[i] - kp * e[i]         # eq. (22)-(23)
+            vr[i] = r[2 + i] - lam_eq * e[i]                 # eq. (8)
+            ar[i] = r[4 + i] - lam_eq * ed[i]                # eq. (9)
+        else:
+            # one model feed-forward for CTC and SMC: the sliding reference of
+            # eq. (8)-(9) with the (bounded) equivalent slope, plus CTC's PD (eq. 22)
+            lam_c = min(lam_eq, cp[_P_LNMAX])
+            vr[i] = r[2 + i] - lam_c * e[i]                  # eq. (8)
+            v[i] = r[4 + i] - lam_c * ed[i] - kd * ed[i] - kp * e[i]  # eq. (9) + (22)
         sw = -cp[_P_A + i] * s[i] - cp[_P_ALPHA + i] * math.sin(s[i])  # eq. (17)
         # network
         tau_nn = 0.0
@@ -311,10 +329,13 @@ def nsmctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
             cs[_S_L2 + i] = _clip(l2_new, cp[_P_BOX + 6], cp[_P_BOX + 7])
     cs[_S_INIT] = 1.0
     for i in range(2):
-        t_i = (M[i, 0] * v[0] + M[i, 1] * v[1]
-               + C[i, 0] * y[2] + C[i, 1] * y[3] + G[i])             # tau_CTC, eq. (23)
         if literal:
-            # tau_SMC of eq. (17) carries the model feed-forward again
+            # tau_CTC of eq. (23) plus tau_SMC of eq. (17): the model twice
+            t_i = (M[i, 0] * v[0] + M[i, 1] * v[1]
+                   + C[i, 0] * y[2] + C[i, 1] * y[3] + G[i])
             t_i += (M[i, 0] * ar[0] + M[i, 1] * ar[1] + C[i, 0] * vr[0]
                     + C[i, 1] * vr[1] + G[i])
+        else:
+            t_i = (M[i, 0] * v[0] + M[i, 1] * v[1]
+                   + C[i, 0] * vr[0] + C[i, 1] * vr[1] + G[i])
         tau[i] = t_i + extra[i]                                      # eq. (45)-(46)

@@ -22,7 +22,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import hashlib
 from functools import lru_cache
+from pathlib import Path
 
 from numba import prange
 
@@ -123,7 +125,24 @@ def rk4_step(plant, p, x, t, dt, tau, dist, work, acc, k1, k2, k3, k4, tmp):
         x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-def _make_kernels(PLANT, CTRL, MODEL):
+def source_version() -> int:
+    """A hash of the package's source files.
+
+    numba's on-disk cache checks only the file of the cached function, not the
+    files of the functions it calls (and inlines): a changed controller would
+    run stale code.  The kernels capture this hash as a closure constant, and
+    numba keys a closure's cache entry on its constants, so any source change
+    compiles afresh.
+    """
+    h = hashlib.sha1()
+    root = Path(__file__).resolve().parents[1]
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(path.read_bytes())
+    return int(h.hexdigest()[:15], 16)
+
+
+def _make_kernels(PLANT, CTRL, MODEL, VERSION):
     """Compile the loop for one (plant, controller, model) combination.
 
     The three codes are closure constants, so the compiler removes the
@@ -143,6 +162,8 @@ def _make_kernels(PLANT, CTRL, MODEL):
         the reference at every control sample; ``k`` is the sample whose
         control period ended in a failure.
         """
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return STATUS_NONFINITE, 0, -1, 0
         n = x0.shape[0]
         j0 = joint_offset(PLANT)
         nq = n // 2
@@ -192,6 +213,10 @@ def _make_kernels(PLANT, CTRL, MODEL):
                 u = act[i] * tau[i]
                 lim_i = act[2 + i]
                 tau_app[i] = min(max(u, -lim_i), lim_i)
+            # a non-finite torque fails at t_k, before it is logged (the period
+            # that ended in the failure is k - 1)
+            if not (math.isfinite(tau_app[0]) and math.isfinite(tau_app[1])):
+                return STATUS_NONFINITE, n_logged, -1, k - 1
             if k % stride == 0:
                 row = k // stride
                 for i in range(n):
@@ -203,8 +228,6 @@ def _make_kernels(PLANT, CTRL, MODEL):
                 n_logged = row + 1
             if k == n_samples - 1:
                 break
-            if not (math.isfinite(tau_app[0]) and math.isfinite(tau_app[1])):
-                return STATUS_NONFINITE, n_logged, -1, k
             # 4. plant over one control period (zero-order hold on tau)
             for j in range(n_sub):
                 rk4_step(PLANT, pp, x, t + j * dt, dt, tau_app, dist, work, acc,
@@ -253,4 +276,7 @@ def _make_kernels(PLANT, CTRL, MODEL):
 @lru_cache(maxsize=None)
 def kernels(plant: int, ctrl: int, model: int):
     """(run_one, run_serial, run_batch) for one combination of codes."""
-    return _make_kernels(plant, ctrl, model)
+    return _make_kernels(plant, ctrl, model, _VERSION)
+
+
+_VERSION = source_version()
