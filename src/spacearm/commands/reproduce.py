@@ -1,11 +1,41 @@
-"""(being written)"""
+"""Run every experiment of the paper's section 4 and write the report.
 
-HELP = "(being written)"
+Writes into DIR (default ./results): the counterparts of Figs. 4-17 as PNG,
+the adapted gains, V and V', metrics.json (evaluate() for every controller and
+scenario) and a self-contained report.html with a metrics table per scenario
+and a claims table (claim | paper's figure | ours | agrees or not).  Prints a
+progress line per experiment.  The scenarios default to the packaged
+``paper`` and ``paper-uncertain``; pass edited copies with --scenario and
+--uncertain.
+"""
+
+from __future__ import annotations
+
+HELP = "run every experiment of the paper (section 4) and write report.html"
 
 
 def add_arguments(parser) -> None:
-    pass
+    parser.add_argument("--out", default="results", metavar="DIR",
+                        help="output directory (default: ./results)")
+    parser.add_argument("--scenario", default="paper", metavar="NAME_OR_PATH",
+                        help="the nominal scenario (default: paper)")
+    parser.add_argument("--uncertain", default="paper-uncertain", metavar="NAME_OR_PATH",
+                        help="the scenario with model uncertainty (default: paper-uncertain)")
+    parser.add_argument("--no-cost", action="store_true",
+                        help="skip the measurement of the cost per control step")
 
 
 def run(args) -> int:
-    raise SystemExit("spacearm reproduce: not available yet")
+    from spacearm.experiments.paper import reproduce
+    from spacearm.output import staged_output
+    from spacearm.scenarios import load_scenario
+
+    # validate both scenarios before any work, so a bad file fails at once
+    load_scenario(args.scenario)
+    load_scenario(args.uncertain)
+    with staged_output(args.out) as stage:
+        reproduce(stage, {"paper": args.scenario, "paper-uncertain": args.uncertain},
+                  progress=lambda line: print(line, flush=True),
+                  measure_cost=not args.no_cost)
+    print(f"wrote {args.out}/report.html")
+    return 0

@@ -126,7 +126,7 @@ def rk4_step(plant, p, x, t, dt, tau, dist, work, acc, k1, k2, k3, k4, tmp):
 
 
 def source_version() -> int:
-    """A hash of the package's source files.
+    """A hash of the source files the kernels are compiled from.
 
     numba's on-disk cache checks only the file of the cached function, not the
     files of the functions it calls (and inlines): a changed controller would
@@ -136,7 +136,9 @@ def source_version() -> int:
     """
     h = hashlib.sha1()
     root = Path(__file__).resolve().parents[1]
-    for path in sorted(root.rglob("*.py")):
+    paths = [root / "_jit.py", *(p for d in ("models", "controllers", "simulation")
+                                  for p in (root / d).rglob("*.py"))]
+    for path in sorted(paths):
         h.update(path.relative_to(root).as_posix().encode())
         h.update(path.read_bytes())
     return int(h.hexdigest()[:15], 16)

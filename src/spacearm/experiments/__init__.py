@@ -1,0 +1,1 @@
+"""Experiments: the paper's section 4 (``paper``), tuning (``tuning``), cost (``cost``)."""

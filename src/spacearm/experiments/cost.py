@@ -1,0 +1,94 @@
+"""Cost of one control step of each controller in the compiled kernel.
+
+The controller's step (model evaluation, law, adaptation) is called in a
+compiled loop over the measured states and references of a real 10 s run at
+the scenario's sample time, exactly as the simulator calls it, but without the
+plant; the best of ``repeats`` loops divided by the number of samples is its
+cost per step.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from spacearm._jit import jit
+from spacearm.controllers import CONTROLLERS
+from spacearm.controllers.base import LOG_SIZE
+from spacearm.models.compiled import make_work
+from spacearm.scenarios import Scenario, run
+from spacearm.simulation.kernel import controller_step
+
+
+@lru_cache(maxsize=None)
+def _step_loop(CTRL: int, MODEL: int):
+    @jit
+    def loop(cp, cs, mp, Y, R, reps):
+        work = make_work()
+        M = np.zeros((2, 2))
+        C = np.zeros((2, 2))
+        G = np.zeros(2)
+        tau = np.zeros(2)
+        log = np.zeros(LOG_SIZE)
+        acc = 0.0
+        for _ in range(reps):
+            for k in range(Y.shape[0]):
+                controller_step(CTRL, cp, cs, MODEL, mp, k * 1e-3, Y[k], R[k], work,
+                                M, C, G, tau, log)
+                acc += tau[0]
+        return acc
+
+    return loop
+
+
+def cost_per_step(sc: Scenario, *, t_final: float = 10.0, repeats: int = 5) -> dict:
+    """ns per control step of every controller in ``CONTROLLERS``."""
+    ns = {}
+    for name in CONTROLLERS:
+        ctrl = sc.controller(name)
+        r = run(sc, ctrl, trajectory="sine", t_final=t_final)
+        Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))
+        R = np.ascontiguousarray(np.hstack([r.q_ref, r.qd_ref, r.qdd_ref]))
+        loop = _step_loop(ctrl.code, ctrl.model.joint_model_code)
+        cp = ctrl.params_vector()
+        mp = ctrl.model.vector
+        loop(cp, ctrl.initial_state(), mp, Y, R, 1)  # compile / warm
+        best = float("inf")
+        for _ in range(repeats):
+            cs = ctrl.initial_state()
+            t0 = time.perf_counter()
+            loop(cp, cs, mp, Y, R, 1)
+            best = min(best, time.perf_counter() - t0)
+        ns[name] = best / Y.shape[0] * 1e9
+    return {
+        "ns_per_step": ns,
+        "samples": int(round(t_final / sc.sample_time)) + 1,
+        "method": (f"the compiled step of each controller called over the measured states and "
+                   f"references of a {t_final:g} s run (best of {repeats}), as the simulator "
+                   f"calls it, without the plant; {platform.machine()}, "
+                   f"Python {platform.python_version()}"),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m spacearm.experiments.cost SCENARIO OUT.json``: measure and
+    write JSON.  ``spacearm reproduce`` runs this in a second process, so that
+    its compilation uses the machine's other core."""
+    import json
+    import sys
+
+    from spacearm.scenarios import load_scenario
+
+    scenario, out = (argv if argv is not None else sys.argv[1:])[:2]
+    sc = load_scenario(scenario)
+    run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
+    with open(out, "w") as fh:
+        json.dump(cost_per_step(sc), fh)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
