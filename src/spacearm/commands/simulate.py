@@ -1,0 +1,172 @@
+"""Simulate one controller on a scenario and write its metrics, time series and plots.
+
+The scenario (a packaged name such as "paper" or "paper-uncertain", or the
+path of a TOML file) gives the plant, the controllers' gains, the disturbance,
+sensor and actuator; the options below override the controller, the
+reference trajectory and the duration.
+
+Files written into --out (all at once, when the run is finished):
+
+  metrics.json     spacearm.metrics.evaluate (RMSE, IAE, convergence time,
+                   effort, chattering, Lyapunov summary; per joint, SI units),
+                   with the scenario, controller, trajectory, success, message
+  timeseries.csv   t, q1, q2, q1_ref, q2_ref, qd1, qd2, qd1_ref, qd2_ref,
+                   tau1, tau2, e1, e2, s1, s2  (radians, rad/s, N m, seconds)
+  tracking.png     q against q_d per joint (degrees)
+  error.png        tracking error e = q - q_d per joint (degrees)
+  torque.png       applied torque per joint (N m)
+
+Exit status: 0 when the run completed; 1 when it diverged or a joint left
+its safe region (the files are still written, the reason goes to stderr);
+2 on a bad option or scenario file (one line on stderr, nothing written).
+
+Examples:
+  spacearm simulate --controller nsmctc --out out/nsmctc
+  spacearm simulate --controller smc --switching sign --t-final 5
+  spacearm simulate --scenario my-arm.toml --trajectory poly
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from spacearm.validation import SpacearmError
+
+HELP = "simulate one controller on a scenario; write metrics, time series and plots"
+
+CONTROLLER_NAMES = ("pd", "ctc", "smc", "nsmctc")
+TRAJECTORY_NAMES = ("sine", "poly", "setpoint")
+SWITCHING_NAMES = ("sign", "sat", "tanh", "sin")
+DEFAULT_OUT = "out-simulate"
+MAX_T_FINAL = 3600.0  # the scenario schema's bound on [scenario] t_final
+
+CSV_HEADER = ("t", "q1", "q2", "q1_ref", "q2_ref", "qd1", "qd2", "qd1_ref", "qd2_ref",
+              "tau1", "tau2", "e1", "e2", "s1", "s2")
+FILES = ("metrics.json", "timeseries.csv", "tracking.png", "error.png", "torque.png")
+
+
+def positive_seconds(text: str) -> float:
+    """argparse type: a finite number of seconds > 0 (at most one hour)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    if v > MAX_T_FINAL:
+        raise argparse.ArgumentTypeError(f"expected at most {MAX_T_FINAL:g} s, got {text!r}")
+    return v
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--controller", choices=CONTROLLER_NAMES, default="ctc",
+        help="control law: pd, ctc (computed torque), smc (sliding mode), nsmctc "
+             "(the paper's neural sliding-mode computed torque); default: %(default)s")
+    parser.add_argument(
+        "--trajectory", choices=TRAJECTORY_NAMES, default=None,
+        help="reference: sine (the paper's), poly (quintic through waypoints), setpoint; "
+             "default: the scenario's")
+    parser.add_argument(
+        "--t-final", type=positive_seconds, default=None, metavar="SECONDS",
+        help="duration of the run [s], > 0 and <= 3600; default: the scenario's")
+    parser.add_argument(
+        "--scenario", default="paper", metavar="NAME_OR_PATH",
+        help="packaged scenario name (paper, paper-uncertain) or path of a TOML scenario "
+             "file; default: %(default)s")
+    parser.add_argument(
+        "--switching", choices=SWITCHING_NAMES, default=None,
+        help="switching function of the sliding term (smc only): sign, sat, tanh or sin; "
+             "default: the scenario's")
+    parser.add_argument(
+        "--out", default=DEFAULT_OUT, metavar="DIR",
+        help="output directory, created if needed; existing files of the same names are "
+             "replaced, others are left alone; default: ./%(default)s")
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())
+
+
+def _load(args):
+    """The scenario, controller and reference for ``args``; SpacearmError if bad."""
+    from spacearm.scenarios import load_scenario
+
+    try:
+        sc = load_scenario(args.scenario)
+    except SpacearmError as exc:
+        msg = _one_line(exc)
+        if msg.startswith("scenario: "):
+            msg = msg[len("scenario: "):]
+        raise SpacearmError(f"--scenario: {msg}") from None
+    overrides = {}
+    if args.switching is not None:
+        if args.controller != "smc":
+            raise SpacearmError(
+                f"--switching: applies to --controller smc only, not {args.controller}")
+        overrides["switching"] = args.switching
+    ctrl = sc.controller(args.controller, **overrides)
+    trajectory = args.trajectory or sc.trajectory
+    t_final = args.t_final if args.t_final is not None else sc.t_final
+    if t_final + 1e-12 < sc.sample_time:
+        raise SpacearmError(f"--t-final: expected at least one control period "
+                            f"({sc.sample_time:g} s), got {t_final:g}")
+    return sc, ctrl, trajectory, t_final
+
+
+def _check_out(out: str) -> Path:
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise SpacearmError(f"--out: {p} exists and is not a directory")
+    return p
+
+
+def write_timeseries(path: Path, result) -> None:
+    import numpy as np
+
+    data = np.column_stack([result.t, result.q, result.q_ref, result.qd, result.qd_ref,
+                            result.tau, result.e, result.s])
+    np.savetxt(path, data, delimiter=",", header=",".join(CSV_HEADER), comments="",
+               fmt="%.10g")
+
+
+def run(args) -> int:
+    out = _check_out(args.out)
+    sc, ctrl, trajectory, t_final = _load(args)
+
+    from spacearm import plots
+    from spacearm.metrics import evaluate
+    from spacearm.output import staged_output, write_json
+    from spacearm.scenarios import run as run_scenario
+
+    result = run_scenario(sc, ctrl, trajectory=trajectory, t_final=t_final)
+    metrics = {
+        "scenario": sc.name, "scenario_source": sc.source, "controller": args.controller,
+        "trajectory": trajectory, "t_final_requested": t_final,
+        "sample_time": sc.sample_time, "dt": sc.dt,
+        **evaluate(result, band=sc.metrics["band"], hf_cutoff=sc.metrics["hf_cutoff"]),
+    }
+    if args.controller == "smc":
+        metrics["switching"] = ctrl.switching
+
+    label = args.controller.upper()
+    with staged_output(out) as stage:
+        write_json(stage / "metrics.json", metrics)
+        write_timeseries(stage / "timeseries.csv", result)
+        plots.save(plots.plot_tracking(result, [label]), stage / "tracking.png")
+        plots.save(plots.plot_error(result, [label]), stage / "error.png")
+        plots.save(plots.plot_torque(result, [label]), stage / "torque.png")
+
+    rmse = metrics.get("rmse") or [math.nan, math.nan]
+    print(f"{sc.name}: {label} on the {trajectory} reference, {result.t[-1] - result.t[0]:g} s "
+          f"({'completed' if result.success else 'FAILED'})")
+    print("RMSE  " + "   ".join(
+        f"joint {j + 1}: {v:.4g} rad ({math.degrees(v):.4g} deg)" for j, v in enumerate(rmse)))
+    print(f"wrote {', '.join(FILES)} to {out}")
+    if not result.success:
+        sys.stderr.write(f"spacearm simulate: {result.message} (outputs written to {out})\n")
+        return 1
+    return 0

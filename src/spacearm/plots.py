@@ -1,0 +1,309 @@
+"""Figures of closed-loop runs: tracking, errors, torques, internals, Lyapunov.
+
+Every function takes one :class:`~spacearm.simulation.SimResult` or several
+(with ``labels``), draws into the given ``ax`` / ``axes`` or into a new
+figure, and returns the :class:`~matplotlib.figure.Figure`.  New figures are
+built with :class:`matplotlib.figure.Figure`, not ``pyplot``: no GUI backend
+is needed, nothing is kept alive by pyplot's figure registry, and a script
+making many figures does not leak them (``save`` writes PNG through Agg).
+Pass axes from ``plt.subplots`` to draw into a figure you show yourself.
+
+Style (the same in every figure, so that a report reads consistently):
+
+* one colour per controller: ``pd``, ``ctc``, ``smc``, ``nsmctc`` have fixed
+  colours (:data:`COLORS`, matched on the label, case-insensitively, and on
+  the first word of it); other labels take the next colour of
+  :data:`PALETTE`; ``colors=`` overrides;
+* the reference is a black dashed line;
+* angles in degrees (``deg=False``: radians), SI otherwise, units in the axis
+  labels; one panel per joint, the joint number in the panel's title.
+
+>>> fig = plot_tracking([r_ctc, r_nsmctc], ["CTC", "NSMCTC"])
+>>> save(fig, "tracking.png")
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+COLORS = {
+    "pd": "#7f7f7f",      # grey
+    "ctc": "#1f77b4",     # blue
+    "smc": "#2ca02c",     # green
+    "nsmctc": "#d62728",  # red
+}
+PALETTE = ("#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22")
+REFERENCE = {"color": "black", "linestyle": "--", "linewidth": 1.2, "label": "reference"}
+LINEWIDTH = 1.4
+PANEL_SIZE = (7.0, 2.6)  # width, height [in] of one panel
+
+# units of the logged internals (``controllers.base.LOG_NAMES``), by stem
+INTERNAL_UNITS = {
+    "s": "rad/s", "kp": "1/s²", "kd": "1/s", "lam1": "1/s", "lam2": "-",
+    "tau_nn": "N m", "w": "-", "tau_sw": "N m",
+}
+
+
+# -- helpers --------------------------------------------------------------------------
+
+def _as_list(results, labels):
+    if not isinstance(results, (list, tuple)):
+        results = [results]
+    if labels is None:
+        labels = [_default_label(r) for r in results]
+    elif isinstance(labels, str):
+        labels = [labels]
+    labels = list(labels)
+    if len(labels) != len(results):
+        raise ValueError(f"labels: expected {len(results)} labels, got {len(labels)}")
+    return list(results), labels
+
+
+def _default_label(result) -> str:
+    ctrl = getattr(result, "controller", None)
+    return type(ctrl).__name__ if ctrl is not None else "run"
+
+
+def colors_for(labels: Sequence[str], colors: dict | Sequence | None = None) -> list[str]:
+    """The colour of each label: ``colors`` (dict by label or list), else the
+    controller's fixed colour, else the next colour of the palette."""
+    if colors is not None and not isinstance(colors, dict):
+        colors = list(colors)
+        if len(colors) != len(labels):
+            raise ValueError(f"colors: expected {len(labels)} colours, got {len(colors)}")
+        return colors
+    out, spare = [], iter(PALETTE * (len(labels) // len(PALETTE) + 1))
+    for lab in labels:
+        if colors and lab in colors:
+            out.append(colors[lab])
+            continue
+        key = str(lab).lower()
+        first = key.replace("-", " ").replace("_", " ").split()
+        if key in COLORS:
+            out.append(COLORS[key])
+        elif first and first[0] in COLORS:
+            out.append(COLORS[first[0]])
+        else:
+            out.append(next(spare))
+    return out
+
+
+def _panels(n: int, ax, title_fig: str | None = None) -> tuple[Figure, list[Axes]]:
+    """n vertically stacked axes (shared time axis), or the caller's."""
+    if ax is None:
+        fig = Figure(figsize=(PANEL_SIZE[0], PANEL_SIZE[1] * n + 0.4), layout="constrained")
+        axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0].tolist()
+        if title_fig:
+            fig.suptitle(title_fig)
+        return fig, axes
+    axes = list(np.ravel(ax)) if isinstance(ax, (list, tuple, np.ndarray)) else [ax]
+    if len(axes) != n:
+        raise ValueError(f"ax: expected {n} axes, got {len(axes)}")
+    return axes[0].figure, axes
+
+
+def _joints(joint) -> list[int]:
+    if joint is None:
+        return [1, 2]
+    if isinstance(joint, int) and not isinstance(joint, bool):
+        joint = [joint]
+    joint = list(joint)
+    for j in joint:
+        if j not in (1, 2):
+            raise ValueError(f"joint: expected 1 or 2 (or None for both), got {j!r}")
+    return joint
+
+
+def _finish(axes: list[Axes], ylabel: str, tlim, legend: bool = True) -> None:
+    for a in axes:
+        a.set_ylabel(ylabel)
+        a.grid(True, alpha=0.3)
+        if tlim is not None:
+            a.set_xlim(*tlim)
+    axes[-1].set_xlabel("time t [s]")
+    if legend:
+        handles, _ = axes[0].get_legend_handles_labels()
+        if handles:
+            axes[0].legend(loc="best", fontsize="small", framealpha=0.8)
+
+
+def _angle(deg: bool, rate: int = 0) -> tuple[float, str]:
+    unit = "deg" if deg else "rad"
+    suffix = ("", "/s", "/s²")[rate]
+    return (180.0 / math.pi if deg else 1.0), unit + suffix
+
+
+def _per_joint(results, labels, get, ref, *, joint, ax, ylabel, title, tlim, colors,
+               scale=1.0, mark_failure=True):
+    results, labels = _as_list(results, labels)
+    joints = _joints(joint)
+    fig, axes = _panels(len(joints), ax)
+    cols = colors_for(labels, colors)
+    for a, j in zip(axes, joints, strict=True):
+        if ref is not None and results:
+            r0 = results[0]
+            a.plot(r0.t, scale * ref(r0)[:, j - 1], **REFERENCE, zorder=3)
+        for r, lab, c in zip(results, labels, cols, strict=True):
+            a.plot(r.t, scale * get(r)[:, j - 1], color=c, lw=LINEWIDTH, label=lab)
+            if mark_failure and not getattr(r, "success", True) and r.t.size:
+                a.axvline(r.t[-1], color=c, lw=0.8, ls=":")
+        a.set_title(f"{title}, joint {j}")
+    _finish(axes, ylabel, tlim)
+    return fig
+
+
+# -- per-joint signals ----------------------------------------------------------------
+
+def plot_tracking(results, labels=None, *, joint=None, ax=None, deg=True, tlim=None,
+                  colors=None) -> Figure:
+    """Joint angle q against the reference q_d, one panel per joint.
+
+    ``joint``: 1, 2 or None (both); ``ax``: one axis per plotted joint.
+    """
+    k, unit = _angle(deg)
+    return _per_joint(results, labels, lambda r: r.q, lambda r: r.q_ref, joint=joint, ax=ax,
+                      ylabel=f"q [{unit}]", title="Position", tlim=tlim, colors=colors,
+                      scale=k)
+
+
+def plot_velocity(results, labels=None, *, joint=None, ax=None, deg=True, tlim=None,
+                  colors=None) -> Figure:
+    """Joint rate qd against the reference rate qd_d."""
+    k, unit = _angle(deg, 1)
+    return _per_joint(results, labels, lambda r: r.qd, lambda r: r.qd_ref, joint=joint, ax=ax,
+                      ylabel=f"q' [{unit}]", title="Velocity", tlim=tlim, colors=colors,
+                      scale=k)
+
+
+def plot_error(results, labels=None, *, joint=None, ax=None, deg=True, tlim=None,
+               colors=None) -> Figure:
+    """Tracking error e = q - q_d (paper eq. 4)."""
+    k, unit = _angle(deg)
+    fig = _per_joint(results, labels, lambda r: r.e, None, joint=joint, ax=ax,
+                     ylabel=f"e [{unit}]", title="Tracking error", tlim=tlim, colors=colors,
+                     scale=k)
+    for a in fig.axes:
+        a.axhline(0.0, **{**REFERENCE, "label": None, "linewidth": 0.8})
+    return fig
+
+
+def plot_error_rate(results, labels=None, *, joint=None, ax=None, deg=True, tlim=None,
+                    colors=None) -> Figure:
+    """Rate of the tracking error e' = qd - qd_d (paper eq. 5)."""
+    k, unit = _angle(deg, 1)
+    fig = _per_joint(results, labels, lambda r: r.ed, None, joint=joint, ax=ax,
+                     ylabel=f"e' [{unit}]", title="Tracking error rate", tlim=tlim,
+                     colors=colors, scale=k)
+    for a in fig.axes:
+        a.axhline(0.0, **{**REFERENCE, "label": None, "linewidth": 0.8})
+    return fig
+
+
+def plot_torque(results, labels=None, *, joint=None, ax=None, tlim=None,
+                colors=None) -> Figure:
+    """Applied joint torque tau [N m] (after the actuator)."""
+    return _per_joint(results, labels, lambda r: r.tau, None, joint=joint, ax=ax,
+                      ylabel="τ [N m]", title="Torque", tlim=tlim, colors=colors)
+
+
+# -- internals and Lyapunov -----------------------------------------------------------
+
+def _split_internal(name: str) -> tuple[str, int | None]:
+    """``kp1`` -> (``kp``, 1); ``lam1_2`` -> (``lam1``, 2); ``s1`` -> (``s``, 1)."""
+    if "_" in name and name.rsplit("_", 1)[1] in ("1", "2"):
+        stem, j = name.rsplit("_", 1)
+        return stem, int(j)
+    if name[-1:] in ("1", "2") and name[:-1] in INTERNAL_UNITS:
+        return name[:-1], int(name[-1])
+    return name, None
+
+
+def plot_internals(results, names: Sequence[str], labels=None, *, ax=None, tlim=None,
+                   colors=None) -> Figure:
+    """Logged controller quantities (``result.internals``), one panel per name.
+
+    ``names`` such as ``("kp1", "kp2", "kd1", "kd2")`` or
+    ``("lam1_1", "lam2_1")``; see ``controllers.base.LOG_NAMES``.  A quantity
+    a controller does not have (all NaN) draws nothing.
+    """
+    results, labels = _as_list(results, labels)
+    if isinstance(names, str):
+        names = [names]
+    names = list(names)
+    for r in results:
+        for n in names:
+            if n not in r.internals:
+                raise ValueError(f"names: {n!r} is not logged; expected one of "
+                                 f"{', '.join(r.internals)}")
+    fig, axes = _panels(len(names), ax)
+    cols = colors_for(labels, colors)
+    for a, n in zip(axes, names, strict=True):
+        stem, j = _split_internal(n)
+        for r, lab, c in zip(results, labels, cols, strict=True):
+            a.plot(r.t, r.internals[n], color=c, lw=LINEWIDTH, label=lab)
+        a.set_title(f"{stem}, joint {j}" if j else stem)
+        unit = INTERNAL_UNITS.get(stem)
+        a.set_ylabel(f"{stem} [{unit}]" if unit else stem)
+        a.grid(True, alpha=0.3)
+        if tlim is not None:
+            a.set_xlim(*tlim)
+    axes[-1].set_xlabel("time t [s]")
+    if len(results) > 1:
+        axes[0].legend(loc="best", fontsize="small", framealpha=0.8)
+    return fig
+
+
+def plot_lyapunov(results, labels=None, *, ax=None, tlim=None, colors=None,
+                  log=False) -> Figure:
+    """V = 1/2 s^T M s (paper eq. 62) and its rate V' (eq. 63), two panels.
+
+    ``log=True`` draws V on a logarithmic axis.
+    """
+    from spacearm.metrics import lyapunov
+
+    results, labels = _as_list(results, labels)
+    fig, axes = _panels(2, ax)
+    cols = colors_for(labels, colors)
+    for r, lab, c in zip(results, labels, cols, strict=True):
+        V, Vd = lyapunov(r)
+        axes[0].plot(r.t, V, color=c, lw=LINEWIDTH, label=lab)
+        axes[1].plot(r.t, Vd, color=c, lw=LINEWIDTH, label=lab)
+    axes[1].axhline(0.0, **{**REFERENCE, "label": None, "linewidth": 0.8})
+    axes[0].set_title("Lyapunov function V = ½ sᵀ M s")
+    axes[1].set_title("Its rate V'")
+    if log:
+        axes[0].set_yscale("log")
+    for a, unit in zip(axes, ("V [J]", "V' [W]"), strict=True):
+        a.set_ylabel(unit)
+        a.grid(True, alpha=0.3)
+        if tlim is not None:
+            a.set_xlim(*tlim)
+    axes[-1].set_xlabel("time t [s]")
+    if len(results) > 1:
+        axes[0].legend(loc="best", fontsize="small", framealpha=0.8)
+    return fig
+
+
+# -- output ---------------------------------------------------------------------------
+
+def save(fig: Figure, path: str | Path, *, dpi: int = 110) -> Path:
+    """Write ``fig`` (format from the suffix, PNG by default) and close it."""
+    path = Path(path)
+    if not path.suffix:
+        path = path.with_suffix(".png")
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    if "matplotlib.pyplot" in sys.modules:  # a pyplot figure: drop it from the registry
+        sys.modules["matplotlib.pyplot"].close(fig)
+    return path
+
+
+__all__ = ["COLORS", "PALETTE", "colors_for", "plot_error", "plot_error_rate",
+           "plot_internals", "plot_lyapunov", "plot_torque", "plot_tracking", "plot_velocity",
+           "save"]
