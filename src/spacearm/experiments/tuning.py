@@ -1,0 +1,153 @@
+"""Levenberg-Marquardt tuning of NSMCTC's initial gains and network (section 4).
+
+The paper trains its network offline with Levenberg-Marquardt "to minimise
+the error between the network's predictions and the desired position".  Here
+the decision vector is NSMCTC's *initial* state: the gains Kp, Kd, the
+sliding-layer weights Lambda1, Lambda2 (in log scale, so they stay positive)
+and the 20 output weights of the network; the residuals are the tracking
+errors e = q - q_d of a closed-loop run on a training trajectory, every
+``stride``-th sample, both joints.  SciPy's ``least_squares(method="lm")``
+(MINPACK) minimises their sum of squares; its Jacobian is computed by forward
+differences, all columns in one ``simulate_batch`` call (the kernel runs them
+in parallel).  The online adaptation of eq. (42)-(61) then starts from the
+tuned values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from spacearm.controllers.nsmctc import N_HIDDEN, NSMCTC
+from spacearm.scenarios import Scenario
+from spacearm.simulation import simulate_batch
+from spacearm.validation import SpacearmError
+
+_GAINS = ("kp", "kd", "lam1", "lam2")
+
+
+def _boxes(c: NSMCTC) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.repeat([getattr(c, f"{n}_box")[0] for n in _GAINS], 2)
+    hi = np.repeat([getattr(c, f"{n}_box")[1] for n in _GAINS], 2)
+    return lo, hi
+
+
+def _pack(c: NSMCTC) -> np.ndarray:
+    lo, hi = _boxes(c)
+    g = np.concatenate([getattr(c, n) for n in _GAINS])
+    u = np.clip((g - lo) / (hi - lo), 1e-6, 1 - 1e-6)
+    w = np.clip(np.asarray(c.w0) / c.w_max, -1 + 1e-6, 1 - 1e-6)
+    return np.concatenate([np.log(u / (1 - u)), np.arctanh(w)])
+
+
+def _unpack(c: NSMCTC, z: np.ndarray) -> NSMCTC:
+    lo, hi = _boxes(c)
+    g = lo + (hi - lo) / (1.0 + np.exp(-np.clip(z[:8], -30.0, 30.0)))
+    w = c.w_max * np.tanh(z[8:])
+    return dataclasses.replace(
+        c, kp=tuple(g[0:2]), kd=tuple(g[2:4]), lam1=tuple(g[4:6]), lam2=tuple(g[6:8]),
+        w0=tuple(w))
+
+
+@dataclass
+class TuneResult:
+    controller: NSMCTC
+    cost_before: float
+    cost_after: float
+    rmse_train_before: list[float]
+    rmse_train_after: list[float]
+    rmse_test_before: list[float]
+    rmse_test_after: list[float]
+    nfev: int
+    message: str
+
+
+def _errors(sc: Scenario, ctrls: list[NSMCTC], trajectory: str, t_final: float,
+            stride: int) -> np.ndarray:
+    """(n_ctrl, n_residuals) tracking errors; a failed run gives large residuals."""
+    ref = sc.reference(trajectory)
+    results = simulate_batch(sc.plant, ctrls, ref, t_final, sc.dt, disturbance=sc.disturbance,
+                             sensor=sc.sensor, actuator=sc.actuator, limits=sc.limits,
+                             bound=sc.bound, x0=sc.initial_state(ref))
+    n = int(math.floor(t_final / sc.sample_time + 1e-9)) + 1
+    idx = np.arange(0, n, stride)
+    out = np.full((len(ctrls), 2 * idx.size), 10.0)  # 10 rad: a failed run is far off
+    for i, r in enumerate(results):
+        if r.success:
+            out[i] = r.e[idx].ravel()
+    return out
+
+
+def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
+                t_final: float | None = None, stride: int = 10, max_nfev: int = 40,
+                diff_step: float = 1e-3) -> TuneResult:
+    """Fit NSMCTC's initial gains and network weights by Levenberg-Marquardt.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The plant, disturbance and NSMCTC table to start from.
+    train, test : str
+        Training and held-out trajectories (``sine``, ``poly``).
+    t_final : float, optional
+        Duration of each run [s] (default: the scenario's, at most 10 s).
+    stride : int
+        Every ``stride``-th sample of e is a residual.
+    max_nfev : int
+        Budget of residual evaluations (each Jacobian counts once).
+    """
+    if train == test:
+        raise SpacearmError("--test: expected a trajectory other than the training one")
+    t_final = min(sc.t_final, 10.0) if t_final is None else t_final
+    c0 = sc.controller("nsmctc")
+    z0 = _pack(c0)
+    h = diff_step
+
+    def fun(z):
+        return _errors(sc, [_unpack(c0, z)], train, t_final, stride)[0]
+
+    def jac(z):
+        steps = h * np.maximum(1.0, np.abs(z))
+        zs = [z] + [z + np.eye(z.size)[j] * steps[j] for j in range(z.size)]
+        E = _errors(sc, [_unpack(c0, zz) for zz in zs], train, t_final, stride)
+        return ((E[1:] - E[0]) / steps[:, None]).T
+
+    r0 = fun(z0)
+    sol = least_squares(fun, z0, jac=jac, method="lm", max_nfev=max_nfev, x_scale="jac")
+    tuned = _unpack(c0, sol.x)
+
+    def rmse(c, traj):
+        e = _errors(sc, [c], traj, t_final, 1)[0].reshape(-1, 2)
+        return np.sqrt(np.mean(e**2, axis=0)).tolist()
+
+    return TuneResult(
+        controller=tuned, cost_before=0.5 * float(r0 @ r0),
+        cost_after=0.5 * float(sol.fun @ sol.fun),
+        rmse_train_before=rmse(c0, train), rmse_train_after=rmse(tuned, train),
+        rmse_test_before=rmse(c0, test), rmse_test_after=rmse(tuned, test),
+        nfev=int(sol.nfev), message=str(sol.message))
+
+
+def tuned_document(sc: Scenario, tuned: NSMCTC) -> dict:
+    """The scenario's document with NSMCTC's table replaced by the tuned values."""
+    doc = {k: (dict(v) if isinstance(v, dict) else v) for k, v in sc.doc.items()}
+    doc["controllers"] = {k: dict(v) for k, v in sc.doc["controllers"].items()}
+    table = doc["controllers"]["nsmctc"]
+    for name in ("kp", "kd", "lam1", "lam2"):
+        table[name] = [float(v) for v in getattr(tuned, name)]
+    table["w0"] = [float(v) for v in tuned.w0]
+    doc["scenario"] = dict(doc["scenario"], name=f"{sc.name}-tuned",
+                           description=f"{sc.doc['scenario']['description']} "
+                                       "(NSMCTC initial gains and network tuned by "
+                                       "Levenberg-Marquardt)")
+    # write back only what the file can hold: drop defaults that are None
+    for sec in doc.values():
+        if isinstance(sec, dict):
+            for k in [k for k, v in sec.items() if v is None]:
+                del sec[k]
+    assert len(tuned.w0) == 2 * N_HIDDEN
+    return doc
