@@ -78,6 +78,9 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
     },
     "plant": {  # the true plant, relative to the nominal arm
         "model": Field("str", "fixed", choices=("fixed", "free-floating")),
+        # the controllers' model of a free-floating plant: its generalized
+        # inertia matrix, or the fixed-base arm (base recoil ignored)
+        "controller_model": Field("str", "gim", choices=("gim", "fixed")),
         "mass_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
         "inertia_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
     },
@@ -241,7 +244,9 @@ def build_scenario(raw: dict, source: str) -> Scenario:
         else:
             bp = BaseParams(m=base["m"], I=base["I"], mount=base["mount"])
             plant_model = FreeFloatingArm(dataclasses.replace(true_arm, g=0.0), bp)
-            model = FreeFloatingArm(dataclasses.replace(nominal, g=0.0), bp)
+            nominal0 = dataclasses.replace(nominal, g=0.0)
+            model = (FreeFloatingArm(nominal0, bp) if plant["controller_model"] == "gim"
+                     else FixedBaseArm(nominal0))
         dist = SineDisturbance(**doc["disturbance"])
         sensor = Sensor(**doc["sensor"])
         actuator = Actuator(**doc["actuator"])
@@ -252,7 +257,7 @@ def build_scenario(raw: dict, source: str) -> Scenario:
         raise
     except SpacearmError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
-    if round(sc["sample_time"] / sc["dt"]) * sc["dt"] - sc["sample_time"] > 1e-12:
+    if abs(round(sc["sample_time"] / sc["dt"]) * sc["dt"] - sc["sample_time"]) > 1e-12:
         raise ScenarioError(f"{source}: [scenario] sample_time: expected a whole multiple "
                             f"of dt = {sc['dt']:g}, got {sc['sample_time']:g}")
     scenario = Scenario(
@@ -293,7 +298,7 @@ def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc"
               limits=sc.limits, bound=sc.bound, log_every=sc.log_every,
               x0=sc.initial_state(ref))
     kw.update(options)
-    return simulate(sc.plant, ctrl, ref, t_final or sc.t_final, sc.dt, **kw)
+    return simulate(sc.plant, ctrl, ref, sc.t_final if t_final is None else t_final, sc.dt, **kw)
 
 
 __all__ = ["SCENARIOS", "TRACKING_SCHEMA", "Field", "Scenario", "ScenarioError",
