@@ -92,6 +92,16 @@ def _broadcast(name: str, value, n: int, default):
     return [value] * n
 
 
+def _per_run_vectors(name: str, value, n: int) -> list:
+    """A vector for all runs (1-D array, tuple or list of numbers) or one per run
+    (2-D array, list of vectors)."""
+    if isinstance(value, np.ndarray):
+        return _broadcast(name, value if value.ndim == 1 else list(value), n, None)
+    if isinstance(value, list) and all(np.ndim(v) == 0 for v in value):
+        return [value] * n
+    return _broadcast(name, value, n, None)
+
+
 def _message(status: int, t_fail: float, joint: int, limits: JointLimits, bound: float) -> str:
     if status == kernel.STATUS_OK:
         return "completed"
@@ -181,8 +191,7 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
         x0s = [p.zero_momentum_state(qr[0], qdr[0]) if hasattr(p, "zero_momentum_state")
                else p.initial_state(qr[0], qdr[0]) for p in plants]
     else:
-        x0s = _broadcast("x0", x0 if not isinstance(x0, np.ndarray) or x0.ndim == 1
-                         else list(x0), n, None)
+        x0s = _per_run_vectors("x0", x0, n)
     X0 = np.zeros((n, nx))
     for b, x in enumerate(x0s):
         a = np.asarray(x, dtype=float)
@@ -210,9 +219,7 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     if controller_state is None:
         CS = np.stack([c.initial_state() for c in ctrls])
     else:
-        states = _broadcast("controller_state", controller_state if not isinstance(
-            controller_state, np.ndarray) or controller_state.ndim == 1
-            else list(controller_state), n, None)
+        states = _per_run_vectors("controller_state", controller_state, n)
         CS = np.stack([np.asarray(s, float) for s in states])
         if CS.shape[1] != ctrls[0].initial_state().size:
             raise SpacearmError("controller_state: wrong size for this controller")
