@@ -455,7 +455,7 @@ def test_free_floating_plant_runs_and_controller_sees_only_joints():
     # the plant's state against DOP853 on the free-floating dynamics, held torque
     for k in (0, 20, 60):
         tau = r.tau[k]
-        sol = solve_ivp(lambda t, x: np.concatenate(
+        sol = solve_ivp(lambda t, x, tau=tau: np.concatenate(
             [x[5:], plant.forward_dynamics(x[:5], x[5:], tau)]),
             (r.t[k], r.t[k] + ctrl.sample_time), r.x[k], method="DOP853", **TOL)
         np.testing.assert_allclose(r.x[k + 1], sol.y[:, -1], rtol=0, atol=1e-10)

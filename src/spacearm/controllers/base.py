@@ -27,8 +27,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from spacearm._jit import jit
 
+from spacearm._jit import jit
 from spacearm.validation import SpacearmError, check_pair, check_positive
 
 CTRL_PD = 0

@@ -12,8 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from spacearm._jit import jit
 
+from spacearm._jit import jit
 from spacearm.controllers.base import CTRL_CTC, Controller, gains
 from spacearm.models.compiled import CTRL_WORK, joint_model_terms
 

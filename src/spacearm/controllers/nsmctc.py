@@ -37,8 +37,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from spacearm._jit import jit
 
+from spacearm._jit import jit
 from spacearm.controllers.base import CTRL_NSMCTC, Controller, gains
 from spacearm.models.compiled import CTRL_WORK, joint_model_terms
 from spacearm.validation import SpacearmError, check_nonnegative, check_pair, check_positive

@@ -15,8 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from spacearm._jit import jit
 
+from spacearm._jit import jit
 from spacearm.controllers.base import (
     CTRL_SMC,
     Controller,

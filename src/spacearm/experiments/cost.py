@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import platform
 import time
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from spacearm.scenarios import Scenario, run
 from spacearm.simulation.kernel import controller_step
 
 
-@lru_cache(maxsize=None)
+@cache
 def _step_loop(CTRL: int, MODEL: int):
     @jit
     def loop(cp, cs, mp, Y, R, reps):

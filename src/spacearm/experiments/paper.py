@@ -209,7 +209,8 @@ def _claims(runs, cost: dict | None) -> list[tuple[str, str, str, str, str]]:
     share = ly["Vdot_nonpositive_share"]
     rows.append(("V' = -7.957e-6 < 0: stability", "sec. 4", "-7.957e-6",
                  f"V' at the end {fmt(ly['Vdot_end'])}, mean {fmt(ly['Vdot_mean'])}; V' <= 0 on "
-                 f"{100 * share:.0f} % of samples (uncertain: {100 * ly_u['Vdot_nonpositive_share']:.0f}"
+                 f"{100 * share:.0f} % of samples (uncertain: "
+                 f"{100 * ly_u['Vdot_nonpositive_share']:.0f}"
                  f" %); V stays below {fmt(ly['V_max'])}: bounded, not monotone",
                  "partly"))
     sgn = M("paper", "SMC (sign)")
@@ -253,7 +254,8 @@ def _claims(runs, cost: dict | None) -> list[tuple[str, str, str, str, str]]:
         rows.append(("Low computational cost", "sec. 4.1, 5", "qualitative",
                      f"controller cost per step (compiled, this machine): PD {c['pd']:.0f} ns, "
                      f"CTC {c['ctc']:.0f} ns, SMC {c['smc']:.0f} ns, NSMCTC {c['nsmctc']:.0f} ns "
-                     f"({c['nsmctc'] / max(c['ctc'], 1e-9):.1f}x CTC); a 1 kHz loop leaves 1e6 ns per step",
+                     f"({c['nsmctc'] / max(c['ctc'], 1e-9):.1f}x CTC); a 1 kHz loop leaves "
+                     "1e6 ns per step",
                      "agrees" if c["nsmctc"] < 20_000 else "differs"))
     return rows
 

@@ -18,8 +18,8 @@ and two joint-space models a controller can hold of the plant:
 from __future__ import annotations
 
 import numpy as np
-from spacearm._jit import jit
 
+from spacearm._jit import jit
 from spacearm.models import _generated as gen
 
 PLANT_FIXED = 0

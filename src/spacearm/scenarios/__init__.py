@@ -160,7 +160,8 @@ class Scenario:
         rad = np.radians
         if name == "sine":
             s = t["sine"]
-            return Sine(offset=tuple(rad(s["offset_deg"])), amplitude=tuple(rad(s["amplitude_deg"])),
+            return Sine(offset=tuple(rad(s["offset_deg"])),
+                        amplitude=tuple(rad(s["amplitude_deg"])),
                         period=s["period"], phase=s["phase"])
         if name == "poly":
             p = t["poly"]

@@ -19,17 +19,15 @@ Per control sample k (t_k = t0 + k Ts, Ts = n_sub dt):
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
 import hashlib
-from functools import lru_cache
+import math
+from functools import cache
 from pathlib import Path
 
+import numpy as np
 from numba import prange
 
 from spacearm._jit import jit
-
 from spacearm.controllers.base import CTRL_CTC, CTRL_PD, CTRL_SMC, LOG_SIZE
 from spacearm.controllers.ctc import ctc_step
 from spacearm.controllers.nsmctc import nsmctc_step
@@ -275,7 +273,7 @@ def _make_kernels(PLANT, CTRL, MODEL, VERSION):
     return run_one, run_serial, run_batch
 
 
-@lru_cache(maxsize=None)
+@cache
 def kernels(plant: int, ctrl: int, model: int):
     """(run_one, run_serial, run_batch) for one combination of codes."""
     return _make_kernels(plant, ctrl, model, _VERSION)
