@@ -110,3 +110,20 @@ class Controller:
 def gains(name: str, value, *, positive: bool = False) -> tuple[float, float]:
     """Validate a per-joint gain pair (scalars broadcast); >= 0 by default."""
     return check_pair(name, value, positive=positive, nonnegative=not positive)
+
+
+@dataclass(frozen=True)
+class PDGains(Controller):
+    """A controller whose parameters are a proportional and a derivative gain
+    per joint (PD, CTC): shared validation and packing."""
+
+    kp: tuple[float, float] = (100.0, 100.0)
+    kd: tuple[float, float] = (20.0, 20.0)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "kp", gains("kp", self.kp))
+        object.__setattr__(self, "kd", gains("kd", self.kd))
+
+    def params_vector(self) -> np.ndarray:
+        return np.array([*self.kp, *self.kd])

@@ -11,15 +11,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from spacearm._jit import jit
-from spacearm.controllers.base import CTRL_CTC, Controller, gains
+from spacearm.controllers.base import CTRL_CTC, PDGains
 from spacearm.models.compiled import CTRL_WORK, joint_model_terms
 
 
 @dataclass(frozen=True)
-class CTC(Controller):
+class CTC(PDGains):
     """Computed torque control.
 
     Parameters
@@ -34,14 +32,6 @@ class CTC(Controller):
     kd: tuple[float, float] = (12.5, 12.5)
 
     code = CTRL_CTC
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        object.__setattr__(self, "kp", gains("kp", self.kp))
-        object.__setattr__(self, "kd", gains("kd", self.kd))
-
-    def params_vector(self) -> np.ndarray:
-        return np.array([*self.kp, *self.kd])
 
 
 @jit(inline="always")

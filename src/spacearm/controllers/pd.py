@@ -7,28 +7,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from spacearm._jit import jit
-from spacearm.controllers.base import CTRL_PD, Controller, gains
+from spacearm.controllers.base import CTRL_PD, PDGains
 
 
 @dataclass(frozen=True)
-class PD(Controller):
+class PD(PDGains):
     """PD control. ``kp`` [N m/rad], ``kd`` [N m s/rad], per joint."""
 
     kp: tuple[float, float] = (100.0, 100.0)
     kd: tuple[float, float] = (20.0, 20.0)
 
     code = CTRL_PD
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        object.__setattr__(self, "kp", gains("kp", self.kp))
-        object.__setattr__(self, "kd", gains("kd", self.kd))
-
-    def params_vector(self) -> np.ndarray:
-        return np.array([*self.kp, *self.kd])
 
 
 @jit(inline="always")
