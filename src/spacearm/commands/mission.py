@@ -1,11 +1,146 @@
-"""(being written)"""
+"""Fly the debris-capture mission: approach a tumbling object, grasp it, stow it.
 
-HELP = "(being written)"
+The scenario (the packaged "capture" or "capture-faults", or the path of a
+capture TOML file, [scenario] kind = "capture") gives the free-floating
+chaser, the debris (mass, inertia, spin, drift, grasp point on its rim), the
+capture time t_c, the stow pose, the faults (sensor noise and delay, loss of
+actuator effectiveness, a sweep of debris masses), the joint safe region and
+torque limits, and the controllers' gains.
+
+For each controller: the approach reference is planned once (end-effector
+path meeting the grasp point with matching velocity at t_c, turned into
+joint references through the generalized Jacobian, base recoil included;
+an unreachable target or a reference leaving the safe region is an error
+before anything is simulated); the free-floating chaser tracks it to t_c;
+the debris is attached (momentum conserved); the combined plant, whose
+debris the controllers do not know (they keep the GIM model of the chaser
+alone), is driven to the stow pose.  A joint leaving its safe region, or
+with on_limit = "fail" a torque at its limit, fails that controller's run,
+naming the time and the joint.
+
+Files written into --out (all at once, when everything is finished):
+
+  metrics.json    per controller: capture position/velocity error, impact
+                  (momentum before/after), base attitude excursion, RMSE and
+                  settling time after capture, peak torques, joint-limit
+                  margins; the plan; the mass sweep; runtimes (SI units,
+                  angles in degrees where the key says _deg)
+  report.html     self-contained report: comparison table, animation, plots,
+                  impact, sweep, the scenario as run, what is (not) modelled
+  capture.gif     animation of base, arm and debris (one controller)
+  joints.png errors.png capture.png torques.png base.png [sweep.png]
+  scenario.toml   the scenario as run (every key, defaults filled in)
+
+Exit status: 0 when every controller completed the mission; 1 when one of
+them failed (the files are still written; the reasons go to stderr); 2 on a
+bad option, scenario file or unplannable approach (one line on stderr,
+nothing written).
+
+Examples:
+  spacearm mission capture
+  spacearm mission capture --out results/capture --controller nsmctc
+  spacearm mission capture-faults --controller ctc,nsmctc
+  spacearm mission my-capture.toml
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from spacearm.validation import SpacearmError
+
+HELP = "fly the debris-capture mission (approach, grasp, stow); compare controllers"
+
+CONTROLLER_NAMES = ("pd", "ctc", "smc", "nsmctc")
+DEFAULT_CONTROLLERS = ("ctc", "smc", "nsmctc")
+DEFAULT_OUT = "results-mission"
 
 
-def add_arguments(parser) -> None:
-    pass
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "scenario", nargs="?", default="capture", metavar="SCENARIO",
+        help="packaged capture scenario (capture, capture-faults) or path of a capture TOML "
+             "file; default: %(default)s")
+    parser.add_argument(
+        "--controller", action="append", default=None, metavar="NAME[,NAME...]",
+        help="controller(s) to fly, repeatable or comma-separated: pd, ctc, smc, nsmctc; "
+             "default: ctc,smc,nsmctc")
+    parser.add_argument(
+        "--out", default=DEFAULT_OUT, metavar="DIR",
+        help="output directory, created if needed; existing files of the same names are "
+             "replaced, others are left alone; default: ./%(default)s")
+
+
+def _controllers(values) -> list[str]:
+    if not values:
+        return list(DEFAULT_CONTROLLERS)
+    names: list[str] = []
+    for v in values:
+        for name in (s.strip().lower() for s in v.split(",")):
+            if not name:
+                continue
+            if name not in CONTROLLER_NAMES:
+                raise SpacearmError(f"--controller: expected one of "
+                                    f"{', '.join(CONTROLLER_NAMES)}, got {name!r}")
+            if name not in names:
+                names.append(name)
+    if not names:
+        raise SpacearmError("--controller: expected at least one controller name")
+    return names
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())
 
 
 def run(args) -> int:
-    raise SystemExit("spacearm mission: not available yet")
+    t_start = time.perf_counter()
+    names = _controllers(args.controller)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise SpacearmError(f"--out: {out} exists and is not a directory")
+
+    from spacearm.mission import fly_all, load_capture
+
+    try:
+        sc = load_capture(args.scenario)
+    except SpacearmError as exc:
+        msg = _one_line(exc)
+        if msg.startswith("scenario: "):
+            msg = msg[len("scenario: "):]
+        raise SpacearmError(msg) from None
+
+    def say(line: str) -> None:
+        print(line, flush=True)
+
+    say(f"{sc.name}: {', '.join(n.upper() for n in names)}; capture at t_c = "
+        f"{sc.t_capture:g} s, stow {sc.stow_duration:g} s + hold {sc.hold:g} s"
+        + (f", mass sweep {list(sc.mass_sweep)} kg" if sc.mass_sweep else ""))
+    mission = fly_all(sc, names, progress=say)
+
+    from spacearm.mission.figures import animate, save_plots
+    from spacearm.mission.report import write_report
+    from spacearm.output import staged_output, write_json
+
+    anim = sc.animation
+    who = anim["controller"] if anim["controller"] in mission.runs else names[0]
+    toml = sc.to_toml(f"Scenario {sc.name} as run by 'spacearm mission' (source: {sc.source})")
+    with staged_output(out) as stage:
+        t0 = time.perf_counter()
+        images = save_plots(mission, stage)
+        gif = animate(mission, who, stage / "capture.gif", frames=anim["frames"],
+                      px_per_m=anim["px_per_m"], fps=anim["fps"])
+        mission.runtime["figures"] = time.perf_counter() - t0
+        (stage / "scenario.toml").write_text(toml)
+        mission.runtime["total"] = time.perf_counter() - t_start
+        write_report(mission, stage / "report.html", images, gif, toml)
+        write_json(stage / "metrics.json", mission.metrics())
+        files = sorted(p.name for p in stage.iterdir())
+    say(f"wrote {', '.join(files)} to {out} ({time.perf_counter() - t_start:.1f} s)")
+    failed = [r for r in mission.runs.values() if not r.success]
+    for r in failed:
+        sys.stderr.write(f"spacearm mission: {r.name}: {r.message}\n")
+    return 1 if failed else 0

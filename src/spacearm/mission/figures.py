@@ -1,0 +1,306 @@
+"""Figures of the capture mission: the animation and the plots.
+
+Built on :class:`matplotlib.figure.Figure` (no pyplot, no GUI), in the style
+of :mod:`spacearm.plots` (one colour per controller, the reference black and
+dashed, angles in degrees).  The capture instant is a vertical grey line.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Polygon
+
+from spacearm import plots
+from spacearm.mission.run import ControllerRun, Mission
+
+DEG = 180.0 / math.pi
+CAPTURE_LINE = {"color": "0.45", "linestyle": ":", "linewidth": 1.2}
+
+
+def _label(name: str) -> str:
+    return name.upper()
+
+
+def _colors(names) -> list[str]:
+    return plots.colors_for([n for n in names])
+
+
+def _panels(n: int, title: str | None = None) -> tuple[Figure, list]:
+    fig = Figure(figsize=(plots.PANEL_SIZE[0], plots.PANEL_SIZE[1] * n + 0.4),
+                 layout="constrained")
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0].tolist()
+    if title:
+        fig.suptitle(title)
+    return fig, axes
+
+
+def _finish(fig: Figure, axes, t_c: float, ylabels) -> Figure:
+    for a, yl in zip(axes, ylabels):
+        a.axvline(t_c, **CAPTURE_LINE)
+        a.set_ylabel(yl)
+        a.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time t [s]")
+    handles, _ = axes[0].get_legend_handles_labels()
+    if handles:
+        axes[0].legend(loc="best", fontsize="small", framealpha=0.8)
+    return fig
+
+
+def plot_joints(mission: Mission) -> Figure:
+    """Joint angles against the reference (approach, then stow)."""
+    fig, axes = _panels(2, "joint angles (capture at the dotted line)")
+    names = list(mission.runs)
+    for name, color in zip(names, _colors(names)):
+        s = mission.runs[name].series()
+        for j, a in enumerate(axes):
+            a.plot(s["t"], s["q"][:, j] * DEG, color=color, lw=plots.LINEWIDTH,
+                   label=_label(name))
+    s = mission.runs[names[0]].series()
+    for j, a in enumerate(axes):
+        a.plot(s["t"], s["q_ref"][:, j] * DEG, **plots.REFERENCE)
+        a.set_title(f"joint {j + 1}", fontsize="medium")
+    return _finish(fig, axes, mission.scenario.t_capture, ["q [deg]", "q [deg]"])
+
+
+def plot_errors(mission: Mission) -> Figure:
+    """Tracking error e = q - q_ref per joint."""
+    fig, axes = _panels(2, "tracking error e = q - q_ref")
+    names = list(mission.runs)
+    for name, color in zip(names, _colors(names)):
+        s = mission.runs[name].series()
+        e = s["q"] - s["q_ref"]
+        for j, a in enumerate(axes):
+            a.plot(s["t"], e[:, j] * DEG, color=color, lw=plots.LINEWIDTH, label=_label(name))
+            a.set_title(f"joint {j + 1}", fontsize="medium")
+    return _finish(fig, axes, mission.scenario.t_capture, ["e [deg]", "e [deg]"])
+
+
+def _ee_track(mission: Mission, run: ControllerRun, stride: int):
+    r = run.approach
+    idx = np.unique(np.r_[np.arange(0, r.t.size, stride), r.t.size - 1])
+    plant = mission.scenario.plant
+    deb = mission.scenario.debris
+    t = r.t[idx]
+    pos = np.array([plant.end_effector(x[:5]) for x in r.x[idx]])
+    vel = np.array([plant.jacobian(x[:5]) @ x[5:] for x in r.x[idx]])
+    g, vg, _ = deb.grasp_point(t)
+    return t, pos, vel, g, vg
+
+
+def plot_capture(mission: Mission) -> Figure:
+    """End effector to grasp point during the approach: distance, relative speed."""
+    fig, axes = _panels(2, "approach: end effector vs grasp point")
+    names = list(mission.runs)
+    n = mission.runs[names[0]].approach.t.size
+    stride = max(1, n // 600)
+    for name, color in zip(names, _colors(names)):
+        t, pos, vel, g, vg = _ee_track(mission, mission.runs[name], stride)
+        axes[0].semilogy(t, np.maximum(np.linalg.norm(pos - g, axis=1), 1e-9), color=color,
+                         lw=plots.LINEWIDTH, label=_label(name))
+        axes[1].semilogy(t, np.maximum(np.linalg.norm(vel - vg, axis=1), 1e-9), color=color,
+                         lw=plots.LINEWIDTH, label=_label(name))
+    sc = mission.scenario
+    axes[0].axhline(sc.tol_pos, color="0.3", ls="--", lw=1, label="gripper tolerance")
+    axes[1].axhline(sc.tol_vel, color="0.3", ls="--", lw=1)
+    axes[0].axhline(0.01, color="0.6", ls="-.", lw=1, label="1 cm (1 cm/s)")
+    axes[1].axhline(0.01, color="0.6", ls="-.", lw=1)
+    return _finish(fig, axes, sc.t_capture, ["distance [m]", "relative speed [m/s]"])
+
+
+def plot_torques(mission: Mission) -> Figure:
+    """Applied torque per joint with the drive limits."""
+    fig, axes = _panels(2, "joint torques")
+    names = list(mission.runs)
+    for name, color in zip(names, _colors(names)):
+        s = mission.runs[name].series()
+        for j, a in enumerate(axes):
+            a.plot(s["t"], s["tau"][:, j], color=color, lw=plots.LINEWIDTH, label=_label(name))
+    for j, a in enumerate(axes):
+        lim = mission.scenario.actuator.tau_max[j]
+        if math.isfinite(lim):
+            a.axhline(lim, color="0.3", ls="--", lw=1, label="limit" if j == 0 else None)
+            a.axhline(-lim, color="0.3", ls="--", lw=1)
+            peak = max(np.abs(mission.runs[n].series()["tau"][:, j]).max() for n in names)
+            a.set_ylim(-1.15 * max(min(lim, 3 * peak), peak), 1.15 * max(min(lim, 3 * peak),
+                                                                        peak))
+        a.set_title(f"joint {j + 1}", fontsize="medium")
+    return _finish(fig, axes, mission.scenario.t_capture, ["tau [N m]", "tau [N m]"])
+
+
+def plot_base(mission: Mission) -> Figure:
+    """Base attitude and the debris' rotation rate relative to the base."""
+    fig, axes = _panels(2, "base attitude and the tumble relative to the chaser")
+    names = list(mission.runs)
+    spin = mission.scenario.debris.spin
+    for name, color in zip(names, _colors(names)):
+        run = mission.runs[name]
+        s = run.series()
+        axes[0].plot(s["t"], (s["x"][:, 2] - s["x"][0, 2]) * DEG, color=color,
+                     lw=plots.LINEWIDTH, label=_label(name))
+        r1 = run.approach
+        axes[1].plot(r1.t, (spin - r1.x[:, 7]) * DEG, color=color, lw=plots.LINEWIDTH,
+                     label=_label(name))
+        if run.stow is not None:
+            r2 = run.stow
+            axes[1].plot(r2.t, (r2.qd[:, 0] + r2.qd[:, 1]) * DEG, color=color,
+                         lw=plots.LINEWIDTH)
+            axes[0].plot(r2.t, r2.x[:, 7] * 0 + np.nan, color=color)
+    return _finish(fig, axes, mission.scenario.t_capture,
+                   ["base attitude [deg]", "debris rate rel. base [deg/s]"])
+
+
+def plot_sweep(mission: Mission) -> Figure | None:
+    """The debris-mass sweep: settling time, largest error, peak torque."""
+    sweeps = {n: r.sweep for n, r in mission.runs.items() if r.sweep}
+    if not sweeps:
+        return None
+    fig = Figure(figsize=(plots.PANEL_SIZE[0], 2.4 * 3 + 0.4), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
+    fig.suptitle("debris-mass sweep (stabilisation phase; hollow: failed)")
+    for (name, rows), color in zip(sweeps.items(), _colors(list(sweeps))):
+        m = np.array([r["debris_mass_kg"] for r in rows])
+        ok = np.array([r["success"] for r in rows])
+        st = np.array([np.nan if r["settling_time_overall_s"] is None
+                       else r["settling_time_overall_s"] for r in rows])
+        err = np.array([max(r["max_abs_error_deg"]) for r in rows])
+        tq = np.array([max(r["peak_torque_Nm"]) for r in rows])
+        for a, y in zip(axes, (st, err, tq)):
+            a.plot(m, y, color=color, lw=plots.LINEWIDTH, label=_label(name))
+            a.scatter(m[ok], y[ok], color=color, s=18, zorder=3)
+            a.scatter(m[~ok], y[~ok], facecolors="none", edgecolors=color, s=30, zorder=3)
+    for a, yl in zip(axes, ("settling time [s]", "max |e| [deg]", "peak |tau| [N m]")):
+        a.set_ylabel(yl)
+        a.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("debris mass [kg]")
+    axes[0].legend(loc="best", fontsize="small")
+    return fig
+
+
+def save_plots(mission: Mission, folder: Path, dpi: int = 90) -> list[Path]:
+    """Write every plot as PNG into ``folder``; returns the paths."""
+    out = []
+    for name, fn in (("joints", plot_joints), ("errors", plot_errors),
+                     ("capture", plot_capture), ("torques", plot_torques),
+                     ("base", plot_base), ("sweep", plot_sweep)):
+        fig = fn(mission)
+        if fig is not None:
+            out.append(plots.save(fig, Path(folder) / f"{name}.png", dpi=dpi))
+    return out
+
+
+# -- animation --------------------------------------------------------------------------
+
+def _scene(mission: Mission, run: ControllerRun, t_frames: np.ndarray):
+    """Per frame: base corners (4, 2), arm points (3, 2), debris centre (2,),
+    spoke end (2,), captured flag."""
+    sc = mission.scenario
+    s = run.series()
+    t = s["t"]
+    x = s["x"]
+    n1 = run.approach.t.size
+    plant0 = sc.plant
+    half = max(0.3, float(np.max(np.abs(sc.plant.base.mount))))
+    corners = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
+    arm = sc.plant.arm
+    frames = []
+    if run.impact is not None:
+        imp = run.impact
+        xm = imp.x_minus
+        a2_c = xm[2] + xm[3] + xm[4]
+        rel = float(sc.debris.angle_at(sc.t_capture)) - a2_c
+        point = (arm.l[1] + imp.payload.offset[0], imp.payload.offset[1])
+    for tf in t_frames:
+        after = run.stow is not None and tf > sc.t_capture + 1e-12
+        if after:
+            k = n1 + int(np.clip(np.searchsorted(t[n1:], tf), 0, t.size - n1 - 1))
+        else:
+            k = int(np.clip(np.searchsorted(t[:n1], tf), 0, n1 - 1))
+        xk = x[k]
+        th0 = xk[2]
+        R = np.array([[math.cos(th0), -math.sin(th0)], [math.sin(th0), math.cos(th0)]])
+        base = xk[:2] + corners @ R.T
+        sh = xk[:2] + R @ np.asarray(sc.plant.base.mount)
+        a1 = th0 + xk[3]
+        a2 = a1 + xk[4]
+        el = sh + arm.l[0] * np.array([math.cos(a1), math.sin(a1)])
+        ee = el + arm.l[1] * np.array([math.cos(a2), math.sin(a2)])
+        if after:
+            c, _ = plant0.link2_point(xk[:5], point)
+            phi = a2 + rel
+        else:
+            c = sc.debris.centre_at(t[k])
+            phi = float(sc.debris.angle_at(t[k]))
+        spoke = c + sc.debris.radius * np.array([math.cos(phi), math.sin(phi)])
+        frames.append((t[k], base, np.array([sh, el, ee]), c, spoke, after))
+    return frames
+
+
+def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
+            px_per_m: float = 120.0, fps: float = 10.0) -> Path:
+    """GIF of base, arm and debris over the mission of controller ``name``."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    sc = mission.scenario
+    run = mission.runs[name]
+    s = run.series()
+    t_end = float(s["t"][-1])
+    t_frames = np.linspace(0.0, t_end, frames)
+    if run.impact is not None and t_end > sc.t_capture:
+        k = int(np.argmin(np.abs(t_frames - sc.t_capture)))
+        t_frames[k] = sc.t_capture          # one frame at the grasp itself
+    scene = _scene(mission, run, t_frames)
+    r = sc.debris.radius
+    pts = np.vstack([np.vstack([f[1], f[2], f[3] + r, f[3] - r]) for f in scene]
+                    + [mission.plan.ee_path])
+    lo = pts.min(axis=0) - 0.25
+    hi = pts.max(axis=0) + 0.25
+    size_px = (hi - lo) * px_per_m
+    dpi = 100
+    fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.axis("off")
+    color = plots.colors_for([name])[0]
+    # no anti-aliasing: a handful of flat colours keeps the GIF small
+    aa = {"antialiased": False}
+    ax.plot(*mission.plan.ee_path.T, color="0.6", lw=1, ls="--", **aa)
+    base = Polygon(scene[0][1], closed=True, fc="#c9d6e3", ec="#34495e", lw=1.5, **aa)
+    ax.add_patch(base)
+    (arm_line,) = ax.plot([], [], color=color, lw=3, solid_capstyle="round", **aa)
+    (joints,) = ax.plot([], [], "o", color="black", ms=4, **aa)
+    debris = Circle(scene[0][3], r, fc="#f0c27b", ec="#8a5a00", lw=1.5, **aa)
+    ax.add_patch(debris)
+    (spoke,) = ax.plot([], [], color="#8a5a00", lw=2, **aa)
+    (grasp,) = ax.plot([], [], "o", color="#8a5a00", ms=5, mfc="white", **aa)
+    com = mission.scenario.plant.center_of_mass(s["x"][0, :5])
+    ax.plot(*com, "+", color="0.4", ms=8, **aa)
+    text = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9,
+                   antialiased=False)
+
+    def draw(i):
+        tk, b, a, c, sp, after = scene[i]
+        base.set_xy(b)
+        arm_line.set_data(a[:, 0], a[:, 1])
+        joints.set_data(a[:2, 0], a[:2, 1])
+        debris.set_center(c)
+        spoke.set_data([c[0], sp[0]], [c[1], sp[1]])
+        grasp.set_data([sp[0]], [sp[1]])
+        phase = "captured, stowing" if after else ("approach" if tk < sc.t_capture - 1e-9
+                                                   else "grasp")
+        text.set_text(f"{_label(name)}  t = {tk:5.1f} s  {phase}")
+        return base, arm_line, joints, debris, spoke, grasp, text
+
+    anim = FuncAnimation(fig, draw, frames=len(scene), blit=False)
+    path = Path(path)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    return path
+
+
+__all__ = ["animate", "plot_base", "plot_capture", "plot_errors", "plot_joints",
+           "plot_sweep", "plot_torques", "save_plots"]

@@ -1,0 +1,300 @@
+"""The capture scenario: a TOML file, validated on load like the tracking ones.
+
+>>> sc = load_capture("capture")          # packaged, or a path to a .toml
+>>> plan = sc.plan()                      # checks reach and safety first
+>>> ctrl = sc.controller("nsmctc")
+
+Angles are in degrees in the file (keys ending ``_deg``; rates ``_deg_s``),
+everything else SI.  ``[scenario] kind = "capture"`` tells the capture
+scenarios apart from the tracking ones (each loader refuses the other kind).
+See ``docs/mission.md`` for every key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from spacearm.controllers import CONTROLLERS, Controller
+from spacearm.mission.debris import Debris
+from spacearm.mission.planning import ApproachPlan, plan_approach
+from spacearm.models import ArmParams, BaseParams, FreeFloatingArm
+from spacearm.scenarios import _controller_fields, load_document
+from spacearm.scenarios.schema import Field, ScenarioError, dump_toml, validate
+from spacearm.simulation import Actuator, JointLimits, Sensor
+from spacearm.trajectories import Quintic
+from spacearm.validation import SpacearmError
+
+INF = math.inf
+_POS = {"lo": 0.0, "lo_open": True}
+_NONNEG = {"lo": 0.0}
+
+# the controllers compared by default (the order of the report's table)
+COMPARED = ("ctc", "smc", "nsmctc")
+
+def _gain_fields(cls: type[Controller]) -> dict[str, Field]:
+    """The tracking scenarios' schema of a controller's table, plus its
+    optional numeric fields (default None, e.g. NSMCTC's ``slope_max``)."""
+    out = _controller_fields(cls)
+    for f in dataclasses.fields(cls):
+        if f.name not in out and f.name not in ("model", "sample_time") and f.default is None:
+            out[f.name] = Field("float", lo=0.0, lo_open=True)
+    return out
+
+
+CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
+    "scenario": {
+        "kind": Field("str", "capture", choices=("capture",)),
+        "name": Field("str"),
+        "description": Field("str", ""),
+        "dt": Field("float", 1e-3, **_POS, hi=0.1, doc="RK4 step [s]"),
+        "sample_time": Field("float", 1e-3, **_POS, hi=0.1, doc="control period [s]"),
+    },
+    "arm": {  # the chaser's links as its controllers know them
+        "m": Field("pair", (10.0, 10.0), **_POS),
+        "l": Field("pair", (1.0, 1.0), **_POS),
+        "lc": Field("pair", (0.5, 0.5)),
+        "I": Field("pair", (10.0 / 12.0, 10.0 / 12.0), **_NONNEG),
+    },
+    "plant": {  # the true links, relative to [arm]
+        "mass_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
+        "inertia_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
+    },
+    "base": {
+        "m": Field("float", 100.0, **_POS),
+        "I": Field("float", 20.0, **_POS),
+        "mount": Field("pair", (0.5, 0.0)),
+    },
+    "debris": {
+        "mass": Field("float", 10.0, **_POS, hi=1e5),
+        "mass_sweep": Field("floats", (), **_POS, hi=1e5),
+        "radius": Field("float", 0.3, **_POS, hi=100.0),
+        "inertia": Field("float", **_NONNEG),
+        "spin_deg_s": Field("float", 17.0, lo=-3600.0, hi=3600.0),
+        "centre": Field("floats", size=2),
+        "velocity": Field("floats", (0.0, 0.0), size=2),
+        "grasp_angle_deg": Field("float"),
+    },
+    "approach": {
+        "q0_deg": Field("pair", (-20.0, 120.0)),
+        "t_capture": Field("float", 9.0, **_POS, hi=3600.0),
+        "ik_gain": Field("float", 20.0, **_NONNEG, hi=1e4),
+        "min_sigma": Field("float", 0.05, **_POS),
+        "reach_margin": Field("float", 0.02, lo=0.0, hi=0.5),
+    },
+    "capture": {
+        "tol_pos": Field("float", 0.03, **_POS),
+        "tol_vel": Field("float", 0.05, **_POS),
+    },
+    "stow": {
+        "q_deg": Field("pair", (20.0, 100.0)),
+        "duration": Field("float", 10.0, **_POS, hi=3600.0),
+        "hold": Field("float", 6.0, **_NONNEG, hi=3600.0),
+    },
+    "sensor": {
+        "noise_q": Field("pair", (0.0, 0.0), **_NONNEG),
+        "noise_qd": Field("pair", (0.0, 0.0), **_NONNEG),
+        "delay": Field("int", 0, lo=0, hi=10000),
+        "seed": Field("int", 0, lo=0, hi=2**31 - 2),
+    },
+    "actuator": {
+        "effectiveness": Field("pair", (1.0, 1.0), lo=0.0, hi=1.0),
+        "tau_max": Field("pair", (INF, INF), **_POS, allow_inf=True),
+        "on_limit": Field("str", "fail", choices=("fail", "saturate")),
+    },
+    "limits": {
+        "lower_deg": Field("pair", (-170.0, -170.0), lo=-360.0, hi=360.0),
+        "upper_deg": Field("pair", (170.0, 170.0), lo=-360.0, hi=360.0),
+        "bound": Field("float", 1e6, **_POS),
+    },
+    "controllers": {name: _gain_fields(cls) for name, cls in CONTROLLERS.items()},
+    "metrics": {
+        "settle_band_deg": Field("float", 0.5, **_POS),
+        "settle_rate_deg_s": Field("float", 0.5, **_POS),
+    },
+    "animation": {
+        "controller": Field("str", "nsmctc", choices=tuple(CONTROLLERS)),
+        "frames": Field("int", 100, lo=2, hi=1000),
+        "px_per_m": Field("float", 120.0, lo=20.0, hi=1000.0),
+        "fps": Field("float", 10.0, lo=1.0, hi=50.0),
+    },
+}
+
+
+@dataclass
+class CaptureScenario:
+    """A loaded, validated capture scenario and the objects it builds."""
+
+    name: str
+    source: str
+    doc: dict
+    model: FreeFloatingArm          # the controllers' (and planner's) model
+    plant: FreeFloatingArm          # the true chaser
+    debris: Debris                  # the true debris
+    q0: np.ndarray                  # [rad]
+    t_capture: float
+    dt: float
+    sample_time: float
+    stow_q: np.ndarray              # [rad]
+    stow_duration: float
+    hold: float
+    sensor: Sensor
+    actuator: Actuator
+    on_limit: str
+    limits: JointLimits
+    bound: float
+    tol_pos: float
+    tol_vel: float
+    mass_sweep: tuple[float, ...]
+    metrics: dict = field(default_factory=dict)
+    animation: dict = field(default_factory=dict)
+
+    @property
+    def t_final(self) -> float:
+        return self.t_capture + self.stow_duration + self.hold
+
+    def controller(self, name: str, **overrides) -> Controller:
+        """The named controller with the scenario's gains, on the GIM model."""
+        if name not in CONTROLLERS:
+            raise SpacearmError(
+                f"controller: expected one of {', '.join(CONTROLLERS)}, got {name!r}")
+        params = dict(self.doc["controllers"][name])
+        params.update(overrides)
+        try:
+            return CONTROLLERS[name](model=self.model, sample_time=self.sample_time, **params)
+        except SpacearmError as exc:
+            raise ScenarioError(f"{self.source}: [controllers.{name}] {exc}") from None
+
+    def plan(self) -> ApproachPlan:
+        """The approach reference (raises before any simulation if unsafe)."""
+        a = self.doc["approach"]
+        return plan_approach(self.model, self.q0, self.debris, self.t_capture,
+                             self.sample_time, limits=self.limits,
+                             tau_max=self.actuator.tau_max, ik_gain=a["ik_gain"],
+                             min_sigma=a["min_sigma"], reach_margin=a["reach_margin"])
+
+    def stow_reference(self, q_capture) -> Quintic:
+        """Rest-to-rest quintic from the joints at capture to the stow pose,
+        then holding it."""
+        q_capture = tuple(float(v) for v in q_capture)
+        return Quintic(times=(self.t_capture, self.t_capture + self.stow_duration),
+                       waypoints=(q_capture, tuple(self.stow_q)))
+
+    def sensor_after_capture(self) -> Sensor:
+        """The same sensor, another noise stream for the second phase."""
+        return dataclasses.replace(self.sensor, seed=self.sensor.seed + 1)
+
+    def to_toml(self, header: str = "") -> str:
+        return dump_toml(self.doc, header)
+
+    def parameters(self) -> dict:
+        """The physical set-up, for the report."""
+        d = self.debris
+        return {
+            "arm": dataclasses.asdict(self.plant.arm),
+            "base": dataclasses.asdict(self.plant.base),
+            "debris": {"mass": d.mass, "radius": d.radius, "inertia": d.inertia,
+                       "spin_deg_s": math.degrees(d.spin), "centre_at_capture": d.centre,
+                       "velocity": d.velocity,
+                       "grasp_angle_deg": math.degrees(d.grasp_angle)},
+        }
+
+
+def load_capture(name_or_path: str | Path) -> CaptureScenario:
+    """Load and validate a capture scenario (packaged name or TOML path)."""
+    path, raw = load_document(name_or_path)
+    sc = raw.get("scenario")
+    kind = sc.get("kind") if isinstance(sc, dict) else None
+    if kind != "capture":
+        raise ScenarioError(
+            f"{path}: [scenario] kind is {kind!r}; 'spacearm mission' takes a capture "
+            "scenario (kind = \"capture\"); tracking scenarios go to 'spacearm simulate'")
+    return build_capture(raw, str(path))
+
+
+def build_capture(raw: dict, source: str) -> CaptureScenario:
+    """Validate a parsed capture document and build its objects."""
+    doc = validate(raw, CAPTURE_SCHEMA, source)
+    sc, arm, plant, base, deb = (doc[k] for k in ("scenario", "arm", "plant", "base", "debris"))
+    app, stow, act, lim = doc["approach"], doc["stow"], doc["actuator"], doc["limits"]
+    if "name" not in sc:
+        sc["name"] = Path(source).stem
+    if "centre" not in deb:
+        raise ScenarioError(f"{source}: [debris] centre: missing (the debris' centre of mass "
+                            "at the capture time, [x, y] in m)")
+    n = round(sc["sample_time"] / sc["dt"])
+    if n < 1 or abs(n * sc["dt"] - sc["sample_time"]) > 1e-9 * sc["sample_time"]:
+        raise ScenarioError(f"{source}: [scenario] sample_time: expected a whole multiple "
+                            f"of dt = {sc['dt']:g}, got {sc['sample_time']:g}")
+    for key, sect in (("t_capture", "approach"), ("duration", "stow")):
+        v = doc[sect][key]
+        k = round(v / sc["sample_time"])
+        if k < 2 or abs(k * sc["sample_time"] - v) > 1e-9 * max(v, 1.0):
+            raise ScenarioError(f"{source}: [{sect}] {key}: expected a whole number (>= 2) of "
+                                f"control periods of {sc['sample_time']:g} s, got {v:g}")
+    try:
+        nominal = ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"], I=arm["I"], g=0.0)
+        true_arm = dataclasses.replace(
+            nominal,
+            m=tuple(a * b for a, b in zip(nominal.m, plant["mass_scale"])),
+            I=tuple(a * b * c for a, b, c in zip(nominal.I, plant["mass_scale"],
+                                                  plant["inertia_scale"])))
+        bp = BaseParams(m=base["m"], I=base["I"], mount=base["mount"])
+    except SpacearmError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+    model = FreeFloatingArm(nominal, bp)
+    true_plant = FreeFloatingArm(true_arm, bp)
+    try:
+        sensor = Sensor(noise_q=doc["sensor"]["noise_q"], noise_qd=doc["sensor"]["noise_qd"],
+                        delay=doc["sensor"]["delay"], seed=doc["sensor"]["seed"])
+        actuator = Actuator(effectiveness=act["effectiveness"], tau_max=act["tau_max"])
+    except SpacearmError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+    lo, hi = lim["lower_deg"], lim["upper_deg"]
+    for j in range(2):
+        if not lo[j] < hi[j]:
+            raise ScenarioError(f"{source}: [limits] lower_deg[{j}]: expected below "
+                                f"upper_deg[{j}] = {hi[j]:g}, got {lo[j]:g}")
+    limits = JointLimits(lower=tuple(np.radians(lo)), upper=tuple(np.radians(hi)))
+    for key, q in (("[approach] q0_deg", app["q0_deg"]), ("[stow] q_deg", stow["q_deg"])):
+        for j in range(2):
+            if not lo[j] < q[j] < hi[j]:
+                raise ScenarioError(
+                    f"{source}: {key}[{j}]: expected inside the safe region of joint {j + 1} "
+                    f"({lo[j]:g}, {hi[j]:g}) deg, got {q[j]:g}")
+
+    # debris: given at the capture time; grasp point facing the shoulder by default
+    centre = np.asarray(deb["centre"], float)
+    t_c = app["t_capture"]
+    if "grasp_angle_deg" in deb:
+        grasp_angle = math.radians(deb["grasp_angle_deg"])
+    else:
+        shoulder = np.asarray(bp.mount)       # the base starts at the origin, th0 = 0
+        d = shoulder - centre
+        if np.linalg.norm(d) < 1e-9:
+            raise ScenarioError(f"{source}: [debris] centre: on the shoulder")
+        grasp_angle = math.atan2(d[1], d[0])
+    inertia = deb.get("inertia", Debris.disc_inertia(deb["mass"], deb["radius"]))
+    debris = Debris(mass=deb["mass"], radius=deb["radius"], inertia=inertia,
+                    spin=math.radians(deb["spin_deg_s"]), centre=tuple(centre),
+                    velocity=tuple(deb["velocity"]), grasp_angle=grasp_angle, t_capture=t_c)
+    scenario = CaptureScenario(
+        name=sc["name"], source=source, doc=doc, model=model, plant=true_plant, debris=debris,
+        q0=np.radians(app["q0_deg"]), t_capture=t_c, dt=sc["dt"],
+        sample_time=sc["sample_time"], stow_q=np.radians(stow["q_deg"]),
+        stow_duration=stow["duration"], hold=stow["hold"], sensor=sensor, actuator=actuator,
+        on_limit=act["on_limit"], limits=limits, bound=lim["bound"],
+        tol_pos=doc["capture"]["tol_pos"], tol_vel=doc["capture"]["tol_vel"],
+        mass_sweep=tuple(deb["mass_sweep"]), metrics=doc["metrics"],
+        animation=doc["animation"])
+    for name in CONTROLLERS:   # a bad gain fails at load, naming its table
+        scenario.controller(name)
+    return scenario
+
+
+__all__ = ["CAPTURE_SCHEMA", "COMPARED", "CaptureScenario", "build_capture", "load_capture"]
