@@ -163,8 +163,9 @@ def grasp(plant: FreeFloatingArm, state: np.ndarray, debris: Debris, t: float) -
               "angular": ang_a + debris.angular_momentum_about(t)}
     lin_c, ang_c = system_momentum(combined, x, xd_plus)
     after = {"linear": lin_c, "angular": ang_c}
-    e_before = plant.energy(x, xd) + 0.5 * debris.mass * float(p_lin @ p_lin) / debris.mass**2 \
-        + 0.5 * debris.inertia * debris.spin**2
+    v_d = np.asarray(debris.velocity)
+    e_before = (plant.energy(x, xd) + 0.5 * debris.mass * float(v_d @ v_d)
+                + 0.5 * debris.inertia * debris.spin**2)
     e_after = combined.energy(x, xd_plus)
     return Impact(plant=combined, payload=payload, x_minus=state.copy(),
                   x_plus=np.concatenate([x, xd_plus]),

@@ -148,7 +148,6 @@ def plot_base(mission: Mission) -> Figure:
             r2 = run.stow
             axes[1].plot(r2.t, (r2.qd[:, 0] + r2.qd[:, 1]) * DEG, color=color,
                          lw=plots.LINEWIDTH)
-            axes[0].plot(r2.t, r2.x[:, 7] * 0 + np.nan, color=color)
     return _finish(fig, axes, mission.scenario.t_capture,
                    ["base attitude [deg]", "debris rate rel. base [deg/s]"])
 

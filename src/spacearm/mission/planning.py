@@ -35,7 +35,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
 from scipy.interpolate import CubicHermiteSpline
 
 from spacearm.mission.debris import Debris

@@ -37,7 +37,6 @@ from spacearm.mission.planning import ApproachPlan
 from spacearm.mission.scenario import COMPARED, CaptureScenario
 from spacearm.simulation import SimResult, simulate, simulate_batch
 from spacearm.simulation import kernel as _kernel
-from spacearm.validation import SpacearmError
 
 
 @dataclass
