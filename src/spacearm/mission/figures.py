@@ -290,8 +290,11 @@ def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
         debris.set_center(c)
         spoke.set_data([c[0], sp[0]], [c[1], sp[1]])
         grasp.set_data([sp[0]], [sp[1]])
-        phase = "captured, stowing" if after else ("approach" if tk < sc.t_capture - 1e-9
-                                                   else "grasp")
+        if not after:
+            phase = "approach" if tk < sc.t_capture - 1e-9 else "grasp"
+        else:
+            phase = ("captured, stowing" if tk < sc.t_capture + sc.stow_duration - 1e-9
+                     else "captured, holding the stow pose")
         text.set_text(f"{_label(name)}  t = {tk:5.1f} s  {phase}")
         return base, arm_line, joints, debris, spoke, grasp, text
 

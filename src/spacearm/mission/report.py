@@ -41,6 +41,14 @@ against the debris disc, not the base or the arm); flexibility, friction, actuat
 dynamics; orbital mechanics (relative motion over tens of seconds is taken as free
 drift); the third dimension; estimation of the debris' motion (the planner knows it
 exactly); base attitude or position control.</li>
+<li><b>Reading the comparison.</b> Each controller flies with the gains of the
+scenario's <code>[controllers.*]</code> tables; they are not matched in stiffness, so
+compare the peak torques with the errors (a stiffer law tracks better and pushes
+harder). A capture miss with a correct joint tracking (small approach RMSE) is not the
+controller's: with a model error of the links the planner's zero-momentum base recoil
+differs from the true one, and perfectly tracked joint references put the end effector
+elsewhere; a joint-space controller cannot see it (a Cartesian servo on the grasp point
+would).</li>
 <li>The sensor delay buffer restarts at the capture (the second simulation is a new run
 continued from the first; the controller's own state carries over).</li>
 </ul>
@@ -72,7 +80,8 @@ def _table(head, rows) -> str:
 
 
 def comparison_rows(mission: Mission) -> tuple[list[str], list[list[str]]]:
-    head = ["controller", "result", "capture error [mm]", "capture speed error [mm/s]",
+    head = ["controller", "result", "approach RMSE q1 / q2 [deg]", "capture error [mm]",
+            "capture speed error [mm/s]",
             "base attitude excursion [deg]", "RMSE after capture q1 / q2 [deg]",
             "settling time after capture [s]", "peak torque j1 / j2 [N m]",
             "joint-limit margin j1 / j2 [deg]", "final debris rate rel. base [deg/s]",
@@ -86,6 +95,7 @@ def comparison_rows(mission: Mission) -> tuple[list[str], list[list[str]]]:
               f'<span class="fail">failed</span><br><small>{html.escape(run.message)}</small>')
         rows.append([
             f"<b>{name.upper()}</b>", ok,
+            _pair(m.get("approach_rmse_deg"), ".3g"),
             _f(cap.get("position_error_m"), ".3g", 1e3),
             _f(cap.get("velocity_error_m_s"), ".3g", 1e3),
             _f(m["base"]["attitude_excursion_deg"], ".2f"),
