@@ -23,7 +23,7 @@ import numpy as np
 from spacearm.controllers import CONTROLLERS, Controller
 from spacearm.mission.debris import Debris
 from spacearm.mission.planning import ApproachPlan, plan_approach
-from spacearm.models import ArmParams, BaseParams, FreeFloatingArm
+from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
 from spacearm.scenarios import _controller_fields, load_document
 from spacearm.scenarios.schema import Field, ScenarioError, dump_toml, validate
 from spacearm.simulation import Actuator, JointLimits, Sensor
@@ -62,6 +62,9 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
         "I": Field("pair", (10.0 / 12.0, 10.0 / 12.0), **_NONNEG),
     },
     "plant": {  # the true links, relative to [arm]
+        # the controllers' model: the generalized inertia matrix of the nominal
+        # chaser (H*, exact at zero momentum) or the fixed-base arm (recoil ignored)
+        "controller_model": Field("str", "gim", choices=("gim", "fixed")),
         "mass_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
         "inertia_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
     },
@@ -133,7 +136,7 @@ class CaptureScenario:
     name: str
     source: str
     doc: dict
-    model: FreeFloatingArm          # the controllers' (and planner's) model
+    model: FreeFloatingArm          # the nominal chaser (the planner's model)
     plant: FreeFloatingArm          # the true chaser
     debris: Debris                  # the true debris
     q0: np.ndarray                  # [rad]
@@ -153,20 +156,23 @@ class CaptureScenario:
     mass_sweep: tuple[float, ...]
     metrics: dict = field(default_factory=dict)
     animation: dict = field(default_factory=dict)
+    controller_model: object = None  # the controllers' model (default: ``model``, GIM)
 
     @property
     def t_final(self) -> float:
         return self.t_capture + self.stow_duration + self.hold
 
     def controller(self, name: str, **overrides) -> Controller:
-        """The named controller with the scenario's gains, on the GIM model."""
+        """The named controller with the scenario's gains, on the scenario's
+        controller model (the GIM of the nominal chaser by default)."""
         if name not in CONTROLLERS:
             raise SpacearmError(
                 f"controller: expected one of {', '.join(CONTROLLERS)}, got {name!r}")
         params = dict(self.doc["controllers"][name])
         params.update(overrides)
         try:
-            return CONTROLLERS[name](model=self.model, sample_time=self.sample_time, **params)
+            model = self.controller_model if self.controller_model is not None else self.model
+            return CONTROLLERS[name](model=model, sample_time=self.sample_time, **params)
         except SpacearmError as exc:
             raise ScenarioError(f"{self.source}: [controllers.{name}] {exc}") from None
 
@@ -249,6 +255,7 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
         raise ScenarioError(f"{source}: {exc}") from None
     model = FreeFloatingArm(nominal, bp)
     true_plant = FreeFloatingArm(true_arm, bp)
+    ctrl_model = model if plant["controller_model"] == "gim" else FixedBaseArm(nominal)
     try:
         sensor = Sensor(noise_q=doc["sensor"]["noise_q"], noise_qd=doc["sensor"]["noise_qd"],
                         delay=doc["sensor"]["delay"], seed=doc["sensor"]["seed"])
@@ -291,7 +298,7 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
         on_limit=act["on_limit"], limits=limits, bound=lim["bound"],
         tol_pos=doc["capture"]["tol_pos"], tol_vel=doc["capture"]["tol_vel"],
         mass_sweep=tuple(deb["mass_sweep"]), metrics=doc["metrics"],
-        animation=doc["animation"])
+        animation=doc["animation"], controller_model=ctrl_model)
     for name in CONTROLLERS:   # a bad gain fails at load, naming its table
         scenario.controller(name)
     return scenario
