@@ -142,6 +142,100 @@ def source_version() -> int:
     return int(h.hexdigest()[:15], 16)
 
 
+@jit(inline="always")
+def _run_one(PLANT, CTRL, MODEL, pp, x0, dist, act, meas, lim, cp, cs, mp, ref, t0, n_sub,
+             dt, stride, x_log, tau_log, c_log):
+    """One closed-loop run; fills the logs, returns (status, n_logged, joint, k).
+
+    ``PLANT``, ``CTRL``, ``MODEL`` are always compile-time constants here: the
+    function is inlined into the kernels of :func:`_make_kernels`, whose
+    closure holds them, so the branches of other plants and controllers fold
+    away.
+
+    ``cs`` (the controller state) is updated in place; ``ref`` is (N+1, 6),
+    the reference at every control sample; ``k`` is the sample whose
+    control period ended in a failure.
+    """
+    n = x0.shape[0]
+    j0 = joint_offset(PLANT)
+    nq = n // 2
+    x = x0.copy()
+    work = make_work()
+    acc = np.zeros(5)
+    k1 = np.zeros(n)
+    k2 = np.zeros(n)
+    k3 = np.zeros(n)
+    k4 = np.zeros(n)
+    tmp = np.zeros(n)
+    M = np.zeros((2, 2))
+    C = np.zeros((2, 2))
+    G = np.zeros(2)
+    tau = np.zeros(2)
+    tau_app = np.zeros(2)
+    log = np.zeros(LOG_SIZE)
+    y = np.zeros(4)
+    delay = int(meas[4])
+    ybuf = np.zeros((delay + 1, 4))
+    noisy = meas[0] > 0.0 or meas[1] > 0.0 or meas[2] > 0.0 or meas[3] > 0.0
+    if noisy:
+        np.random.seed(int(meas[5]))
+    Ts = n_sub * dt
+    n_samples = ref.shape[0]
+    n_logged = 0
+    for k in range(n_samples):
+        t = t0 + k * Ts
+        # 1. measurement (noise, then delay)
+        slot = k % (delay + 1)
+        for i in range(2):
+            ybuf[slot, i] = x[j0 + i]
+            ybuf[slot, 2 + i] = x[nq + j0 + i]
+        if noisy:
+            for i in range(4):
+                if meas[i] > 0.0:
+                    ybuf[slot, i] += meas[i] * np.random.standard_normal()
+        src = (k - delay) % (delay + 1) if k >= delay else 0
+        for i in range(4):
+            y[i] = ybuf[src, i]
+        # 2. control law (updates cs in place, once per sample)
+        for i in range(LOG_SIZE):
+            log[i] = np.nan
+        controller_step(CTRL, cp, cs, MODEL, mp, t, y, ref[k], work, M, C, G, tau, log)
+        # 3. actuator: loss of effectiveness, then saturation
+        for i in range(2):
+            u = act[i] * tau[i]
+            lim_i = act[2 + i]
+            tau_app[i] = min(max(u, -lim_i), lim_i)
+        # a non-finite torque fails at t_k, before it is logged (the period
+        # that ended in the failure is k - 1)
+        if not (math.isfinite(tau_app[0]) and math.isfinite(tau_app[1])):
+            return STATUS_NONFINITE, n_logged, -1, k - 1
+        if k % stride == 0:
+            row = k // stride
+            for i in range(n):
+                x_log[row, i] = x[i]
+            tau_log[row, 0] = tau_app[0]
+            tau_log[row, 1] = tau_app[1]
+            for i in range(LOG_SIZE):
+                c_log[row, i] = log[i]
+            n_logged = row + 1
+        if k == n_samples - 1:
+            break
+        # 4. plant over one control period (zero-order hold on tau)
+        for j in range(n_sub):
+            rk4_step(PLANT, pp, x, t + j * dt, dt, tau_app, dist, work, acc,
+                     k1, k2, k3, k4, tmp)
+        for i in range(n):
+            if not math.isfinite(x[i]):
+                return STATUS_NONFINITE, n_logged, -1, k
+            if abs(x[i]) > lim[4]:
+                return STATUS_BOUND, n_logged, -1, k
+        for i in range(2):
+            qi = x[j0 + i]
+            if qi < lim[i] or qi > lim[2 + i]:
+                return STATUS_JOINT_LIMIT, n_logged, i, k
+    return STATUS_OK, n_logged, -1, n_samples - 1
+
+
 def _make_kernels(PLANT, CTRL, MODEL, VERSION):
     """Compile the loop for one (plant, controller, model) combination.
 
@@ -149,108 +243,21 @@ def _make_kernels(PLANT, CTRL, MODEL, VERSION):
     branches of every other plant and controller: the loop carries only the
     code it runs (a runtime code costs about twice the time per step, in
     reference counting of the arrays of the dead branches).  Each combination
-    is compiled once and cached on disk (numba keys the cache on the closure's
-    values).
+    is compiled once and cached on disk: numba keys a closure's cache entry on
+    the values it captures, so the closure holds only integers (a captured
+    dispatcher would pickle differently in every process and never hit).
     """
-
-    @jit
-    def run_one(pp, x0, dist, act, meas, lim, cp, cs, mp, ref, t0, n_sub, dt, stride,
-                x_log, tau_log, c_log):
-        """One closed-loop run; fills the logs, returns (status, n_logged, joint, k).
-
-        ``cs`` (the controller state) is updated in place; ``ref`` is (N+1, 6),
-        the reference at every control sample; ``k`` is the sample whose
-        control period ended in a failure.
-        """
-        if VERSION < 0:  # never: ties the cache entry to the source version
-            return STATUS_NONFINITE, 0, -1, 0
-        n = x0.shape[0]
-        j0 = joint_offset(PLANT)
-        nq = n // 2
-        x = x0.copy()
-        work = make_work()
-        acc = np.zeros(5)
-        k1 = np.zeros(n)
-        k2 = np.zeros(n)
-        k3 = np.zeros(n)
-        k4 = np.zeros(n)
-        tmp = np.zeros(n)
-        M = np.zeros((2, 2))
-        C = np.zeros((2, 2))
-        G = np.zeros(2)
-        tau = np.zeros(2)
-        tau_app = np.zeros(2)
-        log = np.zeros(LOG_SIZE)
-        y = np.zeros(4)
-        delay = int(meas[4])
-        ybuf = np.zeros((delay + 1, 4))
-        noisy = meas[0] > 0.0 or meas[1] > 0.0 or meas[2] > 0.0 or meas[3] > 0.0
-        if noisy:
-            np.random.seed(int(meas[5]))
-        Ts = n_sub * dt
-        n_samples = ref.shape[0]
-        n_logged = 0
-        for k in range(n_samples):
-            t = t0 + k * Ts
-            # 1. measurement (noise, then delay)
-            slot = k % (delay + 1)
-            for i in range(2):
-                ybuf[slot, i] = x[j0 + i]
-                ybuf[slot, 2 + i] = x[nq + j0 + i]
-            if noisy:
-                for i in range(4):
-                    if meas[i] > 0.0:
-                        ybuf[slot, i] += meas[i] * np.random.standard_normal()
-            src = (k - delay) % (delay + 1) if k >= delay else 0
-            for i in range(4):
-                y[i] = ybuf[src, i]
-            # 2. control law (updates cs in place, once per sample)
-            for i in range(LOG_SIZE):
-                log[i] = np.nan
-            controller_step(CTRL, cp, cs, MODEL, mp, t, y, ref[k], work, M, C, G, tau, log)
-            # 3. actuator: loss of effectiveness, then saturation
-            for i in range(2):
-                u = act[i] * tau[i]
-                lim_i = act[2 + i]
-                tau_app[i] = min(max(u, -lim_i), lim_i)
-            # a non-finite torque fails at t_k, before it is logged (the period
-            # that ended in the failure is k - 1)
-            if not (math.isfinite(tau_app[0]) and math.isfinite(tau_app[1])):
-                return STATUS_NONFINITE, n_logged, -1, k - 1
-            if k % stride == 0:
-                row = k // stride
-                for i in range(n):
-                    x_log[row, i] = x[i]
-                tau_log[row, 0] = tau_app[0]
-                tau_log[row, 1] = tau_app[1]
-                for i in range(LOG_SIZE):
-                    c_log[row, i] = log[i]
-                n_logged = row + 1
-            if k == n_samples - 1:
-                break
-            # 4. plant over one control period (zero-order hold on tau)
-            for j in range(n_sub):
-                rk4_step(PLANT, pp, x, t + j * dt, dt, tau_app, dist, work, acc,
-                         k1, k2, k3, k4, tmp)
-            for i in range(n):
-                if not math.isfinite(x[i]):
-                    return STATUS_NONFINITE, n_logged, -1, k
-                if abs(x[i]) > lim[4]:
-                    return STATUS_BOUND, n_logged, -1, k
-            for i in range(2):
-                qi = x[j0 + i]
-                if qi < lim[i] or qi > lim[2 + i]:
-                    return STATUS_JOINT_LIMIT, n_logged, i, k
-        return STATUS_OK, n_logged, -1, n_samples - 1
 
     @jit
     def run_serial(pp, x0, dist, act, meas, lim, cp, cs, mp, ref, t0, n_sub, dt, stride,
                    x_log, tau_log, c_log, out):
         """``run_batch`` on one thread (no thread-pool start-up: single runs)."""
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return
         for b in range(pp.shape[0]):
-            st, nl, jt, kf = run_one(pp[b], x0[b], dist[b], act[b], meas[b], lim[b],
-                                     cp[b], cs[b], mp[b], ref, t0, n_sub, dt, stride,
-                                     x_log[b], tau_log[b], c_log[b])
+            st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pp[b], x0[b], dist[b], act[b],
+                                      meas[b], lim[b], cp[b], cs[b], mp[b], ref, t0, n_sub,
+                                      dt, stride, x_log[b], tau_log[b], c_log[b])
             out[b, 0] = st
             out[b, 1] = nl
             out[b, 2] = jt
@@ -261,21 +268,23 @@ def _make_kernels(PLANT, CTRL, MODEL, VERSION):
                   x_log, tau_log, c_log, out):
         """``run_one`` over the leading (batch) axis of every per-run array;
         ``out[b]`` receives (status, n_logged, joint, k) of run b."""
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return
         for b in prange(pp.shape[0]):
-            st, nl, jt, kf = run_one(pp[b], x0[b], dist[b], act[b], meas[b], lim[b],
-                                     cp[b], cs[b], mp[b], ref, t0, n_sub, dt, stride,
-                                     x_log[b], tau_log[b], c_log[b])
+            st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pp[b], x0[b], dist[b], act[b],
+                                      meas[b], lim[b], cp[b], cs[b], mp[b], ref, t0, n_sub,
+                                      dt, stride, x_log[b], tau_log[b], c_log[b])
             out[b, 0] = st
             out[b, 1] = nl
             out[b, 2] = jt
             out[b, 3] = kf
 
-    return run_one, run_serial, run_batch
+    return run_serial, run_batch
 
 
 @cache
 def kernels(plant: int, ctrl: int, model: int):
-    """(run_one, run_serial, run_batch) for one combination of codes."""
+    """(run_serial, run_batch) for one combination of codes."""
     return _make_kernels(plant, ctrl, model, _VERSION)
 
 

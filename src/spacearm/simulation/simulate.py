@@ -229,7 +229,7 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     tau_log = np.empty((n, n_log, 2))
     c_log = np.empty((n, n_log, LOG_SIZE))
     out = np.zeros((n, 4), dtype=np.int64)
-    _, run_serial, run_batch = kernel.kernels(plant0.plant_code, ctrl0.code, model_code)
+    run_serial, run_batch = kernel.kernels(plant0.plant_code, ctrl0.code, model_code)
     run = run_batch if n > 1 else run_serial
     run(PP, X0, DIST, ACT, MEAS, LIM, CP, CS, MP, ref, t0, n_sub, dt, log_every,
         x_log, tau_log, c_log, out)
