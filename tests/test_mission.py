@@ -252,7 +252,7 @@ def test_torque_limit_fails_the_run_naming_time_and_joint(plan):
     run = fly(sc, "ctc", plan)
     assert not run.success
     assert run.phase == "stow"
-    assert "joint 1 torque reached its limit 3 N m at t = 9.0" in run.message
+    assert "joint 1 torque command exceeded its limit 3 N m at t = 9.0" in run.message
     assert run.stow.t[-1] < sc.t_final
 
 

@@ -24,7 +24,6 @@ controller (phases 1-2 do not depend on the debris' mass).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -94,29 +93,9 @@ class Mission:
 
 # -- failures -------------------------------------------------------------------------
 
-def _truncate(result: SimResult, t_end: float) -> SimResult:
-    keep = result.t <= t_end + 1e-12
-    cut = {k: getattr(result, k)[keep] for k in
-           ("t", "q", "qd", "tau", "q_ref", "qd_ref", "qdd_ref", "x")}
-    return dataclasses.replace(result, internals={k: v[keep] for k, v in
-                                                  result.internals.items()}, **cut)
-
-
-def torque_violation(result: SimResult, tau_max) -> tuple[float, int] | None:
-    """First (time, joint) where the applied torque sits at its limit."""
-    first = None
-    for j in range(2):
-        lim = tau_max[j]
-        if not math.isfinite(lim):
-            continue
-        hit = np.nonzero(np.abs(result.tau[:, j]) >= lim * (1.0 - 1e-12))[0]
-        if hit.size and (first is None or result.t[hit[0]] < first[0]):
-            first = (float(result.t[hit[0]]), j)
-    return first
-
-
 def _check(sc: CaptureScenario, result: SimResult, phase: str) -> tuple[SimResult, str | None]:
-    """The result (cut at a torque failure) and the failure message, if any."""
+    """The result and its failure message, if any (the kernel stops a run at a
+    joint-limit or, with ``on_limit = "fail"``, a torque-limit violation)."""
     msg = None
     if not result.success:
         if result.status == _kernel.STATUS_JOINT_LIMIT:
@@ -124,15 +103,8 @@ def _check(sc: CaptureScenario, result: SimResult, phase: str) -> tuple[SimResul
             lo, hi = (math.degrees(sc.limits.lower[j]), math.degrees(sc.limits.upper[j]))
             msg = (f"{phase}: joint {j + 1} left its safe region [{lo:.4g}, {hi:.4g}] deg "
                    f"at t = {result.t_fail:.3f} s")
-        else:
+        else:  # divergence, or a torque beyond its limit with on_limit = "fail"
             msg = f"{phase}: {result.message}"
-    if sc.on_limit == "fail":
-        v = torque_violation(result, sc.actuator.tau_max)
-        if v is not None and (msg is None or v[0] < result.t_fail):
-            t, j = v
-            result = _truncate(result, t)
-            msg = (f"{phase}: joint {j + 1} torque reached its limit "
-                   f"{sc.actuator.tau_max[j]:g} N m at t = {t:.3f} s")
     return result, msg
 
 
@@ -359,4 +331,4 @@ def _progress_line(run: ControllerRun, seconds: float) -> str:
 
 
 __all__ = ["ControllerRun", "Mission", "fly", "fly_all", "mass_sweep", "settling_time",
-           "stow_metrics", "torque_violation"]
+           "stow_metrics"]

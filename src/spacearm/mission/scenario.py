@@ -259,7 +259,8 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
     try:
         sensor = Sensor(noise_q=doc["sensor"]["noise_q"], noise_qd=doc["sensor"]["noise_qd"],
                         delay=doc["sensor"]["delay"], seed=doc["sensor"]["seed"])
-        actuator = Actuator(effectiveness=act["effectiveness"], tau_max=act["tau_max"])
+        actuator = Actuator(effectiveness=act["effectiveness"], tau_max=act["tau_max"],
+                            on_limit=act["on_limit"])
     except SpacearmError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
     lo, hi = lim["lower_deg"], lim["upper_deg"]

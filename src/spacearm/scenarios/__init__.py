@@ -42,7 +42,9 @@ def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
         if f.name in ("model", "sample_time"):
             continue
         d = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        if isinstance(d, bool):
+        if d is None:  # an optional number (e.g. NSMCTC's slope_max)
+            out[f.name] = Field("float", lo=0.0, lo_open=True)
+        elif isinstance(d, bool):
             out[f.name] = Field("bool")
         elif isinstance(d, str):
             choices = tuple(SWITCHING) if f.name == "switching" else (
@@ -104,6 +106,7 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
     "actuator": {
         "effectiveness": Field("pair", (1.0, 1.0), lo=0.0, hi=1.0),
         "tau_max": Field("pair", (INF, INF), **_POS, allow_inf=True),
+        "on_limit": Field("str", "saturate", choices=("saturate", "fail")),
     },
     "limits": {
         "lower_deg": Field("pair", (-INF, -INF), allow_inf=True),

@@ -37,10 +37,15 @@ class Sensor:
 
 @dataclass(frozen=True)
 class Actuator:
-    """Joint drives: loss of effectiveness, then saturation at ``tau_max``."""
+    """Joint drives: loss of effectiveness, then the torque limit ``tau_max``.
+
+    ``on_limit="saturate"`` clips a command beyond the limit;
+    ``on_limit="fail"`` stops the run there, naming the joint and the time.
+    """
 
     effectiveness: tuple[float, float] = (1.0, 1.0)     # [-], 1 = healthy
     tau_max: tuple[float, float] = (math.inf, math.inf)  # [N m]
+    on_limit: str = "saturate"
 
     def __post_init__(self) -> None:
         eff = check_pair("effectiveness", self.effectiveness, nonnegative=True)
@@ -51,9 +56,12 @@ class Actuator:
         for i, v in enumerate(np.broadcast_to(np.asarray(self.tau_max, float), (2,))):
             lim.append(math.inf if v == math.inf else check_positive(f"tau_max[{i}]", v))
         object.__setattr__(self, "tau_max", tuple(lim))
+        if self.on_limit not in ("saturate", "fail"):
+            raise SpacearmError(
+                f"on_limit: expected 'saturate' or 'fail', got {self.on_limit!r}")
 
     def vector(self) -> np.ndarray:
-        return np.array([*self.effectiveness, *self.tau_max])
+        return np.array([*self.effectiveness, *self.tau_max, float(self.on_limit == "fail")])
 
 
 @dataclass(frozen=True)

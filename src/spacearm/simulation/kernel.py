@@ -13,8 +13,9 @@ Per control sample k (t_k = t0 + k Ts, Ts = n_sub dt):
 3. the actuator scales and saturates it; it is held for ``n_sub`` RK4 steps
    of ``dt`` (zero-order hold) while the disturbance T_d(t) acts inside
    every RK4 stage: ``M qdd + h + T_d = tau`` (paper eq. 2);
-4. the run stops on a non-finite state, a state beyond ``bound`` or a joint
-   leaving its safe region, and reports the status, time and joint.
+4. the run stops on a non-finite state, a state beyond ``bound``, a joint
+   leaving its safe region, or (``Actuator(on_limit="fail")``) a torque
+   command beyond its limit, and reports the status, time and joint.
 """
 
 from __future__ import annotations
@@ -40,10 +41,11 @@ STATUS_OK = 0
 STATUS_NONFINITE = 1
 STATUS_BOUND = 2
 STATUS_JOINT_LIMIT = 3
+STATUS_TORQUE_LIMIT = 4
 
 # layouts of the per-run parameter vectors
 DIST_SIZE = 8   # amplitude (2) [N m], angular frequency (2) [rad/s], phase (2), bias (2)
-ACT_SIZE = 4    # effectiveness (2) [-], torque limit (2) [N m] (inf: none)
+ACT_SIZE = 5    # effectiveness (2) [-], torque limit (2) [N m] (inf: none), fail at limit
 MEAS_SIZE = 6   # noise std q (2) [rad], qd (2) [rad/s], delay [samples], seed
 LIM_SIZE = 5    # joint lower (2), upper (2) [rad], bound on |state|
 
@@ -200,10 +202,13 @@ def _run_one(PLANT, CTRL, MODEL, pp, x0, dist, act, meas, lim, cp, cs, mp, ref, 
         for i in range(LOG_SIZE):
             log[i] = np.nan
         controller_step(CTRL, cp, cs, MODEL, mp, t, y, ref[k], work, M, C, G, tau, log)
-        # 3. actuator: loss of effectiveness, then saturation
+        # 3. actuator: loss of effectiveness, then saturation (or failure)
+        over = -1
         for i in range(2):
             u = act[i] * tau[i]
             lim_i = act[2 + i]
+            if act[4] > 0.5 and abs(u) > lim_i and over < 0:
+                over = i
             tau_app[i] = min(max(u, -lim_i), lim_i)
         # a non-finite torque fails at t_k, before it is logged (the period
         # that ended in the failure is k - 1)
@@ -218,6 +223,8 @@ def _run_one(PLANT, CTRL, MODEL, pp, x0, dist, act, meas, lim, cp, cs, mp, ref, 
             for i in range(LOG_SIZE):
                 c_log[row, i] = log[i]
             n_logged = row + 1
+        if over >= 0:  # on_limit = "fail": stop at t_k (logged if a log sample)
+            return STATUS_TORQUE_LIMIT, n_logged, over, k - 1
         if k == n_samples - 1:
             break
         # 4. plant over one control period (zero-order hold on tau)

@@ -102,13 +102,17 @@ def _per_run_vectors(name: str, value, n: int) -> list:
     return _broadcast(name, value, n, None)
 
 
-def _message(status: int, t_fail: float, joint: int, limits: JointLimits, bound: float) -> str:
+def _message(status: int, t_fail: float, joint: int, limits: JointLimits, bound: float,
+             actuator: Actuator) -> str:
     if status == kernel.STATUS_OK:
         return "completed"
     if status == kernel.STATUS_NONFINITE:
         return f"diverged: non-finite state or torque at t = {t_fail:.4f} s"
     if status == kernel.STATUS_BOUND:
         return f"diverged: |state| exceeded the bound {bound:g} at t = {t_fail:.4f} s"
+    if status == kernel.STATUS_TORQUE_LIMIT:
+        return (f"joint {joint + 1} torque command exceeded its limit "
+                f"{actuator.tau_max[joint]:g} N m at t = {t_fail:.4f} s")
     lo, hi = limits.lower[joint], limits.upper[joint]
     return (f"joint {joint + 1} left its safe region [{lo:.4g}, {hi:.4g}] rad "
             f"at t = {t_fail:.4f} s")
@@ -248,7 +252,7 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
             qdd_ref=qddr[idx], x=x,
             internals={name: c_log[b, rows, i] for i, name in enumerate(LOG_NAMES)},
             success=status == kernel.STATUS_OK,
-            message=_message(status, t_fail, joint, lims[b], bound), status=status,
+            message=_message(status, t_fail, joint, lims[b], bound, acts[b]), status=status,
             controller_state=CS[b], plant=plants[b], controller=ctrls[b], sample_time=ts,
             t_fail=t_fail, joint=joint,
             meta={"dt": dt, "n_sub": n_sub, "log_every": log_every,
