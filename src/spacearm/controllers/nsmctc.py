@@ -7,11 +7,14 @@ Sections 3.3-3.5 of the paper, per joint i, once per control sample:
 * sliding layer ``y = Lambda1 e + Lambda2 e'`` (eq. 27), ``s = f(y)`` with
   f = tanh (eq. 28; eq. 56 differentiates f as 4e^{-2s}/(1+e^{-2s})^2, the
   derivative of tanh);
-* CTC part with the adapted gains (eq. 23, 47-52):
-  ``tau_CTC = M (qdd_d - Kd e' - Kp e) + C qd + G``;
-* SMC compensator (eq. 15-17, 45): the robust sliding terms only,
-  ``tau_SW = -A s - alpha sin(s)``; the model feed-forward is already in
-  tau_CTC and is not added twice;
+* one model feed-forward for the CTC and SMC parts (eq. 8-9, 17, 22-23):
+  ``M (qdd_d - Lambda_c e' - Kd e' - Kp e) + C (qd_d - Lambda_c e) + G``
+  with the adapted gains Kp, Kd and the equivalent slope
+  ``Lambda_c = min(Lambda1/Lambda2, slope_max)`` (eq. 61), bounded so that a
+  sampled loop can follow it; adding tau_CTC and tau_SMC as printed would
+  count the model twice;
+* SMC compensator (eq. 15-17, 45): the robust sliding terms
+  ``tau_SW = -A s - alpha sin(s)``;
 * network (Fig. 3, eq. 29-32, 41-44): 10 hidden tanh neurons over
   ``z = [s, sin s, q, qd]`` (eq. 29's [s, sin s]; its offsets K_Np, K_Nd
   become the neuron biases; the joint state is added because the residual
@@ -19,7 +22,7 @@ Sections 3.3-3.5 of the paper, per joint i, once per control sample:
   ``tau_NN = W-hat^T phi(z)``, weights adapted by the Lyapunov-type law of
   eq. (42) ``W-hat' = -eta_w phi (k1 e + k2 e')`` so that the network
   learns the residual delta that CTC's nominal model leaves (eq. 40);
-* total torque ``tau = tau_CTC + tau_SW + tau_NN`` (eq. 45-46);
+* total torque: feed-forward + tau_SW + tau_NN (eq. 45-46);
 * steepest descent on ``W_i = 1/2 e_i^2`` (eq. 43) with dq/dtau = 1 (eq. 56)
   for Kp, Kd (eq. 47-52) and Lambda1, Lambda2 (eq. 53-61), learning rates
   0.7, then projection of every adapted quantity onto its [min, max] box.
@@ -53,9 +56,8 @@ _P_K0 = 21         # offset K_i0 (2)
 _P_BOX = 23        # kp_min, kp_max, kd_min, kd_max, l1_min, l1_max, l2_min, l2_max, w_max
 _P_FLAGS = 32      # adapt_gains, adapt_slope, network, literal
 _P_TS = 36         # sample time
-_P_ZSCALE = 37     # input scales (4)
-_P_LNMAX = 41      # bound on the equivalent slope Lambda_N used in the reference
-_P_V = 42          # hidden input weights (10 x 4), then biases (10)
+_P_LNMAX = 37      # bound on the equivalent slope Lambda_N used in the reference
+_P_V = 38          # hidden input weights (10 x 4), then biases (10)
 _P_SIZE = _P_V + N_HIDDEN * N_INPUT + N_HIDDEN
 
 # state vector layout
@@ -163,6 +165,16 @@ class NSMCTC(Controller):
             if not 0 <= lo <= hi:
                 raise SpacearmError(f"{name}: expected 0 <= min <= max, got {(lo, hi)!r}")
             object.__setattr__(self, name, (lo, hi))
+        for name in ("kp", "kd", "lam1", "lam2"):
+            lo, hi = getattr(self, f"{name}_box")
+            v = getattr(self, name)
+            if not all(lo <= x <= hi for x in v):
+                raise SpacearmError(
+                    f"{name}: expected initial values inside {name}_box {[lo, hi]}, got {v!r}")
+        if self.lam2_box[0] <= 0:
+            raise SpacearmError(
+                f"lam2_box: expected a minimum > 0 (Lambda1/Lambda2 divides by it), "
+                f"got {self.lam2_box!r}")
         if self.variant not in VARIANTS:
             raise SpacearmError(
                 f"variant: expected one of {', '.join(VARIANTS)}, got {self.variant!r}")
@@ -190,8 +202,6 @@ class NSMCTC(Controller):
         p[_P_FLAGS:_P_FLAGS + 4] = (self.adapt_gains, self.adapt_slope, self.network,
                                     self.variant == "literal")
         p[_P_TS] = self.sample_time
-        # input scales: s and sin s are O(1); q [rad], qd [rad/s]
-        p[_P_ZSCALE:_P_ZSCALE + 4] = (1.0, 1.0, 1.0, 1.0)
         p[_P_LNMAX] = (self.slope_max if self.slope_max is not None
                        else 0.2 / self.sample_time)
         p[_P_V:] = _default_hidden()
@@ -274,10 +284,10 @@ def nsmctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
                 u_ctc = w[0] * (e[i] + ed[i] + cs[_S_EDD + i])
                 tau_nn = (u1 + u2) * u_ctc * 0.5 * e[i] * e[i]
             else:
-                z0 = s[i] * cp[_P_ZSCALE]
-                z1 = math.sin(s[i]) * cp[_P_ZSCALE + 1]
-                z2 = y[i] * cp[_P_ZSCALE + 2]
-                z3 = y[2 + i] * cp[_P_ZSCALE + 3]
+                z0 = s[i]            # the inputs: s, sin s, q [rad], qd [rad/s]
+                z1 = math.sin(s[i])
+                z2 = y[i]
+                z3 = y[2 + i]
                 for j in range(N_HIDDEN):
                     base = _P_V + j * N_INPUT
                     a = (cp[base] * z0 + cp[base + 1] * z1 + cp[base + 2] * z2
@@ -319,7 +329,7 @@ def nsmctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
             cs[_S_KD + i] = _clip(kd_new, cp[_P_BOX + 2], cp[_P_BOX + 3])
         if adapt_slope:
             if literal:
-                g = -(-kp - kd * sech2)                              # eq. (56)
+                g = kp + kd * (1.0 - math.tanh(s[i]) ** 2)  # eq. (56): 4e^{-2s}/(1+e^{-2s})^2
             else:
                 # dtau/ds = -(A + alpha cos s); ds/dy = f'(y)
                 g = (cp[_P_A + i] + cp[_P_ALPHA + i] * math.cos(s[i])) * sech2

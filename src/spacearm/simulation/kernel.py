@@ -176,6 +176,7 @@ def _run_one(PLANT, CTRL, MODEL, pp, x0, dist, act, meas, lim, cp, cs, mp, ref, 
     tau_app = np.zeros(2)
     log = np.zeros(LOG_SIZE)
     y = np.zeros(4)
+    cs_keep = np.empty_like(cs)
     delay = int(meas[4])
     ybuf = np.zeros((delay + 1, 4))
     noisy = meas[0] > 0.0 or meas[1] > 0.0 or meas[2] > 0.0 or meas[3] > 0.0
@@ -201,7 +202,12 @@ def _run_one(PLANT, CTRL, MODEL, pp, x0, dist, act, meas, lim, cp, cs, mp, ref, 
         # 2. control law (updates cs in place, once per sample)
         for i in range(LOG_SIZE):
             log[i] = np.nan
+        last = k == n_samples - 1
+        if last:  # the last torque is logged, never applied: keep the state
+            cs_keep[:] = cs  # as it was, so that a chained run adapts t_N once
         controller_step(CTRL, cp, cs, MODEL, mp, t, y, ref[k], work, M, C, G, tau, log)
+        if last:
+            cs[:] = cs_keep
         # 3. actuator: loss of effectiveness, then saturation (or failure)
         over = -1
         for i in range(2):

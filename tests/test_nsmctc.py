@@ -1,0 +1,80 @@
+"""NSMCTC's torque and one adaptation step recomputed by hand from the
+equations of docs/paper-notes.md (coherent reading), against the kernel."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import spacearm as sa
+from spacearm.controllers.nsmctc import N_HIDDEN, _default_hidden
+
+
+def _hand_step(arm, c, q, qd, q_ref):
+    """Torque and next state of NSMCTC at one sample (reference at rest)."""
+    e, ed = q - q_ref, qd.copy()
+    kp, kd = np.array(c.kp), np.array(c.kd)
+    l1, l2 = np.array(c.lam1), np.array(c.lam2)
+    A, al = np.array(c.A), np.array(c.alpha)
+    W = np.array(c.w0).reshape(2, N_HIDDEN)
+    hidden = _default_hidden()
+    V = hidden[: N_HIDDEN * 4].reshape(N_HIDDEN, 4)
+    b = hidden[N_HIDDEN * 4:]
+    y = l1 * e + l2 * ed                                   # eq. (27)
+    s = np.tanh(y)                                         # eq. (28)
+    lam_c = np.minimum(l1 / l2, 0.2 / c.sample_time)       # eq. (61), bounded
+    vr = -lam_c * e                                        # eq. (8), qd_d = 0
+    v = -lam_c * ed - kd * ed - kp * e                     # eq. (9) + (22), qdd_d = 0
+    sw = -A * s - al * np.sin(s)                           # eq. (17)
+    phi = np.array([np.tanh(V @ np.array([s[i], np.sin(s[i]), q[i], qd[i]]) + b + c.k0[i])
+                    for i in range(2)])                    # eq. (29)-(32)
+    tau_nn = np.sum(W * phi, axis=1)                       # eq. (41), (44)
+    M = arm.mass_matrix(q)
+    C = arm.coriolis_matrix(q, qd)
+    tau = M @ v + C @ vr + arm.gravity(q) + sw + tau_nn    # eq. (45)-(46)
+    sig = np.array(c.k1) * e + np.array(c.k2) * ed         # eq. (42)
+    W1 = np.clip(W - c.sample_time * c.eta_w * phi * sig[:, None], -c.w_max, c.w_max)
+    kp1 = np.clip(kp + c.eta_kp * e * e, *c.kp_box)        # eq. (47), (49)
+    kd1 = np.clip(kd + c.eta_kd * e * ed, *c.kd_box)       # eq. (48), (50)
+    g = (A + al * np.cos(s)) * (1 - s * s)
+    l11 = np.clip(l1 + c.eta_lam1 * e * e * g, *c.lam1_box)    # eq. (59)
+    l21 = np.clip(l2 + c.eta_lam2 * e * ed * g, *c.lam2_box)   # eq. (60)
+    return tau, kp1, kd1, l11, l21, W1
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_one_step_by_hand(seed):
+    rng = np.random.default_rng(seed)
+    arm = sa.FixedBaseArm(sa.ArmParams(m=(1.2, 0.8), lc=(0.5, 0.6), I=(0.1, 0.05)))
+    c = sa.NSMCTC(model=arm, eta_kp=50.0, eta_kd=50.0, eta_lam1=50.0, eta_lam2=50.0,
+                  w0=tuple(rng.normal(0, 0.5, 2 * N_HIDDEN)))
+    q_ref = rng.uniform(-1, 1, 2)
+    q = q_ref + rng.uniform(-0.05, 0.05, 2)
+    qd = rng.uniform(-0.3, 0.3, 2)
+    r = sa.simulate(arm, c, sa.SetPoint(tuple(q_ref)), c.sample_time,
+                    x0=np.concatenate([q, qd]))
+    tau, kp1, kd1, l11, l21, W1 = _hand_step(arm, c, q, qd, q_ref)
+    np.testing.assert_allclose(r.tau[0], tau, rtol=1e-12, atol=1e-12)
+    cs = r.controller_state   # adapted once (after sample 0), not at the final sample
+    np.testing.assert_allclose(cs[0:2], kp1, rtol=1e-13)
+    np.testing.assert_allclose(cs[2:4], kd1, rtol=1e-13)
+    np.testing.assert_allclose(cs[4:6], l11, rtol=1e-13)
+    np.testing.assert_allclose(cs[6:8], l21, rtol=1e-13)
+    np.testing.assert_allclose(cs[8:28], W1.ravel(), rtol=1e-12, atol=1e-15)
+    # descent directions: gains grow with e^2, the network moves against phi * sig
+    assert np.all(kp1 > np.array(c.kp)) and np.all(l11 > np.array(c.lam1))
+
+
+def test_chained_runs_equal_one_run():
+    """The last sample's torque is logged, not applied, and does not adapt:
+    two chained runs are the single run (the mission relies on it)."""
+    sc_arm = sa.FixedBaseArm()
+    plant = sa.FixedBaseArm(sa.ArmParams(m=(1.0, 1.3)))
+    c = sa.NSMCTC(model=sc_arm)
+    ref = sa.Sine.paper()
+    whole = sa.simulate(plant, c, ref, 2.0)
+    first = sa.simulate(plant, c, ref, 1.0)
+    second = sa.simulate(plant, c, ref, 1.0, t0=1.0, x0=first.x[-1],
+                         controller_state=first.controller_state)
+    np.testing.assert_allclose(second.tau, whole.tau[1000:], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(second.controller_state, whole.controller_state, atol=1e-14)
