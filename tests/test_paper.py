@@ -49,9 +49,20 @@ def test_every_figure_and_the_report(reproduced):
 
 def test_claims_table_has_every_claim_with_a_verdict(reproduced):
     _, doc = reproduced
-    claims = doc["claims"]
-    assert len(claims) >= 8
-    assert all(c["verdict"] in ("agrees", "differs", "partly") for c in claims)
+    claims = {c["key"]: c for c in doc["claims"]}
+    assert set(claims) >= {"convergence_position", "convergence_error_sine",
+                           "convergence_error_poly", "lyapunov", "chattering", "beats_ctc",
+                           "overshoot", "cost", "lm", "noise", "asymptotic", "ctc_converges"}
+    assert all(c["verdict"] in ("agrees", "differs", "partly", "undetermined")
+               for c in claims.values())
+    # verdicts that follow from our numbers (see the tests below for the numbers)
+    assert claims["beats_ctc"]["verdict"] == "agrees"
+    assert claims["lm"]["verdict"] == "agrees"
+    assert claims["cost"]["verdict"] == "agrees"
+    # the paper's initial state is unknown: convergence times cannot be judged
+    assert claims["convergence_position"]["verdict"] == "undetermined"
+    lm = doc["levenberg_marquardt"]
+    assert all(a <= b for a, b in zip(lm["rmse_test_after"], lm["rmse_test_before"]))
     assert doc["cost_per_step"]["ns_per_step"]["nsmctc"] > 0
 
 

@@ -18,7 +18,7 @@ h1{font-size:1.6em}h2{font-size:1.25em;margin-top:2em;border-bottom:1px solid #d
 table{border-collapse:collapse;margin:1em 0;font-size:.88em}
 th,td{border:1px solid #ccc;padding:.3em .55em;text-align:right;vertical-align:top}
 th{background:#f3f3f3}td.l,th.l{text-align:left}
-.ok{color:#17702f;font-weight:600}.no{color:#b3261e;font-weight:600}.part{color:#8a5a00;font-weight:600}
+.ok{color:#17702f;font-weight:600}.no{color:#b3261e;font-weight:600}.part{color:#8a5a00;font-weight:600}.und{color:#555;font-weight:600}
 figure{display:inline-block;margin:.5em;vertical-align:top;max-width:100%}
 figure img{max-width:520px;width:100%;border:1px solid #eee}
 figcaption{font-size:.85em;color:#555;max-width:520px}
@@ -72,7 +72,7 @@ def table(header: Sequence[str], rows: Iterable[Sequence[object]], *,
 
 
 def verdict(word: str) -> str:
-    cls = {"agrees": "ok", "differs": "no", "partly": "part"}.get(word, "")
+    cls = {"agrees": "ok", "differs": "no", "partly": "part", "undetermined": "und"}.get(word, "")
     return f'<span class="{cls}">{esc(word)}</span>'
 
 

@@ -72,23 +72,3 @@ def cost_per_step(sc: Scenario, *, t_final: float = 10.0, repeats: int = 5) -> d
                    f"Python {platform.python_version()}"),
     }
 
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m spacearm.experiments.cost SCENARIO OUT.json``: measure and
-    write JSON.  ``spacearm reproduce`` runs this in a second process, so that
-    its compilation uses the machine's other core."""
-    import json
-    import sys
-
-    from spacearm.scenarios import load_scenario
-
-    scenario, out = (argv if argv is not None else sys.argv[1:])[:2]
-    sc = load_scenario(scenario)
-    run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
-    with open(out, "w") as fh:
-        json.dump(cost_per_step(sc), fh)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

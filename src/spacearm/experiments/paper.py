@@ -9,6 +9,7 @@ table (claim | the paper's figure | ours | agrees or not).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import platform
 import subprocess
@@ -24,7 +25,7 @@ from spacearm import plots
 from spacearm.metrics import evaluate
 from spacearm.report import esc, fmt, image, page, table, verdict
 from spacearm.scenarios import Scenario, load_scenario, run
-from spacearm.simulation import SimResult
+from spacearm.simulation import Sensor, SimResult
 
 # (label, controller name, overrides): the runs of each scenario
 RUNS: tuple[tuple[str, str, dict], ...] = (
@@ -41,7 +42,18 @@ RUNS: tuple[tuple[str, str, dict], ...] = (
     ("NSMCTC, no slope adaptation", "nsmctc", {"adapt_slope": False}),
     ("NSMCTC, nothing adapted", "nsmctc",
      {"network": False, "adapt_gains": False, "adapt_slope": False}),
+    # a CTC as stiff as NSMCTC's linear feedback (critically damped at 50 rad/s):
+    # separates what NSMCTC gains by stiffness from what it gains by adaptation
+    ("CTC, stiff gains", "ctc", {"kp": (2500.0, 2500.0), "kd": (100.0, 100.0)}),
+    # "adaptation to the system's dynamic model without prior knowledge" (sec. 5):
+    # NSMCTC with an almost massless model of the arm
+    ("NSMCTC, no model", "nsmctc", {"model": "massless"}),
 )
+# sensor noise (Fig. 7: "reducing the impact of noise"): encoder noise std
+NOISE = {"noise_q": (1e-4, 1e-4), "noise_qd": (1e-3, 1e-3)}  # [rad], [rad/s]
+NOISE_RUNS = ("CTC", "SMC (tanh)", "NSMCTC")
+# initial errors for the convergence claims (the paper gives no initial state)
+CONVERGENCE_SWEEP = (0.01, 0.05, 0.1, 0.2, 0.3)  # [rad]
 # the runs repeated on the polynomial trajectory (Figs. 11-12)
 POLY_RUNS = ("CTC", "SMC (tanh)", "NSMCTC")
 # runs from an initial error (the paper does not give its initial state): the
@@ -74,6 +86,10 @@ def _run_all(scenarios: dict[str, Scenario], progress: Callable[[str], None]):
                 if traj == "poly" and label not in POLY_RUNS:
                     continue
                 _one(runs, key, sc, traj, label, name, over, band, hf, progress)
+        for label, name, over in RUNS:
+            if label in NOISE_RUNS:
+                _one(runs, key, sc, "sine", label + ", sensor noise", name, over, band, hf,
+                     progress, sensor=Sensor(**NOISE, seed=1))
         for traj in ("sine", "poly"):
             q0, qd0, _ = sc.reference(traj).evaluate([0.0])
             x0 = sc.plant.initial_state(q0[0] + INITIAL_ERROR, qd0[0])
@@ -86,6 +102,11 @@ def _run_all(scenarios: dict[str, Scenario], progress: Callable[[str], None]):
 
 def _one(runs, key, sc, traj, label, name, over, band, hf, progress, **options):
     t0 = time.perf_counter()
+    over = dict(over)
+    if over.get("model") == "massless":
+        params = dataclasses.replace(sc.model.params, m=(1e-3, 1e-3),
+                                     I=(0.0, 0.0))
+        over["model"] = type(sc.model)(params)
     r = run(sc, sc.controller(name, **over), trajectory=traj, **options)
     m = evaluate(r, band=band, hf_cutoff=hf)
     runs[(key, traj, label)] = Experiment(key, traj, label, r, m)
@@ -169,94 +190,141 @@ def _figures(runs, out: Path) -> list[tuple[str, str, str]]:
     return figs
 
 
-def _claims(runs, cost: dict | None) -> list[tuple[str, str, str, str, str]]:
-    """(claim, paper figure, paper's number, ours, verdict) rows."""
+def _convergence_sweep(sc: Scenario, trajectory: str = "sine") -> dict[float, list]:
+    """NSMCTC's convergence time from each initial error of CONVERGENCE_SWEEP."""
+    band = sc.metrics["band"]
+    out = {}
+    q0, qd0, _ = sc.reference(trajectory).evaluate([0.0])
+    for err in CONVERGENCE_SWEEP:
+        x0 = sc.plant.initial_state(q0[0] + err, qd0[0])
+        r = run(sc, "nsmctc", trajectory=trajectory, x0=x0)
+        out[err] = evaluate(r, band=band)["convergence_time"] if r.success else [None, None]
+    return out
+
+
+def _claims(runs, cost: dict | None, tune: dict | None, sweeps: dict) -> list[dict]:
+    """One row per claim of sections 4 and 5: key, claim, paper's figure, the
+    paper's number, ours, verdict (agrees / partly / differs / undetermined)."""
     def M(scn, label, traj="sine"):
         return runs[(scn, traj, label)].metrics
 
-    rows = []
-    band = runs[("paper", "sine", "NSMCTC")].metrics["band"]
+    rows: list[dict] = []
 
-    def conv(m):
-        return m["convergence_time"]
+    def add(key, claim, fig, paper, ours, verdict):
+        rows.append({"key": key, "claim": claim, "paper_figure": fig, "paper": paper,
+                     "ours": ours, "verdict": verdict})
 
-    def conv_verdict(ours, theirs):
-        if any(v is None for v in ours):
-            return "differs"
-        return "agrees" if all(abs(v - theirs) <= 0.1 * theirs for v in ours) else "differs"
+    band = M("paper", "NSMCTC")["band"]
+    ts = runs[("paper", "sine", "NSMCTC")].result.sample_time
 
-    c_pos = conv(M("paper", "NSMCTC"))
-    c_off = conv(M("paper", "NSMCTC, initial error"))
-    c_off_ctc = conv(M("paper", "CTC, initial error"))
-    rows.append(("Position converges at 4.999 s", "Fig. 8", "4.999 s",
-                 f"starting on the reference, |e| stays within {band:g} rad from t = "
-                 f"{fmt(c_pos)} s (joints 1, 2); from an initial error of {INITIAL_ERROR:g} rad: "
-                 f"{fmt(c_off)} s (CTC: {fmt(c_off_ctc)} s). The paper gives neither its initial "
-                 "state nor its definition of convergence", conv_verdict(c_off, 4.999)))
-    c_unc = conv(M("paper-uncertain", "NSMCTC"))
-    c_unc_off = conv(M("paper-uncertain", "NSMCTC, initial error"))
-    rows.append(("Error converges at 4.994 s (sinusoid)", "Fig. 10", "4.994 s",
-                 f"from an initial error of {INITIAL_ERROR:g} rad: {fmt(c_off)} s (nominal plant), "
-                 f"{fmt(c_unc_off)} s (uncertain plant); starting on the reference: {fmt(c_pos)} s "
-                 f"and {fmt(c_unc)} s", conv_verdict(c_off, 4.994)))
-    c_poly = conv(M("paper", "NSMCTC", "poly"))
-    c_poly_off = conv(M("paper", "NSMCTC, initial error", "poly"))
-    rows.append(("Error converges at 5.002 s (polynomial)", "Fig. 12", "5.002 s",
-                 f"from an initial error of {INITIAL_ERROR:g} rad: {fmt(c_poly_off)} s; starting "
-                 f"on the reference: {fmt(c_poly)} s", conv_verdict(c_poly_off, 5.002)))
+    def sweep_text(sw):
+        return "; ".join(f"{e:g} rad: {fmt(t)} s" for e, t in sw.items())
+
+    c_ref = M("paper", "NSMCTC")["convergence_time"]
+    note = (f"The paper gives neither its initial state nor its definition of convergence; "
+            f"ours: |e| stays within {band:g} rad. Starting on the reference: {fmt(c_ref)} s. "
+            "From an initial error of ")
+    add("convergence_position", "Position converges at 4.999 s", "Fig. 8", "4.999 s",
+        note + sweep_text(sweeps["paper/sine"]) + " (joints 1, 2): the time is set by the "
+        "initial state, which the paper does not give", "undetermined")
+    add("convergence_error_sine", "Error converges at 4.994 s (sinusoid)", "Fig. 10", "4.994 s",
+        "as above; under uncertainty: " + sweep_text(sweeps["paper-uncertain/sine"]),
+        "undetermined")
+    add("convergence_error_poly", "Error converges at 5.002 s (polynomial)", "Fig. 12",
+        "5.002 s", "from an initial error of " + sweep_text(sweeps["paper/poly"]),
+        "undetermined")
+    ns_s, ns_p = M("paper", "NSMCTC"), M("paper", "NSMCTC", "poly")
+    larger = all(p >= s_ for p, s_ in zip(ns_p["rmse"], ns_s["rmse"]))
+    add("poly_error_larger", "Tracking error slightly larger on the polynomial than on the "
+        "sinusoid", "Figs. 10, 12", "qualitative",
+        f"NSMCTC RMSE polynomial {fmt(ns_p['rmse'])} rad, sinusoid {fmt(ns_s['rmse'])} rad",
+        "agrees" if larger else "differs")
+    ctc_conv = M("paper", "CTC")["convergence_time"]
+    add("ctc_converges", "CTC achieves convergence", "Fig. 5", "qualitative",
+        f"CTC with Kp = Kd = 12.5 never stays within {band:g} rad ({fmt(ctc_conv)}): the "
+        f"disturbance leaves an error of {fmt(M('paper', 'CTC')['max_abs_error'])} rad",
+        "differs" if any(v is None for v in ctc_conv) else "agrees")
+    never = [e for e, t in sweeps["paper/sine"].items() if any(v is None for v in t)]
+    add("asymptotic", "The error converges to zero at all times: global asymptotic stability",
+        "Fig. 16, sec. 5", "qualitative",
+        ("the error stays bounded but not zero (the disturbance acts at all times: ultimate "
+         "boundedness); " + (f"from {fmt(never)} rad NSMCTC does not converge within the run: "
+                             "once tanh saturates the sliding term is a bounded push"
+                             if never else "every initial error of the sweep converged")),
+        "differs")
     ly = M("paper", "NSMCTC")["lyapunov"]
     ly_u = M("paper-uncertain", "NSMCTC")["lyapunov"]
+    ly_c = M("paper", "CTC")["lyapunov"]
     share = ly["Vdot_nonpositive_share"]
-    rows.append(("V' = -7.957e-6 < 0: stability", "sec. 4", "-7.957e-6",
-                 f"V' at the end {fmt(ly['Vdot_end'])}, mean {fmt(ly['Vdot_mean'])}; V' <= 0 on "
-                 f"{100 * share:.0f} % of samples (uncertain: "
-                 f"{100 * ly_u['Vdot_nonpositive_share']:.0f}"
-                 f" %); V stays below {fmt(ly['V_max'])}: bounded, not monotone",
-                 "partly"))
-    sgn = M("paper", "SMC (sign)")
-    sin_ = M("paper", "SMC (sin)")
-    ns = M("paper", "NSMCTC")
-    chat = (f"torque total variation [N m/s] per joint: SMC sign {fmt(sgn['chattering_tv'])}, "
-            f"SMC sin {fmt(sin_['chattering_tv'])}, NSMCTC {fmt(ns['chattering_tv'])}; "
-            f"power above the cut-off: SMC sign {fmt(sgn['chattering_hf'])}, "
-            f"NSMCTC {fmt(ns['chattering_hf'])}")
+    add("lyapunov", "V' = -7.957e-6 < 0: stability", "sec. 4", "-7.957e-6",
+        f"V' at the end {fmt(ly['Vdot_end'])}, mean {fmt(ly['Vdot_mean'])}; V' <= 0 on "
+        f"{100 * share:.0f} % of samples (uncertain plant: "
+        f"{100 * ly_u['Vdot_nonpositive_share']:.0f} %; CTC: "
+        f"{100 * ly_c['Vdot_nonpositive_share']:.0f} %). V stays below {fmt(ly['V_max'])}: "
+        "bounded, not decreasing. (V of NSMCTC uses its s = tanh(y), dimensionless; it is not "
+        "comparable across controllers)", "agrees" if share > 0.99 else "differs")
+    sgn, sin_, ns = M("paper", "SMC (sign)"), M("paper", "SMC (sin)"), M("paper", "NSMCTC")
     ok_chat = all(a < b for a, b in zip(ns["chattering_tv"], sgn["chattering_tv"]))
-    rows.append(("NSMCTC removes SMC's chattering", "Figs. 6-7", "qualitative",
-                 chat + ". The paper's sin switching with alpha = 0.05 chatters no more than "
-                 "NSMCTC at a 1 ms sample; chattering appears with sign switching or at the "
-                 "paper's equivalent slope 2000 1/s (which diverges)",
-                 "partly" if ok_chat else "differs"))
-    ctc_u = M("paper-uncertain", "CTC")
-    ns_u = M("paper-uncertain", "NSMCTC")
+    add("chattering", "NSMCTC removes SMC's chattering", "Figs. 6-7", "qualitative",
+        f"torque total variation [N m/s]: SMC sign {fmt(sgn['chattering_tv'])}, SMC sin "
+        f"{fmt(sin_['chattering_tv'])}, NSMCTC {fmt(ns['chattering_tv'])}; power above the "
+        f"cut-off: SMC sign {fmt(sgn['chattering_hf'])}, NSMCTC {fmt(ns['chattering_hf'])}. "
+        "The paper's own sin switching with alpha = 0.05 chatters no more than NSMCTC at a 1 ms "
+        "sample; chattering appears with sign switching, or at the paper's equivalent slope "
+        "2000 1/s, which a 1 ms loop cannot follow (it diverges)",
+        "partly" if ok_chat else "differs")
+    ctc_u, ns_u = M("paper-uncertain", "CTC"), M("paper-uncertain", "NSMCTC")
+    stiff_u = M("paper-uncertain", "CTC, stiff gains")
+    none_u = M("paper-uncertain", "NSMCTC, nothing adapted")
     ratio = [a / b for a, b in zip(ns_u["rmse"], ctc_u["rmse"])]
-    rows.append(("Proposed controller beats traditional CTC under uncertainty",
-                 "Figs. 13-16", "qualitative",
-                 f"RMSE CTC {fmt(ctc_u['rmse'])} rad, NSMCTC {fmt(ns_u['rmse'])} rad: ratio "
-                 f"{fmt(ratio)}; max |e| CTC {fmt(ctc_u['max_abs_error'])}, NSMCTC "
-                 f"{fmt(ns_u['max_abs_error'])}",
-                 "agrees" if all(r <= 0.2 for r in ratio) else "differs"))
-    r_ctc = runs[("paper-uncertain", "sine", "CTC")].result
+    add("beats_ctc", "The proposed controller beats traditional CTC under uncertainty",
+        "Figs. 13-16", "qualitative",
+        f"RMSE CTC (Kp = Kd = 12.5) {fmt(ctc_u['rmse'])} rad, NSMCTC {fmt(ns_u['rmse'])} rad: "
+        f"ratio {fmt(ratio)}. Much of it is stiffness: a CTC as stiff as NSMCTC's linear "
+        f"feedback (Kp = 2500, Kd = 100) reaches {fmt(stiff_u['rmse'])} rad, NSMCTC with "
+        f"nothing adapted {fmt(none_u['rmse'])} rad; the network takes it the rest of the way",
+        "agrees" if all(r <= 0.2 for r in ratio) else "differs")
     r_ns = runs[("paper-uncertain", "sine", "NSMCTC")].result
+    r_none = runs[("paper-uncertain", "sine", "NSMCTC, nothing adapted")].result
     early = r_ns.t <= 1.0
-    late = r_ns.t >= 2.0
-    ed_early = np.max(np.abs(r_ns.ed[early]), axis=0)
-    ed_late = np.max(np.abs(r_ns.ed[late]), axis=0)
-    ed_ctc = np.max(np.abs(r_ctc.ed), axis=0)
-    overshoot = bool(np.any(ed_early > 2 * ed_late))
-    rows.append(("Slight overshoot in e' from the large learning rate", "Fig. 17", "qualitative",
-                 f"NSMCTC max |e'| in the first second {fmt(ed_early.tolist())} rad/s, after 2 s "
-                 f"{fmt(ed_late.tolist())} rad/s (CTC: {fmt(ed_ctc.tolist())} rad/s); the early "
-                 "peak is the network and gains learning the unknown mass. Our learning rates "
-                 "0.7 barely move the gains (see adapted_gains.png): the overshoot is not theirs",
-                 "partly" if overshoot else "differs"))
+    ed_full = np.max(np.abs(r_ns.ed[early]), axis=0)
+    ed_none = np.max(np.abs(r_none.ed[early]), axis=0)
+    add("overshoot", "Slight overshoot in e' from the large learning rate", "Fig. 17",
+        "qualitative",
+        f"max |e'| in the first second: NSMCTC {fmt(ed_full.tolist())} rad/s, with nothing "
+        f"adapted {fmt(ed_none.tolist())} rad/s: the early peak is the start-up transient, "
+        "there without any learning",
+        "agrees" if np.all(ed_full > 1.1 * ed_none) else "differs")
+    cn, nn = M("paper", "CTC, sensor noise"), M("paper", "NSMCTC, sensor noise")
+    add("noise", "NSMCTC reduces the impact of noise", "Fig. 7", "qualitative",
+        f"with encoder noise (std {NOISE['noise_q'][0]:g} rad, {NOISE['noise_qd'][0]:g} rad/s): "
+        f"RMSE CTC {fmt(cn['rmse'])}, NSMCTC {fmt(nn['rmse'])} rad; torque variation CTC "
+        f"{fmt(cn['chattering_tv'])}, NSMCTC {fmt(nn['chattering_tv'])} N m/s: NSMCTC tracks "
+        "better but its stiffer feedback passes more of the noise to the torque",
+        "partly" if all(a < b for a, b in zip(nn["rmse"], cn["rmse"])) else "differs")
+    nm = M("paper-uncertain", "NSMCTC, no model")
+    outcome = (f"tracks to {fmt(nm['rmse'])} rad" if nm["success"]
+               else f"fails: {nm['message']}")
+    add("no_model", "Adapts to the dynamic model without prior knowledge", "sec. 5",
+        "qualitative",
+        f"NSMCTC as read keeps CTC's model feed-forward (eq. 23); with an almost massless "
+        f"model (1 g links) it {outcome} (with the nominal model: {fmt(ns_u['rmse'])} rad)",
+        "partly" if nm["success"] and max(nm["rmse"]) < min(ctc_u["rmse"]) else "differs")
+    if tune:
+        add("lm", "Levenberg-Marquardt training reduces the error", "sec. 4", "qualitative",
+            f"on {tune['scenario']}: cost (1/2 sum e^2, training {tune['train']}) "
+            f"{fmt(tune['cost_before'])} -> {fmt(tune['cost_after'])}; held-out {tune['test']} "
+            f"RMSE {fmt(tune['rmse_test_before'])} -> {fmt(tune['rmse_test_after'])} rad",
+            "agrees" if all(a <= b for a, b in zip(tune["rmse_test_after"],
+                                                     tune["rmse_test_before"])) else "differs")
     if cost:
         c = cost["ns_per_step"]
-        rows.append(("Low computational cost", "sec. 4.1, 5", "qualitative",
-                     f"controller cost per step (compiled, this machine): PD {c['pd']:.0f} ns, "
-                     f"CTC {c['ctc']:.0f} ns, SMC {c['smc']:.0f} ns, NSMCTC {c['nsmctc']:.0f} ns "
-                     f"({c['nsmctc'] / max(c['ctc'], 1e-9):.1f}x CTC); a 1 kHz loop leaves "
-                     "1e6 ns per step",
-                     "agrees" if c["nsmctc"] < 20_000 else "differs"))
+        add("cost", "Low computational cost", "sec. 4.1, 5", "qualitative",
+            f"controller cost per step (compiled, this machine): PD {c['pd']:.0f} ns, CTC "
+            f"{c['ctc']:.0f} ns, SMC {c['smc']:.0f} ns, NSMCTC {c['nsmctc']:.0f} ns "
+            f"({c['nsmctc'] / max(c['ctc'], 1e-9):.0f}x CTC, and "
+            f"{100 * c['nsmctc'] * 1e-9 / ts:.2g} % of the {ts * 1e3:g} ms control period)",
+            "agrees" if c["nsmctc"] < 20_000 else "differs")
     return rows
 
 
@@ -273,24 +341,25 @@ def _metrics_tables(runs) -> str:
     return table(header, rows, left=4)
 
 
-def _start_cost(scenario: str, out: Path):
-    path = out / ".cost.json"
-    cmd = [sys.executable, "-m", "spacearm.experiments.cost", scenario, str(path)]
+def _start_sidecar(nominal: str, uncertain: str, out: Path):
+    path = out / ".sidecar.json"
+    cmd = [sys.executable, "-m", "spacearm.experiments.sidecar", nominal, uncertain, str(path)]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE), path
 
 
-def _finish_cost(job) -> dict | None:
+def _finish_sidecar(job) -> tuple[dict | None, dict | None]:
+    """(cost, tune) from the second process; (None, None) if it failed."""
     proc, path = job
     _, err = proc.communicate()
     try:
         if proc.returncode != 0:
             raise RuntimeError(err.decode(errors="replace").strip().splitlines()[-1:])
-        cost = json.loads(path.read_text())
-        cost["method"] += "; measured in a second process while the experiments ran"
-        return cost
-    except (OSError, ValueError, RuntimeError) as exc:  # the report says it is missing
-        print(f"cost per control step not measured: {exc}", file=sys.stderr)
-        return None
+        doc = json.loads(path.read_text())
+        doc["cost"]["method"] += "; measured in a second process while the experiments ran"
+        return doc["cost"], doc["tune"]
+    except (OSError, ValueError, KeyError, RuntimeError) as exc:  # the report says so
+        print(f"cost per step and tuning not measured: {exc}", file=sys.stderr)
+        return None, None
     finally:
         path.unlink(missing_ok=True)
 
@@ -309,22 +378,31 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     scs = {role: load_scenario(src) for role, src in names.items()}
     # the cost measurement (and the NSMCTC kernel's compilation) runs in a
     # second process, on the other core, while this one runs the experiments
-    cost_job = _start_cost(scs["paper"].source, out) if measure_cost else None
+    job = (_start_sidecar(scs["paper"].source, scs["paper-uncertain"].source, out)
+           if measure_cost else None)
     runs = _run_all(scs, progress)
+    sweeps = {f"{role}/{traj}": _convergence_sweep(scs[role], traj)
+              for role, traj in (("paper", "sine"), ("paper-uncertain", "sine"),
+                                 ("paper", "poly"))}
+    progress(f"convergence from initial errors {CONVERGENCE_SWEEP} rad: done")
     figs = _figures(runs, out)
     progress(f"figures: {len(figs)} written")
-    cost = _finish_cost(cost_job) if cost_job else None
+    cost, tune = _finish_sidecar(job) if job else (None, None)
     if cost:
         progress("cost per control step: " + ", ".join(
             f"{k} {v:.0f} ns" for k, v in cost["ns_per_step"].items()))
-    claims = _claims(runs, cost)
+    if tune:
+        progress(f"Levenberg-Marquardt on {tune['scenario']}: held-out RMSE "
+                 f"{fmt(tune['rmse_test_before'])} -> {fmt(tune['rmse_test_after'])} rad")
+    claims = _claims(runs, cost, tune, sweeps)
     doc = {
         "scenarios": {role: sc.source for role, sc in scs.items()},
         "runs": [{"scenario": e.scenario, "trajectory": e.trajectory, "controller": e.label,
                   **e.metrics} for e in runs.values()],
-        "claims": [dict(zip(("claim", "paper_figure", "paper", "ours", "verdict"), c))
-                   for c in claims],
+        "claims": claims,
+        "convergence_sweep": {k: {str(e): t for e, t in v.items()} for k, v in sweeps.items()},
         "cost_per_step": cost,
+        "levenberg_marquardt": tune,
         "machine": {"platform": platform.platform(), "python": platform.python_version()},
     }
     write_json(out / "metrics.json", doc)
@@ -356,7 +434,8 @@ def _write_report(out, scs, runs, figs, claims, cost, elapsed) -> None:
                              "disturbance", "sample time"], sc_rows, left=7)),
         ("Claims of sections 4 and 5", table(
             ["claim", "paper's figure", "paper", "ours", "verdict"],
-            [[esc(c), esc(f), esc(p), esc(o), verdict(v)] for c, f, p, o, v in claims],
+            [[esc(c["claim"]), esc(c["paper_figure"]), esc(c["paper"]), esc(c["ours"]),
+              verdict(c["verdict"])] for c in claims],
             left=4, raw=True)),
         ("Metrics per controller and scenario",
          _metrics_tables(runs) + "<p class=note>convergence: the time after which |e| stays "

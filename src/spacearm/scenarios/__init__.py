@@ -185,7 +185,8 @@ class Scenario:
         params = dict(self.doc["controllers"][name])
         params.update(overrides)
         try:
-            return CONTROLLERS[name](model=self.model, sample_time=self.sample_time, **params)
+            return CONTROLLERS[name](**{"model": self.model, "sample_time": self.sample_time,
+                                        **params})
         except SpacearmError as exc:
             raise ScenarioError(f"{self.source}: [controllers.{name}] {exc}") from None
 

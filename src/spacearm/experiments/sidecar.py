@@ -1,0 +1,43 @@
+"""The part of ``spacearm reproduce`` that runs in a second process.
+
+``python -m spacearm.experiments.sidecar NOMINAL UNCERTAIN OUT.json`` compiles
+the NSMCTC kernel (which the main process then loads from numba's cache),
+measures the cost per control step of every controller
+(:mod:`spacearm.experiments.cost`) and runs a short Levenberg-Marquardt tuning
+(:mod:`spacearm.experiments.tuning`) on the uncertain scenario, and writes
+both as JSON.  Running it beside the experiments uses the machine's second
+core for its compilation.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from spacearm.experiments.cost import cost_per_step
+from spacearm.experiments.tuning import tune_nsmctc
+from spacearm.scenarios import load_scenario, run
+
+TUNE = {"train": "sine", "test": "poly", "t_final": 5.0, "max_nfev": 15}
+
+
+def main(argv: list[str] | None = None) -> int:
+    nominal, uncertain, out = (argv if argv is not None else sys.argv[1:])[:3]
+    sc = load_scenario(nominal)
+    run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
+    cost = cost_per_step(sc)
+    su = load_scenario(uncertain)
+    res = tune_nsmctc(su, **TUNE)
+    tune = {"scenario": su.name, **{k: TUNE[k] for k in ("train", "test", "max_nfev")},
+            "t_final": TUNE["t_final"], "cost_before": res.cost_before,
+            "cost_after": res.cost_after, "rmse_train_before": res.rmse_train_before,
+            "rmse_train_after": res.rmse_train_after,
+            "rmse_test_before": res.rmse_test_before, "rmse_test_after": res.rmse_test_after,
+            "nfev": res.nfev}
+    with open(out, "w") as fh:
+        json.dump({"cost": cost, "tune": tune}, fh)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
