@@ -18,7 +18,9 @@ from spacearm.experiments.cost import cost_per_step
 from spacearm.experiments.tuning import tune_nsmctc
 from spacearm.scenarios import load_scenario, run
 
-TUNE = {"train": "sine", "test": "poly", "t_final": 5.0, "max_nfev": 15}
+# serial: the single-run kernel is compiled already; the parallel one would
+# cost more to compile than the whole tuning takes
+TUNE = {"train": "sine", "test": "poly", "t_final": 5.0, "max_nfev": 15, "parallel": False}
 
 
 def main(argv: list[str] | None = None) -> int:

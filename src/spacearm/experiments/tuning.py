@@ -67,12 +67,12 @@ class TuneResult:
 
 
 def _errors(sc: Scenario, ctrls: list[NSMCTC], trajectory: str, t_final: float,
-            stride: int) -> np.ndarray:
+            stride: int, parallel: bool | None = None) -> np.ndarray:
     """(n_ctrl, n_residuals) tracking errors; a failed run gives large residuals."""
     ref = sc.reference(trajectory)
     results = simulate_batch(sc.plant, ctrls, ref, t_final, sc.dt, disturbance=sc.disturbance,
                              sensor=sc.sensor, actuator=sc.actuator, limits=sc.limits,
-                             bound=sc.bound, x0=sc.initial_state(ref))
+                             bound=sc.bound, x0=sc.initial_state(ref), parallel=parallel)
     n = int(math.floor(t_final / sc.sample_time + 1e-9)) + 1
     idx = np.arange(0, n, stride)
     out = np.full((len(ctrls), 2 * idx.size), 10.0)  # 10 rad: a failed run is far off
@@ -84,7 +84,7 @@ def _errors(sc: Scenario, ctrls: list[NSMCTC], trajectory: str, t_final: float,
 
 def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
                 t_final: float | None = None, stride: int = 10, max_nfev: int = 40,
-                diff_step: float = 1e-3) -> TuneResult:
+                diff_step: float = 1e-3, parallel: bool | None = None) -> TuneResult:
     """Fit NSMCTC's initial gains and network weights by Levenberg-Marquardt.
 
     Parameters
@@ -99,6 +99,8 @@ def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
         Every ``stride``-th sample of e is a residual.
     max_nfev : int
         Budget of residual evaluations (each Jacobian counts once).
+    parallel : bool, optional
+        Evaluate the Jacobian's columns on all cores (default) or on one.
     """
     if train == test:
         raise SpacearmError("--test: expected a trajectory other than the training one")
@@ -113,7 +115,7 @@ def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
     def jac(z):
         steps = h * np.maximum(1.0, np.abs(z))
         zs = [z] + [z + np.eye(z.size)[j] * steps[j] for j in range(z.size)]
-        E = _errors(sc, [_unpack(c0, zz) for zz in zs], train, t_final, stride)
+        E = _errors(sc, [_unpack(c0, zz) for zz in zs], train, t_final, stride, parallel)
         return ((E[1:] - E[0]) / steps[:, None]).T
 
     r0 = fun(z0)

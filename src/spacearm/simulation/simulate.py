@@ -121,7 +121,8 @@ def _message(status: int, t_fail: float, joint: int, limits: JointLimits, bound:
 def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
                    dt: float | None = None, *, x0=None, disturbance=None, sensor=None,
                    actuator=None, limits=None, bound: float = 1e6, log_every: int = 1,
-                   t0: float = 0.0, controller_state=None) -> list[SimResult]:
+                   t0: float = 0.0, controller_state=None,
+                   parallel: bool | None = None) -> list[SimResult]:
     """Run many closed loops through the compiled kernel in one call.
 
     Every argument that may differ per run takes one value for all, or a list
@@ -148,6 +149,10 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
         Log every n-th control sample.
     t0 : float
         Start time [s] (for runs continued from another).
+    parallel : bool, optional
+        Run the batch on all cores (numba ``prange``); default: when it has
+        more than one run.  ``False`` reuses the single-run kernel (no
+        compilation of the parallel one).
     controller_state : initial controller states (default: each controller's
         ``initial_state()``)
     """
@@ -234,7 +239,7 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     c_log = np.empty((n, n_log, LOG_SIZE))
     out = np.zeros((n, 4), dtype=np.int64)
     run_serial, run_batch = kernel.kernels(plant0.plant_code, ctrl0.code, model_code)
-    run = run_batch if n > 1 else run_serial
+    run = run_batch if (n > 1 if parallel is None else parallel) else run_serial
     run(PP, X0, DIST, ACT, MEAS, LIM, CP, CS, MP, ref, t0, n_sub, dt, log_every,
         x_log, tau_log, c_log, out)
 
