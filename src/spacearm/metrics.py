@@ -97,7 +97,7 @@ def evaluate(result: SimResult, *, band: float = 1e-3, hf_cutoff: float = 50.0,
         ``itae``, ``convergence_time``, ``effort``, ``peak_torque``,
         ``chattering_tv``, ``chattering_hf``; the Lyapunov summary under
         ``lyapunov`` (V at the start and end, max V, the share of samples with
-        V' <= 0, the mean and final V'); ``success`` and ``message``.
+        V' <= 1e-12, the mean and final V'); ``success`` and ``message``.
     """
     t, e, tau = result.t, result.e, result.tau
     if settle_from is not None:

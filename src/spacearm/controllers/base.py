@@ -4,7 +4,7 @@ A controller is a frozen dataclass.  The kernel sees it as three things:
 
 * ``code``: which compiled step function to call (``CTRL_*`` below);
 * ``params_vector()``: its gains, packed in a float vector;
-* ``initial_state()``: its explicit state (empty for static laws).  A
+* ``initial_state()``: its explicit state (one unused zero for static laws).  A
   controller that adapts (NSMCTC) updates this state once per control sample;
   the simulator returns the final state in ``SimResult.controller_state``.
 
