@@ -20,12 +20,11 @@ from spacearm.controllers import CONTROLLERS
 from spacearm.controllers.base import LOG_SIZE
 from spacearm.models.compiled import make_work
 from spacearm.scenarios import Scenario, run
-from spacearm.simulation.kernel import controller_step
+from spacearm.simulation.kernel import controller_step, unique_cache_name
 
 
 @cache
 def _step_loop(CTRL: int, MODEL: int):
-    @jit
     def loop(cp, cs, mp, Y, R, reps):
         work = make_work()
         M = np.zeros((2, 2))
@@ -41,7 +40,7 @@ def _step_loop(CTRL: int, MODEL: int):
                 acc += tau[0]
         return acc
 
-    return loop
+    return jit(unique_cache_name(loop, CTRL, MODEL))
 
 
 def cost_per_step(sc: Scenario, *, t_final: float = 10.0, repeats: int = 5) -> dict:

@@ -136,8 +136,10 @@ def source_version() -> int:
     """
     h = hashlib.sha1()
     root = Path(__file__).resolve().parents[1]
-    paths = [root / "_jit.py", *(p for d in ("models", "controllers", "simulation")
-                                  for p in (root / d).rglob("*.py"))]
+    # the files with compiled code the kernels inline or call
+    paths = [root / "_jit.py", root / "simulation" / "kernel.py",
+             root / "models" / "_generated.py", root / "models" / "compiled.py",
+             *(root / "controllers").glob("*.py")]
     for path in sorted(paths):
         h.update(path.relative_to(root).as_posix().encode())
         h.update(path.read_bytes())
@@ -261,7 +263,6 @@ def _make_kernels(PLANT, CTRL, MODEL, VERSION):
     dispatcher would pickle differently in every process and never hit).
     """
 
-    @jit
     def run_serial(pp, x0, dist, act, meas, lim, cp, cs, mp, ref, t0, n_sub, dt, stride,
                    x_log, tau_log, c_log, out):
         """``run_batch`` on one thread (no thread-pool start-up: single runs)."""
@@ -276,7 +277,6 @@ def _make_kernels(PLANT, CTRL, MODEL, VERSION):
             out[b, 2] = jt
             out[b, 3] = kf
 
-    @jit(parallel=True)
     def run_batch(pp, x0, dist, act, meas, lim, cp, cs, mp, ref, t0, n_sub, dt, stride,
                   x_log, tau_log, c_log, out):
         """``run_one`` over the leading (batch) axis of every per-run array;
@@ -292,7 +292,21 @@ def _make_kernels(PLANT, CTRL, MODEL, VERSION):
             out[b, 2] = jt
             out[b, 3] = kf
 
-    return run_serial, run_batch
+    return (jit(unique_cache_name(run_serial, PLANT, CTRL, MODEL)),
+            jit(parallel=True)(unique_cache_name(run_batch, PLANT, CTRL, MODEL)))
+
+
+def unique_cache_name(fn, *codes):
+    """Give a closure its own name, hence its own numba cache index file.
+
+    Closures made by one factory share a qualified name, so numba keeps all of
+    them in one index; two processes compiling different combinations at once
+    (``spacearm reproduce`` does) would then race on it and could map one
+    combination's entry to another's code.  One index per combination removes
+    the race; entries of the same combination are identical code.
+    """
+    fn.__qualname__ = f"{fn.__qualname__}_{'_'.join(str(c) for c in codes)}"
+    return fn
 
 
 @cache
