@@ -128,7 +128,7 @@ def test_switching_override_for_smc(tmp_path, capsys):
 def test_diverged_run_still_writes_outputs_and_exits_1(tmp_path, capsys):
     # no feedback on a heavy arm: it falls under gravity and leaves its safe region
     sc = tmp_path / "falls.toml"
-    sc.write_text("[controllers.pd]\nkp = [0.0, 0.0]\nkd = [0.0, 0.0]\n"
+    sc.write_text("[scenario]\n[controllers.pd]\nkp = [0.0, 0.0]\nkd = [0.0, 0.0]\n"
                   "[limits]\nlower_deg = [-30.0, -30.0]\n")
     out = tmp_path / "out"
     code = cli(["simulate", "--scenario", str(sc), "--controller", "pd", "--t-final", "3",
@@ -149,8 +149,8 @@ BAD_SCENARIOS = {
     "unknown_key": ("[scenario]\nfoo = 1.0\n", "foo"),
     "non_finite": ("[scenario]\nt_final = inf\n", "t_final"),
     "string_for_number": ('[scenario]\nt_final = "ten"\n', "t_final"),
-    "bad_gain": ("[controllers.ctc]\nkp = [-1.0, 12.5]\n", "kp"),
-    "unknown_section": ("[spaceship]\nm = 1.0\n", "spaceship"),
+    "bad_gain": ("[scenario]\n[controllers.ctc]\nkp = [-1.0, 12.5]\n", "kp"),
+    "unknown_section": ("[scenario]\n[spaceship]\nm = 1.0\n", "spaceship"),
     "not_toml": ("[scenario\n", "TOML"),
 }
 

@@ -17,6 +17,18 @@ from spacearm.validation import SpacearmError
 COMMANDS = ("simulate", "reproduce", "tune", "mission")
 
 
+def one_line(exc: BaseException | str) -> str:
+    """An error message on one line (whitespace runs, newlines included, as one space)."""
+    return " ".join(str(exc).split())
+
+
+def scenario_error(exc: BaseException) -> str:
+    """A scenario loader's message on one line, without the generic ``scenario: ``
+    prefix (the command names its own option)."""
+    msg = one_line(exc)
+    return msg[len("scenario: "):] if msg.startswith("scenario: ") else msg
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit code 2
         sys.stderr.write(f"{self.prog}: error: {message}\n")
@@ -50,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args._run(args) or 0)
     except SpacearmError as exc:
-        sys.stderr.write(f"spacearm {args.command}: error: {exc}\n")
+        sys.stderr.write(f"spacearm {args.command}: error: {one_line(exc)}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write(f"spacearm {args.command}: interrupted\n")

@@ -19,10 +19,20 @@ from pathlib import Path
 from spacearm.validation import SpacearmError
 
 
-def prepare_dir(out_dir: str | Path) -> Path:
+def check_out_dir(out_dir: str | Path) -> Path:
+    """``--out`` as a directory path, before any work: not empty (``Path("")``
+    would be the current directory), not an existing file."""
+    if not str(out_dir).strip():
+        raise SpacearmError(f"--out: expected a directory path, got {str(out_dir)!r}")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise SpacearmError(f"--out: {out} exists and is not a directory")
+    return out
+
+
+def prepare_dir(out_dir: str | Path) -> Path:
+    """Check ``out_dir`` (:func:`check_out_dir`), create it, make sure it is writable."""
+    out = check_out_dir(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -48,7 +48,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 from spacearm.validation import SpacearmError
 
@@ -92,26 +91,21 @@ def _controllers(values) -> list[str]:
     return names
 
 
-def _one_line(exc: Exception) -> str:
-    return " ".join(str(exc).split())
-
-
 def run(args) -> int:
     t_start = time.perf_counter()
     names = _controllers(args.controller)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise SpacearmError(f"--out: {out} exists and is not a directory")
 
+    from spacearm.output import check_out_dir
+
+    out = check_out_dir(args.out)
+
+    from spacearm.cli import scenario_error
     from spacearm.mission import fly_all, load_capture
 
     try:
         sc = load_capture(args.scenario)
     except SpacearmError as exc:
-        msg = _one_line(exc)
-        if msg.startswith("scenario: "):
-            msg = msg[len("scenario: "):]
-        raise SpacearmError(msg) from None
+        raise SpacearmError(scenario_error(exc)) from None
 
     def say(line: str) -> None:
         print(line, flush=True)

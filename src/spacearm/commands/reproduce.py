@@ -26,6 +26,10 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from spacearm.output import check_out_dir
+
+    check_out_dir(args.out)
+
     from spacearm.experiments.paper import reproduce
     from spacearm.output import staged_output
     from spacearm.scenarios import load_scenario

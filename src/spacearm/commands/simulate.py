@@ -17,7 +17,8 @@ Files written into --out (all at once, when the run is finished):
   torque.png       applied torque per joint (N m)
 
 Exit status: 0 when the run completed; 1 when it diverged or a joint left
-its safe region (the files are still written, the reason goes to stderr);
+its safe region (the files are still written, the reason goes to stderr;
+when it failed in the very first control sample there is nothing to write);
 2 on a bad option or scenario file (one line on stderr, nothing written).
 
 Examples:
@@ -87,21 +88,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
              "replaced, others are left alone; default: ./%(default)s")
 
 
-def _one_line(exc: Exception) -> str:
-    return " ".join(str(exc).split())
-
-
 def _load(args):
     """The scenario, controller and reference for ``args``; SpacearmError if bad."""
+    from spacearm.cli import scenario_error
     from spacearm.scenarios import load_scenario
 
     try:
         sc = load_scenario(args.scenario)
     except SpacearmError as exc:
-        msg = _one_line(exc)
-        if msg.startswith("scenario: "):
-            msg = msg[len("scenario: "):]
-        raise SpacearmError(f"--scenario: {msg}") from None
+        raise SpacearmError(f"--scenario: {scenario_error(exc)}") from None
     overrides = {}
     if args.switching is not None:
         if args.controller != "smc":
@@ -117,13 +112,6 @@ def _load(args):
     return sc, ctrl, trajectory, t_final
 
 
-def _check_out(out: str) -> Path:
-    p = Path(out)
-    if p.exists() and not p.is_dir():
-        raise SpacearmError(f"--out: {p} exists and is not a directory")
-    return p
-
-
 def write_timeseries(path: Path, result) -> None:
     import numpy as np
 
@@ -134,7 +122,9 @@ def write_timeseries(path: Path, result) -> None:
 
 
 def run(args) -> int:
-    out = _check_out(args.out)
+    from spacearm.output import check_out_dir
+
+    out = check_out_dir(args.out)
     sc, ctrl, trajectory, t_final = _load(args)
 
     from spacearm import plots
@@ -143,6 +133,11 @@ def run(args) -> int:
     from spacearm.scenarios import run as run_scenario
 
     result = run_scenario(sc, ctrl, trajectory=trajectory, t_final=t_final)
+    if result.t.size == 0:  # failed in the first control sample: nothing to write
+        sys.stderr.write(f"spacearm simulate: {args.controller.upper()} on {sc.source}: "
+                         f"{result.message}, in the first control sample (nothing written "
+                         f"to {out})\n")
+        return 1
     metrics = {
         "scenario": sc.name, "scenario_source": sc.source, "controller": args.controller,
         "trajectory": trajectory, "t_final_requested": t_final,

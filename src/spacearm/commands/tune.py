@@ -5,10 +5,18 @@ initial output weights with SciPy's least_squares(method="lm") so that the
 closed loop on the training trajectory tracks best, prints the cost before and
 after and the RMSE on a held-out trajectory, and writes the scenario with the
 tuned NSMCTC table as a TOML file that `simulate` and `reproduce` accept.
+An RMSE whose run failed (diverged, left the safe region) is printed as
+"run failed".
+
+Exit status: 0 when the tuned scenario was written; 1 when a run of the tuned
+controller fails (nothing written); 2 on a bad option or scenario file, or
+when the untuned NSMCTC already fails on the training trajectory.
 """
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 from spacearm.validation import SpacearmError
@@ -43,35 +51,76 @@ def add_arguments(parser) -> None:
                         help="tuned scenario file (default: ./SCENARIO-tuned.toml)")
 
 
+def _check_out(out: Path) -> None:
+    """--out names a .toml file that can be written, in an existing directory;
+    checked before the (long) tuning."""
+    if out.suffix != ".toml":
+        raise SpacearmError(f"--out: expected a .toml file name, got {str(out)!r}")
+    if out.is_dir():
+        raise SpacearmError(f"--out: {out} is a directory; expected a file name")
+    parent = out.parent
+    if not parent.exists():
+        raise SpacearmError(f"--out: directory {parent} does not exist")
+    if not parent.is_dir():
+        raise SpacearmError(f"--out: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise SpacearmError(f"--out: directory {parent} is not writable")
+
+
+def _write(out: Path, text: str) -> None:
+    """Write ``text`` to ``out`` through a temporary file next to it, removed
+    on any failure (``out`` is either the new file or untouched)."""
+    tmp = out.with_name(f".{out.name}.tmp")
+    try:
+        tmp.write_text(text)
+        tmp.replace(out)
+    except OSError as exc:
+        raise SpacearmError(f"--out: cannot write {out} ({exc.strerror})") from None
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def run(args) -> int:
+    import tomllib
+
     from spacearm.experiments.tuning import tune_nsmctc, tuned_document
-    from spacearm.scenarios import load_scenario
+    from spacearm.scenarios import build_scenario, load_scenario
     from spacearm.scenarios.schema import dump_toml
 
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path(f"{sc.name}-tuned.toml")
-    if out.suffix != ".toml":
-        raise SpacearmError(f"--out: expected a .toml file name, got {str(out)!r}")
-    if out.parent and not out.parent.exists():
-        raise SpacearmError(f"--out: directory {out.parent} does not exist")
+    _check_out(out)
     print(f"tuning NSMCTC on {sc.name} ({args.train}, held-out {args.test}) ...", flush=True)
     res = tune_nsmctc(sc, train=args.train, test=args.test, max_nfev=args.max_nfev)
+    cost_after = FAILED if res.cost_after is None else f"{res.cost_after:.6g}"
     print(f"cost (1/2 sum e^2 on {args.train}): before {res.cost_before:.6g}, "
-          f"after {res.cost_after:.6g}  ({res.nfev} evaluations; {res.message})")
+          f"after {cost_after}  ({res.nfev} evaluations; {res.message})")
     print(f"RMSE on {args.train} [rad]: before {_pair(res.rmse_train_before)}, "
           f"after {_pair(res.rmse_train_after)}")
     print(f"RMSE on held-out {args.test} [rad]: before {_pair(res.rmse_test_before)}, "
           f"after {_pair(res.rmse_test_after)}")
+    tuned_failed = []
+    for key, why in res.failures.items():
+        run_of, when = key.split("_")
+        line = f"{args.train if run_of == 'train' else args.test}: {why}"
+        print(f"  {'tuned' if when == 'after' else 'untuned'} NSMCTC failed on {line}")
+        if when == "after":
+            tuned_failed.append(line)
+    if tuned_failed:
+        sys.stderr.write(f"spacearm tune: the tuned NSMCTC fails on {'; '.join(tuned_failed)}"
+                         f" ({out} not written)\n")
+        return 1
     text = dump_toml(tuned_document(sc, res.controller),
                      header=f"Written by 'spacearm tune {args.scenario}': NSMCTC tuned by "
                             f"Levenberg-Marquardt on '{args.train}'.")
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(out)
-    load_scenario(out)  # what we wrote must load
+    build_scenario(tomllib.loads(text), str(out))  # what we write must load
+    _write(out, text)
     print(f"wrote {out}")
     return 0
 
 
+FAILED = "run failed"
+
+
 def _pair(v) -> str:
-    return f"[{v[0]:.4g}, {v[1]:.4g}]"
+    return FAILED if v is None else f"[{v[0]:.4g}, {v[1]:.4g}]"

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -55,31 +55,52 @@ def _unpack(c: NSMCTC, z: np.ndarray) -> NSMCTC:
 
 @dataclass
 class TuneResult:
+    """What the tuning did.
+
+    An RMSE (or ``cost_after``) is ``None`` when its run failed (diverged, or
+    left the safe region): a failed run has no tracking error to report.
+    ``failures`` then names the run (``train_after``, ``test_before``...)
+    and says why.
+    """
+
     controller: NSMCTC
     cost_before: float
-    cost_after: float
-    rmse_train_before: list[float]
-    rmse_train_after: list[float]
-    rmse_test_before: list[float]
-    rmse_test_after: list[float]
+    cost_after: float | None
+    rmse_train_before: list[float] | None
+    rmse_train_after: list[float] | None
+    rmse_test_before: list[float] | None
+    rmse_test_after: list[float] | None
     nfev: int
     message: str
+    failures: dict[str, str] = field(default_factory=dict)
 
 
-def _errors(sc: Scenario, ctrls: list[NSMCTC], trajectory: str, t_final: float,
-            stride: int, parallel: bool | None = None) -> np.ndarray:
-    """(n_ctrl, n_residuals) tracking errors; a failed run gives large residuals."""
+FAILED_RESIDUAL = 10.0  # [rad]: what a failed run counts as, for the optimiser only
+
+
+def _runs(sc: Scenario, ctrls: list[NSMCTC], trajectory: str, t_final: float,
+          parallel: bool | None = None) -> list:
     ref = sc.reference(trajectory)
-    results = simulate_batch(sc.plant, ctrls, ref, t_final, sc.dt, disturbance=sc.disturbance,
-                             sensor=sc.sensor, actuator=sc.actuator, limits=sc.limits,
-                             bound=sc.bound, x0=sc.initial_state(ref), parallel=parallel)
+    return simulate_batch(sc.plant, ctrls, ref, t_final, sc.dt, disturbance=sc.disturbance,
+                          sensor=sc.sensor, actuator=sc.actuator, limits=sc.limits,
+                          bound=sc.bound, x0=sc.initial_state(ref), parallel=parallel)
+
+
+def _residuals(sc: Scenario, results: list, t_final: float, stride: int) -> np.ndarray:
+    """(n_ctrl, n_residuals) tracking errors; a failed run gives large residuals
+    (the optimiser steers away from it; they are never reported as errors)."""
     n = int(math.floor(t_final / sc.sample_time + 1e-9)) + 1
     idx = np.arange(0, n, stride)
-    out = np.full((len(ctrls), 2 * idx.size), 10.0)  # 10 rad: a failed run is far off
+    out = np.full((len(results), 2 * idx.size), FAILED_RESIDUAL)
     for i, r in enumerate(results):
         if r.success:
             out[i] = r.e[idx].ravel()
     return out
+
+
+def _errors(sc: Scenario, ctrls: list[NSMCTC], trajectory: str, t_final: float,
+            stride: int, parallel: bool | None = None) -> np.ndarray:
+    return _residuals(sc, _runs(sc, ctrls, trajectory, t_final, parallel), t_final, stride)
 
 
 def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
@@ -118,20 +139,34 @@ def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
         E = _errors(sc, [_unpack(c0, zz) for zz in zs], train, t_final, stride, parallel)
         return ((E[1:] - E[0]) / steps[:, None]).T
 
-    r0 = fun(z0)
+    first = _runs(sc, [_unpack(c0, z0)], train, t_final)[0]  # LM's starting point
+    if not first.success:
+        raise SpacearmError(
+            f"{sc.source}: the untuned NSMCTC fails on the training trajectory '{train}' "
+            f"({first.message}): nothing to tune from")
+    r0 = _residuals(sc, [first], t_final, stride)[0]
     sol = least_squares(fun, z0, jac=jac, method="lm", max_nfev=max_nfev, x_scale="jac")
     tuned = _unpack(c0, sol.x)
+    failures: dict[str, str] = {}
 
-    def rmse(c, traj):
-        e = _errors(sc, [c], traj, t_final, 1)[0].reshape(-1, 2)
-        return np.sqrt(np.mean(e**2, axis=0)).tolist()
+    def rmse(c, traj, key):
+        r = _runs(sc, [c], traj, t_final)[0]
+        if not r.success:
+            failures[key] = r.message
+            return None
+        return np.sqrt(np.mean(r.e**2, axis=0)).tolist()
 
-    return TuneResult(
+    res = TuneResult(
         controller=tuned, cost_before=0.5 * float(r0 @ r0),
         cost_after=0.5 * float(sol.fun @ sol.fun),
-        rmse_train_before=rmse(c0, train), rmse_train_after=rmse(tuned, train),
-        rmse_test_before=rmse(c0, test), rmse_test_after=rmse(tuned, test),
-        nfev=int(sol.nfev), message=str(sol.message))
+        rmse_train_before=rmse(c0, train, "train_before"),
+        rmse_train_after=rmse(tuned, train, "train_after"),
+        rmse_test_before=rmse(c0, test, "test_before"),
+        rmse_test_after=rmse(tuned, test, "test_after"),
+        nfev=int(sol.nfev), message=str(sol.message), failures=failures)
+    if "train_after" in failures:  # its cost is made of FAILED_RESIDUAL
+        res.cost_after = None
+    return res
 
 
 def tuned_document(sc: Scenario, tuned: NSMCTC) -> dict:

@@ -47,7 +47,16 @@ from spacearm.validation import SpacearmError
 
 
 class PlanningError(SpacearmError):
-    """The approach cannot be planned (unreachable, singular, unsafe...)."""
+    """The approach cannot be planned (unreachable, singular, unsafe...).
+
+    ``cause`` says which check failed, so that a caller can name the inputs
+    to change: ``"t_capture"``, ``"reach"``, ``"singular"``, ``"ik"``,
+    ``"limits"``, ``"torque"``, ``"clearance"``.
+    """
+
+    def __init__(self, message: str, cause: str = "") -> None:
+        super().__init__(message)
+        self.cause = cause
 
 
 def hermite_quintic(p0, v0, a0, p1, v1, a1, T: float) -> np.ndarray:
@@ -215,7 +224,7 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
     n = int(round(t_capture / step))
     if n < 2 or abs(n * step - t_capture) > 1e-9 * max(t_capture, 1.0):
         raise PlanningError(f"t_capture: expected a whole number (>= 2) of control samples "
-                            f"of {step:g} s, got {t_capture:g} s")
+                            f"of {step:g} s, got {t_capture:g} s", cause="t_capture")
     t = step * np.arange(n + 1)
     arm = model.arm
     q0 = np.asarray(q0, float)
@@ -233,11 +242,11 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
         raise PlanningError(
             f"unreachable target: the grasp point at t_c = {t_capture:g} s, "
             f"({g[0]:.3f}, {g[1]:.3f}) m, is {dist:.3f} m from the shoulder; the arm reaches "
-            f"{reach:.3f} m (less a {100 * reach_margin:g} % margin)")
+            f"{reach:.3f} m (less a {100 * reach_margin:g} % margin)", cause="reach")
     if dist < inner + reach_margin * reach:
         raise PlanningError(
             f"unreachable target: the grasp point at t_c = {t_capture:g} s is {dist:.3f} m "
-            f"from the shoulder, inside the arm's inner limit {inner:.3f} m")
+            f"from the shoulder, inside the arm's inner limit {inner:.3f} m", cause="reach")
 
     kin = _ZeroMomentum(model)
     ee0, _, _ = kin.eval(x0[:5])
@@ -255,7 +264,7 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
                 f"the approach passes near a singular configuration at t = {k_time:.3f} s "
                 f"(q = ({q[0]:.1f}, {q[1]:.1f}) deg, smallest singular value of the "
                 f"generalized Jacobian {s:.3g} < {min_sigma:g} m/rad): the target is at "
-                "the edge of the reachable workspace")
+                "the edge of the reachable workspace", cause="singular")
         sig[0] = min(sig[0], s)
         qd = np.linalg.solve(Js, vd_ + ik_gain * (pd_ - ee))
         out = np.empty(5)
@@ -302,7 +311,7 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
     ik_err = float(np.max(np.linalg.norm(ee_c - p_c, axis=1)))
     if ik_err > 1e-3:
         raise PlanningError(f"the inverse kinematics could not follow the approach path "
-                            f"(error up to {ik_err:.3g} m)")
+                            f"(error up to {ik_err:.3g} m)", cause="ik")
 
     # -- joint safe region --
     lo, hi = np.asarray(limits.lower), np.asarray(limits.upper)
@@ -313,7 +322,7 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
             raise PlanningError(
                 f"the approach reference leaves the safe region of joint {j + 1} "
                 f"[{math.degrees(lo[j]):.4g}, {math.degrees(hi[j]):.4g}] deg at "
-                f"t = {t[k]:.3f} s (q{j + 1} = {math.degrees(q[k, j]):.2f} deg)")
+                f"t = {t[k]:.3f} s (q{j + 1} = {math.degrees(q[k, j]):.2f} deg)", cause="limits")
 
     # -- torque the nominal model needs: H* qdd + C* qd --
     qdd_c = spline(tc, 2)[:, 3:5]
@@ -333,7 +342,7 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
             raise PlanningError(
                 f"the approach needs {abs(tau[k, j]):.3g} N m at joint {j + 1} at "
                 f"t = {tc[k]:.3f} s, beyond its limit tau_max = {tmax[j]:g} N m "
-                "(lengthen the approach or lower the debris' speed)")
+                "(lengthen the approach or lower the debris' speed)", cause="torque")
 
     # -- the path must not go through the debris before the grasp --
     early = tc <= t_capture - clearance_window
@@ -345,7 +354,7 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
             raise PlanningError(
                 f"the approach path goes through the debris at t = {tc[early][k]:.3f} s "
                 f"({-clearance * 100:.1f} cm inside its rim): move the grasp point to the "
-                "side facing the chaser or change q0")
+                "side facing the chaser or change q0", cause="clearance")
     else:
         clearance = math.nan
     p_d, v_d, _ = eval_poly(coef, t)

@@ -95,16 +95,22 @@ class Mission:
 
 def _check(sc: CaptureScenario, result: SimResult, phase: str) -> tuple[SimResult, str | None]:
     """The result and its failure message, if any (the kernel stops a run at a
-    joint-limit or, with ``on_limit = "fail"``, a torque-limit violation)."""
+    joint-limit or, with ``on_limit = "fail"``, a torque-limit violation).  The
+    message names the scenario file and, for a limit, the key that sets it."""
     msg = None
     if not result.success:
         if result.status == _kernel.STATUS_JOINT_LIMIT:
             j = result.joint
             lo, hi = (math.degrees(sc.limits.lower[j]), math.degrees(sc.limits.upper[j]))
-            msg = (f"{phase}: joint {j + 1} left its safe region [{lo:.4g}, {hi:.4g}] deg "
-                   f"at t = {result.t_fail:.3f} s")
-        else:  # divergence, or a torque beyond its limit with on_limit = "fail"
-            msg = f"{phase}: {result.message}"
+            msg = (f"{sc.source}: [limits] lower_deg/upper_deg: {phase}: joint {j + 1} left "
+                   f"its safe region [{lo:.4g}, {hi:.4g}] deg at t = {result.t_fail:.3f} s")
+        elif result.status == _kernel.STATUS_TORQUE_LIMIT:
+            msg = (f"{sc.source}: [actuator] tau_max (on_limit = \"fail\"): {phase}: "
+                   f"{result.message}")
+        elif result.status == _kernel.STATUS_BOUND:
+            msg = f"{sc.source}: [limits] bound: {phase}: {result.message}"
+        else:  # non-finite: no one key to blame
+            msg = f"{sc.source}: {phase}: {result.message}"
     return result, msg
 
 
@@ -240,7 +246,8 @@ def fly(sc: CaptureScenario, name: str, plan: ApproachPlan | None = None, *,
         raise AssertionError("the approach did not end at the capture time")
     impact = grasp(sc.plant, r1.x[-1], sc.debris, sc.t_capture)
     if impact.position_error > sc.tol_pos or impact.velocity_error > sc.tol_vel:
-        msg = (f"capture: missed the grasp point at t_c = {sc.t_capture:g} s by "
+        msg = (f"{sc.source}: [capture] tol_pos/tol_vel: capture: missed the grasp point at "
+               f"t_c = {sc.t_capture:g} s by "
                f"{100 * impact.position_error:.2f} cm and {100 * impact.velocity_error:.2f} cm/s "
                f"(the gripper takes {100 * sc.tol_pos:g} cm, {100 * sc.tol_vel:g} cm/s)")
         run = ControllerRun(name, r1, impact, None, False, msg, "capture", runtime=timing)

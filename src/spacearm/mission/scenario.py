@@ -22,20 +22,36 @@ import numpy as np
 
 from spacearm.controllers import CONTROLLERS, Controller
 from spacearm.mission.debris import Debris
-from spacearm.mission.planning import ApproachPlan, plan_approach
+from spacearm.mission.planning import ApproachPlan, PlanningError, plan_approach
 from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
 from spacearm.scenarios import _controller_fields, load_document
-from spacearm.scenarios.schema import Field, ScenarioError, dump_toml, validate
+from spacearm.scenarios.schema import (
+    Field,
+    ScenarioError,
+    dump_toml,
+    require_scenario_table,
+    validate,
+)
+from spacearm.scenarios.sections import (
+    ACTUATOR,
+    ARM,
+    BASE,
+    LIMITS,
+    NONNEG,
+    PLANT,
+    POS,
+    SENSOR,
+    header,
+    true_arm,
+    with_defaults,
+)
 from spacearm.simulation import Actuator, JointLimits, Sensor
 from spacearm.trajectories import Quintic
 from spacearm.validation import SpacearmError
 
-INF = math.inf
-_POS = {"lo": 0.0, "lo_open": True}
-_NONNEG = {"lo": 0.0}
-
 # the controllers compared by default (the order of the report's table)
 COMPARED = ("ctc", "smc", "nsmctc")
+
 
 def _gain_fields(cls: type[Controller]) -> dict[str, Field]:
     """The tracking scenarios' schema of a controller's table, plus its
@@ -49,35 +65,19 @@ def _gain_fields(cls: type[Controller]) -> dict[str, Field]:
 
 CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
     "scenario": {
-        "kind": Field("str", "capture", choices=("capture",)),
-        "name": Field("str"),
-        "description": Field("str", ""),
-        "dt": Field("float", 1e-3, **_POS, hi=0.1, doc="RK4 step [s]"),
-        "sample_time": Field("float", 1e-3, **_POS, hi=0.1, doc="control period [s]"),
+        **header("capture"),
+        "dt": Field("float", 1e-3, **POS, hi=0.1, doc="RK4 step [s]"),
+        "sample_time": Field("float", 1e-3, **POS, hi=0.1, doc="control period [s]"),
     },
-    "arm": {  # the chaser's links as its controllers know them
-        "m": Field("pair", (10.0, 10.0), **_POS),
-        "l": Field("pair", (1.0, 1.0), **_POS),
-        "lc": Field("pair", (0.5, 0.5)),
-        "I": Field("pair", (10.0 / 12.0, 10.0 / 12.0), **_NONNEG),
-    },
-    "plant": {  # the true links, relative to [arm]
-        # the controllers' model: the generalized inertia matrix of the nominal
-        # chaser (H*, exact at zero momentum) or the fixed-base arm (recoil ignored)
-        "controller_model": Field("str", "gim", choices=("gim", "fixed")),
-        "mass_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
-        "inertia_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
-    },
-    "base": {
-        "m": Field("float", 100.0, **_POS),
-        "I": Field("float", 20.0, **_POS),
-        "mount": Field("pair", (0.5, 0.0)),
-    },
+    # the chaser's links as its controllers know them (no gravity)
+    "arm": with_defaults(ARM, m=(10.0, 10.0), lc=(0.5, 0.5), I=(10.0 / 12.0, 10.0 / 12.0)),
+    "plant": PLANT,  # the true links, relative to [arm]
+    "base": BASE,
     "debris": {
-        "mass": Field("float", 10.0, **_POS, hi=1e5),
-        "mass_sweep": Field("floats", (), **_POS, hi=1e5),
-        "radius": Field("float", 0.3, **_POS, hi=100.0),
-        "inertia": Field("float", **_NONNEG),
+        "mass": Field("float", 10.0, **POS, hi=1e5),
+        "mass_sweep": Field("floats", (), **POS, hi=1e5),
+        "radius": Field("float", 0.3, **POS, hi=100.0),
+        "inertia": Field("float", **NONNEG),
         "spin_deg_s": Field("float", 17.0, lo=-3600.0, hi=3600.0),
         "centre": Field("floats", size=2),
         "velocity": Field("floats", (0.0, 0.0), size=2),
@@ -85,40 +85,32 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
     },
     "approach": {
         "q0_deg": Field("pair", (-20.0, 120.0)),
-        "t_capture": Field("float", 9.0, **_POS, hi=3600.0),
-        "ik_gain": Field("float", 20.0, **_NONNEG, hi=1e4),
-        "min_sigma": Field("float", 0.05, **_POS),
+        "t_capture": Field("float", 9.0, **POS, hi=3600.0),
+        "ik_gain": Field("float", 20.0, **NONNEG, hi=1e4),
+        "min_sigma": Field("float", 0.05, **POS),
         "reach_margin": Field("float", 0.02, lo=0.0, hi=0.5),
     },
     "capture": {
-        "tol_pos": Field("float", 0.03, **_POS),
-        "tol_vel": Field("float", 0.05, **_POS),
+        "tol_pos": Field("float", 0.03, **POS),
+        "tol_vel": Field("float", 0.05, **POS),
     },
     "stow": {
         "q_deg": Field("pair", (20.0, 100.0)),
-        "duration": Field("float", 10.0, **_POS, hi=3600.0),
-        "hold": Field("float", 6.0, **_NONNEG, hi=3600.0),
+        "duration": Field("float", 10.0, **POS, hi=3600.0),
+        "hold": Field("float", 6.0, **NONNEG, hi=3600.0),
     },
-    "sensor": {
-        "noise_q": Field("pair", (0.0, 0.0), **_NONNEG),
-        "noise_qd": Field("pair", (0.0, 0.0), **_NONNEG),
-        "delay": Field("int", 0, lo=0, hi=10000),
-        "seed": Field("int", 0, lo=0, hi=2**31 - 2),
-    },
-    "actuator": {
-        "effectiveness": Field("pair", (1.0, 1.0), lo=0.0, hi=1.0),
-        "tau_max": Field("pair", (INF, INF), **_POS, allow_inf=True),
-        "on_limit": Field("str", "fail", choices=("fail", "saturate")),
-    },
+    # the sensor after the capture draws from seed + 1
+    "sensor": {**SENSOR, "seed": Field("int", 0, lo=0, hi=2**31 - 2)},
+    "actuator": with_defaults(ACTUATOR, on_limit="fail"),
     "limits": {
+        **LIMITS,
         "lower_deg": Field("pair", (-170.0, -170.0), lo=-360.0, hi=360.0),
         "upper_deg": Field("pair", (170.0, 170.0), lo=-360.0, hi=360.0),
-        "bound": Field("float", 1e6, **_POS),
     },
     "controllers": {name: _gain_fields(cls) for name, cls in CONTROLLERS.items()},
     "metrics": {
-        "settle_band_deg": Field("float", 0.5, **_POS),
-        "settle_rate_deg_s": Field("float", 0.5, **_POS),
+        "settle_band_deg": Field("float", 0.5, **POS),
+        "settle_rate_deg_s": Field("float", 0.5, **POS),
     },
     "animation": {
         "controller": Field("str", "nsmctc", choices=tuple(CONTROLLERS)),
@@ -126,6 +118,18 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
         "px_per_m": Field("float", 120.0, lo=20.0, hi=1000.0),
         "fps": Field("float", 10.0, lo=1.0, hi=50.0),
     },
+}
+
+
+# the keys that set what a planning check refused (PlanningError.cause)
+PLANNING_KEYS = {
+    "t_capture": "[approach] t_capture",
+    "reach": "[debris] centre",
+    "singular": "[debris] centre or [approach] min_sigma",
+    "ik": "[approach] ik_gain",
+    "limits": "[limits] lower_deg/upper_deg or [approach] q0_deg",
+    "torque": "[actuator] tau_max or [approach] t_capture",
+    "clearance": "[debris] grasp_angle_deg or [approach] q0_deg",
 }
 
 
@@ -177,12 +181,20 @@ class CaptureScenario:
             raise ScenarioError(f"{self.source}: [controllers.{name}] {exc}") from None
 
     def plan(self) -> ApproachPlan:
-        """The approach reference (raises before any simulation if unsafe)."""
+        """The approach reference (raises before any simulation if unsafe).
+
+        A :class:`PlanningError` names the scenario file and the key(s) to change.
+        """
         a = self.doc["approach"]
-        return plan_approach(self.model, self.q0, self.debris, self.t_capture,
-                             self.sample_time, limits=self.limits,
-                             tau_max=self.actuator.tau_max, ik_gain=a["ik_gain"],
-                             min_sigma=a["min_sigma"], reach_margin=a["reach_margin"])
+        try:
+            return plan_approach(self.model, self.q0, self.debris, self.t_capture,
+                                 self.sample_time, limits=self.limits,
+                                 tau_max=self.actuator.tau_max, ik_gain=a["ik_gain"],
+                                 min_sigma=a["min_sigma"], reach_margin=a["reach_margin"])
+        except PlanningError as exc:
+            keys = PLANNING_KEYS.get(exc.cause)
+            where = f"{self.source}: {keys}" if keys else self.source
+            raise PlanningError(f"{where}: {exc}", exc.cause) from None
 
     def stow_reference(self, q_capture) -> Quintic:
         """Rest-to-rest quintic from the joints at capture to the stow pose,
@@ -214,8 +226,7 @@ class CaptureScenario:
 def load_capture(name_or_path: str | Path) -> CaptureScenario:
     """Load and validate a capture scenario (packaged name or TOML path)."""
     path, raw = load_document(name_or_path)
-    sc = raw.get("scenario")
-    kind = sc.get("kind") if isinstance(sc, dict) else None
+    kind = require_scenario_table(raw, str(path)).get("kind")
     if kind != "capture":
         raise ScenarioError(
             f"{path}: [scenario] kind is {kind!r}; 'spacearm mission' takes a capture "
@@ -225,6 +236,7 @@ def load_capture(name_or_path: str | Path) -> CaptureScenario:
 
 def build_capture(raw: dict, source: str) -> CaptureScenario:
     """Validate a parsed capture document and build its objects."""
+    require_scenario_table(raw, source)
     doc = validate(raw, CAPTURE_SCHEMA, source)
     sc, arm, plant, base, deb = (doc[k] for k in ("scenario", "arm", "plant", "base", "debris"))
     app, stow, act, lim = doc["approach"], doc["stow"], doc["actuator"], doc["limits"]
@@ -245,16 +257,12 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
                                 f"control periods of {sc['sample_time']:g} s, got {v:g}")
     try:
         nominal = ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"], I=arm["I"], g=0.0)
-        true_arm = dataclasses.replace(
-            nominal,
-            m=tuple(a * b for a, b in zip(nominal.m, plant["mass_scale"])),
-            I=tuple(a * b * c for a, b, c in zip(nominal.I, plant["mass_scale"],
-                                                  plant["inertia_scale"])))
+        real = true_arm(nominal, plant)
         bp = BaseParams(m=base["m"], I=base["I"], mount=base["mount"])
     except SpacearmError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
     model = FreeFloatingArm(nominal, bp)
-    true_plant = FreeFloatingArm(true_arm, bp)
+    true_plant = FreeFloatingArm(real, bp)
     ctrl_model = model if plant["controller_model"] == "gim" else FixedBaseArm(nominal)
     try:
         sensor = Sensor(noise_q=doc["sensor"]["noise_q"], noise_qd=doc["sensor"]["noise_qd"],

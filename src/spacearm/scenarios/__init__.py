@@ -22,17 +22,33 @@ from spacearm.controllers import CONTROLLERS, SWITCHING, Controller
 from spacearm.controllers.nsmctc import VARIANTS
 from spacearm.disturbances import SineDisturbance
 from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
-from spacearm.scenarios.schema import Field, ScenarioError, dump_toml, read_toml, validate
+from spacearm.scenarios.schema import (
+    Field,
+    ScenarioError,
+    dump_toml,
+    read_toml,
+    require_scenario_table,
+    validate,
+)
+from spacearm.scenarios.sections import (
+    ACTUATOR,
+    ARM,
+    BASE,
+    DISTURBANCE,
+    GRAVITY,
+    LIMITS,
+    PLANT,
+    POS,
+    SENSOR,
+    header,
+    true_arm,
+)
 from spacearm.simulation import Actuator, JointLimits, Sensor, SimResult, simulate
 from spacearm.trajectories import Quintic, SetPoint, Sine, Trajectory
 from spacearm.validation import SpacearmError
 
 DATA = Path(__file__).parent / "data"
 SCENARIOS = {p.stem: p for p in sorted(DATA.glob("*.toml"))}
-
-INF = math.inf
-_POS = {"lo": 0.0, "lo_open": True}
-_NONNEG = {"lo": 0.0}
 
 
 def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
@@ -61,63 +77,29 @@ def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
 
 TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
     "scenario": {
-        "kind": Field("str", "tracking", choices=("tracking",)),
-        "name": Field("str"),
-        "description": Field("str", ""),
-        "t_final": Field("float", 20.0, **_POS, hi=3600.0),
-        "dt": Field("float", 1e-3, **_POS, hi=1.0, doc="RK4 step [s]"),
-        "sample_time": Field("float", 1e-3, **_POS, hi=1.0, doc="control period [s]"),
+        **header("tracking"),
+        "t_final": Field("float", 20.0, **POS, hi=3600.0),
+        "dt": Field("float", 1e-3, **POS, hi=1.0, doc="RK4 step [s]"),
+        "sample_time": Field("float", 1e-3, **POS, hi=1.0, doc="control period [s]"),
         "trajectory": Field("str", "sine", choices=("sine", "poly", "setpoint")),
         "initial_q_deg": Field("pair", doc="initial joint angles; default: on the reference"),
         "log_every": Field("int", 1, lo=1, hi=100000),
     },
-    "arm": {  # the controllers' nominal model of the links
-        "m": Field("pair", (1.0, 1.0), **_POS),
-        "l": Field("pair", (1.0, 1.0), **_POS),
-        "lc": Field("pair", (1.0, 1.0)),
-        "I": Field("pair", (0.0, 0.0), **_NONNEG),
-        "g": Field("float", 9.8),
-    },
+    "arm": {**ARM, "g": GRAVITY},  # the controllers' nominal model of the links
     "plant": {  # the true plant, relative to the nominal arm
         "model": Field("str", "fixed", choices=("fixed", "free-floating")),
-        # the controllers' model of a free-floating plant: its generalized
-        # inertia matrix, or the fixed-base arm (base recoil ignored)
-        "controller_model": Field("str", "gim", choices=("gim", "fixed")),
-        "mass_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
-        "inertia_scale": Field("pair", (1.0, 1.0), **_POS, hi=100.0),
+        **PLANT,
     },
-    "base": {
-        "m": Field("float", 100.0, **_POS),
-        "I": Field("float", 20.0, **_POS),
-        "mount": Field("pair", (0.5, 0.0)),
-    },
-    "disturbance": {
-        "amplitude": Field("pair", (0.0, 0.0)),
-        "omega": Field("pair", (1.0, 1.0), **_NONNEG),
-        "phase": Field("pair", (0.0, 0.0)),
-        "bias": Field("pair", (0.0, 0.0)),
-    },
-    "sensor": {
-        "noise_q": Field("pair", (0.0, 0.0), **_NONNEG),
-        "noise_qd": Field("pair", (0.0, 0.0), **_NONNEG),
-        "delay": Field("int", 0, lo=0, hi=10000),
-        "seed": Field("int", 0, lo=0, hi=2**31 - 1),
-    },
-    "actuator": {
-        "effectiveness": Field("pair", (1.0, 1.0), lo=0.0, hi=1.0),
-        "tau_max": Field("pair", (INF, INF), **_POS, allow_inf=True),
-        "on_limit": Field("str", "saturate", choices=("saturate", "fail")),
-    },
-    "limits": {
-        "lower_deg": Field("pair", (-INF, -INF), allow_inf=True),
-        "upper_deg": Field("pair", (INF, INF), allow_inf=True),
-        "bound": Field("float", 1e6, **_POS),
-    },
+    "base": BASE,
+    "disturbance": DISTURBANCE,
+    "sensor": SENSOR,
+    "actuator": ACTUATOR,
+    "limits": LIMITS,
     "trajectory": {
         "sine": {
             "offset_deg": Field("pair", (27.5, 42.5)),
             "amplitude_deg": Field("pair", (27.5, 42.5)),
-            "period": Field("float", 10.0, **_POS),
+            "period": Field("float", 10.0, **POS),
             "phase": Field("float", -math.pi / 2),
         },
         "poly": {
@@ -128,8 +110,8 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
     },
     "controllers": {name: _controller_fields(cls) for name, cls in CONTROLLERS.items()},
     "metrics": {
-        "band": Field("float", 1e-3, **_POS, doc="convergence band [rad]"),
-        "hf_cutoff": Field("float", 50.0, **_POS, doc="chattering cut-off [Hz]"),
+        "band": Field("float", 1e-3, **POS, doc="convergence band [rad]"),
+        "hf_cutoff": Field("float", 50.0, **POS, doc="chattering cut-off [Hz]"),
     },
 }
 
@@ -223,8 +205,7 @@ def load_document(name_or_path: str | Path) -> tuple[Path, dict]:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load and validate a tracking scenario (packaged name or TOML path)."""
     path, raw = load_document(name_or_path)
-    kind = raw.get("scenario", {}).get("kind", "tracking") if isinstance(
-        raw.get("scenario"), dict) else "tracking"
+    kind = require_scenario_table(raw, str(path)).get("kind", "tracking")
     if kind != "tracking":
         raise ScenarioError(f"{path}: [scenario] kind is {kind!r}; this command takes a "
                             "tracking scenario (use 'spacearm mission' for capture scenarios)")
@@ -232,23 +213,21 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 
 def build_scenario(raw: dict, source: str) -> Scenario:
+    """Validate a parsed tracking document and build its objects."""
+    require_scenario_table(raw, source)
     doc = validate(raw, TRACKING_SCHEMA, source)
     sc, arm, plant, base = doc["scenario"], doc["arm"], doc["plant"], doc["base"]
     if "name" not in sc:
         sc["name"] = Path(source).stem
     try:
         nominal = ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"], I=arm["I"], g=arm["g"])
-        true_arm = dataclasses.replace(
-            nominal,
-            m=tuple(a * b for a, b in zip(nominal.m, plant["mass_scale"])),
-            I=tuple(a * b * c for a, b, c in zip(nominal.I, plant["mass_scale"],
-                                                  plant["inertia_scale"])))
+        real = true_arm(nominal, plant)
         if plant["model"] == "fixed":
-            plant_model = FixedBaseArm(true_arm)
+            plant_model = FixedBaseArm(real)
             model = FixedBaseArm(nominal)
         else:
             bp = BaseParams(m=base["m"], I=base["I"], mount=base["mount"])
-            plant_model = FreeFloatingArm(dataclasses.replace(true_arm, g=0.0), bp)
+            plant_model = FreeFloatingArm(dataclasses.replace(real, g=0.0), bp)
             nominal0 = dataclasses.replace(nominal, g=0.0)
             model = (FreeFloatingArm(nominal0, bp) if plant["controller_model"] == "gim"
                      else FixedBaseArm(nominal0))
@@ -262,6 +241,13 @@ def build_scenario(raw: dict, source: str) -> Scenario:
         raise
     except SpacearmError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
+    q0 = sc.get("initial_q_deg")
+    for j in range(2 if q0 is not None else 0):
+        lo, hi = lim["lower_deg"][j], lim["upper_deg"][j]
+        if not lo <= q0[j] <= hi:
+            raise ScenarioError(
+                f"{source}: [scenario] initial_q_deg[{j}]: expected inside the safe region of "
+                f"joint {j + 1} ([limits] {lo:g} to {hi:g} deg), got {q0[j]:g}")
     if abs(round(sc["sample_time"] / sc["dt"]) * sc["dt"] - sc["sample_time"]) > 1e-12:
         raise ScenarioError(f"{source}: [scenario] sample_time: expected a whole multiple "
                             f"of dt = {sc['dt']:g}, got {sc['sample_time']:g}")

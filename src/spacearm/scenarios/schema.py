@@ -137,13 +137,25 @@ def _validate_section(body: dict, fields: dict, where: str) -> dict:
     return res
 
 
+def require_scenario_table(raw: dict, source: str) -> dict:
+    """The document's ``[scenario]`` table; a file without one (empty, only
+    comments, another kind of TOML) is refused rather than run on defaults."""
+    sc = raw.get("scenario")
+    if not isinstance(sc, dict):
+        raise ScenarioError(f"{source}: expected a [scenario] table")
+    return sc
+
+
 def read_toml(path: Path) -> dict:
-    """Parse a TOML file; a syntax error becomes a one-line ScenarioError."""
+    """Parse a TOML file; a syntax error, bytes that are not UTF-8 or a file
+    that cannot be read become a one-line ScenarioError."""
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such scenario file") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a UTF-8 TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
     except OSError as exc:

@@ -216,6 +216,18 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
         for it in items:
             if not isinstance(it, cls):
                 raise SpacearmError(f"{name}: expected {cls.__name__}, got {type(it).__name__}")
+    # the kernel checks the joints after each control period only: a start
+    # outside the safe region would be reported as leaving it at t0 + ts
+    for b in range(n):
+        q = plants[b].joint_state(X0[b])[0]
+        lo, hi = lims[b].lower, lims[b].upper
+        for j in range(2):
+            if not lo[j] <= q[j] <= hi[j]:
+                run = f" (run {b})" if n > 1 else ""
+                where = "" if x0 is not None else ", on the reference"
+                raise SpacearmError(
+                    f"x0{run}: joint {j + 1} starts outside its safe region "
+                    f"[{lo[j]:.4g}, {hi[j]:.4g}] rad (q{j + 1} = {q[j]:.4g} rad{where})")
 
     PP = np.stack([p.vector for p in plants])
     DIST = np.stack([d.vector() for d in dists])
