@@ -133,25 +133,36 @@ def test_absurd_values_through_simulate_and_reproduce(tmp_path, capsys):
     assert not (tmp_path / "R").exists()
 
 
-def first_sample_failure(tmp_path: Path) -> Path:
-    """In range everywhere, but CTC's torque overflows in its first sample."""
+def first_period_failure(tmp_path: Path) -> Path:
+    """In range everywhere, but CTC's stiff push leaves the state bound in its
+    first control period."""
     def edit(raw):
         raw["scenario"]["initial_q_deg"] = [90.0, 90.0]
-        raw["controllers"]["ctc"]["kp"] = [1e308, 1e308]
-    return edited(tmp_path, edit, file="first-sample.toml")
+        raw["controllers"]["ctc"]["kp"] = [1e7, 1e7]
+        raw["limits"] = {"bound": 100.0}
+    return edited(tmp_path, edit, file="first-period.toml")
 
 
-def test_run_failing_in_its_first_sample_exits_1_writing_nothing(tmp_path, capsys):
-    path = first_sample_failure(tmp_path)
+def test_absurd_gain_is_refused_at_load(tmp_path, capsys):
+    path = edited(tmp_path, lambda raw: raw["controllers"]["ctc"].update(kp=[1e308, 1e308]),
+                  file="huge-gain.toml")
+    out = tmp_path / "X"
+    code = cli(["simulate", "--scenario", str(path), "--out", str(out)])
+    line = one_error_line(capsys.readouterr().err)
+    assert code == 2 and str(path) in line and "kp" in line
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_run_failing_in_its_first_period_exits_1_with_one_line(tmp_path, capsys):
+    path = first_period_failure(tmp_path)
     result = run(load_scenario(path), "ctc", t_final=0.1)
-    assert not result.success and result.t.size == 0  # the case under test: an empty log
+    assert not result.success and result.t.size == 1  # only the initial sample
     out = tmp_path / "X"
     code = cli(["simulate", "--scenario", str(path), "--controller", "ctc", "--t-final", "0.1",
                 "--out", str(out)])
     line = one_error_line(capsys.readouterr().err)
     assert code == 1
-    assert "first control sample" in line and "diverged" in line and str(path) in line
-    assert not out.exists() or not any(out.iterdir())
+    assert "diverged" in line and "0.0010 s" in line
 
 
 # -- 3. tune --out: a file as directory, a directory as file ---------------------------

@@ -105,7 +105,12 @@ def evaluate(result: SimResult, *, band: float = 1e-3, hf_cutoff: float = 50.0,
         t, e, tau = t[keep], e[keep], tau[keep]
     out: dict = {"success": bool(result.success), "message": result.message,
                  "t_final": float(t[-1]) if t.size else 0.0, "band": band}
-    if t.size == 0:
+    if t.size == 0:  # failed at the first sample: every metric is undefined
+        for key in ("rmse", "max_abs_error", "iae", "ise", "itae", "convergence_time",
+                    "effort", "peak_torque", "chattering_tv", "chattering_hf"):
+            out[key] = [None, None]
+        out["lyapunov"] = {k: None for k in ("V0", "V_end", "V_max", "Vdot_nonpositive_share",
+                                             "Vdot_mean", "Vdot_end")}
         return out
     tt = (t - t[0])[:, None]
     out["rmse"] = np.sqrt(np.mean(e**2, axis=0)).tolist()

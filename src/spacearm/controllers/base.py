@@ -107,9 +107,16 @@ class Controller:
         return type(self).__name__.lower()
 
 
+GAIN_MAX = 1e7  # no physical loop needs more; beyond, torques overflow what a plot can show
+
+
 def gains(name: str, value, *, positive: bool = False) -> tuple[float, float]:
-    """Validate a per-joint gain pair (scalars broadcast); >= 0 by default."""
-    return check_pair(name, value, positive=positive, nonnegative=not positive)
+    """Validate a per-joint gain pair (scalars broadcast); >= 0 by default,
+    at most ``GAIN_MAX``."""
+    pair = check_pair(name, value, positive=positive, nonnegative=not positive)
+    if max(abs(v) for v in pair) > GAIN_MAX:
+        raise SpacearmError(f"{name}: expected values <= {GAIN_MAX:g}, got {pair!r}")
+    return pair
 
 
 @dataclass(frozen=True)

@@ -204,128 +204,208 @@ def _convergence_sweep(sc: Scenario, trajectory: str = "sine") -> dict[float, li
 
 def _claims(runs, cost: dict | None, tune: dict | None, sweeps: dict) -> list[dict]:
     """One row per claim of sections 4 and 5: key, claim, paper's figure, the
-    paper's number, ours, verdict (agrees / partly / differs / undetermined)."""
-    def M(scn, label, traj="sine"):
-        return runs[(scn, traj, label)].metrics
+    paper's number, ours, verdict (agrees / partly / differs / undetermined).
 
+    A claim whose runs produced no metrics (an edited scenario whose run fails
+    at its first sample) is reported as undetermined, with the reason.
+    """
     rows: list[dict] = []
+    for key, claim, fig, paper, build in _CLAIMS:
+        try:
+            ours, verdict = build(runs, cost, tune, sweeps)
+        except _NoData as exc:
+            ours, verdict = f"not evaluated: {exc}", "undetermined"
+        if ours is not None:
+            rows.append({"key": key, "claim": claim, "paper_figure": fig, "paper": paper,
+                         "ours": ours, "verdict": verdict})
+    return rows
 
-    def add(key, claim, fig, paper, ours, verdict):
-        rows.append({"key": key, "claim": claim, "paper_figure": fig, "paper": paper,
-                     "ours": ours, "verdict": verdict})
 
-    band = M("paper", "NSMCTC")["band"]
-    ts = runs[("paper", "sine", "NSMCTC")].result.sample_time
+class _NoData(Exception):
+    """A run a claim needs has no metrics."""
 
-    def sweep_text(sw):
-        return "; ".join(f"{e:g} rad: {fmt(t)} s" for e, t in sw.items())
 
-    c_ref = M("paper", "NSMCTC")["convergence_time"]
-    note = (f"The paper gives neither its initial state nor its definition of convergence; "
-            f"ours: |e| stays within {band:g} rad. Starting on the reference: {fmt(c_ref)} s. "
-            "From an initial error of ")
-    add("convergence_position", "Position converges at 4.999 s", "Fig. 8", "4.999 s",
-        note + sweep_text(sweeps["paper/sine"]) + " (joints 1, 2): the time is set by the "
-        "initial state, which the paper does not give", "undetermined")
-    add("convergence_error_sine", "Error converges at 4.994 s (sinusoid)", "Fig. 10", "4.994 s",
-        "as above; under uncertainty: " + sweep_text(sweeps["paper-uncertain/sine"]),
-        "undetermined")
-    add("convergence_error_poly", "Error converges at 5.002 s (polynomial)", "Fig. 12",
-        "5.002 s", "from an initial error of " + sweep_text(sweeps["paper/poly"]),
-        "undetermined")
-    ns_s, ns_p = M("paper", "NSMCTC"), M("paper", "NSMCTC", "poly")
+def _M(runs, scn, label, traj="sine") -> dict:
+    m = runs[(scn, traj, label)].metrics
+    if m.get("rmse") is None or None in m["rmse"]:
+        raise _NoData(f"the {scn} {traj} run of {label} failed at once ({m['message']})")
+    return m
+
+
+def _sweep_text(sw) -> str:
+    return "; ".join(f"{e:g} rad: {fmt(t)} s" for e, t in sw.items())
+
+
+def _c_convergence_position(runs, cost, tune, sweeps):
+    m = _M(runs, "paper", "NSMCTC")
+    return (f"The paper gives neither its initial state nor its definition of convergence; "
+            f"ours: |e| stays within {m['band']:g} rad. Starting on the reference: "
+            f"{fmt(m['convergence_time'])} s. From an initial error of "
+            + _sweep_text(sweeps["paper/sine"]) + " (joints 1, 2): the time is set by the "
+            "initial state, which the paper does not give", "undetermined")
+
+
+def _c_convergence_sine(runs, cost, tune, sweeps):
+    return ("as above; under uncertainty: " + _sweep_text(sweeps["paper-uncertain/sine"]),
+            "undetermined")
+
+
+def _c_convergence_poly(runs, cost, tune, sweeps):
+    return "from an initial error of " + _sweep_text(sweeps["paper/poly"]), "undetermined"
+
+
+def _c_poly_larger(runs, cost, tune, sweeps):
+    ns_s, ns_p = _M(runs, "paper", "NSMCTC"), _M(runs, "paper", "NSMCTC", "poly")
     larger = all(p >= s_ for p, s_ in zip(ns_p["rmse"], ns_s["rmse"]))
-    add("poly_error_larger", "Tracking error slightly larger on the polynomial than on the "
-        "sinusoid", "Figs. 10, 12", "qualitative",
-        f"NSMCTC RMSE polynomial {fmt(ns_p['rmse'])} rad, sinusoid {fmt(ns_s['rmse'])} rad",
-        "agrees" if larger else "differs")
-    ctc_conv = M("paper", "CTC")["convergence_time"]
-    add("ctc_converges", "CTC achieves convergence", "Fig. 5", "qualitative",
-        f"CTC with Kp = Kd = 12.5 never stays within {band:g} rad ({fmt(ctc_conv)}): the "
-        f"disturbance leaves an error of {fmt(M('paper', 'CTC')['max_abs_error'])} rad",
-        "differs" if any(v is None for v in ctc_conv) else "agrees")
+    return (f"NSMCTC RMSE polynomial {fmt(ns_p['rmse'])} rad, sinusoid {fmt(ns_s['rmse'])} rad",
+            "agrees" if larger else "differs")
+
+
+def _c_ctc_converges(runs, cost, tune, sweeps):
+    m = _M(runs, "paper", "CTC")
+    conv = m["convergence_time"]
+    return (f"CTC with the paper's gains never stays within {m['band']:g} rad ({fmt(conv)}): "
+            f"the disturbance leaves an error of {fmt(m['max_abs_error'])} rad",
+            "differs" if any(v is None for v in conv) else "agrees")
+
+
+def _c_asymptotic(runs, cost, tune, sweeps):
     never = [e for e, t in sweeps["paper/sine"].items() if any(v is None for v in t)]
-    add("asymptotic", "The error converges to zero at all times: global asymptotic stability",
-        "Fig. 16, sec. 5", "qualitative",
-        ("the error stays bounded but not zero (the disturbance acts at all times: ultimate "
-         "boundedness); " + (f"from {fmt(never)} rad NSMCTC does not converge within the run: "
-                             "once tanh saturates the sliding term is a bounded push"
-                             if never else "every initial error of the sweep converged")),
-        "differs")
-    ly = M("paper", "NSMCTC")["lyapunov"]
-    ly_u = M("paper-uncertain", "NSMCTC")["lyapunov"]
-    ly_c = M("paper", "CTC")["lyapunov"]
+    return ("the error stays bounded but not zero (the disturbance acts at all times: ultimate "
+            "boundedness); " + (f"from {fmt(never)} rad NSMCTC does not converge within the "
+                                "run: once tanh saturates the sliding term is a bounded push"
+                                if never else "every initial error of the sweep converged"),
+            "differs")
+
+
+def _c_lyapunov(runs, cost, tune, sweeps):
+    ly = _M(runs, "paper", "NSMCTC")["lyapunov"]
+    ly_u = _M(runs, "paper-uncertain", "NSMCTC")["lyapunov"]
+    ly_c = _M(runs, "paper", "CTC")["lyapunov"]
     share = ly["Vdot_nonpositive_share"]
-    add("lyapunov", "V' = -7.957e-6 < 0: stability", "sec. 4", "-7.957e-6",
-        f"V' at the end {fmt(ly['Vdot_end'])}, mean {fmt(ly['Vdot_mean'])}; V' <= 0 on "
-        f"{100 * share:.0f} % of samples (uncertain plant: "
-        f"{100 * ly_u['Vdot_nonpositive_share']:.0f} %; CTC: "
-        f"{100 * ly_c['Vdot_nonpositive_share']:.0f} %). V stays below {fmt(ly['V_max'])}: "
-        "bounded, not decreasing. (V of NSMCTC uses its s = tanh(y), dimensionless; it is not "
-        "comparable across controllers)", "agrees" if share > 0.99 else "differs")
-    sgn, sin_, ns = M("paper", "SMC (sign)"), M("paper", "SMC (sin)"), M("paper", "NSMCTC")
-    ok_chat = all(a < b for a, b in zip(ns["chattering_tv"], sgn["chattering_tv"]))
-    add("chattering", "NSMCTC removes SMC's chattering", "Figs. 6-7", "qualitative",
-        f"torque total variation [N m/s]: SMC sign {fmt(sgn['chattering_tv'])}, SMC sin "
-        f"{fmt(sin_['chattering_tv'])}, NSMCTC {fmt(ns['chattering_tv'])}; power above the "
-        f"cut-off: SMC sign {fmt(sgn['chattering_hf'])}, NSMCTC {fmt(ns['chattering_hf'])}. "
-        "The paper's own sin switching with alpha = 0.05 chatters no more than NSMCTC at a 1 ms "
-        "sample; chattering appears with sign switching, or at the paper's equivalent slope "
-        "2000 1/s, which a 1 ms loop cannot follow (it diverges)",
-        "partly" if ok_chat else "differs")
-    ctc_u, ns_u = M("paper-uncertain", "CTC"), M("paper-uncertain", "NSMCTC")
-    stiff_u = M("paper-uncertain", "CTC, stiff gains")
-    none_u = M("paper-uncertain", "NSMCTC, nothing adapted")
-    ratio = [a / b for a, b in zip(ns_u["rmse"], ctc_u["rmse"])]
-    add("beats_ctc", "The proposed controller beats traditional CTC under uncertainty",
-        "Figs. 13-16", "qualitative",
-        f"RMSE CTC (Kp = Kd = 12.5) {fmt(ctc_u['rmse'])} rad, NSMCTC {fmt(ns_u['rmse'])} rad: "
-        f"ratio {fmt(ratio)}. Much of it is stiffness: a CTC as stiff as NSMCTC's linear "
-        f"feedback (Kp = 2500, Kd = 100) reaches {fmt(stiff_u['rmse'])} rad, NSMCTC with "
-        f"nothing adapted {fmt(none_u['rmse'])} rad; the network takes it the rest of the way",
-        "agrees" if all(r <= 0.2 for r in ratio) else "differs")
+    return (f"V' at the end {fmt(ly['Vdot_end'])}, mean {fmt(ly['Vdot_mean'])}; V' <= 0 on "
+            f"{100 * share:.0f} % of samples (uncertain plant: "
+            f"{100 * ly_u['Vdot_nonpositive_share']:.0f} %; CTC: "
+            f"{100 * ly_c['Vdot_nonpositive_share']:.0f} %). V stays below {fmt(ly['V_max'])}: "
+            "bounded, not decreasing. (V of NSMCTC uses its s = tanh(y), dimensionless; it is "
+            "not comparable across controllers)", "agrees" if share > 0.99 else "differs")
+
+
+def _c_chattering(runs, cost, tune, sweeps):
+    sgn, sin_ = _M(runs, "paper", "SMC (sign)"), _M(runs, "paper", "SMC (sin)")
+    ns = _M(runs, "paper", "NSMCTC")
+    ok = all(a < b for a, b in zip(ns["chattering_tv"], sgn["chattering_tv"]))
+    return (f"torque total variation [N m/s]: SMC sign {fmt(sgn['chattering_tv'])}, SMC sin "
+            f"{fmt(sin_['chattering_tv'])}, NSMCTC {fmt(ns['chattering_tv'])}; power above the "
+            f"cut-off: SMC sign {fmt(sgn['chattering_hf'])}, NSMCTC {fmt(ns['chattering_hf'])}. "
+            "The paper's own sin switching with alpha = 0.05 chatters no more than NSMCTC at a "
+            "1 ms sample; chattering appears with sign switching, or at the paper's equivalent "
+            "slope 2000 1/s, which a 1 ms loop cannot follow (it diverges)",
+            "partly" if ok else "differs")
+
+
+def _c_beats_ctc(runs, cost, tune, sweeps):
+    ctc, ns = _M(runs, "paper-uncertain", "CTC"), _M(runs, "paper-uncertain", "NSMCTC")
+    stiff = _M(runs, "paper-uncertain", "CTC, stiff gains")
+    none = _M(runs, "paper-uncertain", "NSMCTC, nothing adapted")
+    ratio = [a / b for a, b in zip(ns["rmse"], ctc["rmse"])]
+    c = runs[("paper-uncertain", "sine", "CTC")].result.controller
+    return (f"RMSE CTC (Kp = {fmt(list(c.kp))}, Kd = {fmt(list(c.kd))}) {fmt(ctc['rmse'])} rad, "
+            f"NSMCTC {fmt(ns['rmse'])} rad: "
+            f"ratio {fmt(ratio)}. Much of it is stiffness: a CTC as stiff as NSMCTC's linear "
+            f"feedback (Kp = 2500, Kd = 100) reaches {fmt(stiff['rmse'])} rad, NSMCTC with "
+            f"nothing adapted {fmt(none['rmse'])} rad; the network takes it the rest of the way",
+            "agrees" if all(r <= 0.2 for r in ratio) else "differs")
+
+
+def _c_overshoot(runs, cost, tune, sweeps):
+    _M(runs, "paper-uncertain", "NSMCTC")
+    _M(runs, "paper-uncertain", "NSMCTC, nothing adapted")
     r_ns = runs[("paper-uncertain", "sine", "NSMCTC")].result
     r_none = runs[("paper-uncertain", "sine", "NSMCTC, nothing adapted")].result
-    early = r_ns.t <= 1.0
-    ed_full = np.max(np.abs(r_ns.ed[early]), axis=0)
-    ed_none = np.max(np.abs(r_none.ed[early]), axis=0)
-    add("overshoot", "Slight overshoot in e' from the large learning rate", "Fig. 17",
-        "qualitative",
-        f"max |e'| in the first second: NSMCTC {fmt(ed_full.tolist())} rad/s, with nothing "
-        f"adapted {fmt(ed_none.tolist())} rad/s: the early peak is the start-up transient, "
-        "there without any learning",
-        "agrees" if np.all(ed_full > 1.1 * ed_none) else "differs")
-    cn, nn = M("paper", "CTC, sensor noise"), M("paper", "NSMCTC, sensor noise")
-    add("noise", "NSMCTC reduces the impact of noise", "Fig. 7", "qualitative",
-        f"with encoder noise (std {NOISE['noise_q'][0]:g} rad, {NOISE['noise_qd'][0]:g} rad/s): "
-        f"RMSE CTC {fmt(cn['rmse'])}, NSMCTC {fmt(nn['rmse'])} rad; torque variation CTC "
-        f"{fmt(cn['chattering_tv'])}, NSMCTC {fmt(nn['chattering_tv'])} N m/s: NSMCTC tracks "
-        "better but its stiffer feedback passes more of the noise to the torque",
-        "partly" if all(a < b for a, b in zip(nn["rmse"], cn["rmse"])) else "differs")
-    nm = M("paper-uncertain", "NSMCTC, no model")
-    outcome = (f"tracks to {fmt(nm['rmse'])} rad" if nm["success"]
-               else f"fails: {nm['message']}")
-    add("no_model", "Adapts to the dynamic model without prior knowledge", "sec. 5",
-        "qualitative",
-        f"NSMCTC as read keeps CTC's model feed-forward (eq. 23); with an almost massless "
-        f"model (1 g links) it {outcome} (with the nominal model: {fmt(ns_u['rmse'])} rad)",
-        "partly" if nm["success"] and max(nm["rmse"]) < min(ctc_u["rmse"]) else "differs")
-    if tune:
-        add("lm", "Levenberg-Marquardt training reduces the error", "sec. 4", "qualitative",
-            f"on {tune['scenario']}: cost (1/2 sum e^2, training {tune['train']}) "
+    ed_full = np.max(np.abs(r_ns.ed[r_ns.t <= 1.0]), axis=0)
+    ed_none = np.max(np.abs(r_none.ed[r_none.t <= 1.0]), axis=0)
+    more = bool(np.all(ed_full > 1.1 * ed_none))
+    why = ("the learning adds to the early peak" if more else
+           "the early peak is the start-up transient, there without any learning")
+    return (f"max |e'| in the first second: NSMCTC {fmt(ed_full.tolist())} rad/s, with nothing "
+            f"adapted {fmt(ed_none.tolist())} rad/s: {why}", "agrees" if more else "differs")
+
+
+def _c_noise(runs, cost, tune, sweeps):
+    cn, nn = _M(runs, "paper", "CTC, sensor noise"), _M(runs, "paper", "NSMCTC, sensor noise")
+    better = all(a < b for a, b in zip(nn["rmse"], cn["rmse"]))
+    noisier = any(a > b for a, b in zip(nn["chattering_tv"], cn["chattering_tv"]))
+    return (f"with encoder noise (std {NOISE['noise_q'][0]:g} rad, {NOISE['noise_qd'][0]:g} "
+            f"rad/s): RMSE CTC {fmt(cn['rmse'])}, NSMCTC {fmt(nn['rmse'])} rad; torque variation "
+            f"CTC {fmt(cn['chattering_tv'])}, NSMCTC {fmt(nn['chattering_tv'])} N m/s"
+            + (": NSMCTC tracks better but its stiffer feedback passes more of the noise to the "
+               "torque" if better and noisier else ""),
+            ("agrees" if better and not noisier else "partly" if better else "differs"))
+
+
+def _c_no_model(runs, cost, tune, sweeps):
+    nm = runs[("paper-uncertain", "sine", "NSMCTC, no model")].metrics
+    ns, ctc = _M(runs, "paper-uncertain", "NSMCTC"), _M(runs, "paper-uncertain", "CTC")
+    tracked = nm["success"] and nm.get("rmse") and None not in nm["rmse"]
+    outcome = f"tracks to {fmt(nm['rmse'])} rad" if tracked else f"fails: {nm['message']}"
+    return (f"NSMCTC as read keeps CTC's model feed-forward (eq. 23); with an almost massless "
+            f"model (1 g links) it {outcome} (with the nominal model: {fmt(ns['rmse'])} rad)",
+            "partly" if tracked and max(nm["rmse"]) < min(ctc["rmse"]) else "differs")
+
+
+def _c_lm(runs, cost, tune, sweeps):
+    if not tune:
+        return None, None  # not measured (--no-cost, or the second process failed)
+    if "error" in tune:
+        return f"not tuned: {tune['error']}", "undetermined"
+    before, after = tune["rmse_test_before"], tune["rmse_test_after"]
+    if None in before or None in after:
+        return f"the tuning's runs failed: {tune.get('failures')}", "undetermined"
+    return (f"on {tune['scenario']}: cost (1/2 sum e^2, training {tune['train']}) "
             f"{fmt(tune['cost_before'])} -> {fmt(tune['cost_after'])}; held-out {tune['test']} "
-            f"RMSE {fmt(tune['rmse_test_before'])} -> {fmt(tune['rmse_test_after'])} rad",
-            "agrees" if all(a <= b for a, b in zip(tune["rmse_test_after"],
-                                                     tune["rmse_test_before"])) else "differs")
-    if cost:
-        c = cost["ns_per_step"]
-        add("cost", "Low computational cost", "sec. 4.1, 5", "qualitative",
-            f"controller cost per step (compiled, this machine): PD {c['pd']:.0f} ns, CTC "
+            f"RMSE {fmt(before)} -> {fmt(after)} rad",
+            "agrees" if all(a <= b for a, b in zip(after, before)) else "differs")
+
+
+def _c_cost(runs, cost, tune, sweeps):
+    if not cost:
+        return None, None
+    c = cost["ns_per_step"]
+    ts = runs[("paper", "sine", "NSMCTC")].result.sample_time
+    return (f"controller cost per step (compiled, this machine): PD {c['pd']:.0f} ns, CTC "
             f"{c['ctc']:.0f} ns, SMC {c['smc']:.0f} ns, NSMCTC {c['nsmctc']:.0f} ns "
             f"({c['nsmctc'] / max(c['ctc'], 1e-9):.0f}x CTC, and "
             f"{100 * c['nsmctc'] * 1e-9 / ts:.2g} % of the {ts * 1e3:g} ms control period)",
             "agrees" if c["nsmctc"] < 20_000 else "differs")
-    return rows
+
+
+# (key, claim, the paper's figure, the paper's number, how we judge it)
+_CLAIMS = (
+    ("convergence_position", "Position converges at 4.999 s", "Fig. 8", "4.999 s",
+     _c_convergence_position),
+    ("convergence_error_sine", "Error converges at 4.994 s (sinusoid)", "Fig. 10", "4.994 s",
+     _c_convergence_sine),
+    ("convergence_error_poly", "Error converges at 5.002 s (polynomial)", "Fig. 12", "5.002 s",
+     _c_convergence_poly),
+    ("poly_error_larger", "Tracking error slightly larger on the polynomial than on the "
+     "sinusoid", "Figs. 10, 12", "qualitative", _c_poly_larger),
+    ("ctc_converges", "CTC achieves convergence", "Fig. 5", "qualitative", _c_ctc_converges),
+    ("asymptotic", "The error converges to zero at all times: global asymptotic stability",
+     "Fig. 16, sec. 5", "qualitative", _c_asymptotic),
+    ("lyapunov", "V' = -7.957e-6 < 0: stability", "sec. 4", "-7.957e-6", _c_lyapunov),
+    ("chattering", "NSMCTC removes SMC's chattering", "Figs. 6-7", "qualitative",
+     _c_chattering),
+    ("beats_ctc", "The proposed controller beats traditional CTC under uncertainty",
+     "Figs. 13-16", "qualitative", _c_beats_ctc),
+    ("overshoot", "Slight overshoot in e' from the large learning rate", "Fig. 17",
+     "qualitative", _c_overshoot),
+    ("noise", "NSMCTC reduces the impact of noise", "Fig. 7", "qualitative", _c_noise),
+    ("no_model", "Adapts to the dynamic model without prior knowledge", "sec. 5",
+     "qualitative", _c_no_model),
+    ("lm", "Levenberg-Marquardt training reduces the error", "sec. 4", "qualitative", _c_lm),
+    ("cost", "Low computational cost", "sec. 4.1, 5", "qualitative", _c_cost),
+)
 
 
 def _metrics_tables(runs) -> str:
@@ -391,7 +471,7 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     if cost:
         progress("cost per control step: " + ", ".join(
             f"{k} {v:.0f} ns" for k, v in cost["ns_per_step"].items()))
-    if tune:
+    if tune and "error" not in tune:
         progress(f"Levenberg-Marquardt on {tune['scenario']}: held-out RMSE "
                  f"{fmt(tune['rmse_test_before'])} -> {fmt(tune['rmse_test_after'])} rad")
     claims = _claims(runs, cost, tune, sweeps)

@@ -17,6 +17,7 @@ import sys
 from spacearm.experiments.cost import cost_per_step
 from spacearm.experiments.tuning import tune_nsmctc
 from spacearm.scenarios import load_scenario, run
+from spacearm.validation import SpacearmError
 
 # serial: the single-run kernel is compiled already; the parallel one would
 # cost more to compile than the whole tuning takes
@@ -29,13 +30,17 @@ def main(argv: list[str] | None = None) -> int:
     run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
     cost = cost_per_step(sc)
     su = load_scenario(uncertain)
-    res = tune_nsmctc(su, **TUNE)
-    tune = {"scenario": su.name, **{k: TUNE[k] for k in ("train", "test", "max_nfev")},
-            "t_final": TUNE["t_final"], "cost_before": res.cost_before,
-            "cost_after": res.cost_after, "rmse_train_before": res.rmse_train_before,
-            "rmse_train_after": res.rmse_train_after,
-            "rmse_test_before": res.rmse_test_before, "rmse_test_after": res.rmse_test_after,
-            "nfev": res.nfev}
+    try:
+        res = tune_nsmctc(su, **TUNE)
+        tune = {"scenario": su.name, **{k: TUNE[k] for k in ("train", "test", "max_nfev")},
+                "t_final": TUNE["t_final"], "cost_before": res.cost_before,
+                "cost_after": res.cost_after, "rmse_train_before": res.rmse_train_before,
+                "rmse_train_after": res.rmse_train_after,
+                "rmse_test_before": res.rmse_test_before,
+                "rmse_test_after": res.rmse_test_after, "nfev": res.nfev,
+                "failures": getattr(res, "failures", None)}
+    except SpacearmError as exc:  # the untuned controller fails: say so in the report
+        tune = {"scenario": su.name, "error": str(exc)}
     with open(out, "w") as fh:
         json.dump({"cost": cost, "tune": tune}, fh)
     return 0
