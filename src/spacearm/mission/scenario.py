@@ -24,7 +24,7 @@ from spacearm.controllers import CONTROLLERS, Controller
 from spacearm.mission.debris import Debris
 from spacearm.mission.planning import ApproachPlan, PlanningError, plan_approach
 from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
-from spacearm.scenarios import _controller_fields, load_document
+from spacearm.scenarios import _controller_fields, load_document, make_controller
 from spacearm.scenarios.schema import (
     Field,
     ScenarioError,
@@ -169,16 +169,9 @@ class CaptureScenario:
     def controller(self, name: str, **overrides) -> Controller:
         """The named controller with the scenario's gains, on the scenario's
         controller model (the GIM of the nominal chaser by default)."""
-        if name not in CONTROLLERS:
-            raise SpacearmError(
-                f"controller: expected one of {', '.join(CONTROLLERS)}, got {name!r}")
-        params = dict(self.doc["controllers"][name])
-        params.update(overrides)
-        try:
-            model = self.controller_model if self.controller_model is not None else self.model
-            return CONTROLLERS[name](model=model, sample_time=self.sample_time, **params)
-        except SpacearmError as exc:
-            raise ScenarioError(f"{self.source}: [controllers.{name}] {exc}") from None
+        model = self.controller_model if self.controller_model is not None else self.model
+        return make_controller(self.doc, self.source, name, model, self.sample_time,
+                               **overrides)
 
     def plan(self) -> ApproachPlan:
         """The approach reference (raises before any simulation if unsafe).

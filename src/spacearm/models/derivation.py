@@ -156,41 +156,40 @@ def _trig_of_coordinates(exprs):
     return [sp.expand_trig(e) for e in exprs]
 
 
-def _emit(name, args, outputs, P):
-    """Emit one numba function writing ``outputs`` (list of (index, expr))."""
-    exprs = _trig_of_coordinates([e for _, e in outputs])
-    outputs = list(zip([i for i, _ in outputs], exprs))
+def _code(e) -> str:
+    return sp.pycode(e, fully_qualified_modules=False)
+
+
+def _body(header: list[str], exprs, targets, P) -> list[str]:
+    """Lines of a generated function: ``header``, the parameters it reads from
+    ``p``, the common subexpressions of ``exprs``, then ``target = expr``."""
+    exprs = _trig_of_coordinates(exprs)
     repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"))
-    lines = ["@jit", f"def {name}(p, {', '.join(args)}, out):"]
     used = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
+    lines = list(header)
     for s in P:
         if s in used or any(s in r[1].free_symbols for r in repl):
             lines.append(f"    {s} = p[{PARAM_NAMES.index(str(s))}]")
-    for sym, e in repl:
-        lines.append(f"    {sym} = {sp.pycode(e, fully_qualified_modules=False)}")
-    for (idx, _), e in zip(outputs, reduced):
-        lines.append(f"    out[{idx}] = {sp.pycode(e, fully_qualified_modules=False)}")
+    lines += [f"    {sym} = {_code(e)}" for sym, e in repl]
+    lines += [f"    {t} = {_code(e)}" for t, e in zip(targets, reduced)]
+    return lines
+
+
+def _emit(name, args, outputs, P):
+    """Emit one numba function writing ``outputs`` (list of (index, expr))."""
+    lines = _body(["@jit", f"def {name}(p, {', '.join(args)}, out):"],
+                  [e for _, e in outputs], [f"out[{i}]" for i, _ in outputs], P)
     return "\n".join(lines) + "\n"
 
 
 def _emit_multi(name, args, groups, P):
     """One function filling several outputs with common subexpressions
     shared (one evaluation of each sin and cos per call)."""
-    exprs = _trig_of_coordinates([e for _, outs in groups for _, e in outs])
-    repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"))
     names = [g for g, _ in groups]
-    lines = ['@jit(inline="always")',
-             f"def {name}(p, {', '.join(args)}, {', '.join(names)}):"]
-    used = set().union(*(e.free_symbols for e in exprs))
-    for s in P:
-        if s in used or any(s in r[1].free_symbols for r in repl):
-            lines.append(f"    {s} = p[{PARAM_NAMES.index(str(s))}]")
-    for sym, e in repl:
-        lines.append(f"    {sym} = {sp.pycode(e, fully_qualified_modules=False)}")
-    it = iter(reduced)
-    for g, outs in groups:
-        for idx, _ in outs:
-            lines.append(f"    {g}[{idx}] = {sp.pycode(next(it), fully_qualified_modules=False)}")
+    lines = _body(['@jit(inline="always")',
+                   f"def {name}(p, {', '.join(args)}, {', '.join(names)}):"],
+                  [e for _, outs in groups for _, e in outs],
+                  [f"{g}[{i}]" for g, outs in groups for i, _ in outs], P)
     return "\n".join(lines) + "\n"
 
 
@@ -199,19 +198,8 @@ def _emit_accel(name, M, C, G, qd, P):
     model, returned as a tuple (no arrays: the simulator's innermost call)."""
     tau1, tau2 = sp.symbols("tau1 tau2", real=True)
     r = sp.Matrix([tau1, tau2]) - C * qd - G
-    m00, m01, m11 = sp.symbols("m00 m01 m11")
-    exprs = _trig_of_coordinates([M[0, 0], M[0, 1], M[1, 1], r[0], r[1]])
-    repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"))
-    lines = ['@jit(inline="always")',
-             f"def {name}(p, q1, q2, qd1, qd2, tau1, tau2):"]
-    used = set().union(*(e.free_symbols for e in exprs))
-    for s in P:
-        if s in used or any(s in rr[1].free_symbols for rr in repl):
-            lines.append(f"    {s} = p[{PARAM_NAMES.index(str(s))}]")
-    for sym, e in repl:
-        lines.append(f"    {sym} = {sp.pycode(e, fully_qualified_modules=False)}")
-    for nm, e in zip(("m00", "m01", "m11", "r0", "r1"), reduced):
-        lines.append(f"    {nm} = {sp.pycode(e, fully_qualified_modules=False)}")
+    lines = _body(['@jit(inline="always")', f"def {name}(p, q1, q2, qd1, qd2, tau1, tau2):"],
+                  [M[0, 0], M[0, 1], M[1, 1], r[0], r[1]], ["m00", "m01", "m11", "r0", "r1"], P)
     lines.append("    det = m00 * m11 - m01 * m01")
     lines.append("    return (m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det")
     return "\n".join(lines) + "\n"

@@ -116,6 +116,22 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
 }
 
 
+def make_controller(doc: dict, source: str, name: str, model, sample_time: float,
+                    **overrides) -> Controller:
+    """Controller ``name`` built from a scenario's ``[controllers.NAME]`` table
+    (any override, ``model`` included, taking precedence); a bad value names
+    the file and the table."""
+    if name not in CONTROLLERS:
+        raise SpacearmError(
+            f"controller: expected one of {', '.join(CONTROLLERS)}, got {name!r}")
+    params = {"model": model, "sample_time": sample_time, **doc["controllers"][name],
+              **overrides}
+    try:
+        return CONTROLLERS[name](**params)
+    except SpacearmError as exc:
+        raise ScenarioError(f"{source}: [controllers.{name}] {exc}") from None
+
+
 @dataclass
 class Scenario:
     """A loaded, validated scenario and the objects it builds."""
@@ -161,16 +177,8 @@ class Scenario:
 
     def controller(self, name: str, **overrides) -> Controller:
         """The named controller with the scenario's gains (and any overrides)."""
-        if name not in CONTROLLERS:
-            raise SpacearmError(
-                f"controller: expected one of {', '.join(CONTROLLERS)}, got {name!r}")
-        params = dict(self.doc["controllers"][name])
-        params.update(overrides)
-        try:
-            return CONTROLLERS[name](**{"model": self.model, "sample_time": self.sample_time,
-                                        **params})
-        except SpacearmError as exc:
-            raise ScenarioError(f"{self.source}: [controllers.{name}] {exc}") from None
+        return make_controller(self.doc, self.source, name, self.model, self.sample_time,
+                               **overrides)
 
     def initial_state(self, reference: Trajectory):
         if self.initial_q is None:
@@ -293,4 +301,5 @@ def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc"
 
 
 __all__ = ["SCENARIOS", "TRACKING_SCHEMA", "Field", "Scenario", "ScenarioError",
-           "build_scenario", "load_document", "load_scenario", "run", "validate"]
+           "build_scenario", "load_document", "load_scenario", "make_controller", "run",
+           "validate"]

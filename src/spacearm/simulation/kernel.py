@@ -263,37 +263,27 @@ def _make_kernels(PLANT, CTRL, MODEL, VERSION):
     dispatcher would pickle differently in every process and never hit).
     """
 
-    def run_serial(pp, x0, dist, act, meas, lim, cp, cs, mp, ref, t0, n_sub, dt, stride,
-                   x_log, tau_log, c_log, out):
-        """``run_batch`` on one thread (no thread-pool start-up: single runs)."""
-        if VERSION < 0:  # never: ties the cache entry to the source version
-            return
-        for b in range(pp.shape[0]):
-            st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pp[b], x0[b], dist[b], act[b],
-                                      meas[b], lim[b], cp[b], cs[b], mp[b], ref, t0, n_sub,
-                                      dt, stride, x_log[b], tau_log[b], c_log[b])
-            out[b, 0] = st
-            out[b, 1] = nl
-            out[b, 2] = jt
-            out[b, 3] = kf
+    def make_loop():
+        def loop(pp, x0, dist, act, meas, lim, cp, cs, mp, ref, t0, n_sub, dt, stride,
+                 x_log, tau_log, c_log, out):
+            """``_run_one`` over the leading (batch) axis of every per-run array;
+            ``out[b]`` receives (status, n_logged, joint, k) of run b."""
+            if VERSION < 0:  # never: ties the cache entry to the source version
+                return
+            for b in prange(pp.shape[0]):  # a plain range when not compiled parallel
+                st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pp[b], x0[b], dist[b], act[b],
+                                          meas[b], lim[b], cp[b], cs[b], mp[b], ref, t0,
+                                          n_sub, dt, stride, x_log[b], tau_log[b], c_log[b])
+                out[b, 0] = st
+                out[b, 1] = nl
+                out[b, 2] = jt
+                out[b, 3] = kf
+        return loop
 
-    def run_batch(pp, x0, dist, act, meas, lim, cp, cs, mp, ref, t0, n_sub, dt, stride,
-                  x_log, tau_log, c_log, out):
-        """``run_one`` over the leading (batch) axis of every per-run array;
-        ``out[b]`` receives (status, n_logged, joint, k) of run b."""
-        if VERSION < 0:  # never: ties the cache entry to the source version
-            return
-        for b in prange(pp.shape[0]):
-            st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pp[b], x0[b], dist[b], act[b],
-                                      meas[b], lim[b], cp[b], cs[b], mp[b], ref, t0, n_sub,
-                                      dt, stride, x_log[b], tau_log[b], c_log[b])
-            out[b, 0] = st
-            out[b, 1] = nl
-            out[b, 2] = jt
-            out[b, 3] = kf
-
-    return (jit(unique_cache_name(run_serial, PLANT, CTRL, MODEL)),
-            jit(parallel=True)(unique_cache_name(run_batch, PLANT, CTRL, MODEL)))
+    # one thread (no thread-pool start-up: single runs), and all cores (batches)
+    run_serial = jit(unique_cache_name(make_loop(), "serial", PLANT, CTRL, MODEL))
+    run_batch = jit(parallel=True)(unique_cache_name(make_loop(), "batch", PLANT, CTRL, MODEL))
+    return run_serial, run_batch
 
 
 def unique_cache_name(fn, *codes):
