@@ -222,10 +222,16 @@ def test_divergence_stops_cleanly(arm):
 
 
 def test_nonfinite_torque_is_not_logged(arm):
-    """A torque that overflows at the first sample: the run fails at t0 and
-    logs nothing (no inf in the returned arrays)."""
-    ctrl = PD(arm, sample_time=0.01, kp=1e308, kd=0.0)
-    r = simulate(arm, ctrl, SetPoint((0.5, 0.5)), 1.0, x0=np.array([10.5, 0.55, 0.0, 0.0]))
+    """A torque that is not a number at the first sample (here: a controller
+    state holding a NaN weight): the run fails at t0 and logs nothing (no NaN
+    in the returned arrays)."""
+    from spacearm.controllers import NSMCTC
+
+    ctrl = NSMCTC(arm, sample_time=0.01)
+    state = ctrl.initial_state()
+    state[8] = np.nan  # the first network weight of joint 1
+    r = simulate(arm, ctrl, SetPoint((0.5, 0.5)), 1.0, x0=np.array([0.6, 0.55, 0.0, 0.0]),
+                 controller_state=state)
     assert not r.success and r.status == kernel.STATUS_NONFINITE
     assert len(r.t) == 0 and r.tau.shape == (0, 2)
     assert r.t_fail == 0.0 and "t = 0.0000 s" in r.message

@@ -116,7 +116,7 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
 }
 
 
-def make_controller(doc: dict, source: str, name: str, model, sample_time: float,
+def make_controller(doc: dict, source: str, name: str, default_model, sample_time: float,
                     **overrides) -> Controller:
     """Controller ``name`` built from a scenario's ``[controllers.NAME]`` table
     (any override, ``model`` included, taking precedence); a bad value names
@@ -124,7 +124,7 @@ def make_controller(doc: dict, source: str, name: str, model, sample_time: float
     if name not in CONTROLLERS:
         raise SpacearmError(
             f"controller: expected one of {', '.join(CONTROLLERS)}, got {name!r}")
-    params = {"model": model, "sample_time": sample_time, **doc["controllers"][name],
+    params = {"model": default_model, "sample_time": sample_time, **doc["controllers"][name],
               **overrides}
     try:
         return CONTROLLERS[name](**params)
