@@ -80,3 +80,11 @@ def jsonable(data):
 def write_json(path: Path, data) -> None:
     path.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
 
+
+
+def add_out_argument(parser, default: str) -> None:
+    """The ``--out DIR`` option every command that writes a folder takes."""
+    parser.add_argument(
+        "--out", default=default, metavar="DIR",
+        help="output directory, created if needed; existing files of the same names are "
+             "replaced, others are left alone; default: ./%(default)s")

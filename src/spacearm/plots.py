@@ -121,9 +121,13 @@ def _joints(joint) -> list[int]:
     return joint
 
 
-def _finish(axes: list[Axes], ylabel: str, tlim, legend: bool = True) -> None:
-    for a in axes:
-        a.set_ylabel(ylabel)
+def _finish(axes: list[Axes], ylabel, tlim, legend: bool = True) -> None:
+    """Label, grid and limit every panel; ``ylabel`` one for all or one per panel;
+    a legend on the first panel when it has labelled lines."""
+    labels = [ylabel] * len(axes) if isinstance(ylabel, str) or ylabel is None else ylabel
+    for a, lab in zip(axes, labels, strict=True):
+        if lab is not None:
+            a.set_ylabel(lab)
         a.grid(True, alpha=0.3)
         if tlim is not None:
             a.set_xlim(*tlim)
@@ -251,12 +255,7 @@ def plot_internals(results, names: Sequence[str], labels=None, *, ax=None, tlim=
         a.set_title(f"{stem}, joint {j}" if j else stem)
         unit = INTERNAL_UNITS.get(stem)
         a.set_ylabel(f"{stem} [{unit}]" if unit else stem)
-        a.grid(True, alpha=0.3)
-        if tlim is not None:
-            a.set_xlim(*tlim)
-    axes[-1].set_xlabel("time t [s]")
-    if len(results) > 1:
-        axes[0].legend(loc="best", fontsize="small", framealpha=0.8)
+    _finish(axes, None, tlim, legend=len(results) > 1)
     return fig
 
 
@@ -280,14 +279,7 @@ def plot_lyapunov(results, labels=None, *, ax=None, tlim=None, colors=None,
     axes[1].set_title("Its rate V'")
     if log:
         axes[0].set_yscale("log")
-    for a, unit in zip(axes, ("V [J]", "V' [W]"), strict=True):
-        a.set_ylabel(unit)
-        a.grid(True, alpha=0.3)
-        if tlim is not None:
-            a.set_xlim(*tlim)
-    axes[-1].set_xlabel("time t [s]")
-    if len(results) > 1:
-        axes[0].legend(loc="best", fontsize="small", framealpha=0.8)
+    _finish(axes, ("V [J]", "V' [W]"), tlim, legend=len(results) > 1)
     return fig
 
 

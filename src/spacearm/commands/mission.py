@@ -49,6 +49,7 @@ import argparse
 import sys
 import time
 
+from spacearm.output import add_out_argument
 from spacearm.validation import SpacearmError
 
 HELP = "fly the debris-capture mission (approach, grasp, stow); compare controllers"
@@ -67,10 +68,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--controller", action="append", default=None, metavar="NAME[,NAME...]",
         help="controller(s) to fly, repeatable or comma-separated: pd, ctc, smc, nsmctc; "
              "default: ctc,smc,nsmctc")
-    parser.add_argument(
-        "--out", default=DEFAULT_OUT, metavar="DIR",
-        help="output directory, created if needed; existing files of the same names are "
-             "replaced, others are left alone; default: ./%(default)s")
+    add_out_argument(parser, DEFAULT_OUT)
 
 
 def _controllers(values) -> list[str]:

@@ -11,12 +11,13 @@ progress line per experiment.  The scenarios default to the packaged
 
 from __future__ import annotations
 
+from spacearm.output import add_out_argument
+
 HELP = "run every experiment of the paper (section 4) and write report.html"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("--out", default="results", metavar="DIR",
-                        help="output directory (default: ./results)")
+    add_out_argument(parser, "results")
     parser.add_argument("--scenario", default="paper", metavar="NAME_OR_PATH",
                         help="the nominal scenario (default: paper)")
     parser.add_argument("--uncertain", default="paper-uncertain", metavar="NAME_OR_PATH",

@@ -34,6 +34,7 @@ import math
 import sys
 from pathlib import Path
 
+from spacearm.output import add_out_argument
 from spacearm.validation import SpacearmError
 
 HELP = "simulate one controller on a scenario; write metrics, time series and plots"
@@ -82,10 +83,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--switching", choices=SWITCHING_NAMES, default=None,
         help="switching function of the sliding term (smc only): sign, sat, tanh or sin; "
              "default: the scenario's")
-    parser.add_argument(
-        "--out", default=DEFAULT_OUT, metavar="DIR",
-        help="output directory, created if needed; existing files of the same names are "
-             "replaced, others are left alone; default: ./%(default)s")
+    add_out_argument(parser, DEFAULT_OUT)
 
 
 def _load(args):
