@@ -50,15 +50,22 @@ def _finish(fig: Figure, axes, t_c: float, ylabels) -> Figure:
     return fig
 
 
+def _per_joint(axes, mission: Mission, signal, scale: float = 1.0) -> list[str]:
+    """Draw ``signal(series)`` (N, 2) of every controller's run, one panel per
+    joint; returns the controller names in drawing order."""
+    names = list(mission.runs)
+    for name, color in zip(names, _colors(names)):
+        values = signal(mission.runs[name].series())
+        t = mission.runs[name].series()["t"]
+        for j, a in enumerate(axes):
+            a.plot(t, values[:, j] * scale, color=color, lw=plots.LINEWIDTH, label=_label(name))
+    return names
+
+
 def plot_joints(mission: Mission) -> Figure:
     """Joint angles against the reference (approach, then stow)."""
     fig, axes = _panels(2, "joint angles (capture at the dotted line)")
-    names = list(mission.runs)
-    for name, color in zip(names, _colors(names)):
-        s = mission.runs[name].series()
-        for j, a in enumerate(axes):
-            a.plot(s["t"], s["q"][:, j] * DEG, color=color, lw=plots.LINEWIDTH,
-                   label=_label(name))
+    names = _per_joint(axes, mission, lambda s: s["q"], DEG)
     s = mission.runs[names[0]].series()
     for j, a in enumerate(axes):
         a.plot(s["t"], s["q_ref"][:, j] * DEG, **plots.REFERENCE)
@@ -114,11 +121,7 @@ def plot_capture(mission: Mission) -> Figure:
 def plot_torques(mission: Mission) -> Figure:
     """Applied torque per joint with the drive limits."""
     fig, axes = _panels(2, "joint torques")
-    names = list(mission.runs)
-    for name, color in zip(names, _colors(names)):
-        s = mission.runs[name].series()
-        for j, a in enumerate(axes):
-            a.plot(s["t"], s["tau"][:, j], color=color, lw=plots.LINEWIDTH, label=_label(name))
+    names = _per_joint(axes, mission, lambda s: s["tau"])
     for j, a in enumerate(axes):
         lim = mission.scenario.actuator.tau_max[j]
         if math.isfinite(lim):
