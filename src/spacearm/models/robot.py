@@ -1,0 +1,406 @@
+"""Robots of any size from URDF: kinematic trees on a fixed, planar or free base.
+
+``Robot.from_urdf(path, base=...)`` loads a tree (:mod:`spacearm.models.urdf`)
+whose dynamics run in the compiled O(n) algorithms of
+:mod:`spacearm.models.spatial`.
+
+Coordinates
+-----------
+* ``base="fixed"``: ``q`` the joint positions, ``v = qd``.
+* ``base="planar"``: ``q = (x0, y0, th0, joints)`` the root link's frame in
+  the world's x-y plane and its yaw, ``v`` their world-frame rates (the
+  convention of :class:`~spacearm.models.FreeFloatingArm`).  The base moves
+  in the plane only.
+* ``base="free"``: Pinocchio's free flyer, ``q = (x, y, z, qx, qy, qz, qw,
+  joints)`` the root link's pose in the world, ``v = (v, w, qd)`` its linear
+  and angular velocity in its own frame.
+
+Gravity defaults to zero (this is space).  Joint order is depth-first in
+document order, as in Pinocchio.  Spatial quantities are (linear, angular).
+
+References
+----------
+Umetani, Y. and Yoshida, K. (1989). Resolved motion rate control of space
+manipulators with generalized Jacobian matrix. IEEE Trans. Robot. Autom. 5(3).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from spacearm.models import spatial as sp
+from spacearm.models.urdf import BASES, Tree, build_tree, parse
+from spacearm.validation import SpacearmError
+
+PACKAGED_DIR = Path(__file__).resolve().parent / "robots"
+
+
+def packaged_robots() -> dict[str, Path]:
+    """Name -> path of the URDFs shipped with spacearm."""
+    return {p.stem: p for p in sorted(PACKAGED_DIR.glob("*.urdf"))}
+
+
+def _vector(name: str, value, n: int) -> np.ndarray:
+    a = np.asarray(value, dtype=float)
+    if a.shape != (n,):
+        raise SpacearmError(f"{name}: expected shape ({n},), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise SpacearmError(f"{name}: expected finite values")
+    return np.ascontiguousarray(a)
+
+
+def _gravity(value) -> np.ndarray:
+    return _vector("gravity", value, 3)
+
+
+def quat_exp(w: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of the rotation vector ``w``."""
+    th = float(np.linalg.norm(w))
+    if th < 1e-8:
+        xyz = 0.5 * w * (1.0 - th * th / 24.0)
+        return np.array([*xyz, 1.0 - th * th / 8.0])
+    return np.array([*(math.sin(0.5 * th) / th * w), math.cos(0.5 * th)])
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternions in (x, y, z, w) order."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz])
+
+
+class Robot:
+    """A rigid-body tree with compiled dynamics.
+
+    Build with :meth:`from_urdf`, :meth:`from_urdf_string` or :meth:`packaged`.
+
+    Attributes
+    ----------
+    nq, nv : int
+        Sizes of the configuration and of the velocity.
+    n_joints : int
+        Actuated joints (the base excluded).
+    joint_names, link_names : tuple of str
+    parents : tuple
+        Parent link name of each link (None for the root).
+    total_mass : float
+        [kg], the base included.
+    base : str
+        "fixed", "planar" or "free".
+    gravity : (3,) array
+        [m/s^2], world frame.
+    """
+
+    def __init__(self, tree: Tree, gravity=(0.0, 0.0, 0.0), source: str = "<robot>") -> None:
+        self.tree = tree
+        self.gravity = _gravity(gravity)
+        self.source = source
+        self._W = sp.make_workspace(tree.topo.shape[0])
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def from_urdf_string(cls, text: str, base: str = "fixed", gravity=(0.0, 0.0, 0.0),
+                         source: str = "<string>") -> Robot:
+        if base not in BASES:
+            raise SpacearmError(f"base: expected one of {', '.join(BASES)}, got {base!r}")
+        tree = build_tree(parse(text, source), source, base)
+        return cls(tree, gravity, source)
+
+    @classmethod
+    def from_urdf(cls, path, base: str = "fixed", gravity=(0.0, 0.0, 0.0)) -> Robot:
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeError) as exc:
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+            raise SpacearmError(f"{path}: cannot read: {reason}") from None
+        return cls.from_urdf_string(text, base, gravity, source=str(path))
+
+    @classmethod
+    def packaged(cls, name: str, base: str = "fixed", gravity=(0.0, 0.0, 0.0)) -> Robot:
+        robots = packaged_robots()
+        if name not in robots:
+            raise SpacearmError(
+                f"robot: expected one of {', '.join(robots)}, got {name!r}")
+        return cls.from_urdf(robots[name], base, gravity)
+
+    def __repr__(self) -> str:
+        return (f"Robot({self.tree.name!r}, base={self.base!r}, n_joints={self.n_joints}, "
+                f"nq={self.nq}, nv={self.nv})")
+
+    # --------------------------------------------------------------- attributes
+    @property
+    def name(self) -> str:
+        return self.tree.name
+
+    @property
+    def base(self) -> str:
+        return self.tree.base
+
+    @property
+    def nq(self) -> int:
+        return self.tree.nq
+
+    @property
+    def nv(self) -> int:
+        return self.tree.nv
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.tree.joint_names)
+
+    @property
+    def n_base(self) -> int:
+        """Velocity coordinates of the base: 0, 3 or 6."""
+        return {"fixed": 0, "planar": 3, "free": 6}[self.base]
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.tree.joint_names
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        return self.tree.link_names
+
+    @property
+    def parents(self) -> tuple[str | None, ...]:
+        return self.tree.link_parent
+
+    @property
+    def total_mass(self) -> float:
+        return float(np.sum(self.tree.link_mass))
+
+    @property
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.tree.lower.copy(), self.tree.upper.copy()
+
+    @cached_property
+    def is_planar(self) -> bool:
+        """Every joint axis (and the base, if any) moves in the world's x-y plane
+        at q = 0: revolute axes along z, prismatic axes in the plane."""
+        if self.base == "free":
+            return False
+        W = self._W
+        sp.forward_kinematics(self.tree.topo, self.tree.body, self.neutral(), W)
+        for b, jt in zip(self.tree.joint_body, self.tree.joint_types):
+            R = W[b, sp.W_OR:sp.W_OR + 9].reshape(3, 3)
+            a = R @ self.tree.body[b, sp.B_AXIS:sp.B_AXIS + 3]
+            if jt == "prismatic" and abs(a[2]) > 1e-9:
+                return False
+            if jt != "prismatic" and (abs(a[0]) > 1e-9 or abs(a[1]) > 1e-9):
+                return False
+        return True
+
+    def neutral(self) -> np.ndarray:
+        """The configuration with every coordinate zero (identity base attitude)."""
+        q = np.zeros(self.nq)
+        if self.base == "free":
+            q[6] = 1.0
+        return q
+
+    # ----------------------------------------------------------------- helpers
+    def _q(self, q) -> np.ndarray:
+        q = _vector("q", q, self.nq)
+        if self.base == "free":
+            n = float(np.linalg.norm(q[3:7]))
+            if abs(n - 1.0) > 1e-6:
+                raise SpacearmError(f"q: the base quaternion q[3:7] must be unit, has norm {n}")
+        return q
+
+    def _link(self, link) -> tuple[int, np.ndarray]:
+        try:
+            k = self.tree.link_names.index(link)
+        except ValueError:
+            raise SpacearmError(
+                f"link: expected one of {', '.join(self.tree.link_names)}, got {link!r}"
+            ) from None
+        return int(self.tree.link_body[k]), self.tree.link_pose[k]
+
+    def base_split(self, v) -> tuple[np.ndarray, np.ndarray]:
+        """(base part, joint part) of a velocity-sized vector."""
+        nb = self.n_base
+        return v[:nb], v[nb:]
+
+    # ---------------------------------------------------------------- dynamics
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """tau = M(q) a + C(q, v) v + g(q) (RNEA); a free base's part is the
+        wrench on it in its own frame."""
+        out = np.zeros(self.nv)
+        sp.rnea(self.tree.topo, self.tree.body, self.gravity, self._q(q),
+                _vector("v", v, self.nv), _vector("a", a, self.nv), self._W, out)
+        return out
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q) (nv, nv) by the composite-rigid-body algorithm."""
+        H = np.zeros((self.nv, self.nv))
+        sp.crba(self.tree.topo, self.tree.body, self._q(q), self._W, H)
+        return H
+
+    def bias_forces(self, q, v) -> np.ndarray:
+        """C(q, v) v + g(q)."""
+        return self.inverse_dynamics(q, v, np.zeros(self.nv))
+
+    def gravity_forces(self, q) -> np.ndarray:
+        """g(q)."""
+        return self.inverse_dynamics(q, np.zeros(self.nv), np.zeros(self.nv))
+
+    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+        """Accelerations (nv,) under generalized forces ``tau`` (nv,) by the
+        articulated-body algorithm.  For a floating base, ``tau`` may also be
+        the joint torques alone (n_joints,): the base is then unactuated."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape == (self.n_joints,) and self.n_base:
+            tau = np.concatenate([np.zeros(self.n_base), tau])
+        out = np.zeros(self.nv)
+        sp.aba(self.tree.topo, self.tree.body, self.gravity, self._q(q),
+               _vector("v", v, self.nv), _vector("tau", tau, self.nv), self._W, out)
+        return out
+
+    def energy(self, q, v) -> tuple[float, float]:
+        """(kinetic, potential) energy [J]."""
+        ke, pe = sp.energy(self.tree.topo, self.tree.body, self.gravity, self._q(q),
+                           _vector("v", v, self.nv), self._W)
+        return float(ke), float(pe)
+
+    def momentum(self, q, v) -> tuple[np.ndarray, np.ndarray]:
+        """Linear [kg m/s] and angular [kg m^2/s] momentum, world frame, about
+        the world origin."""
+        out = np.zeros(6)
+        sp.momentum(self.tree.topo, self.tree.body, self._q(q), _vector("v", v, self.nv),
+                    self._W, out)
+        return out[:3], out[3:]
+
+    def center_of_mass(self, q) -> np.ndarray:
+        """Centre of mass of the moving bodies in the world [m] (a fixed base's
+        root link does not move and is left out)."""
+        topo, body, W = self.tree.topo, self.tree.body, self._W
+        sp.forward_kinematics(topo, body, self._q(q), W)
+        total = np.zeros(3)
+        for i in range(topo.shape[0]):
+            R = W[i, sp.W_OR:sp.W_OR + 9].reshape(3, 3)
+            total += body[i, sp.B_MASS] * (W[i, sp.W_OP:sp.W_OP + 3]
+                                           + R @ body[i, sp.B_COM:sp.B_COM + 3])
+        mass = body[:, sp.B_MASS].sum()
+        return total / mass if mass > 0 else total
+
+    # -------------------------------------------------------------- kinematics
+    def frame_pose(self, q, link) -> np.ndarray:
+        """World pose (4x4) of a link's frame."""
+        bi, pose = self._link(link)
+        sp.forward_kinematics(self.tree.topo, self.tree.body, self._q(q), self._W)
+        T = np.eye(4)
+        if bi >= 0:
+            T[:3, :3] = self._W[bi, sp.W_OR:sp.W_OR + 9].reshape(3, 3)
+            T[:3, 3] = self._W[bi, sp.W_OP:sp.W_OP + 3]
+        return T @ pose
+
+    def jacobian(self, q, link, point=None) -> np.ndarray:
+        """(6, nv): the linear velocity of ``point`` (link frame, default its
+        origin) and the link's angular velocity, both in world axes."""
+        bi, pose = self._link(link)
+        p = np.zeros(3) if point is None else _vector("point", point, 3)
+        pb = pose[:3, :3] @ p + pose[:3, 3]
+        J = np.zeros((6, self.nv))
+        sp.point_jacobian(self.tree.topo, self.tree.body, self._q(q), self._W, bi, pb, J)
+        return J
+
+    # ---------------------------------------------------- floating-base (GIM, J*)
+    def _floating(self, what: str) -> int:
+        if self.base == "fixed":
+            raise SpacearmError(f"{what}: defined for a planar or free base only, "
+                                "this robot's base is fixed")
+        return self.n_base
+
+    def base_momentum(self, q, momentum) -> np.ndarray:
+        """The base rows of M v (the momentum conjugate to the base velocity)
+        from the world-frame (linear, angular about the world origin) momentum."""
+        nb = self._floating("momentum")
+        q = self._q(q)
+        m = _vector("momentum", momentum, 6)
+        P, L = m[:3], m[3:]
+        if nb == 3:  # x, y world; yaw about the base origin
+            x, y = q[0], q[1]
+            return np.array([P[0], P[1], L[2] - (x * P[1] - y * P[0])])
+        R = self.frame_pose(q, self.link_names[0])[:3, :3]
+        p = q[:3]
+        return np.concatenate([R.T @ P, R.T @ (L - np.cross(p, P))])
+
+    def generalized_inertia(self, q) -> np.ndarray:
+        """Umetani and Yoshida's H*(q) = Hmm - Hbm^T Hbb^-1 Hbm (n_joints square).
+
+        H* is the joint-space inertia of the free-floating system at any
+        momentum: the momentum enters the reduced dynamics through the bias
+        (:meth:`generalized_dynamics`) and the end-effector velocity through a
+        drift term (:meth:`generalized_jacobian`), not through H*."""
+        nb = self._floating("generalized_inertia")
+        H = self.mass_matrix(q)
+        Hbb, Hbm = H[:nb, :nb], H[:nb, nb:]
+        return H[nb:, nb:] - Hbm.T @ np.linalg.solve(Hbb, Hbm)
+
+    def base_velocity(self, q, qd, momentum=None) -> np.ndarray:
+        """The base velocity that joint rates ``qd`` imply at the given momentum
+        (world frame; default zero)."""
+        nb = self._floating("base_velocity")
+        qd = _vector("qd", qd, self.n_joints)
+        H = self.mass_matrix(q)
+        hb = np.zeros(nb) if momentum is None else self.base_momentum(q, momentum)
+        return np.linalg.solve(H[:nb, :nb], hb - H[:nb, nb:] @ qd)
+
+    def generalized_dynamics(self, q, qd, momentum=None) -> tuple[np.ndarray, np.ndarray]:
+        """(H*, c*) with H*(q) qdd + c*(q, qd) = tau along the motions of the
+        given momentum (world frame; default zero), the base unactuated.
+        Gravity, if any, is included in c*."""
+        nb = self._floating("generalized_dynamics")
+        q = self._q(q)
+        qd = _vector("qd", qd, self.n_joints)
+        v = np.concatenate([self.base_velocity(q, qd, momentum), qd])
+        H = self.mass_matrix(q)
+        b = self.bias_forces(q, v)
+        Hbb, Hbm = H[:nb, :nb], H[:nb, nb:]
+        X = np.linalg.solve(Hbb, Hbm)
+        return H[nb:, nb:] - Hbm.T @ X, b[nb:] - X.T @ b[:nb]
+
+    def generalized_jacobian(self, q, link, point=None, momentum=None):
+        """Umetani and Yoshida's J* (6, n_joints): the point's velocity (and the
+        link's angular velocity, world axes) per joint rate, the base recoil
+        included: J* = Jm - Jb Hbb^-1 Hbm.
+
+        With ``momentum`` (world frame, (linear, angular about the origin))
+        returns ``(J*, drift)``: the velocity is then ``J* qd + drift`` with
+        ``drift = Jb Hbb^-1 h_b``."""
+        nb = self._floating("generalized_jacobian")
+        q = self._q(q)
+        J = self.jacobian(q, link, point)
+        H = self.mass_matrix(q)
+        Jb, Jm = J[:, :nb], J[:, nb:]
+        Js = Jm - Jb @ np.linalg.solve(H[:nb, :nb], H[:nb, nb:])
+        if momentum is None:
+            return Js
+        return Js, Jb @ np.linalg.solve(H[:nb, :nb], self.base_momentum(q, momentum))
+
+    def zero_momentum_velocity(self, q, qd) -> np.ndarray:
+        """The full velocity (nv,) with joint rates ``qd`` and zero momentum."""
+        return np.concatenate([self.base_velocity(q, qd), _vector("qd", qd, self.n_joints)])
+
+    # -------------------------------------------------------------- integration
+    def step(self, q, v, tau, dt: float, n: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` RK4 steps of ``dt`` under constant generalized forces ``tau``
+        (the compiled integrator of :func:`spacearm.models.spatial.rk4_step`)."""
+        q = self._q(q).copy()
+        v = _vector("v", v, self.nv).copy()
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape == (self.n_joints,) and self.n_base:
+            tau = np.concatenate([np.zeros(self.n_base), tau])
+        tau = _vector("tau", tau, self.nv)
+        scratch = np.zeros(sp.rk4_scratch_size(self.nq, self.nv))
+        for _ in range(int(n)):
+            sp.rk4_step(self.tree.topo, self.tree.body, self.gravity, q, v, tau, float(dt),
+                        self._W, scratch)
+        return q, v

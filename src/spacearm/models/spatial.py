@@ -1,0 +1,818 @@
+"""Compiled rigid-body algorithms for kinematic trees (Featherstone, numba).
+
+A tree is two arrays with named layouts, built by :mod:`spacearm.models.urdf`:
+
+* ``topo`` (nb, TOPO_SIZE) int: parent body (-1: the world), joint type, index
+  of the joint's first coordinate in ``q`` and in ``v``;
+* ``body`` (nb, BODY_SIZE) float: joint axis, the joint's placement in the
+  parent (rotation, translation), mass, centre of mass, rotational inertia
+  about the centre of mass, and the 6x6 spatial inertia about the body origin.
+
+Bodies are numbered so that a parent comes before its children.
+
+Conventions are Pinocchio's, so that numbers compare directly:
+
+* spatial vectors are (linear, angular); a body's velocity is expressed in
+  its own frame, at its origin;
+* the pose of body i in its parent is ``(R, p) = (R_t R_J(q), p_t + R_t p_J(q))``
+  (URDF: the joint frame is the child frame);
+* ``J_FREE`` (the root of a free-flying robot): ``q = (x, y, z, qx, qy, qz, qw)``
+  the base pose in the world, ``v = (v, w)`` its velocity in the base frame;
+  its motion subspace is the identity;
+* gravity enters as an acceleration ``-g`` of the world (RNEA, ABA).
+
+Every function takes a preallocated workspace ``W`` (nb + 1, W_SIZE) from
+:func:`make_workspace` (the last row is scratch) and allocates nothing.
+
+References
+----------
+Featherstone, R. (2008). Rigid Body Dynamics Algorithms. Springer. (RNEA
+Table 5.1, CRBA Table 6.2, ABA Table 7.1.)
+Carpentier, J. et al. (2019). The Pinocchio C++ library. IEEE/SICE SII.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from spacearm._jit import jit
+
+# ---- joint types
+J_REVOLUTE = 0
+J_PRISMATIC = 1
+J_FREE = 2
+
+# ---- topo columns
+T_PARENT = 0
+T_JTYPE = 1
+T_QI = 2   # first coordinate in q
+T_VI = 3   # first coordinate in v
+TOPO_SIZE = 4
+
+# ---- body columns
+B_AXIS = 0     # joint axis (3), unit, in the joint (child) frame
+B_ROT = 3      # R_t: joint placement rotation in the parent (9, row-major)
+B_POS = 12     # p_t: joint placement translation in the parent (3)
+B_MASS = 15
+B_COM = 16     # centre of mass in the body frame (3)
+B_ICOM = 19    # rotational inertia about the centre of mass (9)
+B_I6 = 28      # spatial inertia about the body origin (36, row-major)
+BODY_SIZE = 64
+
+# ---- workspace columns (one row per body, one scratch row)
+W_R = 0        # rotation of the body in its parent (9)
+W_P = 9        # translation of the body in its parent (3)
+W_OR = 12      # rotation in the world (9)
+W_OP = 21      # origin in the world (3)
+W_V = 24       # spatial velocity (6), body frame
+W_A = 30       # spatial acceleration (6), or the velocity product c (ABA)
+W_F = 36       # spatial force (6); p^A in ABA
+W_IA = 42      # spatial inertia (36): composite (CRBA) or articulated (ABA)
+W_U = 78       # U = I^A S (6) of a one-DOF joint
+W_D = 84       # D = S^T U
+W_UU = 85      # u = tau - S^T p^A
+W_SIZE = 86
+# scratch row (last): two 6x6 matrices and vectors
+S_M1 = 0
+S_M2 = 36
+S_VEC = 72     # two 6-vectors
+S_L = 48       # Cholesky factor (36), overlaps nothing used with it
+
+
+def make_workspace(nb: int) -> np.ndarray:
+    return np.zeros((nb + 1, W_SIZE))
+
+
+# ----------------------------------------------------------------- kinematics
+
+@jit(inline="always")
+def _axis_rotation(ax, ay, az, th):
+    c = math.cos(th)
+    s = math.sin(th)
+    k = 1.0 - c
+    return (c + ax * ax * k, ax * ay * k - az * s, ax * az * k + ay * s,
+            ay * ax * k + az * s, c + ay * ay * k, ay * az * k - ax * s,
+            az * ax * k - ay * s, az * ay * k + ax * s, c + az * az * k)
+
+
+@jit(inline="always")
+def quat_to_rot(x, y, z, w):
+    """Rotation matrix (row-major 9-tuple) of the unit quaternion (x, y, z, w)."""
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
+            2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
+            2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
+
+
+@jit
+def forward_kinematics(topo, body, q, W):
+    """Pose of every body in its parent (W_R, W_P) and in the world (W_OR, W_OP)."""
+    nb = topo.shape[0]
+    for i in range(nb):
+        jt = topo[i, T_JTYPE]
+        qi = topo[i, T_QI]
+        if jt == J_FREE:
+            r = quat_to_rot(q[qi + 3], q[qi + 4], q[qi + 5], q[qi + 6])
+            for k in range(9):
+                W[i, W_R + k] = r[k]
+            for k in range(3):
+                W[i, W_P + k] = q[qi + k]
+        else:
+            if jt == J_REVOLUTE:
+                r = _axis_rotation(body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2],
+                                   q[qi])
+                for a in range(3):
+                    for b in range(3):
+                        s = 0.0
+                        for k in range(3):
+                            s += body[i, B_ROT + 3 * a + k] * r[3 * k + b]
+                        W[i, W_R + 3 * a + b] = s
+                for a in range(3):
+                    W[i, W_P + a] = body[i, B_POS + a]
+            else:  # prismatic: translation along the axis
+                for k in range(9):
+                    W[i, W_R + k] = body[i, B_ROT + k]
+                for a in range(3):
+                    s = body[i, B_POS + a]
+                    for k in range(3):
+                        s += body[i, B_ROT + 3 * a + k] * body[i, B_AXIS + k] * q[qi]
+                    W[i, W_P + a] = s
+        p = topo[i, T_PARENT]
+        if p < 0:
+            for k in range(9):
+                W[i, W_OR + k] = W[i, W_R + k]
+            for k in range(3):
+                W[i, W_OP + k] = W[i, W_P + k]
+        else:
+            for a in range(3):
+                for b in range(3):
+                    s = 0.0
+                    for k in range(3):
+                        s += W[p, W_OR + 3 * a + k] * W[i, W_R + 3 * k + b]
+                    W[i, W_OR + 3 * a + b] = s
+                s = W[p, W_OP + a]
+                for k in range(3):
+                    s += W[p, W_OR + 3 * a + k] * W[i, W_P + k]
+                W[i, W_OP + a] = s
+
+
+# --------------------------------------------------- spatial transformations
+
+@jit(inline="always")
+def _motion_to_child(W, i, src, dst):
+    """dst = motion vector src (parent frame) expressed in body i's frame."""
+    vx = src[0] + src[4] * W[i, W_P + 2] - src[5] * W[i, W_P + 1]
+    vy = src[1] + src[5] * W[i, W_P + 0] - src[3] * W[i, W_P + 2]
+    vz = src[2] + src[3] * W[i, W_P + 1] - src[4] * W[i, W_P + 0]
+    wx, wy, wz = src[3], src[4], src[5]
+    for a in range(3):
+        dst[a] = W[i, W_R + a] * vx + W[i, W_R + 3 + a] * vy + W[i, W_R + 6 + a] * vz
+        dst[3 + a] = W[i, W_R + a] * wx + W[i, W_R + 3 + a] * wy + W[i, W_R + 6 + a] * wz
+
+
+@jit(inline="always")
+def _force_to_parent_add(W, i, src, dst):
+    """dst += force src (body i's frame) expressed in the parent frame."""
+    fx = W[i, W_R + 0] * src[0] + W[i, W_R + 1] * src[1] + W[i, W_R + 2] * src[2]
+    fy = W[i, W_R + 3] * src[0] + W[i, W_R + 4] * src[1] + W[i, W_R + 5] * src[2]
+    fz = W[i, W_R + 6] * src[0] + W[i, W_R + 7] * src[1] + W[i, W_R + 8] * src[2]
+    nx = W[i, W_R + 0] * src[3] + W[i, W_R + 1] * src[4] + W[i, W_R + 2] * src[5]
+    ny = W[i, W_R + 3] * src[3] + W[i, W_R + 4] * src[4] + W[i, W_R + 5] * src[5]
+    nz = W[i, W_R + 6] * src[3] + W[i, W_R + 7] * src[4] + W[i, W_R + 8] * src[5]
+    px, py, pz = W[i, W_P + 0], W[i, W_P + 1], W[i, W_P + 2]
+    dst[0] += fx
+    dst[1] += fy
+    dst[2] += fz
+    dst[3] += nx + py * fz - pz * fy
+    dst[4] += ny + pz * fx - px * fz
+    dst[5] += nz + px * fy - py * fx
+
+
+@jit(inline="always")
+def _inertia_to_parent_add(W, i, Ic, Ip, T):
+    """Ip += X* Ic X^-1: a 6x6 inertia of body i in its parent's frame.
+
+    With F = [[R, 0], [P R, R]] (force transform, P = [p]x) this is
+    F Ic F^T; ``T`` is a 36-float scratch."""
+    # T = Ic F^T  (column j of F^T is row j of F)
+    for a in range(6):
+        for j in range(6):
+            s = 0.0
+            if j < 3:   # row j of F = (R[j, :], 0)
+                for k in range(3):
+                    s += Ic[6 * a + k] * W[i, W_R + 3 * j + k]
+            else:       # row j of F = ((P R)[j-3, :], R[j-3, :])
+                r = j - 3
+                for k in range(3):
+                    # (P R)[r, k] = sum_m P[r, m] R[m, k]
+                    pr = 0.0
+                    if r == 0:
+                        pr = -W[i, W_P + 2] * W[i, W_R + 3 + k] + W[i, W_P + 1] * W[i, W_R + 6 + k]
+                    elif r == 1:
+                        pr = W[i, W_P + 2] * W[i, W_R + k] - W[i, W_P + 0] * W[i, W_R + 6 + k]
+                    else:
+                        pr = -W[i, W_P + 1] * W[i, W_R + k] + W[i, W_P + 0] * W[i, W_R + 3 + k]
+                    s += Ic[6 * a + k] * pr + Ic[6 * a + 3 + k] * W[i, W_R + 3 * r + k]
+            T[6 * a + j] = s
+    # Ip += F T
+    for a in range(6):
+        for j in range(6):
+            s = 0.0
+            if a < 3:
+                for k in range(3):
+                    s += W[i, W_R + 3 * a + k] * T[6 * k + j]
+            else:
+                r = a - 3
+                for k in range(3):
+                    pr = 0.0
+                    if r == 0:
+                        pr = -W[i, W_P + 2] * W[i, W_R + 3 + k] + W[i, W_P + 1] * W[i, W_R + 6 + k]
+                    elif r == 1:
+                        pr = W[i, W_P + 2] * W[i, W_R + k] - W[i, W_P + 0] * W[i, W_R + 6 + k]
+                    else:
+                        pr = -W[i, W_P + 1] * W[i, W_R + k] + W[i, W_P + 0] * W[i, W_R + 3 + k]
+                    s += pr * T[6 * k + j] + W[i, W_R + 3 * r + k] * T[6 * (3 + k) + j]
+            Ip[6 * a + j] += s
+
+
+@jit(inline="always")
+def _cross_motion_axis(v, jt, ax, ay, az, rate, out):
+    """out = v x (S qdot) for a one-DOF joint of axis (ax, ay, az)."""
+    if jt == J_REVOLUTE:  # S qd = (0, w a)
+        mx, my, mz = ax * rate, ay * rate, az * rate
+        # (v_ang x 0 + v_lin x m, v_ang x m)
+        out[0] = v[1] * mz - v[2] * my
+        out[1] = v[2] * mx - v[0] * mz
+        out[2] = v[0] * my - v[1] * mx
+        out[3] = v[4] * mz - v[5] * my
+        out[4] = v[5] * mx - v[3] * mz
+        out[5] = v[3] * my - v[4] * mx
+    else:  # S qd = (a qd, 0): (v_ang x m, 0)
+        mx, my, mz = ax * rate, ay * rate, az * rate
+        out[0] = v[4] * mz - v[5] * my
+        out[1] = v[5] * mx - v[3] * mz
+        out[2] = v[3] * my - v[4] * mx
+        out[3] = 0.0
+        out[4] = 0.0
+        out[5] = 0.0
+
+
+@jit(inline="always")
+def _mat6_vec(Mat, x, out):
+    for a in range(6):
+        s = 0.0
+        for b in range(6):
+            s += Mat[6 * a + b] * x[b]
+        out[a] = s
+
+
+@jit(inline="always")
+def _cross_force_add(v, f, out):
+    """out += v x* f."""
+    out[0] += v[4] * f[2] - v[5] * f[1]
+    out[1] += v[5] * f[0] - v[3] * f[2]
+    out[2] += v[3] * f[1] - v[4] * f[0]
+    out[3] += v[4] * f[5] - v[5] * f[4] + v[1] * f[2] - v[2] * f[1]
+    out[4] += v[5] * f[3] - v[3] * f[5] + v[2] * f[0] - v[0] * f[2]
+    out[5] += v[3] * f[4] - v[4] * f[3] + v[0] * f[1] - v[1] * f[0]
+
+
+@jit(inline="always")
+def _add_axis(jt, ax, ay, az, x, out):
+    """out += S x for a one-DOF joint."""
+    if jt == J_REVOLUTE:
+        out[3] += ax * x
+        out[4] += ay * x
+        out[5] += az * x
+    else:
+        out[0] += ax * x
+        out[1] += ay * x
+        out[2] += az * x
+
+
+@jit(inline="always")
+def _axis_dot(jt, ax, ay, az, f):
+    """S^T f for a one-DOF joint."""
+    if jt == J_REVOLUTE:
+        return ax * f[3] + ay * f[4] + az * f[5]
+    return ax * f[0] + ay * f[1] + az * f[2]
+
+
+# ------------------------------------------------------------------ velocities
+
+@jit
+def _velocities(topo, body, v, W):
+    """Body velocities (W_V) after forward_kinematics."""
+    nb = topo.shape[0]
+    for i in range(nb):
+        jt = topo[i, T_JTYPE]
+        vi = topo[i, T_VI]
+        p = topo[i, T_PARENT]
+        vel = W[i, W_V:W_V + 6]
+        if p < 0:
+            for k in range(6):
+                vel[k] = 0.0
+        else:
+            _motion_to_child(W, i, W[p, W_V:W_V + 6], vel)
+        if jt == J_FREE:
+            for k in range(6):
+                vel[k] += v[vi + k]
+        else:
+            _add_axis(jt, body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2], v[vi], vel)
+
+
+# ------------------------------------------------------------------------ RNEA
+
+@jit
+def rnea(topo, body, gravity, q, v, a, W, tau):
+    """tau = M(q) a + C(q, v) v + g(q)  (Featherstone's RNEA, Table 5.1)."""
+    forward_kinematics(topo, body, q, W)
+    nb = topo.shape[0]
+    S = W[nb]
+    a0 = S[S_VEC:S_VEC + 6]
+    tmp = S[S_VEC + 6:S_VEC + 12]
+    for k in range(3):
+        a0[k] = -gravity[k]
+        a0[3 + k] = 0.0
+    for i in range(nb):
+        jt = topo[i, T_JTYPE]
+        vi = topo[i, T_VI]
+        p = topo[i, T_PARENT]
+        ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
+        vel = W[i, W_V:W_V + 6]
+        acc = W[i, W_A:W_A + 6]
+        if p < 0:
+            for k in range(6):
+                vel[k] = 0.0
+            _motion_to_child(W, i, a0, acc)
+        else:
+            _motion_to_child(W, i, W[p, W_V:W_V + 6], vel)
+            _motion_to_child(W, i, W[p, W_A:W_A + 6], acc)
+        if jt == J_FREE:
+            for k in range(6):
+                vel[k] += v[vi + k]
+                acc[k] += a[vi + k]
+            # v x (S v) = v x v = 0
+        else:
+            _cross_motion_axis(vel, jt, ax, ay, az, v[vi], tmp)
+            _add_axis(jt, ax, ay, az, v[vi], vel)
+            _add_axis(jt, ax, ay, az, a[vi], acc)
+            for k in range(6):
+                acc[k] += tmp[k]
+        f = W[i, W_F:W_F + 6]
+        I6 = body[i, B_I6:B_I6 + 36]
+        _mat6_vec(I6, acc, f)
+        _mat6_vec(I6, vel, tmp)
+        _cross_force_add(vel, tmp, f)
+    for i in range(nb - 1, -1, -1):
+        jt = topo[i, T_JTYPE]
+        vi = topo[i, T_VI]
+        f = W[i, W_F:W_F + 6]
+        if jt == J_FREE:
+            for k in range(6):
+                tau[vi + k] = f[k]
+        else:
+            tau[vi] = _axis_dot(jt, body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2], f)
+        p = topo[i, T_PARENT]
+        if p >= 0:
+            _force_to_parent_add(W, i, f, W[p, W_F:W_F + 6])
+
+
+# ------------------------------------------------------------------------ CRBA
+
+@jit
+def crba(topo, body, q, W, H):
+    """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2)."""
+    forward_kinematics(topo, body, q, W)
+    nb = topo.shape[0]
+    S = W[nb]
+    F = S[S_M1:S_M1 + 36]   # up to six force columns, column-major (6 per column)
+    T = S[S_M2:S_M2 + 36]
+    for i in range(nb):
+        for k in range(36):
+            W[i, W_IA + k] = body[i, B_I6 + k]
+    for i in range(nb - 1, -1, -1):
+        p = topo[i, T_PARENT]
+        if p >= 0:
+            _inertia_to_parent_add(W, i, W[i, W_IA:W_IA + 36], W[p, W_IA:W_IA + 36], T)
+    H[:, :] = 0.0
+    for i in range(nb):
+        jt = topo[i, T_JTYPE]
+        vi = topo[i, T_VI]
+        Ic = W[i, W_IA:W_IA + 36]
+        ncol = 6 if jt == J_FREE else 1
+        ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
+        for c in range(ncol):
+            col = F[6 * c:6 * c + 6]
+            if jt == J_FREE:
+                for a in range(6):
+                    col[a] = Ic[6 * a + c]
+            elif jt == J_REVOLUTE:
+                for a in range(6):
+                    col[a] = Ic[6 * a + 3] * ax + Ic[6 * a + 4] * ay + Ic[6 * a + 5] * az
+            else:
+                for a in range(6):
+                    col[a] = Ic[6 * a + 0] * ax + Ic[6 * a + 1] * ay + Ic[6 * a + 2] * az
+        # diagonal block
+        for c in range(ncol):
+            col = F[6 * c:6 * c + 6]
+            if jt == J_FREE:
+                for r in range(6):
+                    H[vi + r, vi + c] = col[r]
+            else:
+                H[vi, vi] = _axis_dot(jt, ax, ay, az, col)
+        j = i
+        while topo[j, T_PARENT] >= 0:
+            pj = topo[j, T_PARENT]
+            for c in range(ncol):
+                col = F[6 * c:6 * c + 6]
+                for k in range(6):
+                    T[k] = 0.0
+                _force_to_parent_add(W, j, col, T)
+                for k in range(6):
+                    col[k] = T[k]
+            j = pj
+            jtj = topo[j, T_JTYPE]
+            vj = topo[j, T_VI]
+            bx, by, bz = body[j, B_AXIS], body[j, B_AXIS + 1], body[j, B_AXIS + 2]
+            for c in range(ncol):
+                col = F[6 * c:6 * c + 6]
+                if jtj == J_FREE:
+                    for r in range(6):
+                        H[vj + r, vi + c] = col[r]
+                        H[vi + c, vj + r] = col[r]
+                else:
+                    h = _axis_dot(jtj, bx, by, bz, col)
+                    H[vj, vi + c] = h
+                    H[vi + c, vj] = h
+
+
+# ------------------------------------------------------------------------- ABA
+
+@jit
+def _chol6_solve(A, b, L, out):
+    """Solve the SPD 6x6 system A out = b (Cholesky); A, L are 36-float rows."""
+    for j in range(6):
+        d = A[6 * j + j]
+        for k in range(j):
+            d -= L[6 * j + k] * L[6 * j + k]
+        if d <= 0.0:
+            for i in range(6):
+                out[i] = np.nan
+            return
+        L[6 * j + j] = math.sqrt(d)
+        for i in range(j + 1, 6):
+            s = A[6 * i + j]
+            for k in range(j):
+                s -= L[6 * i + k] * L[6 * j + k]
+            L[6 * i + j] = s / L[6 * j + j]
+    for i in range(6):
+        s = b[i]
+        for k in range(i):
+            s -= L[6 * i + k] * out[k]
+        out[i] = s / L[6 * i + i]
+    for i in range(5, -1, -1):
+        s = out[i]
+        for k in range(i + 1, 6):
+            s -= L[6 * k + i] * out[k]
+        out[i] = s / L[6 * i + i]
+
+
+@jit
+def aba(topo, body, gravity, q, v, tau, W, qdd):
+    """Forward dynamics: qdd with M qdd + C v + g = tau (Table 7.1), O(n).
+
+    A free root's 6 entries of ``tau`` are a wrench on the base in its own
+    frame (zero for a free-floating base); its 6x6 articulated inertia is
+    solved by Cholesky.
+    """
+    forward_kinematics(topo, body, q, W)
+    nb = topo.shape[0]
+    S = W[nb]
+    tmp = S[S_VEC:S_VEC + 6]
+    # pass 1: velocities, velocity products c_i (in W_A), I^A = I, p^A = v x* I v
+    for i in range(nb):
+        jt = topo[i, T_JTYPE]
+        vi = topo[i, T_VI]
+        p = topo[i, T_PARENT]
+        ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
+        vel = W[i, W_V:W_V + 6]
+        c = W[i, W_A:W_A + 6]
+        if p < 0:
+            for k in range(6):
+                vel[k] = 0.0
+        else:
+            _motion_to_child(W, i, W[p, W_V:W_V + 6], vel)
+        if jt == J_FREE:
+            for k in range(6):
+                vel[k] += v[vi + k]
+                c[k] = 0.0
+        else:
+            _cross_motion_axis(vel, jt, ax, ay, az, v[vi], c)
+            _add_axis(jt, ax, ay, az, v[vi], vel)
+        I6 = body[i, B_I6:B_I6 + 36]
+        for k in range(36):
+            W[i, W_IA + k] = I6[k]
+        pA = W[i, W_F:W_F + 6]
+        _mat6_vec(I6, vel, tmp)
+        for k in range(6):
+            pA[k] = 0.0
+        _cross_force_add(vel, tmp, pA)
+    # pass 2: articulated inertias, leaves to root
+    M1 = S[S_M1:S_M1 + 36]
+    T = S[S_M2:S_M2 + 36]
+    pa = S[S_VEC + 6:S_VEC + 12]
+    for i in range(nb - 1, -1, -1):
+        jt = topo[i, T_JTYPE]
+        p = topo[i, T_PARENT]
+        if jt == J_FREE:
+            continue  # the root: solved in pass 3
+        vi = topo[i, T_VI]
+        ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
+        IA = W[i, W_IA:W_IA + 36]
+        pA = W[i, W_F:W_F + 6]
+        U = W[i, W_U:W_U + 6]
+        for r in range(6):
+            if jt == J_REVOLUTE:
+                U[r] = IA[6 * r + 3] * ax + IA[6 * r + 4] * ay + IA[6 * r + 5] * az
+            else:
+                U[r] = IA[6 * r + 0] * ax + IA[6 * r + 1] * ay + IA[6 * r + 2] * az
+        D = _axis_dot(jt, ax, ay, az, U)
+        W[i, W_D] = D
+        u = tau[vi] - _axis_dot(jt, ax, ay, az, pA)
+        W[i, W_UU] = u
+        if p >= 0:
+            c = W[i, W_A:W_A + 6]
+            for r in range(6):
+                for s in range(6):
+                    M1[6 * r + s] = IA[6 * r + s] - U[r] * U[s] / D
+            _mat6_vec(M1, c, pa)
+            for r in range(6):
+                pa[r] += pA[r] + U[r] * u / D
+            _inertia_to_parent_add(W, i, M1, W[p, W_IA:W_IA + 36], T)
+            _force_to_parent_add(W, i, pa, W[p, W_F:W_F + 6])
+    # pass 3: accelerations, root to leaves
+    a0 = S[S_VEC:S_VEC + 6]
+    for i in range(nb):
+        jt = topo[i, T_JTYPE]
+        vi = topo[i, T_VI]
+        p = topo[i, T_PARENT]
+        acc = W[i, W_A:W_A + 6]   # holds c_i; becomes a_i
+        if p < 0:
+            for k in range(3):
+                a0[k] = -gravity[k]
+                a0[3 + k] = 0.0
+            _motion_to_child(W, i, a0, pa)
+        else:
+            _motion_to_child(W, i, W[p, W_A:W_A + 6], pa)
+        if jt == J_FREE:
+            # I^A (a' + qdd) = tau - p^A, a' = X a_world  =>  a = I^A^-1 (tau - p^A)
+            IA = W[i, W_IA:W_IA + 36]
+            pA = W[i, W_F:W_F + 6]
+            rhs = M1[0:6]
+            for k in range(6):
+                rhs[k] = tau[vi + k] - pA[k]
+            _chol6_solve(IA, rhs, T, acc)
+            for k in range(6):
+                qdd[vi + k] = acc[k] - pa[k]
+        else:
+            ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
+            for k in range(6):
+                acc[k] += pa[k]
+            U = W[i, W_U:W_U + 6]
+            s = 0.0
+            for k in range(6):
+                s += U[k] * acc[k]
+            x = (W[i, W_UU] - s) / W[i, W_D]
+            qdd[vi] = x
+            _add_axis(jt, ax, ay, az, x, acc)
+
+
+# ---------------------------------------------------- energy, momentum, frames
+
+@jit
+def energy(topo, body, gravity, q, v, W):
+    """(kinetic, potential) energy; the potential is -sum m g . c (world)."""
+    forward_kinematics(topo, body, q, W)
+    _velocities(topo, body, v, W)
+    nb = topo.shape[0]
+    tmp = W[nb, S_VEC:S_VEC + 6]
+    ke = 0.0
+    pe = 0.0
+    for i in range(nb):
+        vel = W[i, W_V:W_V + 6]
+        _mat6_vec(body[i, B_I6:B_I6 + 36], vel, tmp)
+        for k in range(6):
+            ke += 0.5 * vel[k] * tmp[k]
+        m = body[i, B_MASS]
+        for a in range(3):
+            c = W[i, W_OP + a]
+            for k in range(3):
+                c += W[i, W_OR + 3 * a + k] * body[i, B_COM + k]
+            pe -= m * gravity[a] * c
+    return ke, pe
+
+
+@jit
+def momentum(topo, body, q, v, W, out):
+    """Linear and angular momentum (world frame, about the world origin): out (6,)."""
+    forward_kinematics(topo, body, q, W)
+    _velocities(topo, body, v, W)
+    nb = topo.shape[0]
+    h = W[nb, S_VEC:S_VEC + 6]
+    for k in range(6):
+        out[k] = 0.0
+    for i in range(nb):
+        _mat6_vec(body[i, B_I6:B_I6 + 36], W[i, W_V:W_V + 6], h)
+        for a in range(3):
+            fl = 0.0
+            fa = 0.0
+            for k in range(3):
+                fl += W[i, W_OR + 3 * a + k] * h[k]
+                fa += W[i, W_OR + 3 * a + k] * h[3 + k]
+            W[nb, S_VEC + 6 + a] = fl
+            out[a] += fl
+            out[3 + a] += fa
+        ox, oy, oz = W[i, W_OP], W[i, W_OP + 1], W[i, W_OP + 2]
+        fx, fy, fz = W[nb, S_VEC + 6], W[nb, S_VEC + 7], W[nb, S_VEC + 8]
+        out[3] += oy * fz - oz * fy
+        out[4] += oz * fx - ox * fz
+        out[5] += ox * fy - oy * fx
+
+
+@jit
+def point_jacobian(topo, body, q, W, bi, point, J):
+    """Jacobian (6, nv) of a point fixed in body ``bi`` (body coordinates):
+    rows are the point's linear velocity and the body's angular velocity, in
+    world axes.  Needs nothing but ``q``."""
+    forward_kinematics(topo, body, q, W)
+    J[:, :] = 0.0
+    if bi < 0:
+        return
+    P = np.empty(3)
+    for a in range(3):
+        s = W[bi, W_OP + a]
+        for k in range(3):
+            s += W[bi, W_OR + 3 * a + k] * point[k]
+        P[a] = s
+    j = bi
+    while j >= 0:
+        jt = topo[j, T_JTYPE]
+        vj = topo[j, T_VI]
+        ncol = 6 if jt == J_FREE else 1
+        for c in range(ncol):
+            # the joint's motion column in body j's frame
+            ml = np.zeros(3)
+            ma = np.zeros(3)
+            if jt == J_FREE:
+                if c < 3:
+                    ml[c] = 1.0
+                else:
+                    ma[c - 3] = 1.0
+            elif jt == J_REVOLUTE:
+                for k in range(3):
+                    ma[k] = body[j, B_AXIS + k]
+            else:
+                for k in range(3):
+                    ml[k] = body[j, B_AXIS + k]
+            wl = np.zeros(3)
+            wa = np.zeros(3)
+            for a in range(3):
+                for k in range(3):
+                    wl[a] += W[j, W_OR + 3 * a + k] * ml[k]
+                    wa[a] += W[j, W_OR + 3 * a + k] * ma[k]
+            r0 = P[0] - W[j, W_OP]
+            r1 = P[1] - W[j, W_OP + 1]
+            r2 = P[2] - W[j, W_OP + 2]
+            J[0, vj + c] = wl[0] + wa[1] * r2 - wa[2] * r1
+            J[1, vj + c] = wl[1] + wa[2] * r0 - wa[0] * r2
+            J[2, vj + c] = wl[2] + wa[0] * r1 - wa[1] * r0
+            J[3, vj + c] = wa[0]
+            J[4, vj + c] = wa[1]
+            J[5, vj + c] = wa[2]
+        j = topo[j, T_PARENT]
+
+
+# ----------------------------------------------------------------- integration
+
+@jit(inline="always")
+def _quat_exp_mul(q, i, wx, wy, wz, out, j):
+    """out[j:j+4] = q[i:i+4] * exp(w) (body-frame increment), (x, y, z, w) order."""
+    th = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if th < 1e-8:
+        s = 0.5 * (1.0 - th * th / 24.0)
+        c = 1.0 - th * th / 8.0
+    else:
+        s = math.sin(0.5 * th) / th
+        c = math.cos(0.5 * th)
+    bx, by, bz, bw = s * wx, s * wy, s * wz, c
+    ax, ay, az, aw = q[i], q[i + 1], q[i + 2], q[i + 3]
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    w = aw * bw - ax * bx - ay * by - az * bz
+    n = math.sqrt(x * x + y * y + z * z + w * w)   # 1 to rounding
+    out[j] = x / n
+    out[j + 1] = y / n
+    out[j + 2] = z / n
+    out[j + 3] = w / n
+
+
+@jit(inline="always")
+def _dexp_inv(tx, ty, tz, wx, wy, wz):
+    """J_r(theta)^-1 w: the rate of the rotation vector theta of R = R0 exp(theta)
+    whose body angular velocity is w."""
+    th2 = tx * tx + ty * ty + tz * tz
+    if th2 < 1e-10:
+        k = 1.0 / 12.0 + th2 / 720.0
+    else:
+        th = math.sqrt(th2)
+        k = (1.0 - 0.5 * th * math.sin(th) / (1.0 - math.cos(th))) / th2
+    # J_r^-1 = I + 1/2 [t]x + k [t]x^2
+    cx = ty * wz - tz * wy
+    cy = tz * wx - tx * wz
+    cz = tx * wy - ty * wx
+    ccx = ty * cz - tz * cy
+    ccy = tz * cx - tx * cz
+    ccz = tx * cy - ty * cx
+    return (wx + 0.5 * cx + k * ccx, wy + 0.5 * cy + k * ccy, wz + 0.5 * cz + k * ccz)
+
+
+def rk4_scratch_size(nq: int, nv: int) -> int:
+    return 11 * nv + nq
+
+
+@jit(inline="always")
+def _chart_to_q(free, q0, y, nq, nv, qk):
+    """The configuration at chart point y (free base: (p, theta, joints))."""
+    if free:
+        for k in range(3):
+            qk[k] = y[k]
+        _quat_exp_mul(q0, 3, y[3], y[4], y[5], qk, 3)
+        for k in range(6, nv):
+            qk[k + 1] = y[k]
+    else:
+        for k in range(nq):
+            qk[k] = y[k]
+
+
+@jit(inline="always")
+def _chart_rates(free, body_W, y, v, nv, out):
+    """dy/dt at chart point y with velocity v; body_W holds the base rotation
+    (row 0 of the workspace after forward kinematics)."""
+    if free:
+        for a in range(3):   # p' = R v_lin (world)
+            out[a] = (body_W[0, W_OR + 3 * a] * v[0] + body_W[0, W_OR + 3 * a + 1] * v[1]
+                      + body_W[0, W_OR + 3 * a + 2] * v[2])
+        out[3], out[4], out[5] = _dexp_inv(y[3], y[4], y[5], v[3], v[4], v[5])
+        for k in range(6, nv):
+            out[k] = v[k]
+    else:
+        for k in range(nv):
+            out[k] = v[k]
+
+
+@jit
+def rk4_step(topo, body, gravity, q, v, tau, dt, W, scratch):
+    """One classical RK4 step of (q, v) under constant ``tau``, in place.
+
+    A free base is integrated on its manifold (Munthe-Kaas): RK4 runs on the
+    chart q = q0 * exp(theta) around the step's start, with the rate of theta
+    from the inverse right Jacobian of SO(3), so the quaternion stays unit by
+    construction and the method keeps order 4; the base position is a plain
+    vector (p' = R v).
+    """
+    nq = q.shape[0]
+    nv = v.shape[0]
+    free = topo[0, T_JTYPE] == J_FREE
+    y0 = scratch[0:nv]
+    yk = scratch[nv:2 * nv]
+    vk = scratch[2 * nv:3 * nv]
+    ky = scratch[3 * nv:7 * nv]     # 4 stages of dy/dt
+    kv = scratch[7 * nv:11 * nv]    # 4 stages of dv/dt
+    qk = scratch[11 * nv:11 * nv + nq]
+    if free:
+        for k in range(3):
+            y0[k] = q[k]
+            y0[3 + k] = 0.0
+        for k in range(6, nv):
+            y0[k] = q[k + 1]
+    else:
+        for k in range(nq):
+            y0[k] = q[k]
+    for s in range(4):
+        h = 0.0 if s == 0 else (0.5 * dt if s < 3 else dt)
+        for k in range(nv):
+            yk[k] = y0[k] + h * ky[(s - 1) * nv + k] if s > 0 else y0[k]
+            vk[k] = v[k] + h * kv[(s - 1) * nv + k] if s > 0 else v[k]
+        _chart_to_q(free, q, yk, nq, nv, qk)
+        aba(topo, body, gravity, qk, vk, tau, W, kv[s * nv:(s + 1) * nv])
+        _chart_rates(free, W, yk, vk, nv, ky[s * nv:(s + 1) * nv])
+    for k in range(nv):
+        yk[k] = y0[k] + dt / 6.0 * (ky[k] + 2.0 * ky[nv + k] + 2.0 * ky[2 * nv + k]
+                                    + ky[3 * nv + k])
+        v[k] += dt / 6.0 * (kv[k] + 2.0 * kv[nv + k] + 2.0 * kv[2 * nv + k] + kv[3 * nv + k])
+    _chart_to_q(free, q, yk, nq, nv, qk)
+    for k in range(nq):
+        q[k] = qk[k]
