@@ -14,7 +14,7 @@ import sys
 
 from spacearm.validation import SpacearmError
 
-COMMANDS = ("simulate", "reproduce", "tune", "mission")
+COMMANDS = ("simulate", "reproduce", "tune", "mission", "robot")
 
 
 def one_line(exc: BaseException | str) -> str:

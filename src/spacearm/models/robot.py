@@ -15,8 +15,9 @@ Coordinates
   joints)`` the root link's pose in the world, ``v = (v, w, qd)`` its linear
   and angular velocity in its own frame.
 
-Gravity defaults to zero (this is space).  Joint order is depth-first in
-document order, as in Pinocchio.  Spatial quantities are (linear, angular).
+Gravity defaults to zero (this is space).  Joints are ordered depth first,
+siblings by joint name: the order of urdfdom, hence of Pinocchio.  Spatial
+quantities are (linear, angular).
 
 References
 ----------

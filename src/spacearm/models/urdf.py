@@ -49,6 +49,7 @@ class Tree:
     joint_names: tuple[str, ...]
     joint_types: tuple[str, ...]
     joint_body: np.ndarray       # body of each actuated joint
+    joint_link: tuple[str, ...]  # the link each actuated joint carries
     lower: np.ndarray            # joint limits [rad or m] (-inf/inf: none)
     upper: np.ndarray
     effort: np.ndarray           # [N m or N] (inf: none)
@@ -262,10 +263,10 @@ def build_tree(robot, source: str, base: str) -> Tree:
         root_body = new_body(-1, sp.J_FREE, np.zeros(3), np.eye(4))
 
     link_names, link_body, link_pose, link_parent = [], [], [], []
-    joint_names, joint_types, joint_body = [], [], []
+    joint_names, joint_types, joint_body, joint_link = [], [], [], []
     lower, upper, effort, velocity = [], [], [], []
     order = [(root, None, root_body, np.eye(4), None)]
-    while order:   # depth first, children in document order (Pinocchio's joint order)
+    while order:   # depth first, children by joint name: urdfdom's, hence Pinocchio's, order
         name, joint, pb, ppose, parent_link = order.pop()
         if joint is None:
             bi, pose = pb, ppose
@@ -282,6 +283,7 @@ def build_tree(robot, source: str, base: str) -> Tree:
                 joint_names.append(joint.name)
                 joint_types.append(joint.type)
                 joint_body.append(bi)
+                joint_link.append(name)
                 for out, value in zip((lower, upper, effort, velocity),
                                       _joint_limits(source, joint)):
                     out.append(value)
@@ -292,7 +294,7 @@ def build_tree(robot, source: str, base: str) -> Tree:
         m, c, Ic = _link_inertia(source, links[name])
         if bi >= 0:
             _combine(inertias, bi, m, c, Ic, pose)
-        for child in reversed(children[name]):
+        for child in sorted(children[name], key=lambda j: j.name, reverse=True):
             order.append((child.child, child, bi, pose, name))
 
     nb = len(topo_rows)
@@ -314,7 +316,7 @@ def build_tree(robot, source: str, base: str) -> Tree:
     return Tree(
         name=str(robot.name or "robot"), base=base, topo=topo, body=body,
         joint_names=tuple(joint_names), joint_types=tuple(joint_types),
-        joint_body=np.array(joint_body, dtype=np.int64),
+        joint_body=np.array(joint_body, dtype=np.int64), joint_link=tuple(joint_link),
         lower=np.array(lower), upper=np.array(upper), effort=np.array(effort),
         velocity=np.array(velocity), link_names=tuple(link_names),
         link_body=np.array(link_body, dtype=np.int64), link_pose=np.array(link_pose),
