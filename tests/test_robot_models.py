@@ -156,3 +156,38 @@ def test_generalized_jacobian_predicts_the_end_effector_velocity(rng):
     J = robot.jacobian(q, "end_effector")
     assert rel(Js2 @ qd + drift, J @ v2) < 1e-10
     assert rel(robot.base_velocity(q, qd, np.concatenate([P, L])), vb) < 1e-10
+
+
+def test_model_torque_is_the_closed_form_model(paper_fixed, paper_planar, rng):
+    """M a + C vr + G with the Christoffel C: the fixed-base model, and the
+    generalized inertia H*, C* of the free-floating arm (sympy-derived)."""
+    arm = FixedBaseArm(ArmParams())
+    ff = FreeFloatingArm(ArmParams(g=0.0), BaseParams())
+    for _ in range(20):
+        q, qd, a, vr = (rng.normal(size=2) for _ in range(4))
+        ref = arm.mass_matrix(q) @ a + arm.coriolis_matrix(q, qd) @ vr + arm.gravity(q)
+        assert rel(paper_fixed.model_torque(q, qd, a, vr), ref) < TOL
+        ref = ff.generalized_inertia(q) @ a + ff.generalized_coriolis(q, qd) @ vr
+        assert rel(paper_planar.model_torque(q, qd, a, vr), ref) < 1e-11
+
+
+def test_model_torque_of_a_free_base_is_its_reduced_dynamics(rng):
+    """With vr = qd the floating model torque is H* a + c* of
+    generalized_dynamics; and C* is the Christoffel matrix of H*
+    (skew-symmetry of dH*/dt - 2 C*, by finite differences of H*)."""
+    robot = Robot.packaged("servicer_7dof", base="free")
+    q, qd, a = rng.uniform(-1, 1, 7), rng.normal(size=7), rng.normal(size=7)
+    qfull = robot.neutral()
+    qfull[7:] = q
+    H, c = robot.generalized_dynamics(qfull, qd)
+    assert rel(robot.model_torque(q, qd, a), H @ a + c) < 1e-10
+    n = 7
+    C = np.column_stack([robot.model_torque(q, qd, np.zeros(n), np.eye(n)[k])
+                         for k in range(n)])
+    h = 1e-6
+    qa, qb = qfull.copy(), qfull.copy()
+    qa[7:] += h * qd
+    qb[7:] -= h * qd
+    Hdot = (robot.generalized_inertia(qa) - robot.generalized_inertia(qb)) / (2 * h)
+    S = Hdot - 2 * C
+    assert np.max(np.abs(S + S.T)) < 1e-6 * np.max(np.abs(Hdot))

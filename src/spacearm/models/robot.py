@@ -390,6 +390,27 @@ class Robot:
         """The full velocity (nv,) with joint rates ``qd`` and zero momentum."""
         return np.concatenate([self.base_velocity(q, qd), _vector("qd", qd, self.n_joints)])
 
+    # ----------------------------------------------- the controller's model
+    def model_torque(self, q, qd, a, vr=None) -> np.ndarray:
+        """M(q) a + C(q, qd) vr + G(q) in joint space (``vr`` defaults to
+        ``qd``): the model term of CTC, SMC and NSMCTC, from the joints alone.
+
+        Fixed base: the robot's own M, C (Christoffel) and G.  Planar or free
+        base: Umetani and Yoshida's H* and its Christoffel C* at zero momentum
+        (no gravity), which do not depend on the base pose."""
+        n = self.n_joints
+        qj = _vector("q", q, n)
+        qd = _vector("qd", qd, n)
+        a = _vector("a", a, n)
+        vr = qd if vr is None else _vector("vr", vr, n)
+        qfull = self.neutral()
+        qfull[self.nq - n:] = qj
+        out = np.zeros(n)
+        scratch = np.zeros(sp.model_scratch_size(self.nv))
+        sp.model_torque(self.tree.topo, self.tree.body, self.gravity, self.n_base, qfull, qd,
+                        a, vr, self._W, scratch, out)
+        return out
+
     # -------------------------------------------------------------- integration
     def step(self, q, v, tau, dt: float, n: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """``n`` RK4 steps of ``dt`` under constant generalized forces ``tau``

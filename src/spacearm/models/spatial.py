@@ -816,3 +816,122 @@ def rk4_step(topo, body, gravity, q, v, tau, dt, W, scratch):
     _chart_to_q(free, q, yk, nq, nv, qk)
     for k in range(nq):
         q[k] = qk[k]
+
+
+# ------------------------------------------- the controller's joint-space model
+
+def model_scratch_size(nv: int) -> int:
+    return nv * nv + 4 * nv + 36 + 6 * nv
+
+
+@jit(inline="always")
+def _base_following_bias(topo, body, zero_g, q, w, nb, X, W, vfull, zacc, b):
+    """b = the full velocity product (no gravity) of the motion with joint
+    rates w and the base at zero momentum (base velocity -X w, X = Hbb^-1 Hbm)."""
+    nv = vfull.shape[0]
+    n = nv - nb
+    for k in range(nb):
+        s = 0.0
+        for j in range(n):
+            s -= X[k, j] * w[j]
+        vfull[k] = s
+    for j in range(n):
+        vfull[nb + j] = w[j]
+    for k in range(nv):
+        zacc[k] = 0.0
+    rnea(topo, body, zero_g, q, vfull, zacc, W, b)
+
+
+@jit
+def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
+    """out = M(q) a + C(q, qd) vr + G(q): the torque a model-based law asks of
+    its joint-space model (CTC: vr = qd; SMC: a, vr the sliding reference).
+
+    ``nb`` = 0: the tree's own joint space (fixed base), with gravity.
+    ``nb`` = 3 or 6: Umetani and Yoshida's generalized inertia H*(q) and its
+    Christoffel matrix C*, at zero momentum, no gravity.
+
+    C is the Christoffel matrix, so C(q, qd) vr is the symmetric bilinear
+    form Gamma(vr, qd) of the velocity product c(w) = C(q, w) w, recovered
+    by polarisation: Gamma(u, w) = c((u + w) / 2) - c((u - w) / 2).  O(n)
+    for a fixed base (two RNEA passes); a floating base adds a CRBA.
+    ``q`` is the full configuration (its base part does not matter: H* and
+    C* are invariant to the base pose).
+    """
+    nv = q.shape[0] if nb == 0 else (q.shape[0] - 1 if nb == 6 else q.shape[0])
+    n = nv - nb
+    H = scratch[0:nv * nv].reshape((nv, nv))
+    vfull = scratch[nv * nv:nv * nv + nv]
+    zacc = scratch[nv * nv + nv:nv * nv + 2 * nv]
+    b = scratch[nv * nv + 2 * nv:nv * nv + 3 * nv]
+    u = scratch[nv * nv + 3 * nv:nv * nv + 4 * nv]
+    L = scratch[nv * nv + 4 * nv:nv * nv + 4 * nv + 36]
+    X = scratch[nv * nv + 4 * nv + 36:nv * nv + 4 * nv + 36 + 6 * nv][:nb * n].reshape((nb, n))
+    zero_g = L[0:3]
+    if nb == 0:
+        for k in range(nv):
+            vfull[k] = 0.5 * (vr[k] + qd[k])
+        rnea(topo, body, gravity, q, vfull, a, W, out)
+        same = True
+        for k in range(nv):
+            if vr[k] != qd[k]:
+                same = False
+        if not same:
+            for k in range(3):
+                zero_g[k] = 0.0
+            for k in range(nv):
+                vfull[k] = 0.5 * (vr[k] - qd[k])
+                zacc[k] = 0.0
+            rnea(topo, body, zero_g, q, vfull, zacc, W, b)
+            for k in range(nv):
+                out[k] -= b[k]
+        return
+    crba(topo, body, q, W, H)
+    # X = Hbb^-1 Hbm, column by column (Cholesky of the base block)
+    for j in range(nb):
+        d = H[j, j]
+        for k in range(j):
+            d -= L[6 * j + k] * L[6 * j + k]
+        L[6 * j + j] = math.sqrt(d) if d > 0.0 else np.nan
+        for i in range(j + 1, nb):
+            s = H[i, j]
+            for k in range(j):
+                s -= L[6 * i + k] * L[6 * j + k]
+            L[6 * i + j] = s / L[6 * j + j]
+    for c in range(n):
+        for i in range(nb):
+            s = H[i, nb + c]
+            for k in range(i):
+                s -= L[6 * i + k] * X[k, c]
+            X[i, c] = s / L[6 * i + i]
+        for i in range(nb - 1, -1, -1):
+            s = X[i, c]
+            for k in range(i + 1, nb):
+                s -= L[6 * k + i] * X[k, c]
+            X[i, c] = s / L[6 * i + i]
+    # H* a = Hmm a - Hbm^T X a
+    for k in range(nb):
+        s = 0.0
+        for j in range(n):
+            s += X[k, j] * a[j]
+        u[k] = s
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += H[nb + i, nb + j] * a[j]
+        for k in range(nb):
+            s -= H[k, nb + i] * u[k]
+        out[i] = s
+    for k in range(3):
+        zero_g[k] = 0.0
+    # C* vr = c*((vr + qd) / 2) - c*((vr - qd) / 2), c* = b_m - X^T b_b
+    w = u   # reuse
+    for sign in (1.0, -1.0):
+        for j in range(n):
+            w[j] = 0.5 * (vr[j] + sign * qd[j])
+        _base_following_bias(topo, body, zero_g, q, w, nb, X, W, vfull, zacc, b)
+        for j in range(n):
+            s = b[nb + j]
+            for k in range(nb):
+                s -= X[k, j] * b[k]
+            out[j] += sign * s
