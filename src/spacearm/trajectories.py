@@ -1,7 +1,9 @@
 """Joint reference trajectories, each giving q_d, qd_d, qdd_d analytically.
 
-Every trajectory maps an array of times ``t`` (N,) to three (N, 2) arrays.
-The simulator samples it once per control period.
+Every trajectory maps an array of times ``t`` (N,) to three (N, n) arrays,
+n its number of joints (:attr:`Trajectory.n_joints`; 1 when every per-joint
+field is one number, which the simulator broadcasts to every joint).  The
+simulator samples it once per control period.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spacearm.validation import SpacearmError, check_pair, check_positive, check_real
+from spacearm.validation import SpacearmError, check_joints, check_positive, check_real
 
 
 class Trajectory:
@@ -22,6 +24,18 @@ class Trajectory:
 
     def __call__(self, t):
         return self.evaluate(t)
+
+    @property
+    def n_joints(self) -> int:
+        return self.evaluate(np.zeros(1))[0].shape[1]
+
+
+def _joints(*named) -> None:
+    """Per-joint fields of one trajectory have one common length (or 1)."""
+    sizes = {name: len(v) for name, v in named if isinstance(v, tuple)}
+    if len(set(sizes.values())) > 1:
+        raise SpacearmError("expected the same number of joints in "
+                            + ", ".join(f"{k} ({v})" for k, v in sizes.items()))
 
 
 def _times(t) -> np.ndarray:
@@ -41,14 +55,15 @@ class Sine(Trajectory):
     with 42.5 deg: both start at rest at 0 and swing to 55 and 85 deg.
     """
 
-    offset: tuple[float, float] = (0.0, 0.0)       # [rad]
-    amplitude: tuple[float, float] = (0.0, 0.0)    # [rad]
+    offset: float | tuple[float, ...] = (0.0, 0.0)       # [rad]
+    amplitude: float | tuple[float, ...] = (0.0, 0.0)    # [rad]
     period: float = 10.0                           # [s]
     phase: float = -math.pi / 2                    # [rad]
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "offset", check_pair("offset", self.offset))
-        object.__setattr__(self, "amplitude", check_pair("amplitude", self.amplitude))
+        object.__setattr__(self, "offset", check_joints("offset", self.offset))
+        object.__setattr__(self, "amplitude", check_joints("amplitude", self.amplitude))
+        _joints(("offset", self.offset), ("amplitude", self.amplitude))
         object.__setattr__(self, "period", check_positive("period", self.period))
         object.__setattr__(self, "phase", check_real("phase", self.phase))
 
@@ -60,25 +75,27 @@ class Sine(Trajectory):
     def evaluate(self, t):
         t = _times(t)[:, None]
         w = 2 * math.pi / self.period
-        a = np.asarray(self.amplitude)
+        n = max(np.size(self.offset), np.size(self.amplitude))
+        a = np.broadcast_to(np.asarray(self.amplitude, float), (n,))
         arg = w * t + self.phase
         sn = np.sin(arg)
-        return np.asarray(self.offset) + a * sn, a * w * np.cos(arg), -a * w * w * sn
+        return (np.broadcast_to(np.asarray(self.offset, float), (n,)) + a * sn,
+                a * w * np.cos(arg), -a * w * w * sn)
 
 
 @dataclass(frozen=True)
 class SetPoint(Trajectory):
     """A constant joint position [rad]."""
 
-    q: tuple[float, float] = (0.0, 0.0)
+    q: float | tuple[float, ...] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "q", check_pair("q", self.q))
+        object.__setattr__(self, "q", check_joints("q", self.q))
 
     def evaluate(self, t):
         t = _times(t)
-        z = np.zeros((t.size, 2))
-        return np.asarray(self.q) + z, z.copy(), z.copy()
+        z = np.zeros((t.size, np.size(self.q)))
+        return np.asarray(self.q, float) + z, z.copy(), z.copy()
 
 
 @dataclass(frozen=True)
@@ -94,16 +111,19 @@ class Quintic(Trajectory):
     ----------
     times : sequence of float
         Strictly increasing waypoint times [s].
-    waypoints : sequence of (float, float)
-        Joint positions [rad], one per time.
+    waypoints : sequence of per-joint positions
+        Joint positions [rad], one tuple per time, all of one length.
     """
 
     times: tuple[float, ...] = (0.0, 5.0, 10.0)
-    waypoints: tuple[tuple[float, float], ...] = ((0.0, 0.0), (0.96, 1.48), (0.0, 0.0))
+    waypoints: tuple[tuple[float, ...], ...] = ((0.0, 0.0), (0.96, 1.48), (0.0, 0.0))
 
     def __post_init__(self) -> None:
         times = tuple(check_real(f"times[{i}]", v) for i, v in enumerate(self.times))
-        wps = tuple(check_pair(f"waypoints[{i}]", w) for i, w in enumerate(self.waypoints))
+        wps = tuple(tuple(float(x) for x in np.atleast_1d(check_joints(f"waypoints[{i}]", w)))
+                    for i, w in enumerate(self.waypoints))
+        if len({len(w) for w in wps}) > 1:
+            raise SpacearmError("waypoints: expected the same number of joints at every waypoint")
         if len(times) < 2 or len(times) != len(wps):
             raise SpacearmError(
                 "waypoints: expected at least two waypoints, one per entry of times")
@@ -152,14 +172,17 @@ class Tabulated(Trajectory):
             raise SpacearmError("t: expected strictly increasing sample times")
         for name in ("q", "qd", "qdd"):
             a = np.asarray(getattr(self, name), dtype=float)
-            if a.shape != (t.size, 2) or not np.all(np.isfinite(a)):
-                raise SpacearmError(f"{name}: expected finite values of shape ({t.size}, 2)")
+            if a.ndim != 2 or a.shape[0] != t.size or not np.all(np.isfinite(a)):
+                raise SpacearmError(f"{name}: expected finite values of shape ({t.size}, n)")
             object.__setattr__(self, name, a)
+        if len({self.q.shape, self.qd.shape, self.qdd.shape}) != 1:
+            raise SpacearmError("q, qd, qdd: expected the same shape")
         object.__setattr__(self, "t", t)
 
     def evaluate(self, t):
         t = _times(t)
-        return tuple(np.column_stack([np.interp(t, self.t, a[:, j]) for j in range(2)])
+        n = self.q.shape[1]
+        return tuple(np.column_stack([np.interp(t, self.t, a[:, j]) for j in range(n)])
                      for a in (self.q, self.qd, self.qdd))
 
 

@@ -34,12 +34,12 @@ import math
 import sys
 from pathlib import Path
 
+from spacearm.controllers import CONTROLLERS
 from spacearm.output import add_out_argument
 from spacearm.validation import SpacearmError
 
 HELP = "simulate one controller on a scenario; write metrics, time series and plots"
 
-CONTROLLER_NAMES = ("pd", "ctc", "smc", "nsmctc")
 TRAJECTORY_NAMES = ("sine", "poly", "setpoint")
 SWITCHING_NAMES = ("sign", "sat", "tanh", "sin")
 DEFAULT_OUT = "out-simulate"
@@ -65,7 +65,7 @@ def positive_seconds(text: str) -> float:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--controller", choices=CONTROLLER_NAMES, default="ctc",
+        "--controller", choices=tuple(CONTROLLERS), default="ctc",
         help="control law: pd, ctc (computed torque), smc (sliding mode), nsmctc "
              "(the paper's neural sliding-mode computed torque); default: %(default)s")
     parser.add_argument(

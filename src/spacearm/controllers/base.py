@@ -1,54 +1,71 @@
 """What every controller shares: the contract with the compiled kernel.
 
-A controller is a frozen dataclass.  The kernel sees it as three things:
+A controller is a frozen dataclass with a compiled step function.  The
+kernel sees it as:
 
-* ``code``: which compiled step function to call (``CTRL_*`` below);
-* ``params_vector()``: its gains, packed in a float vector;
-* ``initial_state()``: its explicit state (one unused zero for static laws).  A
-  controller that adapts (NSMCTC) updates this state once per control sample;
-  the simulator returns the final state in ``SimResult.controller_state``.
+* ``step``: the compiled step function (class attribute), called once per
+  control sample;
+* ``params_vector(n)``: its gains for n joints, packed by a :class:`Layout`;
+* ``initial_state(n)``: its explicit state (one unused zero for static laws).
+  A controller that adapts (NSMCTC) updates this state once per control
+  sample; the simulator returns the final state in ``SimResult.controller_state``;
+* ``work_size(n)``: the scratch its step needs;
 
 plus the joint-space model it holds of the plant (``model``: a
-:class:`~spacearm.models.FixedBaseArm` or, for the generalized inertia matrix,
-a :class:`~spacearm.models.FreeFloatingArm`) and its sample period
+``FixedBaseArm``, ``FreeFloatingArm`` or ``Robot``) and its sample period
 ``sample_time`` [s], over which its torque is held (zero-order hold).
 
-Each step function has the signature
-``step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log)`` with ``y`` the
-measured ``(q1, q2, qd1, qd2)``, ``r`` the reference
-``(q1d, q2d, qd1d, qd2d, qdd1d, qdd2d)``, and writes ``tau`` (2,) and
-``log`` (``LOG_SIZE``,): the internals worth plotting, NaN where a controller
-has no such quantity.
+Every step function has the signature
+``step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log)``:
+
+* ``y`` the measured joints ``(q (n), qd (n))``; ``r`` the reference
+  ``(q_d (n), qd_d (n), qdd_d (n))``;
+* ``model, mt, mp, mw``: the model's code, topology, parameters and scratch,
+  for :func:`spacearm.models.compiled.model_torque`;
+* writes ``tau`` (n,) and ``log``: the internals worth plotting in the
+  per-joint blocks of :data:`LOG` (NaN where a law has no such quantity);
+  ``cw`` is its own scratch.
+
+Controllers are registered by name in :mod:`spacearm.controllers.registry`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from spacearm._jit import jit
-from spacearm.validation import SpacearmError, check_pair, check_positive
-
-CTRL_PD = 0
-CTRL_CTC = 1
-CTRL_SMC = 2
-CTRL_NSMCTC = 3
+from spacearm.layout import Layout
+from spacearm.validation import SpacearmError, check_joints, check_positive, per_joint
 
 # switching functions f(s) of the sliding terms (paper eq. 17 uses sin)
 SWITCHING = {"sign": 0, "sat": 1, "tanh": 2, "sin": 3}
 
-LOG_NAMES = (
-    "s1", "s2",            # sliding variable per joint
-    "kp1", "kp2",          # proportional gains (adapted by NSMCTC)
-    "kd1", "kd2",          # derivative gains
-    "lam1_1", "lam1_2",    # sliding-surface weight on e (Lambda1)
-    "lam2_1", "lam2_2",    # sliding-surface weight on e' (Lambda2)
-    "tau_nn1", "tau_nn2",  # NSMCTC network torque
-    "w1", "w2",            # NSMCTC adaptive CTC weight W-hat
-    "tau_sw1", "tau_sw2",  # robust sliding torque -alpha f(s) - A s
-)
+LOG = Layout("log", joint=("s", "kp", "kd", "lam1", "lam2", "tau_nn", "w", "tau_sw"))
+LOG_HEAD, L_S, L_KP, L_KD, L_LAM1, L_LAM2, L_TAU_NN, L_W, L_TAU_SW = LOG.constants()
+LOG_STEMS = {"lam1": "lam1_", "lam2": "lam2_"}
+LOG_DOC = {
+    "s": "sliding variable",
+    "kp": "proportional gain (adapted by NSMCTC)",
+    "kd": "derivative gain",
+    "lam1": "sliding-surface weight on e (Lambda1)",
+    "lam2": "sliding-surface weight on e' (Lambda2)",
+    "tau_nn": "NSMCTC network torque",
+    "w": "NSMCTC adaptive CTC weight W-hat",
+    "tau_sw": "robust sliding torque -alpha f(s) - A s",
+}
+
+
+def log_names(n: int) -> tuple[str, ...]:
+    """Names of the logged internals for n joints: ``s1 .. sn``, ``kp1`` ...,
+    ``lam1_1`` ...; per-joint blocks in the order of :data:`LOG`."""
+    return LOG.names(n, LOG_STEMS)
+
+
+LOG_NAMES = log_names(2)
 LOG_SIZE = len(LOG_NAMES)
 
 
@@ -71,8 +88,8 @@ def model_code_and_vector(model) -> tuple[int, np.ndarray]:
         return model.joint_model_code, model.vector
     except AttributeError:
         raise SpacearmError(
-            f"model: expected FixedBaseArm or FreeFloatingArm, got {type(model).__name__}"
-        ) from None
+            f"model: expected FixedBaseArm, FreeFloatingArm or Robot, "
+            f"got {type(model).__name__}") from None
 
 
 def switching_code(name: str) -> int:
@@ -82,19 +99,50 @@ def switching_code(name: str) -> int:
     return SWITCHING[name]
 
 
+GAIN_MAX = 1e7  # no physical loop needs more; beyond, torques overflow what a plot can show
+
+
+def gains(name: str, value, *, positive: bool = False) -> float | tuple[float, ...]:
+    """Validate a per-joint gain: one number (broadcast to every joint) or one
+    per joint; >= 0 by default, at most ``GAIN_MAX``."""
+    v = check_joints(name, value, positive=positive, nonnegative=not positive)
+    if max(abs(x) for x in np.atleast_1d(v)) > GAIN_MAX:
+        raise SpacearmError(f"{name}: expected values <= {GAIN_MAX:g}, got {v!r}")
+    return v
+
+
 @dataclass(frozen=True)
 class Controller:
-    """Base of every controller: model and sample period, validated."""
+    """Base of every controller: model and sample period, validated.
+
+    Subclasses set ``step`` (their compiled step function), ``PARAMS`` (the
+    :class:`Layout` of their parameters), and define ``params_vector``; the
+    per-joint gains they declare in ``JOINT_FIELDS`` are checked against the
+    number of joints when a run is packed.
+    """
 
     model: object
     sample_time: float = 1e-3
 
-    code = -1
+    step: ClassVar = None
+    JOINT_FIELDS: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:
         model_code_and_vector(self.model)
         object.__setattr__(self, "sample_time",
                            check_positive("sample_time", self.sample_time))
+        n = self.n_joints
+        for name in self.JOINT_FIELDS:
+            per_joint(name, getattr(self, name), n)
+
+    @property
+    def n_joints(self) -> int:
+        return int(getattr(self.model, "n_joints", 2))
+
+    @property
+    def code(self) -> int:
+        from spacearm.controllers.registry import code_of
+        return code_of(type(self))
 
     def params_vector(self) -> np.ndarray:
         raise NotImplementedError
@@ -102,21 +150,21 @@ class Controller:
     def initial_state(self) -> np.ndarray:
         return np.zeros(1)
 
+    def work_size(self) -> int:
+        """Scratch floats the step function uses (per run)."""
+        return 8 * self.n_joints
+
+    def joint_values(self, name: str) -> np.ndarray:
+        """A per-joint field as n values."""
+        return per_joint(name, getattr(self, name), self.n_joints)
+
     @property
     def name(self) -> str:
         return type(self).__name__.lower()
 
 
-GAIN_MAX = 1e7  # no physical loop needs more; beyond, torques overflow what a plot can show
-
-
-def gains(name: str, value, *, positive: bool = False) -> tuple[float, float]:
-    """Validate a per-joint gain pair (scalars broadcast); >= 0 by default,
-    at most ``GAIN_MAX``."""
-    pair = check_pair(name, value, positive=positive, nonnegative=not positive)
-    if max(abs(v) for v in pair) > GAIN_MAX:
-        raise SpacearmError(f"{name}: expected values <= {GAIN_MAX:g}, got {pair!r}")
-    return pair
+PD_PARAMS = Layout("pd", joint=("kp", "kd"))
+PD_HEAD, PD_KP, PD_KD = PD_PARAMS.constants()
 
 
 @dataclass(frozen=True)
@@ -124,13 +172,15 @@ class PDGains(Controller):
     """A controller whose parameters are a proportional and a derivative gain
     per joint (PD, CTC): shared validation and packing."""
 
-    kp: tuple[float, float] = (100.0, 100.0)
-    kd: tuple[float, float] = (20.0, 20.0)
+    kp: float | tuple[float, ...] = 100.0
+    kd: float | tuple[float, ...] = 20.0
+
+    JOINT_FIELDS = ("kp", "kd")
 
     def __post_init__(self) -> None:
-        super().__post_init__()
         object.__setattr__(self, "kp", gains("kp", self.kp))
         object.__setattr__(self, "kd", gains("kd", self.kd))
+        super().__post_init__()
 
     def params_vector(self) -> np.ndarray:
-        return np.array([*self.kp, *self.kd])
+        return PD_PARAMS.pack(self.n_joints, kp=self.kp, kd=self.kd)

@@ -12,8 +12,24 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from spacearm._jit import jit
-from spacearm.controllers.base import CTRL_CTC, PDGains
-from spacearm.models.compiled import CTRL_WORK, joint_model_terms
+from spacearm.controllers.base import L_KD, L_KP, L_S, LOG_HEAD, PD_HEAD, PD_KD, PD_KP, PDGains
+from spacearm.models.compiled import model_torque
+
+
+@jit(inline="always")
+def ctc_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+    n = tau.shape[0]
+    v = cw[0:n]
+    for i in range(n):
+        e = y[i] - r[i]
+        ed = y[n + i] - r[n + i]
+        kp = cp[PD_HEAD + PD_KP * n + i]
+        kd = cp[PD_HEAD + PD_KD * n + i]
+        v[i] = r[2 * n + i] - kd * ed - kp * e  # eq. (22)-(23)
+        log[LOG_HEAD + L_S * n + i] = ed + (kp / kd) * e if kd > 0.0 else ed
+        log[LOG_HEAD + L_KP * n + i] = kp
+        log[LOG_HEAD + L_KD * n + i] = kd
+    model_torque(model, mt, mp, mw, y[0:n], y[n:2 * n], v, y[n:2 * n], tau)  # eq. (23)
 
 
 @dataclass(frozen=True)
@@ -22,31 +38,13 @@ class CTC(PDGains):
 
     Parameters
     ----------
-    kp, kd : (float, float)
+    kp, kd : float or one per joint
         Error-dynamics gains [1/s^2], [1/s]: ``e'' + Kd e' + Kp e = 0``.
         The paper's section 4 value is Kp = Kd = 12.5 (not the critically
         damped Kd = 2 sqrt(Kp) of section 3.2).
     """
 
-    kp: tuple[float, float] = (12.5, 12.5)
-    kd: tuple[float, float] = (12.5, 12.5)
+    kp: float | tuple[float, ...] = 12.5
+    kd: float | tuple[float, ...] = 12.5
 
-    code = CTRL_CTC
-
-
-@jit(inline="always")
-def ctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
-    joint_model_terms(model, mp, y[0], y[1], y[2], y[3], work, M, C, G)
-    v = work[CTRL_WORK:CTRL_WORK + 2]
-    for i in range(2):
-        e = y[i] - r[i]
-        ed = y[2 + i] - r[2 + i]
-        kp = cp[i]
-        kd = cp[2 + i]
-        v[i] = r[4 + i] - kd * ed - kp * e  # eq. (22)-(23)
-        log[i] = ed + (kp / kd) * e if kd > 0.0 else ed
-        log[2 + i] = kp
-        log[4 + i] = kd
-    for i in range(2):
-        tau[i] = (M[i, 0] * v[0] + M[i, 1] * v[1]
-                  + C[i, 0] * y[2] + C[i, 1] * y[3] + G[i])  # eq. (23)
+    step = ctc_step

@@ -37,36 +37,51 @@ in ``docs/paper-notes.md``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from spacearm._jit import jit
-from spacearm.controllers.base import CTRL_NSMCTC, Controller, gains
-from spacearm.models.compiled import CTRL_WORK, joint_model_terms
+from spacearm.controllers.base import (
+    L_KD,
+    L_KP,
+    L_LAM1,
+    L_LAM2,
+    L_S,
+    L_TAU_NN,
+    L_TAU_SW,
+    L_W,
+    LOG_HEAD,
+    Controller,
+    gains,
+)
+from spacearm.layout import Layout
+from spacearm.models.compiled import model_torque
 from spacearm.validation import SpacearmError, check_nonnegative, check_pair, check_positive
 
 N_HIDDEN = 10
 N_INPUT = 4  # s, sin s, q, qd
 
-# parameter vector layout
-_P_KP, _P_KD, _P_L1, _P_L2, _P_A, _P_ALPHA, _P_K1, _P_K2 = 0, 2, 4, 6, 8, 10, 12, 14
-_P_ETA = 16        # eta_kp, eta_kd, eta_l1, eta_l2, eta_w
-_P_K0 = 21         # offset K_i0 (2)
-_P_BOX = 23        # kp_min, kp_max, kd_min, kd_max, l1_min, l1_max, l2_min, l2_max, w_max
-_P_FLAGS = 32      # adapt_gains, adapt_slope, network, literal
-_P_TS = 36         # sample time
-_P_LNMAX = 37      # bound on the equivalent slope Lambda_N used in the reference
-_P_V = 38          # hidden input weights (10 x 4), then biases (10)
-_P_SIZE = _P_V + N_HIDDEN * N_INPUT + N_HIDDEN
+PARAMS = Layout(
+    "nsmctc",
+    head=(("eta", 5),      # eta_kp, eta_kd, eta_l1, eta_l2, eta_w
+          ("box", 9),      # kp_min, kp_max, kd_min, kd_max, l1_min, l1_max, l2_min, l2_max, w_max
+          ("flags", 4),    # adapt_gains, adapt_slope, network, literal
+          ("ts", 1),       # sample time
+          ("lnmax", 1),    # bound on the equivalent slope Lambda_N used in the reference
+          ("v", N_HIDDEN * N_INPUT),   # hidden input weights (10 x 4)
+          ("bias", N_HIDDEN)),         # hidden biases
+    joint=("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0"))
+(P_HEAD, P_ETA, P_BOX, P_FLAGS, P_TS, P_LNMAX, P_V, P_BIAS,
+ P_KP, P_KD, P_L1, P_L2, P_A, P_ALPHA, P_K1, P_K2, P_K0) = PARAMS.constants()
 
-# state vector layout
-_S_KP, _S_KD, _S_L1, _S_L2 = 0, 2, 4, 6
-_S_W = 8                        # W-hat, joint-major (2 x 10)
-_S_EDPREV = _S_W + 2 * N_HIDDEN  # previous e' (2)
-_S_EDD = _S_EDPREV + 2           # filtered e'' (2)
-_S_INIT = _S_EDD + 2             # 0 before the first sample
-_S_SIZE = _S_INIT + 1
+STATE = Layout("nsmctc state", head=(("started", 1),),
+               joint=("kp", "kd", "lam1", "lam2", "ed_prev", "edd"),
+               arrays=(("w", N_HIDDEN),))
+S_HEAD, S_INIT, S_KP, S_KD, S_L1, S_L2, S_EDPREV, S_EDD, S_W = STATE.constants()
+
+# the controller's scratch: per-joint blocks, then the hidden layer
+_W_V, _W_AR, _W_VR, _W_E, _W_ED, _W_S, _W_YV, _W_EXTRA, _W_TMP, _W_PHI = range(10)
 
 VARIANTS = ("coherent", "literal")
 
@@ -84,26 +99,159 @@ def _default_hidden() -> np.ndarray:
     return np.concatenate([v.ravel(), b])
 
 
+@jit
+def _clip(v, lo, hi):
+    return lo if v < lo else (hi if v > hi else v)
+
+
+@jit(inline="always")
+def nsmctc_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+    n = tau.shape[0]
+    ts = cp[P_TS]
+    adapt_gains = cp[P_FLAGS] > 0.5
+    adapt_slope = cp[P_FLAGS + 1] > 0.5
+    use_net = cp[P_FLAGS + 2] > 0.5
+    literal = cp[P_FLAGS + 3] > 0.5
+    started = cs[S_INIT] > 0.5
+    v = cw[_W_V * n:(_W_V + 1) * n]
+    ar = cw[_W_AR * n:(_W_AR + 1) * n]
+    vr = cw[_W_VR * n:(_W_VR + 1) * n]
+    e = cw[_W_E * n:(_W_E + 1) * n]
+    ed = cw[_W_ED * n:(_W_ED + 1) * n]
+    s = cw[_W_S * n:(_W_S + 1) * n]
+    yv = cw[_W_YV * n:(_W_YV + 1) * n]
+    extra = cw[_W_EXTRA * n:(_W_EXTRA + 1) * n]
+    tmp = cw[_W_TMP * n:(_W_TMP + 1) * n]
+    phi = cw[_W_PHI * n:_W_PHI * n + N_HIDDEN]
+    for i in range(n):
+        e[i] = y[i] - r[i]                                   # eq. (4)
+        ed[i] = y[n + i] - r[n + i]                          # eq. (5)
+        # e'' estimate (eq. 24-25): filtered backward difference of e'
+        k_edd = S_HEAD + S_EDD * n + i
+        k_edp = S_HEAD + S_EDPREV * n + i
+        if started:
+            raw = (ed[i] - cs[k_edp]) / ts
+            cs[k_edd] += 0.1 * (raw - cs[k_edd])
+        cs[k_edp] = ed[i]
+        kp = cs[S_HEAD + S_KP * n + i]
+        kd = cs[S_HEAD + S_KD * n + i]
+        l1 = cs[S_HEAD + S_L1 * n + i]
+        l2 = cs[S_HEAD + S_L2 * n + i]
+        a_i = cp[P_HEAD + P_A * n + i]
+        alpha_i = cp[P_HEAD + P_ALPHA * n + i]
+        k0_i = cp[P_HEAD + P_K0 * n + i]
+        yv[i] = l1 * e[i] + l2 * ed[i]                       # eq. (27)
+        s[i] = math.tanh(yv[i])                              # eq. (28)
+        lam_eq = l1 / l2                                     # eq. (61)
+        if literal:
+            v[i] = r[2 * n + i] - kd * ed[i] - kp * e[i]     # eq. (22)-(23)
+            vr[i] = r[n + i] - lam_eq * e[i]                 # eq. (8)
+            ar[i] = r[2 * n + i] - lam_eq * ed[i]            # eq. (9)
+        else:
+            # one model feed-forward for CTC and SMC: the sliding reference of
+            # eq. (8)-(9) with the (bounded) equivalent slope, plus CTC's PD (eq. 22)
+            lam_c = min(lam_eq, cp[P_LNMAX])
+            vr[i] = r[n + i] - lam_c * e[i]                  # eq. (8)
+            v[i] = r[2 * n + i] - lam_c * ed[i] - kd * ed[i] - kp * e[i]  # eq. (9) + (22)
+        sw = -a_i * s[i] - alpha_i * math.sin(s[i])          # eq. (17)
+        # network
+        tau_nn = 0.0
+        w0 = S_HEAD + S_W * n + i * N_HIDDEN
+        if use_net:
+            if literal:
+                # eq. (30)-(31), (41)-(44): U1, U2, U_CTC = W-hat (e + e' + e''),
+                # tau_NN = (U1 + U2) U_CTC W_i, one scalar weight (the first)
+                u1 = -lam_eq * s[i] - lam_eq * k0_i
+                u2 = -lam_eq * math.sin(s[i]) - lam_eq * k0_i
+                u_ctc = cs[w0] * (e[i] + ed[i] + cs[k_edd])
+                tau_nn = (u1 + u2) * u_ctc * 0.5 * e[i] * e[i]
+            else:
+                z0 = s[i]            # the inputs: s, sin s, q [rad], qd [rad/s]
+                z1 = math.sin(s[i])
+                z2 = y[i]
+                z3 = y[n + i]
+                for j in range(N_HIDDEN):
+                    base = P_V + j * N_INPUT
+                    act = (cp[base] * z0 + cp[base + 1] * z1 + cp[base + 2] * z2
+                           + cp[base + 3] * z3 + cp[P_BIAS + j] + k0_i)
+                    phi[j] = math.tanh(act)                  # eq. (29)-(32)
+                    tau_nn += cs[w0 + j] * phi[j]            # eq. (41), (44)
+        extra[i] = sw + tau_nn
+        log[LOG_HEAD + L_S * n + i] = s[i]
+        log[LOG_HEAD + L_KP * n + i] = kp
+        log[LOG_HEAD + L_KD * n + i] = kd
+        log[LOG_HEAD + L_LAM1 * n + i] = l1
+        log[LOG_HEAD + L_LAM2 * n + i] = l2
+        log[LOG_HEAD + L_TAU_NN * n + i] = tau_nn
+        log[LOG_HEAD + L_W * n + i] = cs[w0]
+        log[LOG_HEAD + L_TAU_SW * n + i] = sw
+        # --- adaptation for sample t+1 (eq. 42, 47-61), then projection ---
+        if use_net:
+            sig = cp[P_HEAD + P_K1 * n + i] * e[i] + cp[P_HEAD + P_K2 * n + i] * ed[i]
+            wmax = cp[P_BOX + 8]
+            if literal:
+                cs[w0] = _clip(cs[w0] + ts * cp[P_ETA + 4] * sig, -wmax, wmax)  # eq. (42)
+            else:
+                for j in range(N_HIDDEN):
+                    cs[w0 + j] = _clip(cs[w0 + j] - ts * cp[P_ETA + 4] * phi[j] * sig,
+                                       -wmax, wmax)           # eq. (42)
+        sech2 = 1.0 - s[i] * s[i]  # f'(y) = 1 - tanh(y)^2 = 4e^{-2y}/(1+e^{-2y})^2
+        if adapt_gains:
+            if literal:
+                kp_new = kp + cp[P_ETA] * e[i] * s[i]                 # eq. (51)
+                kd_new = kd + cp[P_ETA + 1] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
+            else:
+                # dW/dKp = e * 1 * dtau/dKp = -e^2 ; dW/dKd = -e e'
+                kp_new = kp + cp[P_ETA] * e[i] * e[i]                 # eq. (47), (49)
+                kd_new = kd + cp[P_ETA + 1] * e[i] * ed[i]            # eq. (48), (50)
+            cs[S_HEAD + S_KP * n + i] = _clip(kp_new, cp[P_BOX], cp[P_BOX + 1])
+            cs[S_HEAD + S_KD * n + i] = _clip(kd_new, cp[P_BOX + 2], cp[P_BOX + 3])
+        if adapt_slope:
+            if literal:
+                g = kp + kd * (1.0 - math.tanh(s[i]) ** 2)  # eq. (56): 4e^{-2s}/(1+e^{-2s})^2
+            else:
+                # dtau/ds = -(A + alpha cos s); ds/dy = f'(y)
+                g = (a_i + alpha_i * math.cos(s[i])) * sech2
+            l1_new = l1 + cp[P_ETA + 2] * e[i] * e[i] * g             # eq. (59)
+            l2_new = l2 + cp[P_ETA + 3] * e[i] * ed[i] * g            # eq. (60)
+            cs[S_HEAD + S_L1 * n + i] = _clip(l1_new, cp[P_BOX + 4], cp[P_BOX + 5])
+            cs[S_HEAD + S_L2 * n + i] = _clip(l2_new, cp[P_BOX + 6], cp[P_BOX + 7])
+    cs[S_INIT] = 1.0
+    q = y[0:n]
+    qd = y[n:2 * n]
+    if literal:
+        # tau_CTC of eq. (23) plus tau_SMC of eq. (17): the model twice
+        model_torque(model, mt, mp, mw, q, qd, v, qd, tau)
+        model_torque(model, mt, mp, mw, q, qd, ar, vr, tmp)
+        for i in range(n):
+            tau[i] = tau[i] + tmp[i]
+    else:
+        model_torque(model, mt, mp, mw, q, qd, v, vr, tau)
+    for i in range(n):
+        tau[i] = tau[i] + extra[i]                                   # eq. (45)-(46)
+
+
 @dataclass(frozen=True)
 class NSMCTC(Controller):
     """Neural-network sliding-mode computed-torque control (paper sec. 3.3-3.5).
 
     Parameters
     ----------
-    kp, kd : (float, float)
+    kp, kd : float or one per joint
         Initial CTC gains [1/s^2], [1/s] (paper: 12.5).
-    lam1, lam2 : (float, float)
+    lam1, lam2 : float or one per joint
         Initial sliding-layer weights on e [1/rad] and e' [s/rad]
         (paper: Lambda_i = [100, 0.05]).
-    A, alpha : (float, float)
-        Robust sliding gains [N m] (paper: A = [12.5, 15], alpha = 0.05).
-    k1, k2 : (float, float)
+    A, alpha : float or one per joint
+        Robust sliding gains [N m] (paper: A = [12.5, 15], alpha = 0.05; the
+        defaults are one number for every joint, 12.5 and 0.05).
+    k1, k2 : float or one per joint
         Weights of e and e' in the adaptation signal of eq. (42) (paper: 100).
     eta_kp, eta_kd, eta_lam1, eta_lam2 : float
         Learning rates of eq. (47)-(60) (paper: 0.7).
     eta_w : float
         Learning rate of the network weights, eq. (42) [1/(N m s)].
-    k0 : (float, float)
+    k0 : float or one per joint
         Offset signal K_i0 of eq. (29)-(31) (paper: 0.001).
     kp_box, kd_box, lam1_box, lam2_box : (float, float)
         Projection bounds [min, max] of each adapted quantity.
@@ -118,24 +266,24 @@ class NSMCTC(Controller):
         Switch off each adaptive part (ablation).
     variant : str
         ``"coherent"`` (default) or ``"literal"`` (the printed equations).
-    w0 : tuple of 20 floats
+    w0 : float, or 10 floats per joint
         Initial output weights (joint-major); tuned by Levenberg-Marquardt.
     """
 
-    kp: tuple[float, float] = (12.5, 12.5)
-    kd: tuple[float, float] = (12.5, 12.5)
-    lam1: tuple[float, float] = (100.0, 100.0)
-    lam2: tuple[float, float] = (0.05, 0.05)
-    A: tuple[float, float] = (12.5, 15.0)
-    alpha: tuple[float, float] = (0.05, 0.05)
-    k1: tuple[float, float] = (100.0, 100.0)
-    k2: tuple[float, float] = (100.0, 100.0)
+    kp: float | tuple[float, ...] = 12.5
+    kd: float | tuple[float, ...] = 12.5
+    lam1: float | tuple[float, ...] = 100.0
+    lam2: float | tuple[float, ...] = 0.05
+    A: float | tuple[float, ...] = 12.5
+    alpha: float | tuple[float, ...] = 0.05
+    k1: float | tuple[float, ...] = 100.0
+    k2: float | tuple[float, ...] = 100.0
     eta_kp: float = 0.7
     eta_kd: float = 0.7
     eta_lam1: float = 0.7
     eta_lam2: float = 0.7
     eta_w: float = 5.0
-    k0: tuple[float, float] = (0.001, 0.001)
+    k0: float | tuple[float, ...] = 0.001
     kp_box: tuple[float, float] = (1.0, 400.0)
     kd_box: tuple[float, float] = (1.0, 60.0)
     lam1_box: tuple[float, float] = (1.0, 400.0)
@@ -146,12 +294,13 @@ class NSMCTC(Controller):
     adapt_slope: bool = True
     network: bool = True
     variant: str = "coherent"
-    w0: tuple[float, ...] = field(default=(0.0,) * (2 * N_HIDDEN))
+    w0: float | tuple[float, ...] = 0.0
 
-    code = CTRL_NSMCTC
+    step = nsmctc_step
+    JOINT_FIELDS = ("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0")
+    JOINT_ARRAYS = {"w0": N_HIDDEN}
 
     def __post_init__(self) -> None:
-        super().__post_init__()
         for name in ("kp", "kd", "A", "alpha", "k1", "k2", "k0"):
             object.__setattr__(self, name, gains(name, getattr(self, name)))
         for name in ("lam1", "lam2"):
@@ -168,7 +317,7 @@ class NSMCTC(Controller):
         for name in ("kp", "kd", "lam1", "lam2"):
             lo, hi = getattr(self, f"{name}_box")
             v = getattr(self, name)
-            if not all(lo <= x <= hi for x in v):
+            if not all(lo <= x <= hi for x in np.atleast_1d(v)):
                 raise SpacearmError(
                     f"{name}: expected initial values inside {name}_box {[lo, hi]}, got {v!r}")
         if self.lam2_box[0] <= 0:
@@ -179,173 +328,39 @@ class NSMCTC(Controller):
             raise SpacearmError(
                 f"variant: expected one of {', '.join(VARIANTS)}, got {self.variant!r}")
         w0 = np.asarray(self.w0, dtype=float).ravel()
-        if w0.shape != (2 * N_HIDDEN,) or not np.all(np.isfinite(w0)):
+        n = self.n_joints
+        if w0.size not in (1, n * N_HIDDEN) or not np.all(np.isfinite(w0)):
             raise SpacearmError(
-                f"w0: expected {2 * N_HIDDEN} finite numbers, got shape {w0.shape}")
-        object.__setattr__(self, "w0", tuple(float(v) for v in w0))
+                f"w0: expected one number or {n * N_HIDDEN} finite numbers ({N_HIDDEN} per "
+                f"joint), got {w0.size}")
+        object.__setattr__(self, "w0", float(w0[0]) if w0.size == 1 and np.ndim(self.w0) == 0
+                           else tuple(float(x) for x in w0))
+        super().__post_init__()
+
+    def work_size(self) -> int:
+        return 10 * self.n_joints + N_HIDDEN
 
     def params_vector(self) -> np.ndarray:
-        p = np.zeros(_P_SIZE)
-        p[_P_KP:_P_KP + 2] = self.kp
-        p[_P_KD:_P_KD + 2] = self.kd
-        p[_P_L1:_P_L1 + 2] = self.lam1
-        p[_P_L2:_P_L2 + 2] = self.lam2
-        p[_P_A:_P_A + 2] = self.A
-        p[_P_ALPHA:_P_ALPHA + 2] = self.alpha
-        p[_P_K1:_P_K1 + 2] = self.k1
-        p[_P_K2:_P_K2 + 2] = self.k2
-        p[_P_ETA:_P_ETA + 5] = (self.eta_kp, self.eta_kd, self.eta_lam1,
-                                self.eta_lam2, self.eta_w)
-        p[_P_K0:_P_K0 + 2] = self.k0
-        p[_P_BOX:_P_BOX + 9] = (*self.kp_box, *self.kd_box, *self.lam1_box,
-                                *self.lam2_box, self.w_max)
-        p[_P_FLAGS:_P_FLAGS + 4] = (self.adapt_gains, self.adapt_slope, self.network,
-                                    self.variant == "literal")
-        p[_P_TS] = self.sample_time
-        p[_P_LNMAX] = (self.slope_max if self.slope_max is not None
-                       else 0.2 / self.sample_time)
-        p[_P_V:] = _default_hidden()
-        return p
+        hidden = _default_hidden()
+        return PARAMS.pack(
+            self.n_joints,
+            eta=(self.eta_kp, self.eta_kd, self.eta_lam1, self.eta_lam2, self.eta_w),
+            box=(*self.kp_box, *self.kd_box, *self.lam1_box, *self.lam2_box, self.w_max),
+            flags=(self.adapt_gains, self.adapt_slope, self.network, self.variant == "literal"),
+            ts=self.sample_time,
+            lnmax=self.slope_max if self.slope_max is not None else 0.2 / self.sample_time,
+            v=hidden[:N_HIDDEN * N_INPUT], bias=hidden[N_HIDDEN * N_INPUT:],
+            kp=self.kp, kd=self.kd, lam1=self.lam1, lam2=self.lam2, A=self.A,
+            alpha=self.alpha, k1=self.k1, k2=self.k2, k0=self.k0)
+
+    def w0_values(self) -> np.ndarray:
+        """The initial output weights, N_HIDDEN per joint (joint-major)."""
+        w0 = np.asarray(self.w0, float).ravel()
+        return np.full(self.n_joints * N_HIDDEN, w0[0]) if w0.size == 1 else w0.copy()
 
     def initial_state(self) -> np.ndarray:
-        cs = np.zeros(_S_SIZE)
-        cs[_S_KP:_S_KP + 2] = self.kp
-        cs[_S_KD:_S_KD + 2] = self.kd
-        cs[_S_L1:_S_L1 + 2] = self.lam1
-        cs[_S_L2:_S_L2 + 2] = self.lam2
-        cs[_S_W:_S_W + 2 * N_HIDDEN] = self.w0
-        return cs
+        return STATE.pack(self.n_joints, kp=self.kp, kd=self.kd, lam1=self.lam1,
+                          lam2=self.lam2, w=self.w0_values())
 
-    @staticmethod
-    def state_names() -> tuple[str, ...]:
-        w = tuple(f"w{i + 1}_{j + 1}" for i in range(2) for j in range(N_HIDDEN))
-        return ("kp1", "kp2", "kd1", "kd2", "lam1_1", "lam1_2", "lam2_1", "lam2_2",
-                *w, "ed_prev1", "ed_prev2", "edd1", "edd2", "started")
-
-
-@jit
-def _clip(v, lo, hi):
-    return lo if v < lo else (hi if v > hi else v)
-
-
-@jit(inline="always")
-def nsmctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
-    joint_model_terms(model, mp, y[0], y[1], y[2], y[3], work, M, C, G)
-    ts = cp[_P_TS]
-    adapt_gains = cp[_P_FLAGS] > 0.5
-    adapt_slope = cp[_P_FLAGS + 1] > 0.5
-    use_net = cp[_P_FLAGS + 2] > 0.5
-    literal = cp[_P_FLAGS + 3] > 0.5
-    started = cs[_S_INIT] > 0.5
-    v = work[CTRL_WORK:CTRL_WORK + 2]
-    ar = work[CTRL_WORK + 2:CTRL_WORK + 4]
-    vr = work[CTRL_WORK + 4:CTRL_WORK + 6]
-    e = work[CTRL_WORK + 6:CTRL_WORK + 8]
-    ed = work[CTRL_WORK + 8:CTRL_WORK + 10]
-    s = work[CTRL_WORK + 10:CTRL_WORK + 12]
-    yv = work[CTRL_WORK + 12:CTRL_WORK + 14]
-    extra = work[CTRL_WORK + 14:CTRL_WORK + 16]
-    phi = work[CTRL_WORK + 16:CTRL_WORK + 16 + N_HIDDEN]
-    for i in range(2):
-        e[i] = y[i] - r[i]                                   # eq. (4)
-        ed[i] = y[2 + i] - r[2 + i]                          # eq. (5)
-        # e'' estimate (eq. 24-25): filtered backward difference of e'
-        if started:
-            raw = (ed[i] - cs[_S_EDPREV + i]) / ts
-            cs[_S_EDD + i] += 0.1 * (raw - cs[_S_EDD + i])
-        cs[_S_EDPREV + i] = ed[i]
-        kp = cs[_S_KP + i]
-        kd = cs[_S_KD + i]
-        l1 = cs[_S_L1 + i]
-        l2 = cs[_S_L2 + i]
-        yv[i] = l1 * e[i] + l2 * ed[i]                       # eq. (27)
-        s[i] = math.tanh(yv[i])                              # eq. (28)
-        lam_eq = l1 / l2                                     # eq. (61)
-        if literal:
-            v[i] = r[4 + i] - kd * ed[i] - kp * e[i]         # eq. (22)-(23)
-            vr[i] = r[2 + i] - lam_eq * e[i]                 # eq. (8)
-            ar[i] = r[4 + i] - lam_eq * ed[i]                # eq. (9)
-        else:
-            # one model feed-forward for CTC and SMC: the sliding reference of
-            # eq. (8)-(9) with the (bounded) equivalent slope, plus CTC's PD (eq. 22)
-            lam_c = min(lam_eq, cp[_P_LNMAX])
-            vr[i] = r[2 + i] - lam_c * e[i]                  # eq. (8)
-            v[i] = r[4 + i] - lam_c * ed[i] - kd * ed[i] - kp * e[i]  # eq. (9) + (22)
-        sw = -cp[_P_A + i] * s[i] - cp[_P_ALPHA + i] * math.sin(s[i])  # eq. (17)
-        # network
-        tau_nn = 0.0
-        if use_net:
-            w = cs[_S_W + i * N_HIDDEN:_S_W + (i + 1) * N_HIDDEN]
-            if literal:
-                # eq. (30)-(31), (41)-(44): U1, U2, U_CTC = W-hat (e + e' + e''),
-                # tau_NN = (U1 + U2) U_CTC W_i, one scalar weight (w[0])
-                u1 = -lam_eq * s[i] - lam_eq * cp[_P_K0 + i]
-                u2 = -lam_eq * math.sin(s[i]) - lam_eq * cp[_P_K0 + i]
-                u_ctc = w[0] * (e[i] + ed[i] + cs[_S_EDD + i])
-                tau_nn = (u1 + u2) * u_ctc * 0.5 * e[i] * e[i]
-            else:
-                z0 = s[i]            # the inputs: s, sin s, q [rad], qd [rad/s]
-                z1 = math.sin(s[i])
-                z2 = y[i]
-                z3 = y[2 + i]
-                for j in range(N_HIDDEN):
-                    base = _P_V + j * N_INPUT
-                    a = (cp[base] * z0 + cp[base + 1] * z1 + cp[base + 2] * z2
-                         + cp[base + 3] * z3
-                         + cp[_P_V + N_HIDDEN * N_INPUT + j] + cp[_P_K0 + i])
-                    phi[j] = math.tanh(a)                    # eq. (29)-(32)
-                    tau_nn += w[j] * phi[j]                  # eq. (41), (44)
-        extra[i] = sw + tau_nn
-        log[i] = s[i]
-        log[2 + i] = kp
-        log[4 + i] = kd
-        log[6 + i] = l1
-        log[8 + i] = l2
-        log[10 + i] = tau_nn
-        log[12 + i] = cs[_S_W + i * N_HIDDEN]
-        log[14 + i] = sw
-        # --- adaptation for sample t+1 (eq. 42, 47-61), then projection ---
-        if use_net:
-            sig = cp[_P_K1 + i] * e[i] + cp[_P_K2 + i] * ed[i]
-            wmax = cp[_P_BOX + 8]
-            if literal:
-                k = _S_W + i * N_HIDDEN
-                cs[k] = _clip(cs[k] + ts * cp[_P_ETA + 4] * sig, -wmax, wmax)  # eq. (42)
-            else:
-                for j in range(N_HIDDEN):
-                    k = _S_W + i * N_HIDDEN + j
-                    cs[k] = _clip(cs[k] - ts * cp[_P_ETA + 4] * phi[j] * sig,
-                                  -wmax, wmax)                # eq. (42)
-        sech2 = 1.0 - s[i] * s[i]  # f'(y) = 1 - tanh(y)^2 = 4e^{-2y}/(1+e^{-2y})^2
-        if adapt_gains:
-            if literal:
-                kp_new = kp + cp[_P_ETA] * e[i] * s[i]                 # eq. (51)
-                kd_new = kd + cp[_P_ETA + 1] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
-            else:
-                # dW/dKp = e * 1 * dtau/dKp = -e^2 ; dW/dKd = -e e'
-                kp_new = kp + cp[_P_ETA] * e[i] * e[i]                 # eq. (47), (49)
-                kd_new = kd + cp[_P_ETA + 1] * e[i] * ed[i]            # eq. (48), (50)
-            cs[_S_KP + i] = _clip(kp_new, cp[_P_BOX], cp[_P_BOX + 1])
-            cs[_S_KD + i] = _clip(kd_new, cp[_P_BOX + 2], cp[_P_BOX + 3])
-        if adapt_slope:
-            if literal:
-                g = kp + kd * (1.0 - math.tanh(s[i]) ** 2)  # eq. (56): 4e^{-2s}/(1+e^{-2s})^2
-            else:
-                # dtau/ds = -(A + alpha cos s); ds/dy = f'(y)
-                g = (cp[_P_A + i] + cp[_P_ALPHA + i] * math.cos(s[i])) * sech2
-            l1_new = l1 + cp[_P_ETA + 2] * e[i] * e[i] * g             # eq. (59)
-            l2_new = l2 + cp[_P_ETA + 3] * e[i] * ed[i] * g            # eq. (60)
-            cs[_S_L1 + i] = _clip(l1_new, cp[_P_BOX + 4], cp[_P_BOX + 5])
-            cs[_S_L2 + i] = _clip(l2_new, cp[_P_BOX + 6], cp[_P_BOX + 7])
-    cs[_S_INIT] = 1.0
-    for i in range(2):
-        if literal:
-            # tau_CTC of eq. (23) plus tau_SMC of eq. (17): the model twice
-            t_i = (M[i, 0] * v[0] + M[i, 1] * v[1]
-                   + C[i, 0] * y[2] + C[i, 1] * y[3] + G[i])
-            t_i += (M[i, 0] * ar[0] + M[i, 1] * ar[1] + C[i, 0] * vr[0]
-                    + C[i, 1] * vr[1] + G[i])
-        else:
-            t_i = (M[i, 0] * v[0] + M[i, 1] * v[1]
-                   + C[i, 0] * vr[0] + C[i, 1] * vr[1] + G[i])
-        tau[i] = t_i + extra[i]                                      # eq. (45)-(46)
+    def state_names(self) -> tuple[str, ...]:
+        return STATE.names(self.n_joints)

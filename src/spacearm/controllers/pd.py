@@ -8,27 +8,29 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from spacearm._jit import jit
-from spacearm.controllers.base import CTRL_PD, PDGains
+from spacearm.controllers.base import L_KD, L_KP, L_S, LOG_HEAD, PD_HEAD, PD_KD, PD_KP, PDGains
+
+
+@jit(inline="always")
+def pd_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+    n = tau.shape[0]
+    for i in range(n):
+        e = y[i] - r[i]
+        ed = y[n + i] - r[n + i]
+        kp = cp[PD_HEAD + PD_KP * n + i]
+        kd = cp[PD_HEAD + PD_KD * n + i]
+        tau[i] = -kp * e - kd * ed
+        log[LOG_HEAD + L_S * n + i] = ed + (kp / kd) * e if kd > 0.0 else ed
+        log[LOG_HEAD + L_KP * n + i] = kp
+        log[LOG_HEAD + L_KD * n + i] = kd
 
 
 @dataclass(frozen=True)
 class PD(PDGains):
-    """PD control. ``kp`` [N m/rad], ``kd`` [N m s/rad], per joint."""
+    """PD control. ``kp`` [N m/rad], ``kd`` [N m s/rad], per joint (or one
+    number for every joint)."""
 
-    kp: tuple[float, float] = (100.0, 100.0)
-    kd: tuple[float, float] = (20.0, 20.0)
+    kp: float | tuple[float, ...] = 100.0
+    kd: float | tuple[float, ...] = 20.0
 
-    code = CTRL_PD
-
-
-@jit(inline="always")
-def pd_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
-    for i in range(2):
-        e = y[i] - r[i]
-        ed = y[2 + i] - r[2 + i]
-        kp = cp[i]
-        kd = cp[2 + i]
-        tau[i] = -kp * e - kd * ed
-        log[i] = ed + (kp / kd) * e if kd > 0.0 else ed
-        log[2 + i] = kp
-        log[4 + i] = kd
+    step = pd_step

@@ -18,14 +18,49 @@ import numpy as np
 
 from spacearm._jit import jit
 from spacearm.controllers.base import (
-    CTRL_SMC,
+    L_LAM1,
+    L_LAM2,
+    L_S,
+    L_TAU_SW,
+    LOG_HEAD,
     Controller,
     gains,
     switch,
     switching_code,
 )
-from spacearm.models.compiled import CTRL_WORK, joint_model_terms
-from spacearm.validation import check_pair, check_positive
+from spacearm.layout import Layout
+from spacearm.models.compiled import model_torque
+from spacearm.validation import check_joints, check_positive
+
+PARAMS = Layout("smc", head=(("switching", 1), ("phi", 1)),
+                joint=("lam", "A", "alpha", "td_hat"))
+P_HEAD, P_SWITCHING, P_PHI, P_LAM, P_A, P_ALPHA, P_TD_HAT = PARAMS.constants()
+
+
+@jit(inline="always")
+def smc_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+    n = tau.shape[0]
+    kind = int(cp[P_SWITCHING])
+    phi = cp[P_PHI]
+    vr = cw[0:n]
+    ar = cw[n:2 * n]
+    sw = cw[2 * n:3 * n]
+    for i in range(n):
+        lam = cp[P_HEAD + P_LAM * n + i]
+        e = y[i] - r[i]                       # eq. (4)
+        ed = y[n + i] - r[n + i]              # eq. (5)
+        s = lam * e + ed                      # eq. (7)
+        vr[i] = r[n + i] - lam * e            # eq. (8)
+        ar[i] = r[2 * n + i] - lam * ed       # eq. (9)
+        sw[i] = (-cp[P_HEAD + P_ALPHA * n + i] * switch(kind, s, phi)
+                 - cp[P_HEAD + P_A * n + i] * s)
+        log[LOG_HEAD + L_S * n + i] = s
+        log[LOG_HEAD + L_LAM1 * n + i] = lam
+        log[LOG_HEAD + L_LAM2 * n + i] = 1.0
+        log[LOG_HEAD + L_TAU_SW * n + i] = sw[i]
+    model_torque(model, mt, mp, mw, y[0:n], y[n:2 * n], ar, vr, tau)
+    for i in range(n):
+        tau[i] = tau[i] + cp[P_HEAD + P_TD_HAT * n + i] + sw[i]  # eq. (17)
 
 
 @dataclass(frozen=True)
@@ -34,63 +69,41 @@ class SMC(Controller):
 
     Parameters
     ----------
-    lam : (float, float)
+    lam : float or one per joint
         Sliding-surface slope Lambda [1/s].
-    A : (float, float)
-        Linear reaching gain [N m s/rad] (paper: A = [12.5, 15]).
-    alpha : (float, float)
+    A : float or one per joint
+        Linear reaching gain [N m s/rad] (paper: A = [12.5, 15]; default 12.5
+        for every joint).
+    alpha : float or one per joint
         Switching gain [N m] (paper: alpha = [0.05, 0.05]).
     switching : str
         ``sign``, ``sat``, ``tanh`` or ``sin`` (paper).
     phi : float
         Boundary-layer width of ``sat`` and ``tanh`` [rad/s].
-    td_hat : (float, float)
+    td_hat : float or one per joint
         Disturbance estimate fed forward [N m].
     """
 
-    lam: tuple[float, float] = (5.0, 5.0)
-    A: tuple[float, float] = (12.5, 15.0)
-    alpha: tuple[float, float] = (0.05, 0.05)
+    lam: float | tuple[float, ...] = 5.0
+    A: float | tuple[float, ...] = 12.5
+    alpha: float | tuple[float, ...] = 0.05
     switching: str = "sin"
     phi: float = 0.05
-    td_hat: tuple[float, float] = (0.0, 0.0)
+    td_hat: float | tuple[float, ...] = 0.0
 
-    code = CTRL_SMC
+    step = smc_step
+    JOINT_FIELDS = ("lam", "A", "alpha", "td_hat")
 
     def __post_init__(self) -> None:
-        super().__post_init__()
         object.__setattr__(self, "lam", gains("lam", self.lam, positive=True))
         object.__setattr__(self, "A", gains("A", self.A))
         object.__setattr__(self, "alpha", gains("alpha", self.alpha))
         switching_code(self.switching)
         object.__setattr__(self, "phi", check_positive("phi", self.phi))
-        object.__setattr__(self, "td_hat", check_pair("td_hat", self.td_hat))
+        object.__setattr__(self, "td_hat", check_joints("td_hat", self.td_hat))
+        super().__post_init__()
 
     def params_vector(self) -> np.ndarray:
-        return np.array([*self.lam, *self.A, *self.alpha,
-                         switching_code(self.switching), self.phi, *self.td_hat])
-
-
-@jit(inline="always")
-def smc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
-    joint_model_terms(model, mp, y[0], y[1], y[2], y[3], work, M, C, G)
-    kind = int(cp[6])
-    phi = cp[7]
-    vr = work[CTRL_WORK:CTRL_WORK + 2]
-    ar = work[CTRL_WORK + 2:CTRL_WORK + 4]
-    sw = work[CTRL_WORK + 4:CTRL_WORK + 6]
-    for i in range(2):
-        lam = cp[i]
-        e = y[i] - r[i]                       # eq. (4)
-        ed = y[2 + i] - r[2 + i]              # eq. (5)
-        s = lam * e + ed                      # eq. (7)
-        vr[i] = r[2 + i] - lam * e            # eq. (8)
-        ar[i] = r[4 + i] - lam * ed           # eq. (9)
-        sw[i] = -cp[4 + i] * switch(kind, s, phi) - cp[2 + i] * s
-        log[i] = s
-        log[6 + i] = lam
-        log[8 + i] = 1.0
-        log[14 + i] = sw[i]
-    for i in range(2):
-        tau[i] = (M[i, 0] * ar[0] + M[i, 1] * ar[1] + C[i, 0] * vr[0]
-                  + C[i, 1] * vr[1] + G[i] + cp[8 + i] + sw[i])  # eq. (17)
+        return PARAMS.pack(self.n_joints, switching=switching_code(self.switching),
+                           phi=self.phi, lam=self.lam, A=self.A, alpha=self.alpha,
+                           td_hat=self.td_hat)

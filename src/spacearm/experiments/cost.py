@@ -17,26 +17,23 @@ import numpy as np
 
 from spacearm._jit import jit
 from spacearm.controllers import CONTROLLERS
-from spacearm.controllers.base import LOG_SIZE
-from spacearm.models.compiled import make_work
+from spacearm.controllers.base import log_names
 from spacearm.scenarios import Scenario, run
-from spacearm.simulation.kernel import controller_step, unique_cache_name
+from spacearm.simulation import kernel
+from spacearm.simulation.kernel import unique_cache_name
 
 
 @cache
 def _step_loop(CTRL: int, MODEL: int):
-    def loop(cp, cs, mp, Y, R, reps):
-        work = make_work()
-        M = np.zeros((2, 2))
-        C = np.zeros((2, 2))
-        G = np.zeros(2)
-        tau = np.zeros(2)
-        log = np.zeros(LOG_SIZE)
+    def loop(cp, cs, mt, mp, mw, cw, Y, R, n_log, reps):
+        n = Y.shape[1] // 2
+        tau = np.zeros(n)
+        log = np.zeros(n_log)
         acc = 0.0
         for _ in range(reps):
             for k in range(Y.shape[0]):
-                controller_step(CTRL, cp, cs, MODEL, mp, k * 1e-3, Y[k], R[k], work,
-                                M, C, G, tau, log)
+                kernel.controller_step(CTRL, cp, cs, MODEL, mt, mp, mw, k * 1e-3, Y[k], R[k],
+                                       cw, tau, log)
                 acc += tau[0]
         return acc
 
@@ -54,12 +51,16 @@ def cost_per_step(sc: Scenario, *, t_final: float = 10.0, repeats: int = 5) -> d
         loop = _step_loop(ctrl.code, ctrl.model.joint_model_code)
         cp = ctrl.params_vector()
         mp = ctrl.model.vector
-        loop(cp, ctrl.initial_state(), mp, Y, R, 1)  # compile / warm
+        mt = ctrl.model.topology
+        mw = np.zeros(ctrl.model.model_work_size())
+        cw = np.zeros(ctrl.work_size())
+        n_log = len(log_names(ctrl.n_joints))
+        loop(cp, ctrl.initial_state(), mt, mp, mw, cw, Y, R, n_log, 1)  # compile / warm
         best = float("inf")
         for _ in range(repeats):
             cs = ctrl.initial_state()
             t0 = time.perf_counter()
-            loop(cp, cs, mp, Y, R, 1)
+            loop(cp, cs, mt, mp, mw, cw, Y, R, n_log, 1)
             best = min(best, time.perf_counter() - t0)
         ns[name] = best / Y.shape[0] * 1e9
     return {

@@ -38,9 +38,9 @@ def _boxes(c: NSMCTC) -> tuple[np.ndarray, np.ndarray]:
 
 def _pack(c: NSMCTC) -> np.ndarray:
     lo, hi = _boxes(c)
-    g = np.concatenate([getattr(c, n) for n in _GAINS])
+    g = np.concatenate([c.joint_values(n) for n in _GAINS])
     u = np.clip((g - lo) / (hi - lo), 1e-6, 1 - 1e-6)
-    w = np.clip(np.asarray(c.w0) / c.w_max, -1 + 1e-6, 1 - 1e-6)
+    w = np.clip(c.w0_values() / c.w_max, -1 + 1e-6, 1 - 1e-6)
     return np.concatenate([np.log(u / (1 - u)), np.arctanh(w)])
 
 

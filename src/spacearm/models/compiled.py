@@ -1,18 +1,25 @@
 """Compiled (numba) dynamics shared by the simulator and the controllers.
 
-Two plants, chosen by an integer code so that one compiled kernel serves all:
+Plants, chosen by an integer code so that one compiled kernel serves all:
 
-* ``PLANT_FIXED``: state ``(q1, q2, qd1, qd2)``, paper eq. (2)-(3);
-* ``PLANT_FREE``: state ``(x0, y0, th0, q1, q2, xd0, yd0, thd0, qd1, qd2)``,
-  the free-floating base, unactuated.
+* ``PLANT_FIXED``: the paper's two-link arm in closed form (sympy), state
+  ``(q1, q2, qd1, qd2)``, paper eq. (2)-(3);
+* ``PLANT_FREE``: the two-link arm on a planar free-floating base in closed
+  form, state ``(x0, y0, th0, q1, q2, xd0, yd0, thd0, qd1, qd2)``;
+* ``PLANT_TREE``: any :class:`~spacearm.models.robot.Robot` (URDF), state
+  ``(q (nq), v (nv))``, by the O(n) algorithms of :mod:`spacearm.models.spatial`.
 
-and two joint-space models a controller can hold of the plant:
+and the joint-space models a controller can hold of the plant, each through
+:func:`model_torque` (``M a + C vr + G``):
 
-* ``MODEL_FIXED``: the fixed-base ``M(q), C(q, qd), G(q)``;
-* ``MODEL_GIM``: the generalized inertia matrix ``H*(q)`` of a free-floating
-  arm with zero momentum (Umetani & Yoshida 1989), its Christoffel matrix, and
-  no gravity.  With zero momentum the base coordinates are cyclic and the
-  Routhian is ``1/2 qd^T H*(q) qd``, so ``H* qdd + C* qd = tau`` exactly.
+* ``MODEL_FIXED``: the fixed-base ``M(q), C(q, qd), G(q)`` in closed form;
+* ``MODEL_GIM``: the generalized inertia matrix ``H*(q)`` of the two-link
+  free-floating arm with zero momentum (Umetani & Yoshida 1989), its
+  Christoffel matrix, and no gravity.  With zero momentum the base coordinates
+  are cyclic and the Routhian is ``1/2 qd^T H*(q) qd``, so
+  ``H* qdd + C* qd = tau`` exactly;
+* ``MODEL_TREE``: a Robot's own joint space (fixed base, with gravity), or
+  its H*, C* (planar or free base), by :func:`spatial.model_torque`.
 """
 
 from __future__ import annotations
@@ -20,12 +27,21 @@ from __future__ import annotations
 import numpy as np
 
 from spacearm._jit import jit
+from spacearm.layout import Layout
 from spacearm.models import _generated as gen
+from spacearm.models import spatial as sp
 
 PLANT_FIXED = 0
 PLANT_FREE = 1
+PLANT_TREE = 2
 MODEL_FIXED = 0
 MODEL_GIM = 1
+MODEL_TREE = 2
+
+# the parameter vector of a tree plant or model: gravity, base DOF, then the
+# body table of spatial (nb x BODY_SIZE)
+TREE = Layout("tree", head=(("gravity", 3), ("n_base", 1)))
+TREE_HEAD, TREE_GRAVITY, TREE_NBASE = TREE.constants()
 
 STATE_SIZE = {PLANT_FIXED: 4, PLANT_FREE: 10}
 # indices of (q1, q2) and (qd1, qd2) in each plant's state
@@ -169,6 +185,49 @@ def joint_model_terms(model, p, q1, q2, qd1, qd2, work, M, C, G):
         gim_terms(p, q1, q2, qd1, qd2, work, M, C)
         G[0] = 0.0
         G[1] = 0.0
+
+
+CLOSED_MODEL_WORK = WORK_SIZE + 10   # work, M (4), C (4), G (2)
+
+
+def tree_model_work_size(n_bodies: int, nq: int, nv: int) -> int:
+    return (n_bodies + 1) * sp.W_SIZE + sp.model_scratch_size(nv) + nq
+
+
+@jit(inline="always")
+def model_torque(model, mt, mp, mw, q, qd, a, vr, out):
+    """out = M(q) a + C(q, qd) vr + G(q) of a controller's joint-space model.
+
+    ``mt`` (topology) and ``mw`` (scratch) serve ``MODEL_TREE``; the closed
+    forms use ``mw`` for their matrices.  ``q``, ``qd``: the joints only.
+    """
+    if model == MODEL_TREE:
+        nbod = mt.shape[0]
+        nb = int(mp[TREE_NBASE])
+        n = q.shape[0]
+        nv = n + nb
+        nq = nv + 1 if nb == 6 else nv
+        body = mp[TREE_HEAD:TREE_HEAD + nbod * sp.BODY_SIZE].reshape((nbod, sp.BODY_SIZE))
+        ws = (nbod + 1) * sp.W_SIZE
+        W = mw[0:ws].reshape((nbod + 1, sp.W_SIZE))
+        ms = sp.model_scratch_size(nv)
+        scratch = mw[ws:ws + ms]
+        qfull = mw[ws + ms:ws + ms + nq]
+        for k in range(nq - n):
+            qfull[k] = 0.0
+        if nb == 6:
+            qfull[6] = 1.0   # identity base attitude: H*, C* do not depend on it
+        for k in range(n):
+            qfull[nq - n + k] = q[k]
+        sp.model_torque(mt, body, mp[TREE_GRAVITY:TREE_GRAVITY + 3], nb, qfull, qd, a, vr,
+                        W, scratch, out)
+        return
+    M = mw[WORK_SIZE:WORK_SIZE + 4].reshape((2, 2))
+    C = mw[WORK_SIZE + 4:WORK_SIZE + 8].reshape((2, 2))
+    G = mw[WORK_SIZE + 8:WORK_SIZE + 10]
+    joint_model_terms(model, mp, q[0], q[1], qd[0], qd[1], mw[0:WORK_SIZE], M, C, G)
+    for i in range(2):
+        out[i] = M[i, 0] * a[0] + M[i, 1] * a[1] + C[i, 0] * vr[0] + C[i, 1] * vr[1] + G[i]
 
 
 @jit

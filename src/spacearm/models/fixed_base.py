@@ -12,8 +12,15 @@ from functools import cached_property
 import numpy as np
 
 from spacearm.models import _generated as gen
-from spacearm.models.compiled import MODEL_FIXED, PLANT_FIXED, mass_matrices
+from spacearm.models.compiled import (
+    CLOSED_MODEL_WORK,
+    MODEL_FIXED,
+    PLANT_FIXED,
+    WORK_SIZE,
+    mass_matrices,
+)
 from spacearm.models.params import ArmParams, to_vector
+from spacearm.models.plant import NO_TOPOLOGY
 from spacearm.validation import SpacearmError
 
 
@@ -40,6 +47,9 @@ class FixedBaseArm:
     joint_model_code = MODEL_FIXED
     state_size = 4
     state_names = ("q1", "q2", "qd1", "qd2")
+    n_joints = 2
+    joint_index = (0, 2)
+    topology = NO_TOPOLOGY
 
     def __init__(self, params: ArmParams | None = None) -> None:
         self.params = params if params is not None else ArmParams()
@@ -60,6 +70,15 @@ class FixedBaseArm:
 
     def initial_state(self, q0, qd0=(0.0, 0.0)) -> np.ndarray:
         return np.concatenate([as_vector("q0", q0, 2), as_vector("qd0", qd0, 2)])
+
+    def start_state(self, q0, qd0=(0.0, 0.0)) -> np.ndarray:
+        return self.initial_state(q0, qd0)
+
+    def plant_work_size(self) -> int:
+        return WORK_SIZE
+
+    def model_work_size(self) -> int:
+        return CLOSED_MODEL_WORK
 
     def mass_matrix(self, q) -> np.ndarray:
         q = as_vector("q", q, 2)

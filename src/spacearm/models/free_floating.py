@@ -20,14 +20,17 @@ import numpy as np
 
 from spacearm.models import _generated as gen
 from spacearm.models.compiled import (
+    CLOSED_MODEL_WORK,
     MODEL_GIM,
     PLANT_FREE,
+    WORK_SIZE,
     gim_terms,
     make_work,
     mass_matrices,
 )
 from spacearm.models.fixed_base import as_vector
 from spacearm.models.params import ArmParams, BaseParams, to_vector
+from spacearm.models.plant import NO_TOPOLOGY
 from spacearm.validation import SpacearmError
 
 
@@ -50,6 +53,9 @@ class FreeFloatingArm:
     joint_model_code = MODEL_GIM
     state_size = 10
     state_names = ("x0", "y0", "th0", "q1", "q2", "xd0", "yd0", "thd0", "qd1", "qd2")
+    n_joints = 2
+    joint_index = (3, 8)
+    topology = NO_TOPOLOGY
 
     def __init__(self, arm_params: ArmParams | None = None,
                  base_params: BaseParams | None = None) -> None:
@@ -83,6 +89,15 @@ class FreeFloatingArm:
         return np.concatenate([as_vector("base_pose", base_pose, 3), as_vector("q0", q0, 2),
                                as_vector("base_velocity", base_velocity, 3),
                                as_vector("qd0", qd0, 2)])
+
+    def start_state(self, q0, qd0=(0.0, 0.0)) -> np.ndarray:
+        return self.zero_momentum_state(q0, qd0)
+
+    def plant_work_size(self) -> int:
+        return WORK_SIZE
+
+    def model_work_size(self) -> int:
+        return CLOSED_MODEL_WORK
 
     def zero_momentum_state(self, q0, qd0=(0.0, 0.0), base_pose=(0.0, 0.0, 0.0)) -> np.ndarray:
         """State whose base velocity makes linear and angular momentum zero."""

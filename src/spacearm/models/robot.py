@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from spacearm.models import spatial as sp
+from spacearm.models.compiled import MODEL_TREE, PLANT_TREE, TREE, tree_model_work_size
 from spacearm.models.urdf import BASES, Tree, build_tree, parse
 from spacearm.validation import SpacearmError
 
@@ -99,10 +100,12 @@ class Robot:
         [m/s^2], world frame.
     """
 
-    def __init__(self, tree: Tree, gravity=(0.0, 0.0, 0.0), source: str = "<robot>") -> None:
+    def __init__(self, tree: Tree, gravity=(0.0, 0.0, 0.0), source: str = "<robot>",
+                 urdf: str | None = None) -> None:
         self.tree = tree
         self.gravity = _gravity(gravity)
         self.source = source
+        self.urdf = urdf
         self._W = sp.make_workspace(tree.topo.shape[0])
 
     # ------------------------------------------------------------------ loading
@@ -112,7 +115,7 @@ class Robot:
         if base not in BASES:
             raise SpacearmError(f"base: expected one of {', '.join(BASES)}, got {base!r}")
         tree = build_tree(parse(text, source), source, base)
-        return cls(tree, gravity, source)
+        return cls(tree, gravity, source, text)
 
     @classmethod
     def from_urdf(cls, path, base: str = "fixed", gravity=(0.0, 0.0, 0.0)) -> Robot:
@@ -131,6 +134,18 @@ class Robot:
             raise SpacearmError(
                 f"robot: expected one of {', '.join(robots)}, got {name!r}")
         return cls.from_urdf(robots[name], base, gravity)
+
+    @classmethod
+    def from_arm(cls, arm, base=None) -> Robot:
+        """The two-link planar arm of ``ArmParams`` as a tree: on a fixed base
+        with gravity -g along y (``FixedBaseArm``), or with ``BaseParams`` on a
+        planar free-floating base (``FreeFloatingArm``, no gravity)."""
+        from spacearm.models.two_link import two_link_urdf
+
+        text = two_link_urdf(arm, base)
+        if base is None:
+            return cls.from_urdf_string(text, "fixed", (0.0, -arm.g, 0.0), "<two-link arm>")
+        return cls.from_urdf_string(text, "planar", (0.0, 0.0, 0.0), "<two-link arm>")
 
     def __repr__(self) -> str:
         return (f"Robot({self.tree.name!r}, base={self.base!r}, n_joints={self.n_joints}, "
@@ -228,6 +243,82 @@ class Robot:
         """(base part, joint part) of a velocity-sized vector."""
         nb = self.n_base
         return v[:nb], v[nb:]
+
+    # ------------------------------------------ the plant protocol (simulation)
+    plant_code = PLANT_TREE
+    joint_model_code = MODEL_TREE
+
+    @property
+    def state_size(self) -> int:
+        return self.nq + self.nv
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        base = {"fixed": (), "planar": ("x0", "y0", "th0"),
+                "free": ("x0", "y0", "z0", "qx0", "qy0", "qz0", "qw0")}[self.base]
+        rates = {"fixed": (), "planar": ("xd0", "yd0", "thd0"),
+                 "free": ("vx0", "vy0", "vz0", "wx0", "wy0", "wz0")}[self.base]
+        return (*base, *self.joint_names, *rates, *(f"{j}_rate" for j in self.joint_names))
+
+    @property
+    def joint_index(self) -> tuple[int, int]:
+        return self.nq - self.n_joints, self.nq + self.nv - self.n_joints
+
+    @cached_property
+    def vector(self) -> np.ndarray:
+        """Gravity, base DOF and the body table, packed for the compiled code."""
+        head = TREE.pack(0, gravity=self.gravity, n_base=float(self.n_base))
+        return np.concatenate([head, self.tree.body.ravel()])
+
+    @property
+    def topology(self) -> np.ndarray:
+        return self.tree.topo
+
+    def plant_work_size(self) -> int:
+        nbod = self.tree.topo.shape[0]
+        # ABA workspace, RK4 scratch, three stage torques
+        return (nbod + 1) * sp.W_SIZE + sp.rk4_scratch_size(self.nq, self.nv) + 3 * self.nv
+
+    def model_work_size(self) -> int:
+        return tree_model_work_size(self.tree.topo.shape[0], self.nq, self.nv)
+
+    def state(self, q, v) -> np.ndarray:
+        """The state vector (q, v)."""
+        return np.concatenate([self._q(q), _vector("v", v, self.nv)])
+
+    def start_state(self, q0, qd0=None) -> np.ndarray:
+        """Joints at (q0, qd0), the base (if any) at the origin, at rest
+        relative to zero momentum."""
+        n = self.n_joints
+        q = self.neutral()
+        q[self.nq - n:] = _vector("q0", q0, n)
+        qd = np.zeros(n) if qd0 is None else _vector("qd0", qd0, n)
+        v = self.zero_momentum_velocity(q, qd) if self.n_base else qd
+        return np.concatenate([q, v])
+
+    def joint_state(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        jq, jv = self.joint_index
+        n = self.n_joints
+        return x[..., jq:jq + n], x[..., jv:jv + n]
+
+    def mass_matrices(self, q: np.ndarray) -> np.ndarray:
+        """The joint-space inertia along an (N, n_joints) path: M for a fixed
+        base, H* for a floating one."""
+        q = np.asarray(q, dtype=float)
+        out = np.zeros((q.shape[0], self.n_joints, self.n_joints))
+        full = self.neutral()
+        n = self.n_joints
+        for k in range(q.shape[0]):
+            full[self.nq - n:] = q[k]
+            out[k] = self.generalized_inertia(full) if self.n_base else self.mass_matrix(full)
+        return out
+
+    def fixed_base_model(self) -> Robot:
+        """The same arm with its root welded to the world (a controller's
+        fixed-base model of a floating plant)."""
+        if self.urdf is None:
+            raise SpacearmError("fixed_base_model: this Robot was not built from a URDF")
+        return Robot.from_urdf_string(self.urdf, "fixed", self.gravity, self.source)
 
     # ---------------------------------------------------------------- dynamics
     def inverse_dynamics(self, q, v, a) -> np.ndarray:
@@ -423,6 +514,6 @@ class Robot:
         tau = _vector("tau", tau, self.nv)
         scratch = np.zeros(sp.rk4_scratch_size(self.nq, self.nv))
         for _ in range(int(n)):
-            sp.rk4_step(self.tree.topo, self.tree.body, self.gravity, q, v, tau, float(dt),
-                        self._W, scratch)
+            sp.rk4_step(self.tree.topo, self.tree.body, self.gravity, q, v, tau, tau, tau,
+                        float(dt), self._W, scratch)
         return q, v

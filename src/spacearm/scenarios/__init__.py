@@ -54,8 +54,16 @@ SCENARIOS = {p.stem: p for p in sorted(DATA.glob("*.toml"))}
 def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
     """Schema of a controller's table, read off its dataclass fields."""
     out = {}
+    per_joint = set(cls.JOINT_FIELDS)
+    arrays = getattr(cls, "JOINT_ARRAYS", {})
     for f in dataclasses.fields(cls):
         if f.name in ("model", "sample_time"):
+            continue
+        if f.name in per_joint:       # the two-link arm: one value per joint
+            out[f.name] = Field("pair")
+            continue
+        if f.name in arrays:          # m values per joint, joint-major
+            out[f.name] = Field("floats", size=2 * arrays[f.name])
             continue
         d = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         if d is None:  # an optional number (e.g. NSMCTC's slope_max)
@@ -124,8 +132,8 @@ def make_controller(doc: dict, source: str, name: str, default_model, sample_tim
     if name not in CONTROLLERS:
         raise SpacearmError(
             f"controller: expected one of {', '.join(CONTROLLERS)}, got {name!r}")
-    params = {"model": default_model, "sample_time": sample_time, **doc["controllers"][name],
-              **overrides}
+    params = {"model": default_model, "sample_time": sample_time,
+              **doc["controllers"].get(name, {}), **overrides}
     try:
         return CONTROLLERS[name](**params)
     except SpacearmError as exc:
@@ -223,6 +231,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 def build_scenario(raw: dict, source: str) -> Scenario:
     """Validate a parsed tracking document and build its objects."""
     require_scenario_table(raw, source)
+    # controllers registered since import have a table too
+    TRACKING_SCHEMA["controllers"] = {n: _controller_fields(c) for n, c in CONTROLLERS.items()}
     doc = validate(raw, TRACKING_SCHEMA, source)
     sc, arm, plant, base = doc["scenario"], doc["arm"], doc["plant"], doc["base"]
     if "name" not in sc:

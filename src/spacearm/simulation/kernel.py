@@ -1,11 +1,12 @@
 """The compiled closed loop: plant + controller + RK4, over time and a batch.
 
 One kernel serves every plant, controller and caller (a single run is a
-batch of one), so it is compiled once and cached on disk.  Everything that
-varies is data: integer codes pick the plant (``PLANT_*``), the controller
-(``CTRL_*``) and its model (``MODEL_*``); float vectors carry parameters.
+batch of one), compiled once per (plant, controller, model) combination and
+cached on disk.  Everything that varies is data: integer codes pick the plant
+(``PLANT_*``), the controller (its code in the registry) and its model
+(``MODEL_*``); float vectors with named layouts carry parameters.
 
-Per control sample k (t_k = t0 + k Ts, Ts = n_sub dt):
+Per control sample k (t_k = t0 + k Ts, Ts = n_sub dt), for n joints:
 
 1. measure the joints ``y = (q, qd)`` (+ Gaussian noise, delayed by d samples);
 2. the controller computes ``tau`` from ``y``, the reference at ``t_k`` and its
@@ -15,7 +16,8 @@ Per control sample k (t_k = t0 + k Ts, Ts = n_sub dt):
    every RK4 stage: ``M qdd + h + T_d = tau`` (paper eq. 2);
 4. the run stops on a non-finite state, a state beyond ``bound``, a joint
    leaving its safe region, or (``Actuator(on_limit="fail")``) a torque
-   command beyond its limit, and reports the status, time and joint.
+   command beyond its limit, and reports the status, time and joint
+   (:mod:`spacearm.simulation.status`).
 """
 
 from __future__ import annotations
@@ -26,58 +28,108 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
-from numba import prange
+from numba import njit, prange
 
 from spacearm._jit import jit
-from spacearm.controllers.base import CTRL_CTC, CTRL_PD, CTRL_SMC, LOG_SIZE
-from spacearm.controllers.ctc import ctc_step
-from spacearm.controllers.nsmctc import nsmctc_step
-from spacearm.controllers.pd import pd_step
-from spacearm.controllers.smc import smc_step
+from spacearm.controllers import registry
+from spacearm.controllers.base import LOG
+from spacearm.disturbances import DISTURBANCE
+from spacearm.layout import Layout
+from spacearm.models import spatial as sp
 from spacearm.models._generated import fb_accel
-from spacearm.models.compiled import PLANT_FIXED, joint_offset, make_work, plant_accel
+from spacearm.models.compiled import (
+    PLANT_FIXED,
+    PLANT_TREE,
+    TREE_GRAVITY,
+    TREE_HEAD,
+    TREE_NBASE,
+    plant_accel,
+)
+from spacearm.simulation.hardware import ACTUATOR, LIMITS, SENSOR
+from spacearm.simulation.status import (
+    STATUS_BOUND,
+    STATUS_JOINT_LIMIT,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_TORQUE_LIMIT,
+)
 
-STATUS_OK = 0
-STATUS_NONFINITE = 1
-STATUS_BOUND = 2
-STATUS_JOINT_LIMIT = 3
-STATUS_TORQUE_LIMIT = 4
+__all__ = ["STATUS_BOUND", "STATUS_JOINT_LIMIT", "STATUS_NONFINITE", "STATUS_OK",
+           "STATUS_TORQUE_LIMIT", "kernels"]
 
-# layouts of the per-run parameter vectors
-DIST_SIZE = 8   # amplitude (2) [N m], angular frequency (2) [rad/s], phase (2), bias (2)
-ACT_SIZE = 5    # effectiveness (2) [-], torque limit (2) [N m] (inf: none), fail at limit
-MEAS_SIZE = 6   # noise std q (2) [rad], qd (2) [rad/s], delay [samples], seed
-LIM_SIZE = 5    # joint lower (2), upper (2) [rad], bound on |state|
+# the layouts the kernel reads (module-level ints: numba folds them)
+DIST_HEAD, D_AMP, D_OMEGA, D_PHASE, D_BIAS = DISTURBANCE.constants()
+ACT_HEAD, A_FAIL, A_EFF, A_TAU_MAX = ACTUATOR.constants()
+MEAS_HEAD, M_DELAY, M_SEED, M_NOISE_Q, M_NOISE_QD = SENSOR.constants()
+LIM_HEAD, L_BOUND, L_LOWER, L_UPPER = LIMITS.constants()
+LOG_SIZE_PER_JOINT = len(LOG.joint)
+
+# sizes of one run, computed in Python from the plant, model and controller
+DIMS = Layout("dims", head=(("joints", 1), ("nx", 1), ("jq", 1), ("jv", 1), ("plant_work", 1),
+                            ("model_work", 1), ("ctrl_work", 1), ("ref", 1)))
+(DIMS_HEAD, DIM_N, DIM_NX, DIM_JQ, DIM_JV, DIM_PW, DIM_MW, DIM_CW,
+ DIM_REF) = DIMS.constants()
+
+
+def _dispatch_source(n_codes: int) -> str:
+    """The controller dispatch: one branch per registered controller and no
+    catch-all (an unknown code makes the torque NaN: the run fails)."""
+    lines = ["def controller_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):"]
+    for c in range(n_codes):
+        kw = "if" if c == 0 else "elif"
+        lines += [f"    {kw} code == {c}:",
+                  f"        _step_{c}(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log)"]
+    lines += ["    else:" if n_codes else "    if True:",
+              "        for i in range(tau.shape[0]):",
+              "            tau[i] = np.nan"]
+    return "\n".join(lines)
+
+
+def rebuild_dispatch() -> None:
+    """Regenerate :func:`controller_step` from the registry (called by
+    ``registry.register``); kernels compiled afterwards see every controller."""
+    steps = registry.steps()
+    namespace = {"np": np, **{f"_step_{c}": s for c, s in enumerate(steps)}}
+    exec(compile(_dispatch_source(len(steps)), "<controller dispatch>", "exec"), namespace)
+    globals()["controller_step"] = njit(inline="always", error_model="numpy")(
+        namespace["controller_step"])
+
+
+controller_step = None  # set by rebuild_dispatch (controllers/__init__ registers the four)
+rebuild_dispatch()
 
 
 @jit(inline="always")
-def controller_step(code, cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
-    if code == CTRL_PD:
-        pd_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log)
-    elif code == CTRL_CTC:
-        ctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log)
-    elif code == CTRL_SMC:
-        smc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log)
-    else:
-        nsmctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log)
-
-
-@jit(inline="always")
-def _disturbed(tau, dist, t):
-    """Joint torques net of the disturbance: tau - T_d(t)  (eq. 2)."""
-    t1 = tau[0] - dist[6]
-    t2 = tau[1] - dist[7]
-    if dist[0] != 0.0:
-        t1 -= dist[0] * math.sin(dist[2] * t + dist[4])
-    if dist[1] != 0.0:
-        t2 -= dist[1] * math.sin(dist[3] * t + dist[5])
+def _disturbed2(tau, dist, t):
+    """Joint torques net of the disturbance: tau - T_d(t)  (eq. 2), two joints."""
+    t1 = tau[0] - dist[DIST_HEAD + D_BIAS * 2]
+    t2 = tau[1] - dist[DIST_HEAD + D_BIAS * 2 + 1]
+    if dist[DIST_HEAD + D_AMP * 2] != 0.0:
+        t1 -= dist[DIST_HEAD + D_AMP * 2] * math.sin(dist[DIST_HEAD + D_OMEGA * 2] * t
+                                                     + dist[DIST_HEAD + D_PHASE * 2])
+    if dist[DIST_HEAD + D_AMP * 2 + 1] != 0.0:
+        t2 -= dist[DIST_HEAD + D_AMP * 2 + 1] * math.sin(
+            dist[DIST_HEAD + D_OMEGA * 2 + 1] * t + dist[DIST_HEAD + D_PHASE * 2 + 1])
     return t1, t2
+
+
+@jit(inline="always")
+def _disturbed(tau, dist, t, out, at):
+    """out[at + i] = tau_i - T_d,i(t)  (eq. 2), n joints."""
+    n = tau.shape[0]
+    for i in range(n):
+        u = tau[i] - dist[DIST_HEAD + D_BIAS * n + i]
+        amp = dist[DIST_HEAD + D_AMP * n + i]
+        if amp != 0.0:
+            u -= amp * math.sin(dist[DIST_HEAD + D_OMEGA * n + i] * t
+                                + dist[DIST_HEAD + D_PHASE * n + i])
+        out[at + i] = u
 
 
 @jit
 def _deriv(plant, p, x, t, tau, dist, work, acc, out):
     nq = x.shape[0] // 2
-    t1, t2 = _disturbed(tau, dist, t)
+    t1, t2 = _disturbed2(tau, dist, t)
     plant_accel(plant, p, x, t1, t2, work, acc)
     for i in range(nq):
         out[i] = x[nq + i]
@@ -89,13 +141,13 @@ def _rk4_fixed(p, x, t, dt, tau, dist):
     """RK4 for the fixed-base plant in scalars (the hot path of the paper's runs)."""
     q1, q2, w1, w2 = x[0], x[1], x[2], x[3]
     h = 0.5 * dt
-    u1, u2 = _disturbed(tau, dist, t)
+    u1, u2 = _disturbed2(tau, dist, t)
     a1, a2 = fb_accel(p, q1, q2, w1, w2, u1, u2)
-    u1, u2 = _disturbed(tau, dist, t + h)
+    u1, u2 = _disturbed2(tau, dist, t + h)
     b1, b2 = fb_accel(p, q1 + h * w1, q2 + h * w2, w1 + h * a1, w2 + h * a2, u1, u2)
     c1, c2 = fb_accel(p, q1 + h * (w1 + h * a1), q2 + h * (w2 + h * a2),
                       w1 + h * b1, w2 + h * b2, u1, u2)
-    u1, u2 = _disturbed(tau, dist, t + dt)
+    u1, u2 = _disturbed2(tau, dist, t + dt)
     d1, d2 = fb_accel(p, q1 + dt * (w1 + h * b1), q2 + dt * (w2 + h * b2),
                       w1 + dt * c1, w2 + dt * c2, u1, u2)
     x[0] = q1 + dt / 6.0 * (w1 + 2.0 * (w1 + h * a1) + 2.0 * (w1 + h * b1) + (w1 + dt * c1))
@@ -105,11 +157,8 @@ def _rk4_fixed(p, x, t, dt, tau, dist):
 
 
 @jit(inline="always")
-def rk4_step(plant, p, x, t, dt, tau, dist, work, acc, k1, k2, k3, k4, tmp):
-    """One classical Runge-Kutta step of the plant, in place on ``x``."""
-    if plant == PLANT_FIXED:
-        _rk4_fixed(p, x, t, dt, tau, dist)
-        return
+def _rk4_closed(plant, p, x, t, dt, tau, dist, work, acc, k1, k2, k3, k4, tmp):
+    """RK4 of the free-floating two-link plant (closed form), in place on ``x``."""
     n = x.shape[0]
     _deriv(plant, p, x, t, tau, dist, work, acc, k1)
     for i in range(n):
@@ -125,30 +174,72 @@ def rk4_step(plant, p, x, t, dt, tau, dist, work, acc, k1, k2, k3, k4, tmp):
         x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
+@jit(inline="always")
+def _rk4_tree(pt, p, x, t, dt, tau, dist, pw):
+    """RK4 of a tree plant (manifold RK4 of ``spatial.rk4_step``): the held
+    joint torques net of the disturbance at the three stage times."""
+    nbod = pt.shape[0]
+    nb = int(p[TREE_NBASE])
+    n = tau.shape[0]
+    nv = n + nb
+    nq = nv + 1 if nb == 6 else nv
+    body = p[TREE_HEAD:TREE_HEAD + nbod * sp.BODY_SIZE].reshape((nbod, sp.BODY_SIZE))
+    ws = (nbod + 1) * sp.W_SIZE
+    W = pw[0:ws].reshape((nbod + 1, sp.W_SIZE))
+    rs = sp.rk4_scratch_size(nq, nv)
+    scratch = pw[ws:ws + rs]
+    tau0 = pw[ws + rs:ws + rs + nv]
+    tauh = pw[ws + rs + nv:ws + rs + 2 * nv]
+    tau1 = pw[ws + rs + 2 * nv:ws + rs + 3 * nv]
+    for k in range(nb):
+        tau0[k] = 0.0
+        tauh[k] = 0.0
+        tau1[k] = 0.0
+    _disturbed(tau, dist, t, tau0, nb)
+    _disturbed(tau, dist, t + 0.5 * dt, tauh, nb)
+    _disturbed(tau, dist, t + dt, tau1, nb)
+    sp.rk4_step(pt, body, p[TREE_GRAVITY:TREE_GRAVITY + 3], x[0:nq], x[nq:nq + nv],
+                tau0, tauh, tau1, dt, W, scratch)
+
+
+@jit(inline="always")
+def plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
+    """One RK4 step of ``plant`` under the held torque, in place on ``x``."""
+    if plant == PLANT_FIXED:
+        _rk4_fixed(p, x, t, dt, tau, dist)
+    elif plant == PLANT_TREE:
+        _rk4_tree(pt, p, x, t, dt, tau, dist, pw)
+    else:
+        _rk4_closed(plant, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
+
+
 def source_version() -> int:
-    """A hash of the source files the kernels are compiled from.
+    """A hash of the sources the kernels are compiled from.
 
     numba's on-disk cache checks only the file of the cached function, not the
     files of the functions it calls (and inlines): a changed controller would
     run stale code.  The kernels capture this hash as a closure constant, and
     numba keys a closure's cache entry on its constants, so any source change
-    compiles afresh.
+    compiles afresh.  It covers the package's compiled files and the source of
+    every registered controller, wherever it lives.
     """
     h = hashlib.sha1()
     root = Path(__file__).resolve().parents[1]
-    # the files with compiled code the kernels inline or call
-    paths = [root / "_jit.py", root / "simulation" / "kernel.py",
+    paths = [root / "_jit.py", root / "layout.py", root / "simulation" / "kernel.py",
              root / "models" / "_generated.py", root / "models" / "compiled.py",
-             *(root / "controllers").glob("*.py")]
+             root / "models" / "spatial.py", *(root / "controllers").glob("*.py")]
     for path in sorted(paths):
         h.update(path.relative_to(root).as_posix().encode())
         h.update(path.read_bytes())
+    h.update(registry.source_hash().encode())
+    for s in registry.steps():
+        h.update(f"{s.py_func.__module__}.{s.py_func.__qualname__}".encode())
     return int(h.hexdigest()[:15], 16)
 
 
 @jit(inline="always")
-def _run_one(PLANT, CTRL, MODEL, pp, x0, dist, act, meas, lim, cp, cs, mp, ref, t0, n_sub,
-             dt, stride, x_log, tau_log, c_log):
+def _run_one(PLANT, CTRL, MODEL, pt, pp, x0, dist, act, meas, lim, cp, cs, mt, mp, ref, t0,
+             n_sub, dt, stride, dims, x_log, tau_log, c_log):
     """One closed-loop run; fills the logs, returns (status, n_logged, joint, k).
 
     ``PLANT``, ``CTRL``, ``MODEL`` are always compile-time constants here: the
@@ -156,34 +247,38 @@ def _run_one(PLANT, CTRL, MODEL, pp, x0, dist, act, meas, lim, cp, cs, mp, ref, 
     closure holds them, so the branches of other plants and controllers fold
     away.
 
-    ``cs`` (the controller state) is updated in place; ``ref`` is (N+1, 6),
+    ``cs`` (the controller state) is updated in place; ``ref`` is (N+1, 3n),
     the reference at every control sample; ``k`` is the sample whose
     control period ended in a failure.
     """
-    n = x0.shape[0]
-    j0 = joint_offset(PLANT)
-    nq = n // 2
+    n = dims[DIM_N]
+    nx = dims[DIM_NX]
+    jq = dims[DIM_JQ]
+    jv = dims[DIM_JV]
     x = x0.copy()
-    work = make_work()
+    pw = np.zeros(max(dims[DIM_PW], 1))
+    mw = np.zeros(max(dims[DIM_MW], 1))
+    cw = np.zeros(max(dims[DIM_CW], 1))
     acc = np.zeros(5)
-    k1 = np.zeros(n)
-    k2 = np.zeros(n)
-    k3 = np.zeros(n)
-    k4 = np.zeros(n)
-    tmp = np.zeros(n)
-    M = np.zeros((2, 2))
-    C = np.zeros((2, 2))
-    G = np.zeros(2)
-    tau = np.zeros(2)
-    tau_app = np.zeros(2)
-    log = np.zeros(LOG_SIZE)
-    y = np.zeros(4)
+    k1 = np.zeros(nx)
+    k2 = np.zeros(nx)
+    k3 = np.zeros(nx)
+    k4 = np.zeros(nx)
+    tmp = np.zeros(nx)
+    tau = np.zeros(n)
+    tau_app = np.zeros(n)
+    n_log = c_log.shape[1]
+    log = np.zeros(n_log)
+    y = np.zeros(2 * n)
     cs_keep = np.empty_like(cs)
-    delay = int(meas[4])
-    ybuf = np.zeros((delay + 1, 4))
-    noisy = meas[0] > 0.0 or meas[1] > 0.0 or meas[2] > 0.0 or meas[3] > 0.0
+    delay = int(meas[M_DELAY])
+    ybuf = np.zeros((delay + 1, 2 * n))
+    noisy = False
+    for i in range(2 * n):
+        if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:   # noise_q then noise_qd blocks
+            noisy = True
     if noisy:
-        np.random.seed(int(meas[5]))
+        np.random.seed(int(meas[M_SEED]))
     Ts = n_sub * dt
     n_samples = ref.shape[0]
     n_logged = 0
@@ -191,44 +286,49 @@ def _run_one(PLANT, CTRL, MODEL, pp, x0, dist, act, meas, lim, cp, cs, mp, ref, 
         t = t0 + k * Ts
         # 1. measurement (noise, then delay)
         slot = k % (delay + 1)
-        for i in range(2):
-            ybuf[slot, i] = x[j0 + i]
-            ybuf[slot, 2 + i] = x[nq + j0 + i]
+        for i in range(n):
+            ybuf[slot, i] = x[jq + i]
+            ybuf[slot, n + i] = x[jv + i]
         if noisy:
-            for i in range(4):
-                if meas[i] > 0.0:
-                    ybuf[slot, i] += meas[i] * np.random.standard_normal()
+            for i in range(2 * n):
+                std = meas[MEAS_HEAD + M_NOISE_Q * n + i]
+                if std > 0.0:
+                    ybuf[slot, i] += std * np.random.standard_normal()
         src = (k - delay) % (delay + 1) if k >= delay else 0
-        for i in range(4):
+        for i in range(2 * n):
             y[i] = ybuf[src, i]
         # 2. control law (updates cs in place, once per sample)
-        for i in range(LOG_SIZE):
+        for i in range(n_log):
             log[i] = np.nan
         last = k == n_samples - 1
         if last:  # the last torque is logged, never applied: keep the state
             cs_keep[:] = cs  # as it was, so that a chained run adapts t_N once
-        controller_step(CTRL, cp, cs, MODEL, mp, t, y, ref[k], work, M, C, G, tau, log)
+        controller_step(CTRL, cp, cs, MODEL, mt, mp, mw, t, y, ref[k], cw, tau, log)
         if last:
             cs[:] = cs_keep
         # 3. actuator: loss of effectiveness, then saturation (or failure)
         over = -1
-        for i in range(2):
-            u = act[i] * tau[i]
-            lim_i = act[2 + i]
-            if act[4] > 0.5 and abs(u) > lim_i and over < 0:
+        fail = act[A_FAIL] > 0.5
+        finite = True
+        for i in range(n):
+            u = act[ACT_HEAD + A_EFF * n + i] * tau[i]
+            lim_i = act[ACT_HEAD + A_TAU_MAX * n + i]
+            if fail and abs(u) > lim_i and over < 0:
                 over = i
             tau_app[i] = min(max(u, -lim_i), lim_i)
+            if not math.isfinite(tau_app[i]):
+                finite = False
         # a non-finite torque fails at t_k, before it is logged (the period
         # that ended in the failure is k - 1)
-        if not (math.isfinite(tau_app[0]) and math.isfinite(tau_app[1])):
+        if not finite:
             return STATUS_NONFINITE, n_logged, -1, k - 1
         if k % stride == 0:
             row = k // stride
-            for i in range(n):
+            for i in range(nx):
                 x_log[row, i] = x[i]
-            tau_log[row, 0] = tau_app[0]
-            tau_log[row, 1] = tau_app[1]
-            for i in range(LOG_SIZE):
+            for i in range(n):
+                tau_log[row, i] = tau_app[i]
+            for i in range(n_log):
                 c_log[row, i] = log[i]
             n_logged = row + 1
         if over >= 0:  # on_limit = "fail": stop at t_k (logged if a log sample)
@@ -237,16 +337,17 @@ def _run_one(PLANT, CTRL, MODEL, pp, x0, dist, act, meas, lim, cp, cs, mp, ref, 
             break
         # 4. plant over one control period (zero-order hold on tau)
         for j in range(n_sub):
-            rk4_step(PLANT, pp, x, t + j * dt, dt, tau_app, dist, work, acc,
-                     k1, k2, k3, k4, tmp)
-        for i in range(n):
+            plant_step(PLANT, pt, pp, x, t + j * dt, dt, tau_app, dist, pw, acc,
+                       k1, k2, k3, k4, tmp)
+        bound = lim[L_BOUND]
+        for i in range(nx):
             if not math.isfinite(x[i]):
                 return STATUS_NONFINITE, n_logged, -1, k
-            if abs(x[i]) > lim[4]:
+            if abs(x[i]) > bound:
                 return STATUS_BOUND, n_logged, -1, k
-        for i in range(2):
-            qi = x[j0 + i]
-            if qi < lim[i] or qi > lim[2 + i]:
+        for i in range(n):
+            qi = x[jq + i]
+            if qi < lim[LIM_HEAD + L_LOWER * n + i] or qi > lim[LIM_HEAD + L_UPPER * n + i]:
                 return STATUS_JOINT_LIMIT, n_logged, i, k
     return STATUS_OK, n_logged, -1, n_samples - 1
 
@@ -264,16 +365,17 @@ def _make_kernels(PLANT, CTRL, MODEL, VERSION):
     """
 
     def make_loop():
-        def loop(pp, x0, dist, act, meas, lim, cp, cs, mp, ref, t0, n_sub, dt, stride,
-                 x_log, tau_log, c_log, out):
+        def loop(pt, pp, x0, dist, act, meas, lim, cp, cs, mt, mp, ref, t0, n_sub, dt, stride,
+                 dims, x_log, tau_log, c_log, out):
             """``_run_one`` over the leading (batch) axis of every per-run array;
             ``out[b]`` receives (status, n_logged, joint, k) of run b."""
             if VERSION < 0:  # never: ties the cache entry to the source version
                 return
             for b in prange(pp.shape[0]):  # a plain range when not compiled parallel
-                st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pp[b], x0[b], dist[b], act[b],
-                                          meas[b], lim[b], cp[b], cs[b], mp[b], ref, t0,
-                                          n_sub, dt, stride, x_log[b], tau_log[b], c_log[b])
+                st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pt, pp[b], x0[b], dist[b], act[b],
+                                          meas[b], lim[b], cp[b], cs[b], mt, mp[b], ref, t0,
+                                          n_sub, dt, stride, dims, x_log[b], tau_log[b],
+                                          c_log[b])
                 out[b, 0] = st
                 out[b, 1] = nl
                 out[b, 2] = jt
@@ -300,9 +402,16 @@ def unique_cache_name(fn, *codes):
 
 
 @cache
+def _kernels(plant: int, ctrl: int, model: int, version: int):
+    return _make_kernels(plant, ctrl, model, version)
+
+
+@cache
+def _version(n_registered: int) -> int:
+    return source_version()
+
+
 def kernels(plant: int, ctrl: int, model: int):
     """(run_serial, run_batch) for one combination of codes."""
-    return _make_kernels(plant, ctrl, model, _VERSION)
+    return _kernels(plant, ctrl, model, _version(len(registry.steps())))
 
-
-_VERSION = source_version()

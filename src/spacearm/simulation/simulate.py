@@ -13,9 +13,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spacearm.controllers.base import LOG_NAMES, LOG_SIZE, Controller, model_code_and_vector
+from spacearm.controllers.base import Controller, log_names, model_code_and_vector
 from spacearm.disturbances import SineDisturbance
+from spacearm.models.plant import check_plant
 from spacearm.simulation import kernel
+from spacearm.simulation import status as st
 from spacearm.simulation.hardware import Actuator, JointLimits, Sensor
 from spacearm.trajectories import Trajectory
 from spacearm.validation import SpacearmError, check_positive, check_real
@@ -28,12 +30,12 @@ class SimResult:
     Attributes
     ----------
     t : (N,) times [s]
-    q, qd : (N, 2) joint positions [rad] and rates [rad/s] (true, not measured)
-    tau : (N, 2) torque applied over the following control period [N m]
-    q_ref, qd_ref, qdd_ref : (N, 2) the reference at the same times
-    x : (N, n) the plant's full state
+    q, qd : (N, n_joints) joint positions [rad] and rates [rad/s] (true, not measured)
+    tau : (N, n_joints) torque applied over the following control period [N m]
+    q_ref, qd_ref, qdd_ref : (N, n_joints) the reference at the same times
+    x : (N, state_size) the plant's full state (the base's too, for a floating base)
     internals : dict of (N,) arrays, the controller's logged quantities
-        (``s1``, ``s2``, adapted gains...; see ``controllers.base.LOG_NAMES``)
+        (``s1``, ``s2``, adapted gains...; see ``controllers.base.log_names``)
     success : bool, and ``message`` saying why a run stopped
     status : ``kernel.STATUS_*``; ``t_fail`` and ``joint`` (0-based) when it failed
     controller_state : the controller's explicit state at the end
@@ -70,9 +72,13 @@ class SimResult:
         return self.qd - self.qd_ref
 
     @property
+    def n_joints(self) -> int:
+        return self.q.shape[1]
+
+    @property
     def s(self) -> np.ndarray:
-        """The controller's sliding variable (N, 2)."""
-        return np.column_stack([self.internals["s1"], self.internals["s2"]])
+        """The controller's sliding variable (N, n_joints)."""
+        return np.column_stack([self.internals[f"s{i + 1}"] for i in range(self.n_joints)])
 
 
 def _check_reference(reference) -> Trajectory:
@@ -103,19 +109,24 @@ def _per_run_vectors(name: str, value, n: int) -> list:
 
 
 def _message(status: int, t_fail: float, joint: int, limits: JointLimits, bound: float,
-             actuator: Actuator) -> str:
-    if status == kernel.STATUS_OK:
-        return "completed"
-    if status == kernel.STATUS_NONFINITE:
-        return f"diverged: non-finite state or torque at t = {t_fail:.4f} s"
-    if status == kernel.STATUS_BOUND:
-        return f"diverged: |state| exceeded the bound {bound:g} at t = {t_fail:.4f} s"
-    if status == kernel.STATUS_TORQUE_LIMIT:
-        return (f"joint {joint + 1} torque command exceeded its limit "
-                f"{actuator.tau_max[joint]:g} N m at t = {t_fail:.4f} s")
-    lo, hi = limits.lower[joint], limits.upper[joint]
-    return (f"joint {joint + 1} left its safe region [{lo:.4g}, {hi:.4g}] rad "
-            f"at t = {t_fail:.4f} s")
+             actuator: Actuator, n: int) -> str:
+    if status == st.STATUS_TORQUE_LIMIT:
+        return st.message(status, t_fail, joint=joint, tau_max=actuator.limit(joint, n))
+    if status == st.STATUS_JOINT_LIMIT:
+        lo, hi = limits.bounds(n)
+        return st.message(status, t_fail, joint=joint, lo=lo[joint], hi=hi[joint])
+    return st.message(status, t_fail, bound=bound)
+
+
+def _reference(reference: Trajectory, t: np.ndarray, n: int):
+    """The reference at the sample times, (N, n) each; a one-joint reference
+    (every field one number) is broadcast to every joint."""
+    qr, qdr, qddr = reference.evaluate(t)
+    if qr.shape[1] == 1 and n > 1:
+        qr, qdr, qddr = (np.repeat(a, n, axis=1) for a in (qr, qdr, qddr))
+    if qr.shape[1] != n:
+        raise SpacearmError(f"reference: has {qr.shape[1]} joints, the plant {n}")
+    return qr, qdr, qddr
 
 
 def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
@@ -132,7 +143,7 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
 
     Parameters
     ----------
-    plants : plant model or list of them (``FixedBaseArm``, ``FreeFloatingArm``)
+    plants : plant or list of them (``FixedBaseArm``, ``FreeFloatingArm``, ``Robot``)
     controllers : controller or list of them
     reference : Trajectory
     t_final : float
@@ -140,8 +151,8 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     dt : float, optional
         RK4 step [s]; the controller's sample time must be a whole multiple
         of it.  Default: the sample time (one step per period).
-    x0 : initial plant states (default: at rest on the reference at ``t0``;
-        the free-floating plant with zero momentum)
+    x0 : initial plant states (default: the joints on the reference at ``t0``;
+        a floating base at zero momentum: ``plant.start_state``)
     disturbance, sensor, actuator, limits : per-run hardware and disturbance
     bound : float
         A run whose |state| exceeds it stops as diverged.
@@ -166,15 +177,18 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
         if not isinstance(c, Controller):
             raise SpacearmError(f"controller: expected a Controller, got {type(c).__name__}")
     for p in plants:
-        if not hasattr(p, "plant_code"):
-            raise SpacearmError(
-                f"plant: expected FixedBaseArm or FreeFloatingArm, got {type(p).__name__}")
-    if len({type(p) for p in plants}) != 1:
-        raise SpacearmError("plants: a batch takes plants of one class")
-    if len({(type(c), c.sample_time, type(c.model)) for c in ctrls}) != 1:
+        check_plant(p)
+    if len({(type(p), p.state_size, p.topology.tobytes()) for p in plants}) != 1:
+        raise SpacearmError("plants: a batch takes plants of one class and one tree")
+    if len({(type(c), c.sample_time, type(c.model), c.model.topology.tobytes())
+            for c in ctrls}) != 1:
         raise SpacearmError(
             "controllers: a batch takes controllers of one class, model class and sample time")
     plant0, ctrl0 = plants[0], ctrls[0]
+    nj = plant0.n_joints
+    if ctrl0.n_joints != nj:
+        raise SpacearmError(f"controller: its model has {ctrl0.n_joints} joints, "
+                            f"the plant {nj}")
     ts = ctrl0.sample_time
     t_final = check_positive("t_final", t_final)
     t0 = check_real("t0", t0)
@@ -190,15 +204,14 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     if n_steps < 1:
         raise SpacearmError(f"t_final: expected at least one sample period ({ts:g} s)")
     t_samples = t0 + ts * np.arange(n_steps + 1)
-    qr, qdr, qddr = reference.evaluate(t_samples)
+    qr, qdr, qddr = _reference(reference, t_samples, nj)
     ref = np.ascontiguousarray(np.hstack([qr, qdr, qddr]))
     if not np.all(np.isfinite(ref)):
         raise SpacearmError("reference: non-finite values over the run")
 
     nx = plant0.state_size
     if x0 is None:
-        x0s = [p.zero_momentum_state(qr[0], qdr[0]) if hasattr(p, "zero_momentum_state")
-               else p.initial_state(qr[0], qdr[0]) for p in plants]
+        x0s = [p.start_state(qr[0], qdr[0]) for p in plants]
     else:
         x0s = _per_run_vectors("x0", x0, n)
     X0 = np.zeros((n, nx))
@@ -220,8 +233,8 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     # outside the safe region would be reported as leaving it at t0 + ts
     for b in range(n):
         q = plants[b].joint_state(X0[b])[0]
-        lo, hi = lims[b].lower, lims[b].upper
-        for j in range(2):
+        lo, hi = lims[b].bounds(nj)
+        for j in range(nj):
             if not lo[j] <= q[j] <= hi[j]:
                 run = f" (run {b})" if n > 1 else ""
                 where = "" if x0 is not None else ", on the reference"
@@ -230,10 +243,10 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
                     f"[{lo[j]:.4g}, {hi[j]:.4g}] rad (q{j + 1} = {q[j]:.4g} rad{where})")
 
     PP = np.stack([p.vector for p in plants])
-    DIST = np.stack([d.vector() for d in dists])
-    ACT = np.stack([a.vector() for a in acts])
-    MEAS = np.stack([s.vector() for s in sensors])
-    LIM = np.stack([np.array([*lm.lower, *lm.upper, bound]) for lm in lims])
+    DIST = np.stack([d.vector(nj) for d in dists])
+    ACT = np.stack([a.vector(nj) for a in acts])
+    MEAS = np.stack([s.vector(nj) for s in sensors])
+    LIM = np.stack([lm.vector(nj, bound) for lm in lims])
     model_code = model_code_and_vector(ctrl0.model)[0]
     MP = np.stack([model_code_and_vector(c.model)[1] for c in ctrls])
     CP = np.stack([c.params_vector() for c in ctrls])
@@ -244,15 +257,21 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
         CS = np.stack([np.asarray(s, float) for s in states])
         if CS.shape[1] != ctrls[0].initial_state().size:
             raise SpacearmError("controller_state: wrong size for this controller")
+    names = log_names(nj)
+    jq, jv = plant0.joint_index
+    dims = kernel.DIMS.pack(0, joints=nj, nx=nx, jq=jq, jv=jv, plant_work=plant0.plant_work_size(),
+                            model_work=ctrl0.model.model_work_size(),
+                            ctrl_work=ctrl0.work_size(), ref=3 * nj).astype(np.int64)
     n_log = n_steps // log_every + 1
     # rows past a failure are never read (results are sliced to n_logged)
     x_log = np.empty((n, n_log, nx))
-    tau_log = np.empty((n, n_log, 2))
-    c_log = np.empty((n, n_log, LOG_SIZE))
+    tau_log = np.empty((n, n_log, nj))
+    c_log = np.empty((n, n_log, len(names)))
     out = np.zeros((n, 4), dtype=np.int64)
     run_serial, run_batch = kernel.kernels(plant0.plant_code, ctrl0.code, model_code)
     run = run_batch if (n > 1 if parallel is None else parallel) else run_serial
-    run(PP, X0, DIST, ACT, MEAS, LIM, CP, CS, MP, ref, t0, n_sub, dt, log_every,
+    run(np.ascontiguousarray(plant0.topology), PP, X0, DIST, ACT, MEAS, LIM, CP, CS,
+        np.ascontiguousarray(ctrl0.model.topology), MP, ref, t0, n_sub, dt, log_every, dims,
         x_log, tau_log, c_log, out)
 
     results = []
@@ -263,13 +282,13 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
         idx = idx_all[rows]
         x = x_log[b, rows]
         q, qd = plants[b].joint_state(x)
-        t_fail = t0 + (k_fail + 1) * ts if status != kernel.STATUS_OK else math.nan
+        t_fail = t0 + (k_fail + 1) * ts if status != st.STATUS_OK else math.nan
         results.append(SimResult(
             t=t_samples[idx], q=q, qd=qd, tau=tau_log[b, rows], q_ref=qr[idx], qd_ref=qdr[idx],
             qdd_ref=qddr[idx], x=x,
-            internals={name: c_log[b, rows, i] for i, name in enumerate(LOG_NAMES)},
-            success=status == kernel.STATUS_OK,
-            message=_message(status, t_fail, joint, lims[b], bound, acts[b]), status=status,
+            internals={name: c_log[b, rows, i] for i, name in enumerate(names)},
+            success=status == st.STATUS_OK,
+            message=_message(status, t_fail, joint, lims[b], bound, acts[b], nj), status=status,
             controller_state=CS[b], plant=plants[b], controller=ctrls[b], sample_time=ts,
             t_fail=t_fail, joint=joint,
             meta={"dt": dt, "n_sub": n_sub, "log_every": log_every,

@@ -1,0 +1,70 @@
+"""The one controller registry: name -> class; codes and dispatch derive from it.
+
+``register(name, cls)`` adds a controller (a :class:`Controller` subclass
+whose ``step`` is its compiled step function).  Its code is its position in
+the registry (append only), the kernel's dispatch is generated from the
+registry (one branch per registered controller, no catch-all), and the CLI
+takes its ``--controller`` choices from :data:`CONTROLLERS`.
+
+Adding a controller is one new file (the dataclass and its step function)
+and one ``register`` line, in ``spacearm/controllers/__init__.py`` or in the
+user's own code before the first simulation with it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+from pathlib import Path
+
+from spacearm.validation import SpacearmError
+
+CONTROLLERS: dict[str, type] = {}
+_CODES: dict[type, int] = {}
+_STEPS: list = []
+
+
+def register(name: str, cls: type) -> int:
+    """Register ``cls`` under ``name``; returns its code."""
+    from spacearm.controllers.base import Controller
+
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise SpacearmError(f"register: expected a Controller subclass, got {cls!r}")
+    if cls.step is None:
+        raise SpacearmError(f"register: {cls.__name__} has no compiled step function")
+    if name in CONTROLLERS and CONTROLLERS[name] is not cls:
+        raise SpacearmError(f"register: the name {name!r} is taken by "
+                            f"{CONTROLLERS[name].__name__}")
+    if cls in _CODES:
+        return _CODES[cls]
+    CONTROLLERS[name] = cls
+    _CODES[cls] = len(_STEPS)
+    _STEPS.append(cls.step)
+    from spacearm.simulation import kernel  # the dispatch follows the registry
+
+    kernel.rebuild_dispatch()
+    return _CODES[cls]
+
+
+def code_of(cls: type) -> int:
+    try:
+        return _CODES[cls]
+    except KeyError:
+        raise SpacearmError(f"controller: {cls.__name__} is not registered "
+                            "(spacearm.controllers.register)") from None
+
+
+def steps() -> list:
+    """The step functions, indexed by code."""
+    return list(_STEPS)
+
+
+def source_hash() -> str:
+    """A hash of the source files of every registered step function (the
+    kernels inline them; numba's cache checks only the kernel's own file)."""
+    h = hashlib.sha1()
+    for step in _STEPS:
+        path = Path(inspect.getsourcefile(step.py_func))
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
