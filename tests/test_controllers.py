@@ -27,6 +27,7 @@ from spacearm import (
 )
 from spacearm.controllers import CONTROLLERS, LOG_NAMES, SWITCHING, Controller
 from spacearm.controllers.base import switch
+from spacearm.controllers.smc import PARAMS as smc_layout
 from spacearm.validation import SpacearmError
 
 NOMINAL = FixedBaseArm()
@@ -37,7 +38,7 @@ OTHER = FixedBaseArm(ArmParams(m=(1.3, 0.8), l=(1.1, 0.9), lc=(0.6, 0.5), I=(0.0
 # (PD has no gravity compensation: its error is tenths of a radian)
 TRACKING_BOUND = {"pd": 0.5}
 DEFAULT_BOUND = 0.01
-SIGNED_FIELDS = {"td_hat"}   # the only per-joint pairs that may be negative
+SIGNED_FIELDS = {"td_hat", "w0"}   # the only per-joint values that may be negative
 
 
 # --------------------------------------------------------------------------
@@ -87,8 +88,12 @@ def test_controller_contract(name):
 
 
 def test_controller_codes_are_distinct():
-    codes = [cls.code for cls in CONTROLLERS.values()]
+    from spacearm.controllers.registry import code_of
+
+    codes = [code_of(cls) for cls in CONTROLLERS.values()]
     assert len(set(codes)) == len(codes)
+    assert [NOMINAL_CTRL.code for NOMINAL_CTRL in (PD(NOMINAL), SMC(NOMINAL))] == [
+        code_of(PD), code_of(SMC)]
 
 
 # --------------------------------------------------------------------------
@@ -110,8 +115,18 @@ def _invalid_cases():
                 continue
             if isinstance(d, str):
                 cases.append((cname, f.name, "no-such-" + d))
+            elif f.name in cls.JOINT_FIELDS or f.name in getattr(cls, "JOINT_ARRAYS", {}):
+                # a per-joint value: one number for every joint, or one per joint
+                size = 2 * getattr(cls, "JOINT_ARRAYS", {}).get(f.name, 1)
+                cases += [(cname, f.name, math.nan), (cname, f.name, (math.nan,) * size),
+                          (cname, f.name, (1.0,) * (size + 1)), (cname, f.name, "ab"),
+                          (cname, f.name, (1.0,) * (size - 1) + (math.inf,))]
+                if f.name not in SIGNED_FIELDS:
+                    cases += [(cname, f.name, -1.0), (cname, f.name, (-1.0,) + (1.0,) * (size - 1))]
             elif isinstance(d, float) or d is None:   # None: an optional number
-                cases += [(cname, f.name, math.nan), (cname, f.name, -1.0)]
+                cases += [(cname, f.name, math.nan)]
+                if f.name not in SIGNED_FIELDS:
+                    cases.append((cname, f.name, -1.0))
             elif isinstance(d, tuple) and len(d) == 2:
                 cases += [(cname, f.name, (math.nan, 1.0)), (cname, f.name, (1.0, 2.0, 3.0)),
                           (cname, f.name, "ab"), (cname, f.name, (1.0, math.inf))]
@@ -143,7 +158,8 @@ def test_smc_strictly_positive_fields(field, bad):
 
 def test_every_switching_name_is_accepted():
     for name in SWITCHING:
-        assert SMC(NOMINAL, switching=name).params_vector()[6] == SWITCHING[name]
+        vec = SMC(NOMINAL, switching=name).params_vector()
+        assert smc_layout.get(vec, "switching", 2)[0] == SWITCHING[name]
 
 
 # --------------------------------------------------------------------------

@@ -267,7 +267,8 @@ def test_joint_limits_stop_the_run(arm, limits, joint):
     assert r.joint == joint - 1
     assert re.search(rf"\bjoint {joint}\b", r.message), r.message
     assert_truncated_and_finite(r)
-    lo, hi = limits.lower[joint - 1], limits.upper[joint - 1]
+    lower, upper = limits.bounds(2)   # per joint (a default is one number for all)
+    lo, hi = lower[joint - 1], upper[joint - 1]
     assert np.all((r.q[:, joint - 1] >= lo) & (r.q[:, joint - 1] <= hi))
     sol = reference_solution(arm, x0, [0.0, 2.0], dense=True)
     t_cross = first_crossing(

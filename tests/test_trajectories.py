@@ -214,7 +214,7 @@ def test_call_is_evaluate_and_shapes():
     (lambda: Sine(amplitude=(1.0, 2.0, 3.0)), "amplitude"),
     (lambda: Sine(offset=(0.0, math.inf)), "offset[1]"),
     (lambda: Sine(phase=math.nan), "phase"),
-    (lambda: SetPoint((1.0,) * 3), "q"),
+    (lambda: SetPoint(()), "q"),
     (lambda: SetPoint("ab"), "q"),
     (lambda: Tabulated([0.0, 1.0, 1.0], np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2))),
      "t"),

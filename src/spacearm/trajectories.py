@@ -31,11 +31,13 @@ class Trajectory:
 
 
 def _joints(*named) -> None:
-    """Per-joint fields of one trajectory have one common length (or 1)."""
-    sizes = {name: len(v) for name, v in named if isinstance(v, tuple)}
-    if len(set(sizes.values())) > 1:
-        raise SpacearmError("expected the same number of joints in "
-                            + ", ".join(f"{k} ({v})" for k, v in sizes.items()))
+    """Per-joint fields of one trajectory have one common length (or are one
+    number); the first field that differs is named."""
+    sizes = [(name, len(v)) for name, v in named if isinstance(v, tuple)]
+    for name, size in sizes[1:]:
+        if size != sizes[0][1]:
+            raise SpacearmError(f"{name}: expected {sizes[0][1]} values (one per joint, as "
+                                f"{sizes[0][0]}), got {size}")
 
 
 def _times(t) -> np.ndarray:
@@ -122,8 +124,7 @@ class Quintic(Trajectory):
         times = tuple(check_real(f"times[{i}]", v) for i, v in enumerate(self.times))
         wps = tuple(tuple(float(x) for x in np.atleast_1d(check_joints(f"waypoints[{i}]", w)))
                     for i, w in enumerate(self.waypoints))
-        if len({len(w) for w in wps}) > 1:
-            raise SpacearmError("waypoints: expected the same number of joints at every waypoint")
+        _joints(*((f"waypoints[{i}]", w) for i, w in enumerate(wps)))
         if len(times) < 2 or len(times) != len(wps):
             raise SpacearmError(
                 "waypoints: expected at least two waypoints, one per entry of times")
@@ -175,8 +176,10 @@ class Tabulated(Trajectory):
             if a.ndim != 2 or a.shape[0] != t.size or not np.all(np.isfinite(a)):
                 raise SpacearmError(f"{name}: expected finite values of shape ({t.size}, n)")
             object.__setattr__(self, name, a)
-        if len({self.q.shape, self.qd.shape, self.qdd.shape}) != 1:
-            raise SpacearmError("q, qd, qdd: expected the same shape")
+        for name in ("qd", "qdd"):
+            if getattr(self, name).shape != self.q.shape:
+                raise SpacearmError(f"{name}: expected the shape of q {self.q.shape}, got "
+                                    f"{getattr(self, name).shape}")
         object.__setattr__(self, "t", t)
 
     def evaluate(self, t):

@@ -10,9 +10,10 @@ Sections 3.3-3.5 of the paper, per joint i, once per control sample:
 * one model feed-forward for the CTC and SMC parts (eq. 8-9, 17, 22-23):
   ``M (qdd_d - Lambda_c e' - Kd e' - Kp e) + C (qd_d - Lambda_c e) + G``
   with the adapted gains Kp, Kd and the equivalent slope
-  ``Lambda_c = min(Lambda1/Lambda2, slope_max)`` (eq. 61), bounded so that a
-  sampled loop can follow it; adding tau_CTC and tau_SMC as printed would
-  count the model twice;
+  ``Lambda_c = Lambda1/Lambda2`` (eq. 61), 2000 1/s with the paper's numbers,
+  used as given (a sampled loop follows it for Ts <= ~0.1 ms; ``slope_max``
+  bounds it for a real 1 kHz loop); adding tau_CTC and tau_SMC as printed
+  would count the model twice;
 * SMC compensator (eq. 15-17, 45): the robust sliding terms
   ``tau_SW = -A s - alpha sin(s)``;
 * network (Fig. 3, eq. 29-32, 41-44): 10 hidden tanh neurons over
@@ -20,12 +21,18 @@ Sections 3.3-3.5 of the paper, per joint i, once per control sample:
   become the neuron biases; the joint state is added because the residual
   delta of eq. 37 is a function of the state), output
   ``tau_NN = W-hat^T phi(z)``, weights adapted by the Lyapunov-type law of
-  eq. (42) ``W-hat' = -eta_w phi (k1 e + k2 e')`` so that the network
+  eq. (42) ``W-hat' = -eta_w phi (k1 e + k2 e')`` with eta_w = alpha = 0.05
+  (section 4's alpha, the factor eq. 42 carries) so that the network
   learns the residual delta that CTC's nominal model leaves (eq. 40);
 * total torque: feed-forward + tau_SW + tau_NN (eq. 45-46);
 * steepest descent on ``W_i = 1/2 e_i^2`` (eq. 43) with dq/dtau = 1 (eq. 56)
   for Kp, Kd (eq. 47-52) and Lambda1, Lambda2 (eq. 53-61), learning rates
   0.7, then projection of every adapted quantity onto its [min, max] box.
+
+Every adaptation law integrates in time: its rate is per second and one
+sample moves it by ``Ts * rate`` (explicit Euler), so a run converges to the
+continuous-time law as Ts falls instead of adapting faster at a faster
+sample rate.
 
 ``variant="literal"`` follows the printed equations instead (model
 feed-forward in both tau_CTC and tau_SMC, eq. 44's product
@@ -57,7 +64,13 @@ from spacearm.controllers.base import (
 )
 from spacearm.layout import Layout
 from spacearm.models.compiled import model_torque
-from spacearm.validation import SpacearmError, check_nonnegative, check_pair, check_positive
+from spacearm.validation import (
+    SpacearmError,
+    check_joints,
+    check_nonnegative,
+    check_pair,
+    check_positive,
+)
 
 N_HIDDEN = 10
 N_INPUT = 4  # s, sin s, q, qd
@@ -68,7 +81,7 @@ PARAMS = Layout(
           ("box", 9),      # kp_min, kp_max, kd_min, kd_max, l1_min, l1_max, l2_min, l2_max, w_max
           ("flags", 4),    # adapt_gains, adapt_slope, network, literal
           ("ts", 1),       # sample time
-          ("lnmax", 1),    # bound on the equivalent slope Lambda_N used in the reference
+          ("lnmax", 1),    # bound on the equivalent slope Lambda_N in the reference (0: none)
           ("v", N_HIDDEN * N_INPUT),   # hidden input weights (10 x 4)
           ("bias", N_HIDDEN)),         # hidden biases
     joint=("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0"))
@@ -150,7 +163,7 @@ def nsmctc_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
         else:
             # one model feed-forward for CTC and SMC: the sliding reference of
             # eq. (8)-(9) with the (bounded) equivalent slope, plus CTC's PD (eq. 22)
-            lam_c = min(lam_eq, cp[P_LNMAX])
+            lam_c = lam_eq if cp[P_LNMAX] <= 0.0 else min(lam_eq, cp[P_LNMAX])  # slope_max
             vr[i] = r[n + i] - lam_c * e[i]                  # eq. (8)
             v[i] = r[2 * n + i] - lam_c * ed[i] - kd * ed[i] - kp * e[i]  # eq. (9) + (22)
         sw = -a_i * s[i] - alpha_i * math.sin(s[i])          # eq. (17)
@@ -198,12 +211,12 @@ def nsmctc_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
         sech2 = 1.0 - s[i] * s[i]  # f'(y) = 1 - tanh(y)^2 = 4e^{-2y}/(1+e^{-2y})^2
         if adapt_gains:
             if literal:
-                kp_new = kp + cp[P_ETA] * e[i] * s[i]                 # eq. (51)
-                kd_new = kd + cp[P_ETA + 1] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
+                kp_new = kp + ts * cp[P_ETA] * e[i] * s[i]            # eq. (51)
+                kd_new = kd + ts * cp[P_ETA + 1] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
             else:
-                # dW/dKp = e * 1 * dtau/dKp = -e^2 ; dW/dKd = -e e'
-                kp_new = kp + cp[P_ETA] * e[i] * e[i]                 # eq. (47), (49)
-                kd_new = kd + cp[P_ETA + 1] * e[i] * ed[i]            # eq. (48), (50)
+                # dW/dKp = e * 1 * dtau/dKp = -e^2 ; dW/dKd = -e e'; rates per second
+                kp_new = kp + ts * cp[P_ETA] * e[i] * e[i]            # eq. (47), (49)
+                kd_new = kd + ts * cp[P_ETA + 1] * e[i] * ed[i]       # eq. (48), (50)
             cs[S_HEAD + S_KP * n + i] = _clip(kp_new, cp[P_BOX], cp[P_BOX + 1])
             cs[S_HEAD + S_KD * n + i] = _clip(kd_new, cp[P_BOX + 2], cp[P_BOX + 3])
         if adapt_slope:
@@ -212,8 +225,8 @@ def nsmctc_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
             else:
                 # dtau/ds = -(A + alpha cos s); ds/dy = f'(y)
                 g = (a_i + alpha_i * math.cos(s[i])) * sech2
-            l1_new = l1 + cp[P_ETA + 2] * e[i] * e[i] * g             # eq. (59)
-            l2_new = l2 + cp[P_ETA + 3] * e[i] * ed[i] * g            # eq. (60)
+            l1_new = l1 + ts * cp[P_ETA + 2] * e[i] * e[i] * g        # eq. (59)
+            l2_new = l2 + ts * cp[P_ETA + 3] * e[i] * ed[i] * g       # eq. (60)
             cs[S_HEAD + S_L1 * n + i] = _clip(l1_new, cp[P_BOX + 4], cp[P_BOX + 5])
             cs[S_HEAD + S_L2 * n + i] = _clip(l2_new, cp[P_BOX + 6], cp[P_BOX + 7])
     cs[S_INIT] = 1.0
@@ -248,9 +261,11 @@ class NSMCTC(Controller):
     k1, k2 : float or one per joint
         Weights of e and e' in the adaptation signal of eq. (42) (paper: 100).
     eta_kp, eta_kd, eta_lam1, eta_lam2 : float
-        Learning rates of eq. (47)-(60) (paper: 0.7).
+        Learning rates of eq. (47)-(60) (paper: 0.7), per second: one sample
+        moves a gain by ``Ts * eta * gradient``.
     eta_w : float
-        Learning rate of the network weights, eq. (42) [1/(N m s)].
+        Learning rate of the network weights, eq. (42) [N m/(rad s)] per unit
+        of ``k1 e + k2 e'``; default the paper's alpha = 0.05 of eq. (42).
     k0 : float or one per joint
         Offset signal K_i0 of eq. (29)-(31) (paper: 0.001).
     kp_box, kd_box, lam1_box, lam2_box : (float, float)
@@ -259,15 +274,21 @@ class NSMCTC(Controller):
         Bound on each network output weight [N m].
     slope_max : float, optional
         Bound on the equivalent slope Lambda_N = Lambda1/Lambda2 (eq. 61) used in
-        the sliding reference [1/s]; default 0.2 / sample_time, the fastest
-        surface a sampled loop follows without oscillating (the paper's
-        2000 1/s needs a sample time below 0.1 ms).
+        the sliding reference [1/s]; default none (the paper's 2000 1/s as
+        given, which a sampled loop follows for Ts <= ~0.1 ms). A real 1 kHz
+        loop needs one (``paper-1khz``: 200 1/s = 0.2 / Ts).
     adapt_gains, adapt_slope, network : bool
         Switch off each adaptive part (ablation).
     variant : str
         ``"coherent"`` (default) or ``"literal"`` (the printed equations).
     w0 : float, or 10 floats per joint
         Initial output weights (joint-major); tuned by Levenberg-Marquardt.
+    hidden_scale : float
+        Factor on the fixed hidden-layer input weights (ours: 1; the paper
+        gives none).
+    state_inputs : bool
+        Feed q and q' to the hidden layer besides eq. (29)'s s and sin s
+        (ours: True).
     """
 
     kp: float | tuple[float, ...] = 12.5
@@ -282,7 +303,7 @@ class NSMCTC(Controller):
     eta_kd: float = 0.7
     eta_lam1: float = 0.7
     eta_lam2: float = 0.7
-    eta_w: float = 5.0
+    eta_w: float = 0.05
     k0: float | tuple[float, ...] = 0.001
     kp_box: tuple[float, float] = (1.0, 400.0)
     kd_box: tuple[float, float] = (1.0, 60.0)
@@ -295,6 +316,8 @@ class NSMCTC(Controller):
     network: bool = True
     variant: str = "coherent"
     w0: float | tuple[float, ...] = 0.0
+    hidden_scale: float = 1.0
+    state_inputs: bool = True
 
     step = nsmctc_step
     JOINT_FIELDS = ("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0")
@@ -307,7 +330,8 @@ class NSMCTC(Controller):
             object.__setattr__(self, name, gains(name, getattr(self, name), positive=True))
         if self.slope_max is not None:
             object.__setattr__(self, "slope_max", check_positive("slope_max", self.slope_max))
-        for name in ("eta_kp", "eta_kd", "eta_lam1", "eta_lam2", "eta_w", "w_max"):
+        for name in ("eta_kp", "eta_kd", "eta_lam1", "eta_lam2", "eta_w", "w_max",
+                     "hidden_scale"):
             object.__setattr__(self, name, check_nonnegative(name, getattr(self, name)))
         for name in ("kp_box", "kd_box", "lam1_box", "lam2_box"):
             lo, hi = check_pair(name, getattr(self, name))
@@ -327,7 +351,7 @@ class NSMCTC(Controller):
         if self.variant not in VARIANTS:
             raise SpacearmError(
                 f"variant: expected one of {', '.join(VARIANTS)}, got {self.variant!r}")
-        w0 = np.asarray(self.w0, dtype=float).ravel()
+        w0 = np.atleast_1d(np.asarray(check_joints("w0", self.w0), dtype=float))
         n = self.n_joints
         if w0.size not in (1, n * N_HIDDEN) or not np.all(np.isfinite(w0)):
             raise SpacearmError(
@@ -342,14 +366,17 @@ class NSMCTC(Controller):
 
     def params_vector(self) -> np.ndarray:
         hidden = _default_hidden()
+        v = hidden[:N_HIDDEN * N_INPUT].reshape(N_HIDDEN, N_INPUT) * self.hidden_scale
+        if not self.state_inputs:  # the hidden layer sees s and sin s only (eq. 29)
+            v[:, 2:] = 0.0
         return PARAMS.pack(
             self.n_joints,
             eta=(self.eta_kp, self.eta_kd, self.eta_lam1, self.eta_lam2, self.eta_w),
             box=(*self.kp_box, *self.kd_box, *self.lam1_box, *self.lam2_box, self.w_max),
             flags=(self.adapt_gains, self.adapt_slope, self.network, self.variant == "literal"),
             ts=self.sample_time,
-            lnmax=self.slope_max if self.slope_max is not None else 0.2 / self.sample_time,
-            v=hidden[:N_HIDDEN * N_INPUT], bias=hidden[N_HIDDEN * N_INPUT:],
+            lnmax=self.slope_max if self.slope_max is not None else 0.0,   # 0: none
+            v=v.ravel(), bias=hidden[N_HIDDEN * N_INPUT:],
             kp=self.kp, kd=self.kd, lam1=self.lam1, lam2=self.lam2, A=self.A,
             alpha=self.alpha, k1=self.k1, k2=self.k2, k0=self.k0)
 
