@@ -190,6 +190,20 @@ def joint_model_terms(model, p, q1, q2, qd1, qd2, work, M, C, G):
 CLOSED_MODEL_WORK = WORK_SIZE + 10   # work, M (4), C (4), G (2)
 
 
+@jit(inline="always")
+def tree_views(topo, p, n, work):
+    """A tree's packed parameters and scratch as the algorithms take them:
+    (body table, gravity, base DOF, nv, nq, workspace W, floats of work used)."""
+    nbod = topo.shape[0]
+    nb = int(p[TREE_NBASE])
+    nv = n + nb
+    nq = nv + 1 if nb == 6 else nv
+    body = p[TREE_HEAD:TREE_HEAD + nbod * sp.BODY_SIZE].reshape((nbod, sp.BODY_SIZE))
+    ws = (nbod + 1) * sp.W_SIZE
+    W = work[0:ws].reshape((nbod + 1, sp.W_SIZE))
+    return body, p[TREE_GRAVITY:TREE_GRAVITY + 3], nb, nv, nq, W, ws
+
+
 def tree_model_work_size(n_bodies: int, nq: int, nv: int) -> int:
     return (n_bodies + 1) * sp.W_SIZE + sp.model_scratch_size(nv) + nq
 
@@ -202,14 +216,8 @@ def model_torque(model, mt, mp, mw, q, qd, a, vr, out):
     forms use ``mw`` for their matrices.  ``q``, ``qd``: the joints only.
     """
     if model == MODEL_TREE:
-        nbod = mt.shape[0]
-        nb = int(mp[TREE_NBASE])
         n = q.shape[0]
-        nv = n + nb
-        nq = nv + 1 if nb == 6 else nv
-        body = mp[TREE_HEAD:TREE_HEAD + nbod * sp.BODY_SIZE].reshape((nbod, sp.BODY_SIZE))
-        ws = (nbod + 1) * sp.W_SIZE
-        W = mw[0:ws].reshape((nbod + 1, sp.W_SIZE))
+        body, gravity, nb, nv, nq, W, ws = tree_views(mt, mp, n, mw)
         ms = sp.model_scratch_size(nv)
         scratch = mw[ws:ws + ms]
         qfull = mw[ws + ms:ws + ms + nq]
@@ -219,8 +227,7 @@ def model_torque(model, mt, mp, mw, q, qd, a, vr, out):
             qfull[6] = 1.0   # identity base attitude: H*, C* do not depend on it
         for k in range(n):
             qfull[nq - n + k] = q[k]
-        sp.model_torque(mt, body, mp[TREE_GRAVITY:TREE_GRAVITY + 3], nb, qfull, qd, a, vr,
-                        W, scratch, out)
+        sp.model_torque(mt, body, gravity, nb, qfull, qd, a, vr, W, scratch, out)
         return
     M = mw[WORK_SIZE:WORK_SIZE + 4].reshape((2, 2))
     C = mw[WORK_SIZE + 4:WORK_SIZE + 8].reshape((2, 2))

@@ -40,10 +40,8 @@ from spacearm.models._generated import fb_accel
 from spacearm.models.compiled import (
     PLANT_FIXED,
     PLANT_TREE,
-    TREE_GRAVITY,
-    TREE_HEAD,
-    TREE_NBASE,
     plant_accel,
+    tree_views,
 )
 from spacearm.simulation.hardware import ACTUATOR, LIMITS, SENSOR
 from spacearm.simulation.status import (
@@ -178,14 +176,7 @@ def _rk4_closed(plant, p, x, t, dt, tau, dist, work, acc, k1, k2, k3, k4, tmp):
 def _rk4_tree(pt, p, x, t, dt, tau, dist, pw):
     """RK4 of a tree plant (manifold RK4 of ``spatial.rk4_step``): the held
     joint torques net of the disturbance at the three stage times."""
-    nbod = pt.shape[0]
-    nb = int(p[TREE_NBASE])
-    n = tau.shape[0]
-    nv = n + nb
-    nq = nv + 1 if nb == 6 else nv
-    body = p[TREE_HEAD:TREE_HEAD + nbod * sp.BODY_SIZE].reshape((nbod, sp.BODY_SIZE))
-    ws = (nbod + 1) * sp.W_SIZE
-    W = pw[0:ws].reshape((nbod + 1, sp.W_SIZE))
+    body, gravity, nb, nv, nq, W, ws = tree_views(pt, p, tau.shape[0], pw)
     rs = sp.rk4_scratch_size(nq, nv)
     scratch = pw[ws:ws + rs]
     tau0 = pw[ws + rs:ws + rs + nv]
@@ -198,8 +189,7 @@ def _rk4_tree(pt, p, x, t, dt, tau, dist, pw):
     _disturbed(tau, dist, t, tau0, nb)
     _disturbed(tau, dist, t + 0.5 * dt, tauh, nb)
     _disturbed(tau, dist, t + dt, tau1, nb)
-    sp.rk4_step(pt, body, p[TREE_GRAVITY:TREE_GRAVITY + 3], x[0:nq], x[nq:nq + nv],
-                tau0, tauh, tau1, dt, W, scratch)
+    sp.rk4_step(pt, body, gravity, x[0:nq], x[nq:nq + nv], tau0, tauh, tau1, dt, W, scratch)
 
 
 @jit(inline="always")
