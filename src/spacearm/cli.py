@@ -1,9 +1,20 @@
 """The ``spacearm`` command line: parses, looks the command up, reports errors.
 
 Each command lives in ``spacearm/commands/NAME.py`` with ``HELP`` (one line),
-``add_arguments(parser)`` and ``run(args) -> int``.  An input error
-(:class:`~spacearm.validation.SpacearmError`, or a bad argument) prints one
-line on stderr and exits with code 2; nothing is left half-written.
+``add_arguments(parser)`` and ``run(args) -> int``.  The contract, for every
+command:
+
+* exit 0: done; 1: a run failed (diverged, left its safe region), its files
+  are still written and the reason goes to stderr; 2: an input error (a bad
+  option, scenario file or key, output path, or work above a limit), one line
+  on stderr naming the option or the file and key, nothing written;
+  130 / 143: interrupted by SIGINT / SIGTERM, nothing written.
+* Outputs go through :mod:`spacearm.output` (all at once or not at all; a
+  directory that did not exist is created only with the results; nothing
+  in ``--out`` but same-name regular files is ever replaced; child processes
+  end with the command).
+* Warnings of numpy and matplotlib are not printed (where one carries meaning,
+  the code that evaluates it turns it into an error naming the key).
 """
 
 from __future__ import annotations
@@ -11,15 +22,19 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from spacearm.validation import SpacearmError
 
 COMMANDS = ("simulate", "reproduce", "tune", "mission")
+USAGE = f"usage: spacearm [--version] [--help] {{{','.join(COMMANDS)}}} ..."
 
 
 def one_line(exc: BaseException | str) -> str:
-    """An error message on one line (whitespace runs, newlines included, as one space)."""
-    return " ".join(str(exc).split())
+    """An error message on one line (whitespace runs, newlines included, as one
+    space; other control characters escaped)."""
+    text = " ".join(str(exc).split())
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
 
 
 def scenario_error(exc: BaseException) -> str:
@@ -31,7 +46,7 @@ def scenario_error(exc: BaseException) -> str:
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit code 2
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.stderr.write(f"{self.prog}: error: {one_line(message)}\n")
         raise SystemExit(2)
 
 
@@ -53,20 +68,52 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# errors that, escaping a command, come from its input (a path, a value, a file)
+_INPUT_ERRORS = (RecursionError, OverflowError, MemoryError, UnicodeError, OSError)
+
+
 def main(argv: list[str] | None = None) -> int:
+    from spacearm.output import Interrupted, end_children, signals
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv:
+        sys.stderr.write(USAGE + " (spacearm --help for the commands)\n")
+        return 2
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
-        parser.print_help()
+        sys.stderr.write(USAGE + " (spacearm --help for the commands)\n")
         return 2
+    prefix = f"spacearm {args.command}"
     try:
-        return int(args._run(args) or 0)
+        with signals(), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                return int(args._run(args) or 0)
+            finally:
+                end_children()
     except SpacearmError as exc:
-        sys.stderr.write(f"spacearm {args.command}: error: {one_line(exc)}\n")
+        sys.stderr.write(f"{prefix}: error: {one_line(exc)}\n")
         return 2
+    except Interrupted as exc:
+        sys.stderr.write(f"{prefix}: interrupted ({exc})\n")
+        return 128 + int(exc.signum)
     except KeyboardInterrupt:
-        sys.stderr.write(f"spacearm {args.command}: interrupted\n")
+        sys.stderr.write(f"{prefix}: interrupted (SIGINT)\n")
         return 130
+    except RecursionError:
+        sys.stderr.write(f"{prefix}: error: input nested too deeply\n")
+        return 2
+    except MemoryError:
+        sys.stderr.write(f"{prefix}: error: out of memory; see the limits in "
+                         f"'spacearm {args.command} --help'\n")
+        return 2
+    except _INPUT_ERRORS as exc:
+        name = getattr(exc, "filename", None)
+        what = getattr(exc, "strerror", None) or exc
+        where = f"{name}: " if name else ""
+        sys.stderr.write(f"{prefix}: error: {one_line(f'{where}{what}')}\n")
+        return 2
 
 
 if __name__ == "__main__":

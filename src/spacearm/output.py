@@ -1,9 +1,22 @@
-"""Writing a command's outputs all at once: nothing half-written, nothing lost.
+"""Writing a command's outputs: all at once or not at all, nothing lost, nothing left.
 
-``with staged_output(out_dir) as stage:`` gives a fresh temporary folder next
-to ``out_dir``; files are written there and moved into ``out_dir`` only when
-the block finishes without error.  Files already in ``out_dir`` that the
-command does not produce are left alone.
+Every command that writes files goes through this module:
+
+* ``with staged_output(out_dir) as stage:`` gives a fresh hidden folder; the
+  command writes there, and the files are moved into ``out_dir`` only when the
+  block finishes without error.  ``out_dir`` itself is created only then (by
+  renaming the stage, when it did not exist).  Files already in ``out_dir``
+  that the command does not produce are left alone; a same-name *regular
+  file* is replaced; anything else at an output's path (a directory, a
+  symbolic link, a device) is an error naming the path, and nothing is moved.
+* :func:`write_file` writes one file (``tune --out FILE``) the same way:
+  through a temporary file beside it, renamed into place.
+* On an error or an interrupt (SIGINT, or SIGTERM once :func:`signals` is
+  active) the stage is removed, a directory the command created is removed,
+  and every child process started with :func:`start_child` is ended.
+* :func:`safe_name` turns a name taken from an input (a scenario's ``name``)
+  into a file name: no separators, no ``..``, no control characters, bounded
+  length.
 """
 
 from __future__ import annotations
@@ -11,50 +24,296 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
+import stat
+import subprocess
 import tempfile
-from collections.abc import Iterator
+import unicodedata
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from spacearm.validation import SpacearmError
 
-
-def check_out_dir(out_dir: str | Path) -> Path:
-    """``--out`` as a directory path, before any work: not empty (``Path("")``
-    would be the current directory), not an existing file."""
-    if not str(out_dir).strip():
-        raise SpacearmError(f"--out: expected a directory path, got {str(out_dir)!r}")
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise SpacearmError(f"--out: {out} exists and is not a directory")
-    return out
+STAGE_PREFIX = ".spacearm-stage-"
+MAX_NAME_BYTES = 100  # a file name stem taken from an input, in UTF-8 bytes
 
 
-def prepare_dir(out_dir: str | Path) -> Path:
-    """Check ``out_dir`` (:func:`check_out_dir`), create it, make sure it is writable."""
-    out = check_out_dir(out_dir)
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM received; ``signum`` says which."""
+
+    def __init__(self, signum: int = signal.SIGINT):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+# -- signals: interrupts become exceptions, deferred while files are moved -----
+
+_SIGNALS = {"defer": 0, "pending": None}
+
+
+def _on_signal(signum, frame):  # noqa: ARG001 - the signal module's signature
+    if _SIGNALS["defer"]:
+        _SIGNALS["pending"] = signum
+        return
+    raise Interrupted(signum)
+
+
+@contextmanager
+def signals() -> Iterator[None]:
+    """SIGINT and SIGTERM raise :class:`Interrupted` in the block (so that every
+    ``finally`` runs); the previous handlers are restored afterwards."""
+    old = {}
+    for s in (signal.SIGINT, signal.SIGTERM):
+        try:
+            old[s] = signal.signal(s, _on_signal)
+        except ValueError:  # not the main thread: leave the handlers alone
+            pass
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+@contextmanager
+def deferred_signals() -> Iterator[None]:
+    """Hold SIGINT/SIGTERM while files are moved or removed; raise
+    :class:`Interrupted` when the block ends if one arrived."""
+    _SIGNALS["defer"] += 1
+    try:
+        yield
+    finally:
+        _SIGNALS["defer"] -= 1
+        if not _SIGNALS["defer"] and _SIGNALS["pending"] is not None:
+            signum, _SIGNALS["pending"] = _SIGNALS["pending"], None
+            raise Interrupted(signum)
+
+
+# -- child processes -----------------------------------------------------------
+
+_CHILDREN: list[subprocess.Popen] = []
+
+
+def start_child(cmd: list[str], **kwargs) -> subprocess.Popen:
+    """Start a helper process that :func:`end_children` (run on every exit of
+    :func:`staged_output` and of the CLI) ends.  It runs in a session of its
+    own, so a terminal's Ctrl-C reaches this process only, which then ends it."""
+    proc = subprocess.Popen(cmd, start_new_session=True, **kwargs)
+    _CHILDREN.append(proc)
+    return proc
+
+
+def end_children(timeout: float = 5.0) -> None:
+    """Terminate (then kill) every child still running, and reap it."""
+    while _CHILDREN:
+        proc = _CHILDREN.pop()
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        for stream in (proc.stdin, proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
+
+
+# -- names and paths -----------------------------------------------------------
+
+def safe_name(text: str, default: str = "scenario") -> str:
+    """``text`` as a file name stem: path separators, control and other
+    unprintable characters and white space become ``_``, leading dots are
+    dropped (no ``..``, no hidden file), at most :data:`MAX_NAME_BYTES` bytes
+    of UTF-8; ``default`` when nothing is left."""
+    text = unicodedata.normalize("NFC", str(text))
+    chars = []
+    for ch in text:
+        cat = unicodedata.category(ch)
+        bad = ch in "/\\:" or cat[0] in "CZ"  # control, format, surrogate, separators
+        chars.append("_" if bad else ch)
+    name = "".join(chars).lstrip(".")
+    while ".." in name:
+        name = name.replace("..", ".")
+    encoded = name.encode("utf-8")[:MAX_NAME_BYTES]
+    name = encoded.decode("utf-8", errors="ignore").strip("_ ")
+    return name or default
+
+
+def _describe(path: Path) -> str:
+    st = path.lstat()
+    if stat.S_ISLNK(st.st_mode):
+        return "a symbolic link"
+    if stat.S_ISDIR(st.st_mode):
+        return "a directory"
+    return "not a regular file"
+
+
+def _check_target(path: Path, option: str) -> None:
+    """An output path may be absent or a regular file (replaced); anything
+    else is refused, naming it."""
+    try:
+        st = path.lstat()
+    except FileNotFoundError:
+        return
     except OSError as exc:
-        raise SpacearmError(f"--out: cannot create {out} ({exc.strerror})") from None
-    if not os.access(out, os.W_OK):
-        raise SpacearmError(f"--out: {out} is not writable")
+        raise SpacearmError(f"{option}: cannot use {path} ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise SpacearmError(f"{option}: {path} is {_describe(path)}; an output of this "
+                            "command has that name (only regular files are replaced)")
+
+
+def _existing_ancestor(path: Path) -> Path:
+    p = path.absolute()
+    while not p.exists():
+        p = p.parent
+    return p
+
+
+def check_out_dir(out_dir: str | Path, files: Iterable[str] = (),
+                  option: str = "--out") -> Path:
+    """``--out`` as a directory path, checked before any work: not empty, not an
+    existing file, no path component that is a file, a writable place to
+    create it, and none of ``files`` (the outputs known in advance) at a path
+    that holds something other than a regular file."""
+    text = str(out_dir)
+    if not text.strip():
+        raise SpacearmError(f"{option}: expected a directory path, got {text!r}")
+    if "\x00" in text:
+        raise SpacearmError(f"{option}: a path cannot contain a NUL character")
+    out = Path(out_dir)
+    try:
+        if out.exists() and not out.is_dir():
+            raise SpacearmError(f"{option}: {out} exists and is not a directory")
+        anchor = _existing_ancestor(out)
+        if not anchor.is_dir():
+            raise SpacearmError(f"{option}: {anchor} is not a directory")
+        if not os.access(anchor, os.W_OK | os.X_OK):
+            raise SpacearmError(f"{option}: {anchor} is not writable")
+        for name in (out.absolute().relative_to(anchor).parts if anchor != out.absolute()
+                     else ()):
+            if len(name.encode("utf-8", "surrogateescape")) > 255:
+                raise SpacearmError(f"{option}: a path component is longer than 255 bytes")
+    except OSError as exc:
+        raise SpacearmError(f"{option}: cannot use {text!r} ({exc.strerror})") from None
+    if out.is_dir():
+        for name in files:
+            _check_target(out / name, option)
     return out
 
 
 @contextmanager
-def staged_output(out_dir: str | Path) -> Iterator[Path]:
-    out = prepare_dir(out_dir)
-    stage = Path(tempfile.mkdtemp(prefix=".spacearm-", dir=out))
+def staged_output(out_dir: str | Path, files: Iterable[str] = (),
+                  option: str = "--out") -> Iterator[Path]:
+    """A stage folder whose contents appear in ``out_dir`` when the block ends
+    without error; see the module's docstring for the rules."""
+    out = check_out_dir(out_dir, files, option)
+    existed = out.is_dir()
+    anchor = out if existed else _existing_ancestor(out)
+    try:
+        stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=anchor))
+    except OSError as exc:
+        raise SpacearmError(f"{option}: cannot write in {anchor} ({exc.strerror})") from None
     try:
         yield stage
-        for item in stage.iterdir():
-            target = out / item.name
-            if target.is_dir() and not target.is_symlink():
-                shutil.rmtree(target)
-            os.replace(item, target)
+        with deferred_signals():
+            if existed:
+                _move_into(stage, out, option)
+            else:
+                _rename_into_place(stage, out, anchor, option)
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
+        with deferred_signals():
+            end_children()
+            shutil.rmtree(stage, ignore_errors=True)
+
+
+def _move_into(stage: Path, out: Path, option: str) -> None:
+    items = sorted(stage.iterdir())
+    for item in items:  # check everything before moving anything
+        _check_target(out / item.name, option)
+        if item.is_dir():
+            raise AssertionError(f"a command staged a directory ({item.name})")
+    for item in items:
+        try:
+            os.replace(item, out / item.name)
+        except OSError as exc:
+            raise SpacearmError(f"{option}: cannot write {out / item.name} "
+                                f"({exc.strerror})") from None
+
+
+def _rename_into_place(stage: Path, out: Path, anchor: Path, option: str) -> None:
+    """Create the missing parents of ``out`` and rename the stage to it; on a
+    failure remove the parents created."""
+    created = []
+    parent = out.absolute().parent
+    missing = []
+    while parent != anchor and not parent.exists():
+        missing.append(parent)
+        parent = parent.parent
+    try:
+        for p in reversed(missing):
+            p.mkdir()
+            created.append(p)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(stage, 0o777 & ~umask)
+        os.rename(stage, out)
+    except OSError as exc:
+        for p in reversed(created):
+            try:
+                p.rmdir()
+            except OSError:
+                pass
+        raise SpacearmError(f"{option}: cannot create {out} ({exc.strerror})") from None
+
+
+def check_out_file(out: Path, option: str = "--out", suffix: str | None = None) -> Path:
+    """An output file path, checked before a long run: the suffix, an existing
+    writable directory, nothing but a regular file at the path."""
+    text = str(out)
+    if not text.strip() or "\x00" in text:
+        raise SpacearmError(f"{option}: expected a file name, got {text!r}")
+    if suffix and out.suffix != suffix:
+        raise SpacearmError(f"{option}: expected a {suffix} file name, got {text!r}")
+    if len(out.name.encode("utf-8", "surrogateescape")) > 255:
+        raise SpacearmError(f"{option}: the file name is longer than 255 bytes")
+    try:
+        if out.is_dir():
+            raise SpacearmError(f"{option}: {out} is a directory; expected a file name")
+        parent = out.parent
+        if not parent.exists():
+            raise SpacearmError(f"{option}: directory {parent} does not exist")
+        if not parent.is_dir():
+            raise SpacearmError(f"{option}: {parent} is not a directory")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise SpacearmError(f"{option}: directory {parent} is not writable")
+    except OSError as exc:
+        raise SpacearmError(f"{option}: cannot use {text!r} ({exc.strerror})") from None
+    _check_target(out, option)
+    return out
+
+
+def write_file(out: Path, text: str, option: str = "--out") -> None:
+    """Write ``text`` to ``out`` through a temporary file beside it, renamed
+    into place (``out`` is either the new file or untouched)."""
+    check_out_file(out, option)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{out.name[:40]}.", suffix=".tmp", dir=out.parent)
+    except OSError as exc:
+        raise SpacearmError(f"{option}: cannot write in {out.parent} ({exc.strerror})") from None
+    try:
+        with deferred_signals():
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(text)
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
+            os.replace(tmp, out)
+    except OSError as exc:
+        raise SpacearmError(f"{option}: cannot write {out} ({exc.strerror})") from None
+    finally:
+        Path(tmp).unlink(missing_ok=True)
 
 
 def jsonable(data):
@@ -81,10 +340,10 @@ def write_json(path: Path, data) -> None:
     path.write_text(json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
 
 
-
 def add_out_argument(parser, default: str) -> None:
     """The ``--out DIR`` option every command that writes a folder takes."""
     parser.add_argument(
         "--out", default=default, metavar="DIR",
-        help="output directory, created if needed; existing files of the same names are "
-             "replaced, others are left alone; default: ./%(default)s")
+        help="output directory, created (with its parents) only when the results are "
+             "complete; existing regular files of the same names are replaced, anything "
+             "else in it is left alone; default: ./%(default)s")

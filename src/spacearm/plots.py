@@ -43,6 +43,7 @@ PALETTE = ("#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22")
 REFERENCE = {"color": "black", "linestyle": "--", "linewidth": 1.2, "label": "reference"}
 LINEWIDTH = 1.4
 PANEL_SIZE = (7.0, 2.6)  # width, height [in] of one panel
+PLOT_MAX = 1e100  # |values| drawn at most; larger ones (a run diverging to 1e308) are cut
 
 # units of the logged internals (``controllers.base.LOG_NAMES``), by stem
 INTERNAL_UNITS = {
@@ -52,6 +53,16 @@ INTERNAL_UNITS = {
 
 
 # -- helpers --------------------------------------------------------------------------
+
+def finite(values, limit: float | None = None) -> np.ndarray:
+    """``values`` as floats with the points beyond ``limit`` (default
+    :data:`PLOT_MAX`) or not finite as NaN, which matplotlib leaves out: a run
+    that diverged to 1e308 still plots up to its failure."""
+    v = np.asarray(values, dtype=float)
+    lim = PLOT_MAX if limit is None else limit
+    with np.errstate(invalid="ignore"):
+        return np.where(np.abs(v) <= lim, v, np.nan)
+
 
 def _as_list(results, labels):
     if not isinstance(results, (list, tuple)):
@@ -153,9 +164,9 @@ def _per_joint(results, labels, get, ref, *, joint, ax, ylabel, title, tlim, col
     for a, j in zip(axes, joints, strict=True):
         if ref is not None and results:
             r0 = results[0]
-            a.plot(r0.t, scale * ref(r0)[:, j - 1], **REFERENCE, zorder=3)
+            a.plot(r0.t, finite(scale * ref(r0)[:, j - 1]), **REFERENCE, zorder=3)
         for r, lab, c in zip(results, labels, cols, strict=True):
-            a.plot(r.t, scale * get(r)[:, j - 1], color=c, lw=LINEWIDTH, label=lab)
+            a.plot(r.t, finite(scale * get(r)[:, j - 1]), color=c, lw=LINEWIDTH, label=lab)
             if mark_failure and not getattr(r, "success", True) and r.t.size:
                 a.axvline(r.t[-1], color=c, lw=0.8, ls=":")
         a.set_title(f"{title}, joint {j}")
@@ -251,7 +262,7 @@ def plot_internals(results, names: Sequence[str], labels=None, *, ax=None, tlim=
     for a, n in zip(axes, names, strict=True):
         stem, j = _split_internal(n)
         for r, lab, c in zip(results, labels, cols, strict=True):
-            a.plot(r.t, r.internals[n], color=c, lw=LINEWIDTH, label=lab)
+            a.plot(r.t, finite(r.internals[n]), color=c, lw=LINEWIDTH, label=lab)
         a.set_title(f"{stem}, joint {j}" if j else stem)
         unit = INTERNAL_UNITS.get(stem)
         a.set_ylabel(f"{stem} [{unit}]" if unit else stem)
@@ -272,8 +283,8 @@ def plot_lyapunov(results, labels=None, *, ax=None, tlim=None, colors=None,
     cols = colors_for(labels, colors)
     for r, lab, c in zip(results, labels, cols, strict=True):
         V, Vd = lyapunov(r)
-        axes[0].plot(r.t, V, color=c, lw=LINEWIDTH, label=lab)
-        axes[1].plot(r.t, Vd, color=c, lw=LINEWIDTH, label=lab)
+        axes[0].plot(r.t, finite(V), color=c, lw=LINEWIDTH, label=lab)
+        axes[1].plot(r.t, finite(Vd), color=c, lw=LINEWIDTH, label=lab)
     axes[1].axhline(0.0, **{**REFERENCE, "label": None, "linewidth": 0.8})
     axes[0].set_title("Lyapunov function V = ½ sᵀ M s")
     axes[1].set_title("Its rate V'")
@@ -285,17 +296,43 @@ def plot_lyapunov(results, labels=None, *, ax=None, tlim=None, colors=None,
 
 # -- output ---------------------------------------------------------------------------
 
+def clip_lines(fig: Figure, limit: float = PLOT_MAX) -> int:
+    """Blank (NaN) the points of every line of ``fig`` beyond ``limit`` or not
+    finite, and rescale the axes: matplotlib cannot place ticks on a range of
+    1e308.  Returns the number of points blanked."""
+    blanked = 0
+    for a in fig.axes:
+        changed = False
+        for line in a.get_lines():
+            x = np.asarray(line.get_xdata(), dtype=float)
+            y = np.asarray(line.get_ydata(), dtype=float)
+            if x.size == 0 or x.shape != y.shape:
+                continue
+            bad = ~(np.abs(y) <= limit) | ~(np.abs(x) <= limit)
+            if bad.any():
+                blanked += int(bad.sum())
+                line.set_data(np.where(bad, np.nan, x), np.where(bad, np.nan, y))
+                changed = True
+        if changed:
+            a.relim()
+            a.autoscale_view()
+    return blanked
+
+
 def save(fig: Figure, path: str | Path, *, dpi: int = 110) -> Path:
-    """Write ``fig`` (format from the suffix, PNG by default) and close it."""
+    """Write ``fig`` (format from the suffix, PNG by default) and close it.
+
+    Points beyond :data:`PLOT_MAX` or not finite are not drawn (:func:`clip_lines`)."""
     path = Path(path)
     if not path.suffix:
         path = path.with_suffix(".png")
+    clip_lines(fig)
     fig.savefig(path, dpi=dpi, bbox_inches="tight")
     if "matplotlib.pyplot" in sys.modules:  # a pyplot figure: drop it from the registry
         sys.modules["matplotlib.pyplot"].close(fig)
     return path
 
 
-__all__ = ["COLORS", "PALETTE", "colors_for", "plot_error", "plot_error_rate",
-           "plot_internals", "plot_lyapunov", "plot_torque", "plot_tracking", "plot_velocity",
+__all__ = ["COLORS", "PALETTE", "clip_lines", "colors_for", "finite", "plot_error",
+           "plot_error_rate", "plot_internals", "plot_lyapunov", "plot_torque", "plot_tracking", "plot_velocity",
            "save"]

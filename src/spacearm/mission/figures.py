@@ -58,7 +58,8 @@ def _per_joint(axes, mission: Mission, signal, scale: float = 1.0) -> list[str]:
         values = signal(mission.runs[name].series())
         t = mission.runs[name].series()["t"]
         for j, a in enumerate(axes):
-            a.plot(t, values[:, j] * scale, color=color, lw=plots.LINEWIDTH, label=_label(name))
+            a.plot(t, plots.finite(values[:, j] * scale), color=color, lw=plots.LINEWIDTH,
+                   label=_label(name))
     return names
 
 
@@ -68,7 +69,7 @@ def plot_joints(mission: Mission) -> Figure:
     names = _per_joint(axes, mission, lambda s: s["q"], DEG)
     s = mission.runs[names[0]].series()
     for j, a in enumerate(axes):
-        a.plot(s["t"], s["q_ref"][:, j] * DEG, **plots.REFERENCE)
+        a.plot(s["t"], plots.finite(s["q_ref"][:, j] * DEG), **plots.REFERENCE)
         a.set_title(f"joint {j + 1}", fontsize="medium")
     return _finish(fig, axes, mission.scenario.t_capture, ["q [deg]", "q [deg]"])
 
@@ -81,7 +82,8 @@ def plot_errors(mission: Mission) -> Figure:
         s = mission.runs[name].series()
         e = s["q"] - s["q_ref"]
         for j, a in enumerate(axes):
-            a.plot(s["t"], e[:, j] * DEG, color=color, lw=plots.LINEWIDTH, label=_label(name))
+            a.plot(s["t"], plots.finite(e[:, j] * DEG), color=color, lw=plots.LINEWIDTH,
+                   label=_label(name))
             a.set_title(f"joint {j + 1}", fontsize="medium")
     return _finish(fig, axes, mission.scenario.t_capture, ["e [deg]", "e [deg]"])
 
@@ -106,9 +108,11 @@ def plot_capture(mission: Mission) -> Figure:
     stride = max(1, n // 600)
     for name, color in zip(names, _colors(names)):
         t, pos, vel, g, vg = _ee_track(mission, mission.runs[name], stride)
-        axes[0].semilogy(t, np.maximum(np.linalg.norm(pos - g, axis=1), 1e-9), color=color,
+        dist = np.maximum(np.linalg.norm(pos - g, axis=1), 1e-9)
+        speed = np.maximum(np.linalg.norm(vel - vg, axis=1), 1e-9)
+        axes[0].semilogy(t, plots.finite(dist), color=color,
                          lw=plots.LINEWIDTH, label=_label(name))
-        axes[1].semilogy(t, np.maximum(np.linalg.norm(vel - vg, axis=1), 1e-9), color=color,
+        axes[1].semilogy(t, plots.finite(speed), color=color,
                          lw=plots.LINEWIDTH, label=_label(name))
     sc = mission.scenario
     axes[0].axhline(sc.tol_pos, color="0.3", ls="--", lw=1, label="gripper tolerance")
@@ -127,7 +131,8 @@ def plot_torques(mission: Mission) -> Figure:
         if math.isfinite(lim):
             a.axhline(lim, color="0.3", ls="--", lw=1, label="limit" if j == 0 else None)
             a.axhline(-lim, color="0.3", ls="--", lw=1)
-            peak = max(np.abs(mission.runs[n].series()["tau"][:, j]).max() for n in names)
+            peak = max(np.nanmax(np.abs(plots.finite(mission.runs[n].series()["tau"][:, j])),
+                                  initial=0.0) for n in names)
             a.set_ylim(-1.15 * max(min(lim, 3 * peak), peak), 1.15 * max(min(lim, 3 * peak),
                                                                         peak))
         a.set_title(f"joint {j + 1}", fontsize="medium")
@@ -142,14 +147,14 @@ def plot_base(mission: Mission) -> Figure:
     for name, color in zip(names, _colors(names)):
         run = mission.runs[name]
         s = run.series()
-        axes[0].plot(s["t"], (s["x"][:, 2] - s["x"][0, 2]) * DEG, color=color,
+        axes[0].plot(s["t"], plots.finite((s["x"][:, 2] - s["x"][0, 2]) * DEG), color=color,
                      lw=plots.LINEWIDTH, label=_label(name))
         r1 = run.approach
-        axes[1].plot(r1.t, (spin - r1.x[:, 7]) * DEG, color=color, lw=plots.LINEWIDTH,
+        axes[1].plot(r1.t, plots.finite((spin - r1.x[:, 7]) * DEG), color=color, lw=plots.LINEWIDTH,
                      label=_label(name))
         if run.stow is not None:
             r2 = run.stow
-            axes[1].plot(r2.t, (r2.qd[:, 0] + r2.qd[:, 1]) * DEG, color=color,
+            axes[1].plot(r2.t, plots.finite((r2.qd[:, 0] + r2.qd[:, 1]) * DEG), color=color,
                          lw=plots.LINEWIDTH)
     return _finish(fig, axes, mission.scenario.t_capture,
                    ["base attitude [deg]", "debris rate rel. base [deg/s]"])

@@ -28,6 +28,7 @@ from spacearm.scenarios import _controller_fields, load_document, make_controlle
 from spacearm.scenarios.schema import (
     Field,
     ScenarioError,
+    check_timing,
     dump_toml,
     require_scenario_table,
     validate,
@@ -238,10 +239,7 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
     if "centre" not in deb:
         raise ScenarioError(f"{source}: [debris] centre: missing (the debris' centre of mass "
                             "at the capture time, [x, y] in m)")
-    n = round(sc["sample_time"] / sc["dt"])
-    if n < 1 or abs(n * sc["dt"] - sc["sample_time"]) > 1e-9 * sc["sample_time"]:
-        raise ScenarioError(f"{source}: [scenario] sample_time: expected a whole multiple "
-                            f"of dt = {sc['dt']:g}, got {sc['sample_time']:g}")
+    check_timing(source, sc["dt"], sc["sample_time"])
     for key, sect in (("t_capture", "approach"), ("duration", "stow")):
         v = doc[sect][key]
         k = round(v / sc["sample_time"])

@@ -25,9 +25,11 @@ from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
 from spacearm.scenarios.schema import (
     Field,
     ScenarioError,
+    check_timing,
     dump_toml,
     read_toml,
     require_scenario_table,
+    show,
     validate,
 )
 from spacearm.scenarios.sections import (
@@ -197,10 +199,14 @@ def _resolve(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if str(name_or_path) in SCENARIOS:
         return SCENARIOS[str(name_or_path)]
-    if p.suffix == ".toml" or p.exists():
-        return p
+    try:
+        if p.suffix == ".toml" or p.exists():
+            return p
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte
+        why = getattr(exc, "strerror", None) or exc
+        raise ScenarioError(f"scenario: {show(str(name_or_path))}: cannot use ({why})") from None
     raise ScenarioError(
-        f"scenario: {name_or_path!r} is neither a packaged scenario "
+        f"scenario: {show(str(name_or_path))} is neither a packaged scenario "
         f"({', '.join(SCENARIOS)}) nor a .toml file")
 
 
@@ -256,9 +262,7 @@ def build_scenario(raw: dict, source: str) -> Scenario:
             raise ScenarioError(
                 f"{source}: [scenario] initial_q_deg[{j}]: expected inside the safe region of "
                 f"joint {j + 1} ([limits] {lo:g} to {hi:g} deg), got {q0[j]:g}")
-    if abs(round(sc["sample_time"] / sc["dt"]) * sc["dt"] - sc["sample_time"]) > 1e-12:
-        raise ScenarioError(f"{source}: [scenario] sample_time: expected a whole multiple "
-                            f"of dt = {sc['dt']:g}, got {sc['sample_time']:g}")
+    check_timing(source, sc["dt"], sc["sample_time"], {"[scenario] t_final": sc["t_final"]})
     scenario = Scenario(
         name=sc["name"], source=source, doc=doc, plant=plant_model, model=model,
         t_final=sc["t_final"], dt=sc["dt"], sample_time=sc["sample_time"],
@@ -275,7 +279,26 @@ def build_scenario(raw: dict, source: str) -> Scenario:
             raise
         except SpacearmError as exc:
             raise ScenarioError(f"{source}: [trajectory.{name}] {exc}") from None
+        check_reference(scenario.reference(name), sc["t_final"], source,
+                        f"[trajectory.{name}] {', '.join(TRACKING_SCHEMA['trajectory'][name])}")
     return scenario
+
+
+def check_reference(reference: Trajectory, t_final: float, source: str, keys: str,
+                    n: int = 2001) -> None:
+    """A reference that overflows (an amplitude or a rate too large for a float,
+    a period or a segment too short) fails at load, naming the trajectory's keys,
+    instead of as a numpy warning and a diverged run."""
+    t = np.linspace(0.0, t_final, n)
+    with np.errstate(all="raise"):
+        try:
+            values = reference.evaluate(t)
+            finite = all(np.all(np.isfinite(v)) for v in values)
+        except (FloatingPointError, OverflowError, ValueError):
+            finite = False
+    if not finite:
+        raise ScenarioError(f"{source}: {keys}: the reference (angles, rates or "
+                            f"accelerations) overflows over [0, {t_final:g}] s")
 
 
 def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc", *,
@@ -301,5 +324,6 @@ def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc"
 
 
 __all__ = ["SCENARIOS", "TRACKING_SCHEMA", "Field", "Scenario", "ScenarioError",
-           "build_scenario", "load_document", "load_scenario", "make_controller", "run",
+           "build_scenario", "check_reference", "load_document", "load_scenario",
+           "make_controller", "run",
            "validate"]

@@ -9,12 +9,17 @@ section or key, a wrong type, a non-finite or out-of-range value with a
 from __future__ import annotations
 
 import math
+import reprlib
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import tomli_w
+
 from spacearm.validation import SpacearmError
+
+MAX_FILE_BYTES = 16 * 1024 ** 2  # a scenario file larger than this is refused
 
 
 class ScenarioError(SpacearmError):
@@ -41,16 +46,37 @@ class Field:
     doc: str = ""
 
 
+class _Short(reprlib.Repr):
+    """Bounded ``repr`` for error messages: a value from a file may be a huge
+    string, a deeply nested table or an integer of thousands of digits."""
+
+    def __init__(self):
+        super().__init__()
+        self.maxlevel, self.maxstring, self.maxother = 2, 60, 60
+        self.maxlist = self.maxdict = self.maxtuple = 4
+
+    def repr_int(self, x, level):  # noqa: ARG002
+        if x.bit_length() > 200:
+            return f"an integer of {int(x.bit_length() * math.log10(2)) + 1} digits"
+        return repr(x)
+
+
+show = _Short().repr
+
+
 def _num(value: Any, f: Field, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where}: expected a number, got {value!r}")
-    v = float(value)
-    if math.isnan(v) or (math.isinf(v) and not f.allow_inf):
-        raise ScenarioError(f"{where}: expected a finite number, got {value!r}")
+        raise ScenarioError(f"{where}: expected a number, got {show(value)}")
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.copysign(math.inf, value)
+    if math.isnan(v) or (math.isinf(v) and not (f.allow_inf and isinstance(value, float))):
+        raise ScenarioError(f"{where}: expected a finite number, got {show(value)}")
     if v < f.lo or v > f.hi or (f.lo_open and v <= f.lo):
         lo = f"> {f.lo:g}" if f.lo_open else f">= {f.lo:g}"
         rng = f"{lo} and <= {f.hi:g}" if math.isfinite(f.hi) else lo
-        raise ScenarioError(f"{where}: expected a number {rng}, got {value!r}")
+        raise ScenarioError(f"{where}: expected a number {rng}, got {show(value)}")
     return v
 
 
@@ -59,34 +85,36 @@ def _value(value: Any, f: Field, where: str) -> Any:
         return _num(value, f, where)
     if f.kind == "int":
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{where}: expected a whole number, got {value!r}")
+            raise ScenarioError(f"{where}: expected a whole number, got {show(value)}")
         _num(value, f, where)
         return int(value)
     if f.kind == "bool":
         if not isinstance(value, bool):
-            raise ScenarioError(f"{where}: expected true or false, got {value!r}")
+            raise ScenarioError(f"{where}: expected true or false, got {show(value)}")
         return value
     if f.kind == "str":
         if not isinstance(value, str):
-            raise ScenarioError(f"{where}: expected a string, got {value!r}")
+            raise ScenarioError(f"{where}: expected a string, got {show(value)}")
         if f.choices and value not in f.choices:
             raise ScenarioError(
-                f"{where}: expected one of {', '.join(f.choices)}, got {value!r}")
+                f"{where}: expected one of {', '.join(f.choices)}, got {show(value)}")
         return value
     if f.kind == "pair":
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             value = [value, value]
         if not isinstance(value, list) or len(value) != 2:
-            raise ScenarioError(f"{where}: expected two numbers (one per joint), got {value!r}")
+            raise ScenarioError(
+                f"{where}: expected two numbers (one per joint), got {show(value)}")
         return tuple(_num(v, f, f"{where}[{i}]") for i, v in enumerate(value))
     if f.kind == "floats":
         if not isinstance(value, list) or (f.size is not None and len(value) != f.size):
             n = f"{f.size} numbers" if f.size is not None else "a list of numbers"
-            raise ScenarioError(f"{where}: expected {n}, got {value!r}")
+            raise ScenarioError(f"{where}: expected {n}, got {show(value)}")
         return tuple(_num(v, f, f"{where}[{i}]") for i, v in enumerate(value))
     if f.kind == "pairs":
         if not isinstance(value, list) or not value:
-            raise ScenarioError(f"{where}: expected a list of [q1, q2] pairs, got {value!r}")
+            raise ScenarioError(
+                f"{where}: expected a list of [q1, q2] pairs, got {show(value)}")
         pf = Field("pair", lo=f.lo, hi=f.hi)
         return tuple(_value(v, pf, f"{where}[{i}]") for i, v in enumerate(value))
     raise AssertionError(f"unknown field kind {f.kind}")
@@ -102,7 +130,7 @@ def validate(doc: dict, schema: dict[str, dict[str, Field]], source: str) -> dic
     for section, body in doc.items():
         if section not in schema:
             raise ScenarioError(
-                f"{source}: unknown section [{section}]; expected one of "
+                f"{source}: unknown section [{show(section)[1:-1]}]; expected one of "
                 f"{', '.join('[' + s + ']' for s in schema)}")
         fields = schema[section]
         if not isinstance(body, dict):
@@ -120,7 +148,7 @@ def _validate_section(body: dict, fields: dict, where: str) -> dict:
     for key, value in body.items():
         if key not in fields:
             raise ScenarioError(
-                f"{where} unknown key {key!r}; expected one of {', '.join(fields)}")
+                f"{where} unknown key {show(key)}; expected one of {', '.join(fields)}")
         f = fields[key]
         if isinstance(f, dict):  # nested table (e.g. controllers.ctc)
             if not isinstance(value, dict):
@@ -151,45 +179,71 @@ def read_toml(path: Path) -> dict:
     that cannot be read become a one-line ScenarioError."""
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            data = fh.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such scenario file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a directory, not a scenario file") from None
+    except (OSError, ValueError) as exc:  # too long a name, NUL in it, permissions...
+        why = getattr(exc, "strerror", None) or exc
+        raise ScenarioError(f"{path}: cannot read ({why})") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{path}: larger than {MAX_FILE_BYTES // 1024 ** 2} MiB; "
+                            "not a scenario file")
+    try:
+        return tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError:
         raise ScenarioError(f"{path}: not a UTF-8 TOML file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read ({exc.strerror})") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: not valid TOML (arrays or tables nested too "
+                            "deeply)") from None
+    except MemoryError:
+        raise ScenarioError(f"{path}: too large to parse") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        if isinstance(v, float) and math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+def comment(text: str) -> str:
+    """``text`` as TOML comment lines: a comment cannot hold control characters."""
+    lines = []
+    for ln in str(text).splitlines() or [""]:
+        ln = "".join(ch if ch == "\t" or ch.isprintable() else " " for ch in ln)
+        lines.append(f"# {ln}".rstrip())
+    return "\n".join(lines)
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+        return [_plain(x) for x in v]
+    if hasattr(v, "item") and not isinstance(v, (str, bytes)):  # numpy scalars
+        return v.item()
+    return v
 
 
 def dump_toml(doc: dict, header: str = "") -> str:
-    """Write a scenario document (sections of scalars, lists, sub-tables)."""
-    lines = [f"# {ln}" for ln in header.splitlines()] + ([""] if header else [])
+    """A scenario document as TOML (``tomli_w``: strings escaped, so that what
+    is written loads back to the same values), with ``header`` as comments."""
+    body = tomli_w.dumps(_plain(doc))
+    return (comment(header) + "\n\n" + body) if header else body
 
-    def emit(name: str, body: dict) -> None:
-        scalars = {k: v for k, v in body.items() if not isinstance(v, dict)}
-        tables = {k: v for k, v in body.items() if isinstance(v, dict)}
-        if scalars or not tables:
-            lines.append(f"[{name}]")
-            lines.extend(f"{k} = {_toml_value(v)}" for k, v in scalars.items())
-            lines.append("")
-        for k, v in tables.items():
-            emit(f"{name}.{k}", v)
 
-    for section, body in doc.items():
-        emit(section, body)
-    return "\n".join(lines)
+def check_timing(source: str, dt: float, sample_time: float,
+                 durations: dict[str, float] | None = None,
+                 where: str = "[scenario]") -> int:
+    """The consistency of a scenario's times, checked at load for every kind
+    and command: ``sample_time`` a whole multiple (>= 1) of ``dt``, and every
+    duration in ``durations`` (key -> seconds, e.g. ``{"[scenario] t_final":
+    20.0}``) at least one control period.  Returns the RK4 steps per period."""
+    n = round(sample_time / dt)
+    if n < 1 or abs(n * dt - sample_time) > 1e-9 * sample_time:
+        raise ScenarioError(f"{source}: {where} sample_time: expected a whole multiple "
+                            f"of dt = {dt:g} (and at least dt), got {sample_time:g}")
+    for key, v in (durations or {}).items():
+        if v + 1e-12 < sample_time:
+            raise ScenarioError(f"{source}: {key}: expected at least one control period "
+                                f"({where} sample_time = {sample_time:g} s), got {v:g}")
+    return n

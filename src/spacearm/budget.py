@@ -1,0 +1,138 @@
+"""Bounded work: what a command will cost, estimated before it runs.
+
+From a validated scenario and the command's options, :func:`run_cost` gives
+the RK4 steps, the control samples, the logged samples and the memory of one
+closed-loop run; :func:`gif_cost` the memory of an animation.  A command adds
+up its runs and calls :func:`check`, which refuses (``SpacearmError``, exit 2)
+above the limits, naming the keys that set the cost and the remedy.  The
+limits are raised only by the options ``--max-steps`` and ``--max-memory``
+(:func:`add_arguments`).
+
+The memory per sample was measured (``spacearm simulate --t-final 3000``:
+3e6 logged samples, 1.2 GB above the start-up footprint, CSV and figures
+included): about 400 bytes per logged sample; every control sample also holds
+its reference row (seven floats, and the temporaries of evaluating it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+from dataclasses import dataclass
+
+from spacearm.validation import SpacearmError
+
+DEFAULT_MAX_STEPS = 100_000_000      # RK4 steps per command (about 30-60 s here)
+DEFAULT_MAX_MEMORY = 2 * 1024 ** 3   # bytes of logs, figures and frames per command
+CEILING_STEPS = 10 ** 12             # what --max-steps accepts at most
+CEILING_MEMORY = 1024 ** 4           # what --max-memory accepts at most (1 TiB)
+
+BYTES_PER_LOGGED = 512               # logs, result arrays, metrics, CSV, plotted lines
+BYTES_PER_SAMPLE = 128               # reference row and its evaluation
+BYTES_PER_PIXEL = 4 * 3              # RGBA frame buffer and its palette conversion
+
+
+@dataclass(frozen=True)
+class Cost:
+    """What one or more runs cost; ``keys`` name what sets it."""
+
+    steps: float = 0.0
+    samples: float = 0.0
+    logged: float = 0.0
+    memory: float = 0.0
+    keys: str = ""
+
+    def __add__(self, other: Cost) -> Cost:
+        keys = self.keys if other.keys in self.keys else f"{self.keys}, {other.keys}".strip(", ")
+        return Cost(self.steps + other.steps, self.samples + other.samples,
+                    self.logged + other.logged, self.memory + other.memory, keys)
+
+    def times(self, n: int, kept: int | None = None) -> Cost:
+        """``n`` such runs in a row, of which ``kept`` (default all) stay in memory."""
+        kept = n if kept is None else kept
+        return Cost(self.steps * n, self.samples * n, self.logged * kept, self.memory * kept,
+                    self.keys)
+
+
+def run_cost(t_final: float, dt: float, sample_time: float, log_every: int = 1,
+             keys: str = "[scenario] t_final, dt, sample_time, log_every") -> Cost:
+    """One closed-loop run of ``t_final`` seconds."""
+    samples = math.floor(t_final / sample_time + 1e-9) + 1
+    steps = samples * max(round(sample_time / dt), 1)
+    logged = samples // max(log_every, 1) + 1
+    return Cost(steps=float(steps), samples=float(samples), logged=float(logged),
+                memory=float(samples * BYTES_PER_SAMPLE + logged * BYTES_PER_LOGGED),
+                keys=keys)
+
+
+def gif_cost(frames: int, width_px: float, height_px: float,
+             keys: str = "[animation] frames, px_per_m") -> Cost:
+    """An animation of ``frames`` frames of ``width_px`` x ``height_px``."""
+    return Cost(memory=float(frames) * width_px * height_px * BYTES_PER_PIXEL, keys=keys)
+
+
+def _size(text: str) -> int:
+    """argparse type: a memory size, ``512M``, ``4G``, ``1.5GiB`` or bytes."""
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([kKmMgGtT]?)(?:i?[bB])?\s*",
+                     text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"expected a size such as 512M or 4G, got {text!r}")
+    v = float(m.group(1)) * 1024 ** " KMGT".index((m.group(2) or " ").upper())
+    if not 1 <= v <= CEILING_MEMORY:
+        raise argparse.ArgumentTypeError(
+            f"expected a size from 1 byte to {fmt_bytes(CEILING_MEMORY)}, got {text!r}")
+    return int(v)
+
+
+def _steps(text: str) -> int:
+    """argparse type: a whole number of steps, ``2e8`` accepted."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of steps, got {text!r}") from None
+    if not math.isfinite(v) or v < 1 or v != int(v) or v > CEILING_STEPS:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number from 1 to {CEILING_STEPS:.0e}, got {text!r}")
+    return int(v)
+
+
+def add_arguments(parser) -> None:
+    """``--max-steps`` and ``--max-memory``, the only ways to raise the limits."""
+    parser.add_argument(
+        "--max-steps", type=_steps, default=DEFAULT_MAX_STEPS, metavar="N",
+        help=f"refuse a command whose runs take more RK4 steps (t_final / dt per run); "
+             f"default: {DEFAULT_MAX_STEPS:.0e}, at most {CEILING_STEPS:.0e}")
+    parser.add_argument(
+        "--max-memory", type=_size, default=DEFAULT_MAX_MEMORY, metavar="SIZE",
+        help=f"refuse a command whose logs, figures and frames need more memory "
+             f"(e.g. 512M, 8G); default: {fmt_bytes(DEFAULT_MAX_MEMORY)}")
+
+
+def fmt_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if n < 1024 or unit == "TiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    raise AssertionError
+
+
+def check(cost: Cost, source: str, max_steps: int = DEFAULT_MAX_STEPS,
+          max_memory: int = DEFAULT_MAX_MEMORY) -> Cost:
+    """Refuse ``cost`` above the limits, naming ``source``, the keys and the remedy."""
+    if cost.steps > max_steps:
+        raise SpacearmError(
+            f"{source}: {cost.keys}: {cost.steps:.3g} RK4 steps, above the limit of "
+            f"{max_steps:.3g}; use a larger dt or a shorter t_final, or raise the limit "
+            "with --max-steps")
+    if cost.memory > max_memory:
+        raise SpacearmError(
+            f"{source}: {cost.keys}: about {fmt_bytes(cost.memory)} of logs and figures "
+            f"({cost.logged:.3g} logged samples), above the limit of {fmt_bytes(max_memory)}; "
+            "log fewer samples ([scenario] log_every), use a larger sample_time or fewer "
+            "frames, or raise the limit with --max-memory")
+    return cost
+
+
+__all__ = ["DEFAULT_MAX_MEMORY", "DEFAULT_MAX_STEPS", "Cost", "add_arguments", "check",
+           "gif_cost", "run_cost"]
