@@ -334,5 +334,6 @@ def save(fig: Figure, path: str | Path, *, dpi: int = 110) -> Path:
 
 
 __all__ = ["COLORS", "PALETTE", "clip_lines", "colors_for", "finite", "plot_error",
-           "plot_error_rate", "plot_internals", "plot_lyapunov", "plot_torque", "plot_tracking", "plot_velocity",
+           "plot_error_rate", "plot_internals", "plot_lyapunov", "plot_torque", "plot_tracking",
+           "plot_velocity",
            "save"]
