@@ -198,16 +198,18 @@ def test_tune_out_is_a_directory(tmp_path, monkeypatch, capsys):
 
 
 def test_tune_write_failure_leaves_no_temporary_file(tmp_path, monkeypatch, capsys):
-    from spacearm.commands import tune as tune_cmd
+    import os
+
+    from spacearm.output import write_file
 
     target = tmp_path / "t.toml"
 
-    def replace_fails(self, other):
+    def replace_fails(src, dst):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(Path, "replace", replace_fails)
+    monkeypatch.setattr(os, "replace", replace_fails)
     with pytest.raises(SpacearmError, match="cannot write"):
-        tune_cmd._write(target, "x = 1\n")
+        write_file(target, "x = 1\n")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -273,12 +275,12 @@ def test_empty_out_is_refused(tmp_path, monkeypatch, command, capsys):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_prepare_dir_refuses_an_empty_path(tmp_path, monkeypatch):
-    from spacearm.output import prepare_dir, staged_output
+def test_check_out_dir_refuses_an_empty_path(tmp_path, monkeypatch):
+    from spacearm.output import check_out_dir, staged_output
 
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SpacearmError, match="--out: expected a directory path"):
-        prepare_dir("")
+        check_out_dir("")
     with pytest.raises(SpacearmError, match="--out: expected a directory path"):
         with staged_output(""):
             pass

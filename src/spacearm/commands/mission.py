@@ -31,6 +31,11 @@ Files written into --out (all at once, when everything is finished):
   joints.png errors.png capture.png torques.png base.png [sweep.png]
   scenario.toml   the scenario as run (every key, defaults filled in)
 
+Before any run, the RK4 steps and the memory of the runs (approach, stow,
+mass sweep) and of the GIF ([animation] frames, px_per_m) are estimated;
+above the limits (--max-steps, --max-memory) the command refuses, naming the
+keys.
+
 Exit status: 0 when every controller completed the mission; 1 when one of
 them failed (the files are still written; the reasons go to stderr); 2 on a
 bad option, scenario file or unplannable approach (one line on stderr,
@@ -49,7 +54,9 @@ import argparse
 import sys
 import time
 
+from spacearm import budget
 from spacearm.output import add_out_argument
+from spacearm.scenarios.schema import show
 from spacearm.validation import SpacearmError
 
 HELP = "fly the debris-capture mission (approach, grasp, stow); compare controllers"
@@ -57,6 +64,9 @@ HELP = "fly the debris-capture mission (approach, grasp, stow); compare controll
 CONTROLLER_NAMES = ("pd", "ctc", "smc", "nsmctc")
 DEFAULT_CONTROLLERS = ("ctc", "smc", "nsmctc")
 DEFAULT_OUT = "results-mission"
+FILES = ("metrics.json", "report.html", "capture.gif", "scenario.toml", "joints.png",
+         "errors.png", "capture.png", "torques.png", "base.png", "sweep.png")
+MAX_GIF_SIDE = 2 ** 15  # pixels per side of the animation (Agg draws below 2**16)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,6 +79,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="controller(s) to fly, repeatable or comma-separated: pd, ctc, smc, nsmctc; "
              "default: ctc,smc,nsmctc")
     add_out_argument(parser, DEFAULT_OUT)
+    budget.add_arguments(parser)
+
+
+def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> budget.Cost:
+    """The runs (approach, stow and hold, the mass sweep's stows per controller)
+    and the GIF, refused above the limits naming the keys."""
+    import math
+
+    src = sc.source
+    approach = budget.run_cost(sc.t_capture, sc.dt, sc.sample_time,
+                               keys="[approach] t_capture, [scenario] dt, sample_time")
+    stow = budget.run_cost(sc.stow_duration + sc.hold, sc.dt, sc.sample_time,
+                           keys="[stow] duration, hold, [scenario] dt, sample_time")
+    one = approach + stow.times(1 + len(sc.mass_sweep), 1)
+    if sc.mass_sweep:
+        one = budget.Cost(one.steps, one.samples, one.logged, one.memory,
+                          one.keys + ", [debris] mass_sweep")
+    runs = budget.check(one.times(n_controllers), src, max_steps, max_memory)
+    # the scene: the arm's reach around the base (a plannable grasp point lies
+    # within it), the debris, how far it drifts, the margins of the drawing
+    arm, d = sc.model.params, sc.debris
+    t_end = sc.t_capture + sc.stow_duration + sc.hold
+    span = (2.0 * (math.hypot(*sc.model.base.mount) + sum(arm.l) + 1.0) + 2.0 * d.radius
+            + math.hypot(*d.velocity) * t_end + 0.5)
+    px = span * sc.animation["px_per_m"]
+    keys = "[animation] px_per_m (and the scene's size: [arm] l, [debris] velocity)"
+    if px > MAX_GIF_SIDE:
+        raise SpacearmError(f"{src}: {keys}: the animation would be about {px:.3g} pixels "
+                            f"wide, above {MAX_GIF_SIDE}; lower px_per_m")
+    gif = budget.gif_cost(sc.animation["frames"], px, px,
+                          keys="[animation] frames, px_per_m")
+    return budget.check(runs + gif, src, max_steps, max_memory)
 
 
 def _controllers(values) -> list[str]:
@@ -81,7 +123,7 @@ def _controllers(values) -> list[str]:
                 continue
             if name not in CONTROLLER_NAMES:
                 raise SpacearmError(f"--controller: expected one of "
-                                    f"{', '.join(CONTROLLER_NAMES)}, got {name!r}")
+                                    f"{', '.join(CONTROLLER_NAMES)}, got {show(name)}")
             if name not in names:
                 names.append(name)
     if not names:
@@ -95,22 +137,32 @@ def run(args) -> int:
 
     from spacearm.output import check_out_dir
 
-    out = check_out_dir(args.out)
+    out = check_out_dir(args.out, FILES)
 
     from spacearm.cli import scenario_error
-    from spacearm.mission import fly_all, load_capture
+    from spacearm.mission import load_capture
 
     try:
         sc = load_capture(args.scenario)
     except SpacearmError as exc:
         raise SpacearmError(scenario_error(exc)) from None
+    check_budget(sc, len(names), args.max_steps, args.max_memory)
+    from spacearm.progress import bar
 
+    with bar(len(names) + 3, "mission", "step") as progress:
+        return _fly(args, sc, names, out, t_start, progress)
+
+
+def _fly(args, sc, names, out, t_start, progress) -> int:
     def say(line: str) -> None:
-        print(line, flush=True)
+        progress.say(line)
+        progress.update()
 
     say(f"{sc.name}: {', '.join(n.upper() for n in names)}; capture at t_c = "
         f"{sc.t_capture:g} s, stow {sc.stow_duration:g} s + hold {sc.hold:g} s"
         + (f", mass sweep {list(sc.mass_sweep)} kg" if sc.mass_sweep else ""))
+    from spacearm.mission import fly_all
+
     mission = fly_all(sc, names, progress=say)
 
     from spacearm.mission.figures import animate, save_plots
@@ -120,7 +172,7 @@ def run(args) -> int:
     anim = sc.animation
     who = anim["controller"] if anim["controller"] in mission.runs else names[0]
     toml = sc.to_toml(f"Scenario {sc.name} as run by 'spacearm mission' (source: {sc.source})")
-    with staged_output(out) as stage:
+    with staged_output(out, FILES) as stage:
         t0 = time.perf_counter()
         images = save_plots(mission, stage)
         gif = animate(mission, who, stage / "capture.gif", frames=anim["frames"],

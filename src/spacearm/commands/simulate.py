@@ -16,6 +16,10 @@ Files written into --out (all at once, when the run is finished):
   error.png        tracking error e = q - q_d per joint (degrees)
   torque.png       applied torque per joint (N m)
 
+Before the run, the RK4 steps (t_final / dt) and the memory of the logs
+(t_final / (sample_time * log_every) samples) are estimated; above the limits
+(--max-steps, --max-memory) the command refuses, naming the keys.
+
 Exit status: 0 when the run completed; 1 when it diverged or a joint left
 its safe region (the files are still written, the reason goes to stderr;
 when it failed in the very first control sample there is nothing to write);
@@ -34,6 +38,7 @@ import math
 import sys
 from pathlib import Path
 
+from spacearm import budget
 from spacearm.output import add_out_argument
 from spacearm.validation import SpacearmError
 
@@ -84,6 +89,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="switching function of the sliding term (smc only): sign, sat, tanh or sin; "
              "default: the scenario's")
     add_out_argument(parser, DEFAULT_OUT)
+    budget.add_arguments(parser)
 
 
 def _load(args):
@@ -104,54 +110,82 @@ def _load(args):
     ctrl = sc.controller(args.controller, **overrides)
     trajectory = args.trajectory or sc.trajectory
     t_final = args.t_final if args.t_final is not None else sc.t_final
-    if t_final + 1e-12 < sc.sample_time:
-        raise SpacearmError(f"--t-final: expected at least one control period "
-                            f"({sc.sample_time:g} s), got {t_final:g}")
+    if args.t_final is not None:
+        from spacearm.scenarios import check_reference
+        from spacearm.scenarios.schema import check_timing
+
+        check_timing(sc.source, sc.dt, sc.sample_time, {"--t-final": t_final})
+        check_reference(sc.reference(trajectory), t_final, sc.source,
+                        f"--t-final with [trajectory.{trajectory}]")
+    keys = ("--t-final, " if args.t_final is not None else "[scenario] t_final, ") + \
+        "dt, sample_time, log_every"
+    budget.check(budget.run_cost(t_final, sc.dt, sc.sample_time, sc.log_every, keys),
+                 sc.source, args.max_steps, args.max_memory)
     return sc, ctrl, trajectory, t_final
 
 
-def write_timeseries(path: Path, result) -> None:
+CSV_CHUNK = 20_000  # rows formatted at a time
+
+
+def write_timeseries(path: Path, result, progress=None) -> None:
+    """The time series as CSV, written ``CSV_CHUNK`` rows at a time (no copy
+    of the whole run in memory); ``progress(rows)`` after each chunk."""
     import numpy as np
 
-    data = np.column_stack([result.t, result.q, result.q_ref, result.qd, result.qd_ref,
-                            result.tau, result.e, result.s])
-    np.savetxt(path, data, delimiter=",", header=",".join(CSV_HEADER), comments="",
-               fmt="%.10g")
+    columns = (result.t[:, None], result.q, result.q_ref, result.qd, result.qd_ref,
+               result.tau, None, None)
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(",".join(CSV_HEADER) + "\n")
+        for a in range(0, result.t.size, CSV_CHUNK):
+            rows = slice(a, a + CSV_CHUNK)
+            e = result.q[rows] - result.q_ref[rows]
+            s = np.column_stack([result.internals["s1"][rows], result.internals["s2"][rows]])
+            data = np.hstack([c[rows] for c in columns[:6]] + [e, s])
+            np.savetxt(fh, data, delimiter=",", fmt="%.10g")
+            if progress is not None:
+                progress(data.shape[0])
 
 
 def run(args) -> int:
     from spacearm.output import check_out_dir
 
-    out = check_out_dir(args.out)
+    out = check_out_dir(args.out, FILES)
     sc, ctrl, trajectory, t_final = _load(args)
 
     from spacearm import plots
     from spacearm.metrics import evaluate
     from spacearm.output import staged_output, write_json
+    from spacearm.progress import bar
     from spacearm.scenarios import run as run_scenario
 
-    result = run_scenario(sc, ctrl, trajectory=trajectory, t_final=t_final)
-    if result.t.size == 0:  # failed in the first control sample: nothing to write
-        sys.stderr.write(f"spacearm simulate: {args.controller.upper()} on {sc.source}: "
-                         f"{result.message}, in the first control sample (nothing written "
-                         f"to {out})\n")
-        return 1
-    metrics = {
-        "scenario": sc.name, "scenario_source": sc.source, "controller": args.controller,
-        "trajectory": trajectory, "t_final_requested": t_final,
-        "sample_time": sc.sample_time, "dt": sc.dt,
-        **evaluate(result, band=sc.metrics["band"], hf_cutoff=sc.metrics["hf_cutoff"]),
-    }
-    if args.controller == "smc":
-        metrics["switching"] = ctrl.switching
+    cost = budget.run_cost(t_final, sc.dt, sc.sample_time, sc.log_every)
+    # one unit per RK4 step for the run, per logged sample for metrics, CSV, plots
+    with bar(cost.steps + 3 * cost.logged, "simulate", "step") as progress:
+        result = run_scenario(sc, ctrl, trajectory=trajectory, t_final=t_final)
+        progress.update(cost.steps)
+        if result.t.size == 0:  # failed in the first control sample: nothing to write
+            sys.stderr.write(f"spacearm simulate: {args.controller.upper()} on {sc.source}: "
+                             f"{result.message}, in the first control sample (nothing "
+                             f"written to {out})\n")
+            return 1
+        metrics = {
+            "scenario": sc.name, "scenario_source": sc.source, "controller": args.controller,
+            "trajectory": trajectory, "t_final_requested": t_final,
+            "sample_time": sc.sample_time, "dt": sc.dt,
+            **evaluate(result, band=sc.metrics["band"], hf_cutoff=sc.metrics["hf_cutoff"]),
+        }
+        if args.controller == "smc":
+            metrics["switching"] = ctrl.switching
+        progress.update(cost.logged)
 
-    label = args.controller.upper()
-    with staged_output(out) as stage:
-        write_json(stage / "metrics.json", metrics)
-        write_timeseries(stage / "timeseries.csv", result)
-        plots.save(plots.plot_tracking(result, [label]), stage / "tracking.png")
-        plots.save(plots.plot_error(result, [label]), stage / "error.png")
-        plots.save(plots.plot_torque(result, [label]), stage / "torque.png")
+        label = args.controller.upper()
+        with staged_output(out, FILES) as stage:
+            write_json(stage / "metrics.json", metrics)
+            write_timeseries(stage / "timeseries.csv", result, progress.update)
+            for name, plot in (("tracking", plots.plot_tracking), ("error", plots.plot_error),
+                               ("torque", plots.plot_torque)):
+                plots.save(plot(result, [label]), stage / f"{name}.png")
+                progress.update(cost.logged / 3)
 
     rmse = metrics.get("rmse") or [math.nan, math.nan]
     print(f"{sc.name}: {label} on the {trajectory} reference, {result.t[-1] - result.t[0]:g} s "

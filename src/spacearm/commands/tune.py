@@ -8,6 +8,13 @@ tuned NSMCTC table as a TOML file that `simulate` and `reproduce` accept.
 An RMSE whose run failed (diverged, left the safe region) is printed as
 "run failed".
 
+Before tuning, the RK4 steps (max_nfev Jacobians of one run per parameter, on
+the scenario's t_final, at most 10 s) and the memory of one Jacobian's batch
+of runs are estimated; above the limits (--max-steps, --max-memory) the
+command refuses, naming the keys.  The default output name is the scenario's
+name, sanitised (no separators, no "..", no control characters, bounded
+length).
+
 Exit status: 0 when the tuned scenario was written; 1 when a run of the tuned
 controller fails (nothing written); 2 on a bad option or scenario file, or
 when the untuned NSMCTC already fails on the training trajectory.
@@ -15,11 +22,13 @@ when the untuned NSMCTC already fails on the training trajectory.
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
+from spacearm import budget
 from spacearm.validation import SpacearmError
+
+MAX_NFEV = 10_000  # upper bound of --max-nfev
 
 HELP = "tune NSMCTC's initial gains and network by Levenberg-Marquardt"
 
@@ -31,8 +40,9 @@ def _positive_int(text: str) -> int:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    if not 1 <= v <= MAX_NFEV:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number from 1 to {MAX_NFEV}, got {text!r}")
     return v
 
 
@@ -46,50 +56,35 @@ def add_arguments(parser) -> None:
     parser.add_argument("--test", choices=["sine", "poly"], default="poly",
                         help="held-out trajectory (default: poly)")
     parser.add_argument("--max-nfev", type=_positive_int, default=40, metavar="N",
-                        help="budget of Levenberg-Marquardt evaluations (default: 40)")
+                        help="budget of Levenberg-Marquardt evaluations, 1 to 10000 "
+                             "(default: 40)")
     parser.add_argument("--out", metavar="FILE", default=None,
-                        help="tuned scenario file (default: ./SCENARIO-tuned.toml)")
-
-
-def _check_out(out: Path) -> None:
-    """--out names a .toml file that can be written, in an existing directory;
-    checked before the (long) tuning."""
-    if out.suffix != ".toml":
-        raise SpacearmError(f"--out: expected a .toml file name, got {str(out)!r}")
-    if out.is_dir():
-        raise SpacearmError(f"--out: {out} is a directory; expected a file name")
-    parent = out.parent
-    if not parent.exists():
-        raise SpacearmError(f"--out: directory {parent} does not exist")
-    if not parent.is_dir():
-        raise SpacearmError(f"--out: {parent} is not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise SpacearmError(f"--out: directory {parent} is not writable")
-
-
-def _write(out: Path, text: str) -> None:
-    """Write ``text`` to ``out`` through a temporary file next to it, removed
-    on any failure (``out`` is either the new file or untouched)."""
-    tmp = out.with_name(f".{out.name}.tmp")
-    try:
-        tmp.write_text(text)
-        tmp.replace(out)
-    except OSError as exc:
-        raise SpacearmError(f"--out: cannot write {out} ({exc.strerror})") from None
-    finally:
-        tmp.unlink(missing_ok=True)
+                        help="tuned scenario file (default: ./NAME-tuned.toml, NAME the "
+                             "scenario's name); an existing regular file is replaced")
+    budget.add_arguments(parser)
 
 
 def run(args) -> int:
     import tomllib
 
-    from spacearm.experiments.tuning import tune_nsmctc, tuned_document
+    from spacearm.cli import scenario_error
+    from spacearm.experiments.tuning import _pack, tune_nsmctc, tuned_document
+    from spacearm.output import check_out_file, safe_name, write_file
     from spacearm.scenarios import build_scenario, load_scenario
     from spacearm.scenarios.schema import dump_toml
 
-    sc = load_scenario(args.scenario)
-    out = Path(args.out) if args.out else Path(f"{sc.name}-tuned.toml")
-    _check_out(out)
+    try:
+        sc = load_scenario(args.scenario)
+    except SpacearmError as exc:
+        raise SpacearmError(f"SCENARIO: {scenario_error(exc)}") from None
+    out = Path(args.out) if args.out else Path(f"{safe_name(sc.name)}-tuned.toml")
+    check_out_file(out, "--out", suffix=".toml")
+    n_params = len(_pack(sc.controller("nsmctc")))
+    one = budget.run_cost(min(sc.t_final, 10.0), sc.dt, sc.sample_time,
+                          keys="[scenario] t_final, dt, sample_time and --max-nfev")
+    budget.check(budget.Cost(one.steps * (args.max_nfev + 5) * (n_params + 1), one.samples,
+                             one.logged * (n_params + 1), one.memory * (n_params + 1),
+                             one.keys), sc.source, args.max_steps, args.max_memory)
     print(f"tuning NSMCTC on {sc.name} ({args.train}, held-out {args.test}) ...", flush=True)
     res = tune_nsmctc(sc, train=args.train, test=args.test, max_nfev=args.max_nfev)
     cost_after = FAILED if res.cost_after is None else f"{res.cost_after:.6g}"
@@ -114,7 +109,7 @@ def run(args) -> int:
                      header=f"Written by 'spacearm tune {args.scenario}': NSMCTC tuned by "
                             f"Levenberg-Marquardt on '{args.train}'.")
     build_scenario(tomllib.loads(text), str(out))  # what we write must load
-    _write(out, text)
+    write_file(out, text)
     print(f"wrote {out}")
     return 0
 

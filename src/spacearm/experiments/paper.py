@@ -23,6 +23,7 @@ import numpy as np
 
 from spacearm import plots
 from spacearm.metrics import evaluate
+from spacearm.output import start_child
 from spacearm.report import esc, fmt, image, page, table, verdict
 from spacearm.scenarios import Scenario, load_scenario, run
 from spacearm.simulation import Sensor, SimResult
@@ -424,7 +425,8 @@ def _metrics_tables(runs) -> str:
 def _start_sidecar(nominal: str, uncertain: str, out: Path):
     path = out / ".sidecar.json"
     cmd = [sys.executable, "-m", "spacearm.experiments.sidecar", nominal, uncertain, str(path)]
-    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE), path
+    # started through spacearm.output, which ends it with the command (error, interrupt)
+    return start_child(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE), path
 
 
 def _finish_sidecar(job) -> tuple[dict | None, dict | None]:
