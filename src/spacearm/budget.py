@@ -17,6 +17,7 @@ its reference row (seven floats, and the temporaries of evaluating it).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import re
 from dataclasses import dataclass
@@ -42,17 +43,24 @@ class Cost:
     logged: float = 0.0
     memory: float = 0.0
     keys: str = ""
+    remedy: str = "use a larger sample_time or a shorter run"
 
     def __add__(self, other: Cost) -> Cost:
-        keys = self.keys if other.keys in self.keys else f"{self.keys}, {other.keys}".strip(", ")
-        return Cost(self.steps + other.steps, self.samples + other.samples,
-                    self.logged + other.logged, self.memory + other.memory, keys)
+        """Both costs; the keys and remedy of the first that has keys."""
+        first = self if self.keys else other
+        return dataclasses.replace(first, steps=self.steps + other.steps,
+                                   samples=self.samples + other.samples,
+                                   logged=self.logged + other.logged,
+                                   memory=self.memory + other.memory)
 
     def times(self, n: int, kept: int | None = None) -> Cost:
         """``n`` such runs in a row, of which ``kept`` (default all) stay in memory."""
         kept = n if kept is None else kept
-        return Cost(self.steps * n, self.samples * n, self.logged * kept, self.memory * kept,
-                    self.keys)
+        return dataclasses.replace(self, steps=self.steps * n, samples=self.samples * n,
+                                   logged=self.logged * kept, memory=self.memory * kept)
+
+    def named(self, keys: str, remedy: str | None = None) -> Cost:
+        return dataclasses.replace(self, keys=keys, remedy=remedy or self.remedy)
 
 
 def run_cost(t_final: float, dt: float, sample_time: float, log_every: int = 1,
@@ -63,13 +71,15 @@ def run_cost(t_final: float, dt: float, sample_time: float, log_every: int = 1,
     logged = samples // max(log_every, 1) + 1
     return Cost(steps=float(steps), samples=float(samples), logged=float(logged),
                 memory=float(samples * BYTES_PER_SAMPLE + logged * BYTES_PER_LOGGED),
-                keys=keys)
+                keys=keys, remedy="log fewer samples ([scenario] log_every) or use a larger "
+                                  "sample_time")
 
 
 def gif_cost(frames: int, width_px: float, height_px: float,
              keys: str = "[animation] frames, px_per_m") -> Cost:
     """An animation of ``frames`` frames of ``width_px`` x ``height_px``."""
-    return Cost(memory=float(frames) * width_px * height_px * BYTES_PER_PIXEL, keys=keys)
+    return Cost(memory=float(frames) * width_px * height_px * BYTES_PER_PIXEL, keys=keys,
+                remedy="use fewer frames or a lower px_per_m")
 
 
 def _size(text: str) -> int:
@@ -127,10 +137,10 @@ def check(cost: Cost, source: str, max_steps: int = DEFAULT_MAX_STEPS,
             "with --max-steps")
     if cost.memory > max_memory:
         raise SpacearmError(
-            f"{source}: {cost.keys}: about {fmt_bytes(cost.memory)} of logs and figures "
-            f"({cost.logged:.3g} logged samples), above the limit of {fmt_bytes(max_memory)}; "
-            "log fewer samples ([scenario] log_every), use a larger sample_time or fewer "
-            "frames, or raise the limit with --max-memory")
+            f"{source}: {cost.keys}: about {fmt_bytes(cost.memory)} of logs and figures"
+            + (f" ({cost.logged:.3g} logged samples)" if cost.logged else "")
+            + f", above the limit of {fmt_bytes(max_memory)}; "
+            f"{cost.remedy}, or raise the limit with --max-memory")
     return cost
 
 

@@ -133,11 +133,11 @@ def safe_name(text: str, default: str = "scenario") -> str:
         cat = unicodedata.category(ch)
         bad = ch in "/\\:" or cat[0] in "CZ"  # control, format, surrogate, separators
         chars.append("_" if bad else ch)
-    name = "".join(chars).lstrip(".")
+    name = "".join(chars)
     while ".." in name:
         name = name.replace("..", ".")
     encoded = name.encode("utf-8")[:MAX_NAME_BYTES]
-    name = encoded.decode("utf-8", errors="ignore").strip("_ ")
+    name = encoded.decode("utf-8", errors="ignore").strip("._ ")
     return name or default
 
 

@@ -88,14 +88,12 @@ def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> bud
     import math
 
     src = sc.source
-    approach = budget.run_cost(sc.t_capture, sc.dt, sc.sample_time,
-                               keys="[approach] t_capture, [scenario] dt, sample_time")
-    stow = budget.run_cost(sc.stow_duration + sc.hold, sc.dt, sc.sample_time,
-                           keys="[stow] duration, hold, [scenario] dt, sample_time")
+    approach = budget.run_cost(sc.t_capture, sc.dt, sc.sample_time)
+    stow = budget.run_cost(sc.stow_duration + sc.hold, sc.dt, sc.sample_time)
     one = approach + stow.times(1 + len(sc.mass_sweep), 1)
-    if sc.mass_sweep:
-        one = budget.Cost(one.steps, one.samples, one.logged, one.memory,
-                          one.keys + ", [debris] mass_sweep")
+    one = one.named("[scenario] dt, sample_time, [approach] t_capture, [stow] duration, hold"
+                    + (", [debris] mass_sweep" if sc.mass_sweep else ""),
+                    "use a larger sample_time, shorter phases or fewer swept masses")
     runs = budget.check(one.times(n_controllers), src, max_steps, max_memory)
     # the scene: the arm's reach around the base (a plannable grasp point lies
     # within it), the debris, how far it drifts, the margins of the drawing
@@ -108,9 +106,11 @@ def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> bud
     if px > MAX_GIF_SIDE:
         raise SpacearmError(f"{src}: {keys}: the animation would be about {px:.3g} pixels "
                             f"wide, above {MAX_GIF_SIDE}; lower px_per_m")
-    gif = budget.gif_cost(sc.animation["frames"], px, px,
-                          keys="[animation] frames, px_per_m")
-    return budget.check(runs + gif, src, max_steps, max_memory)
+    gif = budget.check(budget.gif_cost(sc.animation["frames"], px, px), src, max_steps,
+                       max_memory)
+    total = (runs + gif).named("the runs and [animation] frames, px_per_m together",
+                               "use fewer frames or a larger sample_time")
+    return budget.check(total, src, max_steps, max_memory)
 
 
 def _controllers(values) -> list[str]:

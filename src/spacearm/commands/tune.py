@@ -82,9 +82,10 @@ def run(args) -> int:
     n_params = len(_pack(sc.controller("nsmctc")))
     one = budget.run_cost(min(sc.t_final, 10.0), sc.dt, sc.sample_time,
                           keys="[scenario] t_final, dt, sample_time and --max-nfev")
-    budget.check(budget.Cost(one.steps * (args.max_nfev + 5) * (n_params + 1), one.samples,
-                             one.logged * (n_params + 1), one.memory * (n_params + 1),
-                             one.keys), sc.source, args.max_steps, args.max_memory)
+    # a Jacobian is one batch of n_params + 1 runs, held at once; at most max_nfev of them
+    jacobians = one.times(n_params + 1).times(args.max_nfev + 5, 1)
+    budget.check(jacobians.named(one.keys, "use a larger sample_time or fewer evaluations"),
+                 sc.source, args.max_steps, args.max_memory)
     print(f"tuning NSMCTC on {sc.name} ({args.train}, held-out {args.test}) ...", flush=True)
     res = tune_nsmctc(sc, train=args.train, test=args.test, max_nfev=args.max_nfev)
     cost_after = FAILED if res.cost_after is None else f"{res.cost_after:.6g}"

@@ -70,7 +70,7 @@ def _num(value: Any, f: Field, where: str) -> float:
     try:
         v = float(value)
     except OverflowError:
-        v = math.copysign(math.inf, value)
+        v = math.inf if value > 0 else -math.inf
     if math.isnan(v) or (math.isinf(v) and not (f.allow_inf and isinstance(value, float))):
         raise ScenarioError(f"{where}: expected a finite number, got {show(value)}")
     if v < f.lo or v > f.hi or (f.lo_open and v <= f.lo):
