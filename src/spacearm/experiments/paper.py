@@ -309,6 +309,8 @@ def _c_beats_ctc(runs, cost, tune, sweeps):
     ctc, ns = _M(runs, "paper-uncertain", "CTC"), _M(runs, "paper-uncertain", "NSMCTC")
     stiff = _M(runs, "paper-uncertain", "CTC, stiff gains")
     none = _M(runs, "paper-uncertain", "NSMCTC, nothing adapted")
+    if not all(ctc["rmse"]):  # a run stopped in its first samples has no error to compare
+        raise _NoData(f"the CTC run has a zero RMSE ({ctc['message']})")
     ratio = [a / b for a, b in zip(ns["rmse"], ctc["rmse"])]
     c = runs[("paper-uncertain", "sine", "CTC")].result.controller
     return (f"RMSE CTC (Kp = {fmt(list(c.kp))}, Kd = {fmt(list(c.kd))}) {fmt(ctc['rmse'])} rad, "
