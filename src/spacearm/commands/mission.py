@@ -145,7 +145,7 @@ def run(args) -> int:
     try:
         sc = load_capture(args.scenario)
     except SpacearmError as exc:
-        raise SpacearmError(scenario_error(exc)) from None
+        raise SpacearmError(f"SCENARIO: {scenario_error(exc)}") from None
     check_budget(sc, len(names), args.max_steps, args.max_memory)
     from spacearm.progress import bar
 

@@ -117,8 +117,8 @@ def _load(args):
         check_timing(sc.source, sc.dt, sc.sample_time, {"--t-final": t_final})
         check_reference(sc.reference(trajectory), t_final, sc.source,
                         f"--t-final with [trajectory.{trajectory}]")
-    keys = ("--t-final, " if args.t_final is not None else "[scenario] t_final, ") + \
-        "dt, sample_time, log_every"
+    keys = ("--t-final, [scenario] " if args.t_final is not None
+            else "[scenario] t_final, ") + "dt, sample_time, log_every"
     budget.check(budget.run_cost(t_final, sc.dt, sc.sample_time, sc.log_every, keys),
                  sc.source, args.max_steps, args.max_memory)
     return sc, ctrl, trajectory, t_final

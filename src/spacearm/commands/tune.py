@@ -77,7 +77,10 @@ def run(args) -> int:
         sc = load_scenario(args.scenario)
     except SpacearmError as exc:
         raise SpacearmError(f"SCENARIO: {scenario_error(exc)}") from None
-    out = Path(args.out) if args.out else Path(f"{safe_name(sc.name)}-tuned.toml")
+    if args.out is not None and not args.out.strip():
+        raise SpacearmError(f"--out: expected a .toml file name, got {args.out!r}")
+    out = (Path(args.out) if args.out is not None
+           else Path(f"{safe_name(sc.name)}-tuned.toml"))
     check_out_file(out, "--out", suffix=".toml")
     n_params = len(_pack(sc.controller("nsmctc")))
     one = budget.run_cost(min(sc.t_final, 10.0), sc.dt, sc.sample_time,

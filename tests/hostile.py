@@ -1,0 +1,67 @@
+"""Helpers of the hostile-input tests: run the CLI in-process, snapshot a
+directory tree, write edited scenarios."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import stat
+import tomllib
+from pathlib import Path
+
+from spacearm.cli import main
+from spacearm.output import STAGE_PREFIX
+from spacearm.scenarios import SCENARIOS
+from spacearm.scenarios.schema import dump_toml
+
+
+def cli(argv: list[str]) -> int:
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 1
+
+
+def snapshot(root: Path) -> dict[str, tuple]:
+    """Every entry under ``root``: kind and content (hash of a file, target of
+    a link), so that two snapshots differ when anything was written, replaced
+    or removed."""
+    out: dict[str, tuple] = {}
+    for dirpath, dirnames, filenames in os.walk(root):
+        for name in dirnames + filenames:
+            p = Path(dirpath) / name
+            rel = str(p.relative_to(root))
+            st = p.lstat()
+            if stat.S_ISLNK(st.st_mode):
+                out[rel] = ("link", os.readlink(p))
+            elif stat.S_ISDIR(st.st_mode):
+                out[rel] = ("dir",)
+            elif stat.S_ISREG(st.st_mode):
+                with open(p, "rb") as fh:
+                    out[rel] = ("file", st.st_size, hashlib.sha1(fh.read()).hexdigest())
+            else:
+                out[rel] = ("other", stat.S_IFMT(st.st_mode))
+    return out
+
+
+def stages(root: Path) -> list[str]:
+    """Staging directories left anywhere under ``root``."""
+    return [str(p) for p in root.rglob(f"{STAGE_PREFIX}*")]
+
+
+def one_line(err: str) -> str:
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err and "Warning" not in err, err
+    return lines[0]
+
+
+def raw(name: str = "paper") -> dict:
+    return tomllib.loads(SCENARIOS[name].read_text())
+
+
+def write_edited(path: Path, edit, base: str = "paper") -> Path:
+    doc = raw(base)
+    edit(doc)
+    path.write_text(dump_toml(doc))
+    return path
