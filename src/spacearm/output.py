@@ -27,6 +27,7 @@ import shutil
 import signal
 import stat
 import subprocess
+import sys
 import tempfile
 import unicodedata
 from collections.abc import Iterable, Iterator
@@ -49,14 +50,31 @@ class Interrupted(KeyboardInterrupt):
 
 # -- signals: interrupts become exceptions, deferred while files are moved -----
 
-_SIGNALS = {"defer": 0, "pending": None}
+# received: the last signal of the block; an exception raised inside a C
+# callback (numba's compiler calls back into Python) is swallowed there, so
+# staged_output checks this before moving anything into place
+_SIGNALS = {"defer": 0, "pending": None, "received": None}
 
 
 def _on_signal(signum, frame):  # noqa: ARG001 - the signal module's signature
+    _SIGNALS["received"] = signum
     if _SIGNALS["defer"]:
         _SIGNALS["pending"] = signum
         return
     raise Interrupted(signum)
+
+
+def _unraisable(hook):
+    def quiet(args):
+        if not isinstance(args.exc_value, Interrupted):
+            hook(args)
+    return quiet
+
+
+def check_interrupted() -> None:
+    """Raise :class:`Interrupted` if a signal arrived whose exception was lost."""
+    if _SIGNALS["received"] is not None:
+        raise Interrupted(_SIGNALS["received"])
 
 
 @contextmanager
@@ -64,16 +82,20 @@ def signals() -> Iterator[None]:
     """SIGINT and SIGTERM raise :class:`Interrupted` in the block (so that every
     ``finally`` runs); the previous handlers are restored afterwards."""
     old = {}
+    _SIGNALS["received"] = None
     for s in (signal.SIGINT, signal.SIGTERM):
         try:
             old[s] = signal.signal(s, _on_signal)
         except ValueError:  # not the main thread: leave the handlers alone
             pass
+    hook, sys.unraisablehook = sys.unraisablehook, _unraisable(sys.unraisablehook)
     try:
         yield
     finally:
+        sys.unraisablehook = hook
         for s, h in old.items():
             signal.signal(s, h)
+        _SIGNALS["received"] = None
 
 
 @contextmanager
@@ -217,6 +239,7 @@ def staged_output(out_dir: str | Path, files: Iterable[str] = (),
         raise SpacearmError(f"{option}: cannot write in {anchor} ({exc.strerror})") from None
     try:
         yield stage
+        check_interrupted()
         with deferred_signals():
             if existed:
                 _move_into(stage, out, option)
@@ -303,6 +326,7 @@ def write_file(out: Path, text: str, option: str = "--out") -> None:
     except OSError as exc:
         raise SpacearmError(f"{option}: cannot write in {out.parent} ({exc.strerror})") from None
     try:
+        check_interrupted()
         with deferred_signals():
             with os.fdopen(fd, "w", encoding="utf-8") as fh:
                 fh.write(text)

@@ -1,0 +1,137 @@
+"""Interrupts sent to running commands: SIGINT and SIGTERM end the command with
+one line on stderr, no new directory, no staging directory, no child process,
+and nothing of the user's touched.
+
+Each case starts ``python -m spacearm`` in a process of its own, waits for the
+phase to interrupt (a staging directory, or the second process of
+``reproduce``), sends the signal and checks what is left.  Marked ``slow``
+(a few seconds each); they run in the default test command.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hostile import one_line, snapshot, stages
+
+import spacearm
+
+pytestmark = pytest.mark.slow
+
+SRC = str(Path(spacearm.__file__).resolve().parents[1])
+TIMEOUT = 240.0  # [s] a cold numba cache compiles the kernels first
+
+
+def start(argv: list[str], cwd: Path) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return subprocess.Popen([sys.executable, "-m", "spacearm", *argv], cwd=cwd, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for(cond, proc: subprocess.Popen, what: str):
+    t_end = time.monotonic() + TIMEOUT
+    while time.monotonic() < t_end:
+        found = cond()
+        if found:
+            return found
+        if proc.poll() is not None:
+            pytest.fail(f"the command ended (code {proc.returncode}) before {what}: "
+                        f"{proc.stderr.read()}")
+        time.sleep(0.02)
+    proc.kill()
+    pytest.fail(f"no {what} within {TIMEOUT} s")
+
+
+def children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def finish(proc: subprocess.Popen, sig: int) -> str:
+    proc.send_signal(sig)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail("the command did not end after the signal")
+    assert proc.returncode == 128 + sig, err
+    return one_line(err)
+
+
+SIMULATE = ["simulate", "--t-final", "600", "--out", "out"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_while_writing_leaves_no_directory(tmp_path, sig):
+    proc = start(SIMULATE, tmp_path)
+    wait_for(lambda: stages(tmp_path), proc, "staging directory")
+    line = finish(proc, sig)
+    assert line.startswith("spacearm simulate: interrupted")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_interrupt_into_an_existing_directory_touches_nothing(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("the user's")
+    (out / "metrics.json").write_text("{}")  # ours to replace, but only at the end
+    before = snapshot(tmp_path)
+    proc = start(SIMULATE, tmp_path)
+    wait_for(lambda: stages(tmp_path), proc, "staging directory")
+    finish(proc, signal.SIGTERM)
+    assert snapshot(tmp_path) == before
+
+
+def test_sigint_during_the_run_leaves_nothing(tmp_path):
+    """Before the files are written (the run is in the compiled kernel, which
+    returns to Python within a second), a SIGINT ends the command as cleanly."""
+    proc = start(["simulate", "--t-final", "1200", "--max-memory", "4G", "--out", "out"],
+                 tmp_path)
+    time.sleep(4.0)
+    if proc.poll() is not None:
+        pytest.fail(proc.stderr.read())
+    line = finish(proc, signal.SIGINT)
+    assert "interrupted" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_reproduce_ends_its_second_process(tmp_path, sig):
+    proc = start(["reproduce", "--out", "out"], tmp_path)
+    kids = wait_for(lambda: children(proc.pid), proc, "second process")
+    line = finish(proc, sig)
+    assert line.startswith("spacearm reproduce: interrupted")
+    t_end = time.monotonic() + 10
+    while any(alive(k) for k in kids) and time.monotonic() < t_end:
+        time.sleep(0.05)
+    assert not any(alive(k) for k in kids)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_mission_interrupted_in_its_figures(tmp_path):
+    proc = start(["mission", "--controller", "ctc", "--out", "res/mission"], tmp_path)
+    wait_for(lambda: stages(tmp_path), proc, "staging directory")
+    finish(proc, signal.SIGTERM)
+    assert list(tmp_path.iterdir()) == []
