@@ -76,6 +76,12 @@ def run(args) -> int:
             scs[option] = load_scenario(value)
         except SpacearmError as exc:
             raise SpacearmError(f"{option}: {scenario_error(exc)}") from None
+    for option, sc in scs.items():
+        try:
+            for trajectory in ("sine", "poly"):  # the references the experiments run
+                sc.check_start(trajectory)
+        except SpacearmError as exc:
+            raise SpacearmError(f"{option}: {exc}") from None
     check_budget(scs, args.max_steps, args.max_memory)
     from spacearm.progress import bar
 

@@ -109,6 +109,7 @@ def _load(args):
         overrides["switching"] = args.switching
     ctrl = sc.controller(args.controller, **overrides)
     trajectory = args.trajectory or sc.trajectory
+    sc.check_start(trajectory)
     t_final = args.t_final if args.t_final is not None else sc.t_final
     if args.t_final is not None:
         from spacearm.scenarios import check_reference

@@ -194,6 +194,23 @@ class Scenario:
     def to_toml(self, header: str = "") -> str:
         return dump_toml(self.doc, header)
 
+    def check_start(self, trajectory: str | None = None) -> None:
+        """Without ``[scenario] initial_q_deg`` a run starts on the reference: the
+        reference's start must lie inside the safe region (else ScenarioError
+        naming the file and the keys, before any run)."""
+        if self.initial_q is not None:
+            return
+        name = trajectory or self.trajectory
+        q0 = self.reference(name).evaluate([0.0])[0][0]
+        for j in range(2):
+            lo, hi = self.limits.lower[j], self.limits.upper[j]
+            if not lo <= q0[j] <= hi:
+                raise ScenarioError(
+                    f"{self.source}: [trajectory.{name}] starts at q{j + 1} = "
+                    f"{np.degrees(q0[j]):.6g} deg, outside the safe region of joint {j + 1} "
+                    f"([limits] lower_deg, upper_deg: {np.degrees(lo):g} to "
+                    f"{np.degrees(hi):g} deg); set [scenario] initial_q_deg or the limits")
+
 
 def _resolve(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
@@ -233,28 +250,33 @@ def build_scenario(raw: dict, source: str) -> Scenario:
     sc, arm, plant, base = doc["scenario"], doc["arm"], doc["plant"], doc["base"]
     if "name" not in sc:
         sc["name"] = Path(source).stem
-    try:
-        nominal = ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"], I=arm["I"], g=arm["g"])
-        real = true_arm(nominal, plant)
-        if plant["model"] == "fixed":
-            plant_model = FixedBaseArm(real)
-            model = FixedBaseArm(nominal)
-        else:
-            bp = BaseParams(m=base["m"], I=base["I"], mount=base["mount"])
-            plant_model = FreeFloatingArm(dataclasses.replace(real, g=0.0), bp)
-            nominal0 = dataclasses.replace(nominal, g=0.0)
-            model = (FreeFloatingArm(nominal0, bp) if plant["controller_model"] == "gim"
-                     else FixedBaseArm(nominal0))
-        dist = SineDisturbance(**doc["disturbance"])
-        sensor = Sensor(**doc["sensor"])
-        actuator = Actuator(**doc["actuator"])
-        lim = doc["limits"]
-        limits = JointLimits(lower=tuple(np.radians(lim["lower_deg"])),
-                             upper=tuple(np.radians(lim["upper_deg"])))
-    except ScenarioError:
-        raise
-    except SpacearmError as exc:
-        raise ScenarioError(f"{source}: {exc}") from None
+    def built(section: str, make):
+        """``make()``; a parameter class's error names the file and the table."""
+        try:
+            return make()
+        except ScenarioError:
+            raise
+        except SpacearmError as exc:
+            raise ScenarioError(f"{source}: {section} {exc}") from None
+
+    nominal = built("[arm]", lambda: ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"],
+                                               I=arm["I"], g=arm["g"]))
+    real = built("[plant]", lambda: true_arm(nominal, plant))
+    if plant["model"] == "fixed":
+        plant_model = FixedBaseArm(real)
+        model = FixedBaseArm(nominal)
+    else:
+        bp = built("[base]", lambda: BaseParams(m=base["m"], I=base["I"], mount=base["mount"]))
+        plant_model = FreeFloatingArm(dataclasses.replace(real, g=0.0), bp)
+        nominal0 = dataclasses.replace(nominal, g=0.0)
+        model = (FreeFloatingArm(nominal0, bp) if plant["controller_model"] == "gim"
+                 else FixedBaseArm(nominal0))
+    dist = built("[disturbance]", lambda: SineDisturbance(**doc["disturbance"]))
+    sensor = built("[sensor]", lambda: Sensor(**doc["sensor"]))
+    actuator = built("[actuator]", lambda: Actuator(**doc["actuator"]))
+    lim = doc["limits"]
+    limits = built("[limits] lower_deg, upper_deg:", lambda: JointLimits(
+        lower=tuple(np.radians(lim["lower_deg"])), upper=tuple(np.radians(lim["upper_deg"]))))
     q0 = sc.get("initial_q_deg")
     for j in range(2 if q0 is not None else 0):
         lo, hi = lim["lower_deg"][j], lim["upper_deg"][j]
@@ -315,6 +337,8 @@ def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc"
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     ctrl = sc.controller(controller) if isinstance(controller, str) else controller
+    if options.get("x0") is None:
+        sc.check_start(trajectory)
     ref = sc.reference(trajectory)
     kw = dict(disturbance=sc.disturbance, sensor=sc.sensor, actuator=sc.actuator,
               limits=sc.limits, bound=sc.bound, log_every=sc.log_every,
