@@ -26,7 +26,7 @@ import warnings
 
 from spacearm.validation import SpacearmError
 
-COMMANDS = ("simulate", "reproduce", "tune", "mission")
+COMMANDS = ("simulate", "reproduce", "tune", "mission", "robot")
 USAGE = f"usage: spacearm [--version] [--help] {{{','.join(COMMANDS)}}} ..."
 
 
