@@ -374,3 +374,53 @@ def test_tracking_file_name_in_a_mission_names_the_kind(tmp_path, capsys):
     path = tmp_path / "track.toml"
     path.write_text(dump_toml(raw("paper")))
     check(tmp_path, ["mission", str(path)], [str(path), "kind"], capsys)
+
+
+# -- robot: URDF files ------------------------------------------------------------------
+
+INERTIAL = ('<inertial><mass value="{m}"/><inertia ixx="1" iyy="1" izz="1" ixy="0" '
+            'ixz="0" iyz="0"/></inertial>')
+BOMB = ('<?xml version="1.0"?><!DOCTYPE l [<!ENTITY a "aaaaaaaaaa">'
+        + "".join(f'<!ENTITY {c} "{("&" + p + ";") * 10}">'
+                  for p, c in zip("abcdefg", "bcdefgh"))
+        + ']><robot name="&h;"><link name="a"/></robot>')
+
+URDF_CASES = [
+    ("missing", None, "cannot read"),
+    ("directory", lambda p: p.mkdir(), "cannot read"),
+    ("binary", _bytes(b"\x00\xff\xfe"), "cannot read"),
+    ("not-xml", _text("robot: yes\n"), "not a valid URDF"),
+    ("entity-bomb", _text(BOMB), "not a valid URDF"),
+    ("deep", _text("<robot name='r'>" + "<a>" * 50000 + "</a>" * 50000 + "</robot>"),
+     "no links"),
+    ("too-large", _big, "larger than"),
+    ("nan-mass", _text(f'<robot name="r"><link name="a">{INERTIAL.format(m="nan")}'
+                       '</link></robot>'), "mass"),
+    ("huge-mass", _text(f'<robot name="r"><link name="a">{INERTIAL.format(m="1e999")}'
+                        '</link></robot>'), "mass"),
+    ("huge-int-mass", _text('<robot name="r"><link name="a">'
+                            + INERTIAL.format(m="1" + "0" * 5000) + '</link></robot>'),
+     "mass"),
+    ("no-links", _text('<robot name="r"></robot>'), "no links"),
+    ("twice", _text('<robot name="r"><link name="a"/><link name="a"/></robot>'),
+     "defined twice"),
+]
+
+
+@pytest.mark.parametrize("case, make, culprit", URDF_CASES, ids=[c for c, _, _ in URDF_CASES])
+def test_bad_urdf(tmp_path, capsys, case, make, culprit):
+    path = tmp_path / "hostile.urdf"
+    if make:
+        make(path)
+    check(tmp_path, ["robot", "info", str(path)], [str(path), culprit], capsys)
+
+
+@pytest.mark.parametrize("argv, culprit", [
+    (["robot", "info", "a" * 300 + ".urdf"], "FILE"),
+    (["robot", "info", "nul\x00.urdf"], "FILE"),
+    (["robot", "info", "paper_2link", "--base", "floating"], "--base"),
+    (["robot"], "ACTION"),
+    (["robot", "describe", "paper_2link"], "describe"),
+])
+def test_bad_robot_argument(tmp_path, capsys, argv, culprit):
+    check(tmp_path, argv, [culprit], capsys)

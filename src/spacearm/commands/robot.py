@@ -30,10 +30,24 @@ def load(name: str, base: str):
     """A Robot from a URDF path or a packaged robot's name; warnings from the
     file (a joint without limits) are printed one per line on stderr."""
     from spacearm.models.robot import Robot, packaged_robots
+    from spacearm.scenarios.schema import MAX_FILE_BYTES, show
+    from spacearm.validation import SpacearmError
 
+    try:
+        if "\x00" in name:
+            raise ValueError("a path cannot contain a NUL character")
+        path = Path(name)
+        exists = path.exists()
+        size = path.stat().st_size if exists and path.is_file() else 0
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte
+        why = getattr(exc, "strerror", None) or exc
+        raise SpacearmError(f"FILE: {show(name)}: cannot use ({why})") from None
+    if size > MAX_FILE_BYTES:
+        raise SpacearmError(f"{name}: larger than {MAX_FILE_BYTES // 1024 ** 2} MiB; "
+                            "not a robot description")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        if not Path(name).exists() and name in packaged_robots():
+        if not exists and name in packaged_robots():
             robot = Robot.packaged(name, base=base)
         else:
             robot = Robot.from_urdf(name, base=base)
