@@ -144,3 +144,24 @@ def test_children_are_reaped_when_the_block_succeeds(tmp_path):
         proc = start_child([sys.executable, "-c", "pass"], stdout=subprocess.DEVNULL)
     assert proc.returncode is not None
     assert Path(tmp_path / "out").is_dir()
+
+
+def test_a_reference_overflowing_between_the_load_checks_names_its_keys(monkeypatch):
+    """The load samples the reference on a grid; an overflow the grid misses
+    still becomes an error naming the trajectory's keys, not a warning."""
+    import numpy as np
+
+    from spacearm.scenarios import Scenario, ScenarioError, load_scenario, run
+    from spacearm.trajectories import Trajectory
+
+    class Spike(Trajectory):
+        def evaluate(self, t):
+            t = np.atleast_1d(np.asarray(t, float))
+            q = np.zeros((t.size, 2))
+            q[t > 0.0] = np.inf
+            return q, q.copy(), q.copy()
+
+    sc = load_scenario("paper")
+    monkeypatch.setattr(Scenario, "reference", lambda self, name=None: Spike())
+    with pytest.raises(ScenarioError, match=r"\[trajectory.sine\] offset_deg, amplitude_deg"):
+        run(sc, "ctc", t_final=0.01)

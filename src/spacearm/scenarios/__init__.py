@@ -344,7 +344,17 @@ def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc"
               limits=sc.limits, bound=sc.bound, log_every=sc.log_every,
               x0=sc.initial_state(ref))
     kw.update(options)
-    return simulate(sc.plant, ctrl, ref, sc.t_final if t_final is None else t_final, sc.dt, **kw)
+    try:
+        with np.errstate(all="ignore"):
+            return simulate(sc.plant, ctrl, ref, sc.t_final if t_final is None else t_final,
+                            sc.dt, **kw)
+    except SpacearmError as exc:
+        if not str(exc).startswith("reference:"):
+            raise
+        name = trajectory or sc.trajectory
+        keys = ", ".join(TRACKING_SCHEMA["trajectory"][name])
+        raise ScenarioError(f"{sc.source}: [trajectory.{name}] {keys}: the reference is not "
+                            "finite over the run (it overflows)") from None
 
 
 __all__ = ["SCENARIOS", "TRACKING_SCHEMA", "Field", "Scenario", "ScenarioError",
