@@ -11,7 +11,9 @@ limits are raised only by the options ``--max-steps`` and ``--max-memory``
 The memory per sample was measured (``spacearm simulate --t-final 3000``:
 3e6 logged samples, 1.2 GB above the start-up footprint, CSV and figures
 included): about 400 bytes per logged sample; every control sample also holds
-its reference row (seven floats, and the temporaries of evaluating it).
+its reference row (seven floats, and the temporaries of evaluating it).  A GIF
+holds every frame until it is written: 300 frames of 934 x 543 pixels took
+0.7 GB, 4.6 bytes per pixel and frame.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ CEILING_MEMORY = 1024 ** 4           # what --max-memory accepts at most (1 TiB)
 
 BYTES_PER_LOGGED = 512               # logs, result arrays, metrics, CSV, plotted lines
 BYTES_PER_SAMPLE = 128               # reference row and its evaluation
-BYTES_PER_PIXEL = 4 * 3              # RGBA frame buffer and its palette conversion
+BYTES_PER_PIXEL = 5                  # per pixel and frame of a GIF (measured: 4.6)
 
 
 @dataclass(frozen=True)

@@ -95,18 +95,19 @@ def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> bud
                     + (", [debris] mass_sweep" if sc.mass_sweep else ""),
                     "use a larger sample_time, shorter phases or fewer swept masses")
     runs = budget.check(one.times(n_controllers), src, max_steps, max_memory)
-    # the scene: the arm's reach around the base (a plannable grasp point lies
-    # within it), the debris, how far it drifts, the margins of the drawing
+    # the scene holds at least the arm's reach (a plannable grasp point lies
+    # within it), the debris and its drift: a lower bound, so that only what is
+    # surely too large is refused here; gif_check measures the frames exactly
+    # once the runs are done, before drawing any
     arm, d = sc.model.params, sc.debris
     t_end = sc.t_capture + sc.stow_duration + sc.hold
-    span = (2.0 * (math.hypot(*sc.model.base.mount) + sum(arm.l) + 1.0) + 2.0 * d.radius
-            + math.hypot(*d.velocity) * t_end + 0.5)
-    px = span * sc.animation["px_per_m"]
-    keys = "[animation] px_per_m (and the scene's size: [arm] l, [debris] velocity)"
-    if px > MAX_GIF_SIDE:
-        raise SpacearmError(f"{src}: {keys}: the animation would be about {px:.3g} pixels "
-                            f"wide, above {MAX_GIF_SIDE}; lower px_per_m")
-    gif = budget.check(budget.gif_cost(sc.animation["frames"], px, px), src, max_steps,
+    side = (math.hypot(*sc.model.base.mount) + sum(arm.l) + 2.0 * d.radius
+            + math.hypot(*d.velocity) * t_end + 0.5) * sc.animation["px_per_m"]
+    if side > MAX_GIF_SIDE:
+        raise SpacearmError(f"{src}: [animation] px_per_m (and the scene's size: [arm] l, "
+                            f"[debris] velocity): the animation would be at least "
+                            f"{side:.3g} pixels wide, above {MAX_GIF_SIDE}; lower px_per_m")
+    gif = budget.check(budget.gif_cost(sc.animation["frames"], side, side), src, max_steps,
                        max_memory)
     total = (runs + gif).named("the runs and [animation] frames, px_per_m together",
                                "use fewer frames or a larger sample_time")
@@ -171,6 +172,14 @@ def _fly(args, sc, names, out, t_start, progress) -> int:
 
     anim = sc.animation
     who = anim["controller"] if anim["controller"] in mission.runs else names[0]
+    from spacearm.mission.figures import gif_size
+
+    w, h = gif_size(mission, who, anim["frames"], anim["px_per_m"])
+    if max(w, h) > MAX_GIF_SIDE:
+        raise SpacearmError(f"{sc.source}: [animation] px_per_m: the animation is {w} x {h} "
+                            f"pixels, above {MAX_GIF_SIDE} per side; lower px_per_m")
+    budget.check(budget.gif_cost(anim["frames"], w, h), sc.source, args.max_steps,
+                 args.max_memory)
     toml = sc.to_toml(f"Scenario {sc.name} as run by 'spacearm mission' (source: {sc.source})")
     with staged_output(out, FILES) as stage:
         t0 = time.perf_counter()

@@ -246,15 +246,10 @@ def _scene(mission: Mission, run: ControllerRun, t_frames: np.ndarray):
     return frames
 
 
-def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
-            px_per_m: float = 120.0, fps: float = 10.0) -> Path:
-    """GIF of base, arm and debris over the mission of controller ``name``."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
-
+def _frames(mission: Mission, name: str, frames: int):
     sc = mission.scenario
     run = mission.runs[name]
-    s = run.series()
-    t_end = float(s["t"][-1])
+    t_end = float(run.series()["t"][-1])
     t_frames = np.linspace(0.0, t_end, frames)
     if run.impact is not None and t_end > sc.t_capture:
         k = int(np.argmin(np.abs(t_frames - sc.t_capture)))
@@ -263,8 +258,30 @@ def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
     r = sc.debris.radius
     pts = np.vstack([np.vstack([f[1], f[2], f[3] + r, f[3] - r]) for f in scene]
                     + [mission.plan.ee_path])
-    lo = pts.min(axis=0) - 0.25
-    hi = pts.max(axis=0) + 0.25
+    pts = plots.finite(pts, 1e6)  # a run that diverged: draw the scene it had
+    lo = np.nanmin(pts, axis=0) - 0.25
+    hi = np.nanmax(pts, axis=0) + 0.25
+    return scene, lo, hi
+
+
+def gif_size(mission: Mission, name: str, frames: int = 100,
+             px_per_m: float = 120.0) -> tuple[int, int]:
+    """Width and height [px] of :func:`animate`'s frames, before drawing any."""
+    _, lo, hi = _frames(mission, name, frames)
+    w, h = (hi - lo) * px_per_m
+    return int(math.ceil(w)), int(math.ceil(h))
+
+
+def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
+            px_per_m: float = 120.0, fps: float = 10.0) -> Path:
+    """GIF of base, arm and debris over the mission of controller ``name``."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    sc = mission.scenario
+    run = mission.runs[name]
+    s = run.series()
+    scene, lo, hi = _frames(mission, name, frames)
+    r = sc.debris.radius
     size_px = (hi - lo) * px_per_m
     dpi = 100
     fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
@@ -312,5 +329,5 @@ def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
     return path
 
 
-__all__ = ["animate", "plot_base", "plot_capture", "plot_errors", "plot_joints",
+__all__ = ["animate", "gif_size", "plot_base", "plot_capture", "plot_errors", "plot_joints",
            "plot_sweep", "plot_torques", "save_plots"]
