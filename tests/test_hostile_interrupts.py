@@ -28,10 +28,10 @@ SRC = str(Path(spacearm.__file__).resolve().parents[1])
 TIMEOUT = 240.0  # [s] a cold numba cache compiles the kernels first
 
 
-def start(argv: list[str], cwd: Path) -> subprocess.Popen:
+def start(argv: list[str], cwd: Path, stdout=subprocess.DEVNULL) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
     return subprocess.Popen([sys.executable, "-m", "spacearm", *argv], cwd=cwd, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=stdout, stderr=subprocess.PIPE, text=True)
 
 
 def wait_for(cond, proc: subprocess.Popen, what: str):
@@ -135,3 +135,14 @@ def test_mission_interrupted_in_its_figures(tmp_path):
     wait_for(lambda: stages(tmp_path), proc, "staging directory")
     finish(proc, signal.SIGTERM)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_tune_interrupted_while_tuning_writes_nothing(tmp_path):
+    (tmp_path / "paper-tuned.toml").write_text("# the user's earlier result\n")
+    before = snapshot(tmp_path)
+    proc = start(["tune", "paper", "--max-nfev", "200"], tmp_path, stdout=subprocess.PIPE)
+    assert proc.stdout.readline().startswith("tuning NSMCTC")  # the tuning has begun
+    time.sleep(1.0)
+    line = finish(proc, signal.SIGTERM)
+    assert line.startswith("spacearm tune: interrupted")
+    assert snapshot(tmp_path) == before
