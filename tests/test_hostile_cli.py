@@ -424,3 +424,22 @@ def test_bad_urdf(tmp_path, capsys, case, make, culprit):
 ])
 def test_bad_robot_argument(tmp_path, capsys, argv, culprit):
     check(tmp_path, argv, [culprit], capsys)
+
+
+def test_a_run_diverging_towards_1e308_still_writes_its_figures(tmp_path, capsys):
+    """Exit 1, one line naming the failure, every file written up to it; the
+    plots leave out what no axis can hold."""
+    def edit(doc):
+        doc.setdefault("limits", {})["bound"] = 1e300
+        doc["scenario"].update(sample_time=0.05, dt=0.05)
+        doc["controllers"]["ctc"].update(kp=[1e5, 1e5], kd=[1e3, 1e3])
+    path = write_edited(tmp_path / "diverges.toml", edit)
+    assert cli(["simulate", "--scenario", str(path), "--out", "out"]) == 1
+    line = one_line(capsys.readouterr().err)
+    assert "diverged" in line
+    files = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert files == sorted(["metrics.json", "timeseries.csv", "tracking.png", "error.png",
+                            "torque.png"])
+    last = (tmp_path / "out" / "timeseries.csv").read_text().splitlines()[-1]
+    assert max(abs(float(v)) for v in last.split(",")) > 1e100
+    assert stages(tmp_path) == []
