@@ -10,6 +10,8 @@ not garble each other.
 from __future__ import annotations
 
 import sys
+import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -52,4 +54,36 @@ def bar(total: float, desc: str, unit: str = "it") -> Iterator[Bar]:
         b.close()
 
 
-__all__ = ["Bar", "bar"]
+def shown() -> bool:
+    """Whether a bar would be drawn (stderr is a terminal)."""
+    return sys.stderr.isatty()
+
+
+@contextmanager
+def timed_bar(seconds: float, desc: str) -> Iterator[Bar]:
+    """A bar over an estimated duration, advanced by the clock (for work that
+    reports no progress of its own, such as an optimiser's evaluations); it
+    stops just short of the end until the block ends."""
+    b = Bar(seconds, desc, "s")
+    stop = threading.Event()
+
+    def tick():
+        t0, done = time.monotonic(), 0.0
+        while not stop.wait(0.5):
+            now = min(time.monotonic() - t0, 0.99 * seconds)
+            b.update(now - done)
+            done = now
+
+    clock = threading.Thread(target=tick, daemon=True) if b._bar is not None else None
+    if clock is not None:
+        clock.start()
+    try:
+        yield b
+    finally:
+        stop.set()
+        if clock is not None:
+            clock.join()
+        b.close()
+
+
+__all__ = ["Bar", "bar", "shown", "timed_bar"]

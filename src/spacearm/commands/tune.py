@@ -90,7 +90,25 @@ def run(args) -> int:
     budget.check(jacobians.named(one.keys, "use a larger sample_time or fewer evaluations"),
                  sc.source, args.max_steps, args.max_memory)
     print(f"tuning NSMCTC on {sc.name} ({args.train}, held-out {args.test}) ...", flush=True)
-    res = tune_nsmctc(sc, train=args.train, test=args.test, max_nfev=args.max_nfev)
+    from spacearm import progress
+
+    seconds = 0.0
+    if progress.shown():  # time one run: the bar's length is the budget of evaluations
+        import os
+        import time
+
+        from spacearm.scenarios import run as run_scenario
+
+        def one_run():
+            run_scenario(sc, "nsmctc", trajectory=args.train, t_final=min(sc.t_final, 10.0))
+
+        one_run()  # loads the compiled kernel
+        t0 = time.perf_counter()
+        one_run()
+        seconds = ((time.perf_counter() - t0) * (args.max_nfev + 5) * (n_params + 1)
+                   / max(os.cpu_count() or 1, 1))
+    with progress.timed_bar(seconds, "tune"):
+        res = tune_nsmctc(sc, train=args.train, test=args.test, max_nfev=args.max_nfev)
     cost_after = FAILED if res.cost_after is None else f"{res.cost_after:.6g}"
     print(f"cost (1/2 sum e^2 on {args.train}): before {res.cost_before:.6g}, "
           f"after {cost_after}  ({res.nfev} evaluations; {res.message})")
