@@ -146,3 +146,16 @@ def test_tune_interrupted_while_tuning_writes_nothing(tmp_path):
     line = finish(proc, signal.SIGTERM)
     assert line.startswith("spacearm tune: interrupted")
     assert snapshot(tmp_path) == before
+
+
+def test_reproduce_killed_outright_still_ends_its_second_process(tmp_path):
+    """SIGKILL gives the command no chance to clean up; its second process
+    notices and ends by itself."""
+    proc = start(["reproduce", "--out", "out"], tmp_path)
+    kids = wait_for(lambda: children(proc.pid), proc, "second process")
+    proc.kill()
+    proc.wait(timeout=30)
+    t_end = time.monotonic() + 10
+    while any(alive(k) for k in kids) and time.monotonic() < t_end:
+        time.sleep(0.05)
+    assert not any(alive(k) for k in kids)

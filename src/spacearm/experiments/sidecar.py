@@ -12,7 +12,10 @@ core for its compilation.
 from __future__ import annotations
 
 import json
+import os
 import sys
+import threading
+import time
 
 from spacearm.experiments.cost import cost_per_step
 from spacearm.experiments.tuning import tune_nsmctc
@@ -24,8 +27,23 @@ from spacearm.validation import SpacearmError
 TUNE = {"train": "sine", "test": "poly", "t_final": 5.0, "max_nfev": 15, "parallel": False}
 
 
+def _exit_with_parent(period: float = 0.5) -> None:
+    """End this process when the one that started it is gone (even killed with
+    SIGKILL, which leaves it no chance to end its children)."""
+    parent = os.getppid()
+
+    def watch():
+        while True:
+            time.sleep(period)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
 def main(argv: list[str] | None = None) -> int:
     nominal, uncertain, out = (argv if argv is not None else sys.argv[1:])[:3]
+    _exit_with_parent()
     sc = load_scenario(nominal)
     run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
     cost = cost_per_step(sc)
