@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 from spacearm.mission import CAPTURE_SCHEMA, build_capture
 from spacearm.scenarios import TRACKING_SCHEMA, ScenarioError, build_scenario, run
 from spacearm.scenarios.schema import Field, dump_toml
+from spacearm.validation import SpacearmError
 
 # SPACEARM_FUZZ_EXAMPLES=600 for a longer hunt (600 examples each: none fails)
 MAX_EXAMPLES = int(os.environ.get("SPACEARM_FUZZ_EXAMPLES", "60"))
@@ -124,6 +125,29 @@ def test_random_valid_documents_load_and_run_or_fail_cleanly(doc, controller):
     result = run(sc, controller)
     assert result.success or result.message
     assert result.t.size >= 1 or not result.success
+
+
+@st.composite
+def capture_documents(draw):
+    schema = {k: v for k, v in CAPTURE_SCHEMA.items() if k != "scenario"}
+    doc = draw(st.fixed_dictionaries({}, optional={k: section_of(v) for k, v in
+                                                   schema.items()}))
+    doc["scenario"] = {"kind": "capture"}
+    doc.setdefault("debris", {}).setdefault("centre", draw(st.lists(
+        st.floats(-3.0, 3.0), min_size=2, max_size=2)))
+    return doc
+
+
+@settings(SETTINGS, max_examples=max(MAX_EXAMPLES // 3, 10))  # planning takes ~0.1 s
+@given(capture_documents())
+def test_random_capture_documents_load_and_plan_or_fail_cleanly(doc):
+    """Random capture documents load and their approach is planned, or the
+    loader or the planner refuses in one line naming the file and a key."""
+    try:
+        build_capture(doc, "random.toml").plan()
+    except SpacearmError as exc:  # ScenarioError or PlanningError
+        msg = str(exc)
+        assert msg.startswith("random.toml: [") and "\n" not in msg, msg
 
 
 # -- random mutations of the packaged scenarios -----------------------------------------
