@@ -26,7 +26,9 @@ from dataclasses import dataclass
 
 from spacearm.validation import SpacearmError
 
-DEFAULT_MAX_STEPS = 100_000_000      # RK4 steps per command (about 30-60 s here)
+# RK4 steps per command: 3.6e6 steps (simulate --t-final 3600) take 4-7 s here, in
+# one compiled call that an interrupt waits for; 2e7 is at most about half a minute
+DEFAULT_MAX_STEPS = 20_000_000
 DEFAULT_MAX_MEMORY = 2 * 1024 ** 3   # bytes of logs, figures and frames per command
 CEILING_STEPS = 10 ** 12             # what --max-steps accepts at most
 CEILING_MEMORY = 1024 ** 4           # what --max-memory accepts at most (1 TiB)
