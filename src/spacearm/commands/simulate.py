@@ -134,14 +134,14 @@ def write_timeseries(path: Path, result, progress=None) -> None:
     import numpy as np
 
     columns = (result.t[:, None], result.q, result.q_ref, result.qd, result.qd_ref,
-               result.tau, None, None)
+               result.tau)
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(",".join(CSV_HEADER) + "\n")
         for a in range(0, result.t.size, CSV_CHUNK):
             rows = slice(a, a + CSV_CHUNK)
             e = result.q[rows] - result.q_ref[rows]
             s = np.column_stack([result.internals["s1"][rows], result.internals["s2"][rows]])
-            data = np.hstack([c[rows] for c in columns[:6]] + [e, s])
+            data = np.hstack([c[rows] for c in columns] + [e, s])
             np.savetxt(fh, data, delimiter=",", fmt="%.10g")
             if progress is not None:
                 progress(data.shape[0])
