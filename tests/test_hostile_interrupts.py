@@ -140,7 +140,8 @@ def test_mission_interrupted_in_its_figures(tmp_path):
 def test_tune_interrupted_while_tuning_writes_nothing(tmp_path):
     (tmp_path / "paper-tuned.toml").write_text("# the user's earlier result\n")
     before = snapshot(tmp_path)
-    proc = start(["tune", "paper", "--max-nfev", "200"], tmp_path, stdout=subprocess.PIPE)
+    proc = start(["tune", "paper", "--max-nfev", "200", "--max-steps", "1e9"], tmp_path,
+                 stdout=subprocess.PIPE)
     assert proc.stdout.readline().startswith("tuning NSMCTC")  # the tuning has begun
     time.sleep(1.0)
     line = finish(proc, signal.SIGTERM)
