@@ -43,14 +43,25 @@ def chattering_tv(t: np.ndarray, tau: np.ndarray) -> list[float]:
     return (np.abs(np.diff(tau, axis=0)).sum(axis=0) / duration).tolist()
 
 
+def fast_length(n: int) -> int:
+    """The largest n' <= n whose prime factors are 2, 3 and 5 (a fast FFT size)."""
+    from scipy.fft import next_fast_len
+
+    m = n
+    while next_fast_len(m, real=True) != m:
+        m -= 1
+    return m
+
+
 def chattering_hf(t: np.ndarray, tau: np.ndarray, cutoff: float) -> list[float]:
     """Share of the torque's power (mean removed) above ``cutoff`` [Hz]."""
     if t.size < 4:
         return [0.0, 0.0]
     dt = float(np.mean(np.diff(t)))
-    x = tau - tau.mean(axis=0)
+    n = fast_length(t.size)  # the last few samples dropped: 200 001 points is a slow FFT
+    x = tau[:n] - tau[:n].mean(axis=0)
     spec = np.abs(np.fft.rfft(x, axis=0)) ** 2
-    f = np.fft.rfftfreq(t.size, dt)
+    f = np.fft.rfftfreq(n, dt)
     total = spec.sum(axis=0)
     high = spec[f > cutoff].sum(axis=0)
     return [float(h / s) if s > 0 else 0.0 for h, s in zip(high, total)]

@@ -6,7 +6,8 @@ scenario) and a self-contained report.html with a metrics table per scenario
 and a claims table (claim | paper's figure | ours | agrees or not).  Prints a
 progress line per experiment.  The scenarios default to the packaged
 ``paper`` and ``paper-uncertain``; pass edited copies with --scenario and
---uncertain.
+--uncertain.  --sensitivity adds a table of every claim's verdict under a low
+and a high alternative of each value the paper does not give.
 """
 
 from __future__ import annotations
@@ -24,6 +25,9 @@ def add_arguments(parser) -> None:
                         help="the scenario with model uncertainty (default: paper-uncertain)")
     parser.add_argument("--no-cost", action="store_true",
                         help="skip the measurement of the cost per control step")
+    parser.add_argument("--sensitivity", action="store_true",
+                        help="also rerun the claims with a low and a high alternative of every "
+                             "value the paper does not give (a few minutes)")
 
 
 def run(args) -> int:
@@ -41,6 +45,6 @@ def run(args) -> int:
     with staged_output(args.out) as stage:
         reproduce(stage, {"paper": args.scenario, "paper-uncertain": args.uncertain},
                   progress=lambda line: print(line, flush=True),
-                  measure_cost=not args.no_cost)
+                  measure_cost=not args.no_cost, sensitivity=args.sensitivity)
     print(f"wrote {args.out}/report.html")
     return 0

@@ -10,9 +10,10 @@ Sections 3.3-3.5 of the paper, per joint i, once per control sample:
 * one model feed-forward for the CTC and SMC parts (eq. 8-9, 17, 22-23):
   ``M (qdd_d - Lambda_c e' - Kd e' - Kp e) + C (qd_d - Lambda_c e) + G``
   with the adapted gains Kp, Kd and the equivalent slope
-  ``Lambda_c = min(Lambda1/Lambda2, slope_max)`` (eq. 61), bounded so that a
-  sampled loop can follow it; adding tau_CTC and tau_SMC as printed would
-  count the model twice;
+  ``Lambda_c = Lambda1/Lambda2`` (eq. 61), 2000 1/s with the paper's numbers,
+  used as given (a sampled loop follows it for Ts <= ~0.1 ms; ``slope_max``
+  bounds it for a real 1 kHz loop); adding tau_CTC and tau_SMC as printed
+  would count the model twice;
 * SMC compensator (eq. 15-17, 45): the robust sliding terms
   ``tau_SW = -A s - alpha sin(s)``;
 * network (Fig. 3, eq. 29-32, 41-44): 10 hidden tanh neurons over
@@ -20,12 +21,18 @@ Sections 3.3-3.5 of the paper, per joint i, once per control sample:
   become the neuron biases; the joint state is added because the residual
   delta of eq. 37 is a function of the state), output
   ``tau_NN = W-hat^T phi(z)``, weights adapted by the Lyapunov-type law of
-  eq. (42) ``W-hat' = -eta_w phi (k1 e + k2 e')`` so that the network
+  eq. (42) ``W-hat' = -eta_w phi (k1 e + k2 e')`` with eta_w = alpha = 0.05
+  (section 4's alpha, the factor eq. 42 carries) so that the network
   learns the residual delta that CTC's nominal model leaves (eq. 40);
 * total torque: feed-forward + tau_SW + tau_NN (eq. 45-46);
 * steepest descent on ``W_i = 1/2 e_i^2`` (eq. 43) with dq/dtau = 1 (eq. 56)
   for Kp, Kd (eq. 47-52) and Lambda1, Lambda2 (eq. 53-61), learning rates
   0.7, then projection of every adapted quantity onto its [min, max] box.
+
+Every adaptation law integrates in time: its rate is per second and one
+sample moves it by ``Ts * rate`` (explicit Euler), so a run converges to the
+continuous-time law as Ts falls instead of adapting faster at a faster
+sample rate.
 
 ``variant="literal"`` follows the printed equations instead (model
 feed-forward in both tau_CTC and tau_SMC, eq. 44's product
@@ -100,9 +107,11 @@ class NSMCTC(Controller):
     k1, k2 : (float, float)
         Weights of e and e' in the adaptation signal of eq. (42) (paper: 100).
     eta_kp, eta_kd, eta_lam1, eta_lam2 : float
-        Learning rates of eq. (47)-(60) (paper: 0.7).
+        Learning rates of eq. (47)-(60) (paper: 0.7), per second: one sample
+        moves a gain by ``Ts * eta * gradient``.
     eta_w : float
-        Learning rate of the network weights, eq. (42) [1/(N m s)].
+        Learning rate of the network weights, eq. (42) [N m/(rad s)] per unit
+        of ``k1 e + k2 e'``; default the paper's alpha = 0.05 of eq. (42).
     k0 : (float, float)
         Offset signal K_i0 of eq. (29)-(31) (paper: 0.001).
     kp_box, kd_box, lam1_box, lam2_box : (float, float)
@@ -111,9 +120,9 @@ class NSMCTC(Controller):
         Bound on each network output weight [N m].
     slope_max : float, optional
         Bound on the equivalent slope Lambda_N = Lambda1/Lambda2 (eq. 61) used in
-        the sliding reference [1/s]; default 0.2 / sample_time, the fastest
-        surface a sampled loop follows without oscillating (the paper's
-        2000 1/s needs a sample time below 0.1 ms).
+        the sliding reference [1/s]; default none (the paper's 2000 1/s as
+        given, which a sampled loop follows for Ts <= ~0.1 ms). A real 1 kHz
+        loop needs one (``paper-1khz``: 200 1/s = 0.2 / Ts).
     adapt_gains, adapt_slope, network : bool
         Switch off each adaptive part (ablation).
     variant : str
@@ -134,7 +143,7 @@ class NSMCTC(Controller):
     eta_kd: float = 0.7
     eta_lam1: float = 0.7
     eta_lam2: float = 0.7
-    eta_w: float = 5.0
+    eta_w: float = 0.05
     k0: tuple[float, float] = (0.001, 0.001)
     kp_box: tuple[float, float] = (1.0, 400.0)
     kd_box: tuple[float, float] = (1.0, 60.0)
@@ -202,8 +211,7 @@ class NSMCTC(Controller):
         p[_P_FLAGS:_P_FLAGS + 4] = (self.adapt_gains, self.adapt_slope, self.network,
                                     self.variant == "literal")
         p[_P_TS] = self.sample_time
-        p[_P_LNMAX] = (self.slope_max if self.slope_max is not None
-                       else 0.2 / self.sample_time)
+        p[_P_LNMAX] = self.slope_max if self.slope_max is not None else math.inf
         p[_P_V:] = _default_hidden()
         return p
 
@@ -268,7 +276,7 @@ def nsmctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
         else:
             # one model feed-forward for CTC and SMC: the sliding reference of
             # eq. (8)-(9) with the (bounded) equivalent slope, plus CTC's PD (eq. 22)
-            lam_c = min(lam_eq, cp[_P_LNMAX])
+            lam_c = min(lam_eq, cp[_P_LNMAX])               # slope_max: none by default
             vr[i] = r[2 + i] - lam_c * e[i]                  # eq. (8)
             v[i] = r[4 + i] - lam_c * ed[i] - kd * ed[i] - kp * e[i]  # eq. (9) + (22)
         sw = -cp[_P_A + i] * s[i] - cp[_P_ALPHA + i] * math.sin(s[i])  # eq. (17)
@@ -319,12 +327,12 @@ def nsmctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
         sech2 = 1.0 - s[i] * s[i]  # f'(y) = 1 - tanh(y)^2 = 4e^{-2y}/(1+e^{-2y})^2
         if adapt_gains:
             if literal:
-                kp_new = kp + cp[_P_ETA] * e[i] * s[i]                 # eq. (51)
-                kd_new = kd + cp[_P_ETA + 1] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
+                kp_new = kp + ts * cp[_P_ETA] * e[i] * s[i]            # eq. (51)
+                kd_new = kd + ts * cp[_P_ETA + 1] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
             else:
-                # dW/dKp = e * 1 * dtau/dKp = -e^2 ; dW/dKd = -e e'
-                kp_new = kp + cp[_P_ETA] * e[i] * e[i]                 # eq. (47), (49)
-                kd_new = kd + cp[_P_ETA + 1] * e[i] * ed[i]            # eq. (48), (50)
+                # dW/dKp = e * 1 * dtau/dKp = -e^2 ; dW/dKd = -e e'; rates per second
+                kp_new = kp + ts * cp[_P_ETA] * e[i] * e[i]            # eq. (47), (49)
+                kd_new = kd + ts * cp[_P_ETA + 1] * e[i] * ed[i]       # eq. (48), (50)
             cs[_S_KP + i] = _clip(kp_new, cp[_P_BOX], cp[_P_BOX + 1])
             cs[_S_KD + i] = _clip(kd_new, cp[_P_BOX + 2], cp[_P_BOX + 3])
         if adapt_slope:
@@ -333,8 +341,8 @@ def nsmctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
             else:
                 # dtau/ds = -(A + alpha cos s); ds/dy = f'(y)
                 g = (cp[_P_A + i] + cp[_P_ALPHA + i] * math.cos(s[i])) * sech2
-            l1_new = l1 + cp[_P_ETA + 2] * e[i] * e[i] * g             # eq. (59)
-            l2_new = l2 + cp[_P_ETA + 3] * e[i] * ed[i] * g            # eq. (60)
+            l1_new = l1 + ts * cp[_P_ETA + 2] * e[i] * e[i] * g        # eq. (59)
+            l2_new = l2 + ts * cp[_P_ETA + 3] * e[i] * ed[i] * g       # eq. (60)
             cs[_S_L1 + i] = _clip(l1_new, cp[_P_BOX + 4], cp[_P_BOX + 5])
             cs[_S_L2 + i] = _clip(l2_new, cp[_P_BOX + 6], cp[_P_BOX + 7])
     cs[_S_INIT] = 1.0

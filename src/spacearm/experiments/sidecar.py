@@ -3,9 +3,10 @@
 ``python -m spacearm.experiments.sidecar NOMINAL UNCERTAIN OUT.json`` compiles
 the NSMCTC kernel (which the main process then loads from numba's cache),
 measures the cost per control step of every controller
-(:mod:`spacearm.experiments.cost`) and runs a short Levenberg-Marquardt tuning
-(:mod:`spacearm.experiments.tuning`) on the uncertain scenario, and writes
-both as JSON.  Running it beside the experiments uses the machine's second
+(:mod:`spacearm.experiments.cost`), runs a short Levenberg-Marquardt tuning
+(:mod:`spacearm.experiments.tuning`) on the uncertain scenario and the
+sample-time sweep and the exact-model re-test of global asymptotic stability
+(:mod:`spacearm.experiments.runs`), and writes them as JSON.  Running it beside the experiments uses the machine's second
 core for its compilation.
 """
 
@@ -15,13 +16,15 @@ import json
 import sys
 
 from spacearm.experiments.cost import cost_per_step
+from spacearm.experiments.runs import execute, gas_specs, gas_table, sweep_specs, sweep_table
 from spacearm.experiments.tuning import tune_nsmctc
 from spacearm.scenarios import load_scenario, run
 from spacearm.validation import SpacearmError
 
 # serial: the single-run kernel is compiled already; the parallel one would
 # cost more to compile than the whole tuning takes
-TUNE = {"train": "sine", "test": "poly", "t_final": 5.0, "max_nfev": 15, "parallel": False}
+# (2 s at 0.1 ms: 20 000 samples per run, 25 runs per Jacobian)
+TUNE = {"train": "sine", "test": "poly", "t_final": 2.0, "max_nfev": 8, "parallel": False}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     sc = load_scenario(nominal)
     run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
     cost = cost_per_step(sc)
-    su = load_scenario(uncertain)
+    su = load_scenario(uncertain)  # claims.TUNE_ROLE
     try:
         res = tune_nsmctc(su, **TUNE)
         tune = {"scenario": su.name, **{k: TUNE[k] for k in ("train", "test", "max_nfev")},
@@ -38,11 +41,16 @@ def main(argv: list[str] | None = None) -> int:
                 "rmse_train_after": res.rmse_train_after,
                 "rmse_test_before": res.rmse_test_before,
                 "rmse_test_after": res.rmse_test_after, "nfev": res.nfev,
-                "failures": getattr(res, "failures", None)}
+                "failures": getattr(res, "failures", None),
+                "tuned": {k: list(getattr(res.controller, k))
+                          for k in ("kp", "kd", "lam1", "lam2", "w0")}}
     except SpacearmError as exc:  # the untuned controller fails: say so in the report
         tune = {"scenario": su.name, "error": str(exc)}
+    scs = {"paper": sc, "paper-uncertain": su}
+    runs = execute(scs, sweep_specs(scs) + gas_specs(), progress=lambda line: None)
     with open(out, "w") as fh:
-        json.dump({"cost": cost, "tune": tune}, fh)
+        json.dump({"cost": cost, "tune": tune, "sweep": sweep_table(runs),
+                   "gas": gas_table(runs)}, fh)
     return 0
 
 

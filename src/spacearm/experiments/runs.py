@@ -1,0 +1,248 @@
+"""The run matrix of ``spacearm reproduce`` and its execution in batches.
+
+A :class:`Spec` names one closed-loop run (scenario role, trajectory,
+controller and its overrides, initial error, sensor noise, exact-model
+plant).  :func:`execute` groups the specs that can share one compiled loop
+(same scenario, trajectory, controller class) and runs each group through
+:func:`spacearm.simulation.simulate_batch`, evaluates every result at the full
+sample rate and keeps a decimated copy for the figures.
+
+Nothing here judges a claim or draws anything (``claims.py``, ``paper.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from spacearm.disturbances import SineDisturbance
+from spacearm.experiments.measures import chattering_residual, reference_torque
+from spacearm.metrics import evaluate
+from spacearm.scenarios import Scenario
+from spacearm.simulation import Sensor, SimResult, simulate_batch
+
+# sensor noise (Fig. 7: "reducing the impact of noise"): encoder noise std
+NOISE = {"noise_q": (1e-4, 1e-4), "noise_qd": (1e-3, 1e-3)}  # [rad], [rad/s]
+# runs per batch: a 20 s run at 0.1 ms logs ~35 MB; bounded so memory stays small
+CHUNK = 4
+# figures need no more than 1 kHz
+FIGURE_RATE = 500.0  # [Hz]
+
+# the paper's numbers, our variants beside them: (label, controller, overrides)
+PAPER_RUNS: tuple[tuple[str, str, dict], ...] = (
+    ("CTC", "ctc", {}),
+    ("SMC (sin)", "smc", {}),
+    ("SMC (tanh)", "smc", {"switching": "tanh"}),
+    ("SMC (sign)", "smc", {"switching": "sign"}),
+    # s = (Lambda1 e + Lambda2 e') / Lambda2: the paper's [100, 0.05] as one slope
+    ("SMC, slope 2000/s", "smc", {"lam": (2000.0, 2000.0)}),
+    ("NSMCTC", "nsmctc", {}),
+    # our earlier choice of the network's rate (eq. 42 gives alpha = 0.05)
+    ("NSMCTC, eta_w = 5 (ours)", "nsmctc", {"eta_w": 5.0}),
+    ("NSMCTC literal", "nsmctc", {"variant": "literal"}),
+    ("NSMCTC, no network", "nsmctc", {"network": False}),
+    ("NSMCTC, nothing adapted", "nsmctc",
+     {"network": False, "adapt_gains": False, "adapt_slope": False}),
+    # a CTC as stiff as NSMCTC's linear feedback: what NSMCTC gains by stiffness
+    ("CTC, stiff gains", "ctc", {"kp": (2500.0, 2500.0), "kd": (100.0, 100.0)}),
+    # "adaptation to the system's dynamic model without prior knowledge" (sec. 5)
+    ("NSMCTC, no model", "nsmctc", {"model": "massless"}),
+)
+POLY_RUNS = ("CTC", "SMC (sin)", "NSMCTC")
+NOISE_RUNS = ("CTC", "SMC (sin)", "NSMCTC")
+# the re-test of global asymptotic stability: no disturbance, exact model
+GAS_RUNS = ("CTC", "SMC (sin)", "NSMCTC")
+GAS_ERRORS = (0.01, 0.05, 0.1, 0.2, 0.3)  # [rad], on both joints
+GAS_T_FINAL = 10.0  # [s]
+GAS_TAIL = 1.0  # [s]: the end of the run where |e| must have fallen below the band
+# V' from an initial error (the paper gives no initial state)
+INITIAL_ERROR = 0.1  # [rad]
+OFFSET_RUNS = ("CTC", "NSMCTC")
+# the sample-time sweep
+SWEEP_TS = (1e-3, 5e-4, 2e-4, 1e-4, 5e-5)  # [s]
+SWEEP_RUNS = ("CTC", "SMC (sin)", "SMC, slope 2000/s", "NSMCTC", "NSMCTC, eta_w = 5 (ours)")
+SWEEP_T_FINAL = 5.0  # [s]: half a period of the reference, through its peak
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One run: where, what, and from which state."""
+
+    role: str                     # "paper" or "paper-uncertain"
+    trajectory: str               # "sine" or "poly"
+    label: str                    # the controller's label in the report
+    controller: str               # registry name
+    overrides: dict = field(default_factory=dict, hash=False, compare=False)
+    tag: str = ""                 # "", "sensor noise", "initial error", "exact model"...
+    error0: float = 0.0           # initial error on both joints [rad]
+    noise: bool = False
+    exact: bool = False           # plant = the controllers' model, no disturbance
+    t_final: float | None = None  # default: the scenario's
+    sample_time: float | None = None  # default: the scenario's (dt follows it)
+
+    @property
+    def key(self) -> tuple:
+        name = self.label + (f", {self.tag}" if self.tag else "")
+        return (self.role, self.trajectory, name)
+
+
+@dataclass
+class Experiment:
+    """One simulated run, its metrics, and a decimated copy for the figures."""
+
+    spec: Spec
+    result: SimResult
+    metrics: dict
+
+    @property
+    def label(self) -> str:
+        return self.spec.key[2]
+
+
+def at_sample_time(sc: Scenario, ts: float) -> Scenario:
+    """The scenario at another control period (one RK4 step per period)."""
+    return dataclasses.replace(sc, sample_time=ts, dt=ts)
+
+
+def _controller(sc: Scenario, spec: Spec):
+    over = dict(spec.overrides)
+    if over.get("model") == "massless":
+        params = dataclasses.replace(sc.model.params, m=(1e-3, 1e-3), I=(0.0, 0.0))
+        over["model"] = type(sc.model)(params)
+    return sc.controller(spec.controller, **over)
+
+
+def _decimate(r: SimResult, every: int) -> SimResult:
+    if every <= 1:
+        return r
+    sl = slice(None, None, every)
+    return dataclasses.replace(
+        r, t=r.t[sl], q=r.q[sl], qd=r.qd[sl], tau=r.tau[sl], q_ref=r.q_ref[sl],
+        qd_ref=r.qd_ref[sl], qdd_ref=r.qdd_ref[sl], x=r.x[sl],
+        internals={k: v[sl] for k, v in r.internals.items()})
+
+
+def _group_key(spec: Spec) -> tuple:
+    return (spec.role, spec.trajectory, spec.controller, spec.t_final, spec.sample_time)
+
+
+def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
+            progress: Callable[[str], None] = print, *,
+            parallel: bool = False) -> dict[tuple, Experiment]:
+    """Run every spec, in batches of one scenario, trajectory and controller class.
+
+    ``parallel=False`` runs each batch on the single-run kernel (no second
+    compilation); the sensitivity study passes True.
+    """
+    specs = list(specs)
+    groups: dict[tuple, list[Spec]] = {}
+    for s in specs:
+        groups.setdefault(_group_key(s), []).append(s)
+    out: dict[tuple, Experiment] = {}
+    ref_tau: dict[tuple, tuple] = {}
+    for (role, traj, _, t_final, ts), members in groups.items():
+        sc = scenarios[role]
+        if ts is not None:
+            sc = at_sample_time(sc, ts)
+        ref = sc.reference(traj)
+        tf = sc.t_final if t_final is None else t_final
+        band, hf = sc.metrics["band"], sc.metrics["hf_cutoff"]
+        if (role, traj) not in ref_tau:
+            ref_tau[(role, traj)] = reference_torque(sc.model, ref, max(tf, sc.t_final))
+        q0, qd0, _ = ref.evaluate([0.0])
+        for k in range(0, len(members), CHUNK):
+            chunk = members[k:k + CHUNK]
+            t0 = time.perf_counter()
+            results = simulate_batch(
+                [sc.model if s.exact else sc.plant for s in chunk],
+                [_controller(sc, s) for s in chunk], ref, tf, sc.dt,
+                x0=[sc.plant.initial_state(q0[0] + s.error0, qd0[0]) for s in chunk],
+                disturbance=[SineDisturbance.none() if s.exact else sc.disturbance
+                             for s in chunk],
+                sensor=[Sensor(**NOISE, seed=1) if s.noise else sc.sensor for s in chunk],
+                actuator=sc.actuator, limits=sc.limits, bound=sc.bound,
+                parallel=parallel and len(chunk) > 1)
+            dt_run = (time.perf_counter() - t0) / len(chunk)
+            for s, r in zip(chunk, results):
+                m = evaluate(r, band=band, hf_cutoff=hf)
+                m.update(chattering_residual(r, ref_tau[(role, traj)], hf))
+                every = max(1, int(round(1.0 / (FIGURE_RATE * sc.sample_time))))
+                out[s.key] = Experiment(s, _decimate(r, every), m)
+                rm = m.get("rmse") or [float("nan")] * 2
+                rm = [float("nan") if v is None else v for v in rm]
+                status = "ok" if r.success else r.message
+                progress(f"[{role:15s}] {traj:4s} {s.key[2]:40s} rmse = {rm[0]:.3g}, "
+                         f"{rm[1]:.3g} rad  ({status}; {dt_run:.2f} s)")
+    return out
+
+
+def paper_specs(roles: Iterable[str] = ("paper", "paper-uncertain")) -> list[Spec]:
+    """The runs of section 4 and the re-tests (except the sample-time sweep)."""
+    specs: list[Spec] = []
+    for role in roles:
+        for label, name, over in PAPER_RUNS:
+            specs.append(Spec(role, "sine", label, name, over))
+            if label in POLY_RUNS:
+                specs.append(Spec(role, "poly", label, name, over))
+            if label in NOISE_RUNS:
+                specs.append(Spec(role, "sine", label, name, over, tag="sensor noise",
+                                  noise=True))
+            if label in OFFSET_RUNS:
+                specs.append(Spec(role, "sine", label, name, over, tag="initial error",
+                                  error0=INITIAL_ERROR))
+    return specs
+
+
+def gas_specs() -> list[Spec]:
+    """The re-test of global asymptotic stability: exact model, no disturbance,
+    every initial error of ``GAS_ERRORS``."""
+    runs = {label: (name, over) for label, name, over in PAPER_RUNS}
+    return [Spec("paper", "sine", label, runs[label][0], runs[label][1],
+                 tag=f"exact model, {err:g} rad", error0=err, exact=True, t_final=GAS_T_FINAL)
+            for label in GAS_RUNS for err in GAS_ERRORS]
+
+
+def gas_table(runs: dict[tuple, Experiment]) -> dict[str, list]:
+    """Per controller of ``GAS_RUNS``: max |e| over the last ``GAS_TAIL`` s of each
+    run of :func:`gas_specs` (None: the run failed or was not made)."""
+    out: dict[str, list] = {}
+    for label in GAS_RUNS:
+        vals: list = []
+        for err in GAS_ERRORS:
+            ex = runs.get(("paper", "sine", f"{label}, exact model, {err:g} rad"))
+            if ex is None or not ex.result.success:
+                vals.append(None)
+                continue
+            r = ex.result
+            tail = r.t >= r.t[-1] - GAS_TAIL
+            vals.append(float(np.max(np.abs(r.e[tail]))))
+        out[label] = vals
+    return out
+
+
+def sweep_specs(roles: Iterable[str] = ("paper", "paper-uncertain")) -> list[Spec]:
+    """Every controller of ``SWEEP_RUNS`` at every sample time of ``SWEEP_TS``."""
+    runs = {label: (name, over) for label, name, over in PAPER_RUNS}
+    return [Spec(role, "sine", label, runs[label][0], runs[label][1], tag=f"Ts = {ts * 1e3:g} ms",
+                 t_final=SWEEP_T_FINAL, sample_time=ts)
+            for role in roles for label in SWEEP_RUNS for ts in SWEEP_TS]
+
+
+def sweep_table(runs: dict[tuple, Experiment]) -> list[dict]:
+    """One row per (scenario, controller, Ts) of the sample-time sweep."""
+    rows = []
+    for ex in runs.values():
+        s = ex.spec
+        if s.sample_time is None or not s.tag.startswith("Ts ="):
+            continue
+        m = ex.metrics
+        rows.append({"scenario": s.role, "controller": s.label, "sample_time": s.sample_time,
+                     "success": m["success"], "message": m["message"],
+                     "rmse": m.get("rmse") if m["success"] else None,
+                     "chattering_rms": m.get("chattering_rms") if m["success"] else None,
+                     "residual_tv": m.get("residual_tv") if m["success"] else None})
+    return rows
