@@ -22,7 +22,7 @@ def _hand_step(arm, c, q, qd, q_ref):
     b = hidden[N_HIDDEN * 4:]
     y = l1 * e + l2 * ed                                   # eq. (27)
     s = np.tanh(y)                                         # eq. (28)
-    lam_c = np.minimum(l1 / l2, 0.2 / c.sample_time)       # eq. (61), bounded
+    lam_c = l1 / l2 if c.slope_max is None else np.minimum(l1 / l2, c.slope_max)  # eq. (61)
     vr = -lam_c * e                                        # eq. (8), qd_d = 0
     v = -lam_c * ed - kd * ed - kp * e                     # eq. (9) + (22), qdd_d = 0
     sw = -A * s - al * np.sin(s)                           # eq. (17)
@@ -34,20 +34,21 @@ def _hand_step(arm, c, q, qd, q_ref):
     tau = M @ v + C @ vr + arm.gravity(q) + sw + tau_nn    # eq. (45)-(46)
     sig = np.array(c.k1) * e + np.array(c.k2) * ed         # eq. (42)
     W1 = np.clip(W - c.sample_time * c.eta_w * phi * sig[:, None], -c.w_max, c.w_max)
-    kp1 = np.clip(kp + c.eta_kp * e * e, *c.kp_box)        # eq. (47), (49)
-    kd1 = np.clip(kd + c.eta_kd * e * ed, *c.kd_box)       # eq. (48), (50)
+    ts = c.sample_time                                     # rates per second
+    kp1 = np.clip(kp + ts * c.eta_kp * e * e, *c.kp_box)   # eq. (47), (49)
+    kd1 = np.clip(kd + ts * c.eta_kd * e * ed, *c.kd_box)  # eq. (48), (50)
     g = (A + al * np.cos(s)) * (1 - s * s)
-    l11 = np.clip(l1 + c.eta_lam1 * e * e * g, *c.lam1_box)    # eq. (59)
-    l21 = np.clip(l2 + c.eta_lam2 * e * ed * g, *c.lam2_box)   # eq. (60)
+    l11 = np.clip(l1 + ts * c.eta_lam1 * e * e * g, *c.lam1_box)    # eq. (59)
+    l21 = np.clip(l2 + ts * c.eta_lam2 * e * ed * g, *c.lam2_box)   # eq. (60)
     return tau, kp1, kd1, l11, l21, W1
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_one_step_by_hand(seed):
+@pytest.mark.parametrize("seed, slope_max", [(0, None), (1, None), (2, 200.0)])
+def test_one_step_by_hand(seed, slope_max):
     rng = np.random.default_rng(seed)
     arm = sa.FixedBaseArm(sa.ArmParams(m=(1.2, 0.8), lc=(0.5, 0.6), I=(0.1, 0.05)))
-    c = sa.NSMCTC(model=arm, eta_kp=50.0, eta_kd=50.0, eta_lam1=50.0, eta_lam2=50.0,
-                  w0=tuple(rng.normal(0, 0.5, 2 * N_HIDDEN)))
+    c = sa.NSMCTC(model=arm, eta_kp=5e4, eta_kd=5e4, eta_lam1=5e4, eta_lam2=5e4,
+                  w0=tuple(rng.normal(0, 0.5, 2 * N_HIDDEN)), slope_max=slope_max)
     q_ref = rng.uniform(-1, 1, 2)
     q = q_ref + rng.uniform(-0.05, 0.05, 2)
     qd = rng.uniform(-0.3, 0.3, 2)
@@ -70,7 +71,7 @@ def test_chained_runs_equal_one_run():
     two chained runs are the single run (the mission relies on it)."""
     sc_arm = sa.FixedBaseArm()
     plant = sa.FixedBaseArm(sa.ArmParams(m=(1.0, 1.3)))
-    c = sa.NSMCTC(model=sc_arm)
+    c = sa.NSMCTC(model=sc_arm, slope_max=200.0)  # a 1 kHz loop: 2000 1/s is beyond it
     ref = sa.Sine.paper()
     whole = sa.simulate(plant, c, ref, 2.0)
     first = sa.simulate(plant, c, ref, 1.0)

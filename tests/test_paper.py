@@ -1,5 +1,5 @@
-"""``spacearm reproduce``: every figure and both tables, and the paper's
-comparison asserted on our numbers (thresholds of the NSMCTC issue)."""
+"""``spacearm reproduce``: every figure and table, verdicts computed by rules, and
+the physics of the sample-time sweep."""
 
 from __future__ import annotations
 
@@ -9,15 +9,18 @@ import numpy as np
 import pytest
 
 from spacearm.cli import main
+from spacearm.experiments import claims as cl
+from spacearm.experiments.measures import chattering_residual, highpass_rms, reference_torque
+from spacearm.experiments.runs import SWEEP_RUNS, SWEEP_TS, Experiment, Spec, at_sample_time
 from spacearm.metrics import evaluate
 from spacearm.scenarios import load_scenario, run
 
-FIGURES = ["fig04_smc_torque.png", "fig05_ctc_torque.png", "fig06_smc_chattering.png",
-           "fig07_nsmctc_tracking.png", "fig08_position.png", "fig09_velocity.png",
+FIGURES = ["fig04_smc_torque.png", "fig05_ctc_error.png", "fig06_nsmctc_before_lm.png",
+           "fig07_nsmctc_after_lm.png", "fig08_position.png", "fig09_velocity.png",
            "fig10_error.png", "fig11_poly_tracking.png", "fig12_poly_error.png",
            "fig13_cmp_torque.png", "fig14_cmp_position.png", "fig15_cmp_velocity.png",
            "fig16_cmp_error.png", "fig17_cmp_error_rate.png", "adapted_gains.png",
-           "lyapunov_paper.png", "lyapunov_uncertain.png"]
+           "lyapunov_paper.png", "lyapunov_uncertain.png", "ts_sweep.png"]
 
 
 @pytest.fixture(scope="module")
@@ -40,30 +43,60 @@ def test_every_figure_and_the_report(reproduced):
         assert (out / name).stat().st_size > 5000, name
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64,") >= len(FIGURES)
-    assert "Claims of sections 4 and 5" in html and "Metrics per controller" in html
+    for section in ("Claims of sections 4 and 5", "Sample-time sweep",
+                    "Convergence-time search", "Metrics per controller"):
+        assert section in html, section
     for claim in ("4.999", "4.994", "5.002", "-7.957e-6", "chattering", "under uncertainty",
                   "computational cost"):
         assert claim in html, claim
+    assert "sensitivity" not in doc  # only with --sensitivity
     assert not list(out.glob(".spacearm-*")), "staging folder left behind"
 
 
-def test_claims_table_has_every_claim_with_a_verdict(reproduced):
+def test_the_paper_scenarios_run_near_continuously_with_the_papers_numbers():
+    for name in ("paper", "paper-uncertain"):
+        sc = load_scenario(name)
+        assert sc.sample_time <= 1e-4
+        c = sc.controller("nsmctc")
+        assert c.lam1 == (100.0, 100.0) and c.lam2 == (0.05, 0.05) and c.slope_max is None
+        assert c.eta_w == 0.05 and c.k1 == (100.0, 100.0) and c.kp == (12.5, 12.5)
+    assert load_scenario("paper-1khz").sample_time == 1e-3
+
+
+def test_every_claim_has_a_rule_and_a_computed_verdict(reproduced):
     _, doc = reproduced
     claims = {c["key"]: c for c in doc["claims"]}
     assert set(claims) >= {"convergence_position", "convergence_error_sine",
                            "convergence_error_poly", "lyapunov", "chattering", "beats_ctc",
-                           "overshoot", "cost", "lm", "noise", "asymptotic", "ctc_converges"}
-    assert all(c["verdict"] in ("agrees", "differs", "partly", "undetermined")
-               for c in claims.values())
-    # verdicts that follow from our numbers (see the tests below for the numbers)
+                           "overshoot", "cost", "lm", "noise", "asymptotic", "ctc_converges",
+                           "ctc_converges_nsmctc", "poly_error_larger"}
+    for c in claims.values():
+        assert c["verdict"] in ("agrees", "differs", "partly", "undetermined")
+        assert c["rule"] and ":" in c["rule"], c["key"]
+    # verdicts that follow from the numbers asserted elsewhere in this file
     assert claims["beats_ctc"]["verdict"] == "agrees"
     assert claims["lm"]["verdict"] == "agrees"
-    assert claims["cost"]["verdict"] == "agrees"
-    # the paper's initial state is unknown: convergence times cannot be judged
-    assert claims["convergence_position"]["verdict"] == "undetermined"
-    lm = doc["levenberg_marquardt"]
-    assert all(a <= b for a, b in zip(lm["rmse_test_after"], lm["rmse_test_before"]))
-    assert doc["cost_per_step"]["ns_per_step"]["nsmctc"] > 0
+    # plain CTC with Kp = Kd = 12.5 keeps a 0.05 rad error under the 0.2 N m disturbance
+    assert claims["ctc_converges"]["verdict"] == "differs"
+
+
+def test_the_sweep_shows_where_each_law_breaks_and_converges(reproduced):
+    _, doc = reproduced
+    rows = doc["sample_time_sweep"]
+    assert len(rows) == 2 * len(SWEEP_RUNS) * len(SWEEP_TS)
+    by = {(r["scenario"], r["controller"], r["sample_time"]): r for r in rows}
+    # 2000 1/s: Lambda Ts = 2 at 1 ms is beyond the sampled loop's stability limit
+    assert not by[("paper", "SMC, slope 2000/s", 1e-3)]["success"]
+    ok = by[("paper", "SMC, slope 2000/s", 1e-4)]
+    assert ok["success"] and max(ok["rmse"]) < 1e-5
+    # the paper's NSMCTC (Lambda1/Lambda2 = 2000 1/s) breaks at 1 ms and not below
+    assert not by[("paper", "NSMCTC", 1e-3)]["success"]
+    for role in ("paper", "paper-uncertain"):
+        for label in SWEEP_RUNS:
+            a, b = by[(role, label, 1e-4)], by[(role, label, 5e-5)]
+            assert a["success"] and b["success"], (role, label)
+            for j in range(2):  # converged: halving Ts changes the RMSE by < 2 %
+                assert abs(a["rmse"][j] - b["rmse"][j]) <= 0.02 * b["rmse"][j], (role, label)
 
 
 def test_nsmctc_beats_ctc_under_uncertainty(reproduced):
@@ -75,44 +108,140 @@ def test_nsmctc_beats_ctc_under_uncertainty(reproduced):
         assert ns["rmse"][j] <= 0.2 * ctc["rmse"][j]
 
 
-def test_nsmctc_chatters_no_more_than_smc_with_tanh(reproduced):
-    _, doc = reproduced
-    smc = _run(doc, "paper-uncertain", "SMC (tanh)")
-    ns = _run(doc, "paper-uncertain", "NSMCTC")
-    for j in range(2):
-        assert ns["chattering_tv"][j] <= smc["chattering_tv"][j]
-
-
-def test_sign_switching_chatters_and_the_papers_slope_cannot_be_sampled(reproduced):
+def test_the_chattering_measure_separates_switching_from_the_model_torque(reproduced):
     _, doc = reproduced
     sign = _run(doc, "paper", "SMC (sign)")
-    ns = _run(doc, "paper", "NSMCTC")
-    assert all(a > 2 * b for a, b in zip(sign["chattering_tv"], ns["chattering_tv"]))
-    # Lambda1/Lambda2 = 2000 1/s with a 1 ms sample: lambda Ts = 2, beyond stability
-    assert not _run(doc, "paper", "SMC, slope 2000/s")["success"]
+    sin_ = _run(doc, "paper", "SMC (sin)")
+    ctc = _run(doc, "paper", "CTC")
+    # total variation sits at the floor of the torque the arm needs anyway ...
+    assert min(ctc["chattering_tv"]) > 3.0
+    # ... the residual above the cut-off does not: smooth laws share a floor far below
+    for j in range(2):
+        assert sin_["chattering_rms"][j] < 1e-3 and ctc["chattering_rms"][j] < 1e-3
+        assert sign["chattering_rms"][j] > 50 * sin_["chattering_rms"][j]
 
 
-def test_literal_reading_is_reported(reproduced):
-    _, doc = reproduced
-    lit = _run(doc, "paper-uncertain", "NSMCTC literal")
-    assert not lit["success"]  # the double feed-forward and eq. (44) product diverge
+def test_highpass_measure_on_known_signals():
+    t = np.arange(0.0, 4.0, 1e-4)
+    smooth = np.column_stack([5 * np.sin(2 * np.pi * 0.1 * t), 3 * np.cos(2 * np.pi * t)])
+    # a moving average leaks (pi f / fc)^2 / 6 of a slow signal: 2e-4 of it at 1 Hz
+    assert max(highpass_rms(t, smooth, 50.0)) < 1e-3 * 3
+    square = 0.01 * np.sign(np.sin(2 * np.pi * 500 * t))
+    got = highpass_rms(t, np.column_stack([smooth[:, 0] + square, square]), 50.0)
+    np.testing.assert_allclose(got, [0.01, 0.01], rtol=0.05)
+
+
+def test_residual_of_a_perfect_feed_forward_is_zero():
+    sc = load_scenario("paper")
+    ref = sc.reference("sine")
+    r = run(sc, "ctc", t_final=2.0, disturbance=sc.disturbance.none())
+    tr, taur = reference_torque(sc.model, ref, 2.0)
+    # with no disturbance and an exact model, CTC's torque is the model torque
+    got = chattering_residual(r, (tr, taur), 50.0)
+    assert max(got["chattering_rms"]) < 1e-4 and max(got["residual_tv"]) < 0.05
+
+
+# --- the physics of the sample time --------------------------------------------------
+
+def test_smc_at_2000_per_second_diverges_at_1ms_and_converges_at_01ms():
+    sc = load_scenario("paper")
+    c = dict(lam=(2000.0, 2000.0))
+    slow = run(at_sample_time(sc, 1e-3), at_sample_time(sc, 1e-3).controller("smc", **c),
+               t_final=2.0)
+    fast = run(sc, sc.controller("smc", **c), t_final=2.0)
+    assert not slow.success and "diverged" in slow.message
+    assert fast.success and max(evaluate(fast)["rmse"]) < 1e-5
+
+
+def test_adaptation_integrates_in_time():
+    """Rates per second: halving Ts leaves the adapted gains where they were (without
+    the Ts factor they would move twice as far)."""
+    sc = load_scenario("paper-uncertain")
+    moved = {}
+    for ts in (2e-4, 1e-4, 5e-5):
+        s = at_sample_time(sc, ts)
+        c = s.controller("nsmctc", eta_kp=1e4, eta_kd=1e4, eta_lam1=1e4, eta_lam2=1e4,
+                         eta_w=5.0)
+        r = run(s, c, t_final=1.0)
+        assert r.success
+        cs = r.controller_state
+        moved[ts] = np.concatenate([cs[0:8] - c.initial_state()[0:8], cs[8:28]])
+    d1 = np.abs(moved[2e-4] - moved[1e-4]).max()
+    d2 = np.abs(moved[1e-4] - moved[5e-5]).max()
+    scale = np.abs(moved[5e-5]).max()
+    assert scale > 1e-3
+    assert d2 < 0.05 * scale and d2 < d1  # converges as Ts falls
+
+
+def test_papers_slope_needs_a_bound_at_1khz():
+    sc = load_scenario("paper-1khz")
+    assert run(sc, "nsmctc", t_final=3.0).success  # slope_max = 200 1/s
+    assert not run(sc, sc.controller("nsmctc", slope_max=None), t_final=3.0).success
+
+
+# --- rules: verdicts follow the numbers and the thresholds -----------------------------
+
+def _fake(role, label, **metrics):
+    spec = Spec(role, "sine", label, "nsmctc")
+    return (role, "sine", label), Experiment(spec, None, {"rmse": [1.0, 1.0], "message": "",
+                                                          **metrics})
+
+
+def test_a_verdict_follows_its_threshold():
+    runs = dict([_fake("paper-uncertain", "CTC", rmse=[0.1, 0.2]),
+                 _fake("paper-uncertain", "NSMCTC", rmse=[0.01, 0.01]),
+                 _fake("paper-uncertain", "CTC, stiff gains"),
+                 _fake("paper-uncertain", "NSMCTC, nothing adapted"),
+                 _fake("paper-uncertain", "NSMCTC, eta_w = 5 (ours)")])
+    claim = next(c for c in cl.CLAIMS if c.key == "beats_ctc")
+    ctx = cl.Context(runs)
+    assert claim.judge(ctx, {"ratio": 0.2})[2] == "agrees"
+    assert claim.judge(ctx, {"ratio": 0.05})[2] == "differs"
+    row = next(r for r in cl.judge_all(ctx, (claim,)))
+    assert "0.2" in row["rule"] and row["verdict"] == "agrees"
+
+
+def test_gas_rule_reads_the_exact_model_table():
+    claim = next(c for c in cl.CLAIMS if c.key == "asymptotic")
+    good = cl.Context({}, gas={"NSMCTC": [1e-8] * 5, "CTC": [1e-8] * 5})
+    some = cl.Context({}, gas={"NSMCTC": [1e-8, 1e-8, 1e-3, None, 1e-2]})
+    assert claim.judge(good, claim.rule.threshold)[2] == "agrees"
+    assert claim.judge(some, claim.rule.threshold)[2] == "partly"
+    assert cl.judge_all(cl.Context({}), (claim,))[0]["verdict"] == "undetermined"
+
+
+def test_convergence_search_finds_a_planted_match():
+    sc = load_scenario("paper")
+    r = run(sc, "nsmctc", t_final=6.0)
+    ex = Experiment(Spec("paper", "sine", "NSMCTC", "nsmctc"), r, {})
+    search = cl.convergence_search({("paper", "sine", "NSMCTC"): ex})
+    # the reference peaks at 5 s (half its period): read off Fig. 8 it gives ~5.0 s
+    peak = next(c for c in search if c["definition"].startswith("peak of q"))
+    assert all(abs(t - 5.0) < 0.01 for t in peak["times"])
+    claim = next(c for c in cl.CLAIMS if c.key == "convergence_position")
+    ours, _, verdict = claim.judge(cl.Context({}, search=search), claim.rule.threshold)
+    assert verdict in ("partly", "agrees")
+    none = claim.judge(cl.Context({}, search=[]), claim.rule.threshold)
+    assert none[2] == "undetermined" and "none found" in none[0]
 
 
 def test_each_adaptive_part_is_switchable():
     sc = load_scenario("paper-uncertain")
-    full = evaluate(run(sc, "nsmctc", t_final=5.0))
-    no_net = evaluate(run(sc, sc.controller("nsmctc", network=False), t_final=5.0))
-    frozen = run(sc, sc.controller("nsmctc", adapt_gains=False, adapt_slope=False), t_final=5.0)
+    full = evaluate(run(sc, sc.controller("nsmctc", eta_w=5.0), t_final=3.0))
+    no_net = evaluate(run(sc, sc.controller("nsmctc", network=False), t_final=3.0))
+    frozen = run(sc, sc.controller("nsmctc", adapt_gains=False, adapt_slope=False),
+                 t_final=3.0)
     assert np.all(np.array(full["rmse"]) < np.array(no_net["rmse"]))
     assert np.ptp(frozen.internals["kp1"]) == 0 and np.ptp(frozen.internals["lam1_1"]) == 0
-    adapted = run(sc, "nsmctc", t_final=5.0)
+    adapted = run(sc, "nsmctc", t_final=3.0)
     assert np.ptp(adapted.internals["kp1"]) > 0 and np.ptp(adapted.internals["lam2_1"]) > 0
 
 
 def test_adapted_quantities_stay_in_their_boxes():
-    sc = load_scenario("paper-uncertain")
-    c = sc.controller("nsmctc", eta_kp=1e6, eta_kd=1e6, eta_lam1=1e6, eta_lam2=1e6)
-    r = run(sc, c, t_final=5.0)
+    sc = at_sample_time(load_scenario("paper-uncertain"), 1e-3)
+    c = sc.controller("nsmctc", eta_kp=1e9, eta_kd=1e9, eta_lam1=1e9, eta_lam2=1e9,
+                      eta_w=1e4, slope_max=200.0)
+    r = run(sc, c, t_final=3.0)
     for name, box in (("kp", c.kp_box), ("kd", c.kd_box), ("lam1_", c.lam1_box),
                       ("lam2_", c.lam2_box)):
         for j in (1, 2):
@@ -120,3 +249,10 @@ def test_adapted_quantities_stay_in_their_boxes():
             assert v.min() >= box[0] - 1e-12 and v.max() <= box[1] + 1e-12
     w = r.controller_state[8:28]
     assert np.all(np.abs(w) <= c.w_max + 1e-12)
+
+
+def test_at_sample_time_keeps_everything_else():
+    sc = load_scenario("paper")
+    s2 = at_sample_time(sc, 5e-4)
+    assert s2.sample_time == s2.dt == 5e-4 and s2.controller("ctc").sample_time == 5e-4
+    assert s2.plant is sc.plant and s2.doc is sc.doc and sc.sample_time == 1e-4

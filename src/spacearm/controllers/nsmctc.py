@@ -129,6 +129,12 @@ class NSMCTC(Controller):
         ``"coherent"`` (default) or ``"literal"`` (the printed equations).
     w0 : tuple of 20 floats
         Initial output weights (joint-major); tuned by Levenberg-Marquardt.
+    hidden_scale : float
+        Factor on the fixed hidden-layer input weights (ours: 1; the paper
+        gives none).
+    state_inputs : bool
+        Feed q and q' to the hidden layer besides eq. (29)'s s and sin s
+        (ours: True).
     """
 
     kp: tuple[float, float] = (12.5, 12.5)
@@ -156,6 +162,8 @@ class NSMCTC(Controller):
     network: bool = True
     variant: str = "coherent"
     w0: tuple[float, ...] = field(default=(0.0,) * (2 * N_HIDDEN))
+    hidden_scale: float = 1.0
+    state_inputs: bool = True
 
     code = CTRL_NSMCTC
 
@@ -167,7 +175,8 @@ class NSMCTC(Controller):
             object.__setattr__(self, name, gains(name, getattr(self, name), positive=True))
         if self.slope_max is not None:
             object.__setattr__(self, "slope_max", check_positive("slope_max", self.slope_max))
-        for name in ("eta_kp", "eta_kd", "eta_lam1", "eta_lam2", "eta_w", "w_max"):
+        for name in ("eta_kp", "eta_kd", "eta_lam1", "eta_lam2", "eta_w", "w_max",
+                     "hidden_scale"):
             object.__setattr__(self, name, check_nonnegative(name, getattr(self, name)))
         for name in ("kp_box", "kd_box", "lam1_box", "lam2_box"):
             lo, hi = check_pair(name, getattr(self, name))
@@ -212,7 +221,11 @@ class NSMCTC(Controller):
                                     self.variant == "literal")
         p[_P_TS] = self.sample_time
         p[_P_LNMAX] = self.slope_max if self.slope_max is not None else math.inf
-        p[_P_V:] = _default_hidden()
+        v = _default_hidden()
+        v[:N_HIDDEN * N_INPUT] *= self.hidden_scale
+        if not self.state_inputs:  # the hidden layer sees s and sin s only (eq. 29)
+            v[:N_HIDDEN * N_INPUT].reshape(N_HIDDEN, N_INPUT)[:, 2:] = 0.0
+        p[_P_V:] = v
         return p
 
     def initial_state(self) -> np.ndarray:

@@ -182,7 +182,8 @@ def _judge_lyapunov(ctx: Context, th: dict):
     share_after = float(np.mean(after < 0.0)) if after.size else None
     text = (f"from {INITIAL_ERROR:g} rad (paper scenario): V0 = {fmt(float(V[0]))}; V' < 0 on "
             f"{100 * share:.1f} % of the samples while V > {th['fraction']:g} V0 (until "
-            f"{t_end:.3f} s); afterwards on {fmt(None if share_after is None else 100 * share_after, 3)} "
+            f"{t_end:.3f} s); afterwards on "
+            f"{fmt(None if share_after is None else 100 * share_after, 3)} "
             f"% (V stays below {fmt(float(np.max(V[~reaching])) if after.size else None)}, the "
             f"disturbance keeps it from 0); V' at the end {fmt(float(Vd[-1]))} (paper "
             f"{PAPER_VDOT:g})")

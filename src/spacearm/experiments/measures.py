@@ -8,7 +8,8 @@ against the controllers' model torque along the reference,
 ``chattering_rms`` is the RMS of its content above the cut-off (the
 scenario's ``hf_cutoff``, 50 Hz: the residual minus its moving average over
 20 ms), ``residual_tv`` its total variation per second; both from
-``SETTLE`` on, after the start-up transient.  A smooth controller sits near 0 on both, whatever the reference.
+``SETTLE`` on, after the start-up transient.  A smooth controller sits near
+0 on both, whatever the reference.
 """
 
 from __future__ import annotations

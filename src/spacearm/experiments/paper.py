@@ -306,8 +306,9 @@ def _sensitivity_html(sens: list[dict]) -> str:
     robust = [k for k in keys if all(s["verdicts"].get(k) == s["baseline"][k] for s in sens)]
     fragile = [k for k in keys if k not in robust]
     body = table(["value", "alternative", "setting", *keys], rows, left=3)
-    body += (f"<p class=note>Verdicts that hold whatever we chose: {esc(', '.join(robust)) or 'none'}."
-             f" Verdicts that depend on our choices: {esc(', '.join(fragile)) or 'none'}.</p>")
+    body += (f"<p class=note>Verdicts that hold whatever we chose: "
+             f"{esc(', '.join(robust)) or 'none'}. Verdicts that depend on our choices: "
+             f"{esc(', '.join(fragile)) or 'none'}.</p>")
     return body
 
 

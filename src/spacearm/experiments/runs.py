@@ -154,6 +154,8 @@ def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
         if (role, traj) not in ref_tau:
             ref_tau[(role, traj)] = reference_torque(sc.model, ref, max(tf, sc.t_final))
         q0, qd0, _ = ref.evaluate([0.0])
+        if sc.initial_q is not None:  # the scenario's own initial state
+            q0 = np.radians([sc.initial_q])
         for k in range(0, len(members), CHUNK):
             chunk = members[k:k + CHUNK]
             t0 = time.perf_counter()

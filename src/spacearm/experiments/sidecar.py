@@ -6,8 +6,8 @@ measures the cost per control step of every controller
 (:mod:`spacearm.experiments.cost`), runs a short Levenberg-Marquardt tuning
 (:mod:`spacearm.experiments.tuning`) on the uncertain scenario and the
 sample-time sweep and the exact-model re-test of global asymptotic stability
-(:mod:`spacearm.experiments.runs`), and writes them as JSON.  Running it beside the experiments uses the machine's second
-core for its compilation.
+(:mod:`spacearm.experiments.runs`), and writes them as JSON.  Running it
+beside the experiments uses the machine's second core.
 """
 
 from __future__ import annotations

@@ -1,0 +1,132 @@
+"""Which verdicts depend on the values the paper does not give.
+
+Each value the paper leaves open gets a low and a high alternative
+(``VALUES``).  For each alternative both scenario documents are edited, the
+run matrix and the exact-model re-test are run again (batches through
+``simulate_batch``, two worker processes on this 2-core machine) and every
+claim is judged again by its rule.  The cost per step and the
+Levenberg-Marquardt tuning are not repeated: their verdicts and the tuned
+initial values (Fig. 7) are the baseline's.
+"""
+
+from __future__ import annotations
+
+import copy
+import multiprocessing
+import time
+from collections.abc import Callable
+
+from spacearm.experiments import claims as cl
+from spacearm.experiments.runs import execute, gas_specs, gas_table, paper_specs
+from spacearm.scenarios import build_scenario, load_document
+
+
+def _set(section: str, **values):
+    def edit(doc: dict) -> None:
+        doc.setdefault(section, {}).update(values)
+    return edit
+
+
+def _ctrl(**values):
+    def edit(doc: dict) -> None:
+        doc["controllers"].setdefault("nsmctc", {}).update(values)
+    return edit
+
+
+def _traj(**values):
+    def edit(doc: dict) -> None:
+        doc["trajectory"].setdefault("poly", {}).update(values)
+    return edit
+
+
+def _ts(ts: float):
+    return _set("scenario", dt=ts, sample_time=ts)
+
+
+# (value, [(alternative, setting, edit of both documents)])
+VALUES: tuple[tuple[str, tuple[tuple[str, str, Callable], ...]], ...] = (
+    ("arm parameters", (
+        ("low", "m = 0.5 kg, l = lc = 0.7 m", _set("arm", m=[0.5, 0.5], l=[0.7, 0.7],
+                                                   lc=[0.7, 0.7])),
+        ("high", "m = 2 kg, l = lc = 1.5 m", _set("arm", m=[2.0, 2.0], l=[1.5, 1.5],
+                                                 lc=[1.5, 1.5])))),
+    ("sample time", (
+        ("low", "Ts = 0.05 ms", _ts(5e-5)),
+        ("high", "Ts = 0.2 ms", _ts(2e-4)))),
+    ("disturbance frequency", (
+        ("low", "omega = 0.1 rad/s", _set("disturbance", omega=[0.1, 0.1])),
+        ("high", "omega = 10 rad/s", _set("disturbance", omega=[10.0, 10.0])))),
+    ("polynomial waypoints", (
+        ("low", "0 -> (27.5, 42.5) deg -> 0", _traj(waypoints_deg=[[0.0, 0.0], [27.5, 42.5],
+                                                                    [0.0, 0.0]])),
+        ("high", "0 -> (55, 85) deg at 3 s -> 0 at 10 s", _traj(times=[0.0, 3.0, 10.0])))),
+    ("eta_w", (
+        ("low", "eta_w = 0.005", _ctrl(eta_w=0.005)),
+        ("high", "eta_w = 5 (ours before)", _ctrl(eta_w=5.0)))),
+    ("projection boxes", (
+        ("low", "narrow: Kp, Kd in [5, 50], Lambda1 in [50, 200], Lambda2 in [0.025, 0.1], "
+                "|W| <= 2", _ctrl(kp_box=[5.0, 50.0], kd_box=[5.0, 50.0],
+                                  lam1_box=[50.0, 200.0], lam2_box=[0.025, 0.1], w_max=2.0)),
+        ("high", "wide: Kp, Kd in [0.1, 4000], Lambda1 in [0.1, 4000], Lambda2 in "
+                 "[0.001, 10], |W| <= 200",
+         _ctrl(kp_box=[0.1, 4000.0], kd_box=[0.1, 4000.0], lam1_box=[0.1, 4000.0],
+               lam2_box=[0.001, 10.0], w_max=200.0)))),
+    ("hidden layer", (
+        ("low", "inputs s, sin s only (no q, q')", _ctrl(state_inputs=False)),
+        ("high", "input weights x 3", _ctrl(hidden_scale=3.0)))),
+    ("initial state", (
+        ("low", "0.01 rad off the reference, at rest",
+         _set("scenario", initial_q_deg=[0.5729578, 0.5729578])),
+        ("high", "0.1 rad off the reference, at rest",
+         _set("scenario", initial_q_deg=[5.729578, 5.729578])))),
+)
+
+_BASE: dict = {}
+
+
+def _variant(job: tuple[str, str, str, int, int]) -> dict:
+    value, alt, setting, i, k = job
+    edit = VALUES[i][1][k][2]
+    scs = {}
+    for role, (path, raw) in _BASE["docs"].items():
+        doc = copy.deepcopy(raw)
+        edit(doc)
+        scs[role] = build_scenario(doc, f"{path} [{value}: {setting}]")
+    specs = paper_specs(scs) + gas_specs()
+    tuned = _BASE["tuned"]
+    if tuned is not None:
+        specs.append(tuned)
+    t0 = time.perf_counter()
+    runs = execute(scs, specs, progress=lambda line: None)
+    search = cl.convergence_search({key: ex for key, ex in runs.items() if not ex.spec.tag})
+    rows = cl.judge_all(cl.Context(runs, _BASE["cost"], _BASE["tune"], search, gas_table(runs)))
+    return {"value": value, "alternative": alt, "setting": setting,
+            "verdicts": {r["key"]: r["verdict"] for r in rows},
+            "seconds": time.perf_counter() - t0}
+
+
+def run_sensitivity(names: dict[str, str], baseline: list[dict], cost: dict | None,
+                    tune: dict | None, progress: Callable[[str], None] = print,
+                    processes: int = 2) -> list[dict]:
+    """One entry per (value, alternative): its setting and every claim's verdict,
+    beside the baseline's (``baseline`` and ``depends``: the claims whose
+    verdict changed)."""
+    from spacearm.experiments.paper import tuned_spec
+
+    _BASE.update(docs={role: load_document(src) for role, src in names.items()},
+                 cost=cost, tune=tune, tuned=tuned_spec(tune))
+    jobs = [(value, alt, setting, i, k) for i, (value, alts) in enumerate(VALUES)
+            for k, (alt, setting, _) in enumerate(alts)]
+    base = {r["key"]: r["verdict"] for r in baseline}
+    ctx = multiprocessing.get_context("fork")
+    out = []
+    with ctx.Pool(processes) as pool:
+        for entry in pool.imap(_variant, jobs):
+            entry["baseline"] = base
+            entry["depends"] = [key for key, v in entry["verdicts"].items()
+                                if base.get(key) != v]
+            progress(f"sensitivity: {entry['value']}, {entry['alternative']} "
+                     f"({entry['setting']}): {len(entry['depends'])} verdicts change "
+                     f"({entry['seconds']:.1f} s)")
+            out.append(entry)
+    return out
