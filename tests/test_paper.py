@@ -256,3 +256,29 @@ def test_at_sample_time_keeps_everything_else():
     s2 = at_sample_time(sc, 5e-4)
     assert s2.sample_time == s2.dt == 5e-4 and s2.controller("ctc").sample_time == 5e-4
     assert s2.plant is sc.plant and s2.doc is sc.doc and sc.sample_time == 1e-4
+
+
+# --- the sensitivity study ---------------------------------------------------------------
+
+def test_sensitivity_covers_every_value_the_paper_leaves_open_and_each_edit_builds():
+    import copy
+
+    from spacearm.experiments.sensitivity import VALUES
+    from spacearm.scenarios import build_scenario, load_document
+
+    assert {v for v, _ in VALUES} == {"arm parameters", "sample time", "disturbance frequency",
+                                      "polynomial waypoints", "eta_w", "projection boxes",
+                                      "hidden layer", "initial state"}
+    path, raw = load_document("paper-uncertain")
+    base = build_scenario(copy.deepcopy(raw), str(path))
+    for value, alts in VALUES:
+        assert [a for a, _, _ in alts] == ["low", "high"]
+        for _, setting, edit in alts:
+            doc = copy.deepcopy(raw)
+            edit(doc)
+            sc = build_scenario(doc, f"{path} [{setting}]")
+            changed = (sc.sample_time != base.sample_time or sc.initial_q != base.initial_q
+                       or sc.doc != base.doc
+                       or sc.controller("nsmctc").params_vector().tolist()
+                       != base.controller("nsmctc").params_vector().tolist())
+            assert changed, (value, setting)

@@ -299,16 +299,25 @@ def _search_html(search: list[dict]) -> str:
             "says so.</p>")
 
 
-def _sensitivity_html(sens: list[dict]) -> str:
-    keys = [c for c in sens[0]["verdicts"]] if sens else []
-    rows = [[s["value"], s["alternative"], s["setting"]] + [s["verdicts"].get(k, "–")
-                                                             for k in keys] for s in sens]
-    robust = [k for k in keys if all(s["verdicts"].get(k) == s["baseline"][k] for s in sens)]
-    fragile = [k for k in keys if k not in robust]
-    body = table(["value", "alternative", "setting", *keys], rows, left=3)
-    body += (f"<p class=note>Verdicts that hold whatever we chose: "
-             f"{esc(', '.join(robust)) or 'none'}. Verdicts that depend on our choices: "
-             f"{esc(', '.join(fragile)) or 'none'}.</p>")
+def _sensitivity_html(sens: list[dict], claims: list[dict]) -> str:
+    keys = [c["key"] for c in claims]
+    base = {c["key"]: c["verdict"] for c in claims}
+    rows = [["baseline", "", "our choices"] + [verdict(base[k]) for k in keys]]
+    for entry in sens:
+        for alt in entry["alternatives"]:
+            rows.append([esc(entry["value"]), esc(alt["alternative"]), esc(alt["setting"])]
+                        + [verdict(alt["verdicts"].get(k, "–"))
+                           + ("*" if k in alt["depends"] else "") for k in keys])
+    depends = sorted({k for e in sens for k in e["depends"]}, key=keys.index)
+    robust = [k for k in keys if k not in depends]
+    why = "; ".join(f"{k}: {', '.join(e['value'] for e in sens if k in e['depends'])}"
+                    for k in depends)
+    body = table(["value", "alternative", "setting", *keys], rows, left=3, raw=True)
+    body += (f"<p class=note>* the verdict differs from the baseline's. <b>Verdicts that hold "
+             f"whatever we chose:</b> {esc(', '.join(robust)) or 'none'}. <b>Verdicts that "
+             f"depend on our choices:</b> {esc(why) or 'none'}. The cost per step and the "
+             "Levenberg-Marquardt tuning are not repeated (their verdicts, and Fig. 7's tuned "
+             "initial values, are the baseline's).</p>")
     return body
 
 
@@ -344,9 +353,11 @@ def _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elaps
         ("Sample-time sweep", _sweep_html(sweep)),
         ("Convergence-time search", _search_html(search)),
     ]
-    if sens is not None:
-        sections.append(("Sensitivity to the values the paper does not give",
-                         _sensitivity_html(sens)))
+    sections.append(("Sensitivity to the values the paper does not give",
+                     _sensitivity_html(sens, claims) if sens is not None else
+                     "<p class=note>Not run: <code>spacearm reproduce --sensitivity</code> reruns "
+                     "every claim under a low and a high alternative of each value the paper "
+                     "does not give (a few minutes).</p>"))
     sections += [
         ("Metrics per controller and scenario",
          _metrics_table(runs) + "<p class=note>convergence: the time after which |e| stays "

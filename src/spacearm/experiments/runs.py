@@ -119,11 +119,13 @@ def _controller(sc: Scenario, spec: Spec):
 def _decimate(r: SimResult, every: int) -> SimResult:
     if every <= 1:
         return r
-    sl = slice(None, None, every)
+    def dec(a):  # a copy: a strided view would keep the full-rate log alive
+        return a[::every].copy()
+
     return dataclasses.replace(
-        r, t=r.t[sl], q=r.q[sl], qd=r.qd[sl], tau=r.tau[sl], q_ref=r.q_ref[sl],
-        qd_ref=r.qd_ref[sl], qdd_ref=r.qdd_ref[sl], x=r.x[sl],
-        internals={k: v[sl] for k, v in r.internals.items()})
+        r, t=dec(r.t), q=dec(r.q), qd=dec(r.qd), tau=dec(r.tau), q_ref=dec(r.q_ref),
+        qd_ref=dec(r.qd_ref), qdd_ref=dec(r.qdd_ref), x=dec(r.x),
+        internals={k: dec(v) for k, v in r.internals.items()})
 
 
 def _group_key(spec: Spec) -> tuple:

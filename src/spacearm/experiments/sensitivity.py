@@ -108,9 +108,9 @@ def _variant(job: tuple[str, str, str, int, int]) -> dict:
 def run_sensitivity(names: dict[str, str], baseline: list[dict], cost: dict | None,
                     tune: dict | None, progress: Callable[[str], None] = print,
                     processes: int = 2) -> list[dict]:
-    """One entry per (value, alternative): its setting and every claim's verdict,
-    beside the baseline's (``baseline`` and ``depends``: the claims whose
-    verdict changed)."""
+    """One entry per value of ``VALUES``: its alternatives (setting, every claim's
+    verdict, the claims whose verdict differs from the baseline's) and
+    ``depends``, the claims whose verdict changes under either alternative."""
     from spacearm.experiments.paper import tuned_spec
 
     _BASE.update(docs={role: load_document(src) for role, src in names.items()},
@@ -119,14 +119,16 @@ def run_sensitivity(names: dict[str, str], baseline: list[dict], cost: dict | No
             for k, (alt, setting, _) in enumerate(alts)]
     base = {r["key"]: r["verdict"] for r in baseline}
     ctx = multiprocessing.get_context("fork")
-    out = []
+    by_value: dict[str, dict] = {}
     with ctx.Pool(processes) as pool:
-        for entry in pool.imap(_variant, jobs):
-            entry["baseline"] = base
-            entry["depends"] = [key for key, v in entry["verdicts"].items()
-                                if base.get(key) != v]
-            progress(f"sensitivity: {entry['value']}, {entry['alternative']} "
-                     f"({entry['setting']}): {len(entry['depends'])} verdicts change "
-                     f"({entry['seconds']:.1f} s)")
-            out.append(entry)
-    return out
+        for alt in pool.imap(_variant, jobs):
+            alt["depends"] = [key for key, v in alt["verdicts"].items() if base.get(key) != v]
+            progress(f"sensitivity: {alt['value']}, {alt['alternative']} ({alt['setting']}): "
+                     f"{len(alt['depends'])} verdicts change ({alt['seconds']:.1f} s)")
+            entry = by_value.setdefault(alt["value"], {"value": alt.pop("value"),
+                                                       "alternatives": [], "depends": []})
+            entry["alternatives"].append(alt)
+            entry["depends"] = sorted(set(entry["depends"]) | set(alt["depends"]))
+    for entry in by_value.values():
+        entry["baseline"] = base
+    return list(by_value.values())
