@@ -305,7 +305,8 @@ def _sensitivity_html(sens: list[dict], claims: list[dict]) -> str:
     rows = [["baseline", "", "our choices"] + [verdict(base[k]) for k in keys]]
     for entry in sens:
         for alt in entry["alternatives"]:
-            rows.append([esc(entry["value"]), esc(alt["alternative"]), esc(alt["setting"])]
+            setting = alt["setting"] + (f" (not run: {alt['error']})" if "error" in alt else "")
+            rows.append([esc(entry["value"]), esc(alt["alternative"]), esc(setting)]
                         + [verdict(alt["verdicts"].get(k, "–"))
                            + ("*" if k in alt["depends"] else "") for k in keys])
     depends = sorted({k for e in sens for k in e["depends"]}, key=keys.index)
@@ -333,6 +334,12 @@ def _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elaps
         "the initial state) are named and shown beside. Every verdict is computed by the rule "
         "in its row; where our numbers disagree with the paper's, the verdict says so. Readings "
         "of the equations: <code>docs/paper-notes.md</code>.</p>")
+    tally = {w: [c["claim"] for c in claims if c["verdict"] == w]
+             for w in ("agrees", "partly", "differs", "undetermined")}
+    intro += ("<p class=note><b>Where we disagree with the paper</b> (verdict differs): "
+              + esc("; ".join(tally["differs"]) or "nowhere") + ". Partly: "
+              + esc("; ".join(tally["partly"]) or "none") + ". Agrees: "
+              + esc("; ".join(tally["agrees"]) or "none") + ".</p>")
     sc_rows = []
     for role, sc in scs.items():
         d = sc.doc

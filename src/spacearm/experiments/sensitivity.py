@@ -19,6 +19,7 @@ from collections.abc import Callable
 from spacearm.experiments import claims as cl
 from spacearm.experiments.runs import execute, gas_specs, gas_table, paper_specs
 from spacearm.scenarios import build_scenario, load_document
+from spacearm.validation import SpacearmError
 
 
 def _set(section: str, **values):
@@ -81,28 +82,42 @@ VALUES: tuple[tuple[str, tuple[tuple[str, str, Callable], ...]], ...] = (
          _set("scenario", initial_q_deg=[5.729578, 5.729578])))),
 )
 
+# runs no claim reads (they are in the report's tables and figures only), and the
+# exact-model runs of CTC and SMC (the GAS rule judges NSMCTC's): not repeated
+UNJUDGED = ("SMC (tanh)", "NSMCTC, no network", "NSMCTC literal")
 _BASE: dict = {}
 
 
 def _variant(job: tuple[str, str, str, int, int]) -> dict:
     value, alt, setting, i, k = job
-    edit = VALUES[i][1][k][2]
-    scs = {}
-    for role, (path, raw) in _BASE["docs"].items():
-        doc = copy.deepcopy(raw)
-        edit(doc)
-        scs[role] = build_scenario(doc, f"{path} [{value}: {setting}]")
-    specs = paper_specs(scs) + gas_specs()
-    tuned = _BASE["tuned"]
-    if tuned is not None:
-        specs.append(tuned)
     t0 = time.perf_counter()
-    runs = execute(scs, specs, progress=lambda line: None)
-    search = cl.convergence_search({key: ex for key, ex in runs.items() if not ex.spec.tag})
-    rows = cl.judge_all(cl.Context(runs, _BASE["cost"], _BASE["tune"], search, gas_table(runs)))
-    return {"value": value, "alternative": alt, "setting": setting,
-            "verdicts": {r["key"]: r["verdict"] for r in rows},
-            "seconds": time.perf_counter() - t0}
+    out = {"value": value, "alternative": alt, "setting": setting}
+    try:
+        edit = VALUES[i][1][k][2]
+        scs = {}
+        for role, (path, raw) in _BASE["docs"].items():
+            doc = copy.deepcopy(raw)
+            edit(doc)
+            scs[role] = build_scenario(doc, f"{path} [{value}: {setting}]")
+        specs = [sp for sp in paper_specs(scs) + gas_specs()
+                 if sp.label not in UNJUDGED and not (sp.exact and sp.label != "NSMCTC")]
+        tuned = _BASE["tuned"]
+        if tuned is not None:
+            try:  # the baseline's tuned values may lie outside this variant's boxes
+                scs[tuned.role].controller(tuned.controller, **tuned.overrides)
+                specs.append(tuned)
+            except SpacearmError:
+                pass
+        runs = execute(scs, specs, progress=lambda line: None)
+        search = cl.convergence_search({key: ex for key, ex in runs.items()
+                                        if not ex.spec.tag})
+        rows = cl.judge_all(cl.Context(runs, _BASE["cost"], _BASE["tune"], search,
+                                       gas_table(runs)))
+        out["verdicts"] = {r["key"]: r["verdict"] for r in rows}
+    except SpacearmError as exc:  # an alternative the scenario cannot take: say so
+        out["verdicts"], out["error"] = {}, str(exc)
+    out["seconds"] = time.perf_counter() - t0
+    return out
 
 
 def run_sensitivity(names: dict[str, str], baseline: list[dict], cost: dict | None,
