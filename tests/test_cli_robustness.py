@@ -140,7 +140,7 @@ def first_period_failure(tmp_path: Path) -> Path:
         raw["scenario"]["initial_q_deg"] = [90.0, 90.0]
         raw["controllers"]["ctc"]["kp"] = [1e7, 1e7]
         raw["limits"] = {"bound": 100.0}
-    return edited(tmp_path, edit, file="first-period.toml")
+    return edited(tmp_path, edit, "paper-1khz", file="first-period.toml")
 
 
 def test_absurd_gain_is_refused_at_load(tmp_path, capsys):
@@ -234,6 +234,9 @@ def held_out_fails(tmp_path: Path) -> Path:
         raw["scenario"]["t_final"] = 6.0
         raw["trajectory"]["sine"].update(offset_deg=[20.0, 20.0], amplitude_deg=[20.0, 20.0])
         raw["limits"] = {"lower_deg": [-90.0, -90.0], "upper_deg": [60.0, 60.0]}
+        # a 1 kHz loop keeps the tuning cheap (the packaged scenario runs at 0.1 ms)
+        raw["scenario"].update(dt=1e-3, sample_time=1e-3)
+        raw["controllers"]["nsmctc"]["slope_max"] = 200.0
     return edited(tmp_path, edit, "paper-uncertain", "held-out.toml")
 
 

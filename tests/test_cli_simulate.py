@@ -20,7 +20,7 @@ import pytest
 from spacearm.cli import COMMANDS, main
 from spacearm.commands.simulate import CSV_HEADER, FILES
 
-SAMPLE_TIME = 1e-3  # the paper scenario's control period [s]
+SAMPLE_TIME = 1e-4  # the paper scenario's control period [s]
 
 
 def cli(argv: list[str]) -> int:

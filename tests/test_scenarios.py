@@ -86,7 +86,7 @@ def test_free_floating_with_fixed_base_model(tmp_path):
     (lambda r: r["controllers"]["nsmctc"].update(lam2=[0.0, 0.05]), "lam2"),
     (lambda r: r["controllers"]["nsmctc"].update(w0=[0.0] * 3), "w0"),
     (lambda r: r.update(sensor={"delay": 1.5}), "delay"),
-    (lambda r: r["scenario"].update(sample_time=0.0014), "sample_time"),
+    (lambda r: r["scenario"].update(sample_time=0.00014), "sample_time"),
     (lambda r: r["plant"].update(model="floating"), "model"),
 ])
 def test_bad_scenario_names_file_and_key(tmp_path, edit, key):

@@ -63,7 +63,7 @@ _P_K0 = 21         # offset K_i0 (2)
 _P_BOX = 23        # kp_min, kp_max, kd_min, kd_max, l1_min, l1_max, l2_min, l2_max, w_max
 _P_FLAGS = 32      # adapt_gains, adapt_slope, network, literal
 _P_TS = 36         # sample time
-_P_LNMAX = 37      # bound on the equivalent slope Lambda_N used in the reference
+_P_LNMAX = 37      # bound on the equivalent slope Lambda_N used in the reference (0: none)
 _P_V = 38          # hidden input weights (10 x 4), then biases (10)
 _P_SIZE = _P_V + N_HIDDEN * N_INPUT + N_HIDDEN
 
@@ -220,7 +220,7 @@ class NSMCTC(Controller):
         p[_P_FLAGS:_P_FLAGS + 4] = (self.adapt_gains, self.adapt_slope, self.network,
                                     self.variant == "literal")
         p[_P_TS] = self.sample_time
-        p[_P_LNMAX] = self.slope_max if self.slope_max is not None else math.inf
+        p[_P_LNMAX] = self.slope_max if self.slope_max is not None else 0.0  # 0: none
         v = _default_hidden()
         v[:N_HIDDEN * N_INPUT] *= self.hidden_scale
         if not self.state_inputs:  # the hidden layer sees s and sin s only (eq. 29)
@@ -289,7 +289,7 @@ def nsmctc_step(cp, cs, model, mp, t, y, r, work, M, C, G, tau, log):
         else:
             # one model feed-forward for CTC and SMC: the sliding reference of
             # eq. (8)-(9) with the (bounded) equivalent slope, plus CTC's PD (eq. 22)
-            lam_c = min(lam_eq, cp[_P_LNMAX])               # slope_max: none by default
+            lam_c = lam_eq if cp[_P_LNMAX] <= 0.0 else min(lam_eq, cp[_P_LNMAX])  # slope_max
             vr[i] = r[2 + i] - lam_c * e[i]                  # eq. (8)
             v[i] = r[4 + i] - lam_c * ed[i] - kd * ed[i] - kp * e[i]  # eq. (9) + (22)
         sw = -cp[_P_A + i] * s[i] - cp[_P_ALPHA + i] * math.sin(s[i])  # eq. (17)
