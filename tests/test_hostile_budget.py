@@ -54,3 +54,33 @@ def test_sizes(text, value):
 def test_bad_sizes(text):
     with pytest.raises(argparse.ArgumentTypeError):
         budget._size(text)
+
+
+def test_reproduce_counts_the_runs_it_makes():
+    """The reproduction's estimate is built from the run definitions it executes:
+    the run matrix and the tuned run here, the sweep and the re-test in the
+    second process, one group per alternative of the sensitivity study, which
+    the default limit refuses and --max-steps 1e8 admits."""
+    from spacearm.commands import reproduce as rp
+    from spacearm.experiments.runs import gas_specs, paper_specs, sweep_specs
+    from spacearm.experiments.sensitivity import VALUES
+    from spacearm.validation import SpacearmError
+
+    scs = {role: load_scenario(role) for role in rp.OPTIONS}
+    plan = rp.planned_runs(scs)
+    assert [len(g) for g in plan["main"]] == [len(paper_specs(scs)) + 1]
+    assert [len(g) for g in plan["second"]] == [len(sweep_specs(scs)) + len(gas_specs())]
+    cost = rp.check_budget(scs, plan, budget.DEFAULT_MAX_STEPS, budget.DEFAULT_MAX_MEMORY)
+    matrix = sum(budget.run_cost(scs[s.role].t_final, scs[s.role].dt,
+                                 scs[s.role].sample_time).steps for s in paper_specs(scs))
+    assert cost.steps > matrix
+    no_cost = rp.planned_runs(scs, measure_cost=False)
+    assert "tuning" not in no_cost and "second" not in no_cost
+    assert [len(g) for g in no_cost["main"]] == [
+        len(paper_specs(scs)) + len(sweep_specs(scs)) + len(gas_specs())]
+
+    sens = rp.planned_runs(scs, sensitivity=True)
+    assert len(sens["sensitivity"]) == sum(len(alts) for _, alts in VALUES)
+    with pytest.raises(SpacearmError, match="--max-steps"):
+        rp.check_budget(scs, sens, budget.DEFAULT_MAX_STEPS, budget.DEFAULT_MAX_MEMORY)
+    assert rp.check_budget(scs, sens, 10 ** 8, budget.DEFAULT_MAX_MEMORY).steps > cost.steps

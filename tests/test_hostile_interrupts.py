@@ -80,7 +80,9 @@ def finish(proc: subprocess.Popen, sig: int) -> str:
     return one_line(err)
 
 
-SIMULATE = ["simulate", "--t-final", "600", "--out", "out"]
+# a long write at a real 1 kHz loop (the packaged `paper` runs at 0.1 ms: 600 s of it
+# would log 6e6 samples, above the default memory limit)
+SIMULATE = ["simulate", "--scenario", "paper-1khz", "--t-final", "600", "--out", "out"]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -107,8 +109,8 @@ def test_interrupt_into_an_existing_directory_touches_nothing(tmp_path):
 def test_sigint_during_the_run_leaves_nothing(tmp_path):
     """Before the files are written (the run is in the compiled kernel, which
     returns to Python within a second), a SIGINT ends the command as cleanly."""
-    proc = start(["simulate", "--t-final", "1200", "--max-memory", "4G", "--out", "out"],
-                 tmp_path)
+    proc = start(["simulate", "--scenario", "paper-1khz", "--t-final", "1200",
+                  "--max-memory", "4G", "--out", "out"], tmp_path)
     time.sleep(4.0)
     if proc.poll() is not None:
         pytest.fail(proc.stderr.read())

@@ -6,13 +6,16 @@ scenario) and a self-contained report.html with a metrics table per scenario
 and a claims table (claim | paper's figure | ours | agrees or not).  Prints a
 progress line per experiment.  The scenarios default to the packaged
 ``paper`` and ``paper-uncertain``; pass edited copies with --scenario and
---uncertain.
+--uncertain.  --sensitivity adds a table of every claim's verdict under a low
+and a high alternative of each value the paper does not give.
 
-Before any run, the RK4 steps and the memory of every run (about 60 runs of
-each scenario's t_final, 46 of them kept for the figures) are estimated;
-above the limits (--max-steps, --max-memory) the command refuses, naming the
-scenario file and its keys.  A second process measures the cost per control
-step; it ends with the command, however the command ends.
+Before any run, both scenarios are validated (their references start where
+the arm can follow) and the RK4 steps and the memory of every run the
+reproduction makes (the run matrix, the sample-time sweep, the re-tests, the
+tuning and, with --sensitivity, every alternative) are estimated; above the
+limits (--max-steps, --max-memory) the command refuses, naming the scenario
+file and its keys.  A second process measures the cost per control step; it
+ends with the command, however the command ends.
 """
 
 from __future__ import annotations
@@ -22,6 +25,8 @@ from spacearm.output import add_out_argument
 
 HELP = "run every experiment of the paper (section 4) and write report.html"
 FILES = ("metrics.json", "report.html")  # the figures' names are known only at the end
+OPTIONS = {"paper": "--scenario", "paper-uncertain": "--uncertain"}  # role -> option
+KEYS = "[scenario] t_final, dt, sample_time"
 
 
 def add_arguments(parser) -> None:
@@ -32,30 +37,108 @@ def add_arguments(parser) -> None:
                         help="the scenario with model uncertainty (default: paper-uncertain)")
     parser.add_argument("--no-cost", action="store_true",
                         help="skip the measurement of the cost per control step")
+    parser.add_argument("--sensitivity", action="store_true",
+                        help="also rerun the claims with a low and a high alternative of every "
+                             "value the paper does not give (a few minutes; above the default "
+                             "--max-steps)")
     budget.add_arguments(parser)
 
 
-def runs_per_scenario() -> tuple[int, int]:
-    """(runs, runs kept in memory) of :func:`spacearm.experiments.paper.reproduce`
-    per scenario: the run matrix, the noise and initial-error runs, the sweeps."""
-    from spacearm.experiments import paper as p
+def planned_runs(scs: dict, measure_cost: bool = True,
+                 sensitivity: bool = False) -> dict[str, list[list[tuple]]]:
+    """The runs :func:`spacearm.experiments.paper.reproduce` makes, from the
+    definitions of :mod:`spacearm.experiments.runs` and ``.sensitivity``, as
+    (scenario, spec) pairs grouped by the process that holds them at once:
+    ``main`` (the run matrix, NSMCTC with the tuned values), ``second`` (the
+    sample-time sweep and the exact-model re-test; in the main process with
+    --no-cost), ``tuning`` (the second process's, one group per batch) and
+    ``sensitivity`` (one group per alternative, two at a time)."""
+    from spacearm.experiments import claims as cl
+    from spacearm.experiments import sensitivity as sn
+    from spacearm.experiments.runs import Spec, gas_specs, paper_specs, sweep_specs
+    from spacearm.scenarios import load_document
+    from spacearm.validation import SpacearmError
 
-    kept = (len(p.RUNS) + len(p.POLY_RUNS) + len(p.NOISE_RUNS) + 2 * len(p.OFFSET_RUNS))
-    sweeps = 2 * len(p.CONVERGENCE_SWEEP)  # at most two sweeps per scenario
-    return kept + sweeps, kept
+    def pairs(scenarios, specs):
+        return [(scenarios[s.role], s) for s in specs]
+
+    # the tuned values are known only after the tuning: count the run as if it fits
+    tuned = Spec(cl.TUNE_ROLE, "sine", cl.TUNED_LABEL, "nsmctc")
+    plan: dict[str, list[list[tuple]]] = {
+        "main": [pairs(scs, paper_specs(scs) + [tuned])],
+        "second": [pairs(scs, sweep_specs(scs) + gas_specs())],
+        "sensitivity": [],
+    }
+    if measure_cost:
+        # the second process's Levenberg-Marquardt tuning: as `spacearm tune` counts it,
+        # at most max_nfev + 5 batches of one run per parameter and one more
+        from spacearm.experiments.sidecar import TUNE
+        from spacearm.experiments.tuning import _pack
+
+        su = scs[cl.TUNE_ROLE]
+        batch = [Spec(cl.TUNE_ROLE, TUNE["train"], "LM", "nsmctc", t_final=TUNE["t_final"])
+                 ] * (len(_pack(su.controller("nsmctc"))) + 1)
+        plan["tuning"] = [pairs(scs, batch)] * (TUNE["max_nfev"] + 5)
+    else:  # no second process: the sweep and the re-tests run here, and no tuning
+        plan["main"] = [pairs(scs, paper_specs(scs)) + plan.pop("second")[0]]
+    if sensitivity:
+        docs = {role: load_document(sc.source) for role, sc in scs.items()}
+        for i, (_, alts) in enumerate(sn.VALUES):
+            for k in range(len(alts)):
+                try:
+                    vscs = sn.variant_scenarios(docs, i, k)
+                except SpacearmError:  # the study reports it and runs nothing
+                    continue
+                plan["sensitivity"].append(pairs(vscs, sn.variant_specs(vscs, tuned)))
+    return plan
 
 
-def check_budget(scs: dict, max_steps: int, max_memory: int) -> budget.Cost:
-    """The cost of the whole reproduction, refused above the limits."""
-    n, kept = runs_per_scenario()
-    total = budget.Cost()
-    for option, sc in scs.items():
-        one = budget.run_cost(sc.t_final, sc.dt, sc.sample_time, sc.log_every,
-                              keys=f"{sc.source}: [scenario] t_final, dt, sample_time, "
-                                   "log_every")
-        budget.check(one.times(n, kept), option, max_steps, max_memory)
-        total = total + one.times(n, kept)
-    return budget.check(total, "--scenario and --uncertain", max_steps, max_memory)
+def _costs(group: list[tuple], batch: bool = False) -> tuple[budget.Cost, float]:
+    """(steps of the group, peak memory while it runs): ``CHUNK`` full-rate
+    logs at once and the decimated copy of every run kept for the figures, or
+    (``batch``) every run's full-rate log at once and nothing kept."""
+    from spacearm.experiments.runs import CHUNK, FIGURE_RATE
+
+    steps, full, kept = budget.Cost(keys=KEYS), [], 0.0
+    for sc, spec in group:
+        ts = sc.sample_time if spec.sample_time is None else spec.sample_time
+        dt = sc.dt if spec.sample_time is None else ts  # runs.at_sample_time
+        tf = sc.t_final if spec.t_final is None else spec.t_final
+        one = budget.run_cost(tf, dt, ts)  # the batches log every sample
+        steps = steps + one
+        full.append(one.memory)
+        kept += one.memory / max(1, int(round(1.0 / (FIGURE_RATE * ts))))
+    return steps, sum(full) if batch else sum(sorted(full)[-CHUNK:]) + kept
+
+
+def work(plan: dict[str, list[list[tuple]]]) -> budget.Cost:
+    """Steps and peak memory of a plan: the main and the second process side by
+    side (the tuning after the second's runs: the larger of the two), and two
+    alternatives of the sensitivity study at a time."""
+    total, peaks = budget.Cost(keys=KEYS), {}
+    for name, groups in plan.items():
+        peaks[name] = []
+        for group in groups:
+            steps, peak = _costs(group, batch=name == "tuning")
+            total = total + steps
+            peaks[name].append(peak)
+    memory = (sum(peaks.get("main", [])) + sum(sorted(peaks.get("sensitivity", []))[-2:])
+              + max(peaks.get("second", []) + peaks.get("tuning", []), default=0.0))
+    return budget.Cost(steps=total.steps, samples=total.samples, memory=memory, keys=KEYS)
+
+
+def check_budget(scs: dict, plan: dict, max_steps: int, max_memory: int) -> budget.Cost:
+    """The cost of the whole reproduction (``plan``: :func:`planned_runs`),
+    refused above the limits: each scenario's own runs first, naming its
+    option and file, then all of them."""
+    for role, option in OPTIONS.items():
+        own = {name: [[(sc, s) for sc, s in g if s.role == role] for g in groups]
+               for name, groups in plan.items()}
+        budget.check(work(own).named(f"{scs[role].source}: {KEYS}"), option, max_steps,
+                     max_memory)
+    files = ", ".join(str(scs[role].source) for role in OPTIONS)
+    return budget.check(work(plan).named(f"{files}: {KEYS}"), "--scenario and --uncertain",
+                        max_steps, max_memory)
 
 
 def run(args) -> int:
@@ -71,29 +154,32 @@ def run(args) -> int:
 
     # validate both scenarios and the work before any run, so a bad file fails at once
     scs = {}
-    for option, value in (("--scenario", args.scenario), ("--uncertain", args.uncertain)):
+    for role, option in OPTIONS.items():
+        value = args.scenario if option == "--scenario" else args.uncertain
         try:
-            scs[option] = load_scenario(value)
+            scs[role] = load_scenario(value)
         except SpacearmError as exc:
             raise SpacearmError(f"{option}: {scenario_error(exc)}") from None
-    for option, sc in scs.items():
+    for role, sc in scs.items():
         try:
             for trajectory in ("sine", "poly"):  # the references the experiments run
                 sc.check_start(trajectory)
         except SpacearmError as exc:
-            raise SpacearmError(f"{option}: {exc}") from None
-    check_budget(scs, args.max_steps, args.max_memory)
+            raise SpacearmError(f"{OPTIONS[role]}: {exc}") from None
+    measure_cost = not args.no_cost
+    plan = planned_runs(scs, measure_cost, args.sensitivity)
+    check_budget(scs, plan, args.max_steps, args.max_memory)
     from spacearm.progress import bar
 
-    # a tick per progress line: one per kept run, and the phases after them
-    with bar(2 * runs_per_scenario()[1] + 5, "reproduce", "step") as b, \
-            staged_output(args.out, FILES) as stage:
+    # a tick per progress line: one per run of the main process, one per
+    # alternative, and the phases after them (sweep, cost, tuning, figures, report)
+    ticks = sum(len(g) for g in plan["main"]) + len(plan["sensitivity"]) + 5
+    with bar(ticks, "reproduce", "step") as b, staged_output(args.out, FILES) as stage:
         def progress(line: str) -> None:
             b.say(line)
             b.update()
 
-        reproduce(stage, {"paper": scs["--scenario"].source,
-                          "paper-uncertain": scs["--uncertain"].source},
-                  progress=progress, measure_cost=not args.no_cost)
+        reproduce(stage, {role: sc.source for role, sc in scs.items()}, progress=progress,
+                  measure_cost=measure_cost, sensitivity=args.sensitivity)
     print(f"wrote {args.out}/report.html")
     return 0
