@@ -21,7 +21,9 @@ def test_tuned_error_on_held_out_trajectory_is_no_larger():
 
 def test_tune_command_writes_a_scenario_that_simulate_accepts(tmp_path, capsys):
     out = tmp_path / "tuned.toml"
-    assert main(["tune", "paper-uncertain", "--max-nfev", "3", "--out", str(out)]) == 0
+    # paper-uncertain runs at 0.1 ms: 8 batches of 29 runs of 10 s estimate 2.3e7 steps
+    assert main(["tune", "paper-uncertain", "--max-nfev", "3", "--max-steps", "3e7",
+                 "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "before" in text and "after" in text and "held-out" in text
     sc = load_scenario(out)

@@ -39,8 +39,8 @@ def add_arguments(parser) -> None:
                         help="skip the measurement of the cost per control step")
     parser.add_argument("--sensitivity", action="store_true",
                         help="also rerun the claims with a low and a high alternative of every "
-                             "value the paper does not give (a few minutes; above the default "
-                             "--max-steps)")
+                             "value the paper does not give (a few minutes; about 8e7 RK4 steps: "
+                             "pass --max-steps 1e8)")
     budget.add_arguments(parser)
 
 
