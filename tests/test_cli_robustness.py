@@ -140,7 +140,7 @@ def first_period_failure(tmp_path: Path) -> Path:
         raw["scenario"]["initial_q_deg"] = [90.0, 90.0]
         raw["controllers"]["ctc"]["kp"] = [1e7, 1e7]
         raw["limits"] = {"bound": 100.0}
-    return edited(tmp_path, edit, file="first-period.toml")
+    return edited(tmp_path, edit, "paper-1khz", file="first-period.toml")
 
 
 def test_absurd_gain_is_refused_at_load(tmp_path, capsys):
@@ -198,16 +198,18 @@ def test_tune_out_is_a_directory(tmp_path, monkeypatch, capsys):
 
 
 def test_tune_write_failure_leaves_no_temporary_file(tmp_path, monkeypatch, capsys):
-    from spacearm.commands import tune as tune_cmd
+    import os
+
+    from spacearm.output import write_file
 
     target = tmp_path / "t.toml"
 
-    def replace_fails(self, other):
+    def replace_fails(src, dst):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(Path, "replace", replace_fails)
+    monkeypatch.setattr(os, "replace", replace_fails)
     with pytest.raises(SpacearmError, match="cannot write"):
-        tune_cmd._write(target, "x = 1\n")
+        write_file(target, "x = 1\n")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -234,6 +236,9 @@ def held_out_fails(tmp_path: Path) -> Path:
         raw["scenario"]["t_final"] = 6.0
         raw["trajectory"]["sine"].update(offset_deg=[20.0, 20.0], amplitude_deg=[20.0, 20.0])
         raw["limits"] = {"lower_deg": [-90.0, -90.0], "upper_deg": [60.0, 60.0]}
+        # a 1 kHz loop keeps the tuning cheap (the packaged scenario runs at 0.1 ms)
+        raw["scenario"].update(dt=1e-3, sample_time=1e-3)
+        raw["controllers"]["nsmctc"]["slope_max"] = 200.0
     return edited(tmp_path, edit, "paper-uncertain", "held-out.toml")
 
 
@@ -273,12 +278,12 @@ def test_empty_out_is_refused(tmp_path, monkeypatch, command, capsys):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_prepare_dir_refuses_an_empty_path(tmp_path, monkeypatch):
-    from spacearm.output import prepare_dir, staged_output
+def test_check_out_dir_refuses_an_empty_path(tmp_path, monkeypatch):
+    from spacearm.output import check_out_dir, staged_output
 
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SpacearmError, match="--out: expected a directory path"):
-        prepare_dir("")
+        check_out_dir("")
     with pytest.raises(SpacearmError, match="--out: expected a directory path"):
         with staged_output(""):
             pass

@@ -7,47 +7,49 @@ import numpy as np
 import pytest
 
 import spacearm as sa
-from spacearm.controllers.nsmctc import N_HIDDEN, _default_hidden
+from spacearm.controllers.nsmctc import N_HIDDEN, STATE, _default_hidden
 
 
 def _hand_step(arm, c, q, qd, q_ref):
     """Torque and next state of NSMCTC at one sample (reference at rest)."""
     e, ed = q - q_ref, qd.copy()
-    kp, kd = np.array(c.kp), np.array(c.kd)
-    l1, l2 = np.array(c.lam1), np.array(c.lam2)
-    A, al = np.array(c.A), np.array(c.alpha)
-    W = np.array(c.w0).reshape(2, N_HIDDEN)
+    kp, kd = c.joint_values("kp"), c.joint_values("kd")   # per joint (defaults: one number)
+    l1, l2 = c.joint_values("lam1"), c.joint_values("lam2")
+    A, al = c.joint_values("A"), c.joint_values("alpha")
+    k0, k1, k2 = c.joint_values("k0"), c.joint_values("k1"), c.joint_values("k2")
+    W = c.w0_values().reshape(2, N_HIDDEN)
     hidden = _default_hidden()
     V = hidden[: N_HIDDEN * 4].reshape(N_HIDDEN, 4)
     b = hidden[N_HIDDEN * 4:]
     y = l1 * e + l2 * ed                                   # eq. (27)
     s = np.tanh(y)                                         # eq. (28)
-    lam_c = np.minimum(l1 / l2, 0.2 / c.sample_time)       # eq. (61), bounded
+    lam_c = l1 / l2 if c.slope_max is None else np.minimum(l1 / l2, c.slope_max)  # eq. (61)
     vr = -lam_c * e                                        # eq. (8), qd_d = 0
     v = -lam_c * ed - kd * ed - kp * e                     # eq. (9) + (22), qdd_d = 0
     sw = -A * s - al * np.sin(s)                           # eq. (17)
-    phi = np.array([np.tanh(V @ np.array([s[i], np.sin(s[i]), q[i], qd[i]]) + b + c.k0[i])
+    phi = np.array([np.tanh(V @ np.array([s[i], np.sin(s[i]), q[i], qd[i]]) + b + k0[i])
                     for i in range(2)])                    # eq. (29)-(32)
     tau_nn = np.sum(W * phi, axis=1)                       # eq. (41), (44)
     M = arm.mass_matrix(q)
     C = arm.coriolis_matrix(q, qd)
     tau = M @ v + C @ vr + arm.gravity(q) + sw + tau_nn    # eq. (45)-(46)
-    sig = np.array(c.k1) * e + np.array(c.k2) * ed         # eq. (42)
+    sig = k1 * e + k2 * ed                                 # eq. (42)
     W1 = np.clip(W - c.sample_time * c.eta_w * phi * sig[:, None], -c.w_max, c.w_max)
-    kp1 = np.clip(kp + c.eta_kp * e * e, *c.kp_box)        # eq. (47), (49)
-    kd1 = np.clip(kd + c.eta_kd * e * ed, *c.kd_box)       # eq. (48), (50)
+    ts = c.sample_time                                     # rates per second
+    kp1 = np.clip(kp + ts * c.eta_kp * e * e, *c.kp_box)   # eq. (47), (49)
+    kd1 = np.clip(kd + ts * c.eta_kd * e * ed, *c.kd_box)  # eq. (48), (50)
     g = (A + al * np.cos(s)) * (1 - s * s)
-    l11 = np.clip(l1 + c.eta_lam1 * e * e * g, *c.lam1_box)    # eq. (59)
-    l21 = np.clip(l2 + c.eta_lam2 * e * ed * g, *c.lam2_box)   # eq. (60)
+    l11 = np.clip(l1 + ts * c.eta_lam1 * e * e * g, *c.lam1_box)    # eq. (59)
+    l21 = np.clip(l2 + ts * c.eta_lam2 * e * ed * g, *c.lam2_box)   # eq. (60)
     return tau, kp1, kd1, l11, l21, W1
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_one_step_by_hand(seed):
+@pytest.mark.parametrize("seed, slope_max", [(0, None), (1, None), (2, 200.0)])
+def test_one_step_by_hand(seed, slope_max):
     rng = np.random.default_rng(seed)
     arm = sa.FixedBaseArm(sa.ArmParams(m=(1.2, 0.8), lc=(0.5, 0.6), I=(0.1, 0.05)))
-    c = sa.NSMCTC(model=arm, eta_kp=50.0, eta_kd=50.0, eta_lam1=50.0, eta_lam2=50.0,
-                  w0=tuple(rng.normal(0, 0.5, 2 * N_HIDDEN)))
+    c = sa.NSMCTC(model=arm, eta_kp=5e4, eta_kd=5e4, eta_lam1=5e4, eta_lam2=5e4,
+                  w0=tuple(rng.normal(0, 0.5, 2 * N_HIDDEN)), slope_max=slope_max)
     q_ref = rng.uniform(-1, 1, 2)
     q = q_ref + rng.uniform(-0.05, 0.05, 2)
     qd = rng.uniform(-0.3, 0.3, 2)
@@ -56,11 +58,11 @@ def test_one_step_by_hand(seed):
     tau, kp1, kd1, l11, l21, W1 = _hand_step(arm, c, q, qd, q_ref)
     np.testing.assert_allclose(r.tau[0], tau, rtol=1e-12, atol=1e-12)
     cs = r.controller_state   # adapted once (after sample 0), not at the final sample
-    np.testing.assert_allclose(cs[0:2], kp1, rtol=1e-13)
-    np.testing.assert_allclose(cs[2:4], kd1, rtol=1e-13)
-    np.testing.assert_allclose(cs[4:6], l11, rtol=1e-13)
-    np.testing.assert_allclose(cs[6:8], l21, rtol=1e-13)
-    np.testing.assert_allclose(cs[8:28], W1.ravel(), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(STATE.get(cs, "kp", 2), kp1, rtol=1e-13)
+    np.testing.assert_allclose(STATE.get(cs, "kd", 2), kd1, rtol=1e-13)
+    np.testing.assert_allclose(STATE.get(cs, "lam1", 2), l11, rtol=1e-13)
+    np.testing.assert_allclose(STATE.get(cs, "lam2", 2), l21, rtol=1e-13)
+    np.testing.assert_allclose(STATE.get(cs, "w", 2), W1.ravel(), rtol=1e-12, atol=1e-15)
     # descent directions: gains grow with e^2, the network moves against phi * sig
     assert np.all(kp1 > np.array(c.kp)) and np.all(l11 > np.array(c.lam1))
 
@@ -70,7 +72,7 @@ def test_chained_runs_equal_one_run():
     two chained runs are the single run (the mission relies on it)."""
     sc_arm = sa.FixedBaseArm()
     plant = sa.FixedBaseArm(sa.ArmParams(m=(1.0, 1.3)))
-    c = sa.NSMCTC(model=sc_arm)
+    c = sa.NSMCTC(model=sc_arm, slope_max=200.0)  # a 1 kHz loop: 2000 1/s is beyond it
     ref = sa.Sine.paper()
     whole = sa.simulate(plant, c, ref, 2.0)
     first = sa.simulate(plant, c, ref, 1.0)

@@ -31,6 +31,11 @@ Files written into --out (all at once, when everything is finished):
   joints.png errors.png capture.png torques.png base.png [sweep.png]
   scenario.toml   the scenario as run (every key, defaults filled in)
 
+Before any run, the RK4 steps and the memory of the runs (approach, stow,
+mass sweep) and of the GIF ([animation] frames, px_per_m) are estimated;
+above the limits (--max-steps, --max-memory) the command refuses, naming the
+keys.
+
 Exit status: 0 when every controller completed the mission; 1 when one of
 them failed (the files are still written; the reasons go to stderr); 2 on a
 bad option, scenario file or unplannable approach (one line on stderr,
@@ -49,14 +54,19 @@ import argparse
 import sys
 import time
 
+from spacearm import budget
+from spacearm.controllers import CONTROLLERS
 from spacearm.output import add_out_argument
+from spacearm.scenarios.schema import show
 from spacearm.validation import SpacearmError
 
 HELP = "fly the debris-capture mission (approach, grasp, stow); compare controllers"
 
-CONTROLLER_NAMES = ("pd", "ctc", "smc", "nsmctc")
 DEFAULT_CONTROLLERS = ("ctc", "smc", "nsmctc")
 DEFAULT_OUT = "results-mission"
+FILES = ("metrics.json", "report.html", "capture.gif", "scenario.toml", "joints.png",
+         "errors.png", "capture.png", "torques.png", "base.png", "sweep.png")
+MAX_GIF_SIDE = 2 ** 15  # pixels per side of the animation (Agg draws below 2**16)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,6 +79,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="controller(s) to fly, repeatable or comma-separated: pd, ctc, smc, nsmctc; "
              "default: ctc,smc,nsmctc")
     add_out_argument(parser, DEFAULT_OUT)
+    budget.add_arguments(parser)
+
+
+def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> budget.Cost:
+    """The runs (approach, stow and hold, the mass sweep's stows per controller)
+    and the GIF, refused above the limits naming the keys."""
+    import math
+
+    src = sc.source
+    approach = budget.run_cost(sc.t_capture, sc.dt, sc.sample_time)
+    stow = budget.run_cost(sc.stow_duration + sc.hold, sc.dt, sc.sample_time)
+    one = approach + stow.times(1 + len(sc.mass_sweep), 1)
+    one = one.named("[scenario] dt, sample_time, [approach] t_capture, [stow] duration, hold"
+                    + (", [debris] mass_sweep" if sc.mass_sweep else ""),
+                    "use a larger sample_time, shorter phases or fewer swept masses")
+    runs = budget.check(one.times(n_controllers), src, max_steps, max_memory)
+    # the scene holds at least the arm's reach (a plannable grasp point lies
+    # within it), the debris and its drift: a lower bound, so that only what is
+    # surely too large is refused here; gif_check measures the frames exactly
+    # once the runs are done, before drawing any
+    arm, d = sc.model.params, sc.debris
+    t_end = sc.t_capture + sc.stow_duration + sc.hold
+    side = (math.hypot(*sc.model.base.mount) + sum(arm.l) + 2.0 * d.radius
+            + math.hypot(*d.velocity) * t_end + 0.5) * sc.animation["px_per_m"]
+    if side > MAX_GIF_SIDE:
+        raise SpacearmError(f"{src}: [animation] px_per_m (and the scene's size: [arm] l, "
+                            f"[debris] velocity): the animation would be at least "
+                            f"{side:.3g} pixels wide, above {MAX_GIF_SIDE}; lower px_per_m")
+    gif = budget.check(budget.gif_cost(sc.animation["frames"], side, side), src, max_steps,
+                       max_memory)
+    total = (runs + gif).named("the runs and [animation] frames, px_per_m together",
+                               "use fewer frames or a larger sample_time")
+    return budget.check(total, src, max_steps, max_memory)
 
 
 def _controllers(values) -> list[str]:
@@ -79,9 +122,9 @@ def _controllers(values) -> list[str]:
         for name in (s.strip().lower() for s in v.split(",")):
             if not name:
                 continue
-            if name not in CONTROLLER_NAMES:
+            if name not in tuple(CONTROLLERS):
                 raise SpacearmError(f"--controller: expected one of "
-                                    f"{', '.join(CONTROLLER_NAMES)}, got {name!r}")
+                                    f"{', '.join(tuple(CONTROLLERS))}, got {show(name)}")
             if name not in names:
                 names.append(name)
     if not names:
@@ -95,22 +138,32 @@ def run(args) -> int:
 
     from spacearm.output import check_out_dir
 
-    out = check_out_dir(args.out)
+    out = check_out_dir(args.out, FILES)
 
     from spacearm.cli import scenario_error
-    from spacearm.mission import fly_all, load_capture
+    from spacearm.mission import load_capture
 
     try:
         sc = load_capture(args.scenario)
     except SpacearmError as exc:
-        raise SpacearmError(scenario_error(exc)) from None
+        raise SpacearmError(f"SCENARIO: {scenario_error(exc)}") from None
+    check_budget(sc, len(names), args.max_steps, args.max_memory)
+    from spacearm.progress import bar
 
+    with bar(len(names) + 3, "mission", "step") as progress:
+        return _fly(args, sc, names, out, t_start, progress)
+
+
+def _fly(args, sc, names, out, t_start, progress) -> int:
     def say(line: str) -> None:
-        print(line, flush=True)
+        progress.say(line)
+        progress.update()
 
     say(f"{sc.name}: {', '.join(n.upper() for n in names)}; capture at t_c = "
         f"{sc.t_capture:g} s, stow {sc.stow_duration:g} s + hold {sc.hold:g} s"
         + (f", mass sweep {list(sc.mass_sweep)} kg" if sc.mass_sweep else ""))
+    from spacearm.mission import fly_all
+
     mission = fly_all(sc, names, progress=say)
 
     from spacearm.mission.figures import animate, save_plots
@@ -119,8 +172,16 @@ def run(args) -> int:
 
     anim = sc.animation
     who = anim["controller"] if anim["controller"] in mission.runs else names[0]
+    from spacearm.mission.figures import gif_size
+
+    w, h = gif_size(mission, who, anim["frames"], anim["px_per_m"])
+    if max(w, h) > MAX_GIF_SIDE:
+        raise SpacearmError(f"{sc.source}: [animation] px_per_m: the animation is {w} x {h} "
+                            f"pixels, above {MAX_GIF_SIDE} per side; lower px_per_m")
+    budget.check(budget.gif_cost(anim["frames"], w, h), sc.source, args.max_steps,
+                 args.max_memory)
     toml = sc.to_toml(f"Scenario {sc.name} as run by 'spacearm mission' (source: {sc.source})")
-    with staged_output(out) as stage:
+    with staged_output(out, FILES) as stage:
         t0 = time.perf_counter()
         images = save_plots(mission, stage)
         gif = animate(mission, who, stage / "capture.gif", frames=anim["frames"],

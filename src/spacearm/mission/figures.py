@@ -58,7 +58,8 @@ def _per_joint(axes, mission: Mission, signal, scale: float = 1.0) -> list[str]:
         values = signal(mission.runs[name].series())
         t = mission.runs[name].series()["t"]
         for j, a in enumerate(axes):
-            a.plot(t, values[:, j] * scale, color=color, lw=plots.LINEWIDTH, label=_label(name))
+            a.plot(t, plots.finite(values[:, j] * scale), color=color, lw=plots.LINEWIDTH,
+                   label=_label(name))
     return names
 
 
@@ -68,7 +69,7 @@ def plot_joints(mission: Mission) -> Figure:
     names = _per_joint(axes, mission, lambda s: s["q"], DEG)
     s = mission.runs[names[0]].series()
     for j, a in enumerate(axes):
-        a.plot(s["t"], s["q_ref"][:, j] * DEG, **plots.REFERENCE)
+        a.plot(s["t"], plots.finite(s["q_ref"][:, j] * DEG), **plots.REFERENCE)
         a.set_title(f"joint {j + 1}", fontsize="medium")
     return _finish(fig, axes, mission.scenario.t_capture, ["q [deg]", "q [deg]"])
 
@@ -81,7 +82,8 @@ def plot_errors(mission: Mission) -> Figure:
         s = mission.runs[name].series()
         e = s["q"] - s["q_ref"]
         for j, a in enumerate(axes):
-            a.plot(s["t"], e[:, j] * DEG, color=color, lw=plots.LINEWIDTH, label=_label(name))
+            a.plot(s["t"], plots.finite(e[:, j] * DEG), color=color, lw=plots.LINEWIDTH,
+                   label=_label(name))
             a.set_title(f"joint {j + 1}", fontsize="medium")
     return _finish(fig, axes, mission.scenario.t_capture, ["e [deg]", "e [deg]"])
 
@@ -106,9 +108,11 @@ def plot_capture(mission: Mission) -> Figure:
     stride = max(1, n // 600)
     for name, color in zip(names, _colors(names)):
         t, pos, vel, g, vg = _ee_track(mission, mission.runs[name], stride)
-        axes[0].semilogy(t, np.maximum(np.linalg.norm(pos - g, axis=1), 1e-9), color=color,
+        dist = np.maximum(np.linalg.norm(pos - g, axis=1), 1e-9)
+        speed = np.maximum(np.linalg.norm(vel - vg, axis=1), 1e-9)
+        axes[0].semilogy(t, plots.finite(dist), color=color,
                          lw=plots.LINEWIDTH, label=_label(name))
-        axes[1].semilogy(t, np.maximum(np.linalg.norm(vel - vg, axis=1), 1e-9), color=color,
+        axes[1].semilogy(t, plots.finite(speed), color=color,
                          lw=plots.LINEWIDTH, label=_label(name))
     sc = mission.scenario
     axes[0].axhline(sc.tol_pos, color="0.3", ls="--", lw=1, label="gripper tolerance")
@@ -127,7 +131,8 @@ def plot_torques(mission: Mission) -> Figure:
         if math.isfinite(lim):
             a.axhline(lim, color="0.3", ls="--", lw=1, label="limit" if j == 0 else None)
             a.axhline(-lim, color="0.3", ls="--", lw=1)
-            peak = max(np.abs(mission.runs[n].series()["tau"][:, j]).max() for n in names)
+            peak = max(np.nanmax(np.abs(plots.finite(mission.runs[n].series()["tau"][:, j])),
+                                  initial=0.0) for n in names)
             a.set_ylim(-1.15 * max(min(lim, 3 * peak), peak), 1.15 * max(min(lim, 3 * peak),
                                                                         peak))
         a.set_title(f"joint {j + 1}", fontsize="medium")
@@ -142,14 +147,14 @@ def plot_base(mission: Mission) -> Figure:
     for name, color in zip(names, _colors(names)):
         run = mission.runs[name]
         s = run.series()
-        axes[0].plot(s["t"], (s["x"][:, 2] - s["x"][0, 2]) * DEG, color=color,
+        axes[0].plot(s["t"], plots.finite((s["x"][:, 2] - s["x"][0, 2]) * DEG), color=color,
                      lw=plots.LINEWIDTH, label=_label(name))
         r1 = run.approach
-        axes[1].plot(r1.t, (spin - r1.x[:, 7]) * DEG, color=color, lw=plots.LINEWIDTH,
+        axes[1].plot(r1.t, plots.finite((spin - r1.x[:, 7]) * DEG), color=color, lw=plots.LINEWIDTH,
                      label=_label(name))
         if run.stow is not None:
             r2 = run.stow
-            axes[1].plot(r2.t, (r2.qd[:, 0] + r2.qd[:, 1]) * DEG, color=color,
+            axes[1].plot(r2.t, plots.finite((r2.qd[:, 0] + r2.qd[:, 1]) * DEG), color=color,
                          lw=plots.LINEWIDTH)
     return _finish(fig, axes, mission.scenario.t_capture,
                    ["base attitude [deg]", "debris rate rel. base [deg/s]"])
@@ -241,15 +246,10 @@ def _scene(mission: Mission, run: ControllerRun, t_frames: np.ndarray):
     return frames
 
 
-def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
-            px_per_m: float = 120.0, fps: float = 10.0) -> Path:
-    """GIF of base, arm and debris over the mission of controller ``name``."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
-
+def _frames(mission: Mission, name: str, frames: int):
     sc = mission.scenario
     run = mission.runs[name]
-    s = run.series()
-    t_end = float(s["t"][-1])
+    t_end = float(run.series()["t"][-1])
     t_frames = np.linspace(0.0, t_end, frames)
     if run.impact is not None and t_end > sc.t_capture:
         k = int(np.argmin(np.abs(t_frames - sc.t_capture)))
@@ -258,8 +258,30 @@ def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
     r = sc.debris.radius
     pts = np.vstack([np.vstack([f[1], f[2], f[3] + r, f[3] - r]) for f in scene]
                     + [mission.plan.ee_path])
-    lo = pts.min(axis=0) - 0.25
-    hi = pts.max(axis=0) + 0.25
+    pts = plots.finite(pts, 1e6)  # a run that diverged: draw the scene it had
+    lo = np.nanmin(pts, axis=0) - 0.25
+    hi = np.nanmax(pts, axis=0) + 0.25
+    return scene, lo, hi
+
+
+def gif_size(mission: Mission, name: str, frames: int = 100,
+             px_per_m: float = 120.0) -> tuple[int, int]:
+    """Width and height [px] of :func:`animate`'s frames, before drawing any."""
+    _, lo, hi = _frames(mission, name, frames)
+    w, h = (hi - lo) * px_per_m
+    return int(math.ceil(w)), int(math.ceil(h))
+
+
+def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
+            px_per_m: float = 120.0, fps: float = 10.0) -> Path:
+    """GIF of base, arm and debris over the mission of controller ``name``."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    sc = mission.scenario
+    run = mission.runs[name]
+    s = run.series()
+    scene, lo, hi = _frames(mission, name, frames)
+    r = sc.debris.radius
     size_px = (hi - lo) * px_per_m
     dpi = 100
     fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
@@ -307,5 +329,5 @@ def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
     return path
 
 
-__all__ = ["animate", "plot_base", "plot_capture", "plot_errors", "plot_joints",
+__all__ = ["animate", "gif_size", "plot_base", "plot_capture", "plot_errors", "plot_joints",
            "plot_sweep", "plot_torques", "save_plots"]

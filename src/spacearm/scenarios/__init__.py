@@ -25,9 +25,11 @@ from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
 from spacearm.scenarios.schema import (
     Field,
     ScenarioError,
+    check_timing,
     dump_toml,
     read_toml,
     require_scenario_table,
+    show,
     validate,
 )
 from spacearm.scenarios.sections import (
@@ -200,15 +202,36 @@ class Scenario:
     def to_toml(self, header: str = "") -> str:
         return dump_toml(self.doc, header)
 
+    def check_start(self, trajectory: str | None = None) -> None:
+        """Without ``[scenario] initial_q_deg`` a run starts on the reference: the
+        reference's start must lie inside the safe region (else ScenarioError
+        naming the file and the keys, before any run)."""
+        if self.initial_q is not None:
+            return
+        name = trajectory or self.trajectory
+        q0 = self.reference(name).evaluate([0.0])[0][0]
+        for j in range(2):
+            lo, hi = self.limits.lower[j], self.limits.upper[j]
+            if not lo <= q0[j] <= hi:
+                raise ScenarioError(
+                    f"{self.source}: [trajectory.{name}] starts at q{j + 1} = "
+                    f"{np.degrees(q0[j]):.6g} deg, outside the safe region of joint {j + 1} "
+                    f"([limits] lower_deg, upper_deg: {np.degrees(lo):g} to "
+                    f"{np.degrees(hi):g} deg); set [scenario] initial_q_deg or the limits")
+
 
 def _resolve(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if str(name_or_path) in SCENARIOS:
         return SCENARIOS[str(name_or_path)]
-    if p.suffix == ".toml" or p.exists():
-        return p
+    try:
+        if p.suffix == ".toml" or p.exists():
+            return p
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte
+        why = getattr(exc, "strerror", None) or exc
+        raise ScenarioError(f"scenario: {show(str(name_or_path))}: cannot use ({why})") from None
     raise ScenarioError(
-        f"scenario: {name_or_path!r} is neither a packaged scenario "
+        f"scenario: {show(str(name_or_path))} is neither a packaged scenario "
         f"({', '.join(SCENARIOS)}) nor a .toml file")
 
 
@@ -237,28 +260,33 @@ def build_scenario(raw: dict, source: str) -> Scenario:
     sc, arm, plant, base = doc["scenario"], doc["arm"], doc["plant"], doc["base"]
     if "name" not in sc:
         sc["name"] = Path(source).stem
-    try:
-        nominal = ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"], I=arm["I"], g=arm["g"])
-        real = true_arm(nominal, plant)
-        if plant["model"] == "fixed":
-            plant_model = FixedBaseArm(real)
-            model = FixedBaseArm(nominal)
-        else:
-            bp = BaseParams(m=base["m"], I=base["I"], mount=base["mount"])
-            plant_model = FreeFloatingArm(dataclasses.replace(real, g=0.0), bp)
-            nominal0 = dataclasses.replace(nominal, g=0.0)
-            model = (FreeFloatingArm(nominal0, bp) if plant["controller_model"] == "gim"
-                     else FixedBaseArm(nominal0))
-        dist = SineDisturbance(**doc["disturbance"])
-        sensor = Sensor(**doc["sensor"])
-        actuator = Actuator(**doc["actuator"])
-        lim = doc["limits"]
-        limits = JointLimits(lower=tuple(np.radians(lim["lower_deg"])),
-                             upper=tuple(np.radians(lim["upper_deg"])))
-    except ScenarioError:
-        raise
-    except SpacearmError as exc:
-        raise ScenarioError(f"{source}: {exc}") from None
+    def built(section: str, make):
+        """``make()``; a parameter class's error names the file and the table."""
+        try:
+            return make()
+        except ScenarioError:
+            raise
+        except SpacearmError as exc:
+            raise ScenarioError(f"{source}: {section} {exc}") from None
+
+    nominal = built("[arm]", lambda: ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"],
+                                               I=arm["I"], g=arm["g"]))
+    real = built("[plant]", lambda: true_arm(nominal, plant))
+    if plant["model"] == "fixed":
+        plant_model = FixedBaseArm(real)
+        model = FixedBaseArm(nominal)
+    else:
+        bp = built("[base]", lambda: BaseParams(m=base["m"], I=base["I"], mount=base["mount"]))
+        plant_model = FreeFloatingArm(dataclasses.replace(real, g=0.0), bp)
+        nominal0 = dataclasses.replace(nominal, g=0.0)
+        model = (FreeFloatingArm(nominal0, bp) if plant["controller_model"] == "gim"
+                 else FixedBaseArm(nominal0))
+    dist = built("[disturbance]", lambda: SineDisturbance(**doc["disturbance"]))
+    sensor = built("[sensor]", lambda: Sensor(**doc["sensor"]))
+    actuator = built("[actuator]", lambda: Actuator(**doc["actuator"]))
+    lim = doc["limits"]
+    limits = built("[limits] lower_deg, upper_deg:", lambda: JointLimits(
+        lower=tuple(np.radians(lim["lower_deg"])), upper=tuple(np.radians(lim["upper_deg"]))))
     q0 = sc.get("initial_q_deg")
     for j in range(2 if q0 is not None else 0):
         lo, hi = lim["lower_deg"][j], lim["upper_deg"][j]
@@ -266,9 +294,7 @@ def build_scenario(raw: dict, source: str) -> Scenario:
             raise ScenarioError(
                 f"{source}: [scenario] initial_q_deg[{j}]: expected inside the safe region of "
                 f"joint {j + 1} ([limits] {lo:g} to {hi:g} deg), got {q0[j]:g}")
-    if abs(round(sc["sample_time"] / sc["dt"]) * sc["dt"] - sc["sample_time"]) > 1e-12:
-        raise ScenarioError(f"{source}: [scenario] sample_time: expected a whole multiple "
-                            f"of dt = {sc['dt']:g}, got {sc['sample_time']:g}")
+    check_timing(source, sc["dt"], sc["sample_time"], {"[scenario] t_final": sc["t_final"]})
     scenario = Scenario(
         name=sc["name"], source=source, doc=doc, plant=plant_model, model=model,
         t_final=sc["t_final"], dt=sc["dt"], sample_time=sc["sample_time"],
@@ -285,7 +311,26 @@ def build_scenario(raw: dict, source: str) -> Scenario:
             raise
         except SpacearmError as exc:
             raise ScenarioError(f"{source}: [trajectory.{name}] {exc}") from None
+        check_reference(scenario.reference(name), sc["t_final"], source,
+                        f"[trajectory.{name}] {', '.join(TRACKING_SCHEMA['trajectory'][name])}")
     return scenario
+
+
+def check_reference(reference: Trajectory, t_final: float, source: str, keys: str,
+                    n: int = 2001) -> None:
+    """A reference that overflows (an amplitude or a rate too large for a float,
+    a period or a segment too short) fails at load, naming the trajectory's keys,
+    instead of as a numpy warning and a diverged run."""
+    t = np.linspace(0.0, t_final, n)
+    with np.errstate(all="raise"):
+        try:
+            values = reference.evaluate(t)
+            finite = all(np.all(np.isfinite(v)) for v in values)
+        except (FloatingPointError, OverflowError, ValueError):
+            finite = False
+    if not finite:
+        raise ScenarioError(f"{source}: {keys}: the reference (angles, rates or "
+                            f"accelerations) overflows over [0, {t_final:g}] s")
 
 
 def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc", *,
@@ -302,14 +347,27 @@ def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc"
     """
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     ctrl = sc.controller(controller) if isinstance(controller, str) else controller
+    if options.get("x0") is None:
+        sc.check_start(trajectory)
     ref = sc.reference(trajectory)
     kw = dict(disturbance=sc.disturbance, sensor=sc.sensor, actuator=sc.actuator,
               limits=sc.limits, bound=sc.bound, log_every=sc.log_every,
               x0=sc.initial_state(ref))
     kw.update(options)
-    return simulate(sc.plant, ctrl, ref, sc.t_final if t_final is None else t_final, sc.dt, **kw)
+    try:
+        with np.errstate(all="ignore"):
+            return simulate(sc.plant, ctrl, ref, sc.t_final if t_final is None else t_final,
+                            sc.dt, **kw)
+    except SpacearmError as exc:
+        if not str(exc).startswith("reference:"):
+            raise
+        name = trajectory or sc.trajectory
+        keys = ", ".join(TRACKING_SCHEMA["trajectory"][name])
+        raise ScenarioError(f"{sc.source}: [trajectory.{name}] {keys}: the reference is not "
+                            "finite over the run (it overflows)") from None
 
 
 __all__ = ["SCENARIOS", "TRACKING_SCHEMA", "Field", "Scenario", "ScenarioError",
-           "build_scenario", "load_document", "load_scenario", "make_controller", "run",
+           "build_scenario", "check_reference", "load_document", "load_scenario",
+           "make_controller", "run",
            "validate"]
