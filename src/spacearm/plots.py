@@ -120,15 +120,16 @@ def _panels(n: int, ax, title_fig: str | None = None) -> tuple[Figure, list[Axes
     return axes[0].figure, axes
 
 
-def _joints(joint) -> list[int]:
+def _joints(joint, n: int = 2) -> list[int]:
+    """The 1-based joints to draw, one panel each (None: all n)."""
     if joint is None:
-        return [1, 2]
+        return list(range(1, n + 1))
     if isinstance(joint, int) and not isinstance(joint, bool):
         joint = [joint]
     joint = list(joint)
     for j in joint:
-        if j not in (1, 2):
-            raise ValueError(f"joint: expected 1 or 2 (or None for both), got {j!r}")
+        if not (isinstance(j, int) and 1 <= j <= n):
+            raise ValueError(f"joint: expected 1 to {n} (or None for all), got {j!r}")
     return joint
 
 
@@ -158,7 +159,7 @@ def _angle(deg: bool, rate: int = 0) -> tuple[float, str]:
 def _per_joint(results, labels, get, ref, *, joint, ax, ylabel, title, tlim, colors,
                scale=1.0, mark_failure=True):
     results, labels = _as_list(results, labels)
-    joints = _joints(joint)
+    joints = _joints(joint, get(results[0]).shape[1] if results else 2)
     fig, axes = _panels(len(joints), ax)
     cols = colors_for(labels, colors)
     for a, j in zip(axes, joints, strict=True):
