@@ -2,7 +2,14 @@
 
 from spacearm.controllers import CONTROLLERS, CTC, NSMCTC, PD, SMC
 from spacearm.disturbances import SineDisturbance
-from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm, Payload
+from spacearm.models import (
+    ArmParams,
+    BaseParams,
+    FixedBaseArm,
+    FreeFloatingArm,
+    Payload,
+    Robot,
+)
 from spacearm.simulation import Actuator, JointLimits, Sensor, SimResult, simulate, simulate_batch
 from spacearm.trajectories import TRAJECTORIES, Quintic, SetPoint, Sine, Tabulated
 
@@ -10,7 +17,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CONTROLLERS", "CTC", "NSMCTC", "PD", "SMC", "TRAJECTORIES", "Actuator", "ArmParams",
-    "BaseParams", "FixedBaseArm", "FreeFloatingArm", "JointLimits", "Payload", "Quintic",
+    "BaseParams", "FixedBaseArm", "FreeFloatingArm", "JointLimits", "Payload", "Quintic", "Robot",
     "Sensor", "SetPoint", "SimResult", "Sine", "SineDisturbance", "Tabulated", "simulate",
     "simulate_batch",
 ]

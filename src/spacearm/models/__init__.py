@@ -3,7 +3,9 @@
 from spacearm.models.fixed_base import FixedBaseArm
 from spacearm.models.free_floating import FreeFloatingArm
 from spacearm.models.params import ArmParams, BaseParams, Payload
+from spacearm.models.robot import Robot, packaged_robots
 
 MODELS = {"fixed": FixedBaseArm, "free-floating": FreeFloatingArm}
 
-__all__ = ["ArmParams", "BaseParams", "FixedBaseArm", "FreeFloatingArm", "MODELS", "Payload"]
+__all__ = ["ArmParams", "BaseParams", "FixedBaseArm", "FreeFloatingArm", "MODELS", "Payload",
+           "Robot", "packaged_robots"]

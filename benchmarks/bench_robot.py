@@ -1,0 +1,133 @@
+"""The n-DOF dynamics against Pinocchio, on the same model, in one run.
+
+Workload: the packaged 7-DOF arm on a free-flying servicer
+(``servicer_7dof``, base="free": nq = 14, nv = 13), loaded by spacearm and by
+Pinocchio from the same URDF.
+
+* **Forward dynamics (ABA).**  spacearm: ``spatial.aba`` called N times from
+  compiled code, as the simulation kernel calls it (preallocated workspace, no
+  Python in between); the figure is the time per call.  Pinocchio: ``pin.aba``
+  called N times from a Python loop, as a Python user calls it.  The two
+  agree to ~1e-15 (printed).  Also RNEA and CRBA, the same way.
+* **The same call from Python.**  ``Robot.forward_dynamics`` (validation and
+  allocation per call), for what a user of the Python API pays.
+* **Memory.**  The workspace of the O(n) algorithms against n (serial chains
+  of 2 to 64 joints): bytes per joint, constant if memory grows linearly.
+Each timing is the best of ``--repeat`` rounds of ``--n`` calls.  Run:
+``python benchmarks/bench_robot.py`` (about 20 s, most of it compiling).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from spacearm.models import spatial as sp
+from spacearm.models.robot import Robot, packaged_robots
+
+
+@njit(cache=True)
+def _aba_loop(topo, body, g, q, v, tau, W, out, n):
+    for _ in range(n):
+        sp.aba(topo, body, g, q, v, tau, W, out)
+
+
+@njit(cache=True)
+def _rnea_loop(topo, body, g, q, v, a, W, out, n):
+    for _ in range(n):
+        sp.rnea(topo, body, g, q, v, a, W, out)
+
+
+@njit(cache=True)
+def _crba_loop(topo, body, q, W, H, n):
+    for _ in range(n):
+        sp.crba(topo, body, q, W, H)
+
+
+def best(fn, n, repeat) -> float:
+    """Best time per call [s] of ``fn()`` doing n calls."""
+    fn()  # warm
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t) / n)
+    return min(times)
+
+
+def chain_urdf(n: int) -> str:
+    links = ['<link name="l0"><inertial><mass value="10"/><inertia ixx="1" ixy="0" ixz="0" '
+             'iyy="1" iyz="0" izz="1"/></inertial></link>']
+    joints = []
+    for k in range(1, n + 1):
+        links.append(f'<link name="l{k}"><inertial><origin xyz="0.25 0 0"/><mass value="1"/>'
+                     '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/>'
+                     "</inertial></link>")
+        axis = ("0 0 1", "0 1 0", "1 0 0")[k % 3]
+        joints.append(f'<joint name="j{k}" type="continuous"><parent link="l{k - 1}"/>'
+                      f'<child link="l{k}"/><origin xyz="0.5 0 0"/><axis xyz="{axis}"/></joint>')
+    return f'<robot name="chain">{"".join(links)}{"".join(joints)}</robot>'
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=20000, help="calls per round")
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    n, rep = args.n, args.repeat
+
+    path = packaged_robots()["servicer_7dof"]
+    robot = Robot.from_urdf(path, base="free")
+    model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+    model.gravity.linear = np.zeros(3)
+    data = model.createData()
+    rng = np.random.default_rng(0)
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    v, a, tau = (rng.normal(size=model.nv) for _ in range(3))
+    topo, body, g = robot.tree.topo, robot.tree.body, robot.gravity
+    W = sp.make_workspace(topo.shape[0])
+    out = np.zeros(robot.nv)
+    H = np.zeros((robot.nv, robot.nv))
+
+    rows = {}
+    rows["aba"] = (best(lambda: _aba_loop(topo, body, g, q, v, tau, W, out, n), n, rep),
+                   best(lambda: [pin.aba(model, data, q, v, tau) for _ in range(n)], n, rep))
+    err_aba = float(np.max(np.abs(out - pin.aba(model, data, q, v, tau))))
+    rows["rnea"] = (best(lambda: _rnea_loop(topo, body, g, q, v, a, W, out, n), n, rep),
+                    best(lambda: [pin.rnea(model, data, q, v, a) for _ in range(n)], n, rep))
+    rows["crba"] = (best(lambda: _crba_loop(topo, body, q, W, H, n), n, rep),
+                    best(lambda: [pin.crba(model, data, q) for _ in range(n)], n, rep))
+    py_fd = best(lambda: [robot.forward_dynamics(q, v, tau) for _ in range(n // 10)],
+                 n // 10, rep)
+
+    print(f"servicer_7dof, free base (nq = {robot.nq}, nv = {robot.nv}); best of {rep} x {n}")
+    print(f"{'algorithm':<10}{'spacearm, compiled [us]':>26}{'pin from Python [us]':>24}"
+          f"{'ratio':>9}")
+    for name, (ours, theirs) in rows.items():
+        print(f"{name:<10}{ours * 1e6:>26.3f}{theirs * 1e6:>24.3f}{theirs / ours:>8.2f}x")
+    print(f"Robot.forward_dynamics from Python: {py_fd * 1e6:.2f} us per call")
+    print(f"max |ABA difference| with pin.aba: {err_aba:.2e}")
+
+    mem = []
+    for nj in (2, 4, 8, 16, 32, 64):
+        r = Robot.from_urdf_string(chain_urdf(nj), base="free")
+        nbytes = (sp.make_workspace(r.tree.topo.shape[0]).nbytes + r.tree.body.nbytes
+                  + r.tree.topo.nbytes + sp.rk4_scratch_size(r.nq, r.nv) * 8)
+        mem.append((nj, nbytes))
+    print("memory of the plant (tree arrays, ABA workspace, RK4 scratch) against n:")
+    for nj, nbytes in mem:
+        print(f"  n = {nj:>3}: {nbytes:>7} B, {nbytes / (nj + 1):.0f} B per body")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"per_call_s": rows, "python_forward_dynamics_s": py_fd,
+                       "aba_max_diff": err_aba, "memory_bytes": mem}, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
