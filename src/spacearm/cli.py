@@ -72,9 +72,17 @@ def build_parser() -> argparse.ArgumentParser:
 _INPUT_ERRORS = (RecursionError, OverflowError, MemoryError, UnicodeError, OSError)
 
 
+def _quiet_unraisable(unraisable) -> None:
+    """An exception in a finaliser (``Exception ignored in ...``) is not the
+    user's business: an interrupt that lands while numba's compiler is
+    building an llvmlite object leaves one whose ``__del__`` fails.  The
+    command's own one-line message is what the user reads."""
+
+
 def main(argv: list[str] | None = None) -> int:
     from spacearm.output import Interrupted, end_children, signals
 
+    sys.unraisablehook = _quiet_unraisable
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv:
         sys.stderr.write(USAGE + " (spacearm --help for the commands)\n")
