@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from spacearm.models import spatial as sp
+from spacearm.models.fixed_base import as_vector
 from spacearm.models.urdf import BASES, Tree, build_tree, parse
 from spacearm.validation import SpacearmError
 
@@ -46,12 +47,8 @@ def packaged_robots() -> dict[str, Path]:
 
 
 def _vector(name: str, value, n: int) -> np.ndarray:
-    a = np.asarray(value, dtype=float)
-    if a.shape != (n,):
-        raise SpacearmError(f"{name}: expected shape ({n},), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise SpacearmError(f"{name}: expected finite values")
-    return np.ascontiguousarray(a)
+    """``as_vector``, contiguous (one compiled specialisation)."""
+    return np.ascontiguousarray(as_vector(name, value, n))
 
 
 def _gravity(value) -> np.ndarray:

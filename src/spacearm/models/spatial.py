@@ -191,49 +191,61 @@ def _force_to_parent_add(W, i, src, dst):
 
 @jit(inline="always")
 def _inertia_to_parent_add(W, i, Ic, Ip, T):
-    """Ip += X* Ic X^-1: a 6x6 inertia of body i in its parent's frame.
+    """Ip += X* Ic X^-1: a symmetric 6x6 inertia of body i in its parent's frame.
 
-    With F = [[R, 0], [P R, R]] (force transform, P = [p]x) this is
-    F Ic F^T; ``T`` is a 36-float scratch."""
-    # T = Ic F^T  (column j of F^T is row j of F)
-    for a in range(6):
-        for j in range(6):
-            s = 0.0
-            if j < 3:   # row j of F = (R[j, :], 0)
-                for k in range(3):
-                    s += Ic[6 * a + k] * W[i, W_R + 3 * j + k]
-            else:       # row j of F = ((P R)[j-3, :], R[j-3, :])
-                r = j - 3
-                for k in range(3):
-                    # (P R)[r, k] = sum_m P[r, m] R[m, k]
-                    pr = 0.0
-                    if r == 0:
-                        pr = -W[i, W_P + 2] * W[i, W_R + 3 + k] + W[i, W_P + 1] * W[i, W_R + 6 + k]
-                    elif r == 1:
-                        pr = W[i, W_P + 2] * W[i, W_R + k] - W[i, W_P + 0] * W[i, W_R + 6 + k]
-                    else:
-                        pr = -W[i, W_P + 1] * W[i, W_R + k] + W[i, W_P + 0] * W[i, W_R + 3 + k]
-                    s += Ic[6 * a + k] * pr + Ic[6 * a + 3 + k] * W[i, W_R + 3 * r + k]
-            T[6 * a + j] = s
-    # Ip += F T
-    for a in range(6):
-        for j in range(6):
-            s = 0.0
-            if a < 3:
-                for k in range(3):
-                    s += W[i, W_R + 3 * a + k] * T[6 * k + j]
+    Ic = [[A, B], [B^T, D]] (linear, angular blocks).  Rotated blocks
+    A' = R A R^T, B' = R B R^T, D' = R D R^T, then the shift by P = [p]x:
+    top-right Y = B' - A' P, bottom-right D' + P Y - B'^T P.  ``T`` is a
+    36-float scratch (A', B', D', then Y)."""
+    # T[0:9] = A', T[9:18] = B', T[18:27] = D'  (R M R^T, M = 3x3 block at (r0, c0))
+    for blk in range(3):
+        r0 = 0 if blk < 2 else 3
+        c0 = 0 if blk == 0 else 3
+        for a in range(3):
+            # m_a = row a of R M: (R M)[a, k] = sum_l R[a, l] M[l, k]
+            m0 = (W[i, W_R + 3 * a] * Ic[6 * r0 + c0]
+                  + W[i, W_R + 3 * a + 1] * Ic[6 * (r0 + 1) + c0]
+                  + W[i, W_R + 3 * a + 2] * Ic[6 * (r0 + 2) + c0])
+            m1 = (W[i, W_R + 3 * a] * Ic[6 * r0 + c0 + 1]
+                  + W[i, W_R + 3 * a + 1] * Ic[6 * (r0 + 1) + c0 + 1]
+                  + W[i, W_R + 3 * a + 2] * Ic[6 * (r0 + 2) + c0 + 1])
+            m2 = (W[i, W_R + 3 * a] * Ic[6 * r0 + c0 + 2]
+                  + W[i, W_R + 3 * a + 1] * Ic[6 * (r0 + 1) + c0 + 2]
+                  + W[i, W_R + 3 * a + 2] * Ic[6 * (r0 + 2) + c0 + 2])
+            for b in range(3):
+                T[9 * blk + 3 * a + b] = (m0 * W[i, W_R + 3 * b] + m1 * W[i, W_R + 3 * b + 1]
+                                          + m2 * W[i, W_R + 3 * b + 2])
+    px, py, pz = W[i, W_P], W[i, W_P + 1], W[i, W_P + 2]
+    # Y = B' - A' P; (A' P)[a, b] = row a of A' cross... (M P)[a, :] = m_a x p with
+    # P = [[0, -pz, py], [pz, 0, -px], [-py, px, 0]]
+    for a in range(3):
+        a0, a1, a2 = T[3 * a], T[3 * a + 1], T[3 * a + 2]
+        T[27 + 3 * a] = T[9 + 3 * a] - (a1 * pz - a2 * py)
+        T[27 + 3 * a + 1] = T[9 + 3 * a + 1] - (a2 * px - a0 * pz)
+        T[27 + 3 * a + 2] = T[9 + 3 * a + 2] - (a0 * py - a1 * px)
+    for a in range(3):
+        for b in range(3):
+            Ip[6 * a + b] += T[3 * a + b]
+            Ip[6 * a + 3 + b] += T[27 + 3 * a + b]
+            Ip[6 * (3 + b) + a] += T[27 + 3 * a + b]
+    # bottom-right: D' + P Y - B'^T P
+    for a in range(3):
+        for b in range(3):
+            # (P Y)[a, b] = sum_k P[a, k] Y[k, b]
+            if a == 0:
+                py_ab = -pz * T[27 + 3 + b] + py * T[27 + 6 + b]
+            elif a == 1:
+                py_ab = pz * T[27 + b] - px * T[27 + 6 + b]
             else:
-                r = a - 3
-                for k in range(3):
-                    pr = 0.0
-                    if r == 0:
-                        pr = -W[i, W_P + 2] * W[i, W_R + 3 + k] + W[i, W_P + 1] * W[i, W_R + 6 + k]
-                    elif r == 1:
-                        pr = W[i, W_P + 2] * W[i, W_R + k] - W[i, W_P + 0] * W[i, W_R + 6 + k]
-                    else:
-                        pr = -W[i, W_P + 1] * W[i, W_R + k] + W[i, W_P + 0] * W[i, W_R + 3 + k]
-                    s += pr * T[6 * k + j] + W[i, W_R + 3 * r + k] * T[6 * (3 + k) + j]
-            Ip[6 * a + j] += s
+                py_ab = -py * T[27 + b] + px * T[27 + 3 + b]
+            # (B'^T P)[a, b] = sum_k B'[k, a] P[k, b]
+            if b == 0:
+                bp_ab = T[9 + 3 + a] * pz - T[9 + 6 + a] * py
+            elif b == 1:
+                bp_ab = -T[9 + a] * pz + T[9 + 6 + a] * px
+            else:
+                bp_ab = T[9 + a] * py - T[9 + 3 + a] * px
+            Ip[6 * (3 + a) + 3 + b] += T[18 + 3 * a + b] + py_ab - bp_ab
 
 
 @jit(inline="always")
