@@ -33,9 +33,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
-
 import tempfile
+import time
 
 import numpy as np
 import pinocchio as pin
