@@ -6,7 +6,8 @@ by the simulator's divergence check) instead of a Python exception, which
 removes a branch from every division in the hot loop.
 """
 
-from numba import njit
+from numba import njit, types
+from numba.core.errors import TypingError
 
 OPTIONS = {"cache": True, "error_model": "numpy"}
 
@@ -16,3 +17,13 @@ def jit(fn=None, **extra):
     if fn is None:
         return lambda f: njit(**OPTIONS, **extra)(f)
     return njit(**OPTIONS)(fn)
+
+
+def literal_code(code, what: str) -> int:
+    """The value of an integer code known at compile time, inside an
+    ``@overload``: the kernels' codes are closure constants, typed as integer
+    literals, so a dispatch on them compiles the chosen branch only (branches
+    on a runtime code would all be typed and compiled, and slow the loop)."""
+    if not isinstance(code, types.IntegerLiteral):
+        raise TypingError(f"{what}: the code must be a compile-time constant, got {code}")
+    return code.literal_value

@@ -2,8 +2,9 @@
 
 ``register(name, cls)`` adds a controller (a :class:`Controller` subclass
 whose ``step`` is its compiled step function).  Its code is its position in
-the registry (append only), the kernel's dispatch is generated from the
-registry (one branch per registered controller, no catch-all), and the CLI
+the registry (append only), the kernel's dispatch looks the step function up
+in the registry when it compiles (only that controller is compiled into a
+kernel; an unregistered code does not compile: no catch-all), and the CLI
 takes its ``--controller`` choices from :data:`CONTROLLERS`.
 
 Adding a controller is one new file (the dataclass and its step function)
@@ -40,9 +41,6 @@ def register(name: str, cls: type) -> int:
     CONTROLLERS[name] = cls
     _CODES[cls] = len(_STEPS)
     _STEPS.append(cls.step)
-    from spacearm.simulation import kernel  # the dispatch follows the registry
-
-    kernel.rebuild_dispatch()
     return _CODES[cls]
 
 

@@ -137,8 +137,7 @@ def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
             parallel: bool = False) -> dict[tuple, Experiment]:
     """Run every spec, in batches of one scenario, trajectory and controller class.
 
-    ``parallel=False`` runs each batch on the single-run kernel (no second
-    compilation); the sensitivity study passes True.
+    ``parallel=False`` runs each batch on one thread.
     """
     specs = list(specs)
     groups: dict[tuple, list[Spec]] = {}

@@ -25,8 +25,10 @@ and the joint-space models a controller can hold of the plant, each through
 from __future__ import annotations
 
 import numpy as np
+from numba.core.errors import TypingError
+from numba.extending import overload
 
-from spacearm._jit import jit
+from spacearm._jit import jit, literal_code
 from spacearm.layout import Layout
 from spacearm.models import _generated as gen
 from spacearm.models import spatial as sp
@@ -176,17 +178,6 @@ def gim_terms(p, q1, q2, qd1, qd2, work, M, C):
             C[i, j] = c
 
 
-@jit(inline="always")
-def joint_model_terms(model, p, q1, q2, qd1, qd2, work, M, C, G):
-    """A controller's joint-space model: M (2x2), C (2x2), G (2,)."""
-    if model == MODEL_FIXED:
-        gen.fb_terms(p, q1, q2, qd1, qd2, M, C, G)
-    else:
-        gim_terms(p, q1, q2, qd1, qd2, work, M, C)
-        G[0] = 0.0
-        G[1] = 0.0
-
-
 CLOSED_MODEL_WORK = WORK_SIZE + 10   # work, M (4), C (4), G (2)
 
 
@@ -208,33 +199,65 @@ def tree_model_work_size(n_bodies: int, nq: int, nv: int) -> int:
     return (n_bodies + 1) * sp.W_SIZE + sp.model_scratch_size(nv) + nq
 
 
-@jit(inline="always")
 def model_torque(model, mt, mp, mw, q, qd, a, vr, out):
-    """out = M(q) a + C(q, qd) vr + G(q) of a controller's joint-space model.
+    """out = M(q) a + C(q, qd) vr + G(q) of a controller's joint-space model
+    (compiled code only; ``model`` is a compile-time constant).
 
     ``mt`` (topology) and ``mw`` (scratch) serve ``MODEL_TREE``; the closed
     forms use ``mw`` for their matrices.  ``q``, ``qd``: the joints only.
     """
-    if model == MODEL_TREE:
-        n = q.shape[0]
-        body, gravity, nb, nv, nq, W, ws = tree_views(mt, mp, n, mw)
-        ms = sp.model_scratch_size(nv)
-        scratch = mw[ws:ws + ms]
-        qfull = mw[ws + ms:ws + ms + nq]
-        for k in range(nq - n):
-            qfull[k] = 0.0
-        if nb == 6:
-            qfull[6] = 1.0   # identity base attitude: H*, C* do not depend on it
-        for k in range(n):
-            qfull[nq - n + k] = q[k]
-        sp.model_torque(mt, body, gravity, nb, qfull, qd, a, vr, W, scratch, out)
-        return
-    M = mw[WORK_SIZE:WORK_SIZE + 4].reshape((2, 2))
-    C = mw[WORK_SIZE + 4:WORK_SIZE + 8].reshape((2, 2))
-    G = mw[WORK_SIZE + 8:WORK_SIZE + 10]
-    joint_model_terms(model, mp, q[0], q[1], qd[0], qd[1], mw[0:WORK_SIZE], M, C, G)
+    raise NotImplementedError("model_torque runs in compiled code only")
+
+
+@jit(inline="always")
+def _tree_model_torque(mt, mp, mw, q, qd, a, vr, out):
+    n = q.shape[0]
+    body, gravity, nb, nv, nq, W, ws = tree_views(mt, mp, n, mw)
+    ms = sp.model_scratch_size(nv)
+    scratch = mw[ws:ws + ms]
+    qfull = mw[ws + ms:ws + ms + nq]
+    for k in range(nq - n):
+        qfull[k] = 0.0
+    if nb == 6:
+        qfull[6] = 1.0   # identity base attitude: H*, C* do not depend on it
+    for k in range(n):
+        qfull[nq - n + k] = q[k]
+    sp.model_torque(mt, body, gravity, nb, qfull, qd, a, vr, W, scratch, out)
+
+
+@jit(inline="always")
+def _closed_views(mw):
+    return (mw[WORK_SIZE:WORK_SIZE + 4].reshape((2, 2)),
+            mw[WORK_SIZE + 4:WORK_SIZE + 8].reshape((2, 2)), mw[WORK_SIZE + 8:WORK_SIZE + 10])
+
+
+@jit(inline="always")
+def _closed_combine(M, C, G, a, vr, out):
     for i in range(2):
         out[i] = M[i, 0] * a[0] + M[i, 1] * a[1] + C[i, 0] * vr[0] + C[i, 1] * vr[1] + G[i]
+
+
+@overload(model_torque, inline="always")
+def _model_torque(model, mt, mp, mw, q, qd, a, vr, out):
+    code = literal_code(model, "model")
+    if code == MODEL_TREE:
+        def impl(model, mt, mp, mw, q, qd, a, vr, out):
+            _tree_model_torque(mt, mp, mw, q, qd, a, vr, out)
+    elif code == MODEL_FIXED:
+        def impl(model, mt, mp, mw, q, qd, a, vr, out):
+            M, C, G = _closed_views(mw)
+            gen.fb_terms(mp, q[0], q[1], qd[0], qd[1], M, C, G)
+            _closed_combine(M, C, G, a, vr, out)
+    elif code == MODEL_GIM:   # H*, C* of the two-link free flyer; no gravity
+        def impl(model, mt, mp, mw, q, qd, a, vr, out):
+            M, C, G = _closed_views(mw)
+            gim_terms(mp, q[0], q[1], qd[0], qd[1], mw[0:WORK_SIZE], M, C)
+            G[0] = 0.0
+            G[1] = 0.0
+            _closed_combine(M, C, G, a, vr, out)
+    else:
+        raise TypingError(f"model: no joint-space model has code {code}")
+    return impl
 
 
 @jit

@@ -28,9 +28,11 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+from numba.core.errors import TypingError
+from numba.extending import overload
 
-from spacearm._jit import jit
+from spacearm._jit import jit, literal_code
 from spacearm.controllers import registry
 from spacearm.controllers.base import LOG
 from spacearm.disturbances import DISTURBANCE
@@ -53,7 +55,7 @@ from spacearm.simulation.status import (
 )
 
 __all__ = ["STATUS_BOUND", "STATUS_JOINT_LIMIT", "STATUS_NONFINITE", "STATUS_OK",
-           "STATUS_TORQUE_LIMIT", "kernels"]
+           "STATUS_TORQUE_LIMIT", "kernel"]
 
 # the layouts the kernel reads (module-level ints: numba folds them)
 DIST_HEAD, D_AMP, D_OMEGA, D_PHASE, D_BIAS = DISTURBANCE.constants()
@@ -69,32 +71,28 @@ DIMS = Layout("dims", head=(("joints", 1), ("nx", 1), ("jq", 1), ("jv", 1), ("pl
  DIM_REF) = DIMS.constants()
 
 
-def _dispatch_source(n_codes: int) -> str:
-    """The controller dispatch: one branch per registered controller and no
-    catch-all (an unknown code makes the torque NaN: the run fails)."""
-    lines = ["def controller_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):"]
-    for c in range(n_codes):
-        kw = "if" if c == 0 else "elif"
-        lines += [f"    {kw} code == {c}:",
-                  f"        _step_{c}(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log)"]
-    lines += ["    else:" if n_codes else "    if True:",
-              "        for i in range(tau.shape[0]):",
-              "            tau[i] = np.nan"]
-    return "\n".join(lines)
+def controller_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+    """One control step of the registered controller ``code`` (compiled code only).
+
+    ``code`` must be a compile-time constant (the kernels' closure holds it):
+    the registry's step function of that code is the only one typed and
+    compiled into the kernel.  There is no catch-all: an unregistered code
+    fails to compile, naming the code.
+    """
+    raise NotImplementedError("controller_step runs in compiled code only")
 
 
-def rebuild_dispatch() -> None:
-    """Regenerate :func:`controller_step` from the registry (called by
-    ``registry.register``); kernels compiled afterwards see every controller."""
+@overload(controller_step, inline="always")
+def _controller_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+    c = literal_code(code, "controller")
     steps = registry.steps()
-    namespace = {"np": np, **{f"_step_{c}": s for c, s in enumerate(steps)}}
-    exec(compile(_dispatch_source(len(steps)), "<controller dispatch>", "exec"), namespace)
-    globals()["controller_step"] = njit(inline="always", error_model="numpy")(
-        namespace["controller_step"])
+    if not 0 <= c < len(steps):
+        raise TypingError(f"controller: no controller is registered under code {c}")
+    step = steps[c]
 
-
-controller_step = None  # set by rebuild_dispatch (controllers/__init__ registers the four)
-rebuild_dispatch()
+    def impl(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+        step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log)
+    return impl
 
 
 @jit(inline="always")
@@ -192,15 +190,26 @@ def _rk4_tree(pt, p, x, t, dt, tau, dist, pw):
     sp.rk4_step(pt, body, gravity, x[0:nq], x[nq:nq + nv], tau0, tauh, tau1, dt, W, scratch)
 
 
-@jit(inline="always")
 def plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-    """One RK4 step of ``plant`` under the held torque, in place on ``x``."""
-    if plant == PLANT_FIXED:
-        _rk4_fixed(p, x, t, dt, tau, dist)
-    elif plant == PLANT_TREE:
-        _rk4_tree(pt, p, x, t, dt, tau, dist, pw)
+    """One RK4 step of ``plant`` under the held torque, in place on ``x``
+    (compiled code only; ``plant`` is a compile-time constant, so only its
+    integrator is compiled into the kernel)."""
+    raise NotImplementedError("plant_step runs in compiled code only")
+
+
+@overload(plant_step, inline="always")
+def _plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
+    code = literal_code(plant, "plant")
+    if code == PLANT_FIXED:
+        def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
+            _rk4_fixed(p, x, t, dt, tau, dist)
+    elif code == PLANT_TREE:
+        def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
+            _rk4_tree(pt, p, x, t, dt, tau, dist, pw)
     else:
-        _rk4_closed(plant, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
+        def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
+            _rk4_closed(plant, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
+    return impl
 
 
 def source_version() -> int:
@@ -233,7 +242,7 @@ def _run_one(PLANT, CTRL, MODEL, pt, pp, x0, dist, act, meas, lim, cp, cs, mt, m
     """One closed-loop run; fills the logs, returns (status, n_logged, joint, k).
 
     ``PLANT``, ``CTRL``, ``MODEL`` are always compile-time constants here: the
-    function is inlined into the kernels of :func:`_make_kernels`, whose
+    function is inlined into the kernel of :func:`_make_kernel`, whose
     closure holds them, so the branches of other plants and controllers fold
     away.
 
@@ -342,7 +351,7 @@ def _run_one(PLANT, CTRL, MODEL, pt, pp, x0, dist, act, meas, lim, cp, cs, mt, m
     return STATUS_OK, n_logged, -1, n_samples - 1
 
 
-def _make_kernels(PLANT, CTRL, MODEL, VERSION):
+def _make_kernel(PLANT, CTRL, MODEL, VERSION):
     """Compile the loop for one (plant, controller, model) combination.
 
     The three codes are closure constants, so the compiler removes the
@@ -372,10 +381,9 @@ def _make_kernels(PLANT, CTRL, MODEL, VERSION):
                 out[b, 3] = kf
         return loop
 
-    # one thread (no thread-pool start-up: single runs), and all cores (batches)
-    run_serial = jit(unique_cache_name(make_loop(), "serial", PLANT, CTRL, MODEL))
-    run_batch = jit(parallel=True)(unique_cache_name(make_loop(), "batch", PLANT, CTRL, MODEL))
-    return run_serial, run_batch
+    # one kernel per combination: a single run is a batch of one (compiling a
+    # serial twin as well would double the compile time for a few ms saved)
+    return jit(parallel=True)(unique_cache_name(make_loop(), "batch", PLANT, CTRL, MODEL))
 
 
 def unique_cache_name(fn, *codes):
@@ -392,8 +400,8 @@ def unique_cache_name(fn, *codes):
 
 
 @cache
-def _kernels(plant: int, ctrl: int, model: int, version: int):
-    return _make_kernels(plant, ctrl, model, version)
+def _kernel(plant: int, ctrl: int, model: int, version: int):
+    return _make_kernel(plant, ctrl, model, version)
 
 
 @cache
@@ -401,7 +409,7 @@ def _version(n_registered: int) -> int:
     return source_version()
 
 
-def kernels(plant: int, ctrl: int, model: int):
-    """(run_serial, run_batch) for one combination of codes."""
-    return _kernels(plant, ctrl, model, _version(len(registry.steps())))
+def kernel(plant: int, ctrl: int, model: int):
+    """The compiled loop of one combination of codes (runs a batch on all cores)."""
+    return _kernel(plant, ctrl, model, _version(len(registry.steps())))
 

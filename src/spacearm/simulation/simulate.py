@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from spacearm.controllers.base import Controller, log_names, model_code_and_vector
@@ -129,6 +131,20 @@ def _reference(reference: Trajectory, t: np.ndarray, n: int):
     return qr, qdr, qddr
 
 
+@contextmanager
+def _threads(n: int | None):
+    """numba's thread count for the kernel call (None: all cores)."""
+    if n is None:
+        yield
+        return
+    before = numba.get_num_threads()
+    numba.set_num_threads(n)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
+
+
 def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
                    dt: float | None = None, *, x0=None, disturbance=None, sensor=None,
                    actuator=None, limits=None, bound: float = 1e6, log_every: int = 1,
@@ -162,8 +178,7 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
         Start time [s] (for runs continued from another).
     parallel : bool, optional
         Run the batch on all cores (numba ``prange``); default: when it has
-        more than one run.  ``False`` reuses the single-run kernel (no
-        compilation of the parallel one).
+        more than one run; ``False`` runs it on one thread.
     controller_state : initial controller states (default: each controller's
         ``initial_state()``)
     """
@@ -268,11 +283,11 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     tau_log = np.empty((n, n_log, nj))
     c_log = np.empty((n, n_log, len(names)))
     out = np.zeros((n, 4), dtype=np.int64)
-    run_serial, run_batch = kernel.kernels(plant0.plant_code, ctrl0.code, model_code)
-    run = run_batch if (n > 1 if parallel is None else parallel) else run_serial
-    run(np.ascontiguousarray(plant0.topology), PP, X0, DIST, ACT, MEAS, LIM, CP, CS,
-        np.ascontiguousarray(ctrl0.model.topology), MP, ref, t0, n_sub, dt, log_every, dims,
-        x_log, tau_log, c_log, out)
+    run = kernel.kernel(plant0.plant_code, ctrl0.code, model_code)
+    with _threads(None if (n > 1 if parallel is None else parallel) else 1):
+        run(np.ascontiguousarray(plant0.topology), PP, X0, DIST, ACT, MEAS, LIM, CP, CS,
+            np.ascontiguousarray(ctrl0.model.topology), MP, ref, t0, n_sub, dt, log_every, dims,
+            x_log, tau_log, c_log, out)
 
     results = []
     idx_all = np.arange(0, n_steps + 1, log_every)
