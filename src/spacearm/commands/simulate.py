@@ -10,8 +10,9 @@ Files written into --out (all at once, when the run is finished):
   metrics.json     spacearm.metrics.evaluate (RMSE, IAE, convergence time,
                    effort, chattering, Lyapunov summary; per joint, SI units),
                    with the scenario, controller, trajectory, success, message
-  timeseries.csv   t, q1, q2, q1_ref, q2_ref, qd1, qd2, qd1_ref, qd2_ref,
-                   tau1, tau2, e1, e2, s1, s2  (radians, rad/s, N m, seconds)
+  timeseries.csv   t, q1..qn, q1_ref..qn_ref, qd1..qdn, qd1_ref..qdn_ref,
+                   tau1..taun, e1..en, s1..sn  (radians, rad/s, N m, seconds;
+                   metres, m/s and N for prismatic joints)
   tracking.png     q against q_d per joint (degrees)
   error.png        tracking error e = q - q_d per joint (degrees)
   torque.png       applied torque per joint (N m)
@@ -25,10 +26,19 @@ its safe region (the files are still written, the reason goes to stderr;
 when it failed in the very first control sample there is nothing to write);
 2 on a bad option or scenario file (one line on stderr, nothing written).
 
+Any robot: --robot takes a URDF file or a packaged robot (spacearm robot
+info lists them) on a --base (fixed, planar, free); its joint limits and
+efforts come from the URDF, the controllers' gains are their defaults, and
+the reference is a set-point (--setpoint-deg) or a sine (--offset-deg,
+--amplitude-deg, --period), one value per joint or one for all.  A scenario
+file with a [robot] table sets everything else.
+
 Examples:
   spacearm simulate --controller nsmctc --out out/nsmctc
   spacearm simulate --controller smc --switching sign --t-final 5
   spacearm simulate --scenario my-arm.toml --trajectory poly
+  spacearm simulate --robot servicer_7dof --base free --setpoint-deg 20 --t-final 5
+  spacearm simulate --robot arm.urdf --trajectory sine --amplitude-deg 10,20,30
 """
 
 from __future__ import annotations
@@ -50,8 +60,19 @@ SWITCHING_NAMES = ("sign", "sat", "tanh", "sin")
 DEFAULT_OUT = "out-simulate"
 MAX_T_FINAL = 3600.0  # the scenario schema's bound on [scenario] t_final
 
-CSV_HEADER = ("t", "q1", "q2", "q1_ref", "q2_ref", "qd1", "qd2", "qd1_ref", "qd2_ref",
-              "tau1", "tau2", "e1", "e2", "s1", "s2")
+ROBOT_DT = 1e-3     # [s] RK4 step and control period of a --robot run
+ROBOT_T_FINAL = 10.0
+
+
+def csv_header(n: int) -> tuple[str, ...]:
+    """The time-series columns of an n-joint run."""
+    j = range(1, n + 1)
+    return ("t", *(f"q{i}" for i in j), *(f"q{i}_ref" for i in j), *(f"qd{i}" for i in j),
+            *(f"qd{i}_ref" for i in j), *(f"tau{i}" for i in j), *(f"e{i}" for i in j),
+            *(f"s{i}" for i in j))
+
+
+CSV_HEADER = csv_header(2)
 FILES = ("metrics.json", "timeseries.csv", "tracking.png", "error.png", "torque.png")
 
 
@@ -68,6 +89,18 @@ def positive_seconds(text: str) -> float:
     return v
 
 
+def joint_values(text: str) -> list[float]:
+    """argparse type: one number, or comma-separated numbers (one per joint)."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a number or comma-separated numbers, got {text!r}") from None
+    if not all(math.isfinite(v) and abs(v) <= 1e6 for v in values):
+        raise argparse.ArgumentTypeError(f"expected finite numbers of at most 1e6, got {text!r}")
+    return values
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--controller", choices=tuple(CONTROLLERS), default="ctc",
@@ -81,9 +114,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--t-final", type=positive_seconds, default=None, metavar="SECONDS",
         help="duration of the run [s], > 0 and <= 3600; default: the scenario's")
     parser.add_argument(
-        "--scenario", default="paper", metavar="NAME_OR_PATH",
+        "--scenario", default=None, metavar="NAME_OR_PATH",
         help="packaged scenario name (paper, paper-uncertain) or path of a TOML scenario "
-             "file; default: %(default)s")
+             "file; default: paper")
+    robot = parser.add_argument_group("any robot (instead of --scenario)")
+    robot.add_argument(
+        "--robot", default=None, metavar="URDF_OR_NAME",
+        help="a URDF file or a packaged robot; the run uses the controllers' default "
+             f"gains, dt = sample time = {ROBOT_DT:g} s and a set-point reference")
+    robot.add_argument("--base", choices=("fixed", "planar", "free"), default="fixed",
+                       help="the robot's base (with --robot); default: %(default)s")
+    robot.add_argument("--gravity", type=joint_values, default=None, metavar="GX,GY,GZ",
+                       help="[m/s^2] world frame (with --robot); default: 0,0,0 (space)")
+    ref = parser.add_argument_group("the reference, per joint (one value: every joint)")
+    ref.add_argument("--setpoint-deg", type=joint_values, default=None, metavar="Q",
+                     help="set-point [deg] ([trajectory.setpoint] q_deg)")
+    ref.add_argument("--offset-deg", type=joint_values, default=None, metavar="Q",
+                     help="sine offset [deg] ([trajectory.sine] offset_deg)")
+    ref.add_argument("--amplitude-deg", type=joint_values, default=None, metavar="A",
+                     help="sine amplitude [deg] ([trajectory.sine] amplitude_deg)")
+    ref.add_argument("--period", type=positive_seconds, default=None, metavar="SECONDS",
+                     help="sine period [s] ([trajectory.sine] period)")
     parser.add_argument(
         "--switching", choices=SWITCHING_NAMES, default=None,
         help="switching function of the sliding term (smc only): sign, sat, tanh or sin; "
@@ -92,15 +143,83 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     budget.add_arguments(parser)
 
 
+def _document(args) -> tuple[dict, str]:
+    """The raw scenario document of ``args`` and its source (for messages)."""
+    from spacearm.cli import scenario_error
+    from spacearm.models.robot import packaged_robots
+    from spacearm.scenarios import load_document
+    from spacearm.scenarios.schema import ScenarioError, require_scenario_table
+
+    if args.robot is not None:
+        if args.scenario is not None:
+            raise SpacearmError("--robot: not with --scenario (a scenario file takes a "
+                                "[robot] table)")
+        if args.gravity is not None and len(args.gravity) != 3:
+            raise SpacearmError(f"--gravity: expected three numbers gx,gy,gz, got "
+                                f"{len(args.gravity)}")
+        robot = {"base": args.base, "gravity": args.gravity or [0.0, 0.0, 0.0]}
+        if args.robot in packaged_robots():
+            robot["packaged"] = args.robot
+        elif Path(args.robot).is_file():
+            robot["urdf"] = str(Path(args.robot).absolute())
+        else:
+            raise SpacearmError(f"--robot: {args.robot!r} is neither a packaged robot "
+                                f"({', '.join(packaged_robots())}) nor a URDF file")
+        source = f"--robot {args.robot}"
+        name = Path(args.robot).stem
+        return {"scenario": {"name": name, "t_final": ROBOT_T_FINAL, "dt": ROBOT_DT,
+                             "sample_time": ROBOT_DT, "trajectory": "setpoint"},
+                "robot": robot}, source
+    for opt in ("base", "gravity"):
+        if getattr(args, opt) not in (None, "fixed"):
+            raise SpacearmError(f"--{opt}: applies to --robot only")
+    try:
+        path, raw = load_document(args.scenario or "paper")
+        kind = require_scenario_table(raw, str(path)).get("kind", "tracking")
+        if kind != "tracking":
+            raise ScenarioError(f"{path}: [scenario] kind is {kind!r}; simulate takes a "
+                                "tracking scenario (use 'spacearm mission' for capture "
+                                "scenarios)")
+    except SpacearmError as exc:
+        raise SpacearmError(f"--scenario: {scenario_error(exc)}") from None
+    return raw, str(path)
+
+
+def _override_reference(raw: dict, args) -> None:
+    """The reference options written into the document's trajectory tables."""
+    tables = raw.setdefault("trajectory", {})
+    if not isinstance(tables, dict):
+        return  # the schema names the bad table
+    for opt, table, key in (("setpoint_deg", "setpoint", "q_deg"),
+                            ("offset_deg", "sine", "offset_deg"),
+                            ("amplitude_deg", "sine", "amplitude_deg"),
+                            ("period", "sine", "period")):
+        value = getattr(args, opt)
+        if value is None:
+            continue
+        t = tables.setdefault(table, {})
+        if isinstance(t, dict):
+            t[key] = value[0] if isinstance(value, list) and len(value) == 1 else value
+    if args.trajectory is None:
+        if args.setpoint_deg is not None:
+            args.trajectory = "setpoint"
+        elif any(getattr(args, o) is not None for o in ("offset_deg", "amplitude_deg", "period")):
+            args.trajectory = "sine"
+
+
 def _load(args):
     """The scenario, controller and reference for ``args``; SpacearmError if bad."""
     from spacearm.cli import scenario_error
-    from spacearm.scenarios import load_scenario
+    from spacearm.scenarios import build_scenario
 
+    raw, source = _document(args)
+    _override_reference(raw, args)
+    opt = "--robot" if args.robot is not None else "--scenario"
     try:
-        sc = load_scenario(args.scenario)
+        sc = build_scenario(raw, source)
     except SpacearmError as exc:
-        raise SpacearmError(f"--scenario: {scenario_error(exc)}") from None
+        msg = scenario_error(exc)
+        raise SpacearmError(msg if msg.startswith("--") else f"{opt}: {msg}") from None
     overrides = {}
     if args.switching is not None:
         if args.controller != "smc":
@@ -135,12 +254,13 @@ def write_timeseries(path: Path, result, progress=None) -> None:
 
     columns = (result.t[:, None], result.q, result.q_ref, result.qd, result.qd_ref,
                result.tau)
+    n = result.q.shape[1]
     with open(path, "w", encoding="utf-8") as fh:
-        fh.write(",".join(CSV_HEADER) + "\n")
+        fh.write(",".join(csv_header(n)) + "\n")
         for a in range(0, result.t.size, CSV_CHUNK):
             rows = slice(a, a + CSV_CHUNK)
             e = result.q[rows] - result.q_ref[rows]
-            s = np.column_stack([result.internals["s1"][rows], result.internals["s2"][rows]])
+            s = np.column_stack([result.internals[f"s{j + 1}"][rows] for j in range(n)])
             data = np.hstack([c[rows] for c in columns] + [e, s])
             np.savetxt(fh, data, delimiter=",", fmt="%.10g")
             if progress is not None:
@@ -188,7 +308,7 @@ def run(args) -> int:
                 plots.save(plot(result, [label]), stage / f"{name}.png")
                 progress.update(cost.logged / 3)
 
-    rmse = metrics.get("rmse") or [math.nan, math.nan]
+    rmse = metrics.get("rmse") or [math.nan] * result.q.shape[1]
     print(f"{sc.name}: {label} on the {trajectory} reference, {result.t[-1] - result.t[0]:g} s "
           f"({'completed' if result.success else 'FAILED'})")
     print("RMSE  " + "   ".join(

@@ -27,6 +27,7 @@ manipulators with generalized Jacobian matrix. IEEE Trans. Robot. Autom. 5(3).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from functools import cached_property
 from pathlib import Path
@@ -36,7 +37,7 @@ import numpy as np
 from spacearm.models import spatial as sp
 from spacearm.models.compiled import MODEL_TREE, PLANT_TREE, TREE, tree_model_work_size
 from spacearm.models.fixed_base import as_vector
-from spacearm.models.urdf import BASES, Tree, build_tree, parse
+from spacearm.models.urdf import BASES, Tree, build_tree, parse, spatial_inertia
 from spacearm.validation import SpacearmError
 
 PACKAGED_DIR = Path(__file__).resolve().parent / "robots"
@@ -103,6 +104,7 @@ class Robot:
         self.gravity = _gravity(gravity)
         self.source = source
         self.urdf = urdf
+        self._scaled_from = None   # (nominal Robot, mass_scale, inertia_scale) of scaled()
         self._W = sp.make_workspace(tree.topo.shape[0])
 
     # ------------------------------------------------------------------ loading
@@ -310,10 +312,40 @@ class Robot:
             out[k] = self.generalized_inertia(full) if self.n_base else self.mass_matrix(full)
         return out
 
+    def scaled(self, mass_scale=1.0, inertia_scale=1.0) -> Robot:
+        """The same tree with the body of joint j ``mass_scale[j]`` times as
+        heavy and its rotational inertia about the centre of mass
+        ``mass_scale[j] * inertia_scale[j]`` times as large (centres of mass
+        kept; the base unchanged): a true plant that differs from the nominal
+        model a controller holds.  A number scales every joint."""
+        n = self.n_joints
+        ms = _vector("mass_scale", np.broadcast_to(np.asarray(mass_scale, float), (n,)), n)
+        js = _vector("inertia_scale", np.broadcast_to(np.asarray(inertia_scale, float), (n,)), n)
+        if np.any(ms <= 0) or np.any(js <= 0):
+            raise SpacearmError("mass_scale, inertia_scale: expected numbers > 0")
+        body = self.tree.body.copy()
+        for j, b in enumerate(self.tree.joint_body):
+            m = body[b, sp.B_MASS] * ms[j]
+            c = body[b, sp.B_COM:sp.B_COM + 3]
+            Ic = body[b, sp.B_ICOM:sp.B_ICOM + 9].reshape(3, 3) * (ms[j] * js[j])
+            body[b, sp.B_MASS] = m
+            body[b, sp.B_ICOM:sp.B_ICOM + 9] = Ic.ravel()
+            body[b, sp.B_I6:sp.B_I6 + 36] = spatial_inertia(m, c, Ic).ravel()
+        link_mass = self.tree.link_mass.copy()
+        for j, link in enumerate(self.tree.joint_link):
+            link_mass[self.tree.link_names.index(link)] *= ms[j]
+        tree = dataclasses.replace(self.tree, body=body, link_mass=link_mass)
+        out = Robot(tree, self.gravity, self.source, None)
+        out._scaled_from = (self, ms, js)
+        return out
+
     def fixed_base_model(self) -> Robot:
         """The same arm with its root welded to the world (a controller's
         fixed-base model of a floating plant)."""
         if self.urdf is None:
+            if self._scaled_from is not None:  # a scaled copy: scale the nominal's
+                nominal, ms, js = self._scaled_from
+                return nominal.fixed_base_model().scaled(ms, js)
             raise SpacearmError("fixed_base_model: this Robot was not built from a URDF")
         return Robot.from_urdf_string(self.urdf, "fixed", self.gravity, self.source)
 

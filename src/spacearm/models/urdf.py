@@ -152,7 +152,7 @@ def _combine(bodies, bi, m, c, Ic, pose):
     bodies[bi] = (mt, ct, shift(m0, c0, I0) + shift(m, c_b, Ic_b))
 
 
-def _spatial_inertia(m, c, Ic) -> np.ndarray:
+def spatial_inertia(m, c, Ic) -> np.ndarray:
     """6x6 inertia about the body origin, (linear, angular) order."""
     C = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
     I6 = np.zeros((6, 6))
@@ -308,7 +308,7 @@ def build_tree(robot, source: str, base: str) -> Tree:
         body[i, sp.B_MASS] = m
         body[i, sp.B_COM:sp.B_COM + 3] = c
         body[i, sp.B_ICOM:sp.B_ICOM + 9] = Ic.ravel()
-        body[i, sp.B_I6:sp.B_I6 + 36] = _spatial_inertia(m, c, Ic).ravel()
+        body[i, sp.B_I6:sp.B_I6 + 36] = spatial_inertia(m, c, Ic).ravel()
     masses = np.array([_link_inertia(source, links[n])[0] for n in link_names])
     if base != "fixed" and body[root_body, sp.B_MASS] <= 0:
         raise SpacearmError(

@@ -21,7 +21,7 @@ import numpy as np
 from spacearm.controllers import CONTROLLERS, SWITCHING, Controller
 from spacearm.controllers.nsmctc import VARIANTS
 from spacearm.disturbances import SineDisturbance
-from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
+from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm, Robot
 from spacearm.scenarios.schema import (
     Field,
     ScenarioError,
@@ -41,6 +41,7 @@ from spacearm.scenarios.sections import (
     LIMITS,
     PLANT,
     POS,
+    ROBOT,
     SENSOR,
     header,
     true_arm,
@@ -61,11 +62,11 @@ def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
     for f in dataclasses.fields(cls):
         if f.name in ("model", "sample_time"):
             continue
-        if f.name in per_joint:       # the two-link arm: one value per joint
-            out[f.name] = Field("pair")
+        if f.name in per_joint:       # one value per joint (one number: all joints)
+            out[f.name] = Field("joints")
             continue
         if f.name in arrays:          # m values per joint, joint-major
-            out[f.name] = Field("floats", size=2 * arrays[f.name])
+            out[f.name] = Field("floats", per_joint=arrays[f.name])
             continue
         d = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         if d is None:  # an optional number (e.g. NSMCTC's slope_max)
@@ -92,9 +93,10 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
         "dt": Field("float", 1e-3, **POS, hi=1.0, doc="RK4 step [s]"),
         "sample_time": Field("float", 1e-3, **POS, hi=1.0, doc="control period [s]"),
         "trajectory": Field("str", "sine", choices=("sine", "poly", "setpoint")),
-        "initial_q_deg": Field("pair", doc="initial joint angles; default: on the reference"),
+        "initial_q_deg": Field("joints", doc="initial joint angles; default: on the reference"),
         "log_every": Field("int", 1, lo=1, hi=100000),
     },
+    "robot": ROBOT,  # any arm from a URDF, instead of [arm] (and [base])
     "arm": {**ARM, "g": GRAVITY},  # the controllers' nominal model of the links
     "plant": {  # the true plant, relative to the nominal arm
         "model": Field("str", "fixed", choices=("fixed", "free-floating")),
@@ -107,16 +109,17 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
     "limits": LIMITS,
     "trajectory": {
         "sine": {
-            "offset_deg": Field("pair", (27.5, 42.5)),
-            "amplitude_deg": Field("pair", (27.5, 42.5)),
+            "offset_deg": Field("joints", (27.5, 42.5), other_n=0.0),
+            "amplitude_deg": Field("joints", (27.5, 42.5), other_n=10.0),
             "period": Field("float", 10.0, **POS),
             "phase": Field("float", -math.pi / 2),
         },
         "poly": {
             "times": Field("floats", (0.0, 5.0, 10.0)),
-            "waypoints_deg": Field("pairs", ((0.0, 0.0), (55.0, 85.0), (0.0, 0.0))),
+            "waypoints_deg": Field("points", ((0.0, 0.0), (55.0, 85.0), (0.0, 0.0)),
+                                   other_n=(0.0, 30.0, 0.0)),
         },
-        "setpoint": {"q_deg": Field("pair", (45.0, 45.0))},
+        "setpoint": {"q_deg": Field("joints", (45.0, 45.0), other_n=10.0)},
     },
     "controllers": {name: _controller_fields(cls) for name, cls in CONTROLLERS.items()},
     "metrics": {
@@ -161,7 +164,7 @@ class Scenario:
     limits: JointLimits
     bound: float
     log_every: int
-    initial_q: tuple[float, float] | None
+    initial_q: tuple[float, ...] | None
     metrics: dict = field(default_factory=dict)
 
     def reference(self, name: str | None = None) -> Trajectory:
@@ -195,9 +198,7 @@ class Scenario:
             return None
         q0 = np.radians(self.initial_q)
         _, qd0, _ = reference.evaluate([0.0])
-        if isinstance(self.plant, FreeFloatingArm):
-            return self.plant.zero_momentum_state(q0, qd0[0])
-        return self.plant.initial_state(q0, qd0[0])
+        return self.plant.start_state(q0, qd0[0])
 
     def to_toml(self, header: str = "") -> str:
         return dump_toml(self.doc, header)
@@ -210,7 +211,7 @@ class Scenario:
             return
         name = trajectory or self.trajectory
         q0 = self.reference(name).evaluate([0.0])[0][0]
-        for j in range(2):
+        for j in range(q0.size):
             lo, hi = self.limits.lower[j], self.limits.upper[j]
             if not lo <= q0[j] <= hi:
                 raise ScenarioError(
@@ -251,15 +252,58 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return build_scenario(raw, str(path))
 
 
+def _robot(raw: dict, source: str) -> Robot | None:
+    """The nominal robot of a scenario's ``[robot]`` table (None without one);
+    a URDF path is relative to the scenario file."""
+    if "robot" not in raw:
+        return None
+    rob = validate({"robot": raw["robot"]}, {"robot": ROBOT}, source)["robot"]
+    for section, why in (("arm", "the links come from the robot's URDF"),
+                         ("base", "the base comes from the robot's URDF and [robot] base")):
+        if section in raw:
+            raise ScenarioError(f"{source}: [{section}]: not used with [robot] ({why})")
+    if isinstance(raw.get("plant"), dict) and "model" in raw["plant"]:
+        raise ScenarioError(f"{source}: [plant] model: not used with [robot]; "
+                            "set [robot] base (fixed, planar or free)")
+    if ("urdf" in rob) == ("packaged" in rob):
+        raise ScenarioError(f"{source}: [robot]: expected exactly one of urdf (a file) and "
+                            "packaged (a name)")
+    try:
+        if "packaged" in rob:
+            return Robot.packaged(rob["packaged"], rob["base"], rob["gravity"])
+        path = Path(rob["urdf"]).expanduser()
+        if not path.is_absolute():
+            path = Path(source).parent / path
+        return Robot.from_urdf(path, rob["base"], rob["gravity"])
+    except SpacearmError as exc:
+        key = "packaged" if "packaged" in rob else "urdf"
+        raise ScenarioError(f"{source}: [robot] {key}: {exc}") from None
+
+
+def _robot_defaults(raw: dict, doc: dict, robot: Robot) -> None:
+    """The URDF's joint limits (position, effort) where the scenario sets none."""
+    lower, upper = robot.joint_limits
+    given = {s: raw.get(s) if isinstance(raw.get(s), dict) else {} for s in ("limits", "actuator")}
+    if "lower_deg" not in given["limits"]:
+        doc["limits"]["lower_deg"] = tuple(float(v) for v in np.degrees(lower))
+    if "upper_deg" not in given["limits"]:
+        doc["limits"]["upper_deg"] = tuple(float(v) for v in np.degrees(upper))
+    if "tau_max" not in given["actuator"]:
+        doc["actuator"]["tau_max"] = tuple(float(v) for v in robot.tree.effort)
+
+
 def build_scenario(raw: dict, source: str) -> Scenario:
     """Validate a parsed tracking document and build its objects."""
     require_scenario_table(raw, source)
     # controllers registered since import have a table too
     TRACKING_SCHEMA["controllers"] = {n: _controller_fields(c) for n, c in CONTROLLERS.items()}
-    doc = validate(raw, TRACKING_SCHEMA, source)
+    robot = _robot(raw, source)
+    n = 2 if robot is None else robot.n_joints
+    doc = validate(raw, TRACKING_SCHEMA, source, n)
     sc, arm, plant, base = doc["scenario"], doc["arm"], doc["plant"], doc["base"]
     if "name" not in sc:
         sc["name"] = Path(source).stem
+
     def built(section: str, make):
         """``make()``; a parameter class's error names the file and the table."""
         try:
@@ -269,18 +313,32 @@ def build_scenario(raw: dict, source: str) -> Scenario:
         except SpacearmError as exc:
             raise ScenarioError(f"{source}: {section} {exc}") from None
 
-    nominal = built("[arm]", lambda: ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"],
-                                               I=arm["I"], g=arm["g"]))
-    real = built("[plant]", lambda: true_arm(nominal, plant))
-    if plant["model"] == "fixed":
-        plant_model = FixedBaseArm(real)
-        model = FixedBaseArm(nominal)
+    if robot is None:
+        del doc["robot"]
+        nominal = built("[arm]", lambda: ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"],
+                                                   I=arm["I"], g=arm["g"]))
+        real = built("[plant]", lambda: true_arm(nominal, plant))
+        if plant["model"] == "fixed":
+            plant_model = FixedBaseArm(real)
+            model = FixedBaseArm(nominal)
+        else:
+            bp = built("[base]", lambda: BaseParams(m=base["m"], I=base["I"],
+                                                    mount=base["mount"]))
+            plant_model = FreeFloatingArm(dataclasses.replace(real, g=0.0), bp)
+            nominal0 = dataclasses.replace(nominal, g=0.0)
+            model = (FreeFloatingArm(nominal0, bp) if plant["controller_model"] == "gim"
+                     else FixedBaseArm(nominal0))
     else:
-        bp = built("[base]", lambda: BaseParams(m=base["m"], I=base["I"], mount=base["mount"]))
-        plant_model = FreeFloatingArm(dataclasses.replace(real, g=0.0), bp)
-        nominal0 = dataclasses.replace(nominal, g=0.0)
-        model = (FreeFloatingArm(nominal0, bp) if plant["controller_model"] == "gim"
-                 else FixedBaseArm(nominal0))
+        for section in ("arm", "base"):
+            del doc[section]
+        del plant["model"]
+        if "urdf" in doc["robot"]:  # absolute, so that the document travels
+            doc["robot"]["urdf"] = str(Path(robot.source).resolve())
+        _robot_defaults(raw, doc, robot)
+        plant_model = built("[plant]", lambda: robot.scaled(plant["mass_scale"],
+                                                            plant["inertia_scale"]))
+        model = (robot.fixed_base_model() if robot.n_base and
+                 plant["controller_model"] == "fixed" else robot)
     dist = built("[disturbance]", lambda: SineDisturbance(**doc["disturbance"]))
     sensor = built("[sensor]", lambda: Sensor(**doc["sensor"]))
     actuator = built("[actuator]", lambda: Actuator(**doc["actuator"]))
@@ -288,7 +346,7 @@ def build_scenario(raw: dict, source: str) -> Scenario:
     limits = built("[limits] lower_deg, upper_deg:", lambda: JointLimits(
         lower=tuple(np.radians(lim["lower_deg"])), upper=tuple(np.radians(lim["upper_deg"]))))
     q0 = sc.get("initial_q_deg")
-    for j in range(2 if q0 is not None else 0):
+    for j in range(n if q0 is not None else 0):
         lo, hi = lim["lower_deg"][j], lim["upper_deg"][j]
         if not lo <= q0[j] <= hi:
             raise ScenarioError(

@@ -31,8 +31,13 @@ class Field:
     """One key of a scenario section.
 
     kind: ``"float"``, ``"int"``, ``"bool"``, ``"str"``, ``"pair"`` (two
-    floats, one per joint; a single number is broadcast), ``"floats"`` (a list
-    of floats of length ``size``), ``"pairs"`` (a list of pairs).
+    floats; a single number is broadcast), ``"joints"`` (one float per joint
+    of the scenario's arm; a single number is broadcast), ``"floats"`` (a list
+    of floats of length ``size``, or ``per_joint`` floats per joint),
+    ``"points"`` (a list of per-joint points).
+
+    A per-joint default that is a tuple holds for an arm of that many joints;
+    an arm of another size takes ``other_n`` (broadcast), or has no default.
     """
 
     kind: str
@@ -44,6 +49,25 @@ class Field:
     size: int | None = None
     allow_inf: bool = False
     doc: str = ""
+    per_joint: int | None = None
+    other_n: Any = None
+
+    def default_for(self, n: int) -> Any:
+        """The default for an arm of ``n`` joints (None: no default)."""
+        d = self.default
+        if self.kind in ("joints", "points") and isinstance(d, tuple):
+            size = len(d[0]) if self.kind == "points" else len(d)
+            if size != n:
+                if self.other_n is None:
+                    return None
+                d = self.other_n
+        if self.kind == "joints" and isinstance(d, (int, float)) and not isinstance(d, bool):
+            return (float(d),) * n
+        if self.kind == "points" and isinstance(d, tuple) and d and not isinstance(d[0], tuple):
+            return tuple((float(v),) * n for v in d)
+        if self.kind == "floats" and self.per_joint and isinstance(d, (int, float)):
+            return (float(d),) * (n * self.per_joint)
+        return d
 
 
 class _Short(reprlib.Repr):
@@ -80,7 +104,16 @@ def _num(value: Any, f: Field, where: str) -> float:
     return v
 
 
-def _value(value: Any, f: Field, where: str) -> Any:
+def _joints(value: Any, f: Field, where: str, n: int) -> tuple[float, ...]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value] * n
+    if not isinstance(value, list) or len(value) != n:
+        raise ScenarioError(f"{where}: expected {n} numbers (one per joint) or one number, "
+                            f"got {show(value)}")
+    return tuple(_num(v, f, f"{where}[{i}]") for i, v in enumerate(value))
+
+
+def _value(value: Any, f: Field, where: str, n: int = 2) -> Any:
     if f.kind == "float":
         return _num(value, f, where)
     if f.kind == "int":
@@ -106,22 +139,31 @@ def _value(value: Any, f: Field, where: str) -> Any:
             raise ScenarioError(
                 f"{where}: expected two numbers (one per joint), got {show(value)}")
         return tuple(_num(v, f, f"{where}[{i}]") for i, v in enumerate(value))
+    if f.kind == "joints":
+        return _joints(value, f, where, n)
     if f.kind == "floats":
-        if not isinstance(value, list) or (f.size is not None and len(value) != f.size):
-            n = f"{f.size} numbers" if f.size is not None else "a list of numbers"
-            raise ScenarioError(f"{where}: expected {n}, got {show(value)}")
+        size = f.size if f.per_joint is None else f.per_joint * n
+        if f.per_joint is not None and isinstance(value, (int, float)) \
+                and not isinstance(value, bool):
+            value = [value] * size
+        if not isinstance(value, list) or (size is not None and len(value) != size):
+            what = f"{size} numbers" if size is not None else "a list of numbers"
+            if f.per_joint is not None:
+                what += f" ({f.per_joint} per joint, joint-major)"
+            raise ScenarioError(f"{where}: expected {what}, got {show(value)}")
         return tuple(_num(v, f, f"{where}[{i}]") for i, v in enumerate(value))
-    if f.kind == "pairs":
+    if f.kind == "points":
         if not isinstance(value, list) or not value:
-            raise ScenarioError(
-                f"{where}: expected a list of [q1, q2] pairs, got {show(value)}")
-        pf = Field("pair", lo=f.lo, hi=f.hi)
-        return tuple(_value(v, pf, f"{where}[{i}]") for i, v in enumerate(value))
+            raise ScenarioError(f"{where}: expected a list of points of {n} numbers (one per "
+                                f"joint), got {show(value)}")
+        return tuple(_joints(v, f, f"{where}[{i}]", n) for i, v in enumerate(value))
     raise AssertionError(f"unknown field kind {f.kind}")
 
 
-def validate(doc: dict, schema: dict[str, dict[str, Field]], source: str) -> dict:
-    """Check ``doc`` (parsed TOML) against ``schema``; fill defaults.
+def validate(doc: dict, schema: dict[str, dict[str, Field]], source: str,
+             n_joints: int = 2) -> dict:
+    """Check ``doc`` (parsed TOML) against ``schema``; fill defaults.  Per-joint
+    values have ``n_joints`` entries.
 
     Sections whose schema key ends in ``.*`` (``controllers.*``) take any
     sub-table name listed in the matching schema entries.
@@ -135,15 +177,15 @@ def validate(doc: dict, schema: dict[str, dict[str, Field]], source: str) -> dic
         fields = schema[section]
         if not isinstance(body, dict):
             raise ScenarioError(f"{source}: [{section}] must be a table")
-        sub = _validate_section(body, fields, f"{source}: [{section}]")
+        sub = _validate_section(body, fields, f"{source}: [{section}]", n_joints)
         out[section] = sub
     for section, fields in schema.items():
         if section not in out:
-            out[section] = _validate_section({}, fields, f"{source}: [{section}]")
+            out[section] = _validate_section({}, fields, f"{source}: [{section}]", n_joints)
     return out
 
 
-def _validate_section(body: dict, fields: dict, where: str) -> dict:
+def _validate_section(body: dict, fields: dict, where: str, n: int) -> dict:
     res: dict[str, Any] = {}
     for key, value in body.items():
         if key not in fields:
@@ -153,15 +195,15 @@ def _validate_section(body: dict, fields: dict, where: str) -> dict:
         if isinstance(f, dict):  # nested table (e.g. controllers.ctc)
             if not isinstance(value, dict):
                 raise ScenarioError(f"{where} {key}: expected a table")
-            res[key] = _validate_section(value, f, f"{where[:-1]}.{key}]")
+            res[key] = _validate_section(value, f, f"{where[:-1]}.{key}]", n)
         else:
-            res[key] = _value(value, f, f"{where} {key}")
+            res[key] = _value(value, f, f"{where} {key}", n)
     for key, f in fields.items():
         if key not in res:
             if isinstance(f, dict):
-                res[key] = _validate_section({}, f, f"{where[:-1]}.{key}]")
-            elif f.default is not None:
-                res[key] = f.default
+                res[key] = _validate_section({}, f, f"{where[:-1]}.{key}]", n)
+            elif f.default_for(n) is not None:
+                res[key] = f.default_for(n)
     return res
 
 

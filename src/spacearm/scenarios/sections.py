@@ -68,8 +68,8 @@ PLANT: dict[str, Field] = {
     # inertia matrix (H*, exact at zero momentum), or the fixed-base arm
     # (base recoil ignored)
     "controller_model": Field("str", "gim", choices=("gim", "fixed")),
-    "mass_scale": Field("pair", (1.0, 1.0), **POS, hi=100.0),
-    "inertia_scale": Field("pair", (1.0, 1.0), **POS, hi=100.0),
+    "mass_scale": Field("joints", 1.0, **POS, hi=100.0),
+    "inertia_scale": Field("joints", 1.0, **POS, hi=100.0),
 }
 
 def true_arm(nominal: ArmParams, plant: dict) -> ArmParams:
@@ -82,6 +82,15 @@ def true_arm(nominal: ArmParams, plant: dict) -> ArmParams:
                                               plant["inertia_scale"])))
 
 
+# any arm from a URDF (instead of [arm]): a file relative to the scenario, or
+# a packaged robot (spacearm.models.robots)
+ROBOT: dict[str, Field] = {
+    "urdf": Field("str", doc="URDF file, relative to the scenario file"),
+    "packaged": Field("str", doc="a packaged robot's name"),
+    "base": Field("str", "fixed", choices=("fixed", "planar", "free")),
+    "gravity": Field("floats", (0.0, 0.0, 0.0), size=3, lo=-MAX_GRAVITY, hi=MAX_GRAVITY),
+}
+
 BASE: dict[str, Field] = {
     "m": Field("float", 100.0, **_MASS),
     "I": Field("float", 20.0, lo=0.0, lo_open=True, hi=MAX_INERTIA),
@@ -90,30 +99,30 @@ BASE: dict[str, Field] = {
 
 # T_d = amplitude sin(omega t + phase) + bias
 DISTURBANCE: dict[str, Field] = {
-    "amplitude": Field("pair", (0.0, 0.0), lo=-MAX_DISTURBANCE, hi=MAX_DISTURBANCE),
-    "omega": Field("pair", (1.0, 1.0), **NONNEG, hi=MAX_DISTURBANCE),
-    "phase": Field("pair", (0.0, 0.0)),
-    "bias": Field("pair", (0.0, 0.0), lo=-MAX_DISTURBANCE, hi=MAX_DISTURBANCE),
+    "amplitude": Field("joints", 0.0, lo=-MAX_DISTURBANCE, hi=MAX_DISTURBANCE),
+    "omega": Field("joints", 1.0, **NONNEG, hi=MAX_DISTURBANCE),
+    "phase": Field("joints", 0.0),
+    "bias": Field("joints", 0.0, lo=-MAX_DISTURBANCE, hi=MAX_DISTURBANCE),
 }
 
 SENSOR: dict[str, Field] = {
-    "noise_q": Field("pair", (0.0, 0.0), **NONNEG),
-    "noise_qd": Field("pair", (0.0, 0.0), **NONNEG),
+    "noise_q": Field("joints", 0.0, **NONNEG),
+    "noise_qd": Field("joints", 0.0, **NONNEG),
     "delay": Field("int", 0, lo=0, hi=10000),
     "seed": Field("int", 0, lo=0, hi=2**31 - 1),
 }
 
 ACTUATOR: dict[str, Field] = {
-    "effectiveness": Field("pair", (1.0, 1.0), lo=0.0, hi=1.0),
-    "tau_max": Field("pair", (INF, INF), **POS, allow_inf=True),
+    "effectiveness": Field("joints", 1.0, lo=0.0, hi=1.0),
+    "tau_max": Field("joints", INF, **POS, allow_inf=True),
     "on_limit": Field("str", "saturate", choices=("saturate", "fail")),
 }
 
 LIMITS: dict[str, Field] = {
-    "lower_deg": Field("pair", (-INF, -INF), allow_inf=True),
-    "upper_deg": Field("pair", (INF, INF), allow_inf=True),
+    "lower_deg": Field("joints", -INF, allow_inf=True),
+    "upper_deg": Field("joints", INF, allow_inf=True),
     "bound": Field("float", 1e6, **POS),
 }
 
-__all__ = ["ACTUATOR", "ARM", "BASE", "DISTURBANCE", "GRAVITY", "LIMITS", "PLANT", "SENSOR",
-           "header", "true_arm", "with_defaults"]
+__all__ = ["ACTUATOR", "ARM", "BASE", "DISTURBANCE", "GRAVITY", "LIMITS", "PLANT", "ROBOT",
+           "SENSOR", "header", "true_arm", "with_defaults"]
