@@ -129,9 +129,15 @@ def _cli(*args, cwd):
 
 
 def test_simulate_any_robot_from_the_command_line(tmp_path):
-    """A three-link arm on a free-floating planar base, from its URDF: CTC
-    with the GIM model settles on a per-joint set-point; the files hold three
-    joints."""
+    """A three-link arm on a free-floating planar base, from its URDF, from
+    rest at q = 0 to a per-joint set-point: CTC holding the exact GIM (the
+    plant starts at zero momentum) leaves the linear error dynamics
+    e'' + kd e' + kp e = 0, so the final error is the analytic one (to the
+    zero-order hold's O(Ts)); the files hold three joints."""
+    from scipy.linalg import expm
+
+    from spacearm.controllers import CTC
+
     urdf = tmp_path / "three.urdf"
     urdf.write_text(packaged_robots()["planar_3link"].read_text())
     p = _cli("simulate", "--robot", str(urdf), "--base", "planar", "--setpoint-deg",
@@ -142,9 +148,40 @@ def test_simulate_any_robot_from_the_command_line(tmp_path):
     data = np.loadtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", skiprows=1)
     header = (tmp_path / "out" / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert header[:4] == ["t", "q1", "q2", "q3"] and header[-1] == "s3"
-    assert np.allclose(np.degrees(data[-1, 1:4]), [20, -10, 15], atol=0.1)
+    kp, kd = CTC.kp, CTC.kd
+    kp, kd = (kp[0], kd[0]) if isinstance(kp, tuple) else (kp, kd)
+    decay = expm(3.0 * np.array([[0.0, 1.0], [-kp, -kd]]))[0, 0]  # e(3) / e(0), e'(0) = 0
+    target = np.array([20.0, -10.0, 15.0])
+    e_final = np.degrees(data[-1, 1:4]) - target
+    assert np.allclose(e_final, -target * decay, rtol=5e-3)
+    assert 0.01 < decay < 0.2   # the test means something: the error is still visible
     bad = _cli("simulate", "--robot", "servicer_7dof", "--setpoint-deg", "1,2", "--out", "o2",
                cwd=tmp_path)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
     assert "[trajectory.setpoint] q_deg: expected 7 numbers" in bad.stderr
     assert not (tmp_path / "o2").exists()
+
+
+def test_the_animation_draws_the_arm_of_its_kinematics(tmp_path):
+    """The drawn link origins of the paper's arm are its closed-form forward
+    kinematics (elbow and end effector from the mount); the GIF has the
+    frames asked for, in 2-D for a planar arm and 3-D for a spatial one."""
+    from PIL import Image
+
+    from spacearm.animation import animate_run, link_points, robot_of
+    from spacearm.models import ArmParams, FixedBaseArm
+
+    arm = ArmParams(m=(1.0, 1.0), l=(1.0, 0.7), lc=(0.5, 0.35), I=(0.1, 0.05), g=9.8)
+    robot = robot_of(FixedBaseArm(arm))
+    q1, q2 = 0.4, -1.1
+    origins, parents, _ = link_points(robot, np.array([q1, q2]))
+    mount = origins[parents[parents >= 0][0]]  # the first joint's frame
+    elbow = mount + [np.cos(q1), np.sin(q1), 0.0]
+    ee = elbow + 0.7 * np.array([np.cos(q1 + q2), np.sin(q1 + q2), 0.0])
+    assert any(np.allclose(o, elbow, atol=1e-12) for o in origins)
+    assert any(np.allclose(o, ee, atol=1e-12) for o in origins)
+    r = run("paper", "ctc", t_final=0.5)
+    gif = animate_run(r, tmp_path / "a.gif", frames=7)
+    assert Image.open(gif).n_frames == 7
+    servicer = Robot.packaged("servicer_7dof", base="free")
+    assert robot.is_planar and not servicer.is_planar

@@ -101,6 +101,17 @@ def joint_values(text: str) -> list[float]:
     return values
 
 
+def frame_number(text: str) -> int:
+    """argparse type: a whole number of frames, 1 to 2000."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 1 <= v <= 2000:
+        raise argparse.ArgumentTypeError(f"expected 1 to 2000 frames, got {text!r}")
+    return v
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--controller", choices=tuple(CONTROLLERS), default="ctc",
@@ -121,7 +132,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     robot.add_argument(
         "--robot", default=None, metavar="URDF_OR_NAME",
         help="a URDF file or a packaged robot; the run uses the controllers' default "
-             f"gains, dt = sample time = {ROBOT_DT:g} s and a set-point reference")
+             f"gains, dt = sample time = {ROBOT_DT:g} s, a start at rest at q = 0 and a "
+             "set-point reference")
     robot.add_argument("--base", choices=("fixed", "planar", "free"), default="fixed",
                        help="the robot's base (with --robot); default: %(default)s")
     robot.add_argument("--gravity", type=joint_values, default=None, metavar="GX,GY,GZ",
@@ -139,6 +151,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--switching", choices=SWITCHING_NAMES, default=None,
         help="switching function of the sliding term (smc only): sign, sat, tanh or sin; "
              "default: the scenario's")
+    parser.add_argument(
+        "--animate", action="store_true",
+        help="also write animation.gif: the arm over the run (2-D for planar robots, 3-D "
+             "for spatial ones)")
+    parser.add_argument(
+        "--frames", type=frame_number, default=100, metavar="N",
+        help="frames of the animation (1 to 2000); default: %(default)s")
     add_out_argument(parser, DEFAULT_OUT)
     budget.add_arguments(parser)
 
@@ -168,7 +187,8 @@ def _document(args) -> tuple[dict, str]:
         source = f"--robot {args.robot}"
         name = Path(args.robot).stem
         return {"scenario": {"name": name, "t_final": ROBOT_T_FINAL, "dt": ROBOT_DT,
-                             "sample_time": ROBOT_DT, "trajectory": "setpoint"},
+                             "sample_time": ROBOT_DT, "trajectory": "setpoint",
+                             "initial_q_deg": 0.0},  # at rest at q = 0
                 "robot": robot}, source
     for opt in ("base", "gravity"):
         if getattr(args, opt) not in (None, "fixed"):
@@ -241,6 +261,11 @@ def _load(args):
             else "[scenario] t_final, ") + "dt, sample_time, log_every"
     budget.check(budget.run_cost(t_final, sc.dt, sc.sample_time, sc.log_every, keys),
                  sc.source, args.max_steps, args.max_memory)
+    if args.animate:
+        from spacearm.animation import FRAME_PX
+
+        budget.check(budget.gif_cost(args.frames, *FRAME_PX, keys="--frames"), sc.source,
+                     args.max_steps, args.max_memory)
     return sc, ctrl, trajectory, t_final
 
 
@@ -270,7 +295,8 @@ def write_timeseries(path: Path, result, progress=None) -> None:
 def run(args) -> int:
     from spacearm.output import check_out_dir
 
-    out = check_out_dir(args.out, FILES)
+    files = FILES + (("animation.gif",) if args.animate else ())
+    out = check_out_dir(args.out, files)
     sc, ctrl, trajectory, t_final = _load(args)
 
     from spacearm import plots
@@ -300,20 +326,24 @@ def run(args) -> int:
         progress.update(cost.logged)
 
         label = args.controller.upper()
-        with staged_output(out, FILES) as stage:
+        with staged_output(out, files) as stage:
             write_json(stage / "metrics.json", metrics)
             write_timeseries(stage / "timeseries.csv", result, progress.update)
             for name, plot in (("tracking", plots.plot_tracking), ("error", plots.plot_error),
                                ("torque", plots.plot_torque)):
                 plots.save(plot(result, [label]), stage / f"{name}.png")
                 progress.update(cost.logged / 3)
+            if args.animate:
+                from spacearm.animation import animate_run
+
+                animate_run(result, stage / "animation.gif", frames=args.frames, label=label)
 
     rmse = metrics.get("rmse") or [math.nan] * result.q.shape[1]
     print(f"{sc.name}: {label} on the {trajectory} reference, {result.t[-1] - result.t[0]:g} s "
           f"({'completed' if result.success else 'FAILED'})")
     print("RMSE  " + "   ".join(
         f"joint {j + 1}: {v:.4g} rad ({math.degrees(v):.4g} deg)" for j, v in enumerate(rmse)))
-    print(f"wrote {', '.join(FILES)} to {out}")
+    print(f"wrote {', '.join(files)} to {out}")
     if not result.success:
         sys.stderr.write(f"spacearm simulate: {result.message} (outputs written to {out})\n")
         return 1
