@@ -28,7 +28,6 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
-from numba import prange
 from numba.core.errors import TypingError
 from numba.extending import overload
 
@@ -370,7 +369,7 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
             ``out[b]`` receives (status, n_logged, joint, k) of run b."""
             if VERSION < 0:  # never: ties the cache entry to the source version
                 return
-            for b in prange(pp.shape[0]):  # a plain range when not compiled parallel
+            for b in range(pp.shape[0]):
                 st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pt, pp[b], x0[b], dist[b], act[b],
                                           meas[b], lim[b], cp[b], cs[b], mt, mp[b], ref, t0,
                                           n_sub, dt, stride, dims, x_log[b], tau_log[b],
@@ -381,9 +380,10 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
                 out[b, 3] = kf
         return loop
 
-    # one kernel per combination: a single run is a batch of one (compiling a
-    # serial twin as well would double the compile time for a few ms saved)
-    return jit(parallel=True)(unique_cache_name(make_loop(), "batch", PLANT, CTRL, MODEL))
+    # one serial kernel per combination, released from the GIL: a batch runs
+    # on all cores as slices in threads (simulate_batch), which compiles in
+    # about 3/4 of the time of a numba parallel loop and gives the same bits
+    return jit(nogil=True)(unique_cache_name(make_loop(), "batch", PLANT, CTRL, MODEL))
 
 
 def unique_cache_name(fn, *codes):
@@ -410,6 +410,6 @@ def _version(n_registered: int) -> int:
 
 
 def kernel(plant: int, ctrl: int, model: int):
-    """The compiled loop of one combination of codes (runs a batch on all cores)."""
+    """The compiled loop of one combination of codes, over a batch (GIL released)."""
     return _kernel(plant, ctrl, model, _version(len(registry.steps())))
 

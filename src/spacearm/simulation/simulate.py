@@ -8,11 +8,11 @@ The Python layer validates and packs inputs, calls
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
-from contextlib import contextmanager
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 
 from spacearm.controllers.base import Controller, log_names, model_code_and_vector
@@ -131,18 +131,24 @@ def _reference(reference: Trajectory, t: np.ndarray, n: int):
     return qr, qdr, qddr
 
 
-@contextmanager
-def _threads(n: int | None):
-    """numba's thread count for the kernel call (None: all cores)."""
-    if n is None:
-        yield
+def _run_sliced(run, shared: tuple, per_run: tuple, tail: tuple, logs: tuple, threads: int):
+    """``run`` over the batch, split into contiguous slices run by ``threads``
+    threads at once (the kernel releases the GIL; every run is independent,
+    so the result is the same whatever the split)."""
+    n = per_run[0].shape[0]
+    threads = max(1, min(threads, n))
+    if threads == 1:
+        run(*shared[:1], *per_run[:8], shared[1], *per_run[8:], *tail, *logs)
         return
-    before = numba.get_num_threads()
-    numba.set_num_threads(n)
-    try:
-        yield
-    finally:
-        numba.set_num_threads(before)
+    bounds = np.linspace(0, n, threads + 1).astype(int)
+
+    def part(a: int, b: int) -> None:
+        run(*shared[:1], *(v[a:b] for v in per_run[:8]), shared[1],
+            *(v[a:b] for v in per_run[8:]), *tail, *(v[a:b] for v in logs))
+
+    with ThreadPoolExecutor(threads) as pool:
+        for f in [pool.submit(part, a, b) for a, b in zip(bounds[:-1], bounds[1:])]:
+            f.result()
 
 
 def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
@@ -177,8 +183,9 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     t0 : float
         Start time [s] (for runs continued from another).
     parallel : bool, optional
-        Run the batch on all cores (numba ``prange``); default: when it has
-        more than one run; ``False`` runs it on one thread.
+        Run the batch on all cores (slices of it in threads; the compiled
+        loop releases the GIL); default: when it has more than one run;
+        ``False`` runs it on one thread.
     controller_state : initial controller states (default: each controller's
         ``initial_state()``)
     """
@@ -284,10 +291,11 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     c_log = np.empty((n, n_log, len(names)))
     out = np.zeros((n, 4), dtype=np.int64)
     run = kernel.kernel(plant0.plant_code, ctrl0.code, model_code)
-    with _threads(None if (n > 1 if parallel is None else parallel) else 1):
-        run(np.ascontiguousarray(plant0.topology), PP, X0, DIST, ACT, MEAS, LIM, CP, CS,
-            np.ascontiguousarray(ctrl0.model.topology), MP, ref, t0, n_sub, dt, log_every, dims,
-            x_log, tau_log, c_log, out)
+    threads = (os.cpu_count() or 1) if (n > 1 if parallel is None else parallel) else 1
+    _run_sliced(run, (np.ascontiguousarray(plant0.topology),
+                      np.ascontiguousarray(ctrl0.model.topology)),
+                (PP, X0, DIST, ACT, MEAS, LIM, CP, CS, MP),
+                (ref, t0, n_sub, dt, log_every, dims), (x_log, tau_log, c_log, out), threads)
 
     results = []
     idx_all = np.arange(0, n_steps + 1, log_every)
