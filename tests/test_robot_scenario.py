@@ -185,3 +185,24 @@ def test_the_animation_draws_the_arm_of_its_kinematics(tmp_path):
     assert Image.open(gif).n_frames == 7
     servicer = Robot.packaged("servicer_7dof", base="free")
     assert robot.is_planar and not servicer.is_planar
+
+
+@pytest.mark.parametrize("controller, bound", [("ctc", 0.1), ("smc", 5e-3), ("nsmctc", 5e-3)])
+def test_the_packaged_servicer_scenario_tracks_and_keeps_its_momentum(controller, bound):
+    """The 7-DOF free flyer with 10 % heavier links than modelled and a joint
+    disturbance: every law tracks, and since joint torques are internal the
+    momentum of the true plant stays at its initial zero while the base recoils.
+    CTC pays for the disturbance on the light wrist: its slow sine of 2e-3 N m
+    on H*_77 = 1.2e-3 kg m^2 with kp = 25 leaves about T_d / (H*_77 kp) =
+    0.067 rad; the sliding laws reject it."""
+    sc = load_scenario("servicer")
+    r = run(sc, controller, t_final=2.0)
+    assert r.success, r.message
+    err = np.max(np.abs(r.e[r.t > 1.0]))
+    assert r.q.shape[1] == 7 and err < bound
+    if controller == "ctc":
+        assert err > 0.03   # the quasi-static error is there
+    nq = sc.plant.nq
+    P, L = sc.plant.momentum(r.x[-1, :nq], r.x[-1, nq:])
+    assert np.max(np.abs(np.concatenate([P, L]))) < 1e-9
+    assert np.max(np.abs(r.x[:, :3])) > 1e-4

@@ -79,12 +79,12 @@ def value_of(f: Field):
         return st.booleans()
     if f.kind == "str":
         return st.sampled_from(f.choices) if f.choices else st.text(max_size=20)
-    if f.kind == "pair":
+    if f.kind in ("pair", "joints"):   # the two-link arm: two joints
         return st.lists(_number(f), min_size=2, max_size=2)
     if f.kind == "floats":
-        n = f.size if f.size is not None else 3
+        n = f.size if f.size is not None else (2 * f.per_joint if f.per_joint else 3)
         return st.lists(_number(f), min_size=n, max_size=n)
-    if f.kind == "pairs":
+    if f.kind == "points":
         return st.lists(st.lists(_number(f), min_size=2, max_size=2), min_size=1, max_size=4)
     raise AssertionError(f.kind)
 
@@ -102,7 +102,8 @@ TIMING = st.sampled_from([(1e-3, 1e-3), (5e-4, 1e-3), (1e-3, 2e-3), (2.5e-4, 5e-
 
 @st.composite
 def tracking_documents(draw):
-    schema = {k: v for k, v in TRACKING_SCHEMA.items() if k != "scenario"}
+    # the two-link arm ([robot] tables: tests/test_robot_scenario.py)
+    schema = {k: v for k, v in TRACKING_SCHEMA.items() if k not in ("scenario", "robot")}
     doc = draw(st.fixed_dictionaries({}, optional={k: section_of(v) for k, v in
                                                    schema.items()}))
     dt, ts = draw(TIMING)

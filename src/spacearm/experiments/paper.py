@@ -175,7 +175,7 @@ def _finish_sidecar(job) -> tuple:
 
 
 def run_experiments(scs: dict[str, Scenario], progress: Callable[[str], None], *,
-                    sweep: bool = True, parallel: bool = False) -> dict[tuple, Experiment]:
+                    sweep: bool = True, parallel: bool = True) -> dict[tuple, Experiment]:
     """The run matrix, the re-tests and (``sweep``) the sample-time sweep (which
     otherwise runs in the second process)."""
     specs = paper_specs(scs)

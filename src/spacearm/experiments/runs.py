@@ -134,7 +134,7 @@ def _group_key(spec: Spec) -> tuple:
 
 def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
             progress: Callable[[str], None] = print, *,
-            parallel: bool = False) -> dict[tuple, Experiment]:
+            parallel: bool = True) -> dict[tuple, Experiment]:
     """Run every spec, in batches of one scenario, trajectory and controller class.
 
     ``parallel=False`` runs each batch on one thread.

@@ -24,10 +24,9 @@ from spacearm.experiments.tuning import tune_nsmctc
 from spacearm.scenarios import load_scenario, run
 from spacearm.validation import SpacearmError
 
-# serial: the single-run kernel is compiled already; the parallel one would
-# cost more to compile than the whole tuning takes
-# (2 s at 0.1 ms: 20 000 samples per run, 25 runs per Jacobian)
-TUNE = {"train": "sine", "test": "poly", "t_final": 2.0, "max_nfev": 8, "parallel": False}
+# 2 s at 0.1 ms: 20 000 samples per run, 25 runs per Jacobian, in batches on
+# both cores (one kernel serves single runs and batches)
+TUNE = {"train": "sine", "test": "poly", "t_final": 2.0, "max_nfev": 8, "parallel": True}
 
 
 def _exit_with_parent(parent: int | None = None, period: float = 0.5) -> None:

@@ -85,7 +85,7 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
         "grasp_angle_deg": Field("float"),
     },
     "approach": {
-        "q0_deg": Field("pair", (-20.0, 120.0)),
+        "q0_deg": Field("joints", (-20.0, 120.0)),
         "t_capture": Field("float", 9.0, **POS, hi=3600.0),
         "ik_gain": Field("float", 20.0, **NONNEG, hi=1e4),
         "min_sigma": Field("float", 0.05, **POS),
@@ -96,7 +96,7 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
         "tol_vel": Field("float", 0.05, **POS),
     },
     "stow": {
-        "q_deg": Field("pair", (20.0, 100.0)),
+        "q_deg": Field("joints", (20.0, 100.0)),
         "duration": Field("float", 10.0, **POS, hi=3600.0),
         "hold": Field("float", 6.0, **NONNEG, hi=3600.0),
     },
@@ -105,8 +105,8 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
     "actuator": with_defaults(ACTUATOR, on_limit="fail"),
     "limits": {
         **LIMITS,
-        "lower_deg": Field("pair", (-170.0, -170.0), lo=-360.0, hi=360.0),
-        "upper_deg": Field("pair", (170.0, 170.0), lo=-360.0, hi=360.0),
+        "lower_deg": Field("joints", (-170.0, -170.0), lo=-360.0, hi=360.0),
+        "upper_deg": Field("joints", (170.0, 170.0), lo=-360.0, hi=360.0),
     },
     "controllers": {name: _gain_fields(cls) for name, cls in CONTROLLERS.items()},
     "metrics": {

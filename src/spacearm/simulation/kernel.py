@@ -24,11 +24,12 @@ from __future__ import annotations
 
 import hashlib
 import math
+import warnings
 from functools import cache
 from pathlib import Path
 
 import numpy as np
-from numba.core.errors import TypingError
+from numba.core.errors import NumbaIRAssumptionWarning, TypingError
 from numba.extending import overload
 
 from spacearm._jit import jit, literal_code
@@ -55,6 +56,11 @@ from spacearm.simulation.status import (
 
 __all__ = ["STATUS_BOUND", "STATUS_JOINT_LIMIT", "STATUS_NONFINITE", "STATUS_OK",
            "STATUS_TORQUE_LIMIT", "kernel"]
+
+# numba's pedantic check of its own SSA pass flags variables of the inlined
+# overloads ("variable ... is not in scope"); the code is right (the tree path
+# equals the closed form to 1e-9 in the tests), and users should not see it
+warnings.filterwarnings("ignore", category=NumbaIRAssumptionWarning)
 
 # the layouts the kernel reads (module-level ints: numba folds them)
 DIST_HEAD, D_AMP, D_OMEGA, D_PHASE, D_BIAS = DISTURBANCE.constants()
