@@ -21,11 +21,14 @@ def test_tuned_error_on_held_out_trajectory_is_no_larger():
 
 def test_tune_command_writes_a_scenario_that_simulate_accepts(tmp_path, capsys):
     out = tmp_path / "tuned.toml"
-    # paper-uncertain runs at 0.1 ms: 8 batches of 29 runs of 10 s estimate 2.3e7 steps
-    assert main(["tune", "paper-uncertain", "--max-nfev", "3", "--max-steps", "3e7",
+    # paper-uncertain runs at 0.1 ms: 3 + 5 Jacobians of 28 + 1 runs are 232 runs, so
+    # 3e6 steps leave floor(3e6 / 232) = 12931 samples, 12930 control periods of 0.1 ms,
+    # per run
+    assert main(["tune", "paper-uncertain", "--max-nfev", "3", "--max-steps", "3e6",
                  "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "before" in text and "after" in text and "held-out" in text
+    assert "(sine for 1.293 s, held-out poly)" in text
     sc = load_scenario(out)
     assert len(sc.controller("nsmctc").w0) == 20
     assert run(sc, "nsmctc", t_final=1.0).success

@@ -8,12 +8,15 @@ tuned NSMCTC table as a TOML file that `simulate` and `reproduce` accept.
 An RMSE whose run failed (diverged, left the safe region) is printed as
 "run failed".
 
-Before tuning, the RK4 steps (max_nfev Jacobians of one run per parameter, on
-the scenario's t_final, at most 10 s) and the memory of one Jacobian's batch
-of runs are estimated; above the limits (--max-steps, --max-memory) the
-command refuses, naming the keys.  The default output name is the scenario's
-name, sanitised (no separators, no "..", no control characters, bounded
-length).
+Each run lasts --t-final seconds; by default the scenario's t_final, at most
+10 s, and at most what fits the step limit: max_nfev + 5 Jacobians of one run
+per parameter and one more take (t / dt) RK4 steps per run, so a scenario
+sampled at 0.1 ms trains on the first ~1.7 s of its reference under the
+default --max-steps (the chosen duration is printed).  Before tuning, the
+steps and the memory of one Jacobian's batch of runs are estimated; above the
+limits (--max-steps, --max-memory) the command refuses, naming the keys.
+The default output name is the scenario's name, sanitised (no separators,
+no "..", no control characters, bounded length).
 
 Exit status: 0 when the tuned scenario was written; 1 when a run of the tuned
 controller fails (nothing written); 2 on a bad option or scenario file, or
@@ -22,10 +25,12 @@ when the untuned NSMCTC already fails on the training trajectory.
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 from spacearm import budget
+from spacearm.commands.simulate import positive_seconds
 from spacearm.validation import SpacearmError
 
 MAX_NFEV = 10_000  # upper bound of --max-nfev
@@ -58,6 +63,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--max-nfev", type=_positive_int, default=40, metavar="N",
                         help="budget of Levenberg-Marquardt evaluations, 1 to 10000 "
                              "(default: 40)")
+    parser.add_argument("--t-final", type=positive_seconds, default=None, metavar="SECONDS",
+                        help="duration of every run [s]; default: the scenario's t_final, at "
+                             "most 10 s and at most what fits --max-steps")
     parser.add_argument("--out", metavar="FILE", default=None,
                         help="tuned scenario file (default: ./NAME-tuned.toml, NAME the "
                              "scenario's name); an existing regular file is replaced")
@@ -83,13 +91,25 @@ def run(args) -> int:
            else Path(f"{safe_name(sc.name)}-tuned.toml"))
     check_out_file(out, "--out", suffix=".toml")
     n_params = len(_pack(sc.controller("nsmctc")))
-    one = budget.run_cost(min(sc.t_final, 10.0), sc.dt, sc.sample_time,
-                          keys="[scenario] t_final, dt, sample_time and --max-nfev")
+    runs = (n_params + 1) * (args.max_nfev + 5)
+    if args.t_final is not None:
+        t_final = args.t_final
+        keys = "--t-final, [scenario] dt, sample_time and --max-nfev"
+    else:  # the longest run (whole control periods) whose steps fit the limit
+        fit = math.floor(args.max_steps / runs / round(sc.sample_time / sc.dt)) - 1
+        t_final = min(sc.t_final, 10.0, max(fit, 1) * sc.sample_time)
+        keys = "[scenario] t_final, dt, sample_time and --max-nfev"
+    one = budget.run_cost(t_final, sc.dt, sc.sample_time, keys=keys)
     # a Jacobian is one batch of n_params + 1 runs, held at once; at most max_nfev of them
     jacobians = one.times(n_params + 1).times(args.max_nfev + 5, 1)
     budget.check(jacobians.named(one.keys, "use a larger sample_time or fewer evaluations"),
                  sc.source, args.max_steps, args.max_memory)
-    print(f"tuning NSMCTC on {sc.name} ({args.train}, held-out {args.test}) ...", flush=True)
+    if t_final < 10 * sc.sample_time:
+        raise SpacearmError(f"{sc.source}: {keys}: runs of {t_final:g} s (fewer than 10 "
+                            "control periods) fit the step limit; raise it with --max-steps "
+                            "or use fewer --max-nfev")
+    print(f"tuning NSMCTC on {sc.name} ({args.train} for {t_final:g} s, held-out "
+          f"{args.test}) ...", flush=True)
     from spacearm import progress
 
     seconds = 0.0
@@ -100,7 +120,7 @@ def run(args) -> int:
         from spacearm.scenarios import run as run_scenario
 
         def one_run():
-            run_scenario(sc, "nsmctc", trajectory=args.train, t_final=min(sc.t_final, 10.0))
+            run_scenario(sc, "nsmctc", trajectory=args.train, t_final=t_final)
 
         one_run()  # loads the compiled kernel
         t0 = time.perf_counter()
@@ -108,7 +128,8 @@ def run(args) -> int:
         seconds = ((time.perf_counter() - t0) * (args.max_nfev + 5) * (n_params + 1)
                    / max(os.cpu_count() or 1, 1))
     with progress.timed_bar(seconds, "tune"):
-        res = tune_nsmctc(sc, train=args.train, test=args.test, max_nfev=args.max_nfev)
+        res = tune_nsmctc(sc, train=args.train, test=args.test, max_nfev=args.max_nfev,
+                          t_final=t_final)
     cost_after = FAILED if res.cost_after is None else f"{res.cost_after:.6g}"
     print(f"cost (1/2 sum e^2 on {args.train}): before {res.cost_before:.6g}, "
           f"after {cost_after}  ({res.nfev} evaluations; {res.message})")
