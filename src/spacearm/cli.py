@@ -26,7 +26,7 @@ import warnings
 
 from spacearm.validation import SpacearmError
 
-COMMANDS = ("simulate", "reproduce", "tune", "mission", "robot")
+COMMANDS = ("simulate", "reproduce", "tune", "mission", "campaign", "robot")
 USAGE = f"usage: spacearm [--version] [--help] {{{','.join(COMMANDS)}}} ..."
 
 
@@ -54,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="spacearm",
         description="Control of space manipulators for active debris removal: simulate a "
-                    "controller, reproduce the paper, tune NSMCTC, fly the capture mission.",
+                    "controller, reproduce the paper, tune NSMCTC, fly the capture mission, run "
+                    "Monte Carlo campaigns.",
         epilog="Run 'spacearm COMMAND --help' for the options of a command.")
     from spacearm import __version__
     parser.add_argument("--version", action="version", version=f"spacearm {__version__}")

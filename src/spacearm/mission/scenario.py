@@ -83,6 +83,9 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
         "centre": Field("floats", size=2),
         "velocity": Field("floats", (0.0, 0.0), size=2),
         "grasp_angle_deg": Field("float"),
+        # the planner's error on where the grasp point is at t_c [m]: the approach
+        # aims at the true grasp point shifted by it (0: perfect knowledge)
+        "grasp_error": Field("floats", (0.0, 0.0), size=2, lo=-100.0, hi=100.0),
     },
     "approach": {
         "q0_deg": Field("pair", (-20.0, 120.0)),
@@ -180,8 +183,11 @@ class CaptureScenario:
         A :class:`PlanningError` names the scenario file and the key(s) to change.
         """
         a = self.doc["approach"]
+        err = self.doc["debris"]["grasp_error"]
+        believed = dataclasses.replace(self.debris, centre=(self.debris.centre[0] + err[0],
+                                                            self.debris.centre[1] + err[1]))
         try:
-            return plan_approach(self.model, self.q0, self.debris, self.t_capture,
+            return plan_approach(self.model, self.q0, believed, self.t_capture,
                                  self.sample_time, limits=self.limits,
                                  tau_max=self.actuator.tau_max, ik_gain=a["ik_gain"],
                                  min_sigma=a["min_sigma"], reach_margin=a["reach_margin"])

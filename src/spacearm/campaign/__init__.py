@@ -1,0 +1,17 @@
+"""Monte Carlo campaigns: dispersions in TOML, seeded, resumable, local or on Dask.
+
+>>> from spacearm.campaign import load_campaign, run_chunk
+>>> camp = load_campaign("robustness", samples=8)
+>>> table = run_chunk(camp, 0, 8)          # pyarrow.Table: one row per (sample, controller)
+
+``spacearm campaign FILE --out DIR`` runs a whole campaign (see
+``docs/campaigns.md``).  Modules: ``spec`` (the file, its validation),
+``sampling`` (values of (seed, index)), ``runner`` (one chunk), ``backends``
+(local, Dask), ``store`` (chunk files, resume), ``stats`` (Wilson, quantiles,
+Spearman), ``report`` (report.html).
+"""
+
+from spacearm.campaign.runner import run_chunk
+from spacearm.campaign.spec import CAMPAIGNS, Campaign, CampaignError, load_campaign
+
+__all__ = ["CAMPAIGNS", "Campaign", "CampaignError", "load_campaign", "run_chunk"]

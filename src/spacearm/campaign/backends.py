@@ -1,0 +1,121 @@
+"""Where the chunks run: this process (``local``) or a Dask cluster (``dask``).
+
+Both run the same task, :func:`spacearm.campaign.runner.run_chunk`, and hand
+each finished chunk to ``done(start, stop, table)`` in this process, which
+writes it at once.  The values of a sample depend only on (seed, index), and
+each run of a batch is computed on its own, so the rows are bitwise the same
+whatever the backend, the number of workers or the chunk size.
+
+* ``local``: the chunks one after another, each through the compiled batch
+  kernel on all cores (numba ``prange`` over the chunk's runs).
+* ``dask``: ``dask.distributed``.  ``workers=N`` starts a ``LocalCluster`` of
+  N worker processes (one thread each; numba's threads share the cores among
+  them) listening on the loopback interface only, with its dashboard off
+  unless ``dashboard``; ``scheduler=ADDRESS`` joins a running cluster
+  (``tcp://host:8786``, or ``tls://...`` with Dask's own security
+  configuration: ``distributed.comm.tls.*`` in a Dask config file or
+  ``DASK_DISTRIBUTED__COMM__TLS__...`` variables).  Each chunk is one task.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Callable, Sequence
+
+from spacearm.campaign.runner import run_chunk
+from spacearm.output import check_interrupted
+from spacearm.validation import SpacearmError
+
+Done = Callable[[int, int, object], None]
+
+
+class LocalBackend:
+    """The chunks in this process, each on all cores."""
+
+    name = "local"
+
+    def describe(self) -> str:
+        return f"local ({os.cpu_count()} cores)"
+
+    def run(self, camp, chunks: Sequence[tuple[int, int]], done: Done) -> None:
+        for a, b in chunks:
+            table = run_chunk(camp, a, b)
+            check_interrupted()   # a signal during the kernel call: stop before writing
+            done(a, b, table)
+
+
+class DaskBackend:
+    """The chunks as tasks of a Dask cluster (started here, or joined)."""
+
+    name = "dask"
+
+    def __init__(self, workers: int | None = None, scheduler: str | None = None,
+                 dashboard: bool = False):
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise SpacearmError("--backend dask: needs dask.distributed; install it with "
+                                "pip install 'spacearm[dask]'") from None
+        self.workers = workers or (None if scheduler else 2)
+        self.scheduler = scheduler
+        self.dashboard = dashboard
+        self.link = None
+
+    def describe(self) -> str:
+        if self.scheduler:
+            return f"dask (scheduler {self.scheduler})"
+        return f"dask (LocalCluster of {self.workers} processes on 127.0.0.1)"
+
+    def _client(self):
+        from distributed import Client, LocalCluster
+
+        if self.scheduler:
+            try:
+                return Client(self.scheduler, timeout="20s"), None
+            except (OSError, TimeoutError, ValueError, TypeError) as exc:
+                raise SpacearmError(f"--scheduler: cannot connect to {self.scheduler} "
+                                    f"({exc})") from None
+        cluster = LocalCluster(
+            n_workers=self.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address="127.0.0.1:8787" if self.dashboard else None,
+            silence_logs=logging.ERROR)
+        try:
+            return Client(cluster), cluster
+        except BaseException:
+            cluster.close()
+            raise
+
+    def run(self, camp, chunks: Sequence[tuple[int, int]], done: Done) -> None:
+        from distributed import as_completed
+
+        client, cluster = self._client()
+        try:
+            if self.dashboard:
+                self.link = client.dashboard_link
+            threads = (max(1, (os.cpu_count() or 1) // self.workers) if cluster is not None
+                       else None)
+            shared = client.scatter(camp, broadcast=True)
+            futures = [client.submit(run_chunk, shared, a, b, threads, pure=False,
+                                     key=f"spacearm-campaign-{camp.digest[:12]}-{a}-{b}")
+                       for a, b in chunks]
+            where = {f.key: ab for f, ab in zip(futures, chunks)}
+            for fut in as_completed(futures):
+                table = fut.result()
+                a, b = where[fut.key]
+                check_interrupted()
+                done(a, b, table)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def backend(name: str, workers: int | None = None, scheduler: str | None = None,
+            dashboard: bool = False):
+    if name == "local":
+        return LocalBackend()
+    return DaskBackend(workers, scheduler, dashboard)
+
+
+__all__ = ["DaskBackend", "LocalBackend", "backend"]

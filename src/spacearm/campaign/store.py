@@ -1,0 +1,150 @@
+"""The campaign's directory: its identity, its finished chunks, its results.
+
+::
+
+    DIR/campaign.toml          the campaign file as run (written first)
+    DIR/campaign.json          what identifies the campaign: the sha256 of the
+                               campaign and scenario files, samples, seed
+    DIR/chunks/START-STOP.parquet   one per finished chunk (samples START..STOP-1)
+    DIR/samples.parquet  DIR/summary.json  DIR/report.html   at the end
+
+A chunk is written to a hidden temporary file beside its final name and
+renamed (``os.replace``) with SIGINT/SIGTERM held, so that a chunk file is
+either complete or absent.  ``--resume`` reads which sample ranges exist and
+runs only the others (in chunks of any size: a sample's values depend only
+on (seed, index)).  When the results are written, the chunk files are
+removed (the campaign wrote them; ``samples.parquet`` holds every row).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from spacearm.output import deferred_signals
+from spacearm.validation import SpacearmError
+
+MANIFEST = "campaign.json"
+COPY = "campaign.toml"
+CHUNKS = "chunks"
+TMP_PREFIX = ".tmp-"
+_NAME = re.compile(r"(\d{9})-(\d{9})\.parquet")
+
+
+def identity(camp) -> dict:
+    return {"format": 1, "campaign": camp.name, "source": camp.source,
+            "sha256": camp.digest, "samples": camp.samples, "seed": camp.seed,
+            "controllers": list(camp.controllers)}
+
+
+def create(out: Path, camp) -> None:
+    """A new campaign directory (``out`` must not exist)."""
+    with deferred_signals():
+        out.mkdir(parents=True)
+        (out / CHUNKS).mkdir()
+        _atomic_text(out / COPY, camp.text)
+        _atomic_text(out / MANIFEST, json.dumps(identity(camp), indent=2) + "\n")
+
+
+def check_resume(out: Path, camp, option: str = "--resume") -> None:
+    """``out`` holds this campaign (same files, samples, seed), or a one-line error."""
+    try:
+        stored = json.loads((out / MANIFEST).read_text())
+    except (OSError, ValueError):
+        raise SpacearmError(f"{option}: {out} holds no campaign ({MANIFEST} missing or "
+                            "unreadable); nothing was touched") from None
+    mine = identity(camp)
+    if stored.get("sha256") != mine["sha256"]:
+        raise SpacearmError(f"{option}: {out} holds another campaign (its campaign or "
+                            "scenario file differs: sha256 mismatch); nothing was touched")
+    for key, opt in (("samples", "--samples"), ("seed", "--seed")):
+        if stored.get(key) != mine[key]:
+            raise SpacearmError(f"{opt}: {out} holds this campaign with {key} = "
+                                f"{stored.get(key)}, not {mine[key]}; resume with the same")
+    if not (out / CHUNKS).is_dir():
+        raise SpacearmError(f"{option}: {out}/{CHUNKS} is missing; nothing was touched")
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_name(TMP_PREFIX + path.name)
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def done_ranges(out: Path) -> list[tuple[int, int]]:
+    """The finished chunks' sample ranges, sorted; leftover temporaries removed."""
+    ranges = []
+    for p in (out / CHUNKS).iterdir():
+        if p.name.startswith(TMP_PREFIX):
+            p.unlink(missing_ok=True)   # ours: a chunk that was being written
+            continue
+        m = _NAME.fullmatch(p.name)
+        if m:
+            ranges.append((int(m.group(1)), int(m.group(2))))
+    return sorted(ranges)
+
+
+def missing(samples: int, done: list[tuple[int, int]], chunk: int) -> list[tuple[int, int]]:
+    """The ranges of samples not yet done, cut into chunks of at most ``chunk``."""
+    todo, at = [], 0
+    for a, b in sorted(done) + [(samples, samples)]:
+        lo, hi = at, min(a, samples)
+        for s in range(lo, hi, chunk):
+            todo.append((s, min(s + chunk, hi)))
+        at = max(at, b)
+    return todo
+
+
+def write_chunk(out: Path, start: int, stop: int, table: pa.Table) -> None:
+    """One finished chunk, atomically."""
+    final = out / CHUNKS / f"{start:09d}-{stop:09d}.parquet"
+    tmp = final.with_name(TMP_PREFIX + final.name)
+    with deferred_signals():
+        try:
+            pq.write_table(table, tmp)
+            os.replace(tmp, final)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+
+def merge(out: Path, dest: Path, schema: pa.Schema) -> int:
+    """Every chunk, in sample order, into one parquet file ``dest`` (streamed:
+    one chunk in memory at a time); returns the number of rows."""
+    rows = 0
+    with pq.ParquetWriter(dest, schema) as writer:
+        for a, b in done_ranges(out):
+            table = pq.read_table(out / CHUNKS / f"{a:09d}-{b:09d}.parquet", schema=schema)
+            writer.write_table(table)
+            rows += table.num_rows
+    return rows
+
+
+def remove_chunks(out: Path) -> None:
+    with deferred_signals():
+        for a, b in done_ranges(out):
+            (out / CHUNKS / f"{a:09d}-{b:09d}.parquet").unlink(missing_ok=True)
+        try:
+            (out / CHUNKS).rmdir()
+        except OSError:
+            pass
+
+
+def mark_complete(out: Path, camp) -> None:
+    _atomic_text(out / MANIFEST, json.dumps({**identity(camp), "complete": True}, indent=2)
+                 + "\n")
+
+
+def is_complete(out: Path) -> bool:
+    try:
+        return bool(json.loads((out / MANIFEST).read_text()).get("complete"))
+    except (OSError, ValueError):
+        return False
+
+
+__all__ = ["check_resume", "create", "done_ranges", "is_complete", "mark_complete", "merge",
+           "missing", "remove_chunks", "write_chunk"]
