@@ -66,7 +66,7 @@ def check_resume(out: Path, camp, option: str = "--resume") -> None:
         if stored.get(key) != mine[key]:
             raise SpacearmError(f"{opt}: {out} holds this campaign with {key} = "
                                 f"{stored.get(key)}, not {mine[key]}; resume with the same")
-    if not (out / CHUNKS).is_dir():
+    if not stored.get("complete") and not (out / CHUNKS).is_dir():
         raise SpacearmError(f"{option}: {out}/{CHUNKS} is missing; nothing was touched")
 
 

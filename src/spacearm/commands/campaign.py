@@ -198,7 +198,10 @@ def _check_budget(args, camp, one, keys: str, remaining: int, chunk: int) -> Non
     budget.check(mem, src, args.max_steps, args.max_memory)
 
 
-def _resume_hint(args, out: Path, done: int, total: int) -> str:
+def _resume_hint(args, out: Path, total: int) -> str:
+    from spacearm.campaign import store
+
+    done = sum(b - a for a, b in store.done_ranges(out))   # what is on disk
     argv = ["spacearm", "campaign", args.campaign, "--out", str(out)]
     if args.samples is not None:
         argv += ["--samples", str(args.samples)]
@@ -244,7 +247,6 @@ def run(args) -> int:
             store.create(out, camp)
         except OSError as exc:
             raise SpacearmError(f"--out: cannot create {out} ({exc.strerror})") from None
-    finished = camp.samples - remaining
     print(f"{camp.name}: {camp.samples} samples x {len(camp.controllers)} controllers "
           f"({', '.join(c.upper() for c in camp.controllers)}) of {camp.scenario_source}, "
           f"seed {camp.seed}; {remaining} to run in chunks of {chunk} on "
@@ -256,16 +258,14 @@ def run(args) -> int:
     try:
         with bar(remaining, "campaign", "sample") as progress:
             def write(a: int, b: int, table) -> None:
-                nonlocal finished
                 store.write_chunk(out, a, b, table)
-                finished += b - a
                 progress.update(b - a)
 
             engine.run(camp, todo, write)
     except Interrupted as exc:
-        raise _Stopped(exc.signum, _resume_hint(args, out, finished, camp.samples)) from None
+        raise _Stopped(exc.signum, _resume_hint(args, out, camp.samples)) from None
     except KeyboardInterrupt:
-        raise _Stopped(signal.SIGINT, _resume_hint(args, out, finished, camp.samples)) \
+        raise _Stopped(signal.SIGINT, _resume_hint(args, out, camp.samples)) \
             from None
     seconds = time.perf_counter() - t_run
     if getattr(engine, "link", None):
@@ -273,7 +273,7 @@ def run(args) -> int:
     try:
         summary = _finish(out, camp)
     except Interrupted as exc:
-        raise _Stopped(exc.signum, _resume_hint(args, out, finished, camp.samples)) from None
+        raise _Stopped(exc.signum, _resume_hint(args, out, camp.samples)) from None
     for name, c in summary["controllers"].items():
         lo, hi = c["wilson_95"]
         print(f"  {name.upper():7s} success {100 * c['success_rate']:5.1f} % "
