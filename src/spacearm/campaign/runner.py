@@ -19,6 +19,7 @@ fails its bound).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from contextlib import contextmanager
 
@@ -121,6 +122,16 @@ def _outcome(camp: Campaign, ok: bool, status: str, message: str,
 
 # -- tracking --------------------------------------------------------------------------
 
+def _columns(result):
+    """The result with its (N, n) series column-major: ``evaluate`` reduces
+    along time (axis 0), which numpy does about twice as fast on contiguous
+    columns (the same numbers up to the order of the summation's terms)."""
+    F = np.asfortranarray
+    return dataclasses.replace(result, q=F(result.q), qd=F(result.qd), tau=F(result.tau),
+                               q_ref=F(result.q_ref), qd_ref=F(result.qd_ref),
+                               qdd_ref=F(result.qdd_ref))
+
+
 def _tracking_rows(camp: Campaign, scs: list) -> dict[str, list]:
     from spacearm.metrics import evaluate
     from spacearm.simulation import simulate_batch
@@ -142,7 +153,8 @@ def _tracking_rows(camp: Campaign, scs: list) -> dict[str, list]:
             limits=[sc.limits for sc in scs], bound=base.bound, log_every=base.log_every)
         rows = []
         for sc, r in zip(scs, results):
-            m = evaluate(r, band=sc.metrics["band"], hf_cutoff=sc.metrics["hf_cutoff"])
+            m = evaluate(_columns(r), band=sc.metrics["band"],
+                         hf_cutoff=sc.metrics["hf_cutoff"])
             metrics = {}
             for key in PER_JOINT["tracking"]:
                 for j, v in enumerate(_per_joint(m[key], n)):
