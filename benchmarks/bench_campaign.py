@@ -40,7 +40,7 @@ seed = 1
 [vary]
 "scenario.t_final"      = { dist = "fixed", value = 0.005 }
 "plant.mass_scale"      = { dist = "uniform", low = [0.5, 0.5], high = [1.5, 1.5] }
-"disturbance.amplitude" = { dist = "normal", mean = [0.002, 0.2], std = [0.5, 0.5], low = [-2.0, -2.0], high = [2.0, 2.0] }
+"disturbance.amplitude" = { dist = "normal", mean = 0.0, std = 0.5, low = -2.0, high = 2.0 }
 "sensor.noise_q"        = { dist = "uniform", low = 0.0, high = 1e-3 }
 
 [success]
