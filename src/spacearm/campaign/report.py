@@ -25,6 +25,15 @@ from spacearm.plots import colors_for, save  # noqa: E402
 MAX_POINTS = 20_000   # points per controller in a scatter (a random subset beyond)
 
 
+def _log(axis) -> None:
+    """A log axis with a few decades labelled and no minor ticks (a metric of a
+    diverged run spans many decades; thousands of tick labels are slow to draw)."""
+    from matplotlib.ticker import LogLocator, NullLocator
+
+    axis.set_major_locator(LogLocator(numticks=6))
+    axis.set_minor_locator(NullLocator())
+
+
 def main_metrics(camp) -> list[str]:
     """The metrics shown: those with a success bound, then the usual ones."""
     usual = (["rmse", "peak_torque", "chattering_tv"] if camp.kind == "tracking" else
@@ -91,6 +100,7 @@ def _ecdf_figure(data: dict, names: list[str], cols: list[str], path: Path) -> P
         positive = np.isfinite(data[col]) & (data[col] > 0)
         if positive.any() and np.nanmax(data[col]) / np.nanmin(data[col][positive]) > 1e3:
             ax.set_xscale("log")
+            _log(ax.xaxis)
         ax.set_title(col, fontsize=9)
         ax.set_ylabel("share of runs")
         ax.grid(alpha=0.3)
@@ -119,6 +129,10 @@ def _scatter_figure(data: dict, names: list[str], pairs: list[tuple[str, str, fl
                        label=n.upper())
             ax.scatter(data[pcol][m][~ok], data[col][m][~ok], s=18, marker="x",
                        color=color, alpha=0.9)
+        y = data[col][np.isfinite(data[col])]
+        if y.size and y.min() > 0 and y.max() / y.min() > 1e3:
+            ax.set_yscale("log")   # diverged runs would flatten the rest
+            _log(ax.yaxis)
         ax.set_xlabel(pcol, fontsize=8)
         ax.set_ylabel(col, fontsize=8)
         ax.set_title(f"{col} vs {pcol} (Spearman {rho:+.2f})", fontsize=9)
