@@ -57,6 +57,12 @@ class DaskBackend:
         except ImportError:
             raise SpacearmError("--backend dask: needs dask.distributed; install it with "
                                 "pip install 'spacearm[dask]'") from None
+        if dashboard:
+            import importlib.util
+
+            if importlib.util.find_spec("bokeh") is None:
+                raise SpacearmError("--dashboard: Dask's dashboard needs bokeh; install it "
+                                    "with pip install 'bokeh>=3.1'")
         self.workers = workers or (None if scheduler else 2)
         self.scheduler = scheduler
         self.dashboard = dashboard
