@@ -22,7 +22,8 @@ from spacearm import report as html  # noqa: E402
 from spacearm.campaign.stats import driver, failure_table  # noqa: E402
 from spacearm.plots import colors_for, save  # noqa: E402
 
-MAX_POINTS = 20_000   # points per controller in a scatter (a random subset beyond)
+MAX_POINTS = 5_000    # points per controller in a scatter (a random subset beyond)
+ECDF_POINTS = 1_000   # steps per controller in an empirical CDF (its quantiles beyond)
 
 
 def _log(axis) -> None:
@@ -95,8 +96,11 @@ def _ecdf_figure(data: dict, names: list[str], cols: list[str], path: Path) -> P
             v = data[col][data["controller"] == n]
             v = np.sort(v[np.isfinite(v)])
             if v.size:
-                ax.step(v, np.arange(1, v.size + 1) / v.size, where="post", color=color,
-                        label=n.upper())
+                p = np.arange(1, v.size + 1) / v.size
+                if v.size > ECDF_POINTS:   # the same curve, drawn at its quantiles
+                    keep = np.unique(np.linspace(0, v.size - 1, ECDF_POINTS).astype(int))
+                    v, p = v[keep], p[keep]
+                ax.step(v, p, where="post", color=color, label=n.upper())
         positive = np.isfinite(data[col]) & (data[col] > 0)
         if positive.any() and np.nanmax(data[col]) / np.nanmin(data[col][positive]) > 1e3:
             ax.set_xscale("log")
