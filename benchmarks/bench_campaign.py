@@ -127,7 +127,10 @@ def peak_rss(n: int, workdir: Path) -> dict:
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     trace = []   # (seconds, chunk files written, RSS MiB) every second while it runs
-    while proc.poll() is None:
+    while True:
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)   # reaps it (with its rusage)
+        if pid:
+            break
         try:
             rss = next(int(line.split()[1]) for line in
                        open(f"/proc/{proc.pid}/status") if line.startswith("VmRSS"))
@@ -136,7 +139,7 @@ def peak_rss(n: int, workdir: Path) -> dict:
         except (OSError, StopIteration):
             pass
         time.sleep(1.0)
-    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
     seconds = time.perf_counter() - t0
     err = proc.stderr.read().decode()
     proc.stderr.close()
