@@ -252,12 +252,19 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
         if k < 2 or abs(k * sc["sample_time"] - v) > 1e-9 * max(v, 1.0):
             raise ScenarioError(f"{source}: [{sect}] {key}: expected a whole number (>= 2) of "
                                 f"control periods of {sc['sample_time']:g} s, got {v:g}")
-    try:
-        nominal = ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"], I=arm["I"], g=0.0)
-        real = true_arm(nominal, plant)
-        bp = BaseParams(m=base["m"], I=base["I"], mount=base["mount"])
-    except SpacearmError as exc:
-        raise ScenarioError(f"{source}: {exc}") from None
+    def built(section: str, make):
+        """``make()``; a parameter class's error names the file and the table(s)."""
+        try:
+            return make()
+        except SpacearmError as exc:
+            raise ScenarioError(f"{source}: {section} {exc}") from None
+
+    nominal = built("[arm]", lambda: ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"],
+                                               I=arm["I"], g=0.0))
+    # a product of two valid scales can underflow to 0: name both tables
+    real = built("[arm] with [plant] mass_scale, inertia_scale:",
+                 lambda: true_arm(nominal, plant))
+    bp = built("[base]", lambda: BaseParams(m=base["m"], I=base["I"], mount=base["mount"]))
     model = FreeFloatingArm(nominal, bp)
     true_plant = FreeFloatingArm(real, bp)
     ctrl_model = model if plant["controller_model"] == "gim" else FixedBaseArm(nominal)
