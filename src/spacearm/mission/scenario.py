@@ -83,6 +83,9 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
         "centre": Field("floats", size=2),
         "velocity": Field("floats", (0.0, 0.0), size=2),
         "grasp_angle_deg": Field("float"),
+        # the planner's error on where the grasp point is at t_c [m]: the approach
+        # aims at the true grasp point shifted by it (0: perfect knowledge)
+        "grasp_error": Field("floats", (0.0, 0.0), size=2, lo=-100.0, hi=100.0),
     },
     "approach": {
         "q0_deg": Field("joints", (-20.0, 120.0)),
@@ -180,8 +183,11 @@ class CaptureScenario:
         A :class:`PlanningError` names the scenario file and the key(s) to change.
         """
         a = self.doc["approach"]
+        err = self.doc["debris"]["grasp_error"]
+        believed = dataclasses.replace(self.debris, centre=(self.debris.centre[0] + err[0],
+                                                            self.debris.centre[1] + err[1]))
         try:
-            return plan_approach(self.model, self.q0, self.debris, self.t_capture,
+            return plan_approach(self.model, self.q0, believed, self.t_capture,
                                  self.sample_time, limits=self.limits,
                                  tau_max=self.actuator.tau_max, ik_gain=a["ik_gain"],
                                  min_sigma=a["min_sigma"], reach_margin=a["reach_margin"])
@@ -246,12 +252,19 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
         if k < 2 or abs(k * sc["sample_time"] - v) > 1e-9 * max(v, 1.0):
             raise ScenarioError(f"{source}: [{sect}] {key}: expected a whole number (>= 2) of "
                                 f"control periods of {sc['sample_time']:g} s, got {v:g}")
-    try:
-        nominal = ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"], I=arm["I"], g=0.0)
-        real = true_arm(nominal, plant)
-        bp = BaseParams(m=base["m"], I=base["I"], mount=base["mount"])
-    except SpacearmError as exc:
-        raise ScenarioError(f"{source}: {exc}") from None
+    def built(section: str, make):
+        """``make()``; a parameter class's error names the file and the table(s)."""
+        try:
+            return make()
+        except SpacearmError as exc:
+            raise ScenarioError(f"{source}: {section} {exc}") from None
+
+    nominal = built("[arm]", lambda: ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"],
+                                               I=arm["I"], g=0.0))
+    # a product of two valid scales can underflow to 0: name both tables
+    real = built("[arm] with [plant] mass_scale, inertia_scale:",
+                 lambda: true_arm(nominal, plant))
+    bp = built("[base]", lambda: BaseParams(m=base["m"], I=base["I"], mount=base["mount"]))
     model = FreeFloatingArm(nominal, bp)
     true_plant = FreeFloatingArm(real, bp)
     ctrl_model = model if plant["controller_model"] == "gim" else FixedBaseArm(nominal)
