@@ -265,12 +265,12 @@ def _param(key: str, spec, f: Field, base_value, kind: str, source: str, n: int)
         raise CampaignError(f"{where}: cannot vary: every run of a batch shares it "
                             "(one kernel call: one time step, duration, reference and "
                             "bound); set it with dist = \"fixed\"")
-    if f.kind not in ("float", "int", "pair", "floats"):
+    if f.kind not in ("float", "int", "pair", "joints", "floats"):
         what = {"str": "a string (a name, a choice or a file)", "bool": "true or false",
-                "pairs": "a list of points"}.get(f.kind, f.kind)
+                "points": "a list of points"}.get(f.kind, f.kind)
         raise CampaignError(f"{where}: cannot vary: the key is {what}, not a number")
     integer = f.kind == "int"
-    per_joint = f.kind in ("pair", "floats")
+    per_joint = f.kind in ("pair", "joints", "floats")
     # the number of values: the scenario's own (the joints, for a per-joint key)
     if not per_joint:
         size = 1
