@@ -55,7 +55,8 @@ from spacearm.simulation.status import (
 )
 
 __all__ = ["STATUS_BOUND", "STATUS_JOINT_LIMIT", "STATUS_NONFINITE", "STATUS_OK",
-           "STATUS_TORQUE_LIMIT", "kernel"]
+           "STATUS_TORQUE_LIMIT", "STEP", "control_period", "kernel", "step_kernel",
+           "step_offsets"]
 
 # the layouts the kernel reads (module-level ints: numba folds them)
 DIST_HEAD, D_AMP, D_OMEGA, D_PHASE, D_BIAS = DISTURBANCE.constants()
@@ -237,6 +238,109 @@ def source_version() -> int:
 
 
 @jit(inline="always")
+def control_period(PLANT, CTRL, MODEL, pt, mt, params, x, cs, r, t, k, last, n_sub, dt, dims,
+                   ybuf, z, extra, residual, work, logs, row):
+    """One control period from t = t_k, in place on ``x`` and ``cs``; returns
+    (status, joint, before): ``before`` is True when the period failed before
+    the plant moved (a non-finite or, with ``on_limit="fail"``, a too large
+    torque command at t_k), False when it failed during the period.
+
+    Both kernels call it: the whole-run loop (:func:`_run_one`) once per
+    sample, the step kernel (:func:`_make_step_kernel`) once per control period
+    of each environment.  It is inlined, so ``PLANT``, ``CTRL`` and ``MODEL``
+    stay compile-time constants.
+
+    * measurement: ``ybuf`` (flat, ``(delay + 1) * 2n``) is the delay line,
+      ``z`` (2n) the standard normal draws of the noise (read where a
+      standard deviation is > 0);
+    * control: ``r`` is the reference row at t_k; ``extra`` (n) is a torque
+      added to the controller's output before the actuator when
+      ``residual`` (the environments' action); with ``last`` the
+      controller's state is kept as it was (the last torque of a run is
+      logged, never applied) and the plant does not move;
+    * logging: row ``row`` of ``logs = (x_log, tau_log, c_log)`` when
+      ``row >= 0`` (not written when the torque is not finite);
+    * ``params = (pp, dist, act, meas, lim, cp, mp)``, the run's packed vectors;
+      ``work = (pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y,
+      cs_keep)``, its scratch (the arrays travel in tuples: a call of more than
+      30 arguments compiles to a ``*args`` call, which numba cannot inline).
+    """
+    pp, dist, act, meas, lim, cp, mp = params
+    pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y, cs_keep = work
+    x_log, tau_log, c_log = logs
+    n = dims[DIM_N]
+    nx = dims[DIM_NX]
+    jq = dims[DIM_JQ]
+    jv = dims[DIM_JV]
+    n_log = log.shape[0]
+    delay = int(meas[M_DELAY])
+    # 1. measurement (noise, then delay)
+    slot = k % (delay + 1)
+    for i in range(n):
+        ybuf[slot * 2 * n + i] = x[jq + i]
+        ybuf[slot * 2 * n + n + i] = x[jv + i]
+    for i in range(2 * n):
+        std = meas[MEAS_HEAD + M_NOISE_Q * n + i]   # noise_q then noise_qd blocks
+        if std > 0.0:
+            ybuf[slot * 2 * n + i] += std * z[i]
+    src = (k - delay) % (delay + 1) if k >= delay else 0
+    for i in range(2 * n):
+        y[i] = ybuf[src * 2 * n + i]
+    # 2. control law (updates cs in place, once per sample)
+    for i in range(n_log):
+        log[i] = np.nan
+    if last:  # the last torque is logged, never applied: keep the state
+        cs_keep[:] = cs  # as it was, so that a chained run adapts t_N once
+    controller_step(CTRL, cp, cs, MODEL, mt, mp, mw, t, y, r, cw, tau, log)
+    if last:
+        cs[:] = cs_keep
+    if residual:
+        for i in range(n):
+            tau[i] += extra[i]
+    # 3. actuator: loss of effectiveness, then saturation (or failure)
+    over = -1
+    fail = act[A_FAIL] > 0.5
+    finite = True
+    for i in range(n):
+        u = act[ACT_HEAD + A_EFF * n + i] * tau[i]
+        lim_i = act[ACT_HEAD + A_TAU_MAX * n + i]
+        if fail and abs(u) > lim_i and over < 0:
+            over = i
+        tau_app[i] = min(max(u, -lim_i), lim_i)
+        if not math.isfinite(tau_app[i]):
+            finite = False
+    # a non-finite torque fails at t_k, before it is logged
+    if not finite:
+        return STATUS_NONFINITE, -1, True
+    if row >= 0:
+        for i in range(nx):
+            x_log[row, i] = x[i]
+        for i in range(n):
+            tau_log[row, i] = tau_app[i]
+        for i in range(n_log):
+            c_log[row, i] = log[i]
+    if over >= 0:  # on_limit = "fail": stop at t_k (logged if a log sample)
+        return STATUS_TORQUE_LIMIT, over, True
+    if last:
+        return STATUS_OK, -1, True
+    # 4. plant over one control period (zero-order hold on tau)
+    for j in range(n_sub):
+        plant_step(PLANT, pt, pp, x, t + j * dt, dt, tau_app, dist, pw, acc,
+                   k1, k2, k3, k4, tmp)
+    bound = lim[L_BOUND]
+    for i in range(nx):
+        if not math.isfinite(x[i]):
+            return STATUS_NONFINITE, -1, False
+        if abs(x[i]) > bound:
+            return STATUS_BOUND, -1, False
+    for i in range(n):
+        qi = x[jq + i]
+        if qi < lim[LIM_HEAD + L_LOWER * n + i] or qi > lim[LIM_HEAD + L_UPPER * n + i]:
+            return STATUS_JOINT_LIMIT, i, False
+    return STATUS_OK, -1, False
+
+
+@jit(inline="always")
 def _run_one(PLANT, CTRL, MODEL, pt, pp, x0, dist, act, meas, lim, cp, cs, mt, mp, ref, t0,
              n_sub, dt, stride, dims, x_log, tau_log, c_log):
     """One closed-loop run; fills the logs, returns (status, n_logged, joint, k).
@@ -248,12 +352,11 @@ def _run_one(PLANT, CTRL, MODEL, pt, pp, x0, dist, act, meas, lim, cp, cs, mt, m
 
     ``cs`` (the controller state) is updated in place; ``ref`` is (N+1, 3n),
     the reference at every control sample; ``k`` is the sample whose
-    control period ended in a failure.
+    control period ended in a failure.  Each sample is one
+    :func:`control_period`.
     """
     n = dims[DIM_N]
     nx = dims[DIM_NX]
-    jq = dims[DIM_JQ]
-    jv = dims[DIM_JV]
     x = x0.copy()
     pw = np.zeros(max(dims[DIM_PW], 1))
     mw = np.zeros(max(dims[DIM_MW], 1))
@@ -266,12 +369,16 @@ def _run_one(PLANT, CTRL, MODEL, pt, pp, x0, dist, act, meas, lim, cp, cs, mt, m
     tmp = np.zeros(nx)
     tau = np.zeros(n)
     tau_app = np.zeros(n)
-    n_log = c_log.shape[1]
-    log = np.zeros(n_log)
+    extra = np.zeros(n)
+    log = np.zeros(c_log.shape[1])
     y = np.zeros(2 * n)
+    z = np.zeros(2 * n)
     cs_keep = np.empty_like(cs)
     delay = int(meas[M_DELAY])
-    ybuf = np.zeros((delay + 1, 2 * n))
+    ybuf = np.zeros((delay + 1) * 2 * n)
+    params = (pp, dist, act, meas, lim, cp, mp)
+    work = (pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y, cs_keep)
+    logs = (x_log, tau_log, c_log)
     noisy = False
     for i in range(2 * n):
         if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:   # noise_q then noise_qd blocks
@@ -283,71 +390,18 @@ def _run_one(PLANT, CTRL, MODEL, pt, pp, x0, dist, act, meas, lim, cp, cs, mt, m
     n_logged = 0
     for k in range(n_samples):
         t = t0 + k * Ts
-        # 1. measurement (noise, then delay)
-        slot = k % (delay + 1)
-        for i in range(n):
-            ybuf[slot, i] = x[jq + i]
-            ybuf[slot, n + i] = x[jv + i]
-        if noisy:
+        if noisy:  # the draws of this sample, in the order of the joints' blocks
             for i in range(2 * n):
-                std = meas[MEAS_HEAD + M_NOISE_Q * n + i]
-                if std > 0.0:
-                    ybuf[slot, i] += std * np.random.standard_normal()
-        src = (k - delay) % (delay + 1) if k >= delay else 0
-        for i in range(2 * n):
-            y[i] = ybuf[src, i]
-        # 2. control law (updates cs in place, once per sample)
-        for i in range(n_log):
-            log[i] = np.nan
-        last = k == n_samples - 1
-        if last:  # the last torque is logged, never applied: keep the state
-            cs_keep[:] = cs  # as it was, so that a chained run adapts t_N once
-        controller_step(CTRL, cp, cs, MODEL, mt, mp, mw, t, y, ref[k], cw, tau, log)
-        if last:
-            cs[:] = cs_keep
-        # 3. actuator: loss of effectiveness, then saturation (or failure)
-        over = -1
-        fail = act[A_FAIL] > 0.5
-        finite = True
-        for i in range(n):
-            u = act[ACT_HEAD + A_EFF * n + i] * tau[i]
-            lim_i = act[ACT_HEAD + A_TAU_MAX * n + i]
-            if fail and abs(u) > lim_i and over < 0:
-                over = i
-            tau_app[i] = min(max(u, -lim_i), lim_i)
-            if not math.isfinite(tau_app[i]):
-                finite = False
-        # a non-finite torque fails at t_k, before it is logged (the period
-        # that ended in the failure is k - 1)
-        if not finite:
-            return STATUS_NONFINITE, n_logged, -1, k - 1
-        if k % stride == 0:
-            row = k // stride
-            for i in range(nx):
-                x_log[row, i] = x[i]
-            for i in range(n):
-                tau_log[row, i] = tau_app[i]
-            for i in range(n_log):
-                c_log[row, i] = log[i]
+                if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:
+                    z[i] = np.random.standard_normal()
+        row = k // stride if k % stride == 0 else -1
+        status, joint, before = control_period(
+            PLANT, CTRL, MODEL, pt, mt, params, x, cs, ref[k], t, k, k == n_samples - 1, n_sub,
+            dt, dims, ybuf, z, extra, False, work, logs, row)
+        if row >= 0 and not (status == STATUS_NONFINITE and before):
             n_logged = row + 1
-        if over >= 0:  # on_limit = "fail": stop at t_k (logged if a log sample)
-            return STATUS_TORQUE_LIMIT, n_logged, over, k - 1
-        if k == n_samples - 1:
-            break
-        # 4. plant over one control period (zero-order hold on tau)
-        for j in range(n_sub):
-            plant_step(PLANT, pt, pp, x, t + j * dt, dt, tau_app, dist, pw, acc,
-                       k1, k2, k3, k4, tmp)
-        bound = lim[L_BOUND]
-        for i in range(nx):
-            if not math.isfinite(x[i]):
-                return STATUS_NONFINITE, n_logged, -1, k
-            if abs(x[i]) > bound:
-                return STATUS_BOUND, n_logged, -1, k
-        for i in range(n):
-            qi = x[jq + i]
-            if qi < lim[LIM_HEAD + L_LOWER * n + i] or qi > lim[LIM_HEAD + L_UPPER * n + i]:
-                return STATUS_JOINT_LIMIT, n_logged, i, k
+        if status != STATUS_OK:
+            return status, n_logged, joint, k - 1 if before else k
     return STATUS_OK, n_logged, -1, n_samples - 1
 
 
@@ -386,6 +440,124 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
     return jit(parallel=True)(unique_cache_name(make_loop(), "batch", PLANT, CTRL, MODEL))
 
 
+# where each environment's packed rows keep their parts (the step kernel's
+# offsets into its parameter row F, its state row S and its work row W)
+STEP = Layout("step", head=tuple((name, 1) for name in (
+    "pp", "dist", "act", "meas", "lim", "cp", "mp", "f_end",
+    "x", "cs", "ybuf", "k", "s_end",
+    "pw", "mw", "cw", "acc", "k1", "k2", "k3", "k4", "tmp", "tau", "tau_app", "log", "y",
+    "cs_keep", "w_end")))
+(STEP_HEAD, O_PP, O_DIST, O_ACT, O_MEAS, O_LIM, O_CP, O_MP, O_F_END, O_X, O_CS, O_YBUF, O_K,
+ O_S_END, O_PW, O_MW, O_CW, O_ACC, O_K1, O_K2, O_K3, O_K4, O_TMP, O_TAU, O_TAU_APP, O_LOG, O_Y,
+ O_CS_KEEP, O_W_END) = STEP.constants()
+
+
+def step_offsets(sizes: dict[str, int]) -> np.ndarray:
+    """The :data:`STEP` offsets of packed rows whose parts have ``sizes``
+    (every part of ``STEP`` but the ``*_end`` markers, in its order)."""
+    off = np.zeros(len(STEP.head), dtype=np.int64)
+    pos = 0
+    for name, _ in STEP.head:
+        if name in ("f_end", "s_end"):
+            off[STEP.offset(name)] = pos
+            pos = 0
+            continue
+        off[STEP.offset(name)] = pos
+        if name != "w_end":
+            pos += int(sizes[name])
+    return off
+
+
+def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
+    """Compile the step kernel of one combination: every environment of a
+    batch advances by ``n_periods`` control periods per call, each period one
+    :func:`control_period` (the same compiled step as a whole run's).
+
+    Per environment b (rows of the packed arrays, offsets ``off`` of
+    :data:`STEP`): ``F[b]`` its parameters (plant, disturbance, actuator,
+    sensor, limits, controller, model), ``S[b]`` its state (plant state,
+    controller state, delay line, sample index k), ``W[b]`` its scratch;
+    ``extra[b]`` the torque added to the controller's output (the action),
+    ``Z[b, p]`` the noise draws of period p, ``active[b] == 0`` skips it.
+    ``ref`` (K + 1, 3n) is the reference at every sample k (t_k = k Ts), shared
+    by all environments.  Writes ``obs[b]`` = (q - q_d, qd - qd_d, q_d, qd_d,
+    x[sel]) at the new sample, ``tau_out[b]`` the torque applied over the last
+    period, ``out[b]`` = (status, joint, periods run).
+    """
+
+    def make_step():
+        def step(pt, mt, F, S, W, ref, extra, Z, active, off, dims, n_sub, dt, n_periods, sel,
+                 obs, tau_out, out, scratch):
+            if VERSION < 0:  # never: ties the cache entry to the source version
+                return
+            n = dims[DIM_N]
+            jq = dims[DIM_JQ]
+            jv = dims[DIM_JV]
+            Ts = n_sub * dt
+            for b in prange(F.shape[0]):  # a plain range when not compiled parallel
+                if active[b] != 0:
+                    f = F[b]
+                    s = S[b]
+                    w = W[b]
+                    pp = f[off[O_PP]:off[O_DIST]]
+                    dist = f[off[O_DIST]:off[O_ACT]]
+                    act = f[off[O_ACT]:off[O_MEAS]]
+                    meas = f[off[O_MEAS]:off[O_LIM]]
+                    lim = f[off[O_LIM]:off[O_CP]]
+                    cp = f[off[O_CP]:off[O_MP]]
+                    mp = f[off[O_MP]:off[O_F_END]]
+                    x = s[off[O_X]:off[O_CS]]
+                    cs = s[off[O_CS]:off[O_YBUF]]
+                    ybuf = s[off[O_YBUF]:off[O_K]]
+                    pw = w[off[O_PW]:off[O_MW]]
+                    mw = w[off[O_MW]:off[O_CW]]
+                    cw = w[off[O_CW]:off[O_ACC]]
+                    acc = w[off[O_ACC]:off[O_K1]]
+                    k1 = w[off[O_K1]:off[O_K2]]
+                    k2 = w[off[O_K2]:off[O_K3]]
+                    k3 = w[off[O_K3]:off[O_K4]]
+                    k4 = w[off[O_K4]:off[O_TMP]]
+                    tmp = w[off[O_TMP]:off[O_TAU]]
+                    tau = w[off[O_TAU]:off[O_TAU_APP]]
+                    tau_app = w[off[O_TAU_APP]:off[O_LOG]]
+                    log = w[off[O_LOG]:off[O_Y]]
+                    y = w[off[O_Y]:off[O_CS_KEEP]]
+                    cs_keep = w[off[O_CS_KEEP]:off[O_W_END]]
+                    ex = extra[b]
+                    params = (pp, dist, act, meas, lim, cp, mp)
+                    work = (pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y, cs_keep)
+                    logs = (scratch, scratch, scratch)
+                    k = int(s[off[O_K]])
+                    status = STATUS_OK
+                    joint = -1
+                    done = 0
+                    for p in range(n_periods):
+                        status, joint, before = control_period(
+                            PLANT, CTRL, MODEL, pt, mt, params, x, cs, ref[k], k * Ts, k, False,
+                            n_sub, dt, dims, ybuf, Z[b, p], ex, True, work, logs, -1)
+                        if not before:  # the plant moved over this period
+                            k += 1
+                            done += 1
+                        if status != STATUS_OK:
+                            break
+                    s[off[O_K]] = k
+                    for i in range(n):
+                        obs[b, i] = x[jq + i] - ref[k, i]
+                        obs[b, n + i] = x[jv + i] - ref[k, n + i]
+                        obs[b, 2 * n + i] = ref[k, i]
+                        obs[b, 3 * n + i] = ref[k, n + i]
+                        tau_out[b, i] = tau_app[i]
+                    for j in range(sel.shape[0]):
+                        obs[b, 4 * n + j] = x[sel[j]]
+                    out[b, 0] = status
+                    out[b, 1] = joint
+                    out[b, 2] = done
+        return step
+
+    return jit(parallel=PARALLEL)(unique_cache_name(make_step(), "step", PLANT, CTRL, MODEL,
+                                                    int(PARALLEL)))
+
+
 def unique_cache_name(fn, *codes):
     """Give a closure its own name, hence its own numba cache index file.
 
@@ -412,4 +584,17 @@ def _version(n_registered: int) -> int:
 def kernel(plant: int, ctrl: int, model: int):
     """The compiled loop of one combination of codes (runs a batch on all cores)."""
     return _kernel(plant, ctrl, model, _version(len(registry.steps())))
+
+
+@cache
+def _step_kernel(plant: int, ctrl: int, model: int, version: int, parallel: bool):
+    return _make_step_kernel(plant, ctrl, model, version, parallel)
+
+
+def step_kernel(plant: int, ctrl: int, model: int, parallel: bool = True):
+    """The compiled step of one combination of codes: a batch of environments
+    advanced by whole control periods (:func:`_make_step_kernel`); ``parallel``
+    over all cores (a vector environment), or on the calling thread (one
+    environment: no thread-pool start per call)."""
+    return _step_kernel(plant, ctrl, model, _version(len(registry.steps())), bool(parallel))
 
