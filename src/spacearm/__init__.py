@@ -15,6 +15,12 @@ from spacearm.trajectories import TRAJECTORIES, Quintic, SetPoint, Sine, Tabulat
 
 __version__ = "0.1.0"
 
+# spacearm/Tracking-v0 and spacearm/Capture-v0, when gymnasium is installed
+# (the [gym] extra); nothing is imported from gymnasium otherwise
+from spacearm.envs import register_envs as _register_envs  # noqa: E402
+
+_register_envs()
+
 __all__ = [
     "CONTROLLERS", "CTC", "NSMCTC", "PD", "SMC", "TRAJECTORIES", "Actuator", "ArmParams",
     "BaseParams", "FixedBaseArm", "FreeFloatingArm", "JointLimits", "Payload", "Quintic", "Robot",

@@ -1,0 +1,139 @@
+"""``render_mode="rgb_array"`` frames (matplotlib's Agg canvas, no window).
+
+A tracking frame draws the arm (and its reference pose, dashed) beside the
+joint errors of the episode so far; a capture frame draws the mission's
+scene as ``spacearm mission``'s animation does: the chaser's base, its arm,
+the tumbling debris with its grasp point, the end effector's path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from spacearm.models import FixedBaseArm, FreeFloatingArm, Robot
+
+SIZE = (6.4, 3.2)  # [in] at 100 dpi: 640 x 320 frames
+DPI = 100
+
+
+def _pixels(fig: Figure) -> np.ndarray:
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def kinematic_robot(plant) -> Robot:
+    """A tree with the plant's kinematics (the closed forms as URDF trees)."""
+    if isinstance(plant, Robot):
+        return plant
+    if isinstance(plant, FreeFloatingArm):
+        return Robot.from_arm(plant.arm, plant.base)
+    if isinstance(plant, FixedBaseArm):
+        return Robot.from_arm(plant.params)
+    raise TypeError(f"render: no kinematics for {type(plant).__name__}")
+
+
+def link_points(robot: Robot, q: np.ndarray) -> tuple[list, np.ndarray]:
+    """Segments (parent origin, child origin) of the tree and the two plot
+    axes (x-y for a planar tree, x-z otherwise)."""
+    axes = (0, 1) if robot.is_planar else (0, 2)
+    pos = {name: robot.frame_pose(q, name)[:3, 3] for name in robot.link_names}
+    segs = [(pos[p][list(axes)], pos[c][list(axes)])
+            for c, p in zip(robot.link_names, robot.parents) if p is not None]
+    return segs, np.array(axes)
+
+
+def _draw_arm(ax, robot: Robot, q, style: dict) -> list:
+    segs, _ = link_points(robot, q)
+    pts = []
+    for a, b in segs:
+        ax.plot([a[0], b[0]], [a[1], b[1]], **style)
+        pts += [a, b]
+    return pts
+
+
+def tracking_frame(env) -> np.ndarray:
+    task = env.task
+    n = task.n_joints
+    robot = kinematic_robot(task.plant)
+    x = env._batch.state(0)
+    q_full = np.array(x[:robot.nq])
+    trail = np.array(env._trail)
+    q_ref = q_full.copy()
+    q_ref[robot.nq - n:] = trail[-1, 2 * n:3 * n]
+    fig = Figure(figsize=SIZE, dpi=DPI)
+    ax, ax_e = fig.subplots(1, 2)
+    pts = _draw_arm(ax, robot, q_ref, {"color": "0.6", "ls": "--", "lw": 1.5})
+    pts += _draw_arm(ax, robot, q_full, {"color": "C0", "lw": 3, "marker": "o", "ms": 4})
+    pts = np.array(pts)
+    span = max(float(np.max(np.abs(pts))) * 1.1, 0.1)
+    ax.set_xlim(-span, span)
+    ax.set_ylim(-span, span)
+    ax.set_aspect("equal")
+    ax.set_title(f"t = {float(env._batch.S[0, env._batch._k]) * task.sample_time:.2f} s",
+                 fontsize=9)
+    t = np.arange(trail.shape[0]) * task.step_time
+    for i in range(n):
+        ax_e.plot(t, np.degrees(trail[:, i]), lw=1, label=f"e{i + 1}")
+    ax_e.set_xlim(0.0, max(task.max_steps * task.step_time, 1e-9))
+    ax_e.set_xlabel("t [s]", fontsize=8)
+    ax_e.set_ylabel("error [deg]", fontsize=8)
+    ax_e.tick_params(labelsize=7)
+    if n <= 8:
+        ax_e.legend(fontsize=6, loc="upper right")
+    fig.tight_layout()
+    return _pixels(fig)
+
+
+def capture_frame(env) -> np.ndarray:
+    """The chaser, the debris and the grasp point, as in the mission's GIF."""
+    task = env.task
+    sc = task.scenario
+    x = np.array(env._batch.state(0))
+    t = env.t
+    plant = env._sample.plant
+    arm = plant.arm
+    th0 = x[2]
+    R = np.array([[math.cos(th0), -math.sin(th0)], [math.sin(th0), math.cos(th0)]])
+    half = max(0.3, float(np.max(np.abs(plant.base.mount))))
+    corners = np.array([[-half, -half], [half, -half], [half, half], [-half, half],
+                        [-half, -half]])
+    base = x[:2] + corners @ R.T
+    sh = x[:2] + R @ np.asarray(plant.base.mount)
+    a1 = th0 + x[3]
+    a2 = a1 + x[4]
+    el = sh + arm.l[0] * np.array([math.cos(a1), math.sin(a1)])
+    ee = el + arm.l[1] * np.array([math.cos(a2), math.sin(a2)])
+    deb = env._debris
+    c = deb.centre_at(t)
+    g = deb.grasp_point(t)[0]
+    fig = Figure(figsize=(4.0, 4.0), dpi=DPI)
+    ax = fig.subplots()
+    ax.fill(base[:, 0], base[:, 1], color="0.8", ec="0.3")
+    ax.plot([sh[0], el[0], ee[0]], [sh[1], el[1], ee[1]], color="C0", lw=3, marker="o", ms=4)
+    ax.add_patch(_circle(c, deb.radius))
+    ax.plot([c[0], g[0]], [c[1], g[1]], color="C3", lw=1.5)
+    ax.plot(*g, marker="x", color="C3", ms=8)
+    path = np.array(env._ee_path)
+    if path.size:
+        ax.plot(path[:, 0], path[:, 1], color="C0", lw=0.8, alpha=0.5)
+    pts = np.vstack([base, [el, ee, c + deb.radius, c - deb.radius]])
+    lo, hi = pts.min(0) - 0.3, pts.max(0) + 0.3
+    mid, span = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
+    ax.set_xlim(mid[0] - span, mid[0] + span)
+    ax.set_ylim(mid[1] - span, mid[1] + span)
+    ax.set_aspect("equal")
+    ax.set_title(f"{sc.name}: t = {t:.2f} s, |g - ee| = {np.linalg.norm(g - ee):.3f} m",
+                 fontsize=8)
+    ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    return _pixels(fig)
+
+
+def _circle(c, r):
+    from matplotlib.patches import Circle
+    return Circle(tuple(c), r, fc="none", ec="C1", lw=2)
