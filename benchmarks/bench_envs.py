@@ -1,0 +1,81 @@
+"""Speed of the Gymnasium environments, as ratios measured in one run.
+
+* single environment: the unwrapped ``step`` of ``spacearm/Tracking-v0`` on
+  the paper's arm (``paper-uncertain``: one 0.1 ms control period per step)
+  against the unwrapped ``step`` of Gymnasium's MuJoCo ``Reacher-v5`` (also a
+  two-link arm; frame_skip 2 of 10 ms) in the same process;
+* vectorised: environment steps per second of ``TrackingVectorEnv`` at
+  N = 1024, on the paper's arm and on the 7-DOF free-flying servicer
+  (``Robot.packaged("servicer_7dof", base="free")``, 1 ms per step).
+
+Run: ``python benchmarks/bench_envs.py`` (needs ``pip install ".[bench-envs]"``
+for Reacher-v5); record the figures in ``benchmarks/README.md``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import gymnasium as gym
+import numba
+import numpy as np
+
+import spacearm as sa  # noqa: F401  (registers the environments)
+
+
+def per_step(env, steps: int, repeats: int = 5) -> float:
+    """Best time of one unwrapped step [s] over ``repeats`` blocks of ``steps``."""
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
+    best = np.inf
+    for _ in range(repeats):
+        env.reset(seed=0)
+        t = time.perf_counter()
+        for a in actions:
+            env.step(a)
+        best = min(best, (time.perf_counter() - t) / steps)
+    return best
+
+
+def vector_rate(env, steps: int, repeats: int = 3) -> float:
+    """Best environment steps per second over ``repeats`` blocks of ``steps``."""
+    n = env.num_envs
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, n, env.single_action_space.shape[0]))
+    env.reset(seed=0)
+    env.step(actions[0])      # compiled, warm
+    best = 0.0
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for a in actions:
+            env.step(a)
+        best = max(best, n * steps / (time.perf_counter() - t))
+    return best
+
+
+def main() -> None:
+    print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
+    ours = gym.make("spacearm/Tracking-v0", scenario="paper-uncertain", t_final=10.0).unwrapped
+    ours.reset(seed=0)
+    ours.step(np.zeros(2))    # compiled, warm
+    reacher = gym.make("Reacher-v5").unwrapped
+    t_ours = per_step(ours, 20000)
+    t_reacher = per_step(reacher, 20000)
+    print(f"single env step: Tracking-v0 (paper's arm) {t_ours * 1e6:.2f} us, "
+          f"Reacher-v5 {t_reacher * 1e6:.2f} us: {t_reacher / t_ours:.2f}x faster "
+          "(target >= 2x)")
+
+    N = 1024
+    paper = gym.make_vec("spacearm/Tracking-v0", num_envs=N,
+                         vectorization_mode="vector_entry_point", scenario="paper-uncertain")
+    r_paper = vector_rate(paper, 300)
+    print(f"vector env, paper's arm, N = {N}: {r_paper / 1e6:.2f} M steps/s (target >= 1 M)")
+    robot = sa.Robot.packaged("servicer_7dof", base="free")
+    servicer = gym.make_vec("spacearm/Tracking-v0", num_envs=N,
+                            vectorization_mode="vector_entry_point", robot=robot)
+    r_serv = vector_rate(servicer, 30)
+    print(f"vector env, 7-DOF free-flying servicer, N = {N}: {r_serv / 1e3:.0f} k steps/s "
+          "(target >= 100 k)")
+
+
+if __name__ == "__main__":
+    main()
