@@ -61,6 +61,14 @@ def segment_distance(p, a, b) -> float:
     return float(np.linalg.norm(p - (a + s * ab)))
 
 
+@dataclasses.dataclass(frozen=True)
+class CaptureSample:
+    """One episode's chaser (its links' mass scales drawn at the reset)."""
+
+    plant: object
+    mass_scale: np.ndarray
+
+
 class CaptureEnv(gym.Env):
     """The approach to a tumbling debris object, to a grasp within tolerance.
 
@@ -113,7 +121,6 @@ class CaptureEnv(gym.Env):
             raise ValueError(f"scenario: expected a capture scenario's name or path, "
                              f"got {type(scenario).__name__}")
         self.scenario = sc
-        self.task = self  # the renderer reads task.scenario
         self.plant = sc.plant
         n = self.plant.n_joints
         if base_controller is not None and (not isinstance(base_controller, str)
@@ -219,8 +226,7 @@ class CaptureEnv(gym.Env):
         plant, debris, dist, x0, scale = self._draw(self.np_random, options)
         self._batch.set_env(0, plant, self.controller, dist, sc.sensor, sc.actuator, sc.limits,
                             sc.bound, x0)
-        self._sample = dataclasses.make_dataclass("CaptureSample", ["plant", "mass_scale"])(
-            plant, scale)
+        self._sample = CaptureSample(plant, scale)
         self._debris = debris
         self._steps = 0
         self._return = 0.0

@@ -91,8 +91,7 @@ def tracking_frame(env) -> np.ndarray:
 
 def capture_frame(env) -> np.ndarray:
     """The chaser, the debris and the grasp point, as in the mission's GIF."""
-    task = env.task
-    sc = task.scenario
+    sc = env.scenario
     x = np.array(env._batch.state(0))
     t = env.t
     plant = env._sample.plant
