@@ -17,11 +17,17 @@ from __future__ import annotations
 import os
 import time
 
-import gymnasium as gym
-import numba
-import numpy as np
+# GNU OpenMP's threads spin after a parallel region; on a machine whose cores
+# other processes share, the spinning costs more than the work (measured here:
+# the paper's arm at N = 1024, 0.8 M steps/s active, 2.0 M passive); set it
+# before numba starts its threads
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-import spacearm as sa  # noqa: F401  (registers the environments)
+import gymnasium as gym  # noqa: E402
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+
+import spacearm as sa  # noqa: E402, F401  (registers the environments)
 
 
 def per_step(env, steps: int, repeats: int = 5) -> float:
@@ -37,19 +43,22 @@ def per_step(env, steps: int, repeats: int = 5) -> float:
     return best
 
 
-def vector_rate(env, steps: int, repeats: int = 3) -> float:
-    """Best environment steps per second over ``repeats`` blocks of ``steps``."""
+def vector_rate(env, steps: int, repeats: int = 3) -> tuple[float, float]:
+    """Best environment steps per second over ``repeats`` blocks of ``steps``:
+    by the wall clock, and per CPU second of this process times the cores used
+    (what the cores would give if no other process shared them)."""
     n = env.num_envs
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, n, env.single_action_space.shape[0]))
     env.reset(seed=0)
     env.step(actions[0])      # compiled, warm
-    best = 0.0
+    wall = cpu = 0.0
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         for a in actions:
             env.step(a)
-        best = max(best, n * steps / (time.perf_counter() - t))
-    return best
+        wall = max(wall, n * steps / (time.perf_counter() - t))
+        cpu = max(cpu, n * steps * numba.get_num_threads() / (time.process_time() - c))
+    return wall, cpu
 
 
 def main() -> None:
@@ -67,14 +76,16 @@ def main() -> None:
     N = 1024
     paper = gym.make_vec("spacearm/Tracking-v0", num_envs=N,
                          vectorization_mode="vector_entry_point", scenario="paper-uncertain")
-    r_paper = vector_rate(paper, 300)
-    print(f"vector env, paper's arm, N = {N}: {r_paper / 1e6:.2f} M steps/s (target >= 1 M)")
+    r_paper, c_paper = vector_rate(paper, 300)
+    print(f"vector env, paper's arm, N = {N}: {r_paper / 1e6:.2f} M steps/s "
+          f"({c_paper / 1e6:.2f} M per CPU second x {numba.get_num_threads()}) (target >= 1 M)")
     robot = sa.Robot.packaged("servicer_7dof", base="free")
     servicer = gym.make_vec("spacearm/Tracking-v0", num_envs=N,
                             vectorization_mode="vector_entry_point", robot=robot)
-    r_serv = vector_rate(servicer, 30)
+    r_serv, c_serv = vector_rate(servicer, 30)
     print(f"vector env, 7-DOF free-flying servicer, N = {N}: {r_serv / 1e3:.0f} k steps/s "
-          "(target >= 100 k)")
+          f"({c_serv / 1e3:.0f} k per CPU second x {numba.get_num_threads()}) (target >= 100 k)")
+    print(f"load average while measuring: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":
