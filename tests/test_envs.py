@@ -257,3 +257,20 @@ def test_importing_spacearm_without_gymnasium_works_and_imports_no_env():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
                          timeout=120)
     assert out.returncode == 0, out.stderr
+
+
+def test_a_robot_scenario_file_runs_with_the_urdf_efforts_as_torque_scale(tmp_path):
+    path = tmp_path / "three.toml"
+    path.write_text('[scenario]\nname = "three"\ntrajectory = "setpoint"\nt_final = 0.05\n\n'
+                    '[robot]\npackaged = "planar_3link"\nbase = "planar"\n')
+    venv = gym.make_vec("spacearm/Tracking-v0", num_envs=3, scenario=str(path),
+                        vectorization_mode="vector_entry_point", mass_dispersion=0.1)
+    task = venv.task
+    assert task.n_joints == 3
+    np.testing.assert_array_equal(task.tau_scale, task.scenario.actuator.tau_max)  # the URDF's
+    assert {"th0", "xd0", "yd0", "thd0"} <= set(task.obs_names)
+    obs, info = venv.reset(seed=1)
+    assert len(set(map(tuple, info["mass_scale"]))) == 3     # one draw per environment
+    for _ in range(60):
+        assert all(venv.single_observation_space.contains(o) for o in obs)
+        obs, r, term, trunc, info = venv.step(venv.action_space.sample())
