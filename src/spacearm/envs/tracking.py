@@ -30,7 +30,8 @@ from spacearm.trajectories import Sine, Trajectory
 from spacearm.validation import SpacearmError
 
 # the torque of a unit action on a joint whose actuator has no limit [N m]:
-# about twice the peak torque of the paper's arm on its sine reference (~25 N m)
+# above the peak torque the paper's arm needs on its sine reference (CTC,
+# measured: 31 N m on joint 1 for `paper`, 38 N m for `paper-uncertain`)
 DEFAULT_TAU_MAX = 50.0
 # a residual's unit action, as a fraction of the joint's torque scale
 RESIDUAL_FRACTION = 0.1
