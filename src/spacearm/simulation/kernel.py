@@ -29,6 +29,7 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
+from numba import prange
 from numba.core.errors import NumbaIRAssumptionWarning, TypingError
 from numba.extending import overload
 
