@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     prefix = f"spacearm {args.command}"
     try:
-        with signals(), warnings.catch_warnings():
+        with signals(prefix), warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
                 return int(args._run(args) or 0)

@@ -29,6 +29,8 @@ import stat
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 import unicodedata
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -53,7 +55,7 @@ class Interrupted(KeyboardInterrupt):
 # received: the last signal of the block; an exception raised inside a C
 # callback (numba's compiler calls back into Python) is swallowed there, so
 # staged_output checks this before moving anything into place
-_SIGNALS = {"defer": 0, "pending": None, "received": None}
+_SIGNALS = {"defer": 0, "pending": None, "received": None, "done": True}
 
 
 def _on_signal(signum, frame):  # noqa: ARG001 - the signal module's signature
@@ -77,22 +79,88 @@ def check_interrupted() -> None:
         raise Interrupted(_SIGNALS["received"])
 
 
+GRACE = 5.0  # [s] a command not ended by then after a signal is stuck in C code
+
+
+def _watchdog(fd: int, prefix: str) -> None:
+    """Read the signal numbers the C-level handler writes to the wakeup fd
+    (it does so even while the main thread runs a long C call, such as an LLVM
+    compilation, during which Python's handler cannot run, or whose Python
+    callbacks swallow the exception the handler raises).  If the command has
+    not ended ``GRACE`` seconds later, and is not moving files into place,
+    clean up as the command would have (end the child processes, remove the
+    stage folders: nothing was moved into place yet), print the command's one
+    line and exit with 128 + the signal."""
+    while True:
+        try:
+            data = os.read(fd, 1)
+        except OSError:
+            return
+        if not data or data[0] == 0:  # the block ended
+            return
+        signum = data[0]
+        t_end = time.monotonic() + GRACE
+        while time.monotonic() < t_end or _SIGNALS["defer"]:
+            if _SIGNALS["done"]:
+                break
+            time.sleep(0.02)
+        else:
+            for proc in list(_CHILDREN):
+                try:
+                    proc.kill()
+                except OSError:
+                    pass
+            for stage in list(_STAGES):
+                shutil.rmtree(stage, ignore_errors=True)
+            name = signal.Signals(signum).name if signum in signal.Signals._value2member_map_ \
+                else str(signum)
+            os.write(2, f"{prefix}: interrupted ({name})\n".encode())
+            os._exit(128 + signum)
+
+
 @contextmanager
-def signals() -> Iterator[None]:
+def signals(prefix: str = "spacearm") -> Iterator[None]:
     """SIGINT and SIGTERM raise :class:`Interrupted` in the block (so that every
-    ``finally`` runs); the previous handlers are restored afterwards."""
+    ``finally`` runs); the previous handlers are restored afterwards.  A
+    watchdog thread ends the command within ``GRACE`` seconds of a signal even
+    when the main thread is inside a long C call (``prefix`` starts its line)."""
     old = {}
     _SIGNALS["received"] = None
+    _SIGNALS["done"] = False
     for s in (signal.SIGINT, signal.SIGTERM):
         try:
             old[s] = signal.signal(s, _on_signal)
         except ValueError:  # not the main thread: leave the handlers alone
             pass
+    watch = None
+    if old:
+        r, w = os.pipe()
+        os.set_blocking(w, False)
+        try:
+            old_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+        except ValueError:
+            os.close(r)
+            os.close(w)
+        else:
+            watch = (r, w, old_fd, threading.Thread(target=_watchdog, args=(r, prefix),
+                                                    daemon=True))
+            watch[3].start()
     hook, sys.unraisablehook = sys.unraisablehook, _unraisable(sys.unraisablehook)
     try:
         yield
     finally:
+        _SIGNALS["done"] = True
         sys.unraisablehook = hook
+        if watch is not None:
+            r, w, old_fd, thread = watch
+            signal.set_wakeup_fd(old_fd)
+            try:
+                os.write(w, b"\0")
+            except OSError:
+                pass
+            thread.join(GRACE + 1.0)
+            os.close(w)
+            os.close(r)
         for s, h in old.items():
             signal.signal(s, h)
         _SIGNALS["received"] = None
@@ -115,6 +183,7 @@ def deferred_signals() -> Iterator[None]:
 # -- child processes -----------------------------------------------------------
 
 _CHILDREN: list[subprocess.Popen] = []
+_STAGES: set[Path] = set()   # stage folders of the running commands (for the watchdog)
 
 
 def start_child(cmd: list[str], **kwargs) -> subprocess.Popen:
@@ -237,6 +306,7 @@ def staged_output(out_dir: str | Path, files: Iterable[str] = (),
         stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=anchor))
     except OSError as exc:
         raise SpacearmError(f"{option}: cannot write in {anchor} ({exc.strerror})") from None
+    _STAGES.add(stage)
     try:
         yield stage
         check_interrupted()
@@ -249,6 +319,7 @@ def staged_output(out_dir: str | Path, files: Iterable[str] = (),
         with deferred_signals():
             end_children()
             shutil.rmtree(stage, ignore_errors=True)
+            _STAGES.discard(stage)
 
 
 def _move_into(stage: Path, out: Path, option: str) -> None:
