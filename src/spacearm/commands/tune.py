@@ -9,7 +9,8 @@ An RMSE whose run failed (diverged, left the safe region) is printed as
 "run failed".
 
 Each run lasts --t-final seconds; by default the scenario's t_final, at most
-10 s, and at most what fits the step limit: max_nfev + 5 Jacobians of one run
+10 s, and at most what fits the step limit (but at least 1 s, or the
+command refuses): max_nfev + 5 Jacobians of one run
 per parameter and one more take (t / dt) RK4 steps per run, so a scenario
 sampled at 0.1 ms trains on the first ~1.7 s of its reference under the
 default --max-steps (the chosen duration is printed).  Before tuning, the
@@ -95,9 +96,10 @@ def run(args) -> int:
     if args.t_final is not None:
         t_final = args.t_final
         keys = "--t-final, [scenario] dt, sample_time and --max-nfev"
-    else:  # the longest run (whole control periods) whose steps fit the limit
+    else:  # the longest run (whole control periods) whose steps fit the limit, but
+        # no shorter than 1 s (a shorter training run says little: refused below)
         fit = math.floor(args.max_steps / runs / round(sc.sample_time / sc.dt)) - 1
-        t_final = min(sc.t_final, 10.0, max(fit, 1) * sc.sample_time)
+        t_final = min(sc.t_final, 10.0, max(fit * sc.sample_time, 1.0))
         keys = "[scenario] t_final, dt, sample_time and --max-nfev"
     one = budget.run_cost(t_final, sc.dt, sc.sample_time, keys=keys)
     # a Jacobian is one batch of n_params + 1 runs, held at once; at most max_nfev of them
@@ -105,9 +107,8 @@ def run(args) -> int:
     budget.check(jacobians.named(one.keys, "use a larger sample_time or fewer evaluations"),
                  sc.source, args.max_steps, args.max_memory)
     if t_final < 10 * sc.sample_time:
-        raise SpacearmError(f"{sc.source}: {keys}: runs of {t_final:g} s (fewer than 10 "
-                            "control periods) fit the step limit; raise it with --max-steps "
-                            "or use fewer --max-nfev")
+        raise SpacearmError(f"{sc.source}: {keys}: runs of {t_final:g} s are fewer than 10 "
+                            "control periods; use a longer --t-final")
     print(f"tuning NSMCTC on {sc.name} ({args.train} for {t_final:g} s, held-out "
           f"{args.test}) ...", flush=True)
     from spacearm import progress
