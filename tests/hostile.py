@@ -65,3 +65,19 @@ def write_edited(path: Path, edit, base: str = "paper") -> Path:
     edit(doc)
     path.write_text(dump_toml(doc))
     return path
+
+
+def check(tmp_path: Path, argv: list[str], culprits: list[str], capsys, code: int = 2,
+          prefix: str = "") -> str:
+    """Run ``argv`` in ``tmp_path``; assert the exit code, one stderr line
+    (starting with ``prefix``) naming every culprit, an unchanged tree and no
+    stage folder left."""
+    before = snapshot(tmp_path)
+    assert cli(argv) == code
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith(prefix), line
+    for c in culprits:
+        assert c in line, (c, line)
+    assert snapshot(tmp_path) == before
+    assert stages(tmp_path) == [] and stages(tmp_path.parent) == []
+    return line

@@ -9,8 +9,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import hostile
 import pytest
-from hostile import cli, one_line, snapshot, stages
+from hostile import cli
 
 GOOD = """
 [campaign]
@@ -30,15 +31,8 @@ rmse = { max = 0.1 }
 
 
 def check(tmp_path: Path, argv: list[str], culprits: list[str], capsys) -> str:
-    before = snapshot(tmp_path)
-    assert cli(argv) == 2
-    line = one_line(capsys.readouterr().err)
-    assert line.startswith("spacearm campaign: error: "), line
-    for c in culprits:
-        assert c in line, (c, line)
-    assert snapshot(tmp_path) == before
-    assert stages(tmp_path) == [] and stages(tmp_path.parent) == []
-    return line
+    return hostile.check(tmp_path, argv, culprits, capsys,
+                         prefix="spacearm campaign: error: ")
 
 
 @pytest.fixture(autouse=True)

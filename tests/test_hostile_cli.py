@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 
 import pytest
-from hostile import cli, one_line, raw, snapshot, stages, write_edited
+from hostile import check, cli, one_line, raw, stages, write_edited
 
 from spacearm.scenarios.schema import dump_toml
 
@@ -42,20 +42,6 @@ def with_scenario(command: str, path: str, option: str | None = None) -> list[st
     else:
         argv += [option or "--scenario", path]
     return argv
-
-
-def check(tmp_path: Path, argv: list[str], culprits: list[str], capsys,
-          code: int = 2) -> str:
-    """Run ``argv`` in ``tmp_path``; assert the exit code, one stderr line naming
-    every culprit, and an unchanged tree."""
-    before = snapshot(tmp_path)
-    assert cli(argv) == code
-    line = one_line(capsys.readouterr().err)
-    for c in culprits:
-        assert c in line, (c, line)
-    assert snapshot(tmp_path) == before
-    assert stages(tmp_path) == [] and stages(tmp_path.parent) == []
-    return line
 
 
 @pytest.fixture(autouse=True)
