@@ -173,18 +173,10 @@ def _int(value, where: str, lo: int, hi: int) -> int:
     return int(value)
 
 
-def _lookup(schema: dict, key: str):
-    """The schema Field of a dotted key (None if the scenario has no such key)."""
-    node: Any = schema
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node
-
-
-def _doc_value(doc: dict, key: str):
-    node: Any = doc
+def _lookup(tree: dict, key: str):
+    """What a dotted key names in nested tables: a schema Field, or a
+    document's value (None if there is no such key)."""
+    node: Any = tree
     for part in key.split("."):
         if not isinstance(node, dict) or part not in node:
             return None
@@ -481,7 +473,7 @@ def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
             what = "a table, not a key" if isinstance(f, dict) else "not a key"
             raise CampaignError(f"{_where(src, 'vary', key)}: {what} of the {kind} scenario "
                                 f"{spath.name} (dotted: section.key, e.g. plant.mass_scale)")
-        params.append(_param(key, spec, f, _doc_value(base, key), kind, src, n))
+        params.append(_param(key, spec, f, _lookup(base, key), kind, src, n))
     metrics = metric_columns(kind, n)
     bounds = _bounds(doc.get("success", {}), PER_JOINT[kind] + SCALAR[kind], n, src)
     digest = hashlib.sha256(path.read_bytes() + b"\0" + spath.read_bytes()).hexdigest()

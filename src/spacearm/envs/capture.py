@@ -43,7 +43,7 @@ from spacearm.envs.tracking import (
     _joints,
     _number,
     _whole,
-    dispersed_plant,
+    draw_plant,
 )
 from spacearm.mission.scenario import CaptureScenario, load_capture
 from spacearm.simulation import status as st
@@ -190,16 +190,8 @@ class CaptureEnv(gym.Env):
     def _draw(self, rng: np.random.Generator, options: dict | None):
         sc = self.scenario
         n = self.plant.n_joints
-        options = dict(options or {})
-        unknown = set(options) - {"mass_scale", "q0"}
-        if unknown:
-            raise ValueError(f"options: unknown keys {', '.join(sorted(unknown))} "
-                             "(expected mass_scale, q0)")
-        d = self.mass_dispersion
-        scale = rng.uniform(1.0 - d, 1.0 + d, n) if d > 0 else np.ones(n)
-        if "mass_scale" in options:
-            scale = _joints("options['mass_scale']", options["mass_scale"], n)
-        plant = self.plant if np.all(scale == 1.0) else dispersed_plant(self.plant, scale)
+        options, scale, plant = draw_plant(rng, self.plant, options, ("mass_scale", "q0"),
+                                           self.mass_dispersion)
         debris = sc.debris
         if self.spin_dispersion > 0:
             s = rng.uniform(1.0 - self.spin_dispersion, 1.0 + self.spin_dispersion)

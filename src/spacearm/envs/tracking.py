@@ -23,6 +23,7 @@ from spacearm.disturbances import SineDisturbance
 from spacearm.envs._batch import WEIGHTS, Batch
 from spacearm.models import FixedBaseArm, FreeFloatingArm, Robot
 from spacearm.scenarios import Scenario, load_scenario, make_controller
+from spacearm.scenarios.sections import true_arm
 from spacearm.simulation import Actuator, JointLimits, Sensor
 from spacearm.simulation import status as st
 from spacearm.simulation.simulate import _reference
@@ -70,15 +71,33 @@ def _joints(name: str, value, n: int, *, positive: bool = True) -> np.ndarray:
 
 def dispersed_plant(plant, scale: np.ndarray):
     """``plant`` with the body of joint j ``scale[j]`` times as heavy (its
-    inertia about the centre of mass too), the base unchanged."""
+    inertia about the centre of mass too), the base unchanged: what a
+    scenario's ``[plant] mass_scale`` does."""
     if isinstance(plant, Robot):
         return plant.scaled(scale)
-    arm = plant.params
-    arm = dataclasses.replace(arm, m=tuple(m * s for m, s in zip(arm.m, scale)),
-                              I=tuple(i * s for i, s in zip(arm.I, scale)))
+    arm = true_arm(plant.params, {"mass_scale": tuple(scale),
+                                  "inertia_scale": (1.0,) * len(scale)})
     if isinstance(plant, FreeFloatingArm):
         return FreeFloatingArm(arm, plant.base)
     return FixedBaseArm(arm)
+
+
+def draw_plant(rng: np.random.Generator, plant, options: dict | None, allowed: tuple,
+               dispersion: float) -> tuple[dict, np.ndarray, object]:
+    """(options, mass scale, plant) of a reset: ``options`` checked against
+    ``allowed``, the scale drawn first from ``rng`` (when ``dispersion`` > 0)
+    or set by ``options['mass_scale']``."""
+    n = plant.n_joints
+    options = dict(options or {})
+    unknown = set(options) - set(allowed)
+    if unknown:
+        raise ValueError(f"options: unknown keys {', '.join(sorted(unknown))} "
+                         f"(expected {', '.join(allowed)})")
+    d = dispersion
+    scale = rng.uniform(1.0 - d, 1.0 + d, n) if d > 0 else np.ones(n)
+    if "mass_scale" in options:
+        scale = _joints("options['mass_scale']", options["mass_scale"], n)
+    return options, scale, plant if np.all(scale == 1.0) else dispersed_plant(plant, scale)
 
 
 def dispersed_disturbance(dist: SineDisturbance, n: int, scale: np.ndarray,
@@ -288,16 +307,8 @@ class TrackingTask:
         fixed order (mass, disturbance, joints), each only when its dispersion
         is > 0; ``options`` may set ``mass_scale``, ``q0``, ``qd0``."""
         n = self.n_joints
-        options = dict(options or {})
-        unknown = set(options) - {"mass_scale", "q0", "qd0"}
-        if unknown:
-            raise ValueError(f"options: unknown keys {', '.join(sorted(unknown))} "
-                             "(expected mass_scale, q0, qd0)")
-        d = self.mass_dispersion
-        scale = rng.uniform(1.0 - d, 1.0 + d, n) if d > 0 else np.ones(n)
-        if "mass_scale" in options:
-            scale = _joints("options['mass_scale']", options["mass_scale"], n)
-        plant = self.plant if np.all(scale == 1.0) else dispersed_plant(self.plant, scale)
+        options, scale, plant = draw_plant(rng, self.plant, options, ("mass_scale", "q0", "qd0"),
+                                           self.mass_dispersion)
         d = self.disturbance_dispersion
         if d > 0:
             dscale = rng.uniform(1.0 - d, 1.0 + d, n)
