@@ -23,7 +23,9 @@ Pinocchio from the same URDF.
   frame.
 * **The paper's arm: general path against the closed form.**  A 10 s CTC run
   at 1 kHz of the two-link arm through the closed-form (sympy) plant and
-  model, and through the same arm as a URDF tree (``Robot.from_arm``).
+  model, and through the same arm as a URDF tree (``Robot.from_arm``), which
+  runs on the planar 3-vector algorithms (``models.planar``); for reference
+  also the same tree forced onto the 6-vector algorithms.
 
 Each timing is the best of ``--repeat`` rounds of ``--n`` calls.  Run:
 ``python benchmarks/bench_robot.py`` (about 20 s, most of it compiling).
@@ -143,7 +145,9 @@ def main() -> None:
           f"{loop['spartpy_s'] / loop['spacearm_s']:.1f}x")
     two = two_link(rep)
     print(f"paper arm, 10 s CTC at 1 kHz: closed form {two['closed_s'] * 1e3:.2f} ms, tree "
-          f"{two['tree_s'] * 1e3:.2f} ms: {two['tree_s'] / two['closed_s']:.2f}x; max |q "
+          f"(planar algorithms) {two['tree_s'] * 1e3:.2f} ms: "
+          f"{two['tree_s'] / two['closed_s']:.2f}x; tree on the 6-vector algorithms "
+          f"{two['spatial_s'] * 1e3:.2f} ms: {two['spatial_s'] / two['closed_s']:.2f}x; max |q "
           f"difference| {two['max_dq']:.1e} rad")
     if args.json:
         with open(args.json, "w") as f:
@@ -199,11 +203,15 @@ def two_link(repeat) -> dict:
     arm = sa.FixedBaseArm()
     tree = Robot.from_arm(arm.params)
     ref = sa.Sine.paper()
+    spatial = Robot(tree.tree, tree.gravity, tree.source)
+    spatial.__dict__["planar_algorithms"] = False   # the 6-vector path, for reference
     closed = _best_call(lambda: sa.simulate(arm, sa.CTC(model=arm), ref, 10.0), repeat)
     general = _best_call(lambda: sa.simulate(tree, sa.CTC(model=tree), ref, 10.0), repeat)
+    six = _best_call(lambda: sa.simulate(spatial, sa.CTC(model=spatial), ref, 10.0), repeat)
     a = sa.simulate(arm, sa.CTC(model=arm), ref, 10.0)
     b = sa.simulate(tree, sa.CTC(model=tree), ref, 10.0)
-    return {"closed_s": closed, "tree_s": general, "max_dq": float(np.max(np.abs(a.q - b.q)))}
+    return {"closed_s": closed, "tree_s": general, "spatial_s": six,
+            "max_dq": float(np.max(np.abs(a.q - b.q)))}
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ phase to interrupt (a staging directory, or the second process of
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -129,6 +130,10 @@ def test_reproduce_ends_its_second_process(tmp_path, sig):
     while any(alive(k) for k in kids) and time.monotonic() < t_end:
         time.sleep(0.05)
     assert not any(alive(k) for k in kids)
+    # a killed process cannot remove its staging folder; clear it so that the
+    # other tests' "no stage folder left" checks see only their own
+    for path in stages(tmp_path):
+        shutil.rmtree(path, ignore_errors=True)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -162,3 +167,7 @@ def test_reproduce_killed_outright_still_ends_its_second_process(tmp_path):
     while any(alive(k) for k in kids) and time.monotonic() < t_end:
         time.sleep(0.05)
     assert not any(alive(k) for k in kids)
+    # a killed process cannot remove its staging folder; clear it so that the
+    # other tests' "no stage folder left" checks see only their own
+    for path in stages(tmp_path):
+        shutil.rmtree(path, ignore_errors=True)

@@ -61,8 +61,13 @@ def _link(rng, name, mass) -> Link:
 
 
 def random_tree(rng, n: int, *, branched: bool = False, prismatic: bool = True,
-                fixed: bool = True, continuous: bool = False) -> Link:
-    """A random tree of ``n`` movable joints; returns its root link."""
+                fixed: bool = True, continuous: bool = False, planar: bool = False) -> Link:
+    """A random tree of ``n`` movable joints; returns its root link.
+
+    ``planar``: every body moves in the x-y plane (joint origins turned
+    about z only, revolute axes along +z or -z, prismatic axes in the
+    plane); the links keep full inertias (products of inertia included)
+    and out-of-plane offsets."""
     root = _link(rng, "base", 5.0)
     links = [root]
     count = k = 0
@@ -79,8 +84,13 @@ def random_tree(rng, n: int, *, branched: bool = False, prismatic: bool = True,
         k += 1
         child = _link(rng, f"l{k}", float(rng.uniform(0.3, 3.0)))
         axis = rng.normal(size=3)
-        parent.children.append(Joint(f"j{k}", kind, child, rng.uniform(-0.8, 0.8, 3),
-                                     rng.uniform(-3, 3, 3), axis / np.linalg.norm(axis)))
+        xyz = rng.uniform(-0.8, 0.8, 3)
+        rpy = rng.uniform(-3, 3, 3)
+        if planar:
+            rpy[:2] = 0.0
+            axis = (np.array([0.0, 0.0, rng.choice([-1.0, 1.0])]) if kind != "prismatic"
+                    else np.array([axis[0], axis[1], 0.0]))
+        parent.children.append(Joint(f"j{k}", kind, child, xyz, rpy, axis / np.linalg.norm(axis)))
         links.append(child)
         if kind != "fixed":
             count += 1

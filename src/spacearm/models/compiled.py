@@ -7,7 +7,10 @@ Plants, chosen by an integer code so that one compiled kernel serves all:
 * ``PLANT_FREE``: the two-link arm on a planar free-floating base in closed
   form, state ``(x0, y0, th0, q1, q2, xd0, yd0, thd0, qd1, qd2)``;
 * ``PLANT_TREE``: any :class:`~spacearm.models.robot.Robot` (URDF), state
-  ``(q (nq), v (nv))``, by the O(n) algorithms of :mod:`spacearm.models.spatial`.
+  ``(q (nq), v (nv))``, by the O(n) algorithms of :mod:`spacearm.models.spatial`;
+* ``PLANT_PLANAR``: a Robot whose bodies all move in the x-y plane
+  (:func:`spacearm.models.planar.is_planar_layout`), the same data and state,
+  by the 3-vector algorithms of :mod:`spacearm.models.planar`.
 
 and the joint-space models a controller can hold of the plant, each through
 :func:`model_torque` (``M a + C vr + G``):
@@ -19,7 +22,8 @@ and the joint-space models a controller can hold of the plant, each through
   are cyclic and the Routhian is ``1/2 qd^T H*(q) qd``, so
   ``H* qdd + C* qd = tau`` exactly;
 * ``MODEL_TREE``: a Robot's own joint space (fixed base, with gravity), or
-  its H*, C* (planar or free base), by :func:`spatial.model_torque`.
+  its H*, C* (planar or free base), by :func:`spatial.model_torque`;
+* ``MODEL_PLANAR``: the same for a planar Robot, by :func:`planar.model_torque`.
 """
 
 from __future__ import annotations
@@ -31,14 +35,17 @@ from numba.extending import overload
 from spacearm._jit import jit, literal_code
 from spacearm.layout import Layout
 from spacearm.models import _generated as gen
+from spacearm.models import planar as pl
 from spacearm.models import spatial as sp
 
 PLANT_FIXED = 0
 PLANT_FREE = 1
 PLANT_TREE = 2
+PLANT_PLANAR = 3
 MODEL_FIXED = 0
 MODEL_GIM = 1
 MODEL_TREE = 2
+MODEL_PLANAR = 3
 
 # the parameter vector of a tree plant or model: gravity, base DOF, then the
 # body table of spatial (nb x BODY_SIZE)
@@ -210,7 +217,8 @@ def model_torque(model, mt, mp, mw, q, qd, a, vr, out):
 
 
 @jit(inline="always")
-def _tree_model_torque(mt, mp, mw, q, qd, a, vr, out):
+def _tree_model_torque(torque_fn, mt, mp, mw, q, qd, a, vr, out):
+    """``torque_fn`` (spatial's or planar's ``model_torque``) on the packed tree."""
     n = q.shape[0]
     body, gravity, nb, nv, nq, W, ws = tree_views(mt, mp, n, mw)
     ms = sp.model_scratch_size(nv)
@@ -222,7 +230,7 @@ def _tree_model_torque(mt, mp, mw, q, qd, a, vr, out):
         qfull[6] = 1.0   # identity base attitude: H*, C* do not depend on it
     for k in range(n):
         qfull[nq - n + k] = q[k]
-    sp.model_torque(mt, body, gravity, nb, qfull, qd, a, vr, W, scratch, out)
+    torque_fn(mt, body, gravity, nb, qfull, qd, a, vr, W, scratch, out)
 
 
 @jit(inline="always")
@@ -242,7 +250,10 @@ def _model_torque(model, mt, mp, mw, q, qd, a, vr, out):
     code = literal_code(model, "model")
     if code == MODEL_TREE:
         def impl(model, mt, mp, mw, q, qd, a, vr, out):
-            _tree_model_torque(mt, mp, mw, q, qd, a, vr, out)
+            _tree_model_torque(sp.model_torque, mt, mp, mw, q, qd, a, vr, out)
+    elif code == MODEL_PLANAR:
+        def impl(model, mt, mp, mw, q, qd, a, vr, out):
+            _tree_model_torque(pl.model_torque, mt, mp, mw, q, qd, a, vr, out)
     elif code == MODEL_FIXED:
         def impl(model, mt, mp, mw, q, qd, a, vr, out):
             M, C, G = _closed_views(mw)

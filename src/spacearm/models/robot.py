@@ -34,8 +34,16 @@ from pathlib import Path
 
 import numpy as np
 
+from spacearm.models import planar
 from spacearm.models import spatial as sp
-from spacearm.models.compiled import MODEL_TREE, PLANT_TREE, TREE, tree_model_work_size
+from spacearm.models.compiled import (
+    MODEL_PLANAR,
+    MODEL_TREE,
+    PLANT_PLANAR,
+    PLANT_TREE,
+    TREE,
+    tree_model_work_size,
+)
 from spacearm.models.fixed_base import as_vector
 from spacearm.models.urdf import BASES, Tree, build_tree, parse, spatial_inertia
 from spacearm.validation import SpacearmError
@@ -244,8 +252,21 @@ class Robot:
         return v[:nb], v[nb:]
 
     # ------------------------------------------ the plant protocol (simulation)
-    plant_code = PLANT_TREE
-    joint_model_code = MODEL_TREE
+    @cached_property
+    def planar_algorithms(self) -> bool:
+        """Whether the compiled loop runs this robot on the 3-vector algorithms
+        of :mod:`spacearm.models.planar` (every body frame keeps z along the
+        world's z; same dynamics, several times cheaper) rather than the
+        6-vector ones of :mod:`spacearm.models.spatial`."""
+        return planar.is_planar_layout(self.tree.topo, self.tree.body)
+
+    @property
+    def plant_code(self) -> int:
+        return PLANT_PLANAR if self.planar_algorithms else PLANT_TREE
+
+    @property
+    def joint_model_code(self) -> int:
+        return MODEL_PLANAR if self.planar_algorithms else MODEL_TREE
 
     @property
     def state_size(self) -> int:

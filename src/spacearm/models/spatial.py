@@ -842,7 +842,7 @@ def model_scratch_size(nv):
 
 
 @jit(inline="always")
-def _base_following_bias(topo, body, zero_g, q, w, nb, X, W, vfull, zacc, b):
+def _base_following_bias(rnea_fn, topo, body, zero_g, q, w, nb, X, W, vfull, zacc, b):
     """b = the full velocity product (no gravity) of the motion with joint
     rates w and the base at zero momentum (base velocity -X w, X = Hbb^-1 Hbm)."""
     nv = vfull.shape[0]
@@ -856,11 +856,18 @@ def _base_following_bias(topo, body, zero_g, q, w, nb, X, W, vfull, zacc, b):
         vfull[nb + j] = w[j]
     for k in range(nv):
         zacc[k] = 0.0
-    rnea(topo, body, zero_g, q, vfull, zacc, W, b)
+    rnea_fn(topo, body, zero_g, q, vfull, zacc, W, b)
 
 
 @jit
 def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
+    """out = M(q) a + C(q, qd) vr + G(q) (see :func:`model_torque_with`), by
+    this module's algorithms."""
+    model_torque_with(rnea, crba, topo, body, gravity, nb, q, qd, a, vr, W, scratch, out)
+
+
+@jit(inline="always")
+def model_torque_with(rnea_fn, crba_fn, topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
     """out = M(q) a + C(q, qd) vr + G(q): the torque a model-based law asks of
     its joint-space model (CTC: vr = qd; SMC: a, vr the sliding reference).
 
@@ -873,7 +880,8 @@ def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
     by polarisation: Gamma(u, w) = c((u + w) / 2) - c((u - w) / 2).  O(n)
     for a fixed base (two RNEA passes); a floating base adds a CRBA.
     ``q`` is the full configuration (its base part does not matter: H* and
-    C* are invariant to the base pose).
+    C* are invariant to the base pose).  ``rnea_fn`` and ``crba_fn`` are the
+    algorithms (this module's, or :mod:`spacearm.models.planar`'s).
     """
     nv = q.shape[0] if nb == 0 else (q.shape[0] - 1 if nb == 6 else q.shape[0])
     n = nv - nb
@@ -888,7 +896,7 @@ def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
     if nb == 0:
         for k in range(nv):
             vfull[k] = 0.5 * (vr[k] + qd[k])
-        rnea(topo, body, gravity, q, vfull, a, W, out)
+        rnea_fn(topo, body, gravity, q, vfull, a, W, out)
         same = True
         for k in range(nv):
             if vr[k] != qd[k]:
@@ -899,11 +907,11 @@ def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
             for k in range(nv):
                 vfull[k] = 0.5 * (vr[k] - qd[k])
                 zacc[k] = 0.0
-            rnea(topo, body, zero_g, q, vfull, zacc, W, b)
+            rnea_fn(topo, body, zero_g, q, vfull, zacc, W, b)
             for k in range(nv):
                 out[k] -= b[k]
         return
-    crba(topo, body, q, W, H)
+    crba_fn(topo, body, q, W, H)
     # X = Hbb^-1 Hbm, column by column (Cholesky of the base block)
     for j in range(nb):
         d = H[j, j]
@@ -946,7 +954,7 @@ def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
     for sign in (1.0, -1.0):
         for j in range(n):
             w[j] = 0.5 * (vr[j] + sign * qd[j])
-        _base_following_bias(topo, body, zero_g, q, w, nb, X, W, vfull, zacc, b)
+        _base_following_bias(rnea_fn, topo, body, zero_g, q, w, nb, X, W, vfull, zacc, b)
         for j in range(n):
             s = b[nb + j]
             for k in range(nb):

@@ -38,10 +38,12 @@ from spacearm.controllers import registry
 from spacearm.controllers.base import LOG
 from spacearm.disturbances import DISTURBANCE
 from spacearm.layout import Layout
+from spacearm.models import planar as pl
 from spacearm.models import spatial as sp
 from spacearm.models._generated import fb_accel
 from spacearm.models.compiled import (
     PLANT_FIXED,
+    PLANT_PLANAR,
     PLANT_TREE,
     plant_accel,
     tree_views,
@@ -178,9 +180,10 @@ def _rk4_closed(plant, p, x, t, dt, tau, dist, work, acc, k1, k2, k3, k4, tmp):
 
 
 @jit(inline="always")
-def _rk4_tree(pt, p, x, t, dt, tau, dist, pw):
-    """RK4 of a tree plant (manifold RK4 of ``spatial.rk4_step``): the held
-    joint torques net of the disturbance at the three stage times."""
+def _rk4_tree(rk4_fn, pt, p, x, t, dt, tau, dist, pw):
+    """RK4 of a tree plant (``rk4_fn``: the manifold RK4 of ``spatial.rk4_step``
+    or ``planar.rk4_step``): the held joint torques net of the disturbance at
+    the three stage times."""
     body, gravity, nb, nv, nq, W, ws = tree_views(pt, p, tau.shape[0], pw)
     rs = sp.rk4_scratch_size(nq, nv)
     scratch = pw[ws:ws + rs]
@@ -194,7 +197,7 @@ def _rk4_tree(pt, p, x, t, dt, tau, dist, pw):
     _disturbed(tau, dist, t, tau0, nb)
     _disturbed(tau, dist, t + 0.5 * dt, tauh, nb)
     _disturbed(tau, dist, t + dt, tau1, nb)
-    sp.rk4_step(pt, body, gravity, x[0:nq], x[nq:nq + nv], tau0, tauh, tau1, dt, W, scratch)
+    rk4_fn(pt, body, gravity, x[0:nq], x[nq:nq + nv], tau0, tauh, tau1, dt, W, scratch)
 
 
 def plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
@@ -212,7 +215,10 @@ def _plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
             _rk4_fixed(p, x, t, dt, tau, dist)
     elif code == PLANT_TREE:
         def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-            _rk4_tree(pt, p, x, t, dt, tau, dist, pw)
+            _rk4_tree(sp.rk4_step, pt, p, x, t, dt, tau, dist, pw)
+    elif code == PLANT_PLANAR:
+        def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
+            _rk4_tree(pl.rk4_step, pt, p, x, t, dt, tau, dist, pw)
     else:
         def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
             _rk4_closed(plant, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
@@ -233,7 +239,8 @@ def source_version() -> int:
     root = Path(__file__).resolve().parents[1]
     paths = [root / "_jit.py", root / "layout.py", root / "simulation" / "kernel.py",
              root / "models" / "_generated.py", root / "models" / "compiled.py",
-             root / "models" / "spatial.py", *(root / "controllers").glob("*.py")]
+             root / "models" / "spatial.py", root / "models" / "planar.py",
+             *(root / "controllers").glob("*.py")]
     for path in sorted(paths):
         h.update(path.relative_to(root).as_posix().encode())
         h.update(path.read_bytes())

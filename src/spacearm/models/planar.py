@@ -1,0 +1,423 @@
+"""Compiled rigid-body algorithms for planar trees, on 3-vectors (numba).
+
+A tree is *planar* when every body moves in the world's x-y plane: each
+joint placement is a rotation about z (and any translation), revolute axes
+are along z and prismatic axes lie in the plane (:func:`is_planar_layout`).
+The paper's arm, SPART-style planar test beds and ``base="planar"`` robots
+are.  Their motion then lives in three coordinates, and Featherstone's
+algorithms run on planar spatial vectors (Featherstone 2008, section 2.17)
+at a fraction of the cost of the 6-vector ones of :mod:`spacearm.models.spatial`:
+3x3 instead of 6x6 inertias, and no 3-D rotations.
+
+The functions take the same tree arrays and workspace as their
+:mod:`~spacearm.models.spatial` counterparts (same signatures), so a caller
+swaps one for the other; the workspace columns are reused with these
+meanings:
+
+* ``W_R``: (cos, sin) of the body's angle in its parent, ``W_P``: (x, y) of
+  its origin in the parent;
+* ``W_V``, ``W_A``, ``W_F``: planar motion and force vectors, (x, y, z-angular),
+  in the body's own frame (Pinocchio's order, linear first);
+* ``W_IA``: a 3x3 inertia, row major; ``W_U``, ``W_UU`` as in ABA, and
+  ``W_D`` holds 1 / D (one division per joint).
+
+Exactness: a planar motion (vx, vy, wz) meets only the (x, y, z-angular)
+sub-block of a body's 6x6 spatial inertia, and the force cross product of two
+such vectors has no out-of-plane part that a planar joint could feel, so the
+joint-space dynamics are those of the 6-vector algorithms, not an
+approximation (the tests compare both to 1e-12).  The out-of-plane
+inertia products and the z component of gravity load only the joint
+bearings.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from spacearm._jit import jit
+from spacearm.models.spatial import (
+    B_AXIS,
+    B_I6,
+    B_POS,
+    B_ROT,
+    J_PRISMATIC,
+    J_REVOLUTE,
+    T_JTYPE,
+    T_PARENT,
+    T_QI,
+    T_VI,
+    W_A,
+    W_D,
+    W_F,
+    W_IA,
+    W_P,
+    W_R,
+    W_U,
+    W_UU,
+    W_V,
+    model_torque_with,
+)
+
+_TOL = 1e-12
+
+
+def is_planar_layout(topo: np.ndarray, body: np.ndarray) -> bool:
+    """True when the tree's own frames keep z along the world's z: every
+    placement a rotation about z, revolute axes along z, prismatic axes in
+    the x-y plane (and no free root)."""
+    for i in range(topo.shape[0]):
+        jt = int(topo[i, T_JTYPE])
+        R = body[i, B_ROT:B_ROT + 9].reshape(3, 3)
+        axis = body[i, B_AXIS:B_AXIS + 3]
+        if abs(R[2, 2] - 1.0) > _TOL or np.any(np.abs(R[2, :2]) > _TOL) \
+                or np.any(np.abs(R[:2, 2]) > _TOL):
+            return False
+        if jt == J_REVOLUTE:
+            if abs(axis[0]) > _TOL or abs(axis[1]) > _TOL:
+                return False
+        elif jt == J_PRISMATIC:
+            if abs(axis[2]) > _TOL:
+                return False
+        else:   # a free root
+            return False
+    return True
+
+
+# The functions below index the workspace element by element and keep
+# vectors in scalars: a slice of an array is a new array object in compiled
+# code (with a reference count to keep), which at this size costs more than
+# the arithmetic.
+
+# ----------------------------------------------------------------- kinematics
+
+@jit(inline="always")
+def _placement(topo, body, q, W, i):
+    """(cos, sin, x, y) of body i in its parent at q, also stored in W_R, W_P."""
+    c0 = body[i, B_ROT]
+    s0 = body[i, B_ROT + 3]
+    px = body[i, B_POS]
+    py = body[i, B_POS + 1]
+    qi = q[topo[i, T_QI]]
+    if topo[i, T_JTYPE] == J_REVOLUTE:
+        th = body[i, B_AXIS + 2] * qi
+        cq = math.cos(th)
+        sq = math.sin(th)
+        c = c0 * cq - s0 * sq
+        s = s0 * cq + c0 * sq
+    else:
+        ax = body[i, B_AXIS]
+        ay = body[i, B_AXIS + 1]
+        px += (c0 * ax - s0 * ay) * qi
+        py += (s0 * ax + c0 * ay) * qi
+        c = c0
+        s = s0
+    W[i, W_R] = c
+    W[i, W_R + 1] = s
+    W[i, W_P] = px
+    W[i, W_P + 1] = py
+    return c, s, px, py
+
+
+@jit(inline="always")
+def _to_child(c, s, px, py, x, y, w):
+    """Planar motion (x, y, w) of the parent frame in the child's frame
+    (child at (px, py), turned by (c, s) = (cos, sin))."""
+    lx = x - w * py
+    ly = y + w * px
+    return c * lx + s * ly, -s * lx + c * ly, w
+
+
+@jit(inline="always")
+def _parent_motion(topo, W, i, col, c, s, px, py, gx, gy):
+    """The motion vector at column ``col`` of body i's parent, in body i's
+    frame; the world's is (gx, gy, 0)."""
+    p = topo[i, T_PARENT]
+    if p < 0:
+        return _to_child(c, s, px, py, gx, gy, 0.0)
+    return _to_child(c, s, px, py, W[p, col], W[p, col + 1], W[p, col + 2])
+
+
+@jit(inline="always")
+def _force_to_parent_add(W, i, p, fx, fy, n, col):
+    """W[p, col:col+3] += planar force (fx, fy, n) of body i, in the parent's frame."""
+    c = W[i, W_R]
+    s = W[i, W_R + 1]
+    gx = c * fx - s * fy
+    gy = s * fx + c * fy
+    W[p, col] += gx
+    W[p, col + 1] += gy
+    W[p, col + 2] += n + W[i, W_P] * gy - W[i, W_P + 1] * gx
+
+
+@jit(inline="always")
+def _inertia_to_parent_add(W, i, p, i00, i01, i02, i11, i12, i22):
+    """W[p, W_IA:] += X^T I X: the symmetric 3x3 inertia I of body i in its
+    parent's frame, X = [[c, s, e], [-s, c, f], [0, 0, 1]] the parent-to-child
+    motion transform (e = s px - c py, f = c px + s py)."""
+    c = W[i, W_R]
+    s = W[i, W_R + 1]
+    px = W[i, W_P]
+    py = W[i, W_P + 1]
+    e = s * px - c * py
+    f = c * px + s * py
+    # Y = I X, by rows of I (of its last row, only the last entry is needed)
+    y00 = i00 * c - i01 * s
+    y01 = i00 * s + i01 * c
+    y02 = i00 * e + i01 * f + i02
+    y10 = i01 * c - i11 * s
+    y11 = i01 * s + i11 * c
+    y12 = i01 * e + i11 * f + i12
+    y22 = i02 * e + i12 * f + i22
+    # X^T Y: rows (c, -s, 0), (s, c, 0), (e, f, 1) of X^T
+    o00 = c * y00 - s * y10
+    o01 = c * y01 - s * y11
+    o02 = c * y02 - s * y12
+    o11 = s * y01 + c * y11
+    o12 = s * y02 + c * y12
+    o22 = e * y02 + f * y12 + y22
+    W[p, W_IA] += o00
+    W[p, W_IA + 1] += o01
+    W[p, W_IA + 2] += o02
+    W[p, W_IA + 3] += o01
+    W[p, W_IA + 4] += o11
+    W[p, W_IA + 5] += o12
+    W[p, W_IA + 6] += o02
+    W[p, W_IA + 7] += o12
+    W[p, W_IA + 8] += o22
+
+
+@jit(inline="always")
+def _body_inertia(body, i):
+    """(i00, i01, i02, i11, i12, i22): the planar block (linear x, y and
+    angular z) of body i's spatial inertia about its origin."""
+    return (body[i, B_I6], body[i, B_I6 + 1], body[i, B_I6 + 5], body[i, B_I6 + 7],
+            body[i, B_I6 + 11], body[i, B_I6 + 35])
+
+
+@jit(inline="always")
+def _store_inertia(W, i, i00, i01, i02, i11, i12, i22):
+    W[i, W_IA] = i00
+    W[i, W_IA + 1] = i01
+    W[i, W_IA + 2] = i02
+    W[i, W_IA + 3] = i01
+    W[i, W_IA + 4] = i11
+    W[i, W_IA + 5] = i12
+    W[i, W_IA + 6] = i02
+    W[i, W_IA + 7] = i12
+    W[i, W_IA + 8] = i22
+
+
+@jit(inline="always")
+def _axis(topo, body, i):
+    """The joint's motion subspace S = (sx, sy, sw)."""
+    if topo[i, T_JTYPE] == J_REVOLUTE:
+        return 0.0, 0.0, body[i, B_AXIS + 2]
+    return body[i, B_AXIS], body[i, B_AXIS + 1], 0.0
+
+
+@jit(inline="always")
+def _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w):
+    """v x* (I v) for a planar v (Featherstone's crf)."""
+    hx = i00 * vx + i01 * vy + i02 * w
+    hy = i01 * vx + i11 * vy + i12 * w
+    return -w * hy, w * hx, vx * hy - vy * hx
+
+
+# ------------------------------------------------------------------------ RNEA
+
+@jit
+def rnea(topo, body, gravity, q, v, a, W, tau):
+    """tau = M(q) a + C(q, v) v + g(q) of a planar tree (RNEA on 3-vectors)."""
+    nb = topo.shape[0]
+    for i in range(nb):
+        c, s, px, py = _placement(topo, body, q, W, i)
+        vi = topo[i, T_VI]
+        sx, sy, sw = _axis(topo, body, i)
+        vx, vy, w = _parent_motion(topo, W, i, W_V, c, s, px, py, 0.0, 0.0)
+        ax, ay, aw = _parent_motion(topo, W, i, W_A, c, s, px, py, -gravity[0], -gravity[1])
+        rate = v[vi]
+        mx, my, mw = sx * rate, sy * rate, sw * rate
+        # a = X a_p + S qdd + v x (S qd)
+        ax += sx * a[vi] - w * my + vy * mw
+        ay += sy * a[vi] + w * mx - vx * mw
+        aw += sw * a[vi]
+        vx += mx
+        vy += my
+        w += mw
+        W[i, W_V] = vx
+        W[i, W_V + 1] = vy
+        W[i, W_V + 2] = w
+        W[i, W_A] = ax
+        W[i, W_A + 1] = ay
+        W[i, W_A + 2] = aw
+        i00, i01, i02, i11, i12, i22 = _body_inertia(body, i)
+        bx, by, bw = _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w)
+        W[i, W_F] = i00 * ax + i01 * ay + i02 * aw + bx
+        W[i, W_F + 1] = i01 * ax + i11 * ay + i12 * aw + by
+        W[i, W_F + 2] = i02 * ax + i12 * ay + i22 * aw + bw
+    for i in range(nb - 1, -1, -1):
+        fx, fy, n = W[i, W_F], W[i, W_F + 1], W[i, W_F + 2]
+        sx, sy, sw = _axis(topo, body, i)
+        tau[topo[i, T_VI]] = sx * fx + sy * fy + sw * n
+        p = topo[i, T_PARENT]
+        if p >= 0:
+            _force_to_parent_add(W, i, p, fx, fy, n, W_F)
+
+
+# ------------------------------------------------------------------------ CRBA
+
+@jit
+def crba(topo, body, q, W, H):
+    """Joint-space mass matrix H(q) of a planar tree (composite rigid bodies)."""
+    nb = topo.shape[0]
+    for i in range(nb):
+        _placement(topo, body, q, W, i)
+        i00, i01, i02, i11, i12, i22 = _body_inertia(body, i)
+        _store_inertia(W, i, i00, i01, i02, i11, i12, i22)
+    for i in range(nb - 1, -1, -1):
+        p = topo[i, T_PARENT]
+        if p >= 0:
+            _inertia_to_parent_add(W, i, p, W[i, W_IA], W[i, W_IA + 1], W[i, W_IA + 2],
+                                   W[i, W_IA + 4], W[i, W_IA + 5], W[i, W_IA + 8])
+    S = W[nb]   # scratch row: the force column carried to the root
+    for i in range(nb):
+        vi = topo[i, T_VI]
+        sx, sy, sw = _axis(topo, body, i)
+        for r in range(3):
+            S[r] = (W[i, W_IA + 3 * r] * sx + W[i, W_IA + 3 * r + 1] * sy
+                    + W[i, W_IA + 3 * r + 2] * sw)
+        H[vi, vi] = sx * S[0] + sy * S[1] + sw * S[2]
+        j = i
+        while topo[j, T_PARENT] >= 0:
+            pj = topo[j, T_PARENT]
+            fx, fy, n = S[0], S[1], S[2]
+            S[0] = 0.0
+            S[1] = 0.0
+            S[2] = 0.0
+            _force_to_parent_add(W, j, nb, fx, fy, n, 0)
+            j = pj
+            bx, by, bw = _axis(topo, body, j)
+            h = bx * S[0] + by * S[1] + bw * S[2]
+            vj = topo[j, T_VI]
+            H[vj, vi] = h
+            H[vi, vj] = h
+
+
+# ------------------------------------------------------------------------- ABA
+
+@jit
+def aba(topo, body, gravity, q, v, tau, W, qdd):
+    """Forward dynamics of a planar tree: qdd with M qdd + C v + g = tau, O(n)."""
+    nb = topo.shape[0]
+    # pass 1: velocities, velocity products c (W_A), I^A = I, p^A = v x* I v (W_F)
+    for i in range(nb):
+        c, s, px, py = _placement(topo, body, q, W, i)
+        sx, sy, sw = _axis(topo, body, i)
+        vx, vy, w = _parent_motion(topo, W, i, W_V, c, s, px, py, 0.0, 0.0)
+        rate = v[topo[i, T_VI]]
+        mx, my, mw = sx * rate, sy * rate, sw * rate
+        W[i, W_A] = -w * my + vy * mw
+        W[i, W_A + 1] = w * mx - vx * mw
+        W[i, W_A + 2] = 0.0
+        vx += mx
+        vy += my
+        w += mw
+        W[i, W_V] = vx
+        W[i, W_V + 1] = vy
+        W[i, W_V + 2] = w
+        i00, i01, i02, i11, i12, i22 = _body_inertia(body, i)
+        _store_inertia(W, i, i00, i01, i02, i11, i12, i22)
+        bx, by, bw = _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w)
+        W[i, W_F] = bx
+        W[i, W_F + 1] = by
+        W[i, W_F + 2] = bw
+    # pass 2: articulated inertias, leaves to root
+    for i in range(nb - 1, -1, -1):
+        vi = topo[i, T_VI]
+        p = topo[i, T_PARENT]
+        sx, sy, sw = _axis(topo, body, i)
+        i00, i01, i02 = W[i, W_IA], W[i, W_IA + 1], W[i, W_IA + 2]
+        i11, i12, i22 = W[i, W_IA + 4], W[i, W_IA + 5], W[i, W_IA + 8]
+        u0 = i00 * sx + i01 * sy + i02 * sw
+        u1 = i01 * sx + i11 * sy + i12 * sw
+        u2 = i02 * sx + i12 * sy + i22 * sw
+        inv_d = 1.0 / (sx * u0 + sy * u1 + sw * u2)
+        u = tau[vi] - (sx * W[i, W_F] + sy * W[i, W_F + 1] + sw * W[i, W_F + 2])
+        W[i, W_U] = u0
+        W[i, W_U + 1] = u1
+        W[i, W_U + 2] = u2
+        W[i, W_D] = inv_d
+        W[i, W_UU] = u
+        if p >= 0:
+            # I^a = I^A - U U^T / D;  p^a = p^A + I^a c + U u / D
+            d0, d1, d2 = u0 * inv_d, u1 * inv_d, u2 * inv_d
+            a00 = i00 - u0 * d0
+            a01 = i01 - u0 * d1
+            a02 = i02 - u0 * d2
+            a11 = i11 - u1 * d1
+            a12 = i12 - u1 * d2
+            a22 = i22 - u2 * d2
+            cx, cy, cw = W[i, W_A], W[i, W_A + 1], W[i, W_A + 2]
+            fx = W[i, W_F] + a00 * cx + a01 * cy + a02 * cw + d0 * u
+            fy = W[i, W_F + 1] + a01 * cx + a11 * cy + a12 * cw + d1 * u
+            n = W[i, W_F + 2] + a02 * cx + a12 * cy + a22 * cw + d2 * u
+            _inertia_to_parent_add(W, i, p, a00, a01, a02, a11, a12, a22)
+            _force_to_parent_add(W, i, p, fx, fy, n, W_F)
+    # pass 3: accelerations, root to leaves
+    for i in range(nb):
+        c, s, px, py = W[i, W_R], W[i, W_R + 1], W[i, W_P], W[i, W_P + 1]
+        ax, ay, aw = _parent_motion(topo, W, i, W_A, c, s, px, py, -gravity[0], -gravity[1])
+        ax += W[i, W_A]
+        ay += W[i, W_A + 1]
+        aw += W[i, W_A + 2]
+        x = (W[i, W_UU] - (W[i, W_U] * ax + W[i, W_U + 1] * ay + W[i, W_U + 2] * aw)) * W[i, W_D]
+        qdd[topo[i, T_VI]] = x
+        sx, sy, sw = _axis(topo, body, i)
+        W[i, W_A] = ax + sx * x
+        W[i, W_A + 1] = ay + sy * x
+        W[i, W_A + 2] = aw + sw * x
+
+
+# ----------------------------------------------------------------- integration
+
+@jit
+def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
+    """One classical RK4 step of (q, v) in place (``spatial.rk4_step``'s
+    contract and scratch; a planar tree has nq = nv, so no chart is needed,
+    and 5 nv floats of the scratch are used)."""
+    n = v.shape[0]
+    qk = scratch[0:n]
+    vk = scratch[n:2 * n]
+    a = scratch[2 * n:3 * n]
+    dq = scratch[3 * n:4 * n]    # the weighted sums of the stages
+    dv = scratch[4 * n:5 * n]
+    for k in range(n):
+        dq[k] = 0.0
+        dv[k] = 0.0
+        qk[k] = q[k]
+        vk[k] = v[k]
+    for s in range(4):
+        tau = tau0 if s == 0 else (tau_half if s < 3 else tau1)
+        aba(topo, body, gravity, qk, vk, tau, W, a)
+        w = 1.0 if (s == 0 or s == 3) else 2.0
+        h = 0.5 * dt if s < 2 else dt
+        for k in range(n):
+            dq[k] += w * vk[k]
+            dv[k] += w * a[k]
+            if s < 3:
+                qk[k] = q[k] + h * vk[k]
+                vk[k] = v[k] + h * a[k]
+    for k in range(n):
+        q[k] += dt / 6.0 * dq[k]
+        v[k] += dt / 6.0 * dv[k]
+
+
+# ------------------------------------------- the controller's joint-space model
+
+@jit
+def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
+    """``spatial.model_torque`` (M a + C vr + G, or H*, C* for a planar base)
+    on the planar algorithms."""
+    model_torque_with(rnea, crba, topo, body, gravity, nb, q, qd, a, vr, W, scratch, out)
