@@ -386,32 +386,30 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
 def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
     """One classical RK4 step of (q, v) in place (``spatial.rk4_step``'s
     contract and scratch; a planar tree has nq = nv, so no chart is needed,
-    and 5 nv floats of the scratch are used)."""
+    and 5 nv floats of the scratch are used: the stage point (q, v), the
+    weighted sums of the stages' rates, and the stage's accelerations)."""
     n = v.shape[0]
-    qk = scratch[0:n]
-    vk = scratch[n:2 * n]
-    a = scratch[2 * n:3 * n]
-    dq = scratch[3 * n:4 * n]    # the weighted sums of the stages
-    dv = scratch[4 * n:5 * n]
+    a = scratch[4 * n:5 * n]
     for k in range(n):
-        dq[k] = 0.0
-        dv[k] = 0.0
-        qk[k] = q[k]
-        vk[k] = v[k]
+        scratch[k] = q[k]            # stage point q
+        scratch[n + k] = v[k]        # stage point v
+        scratch[2 * n + k] = 0.0     # sum of w_s q'
+        scratch[3 * n + k] = 0.0     # sum of w_s v'
     for s in range(4):
         tau = tau0 if s == 0 else (tau_half if s < 3 else tau1)
-        aba(topo, body, gravity, qk, vk, tau, W, a)
+        aba(topo, body, gravity, scratch[0:n], scratch[n:2 * n], tau, W, a)
         w = 1.0 if (s == 0 or s == 3) else 2.0
         h = 0.5 * dt if s < 2 else dt
         for k in range(n):
-            dq[k] += w * vk[k]
-            dv[k] += w * a[k]
+            vk = scratch[n + k]
+            scratch[2 * n + k] += w * vk
+            scratch[3 * n + k] += w * a[k]
             if s < 3:
-                qk[k] = q[k] + h * vk[k]
-                vk[k] = v[k] + h * a[k]
+                scratch[k] = q[k] + h * vk
+                scratch[n + k] = v[k] + h * a[k]
     for k in range(n):
-        q[k] += dt / 6.0 * dq[k]
-        v[k] += dt / 6.0 * dv[k]
+        q[k] += dt / 6.0 * scratch[2 * n + k]
+        v[k] += dt / 6.0 * scratch[3 * n + k]
 
 
 # ------------------------------------------- the controller's joint-space model

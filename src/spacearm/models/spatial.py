@@ -885,15 +885,13 @@ def model_torque_with(rnea_fn, crba_fn, topo, body, gravity, nb, q, qd, a, vr, W
     """
     nv = q.shape[0] if nb == 0 else (q.shape[0] - 1 if nb == 6 else q.shape[0])
     n = nv - nb
-    H = scratch[0:nv * nv].reshape((nv, nv))
     vfull = scratch[nv * nv:nv * nv + nv]
     zacc = scratch[nv * nv + nv:nv * nv + 2 * nv]
     b = scratch[nv * nv + 2 * nv:nv * nv + 3 * nv]
-    u = scratch[nv * nv + 3 * nv:nv * nv + 4 * nv]
     L = scratch[nv * nv + 4 * nv:nv * nv + 4 * nv + 36]
-    X = scratch[nv * nv + 4 * nv + 36:nv * nv + 4 * nv + 36 + 6 * nv][:nb * n].reshape((nb, n))
     zero_g = L[0:3]
-    if nb == 0:
+    if nb == 0:   # (the views of the floating case are made below only: a
+        #           reshape costs as much as a small RNEA pass)
         for k in range(nv):
             vfull[k] = 0.5 * (vr[k] + qd[k])
         rnea_fn(topo, body, gravity, q, vfull, a, W, out)
@@ -911,6 +909,9 @@ def model_torque_with(rnea_fn, crba_fn, topo, body, gravity, nb, q, qd, a, vr, W
             for k in range(nv):
                 out[k] -= b[k]
         return
+    H = scratch[0:nv * nv].reshape((nv, nv))
+    u = scratch[nv * nv + 3 * nv:nv * nv + 4 * nv]
+    X = scratch[nv * nv + 4 * nv + 36:nv * nv + 4 * nv + 36 + 6 * nv][:nb * n].reshape((nb, n))
     crba_fn(topo, body, q, W, H)
     # X = Hbb^-1 Hbm, column by column (Cholesky of the base block)
     for j in range(nb):
