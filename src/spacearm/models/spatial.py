@@ -158,157 +158,177 @@ def forward_kinematics(topo, body, q, W):
 
 
 # --------------------------------------------------- spatial transformations
+# The helpers address every 6-vector and 6x6 matrix as (array, row, column
+# offset), never as a slice: numba gives each slice its own reference to the
+# array's memory and updates the count atomically when the slice is made and
+# dropped, which cost more than the arithmetic here (hundreds of updates per
+# ABA call), and the threads of a batch update one shared count.
 
 @jit(inline="always")
-def _motion_to_child(W, i, src, dst):
-    """dst = motion vector src (parent frame) expressed in body i's frame."""
-    vx = src[0] + src[4] * W[i, W_P + 2] - src[5] * W[i, W_P + 1]
-    vy = src[1] + src[5] * W[i, W_P + 0] - src[3] * W[i, W_P + 2]
-    vz = src[2] + src[3] * W[i, W_P + 1] - src[4] * W[i, W_P + 0]
-    wx, wy, wz = src[3], src[4], src[5]
+def _motion_to_child(W, i, sr, sc, dr, dc):
+    """W[dr, dc:dc+6] = the motion vector W[sr, sc:sc+6] (parent frame) in
+    body i's frame (source and destination apart)."""
+    vx = W[sr, sc] + W[sr, sc + 4] * W[i, W_P + 2] - W[sr, sc + 5] * W[i, W_P + 1]
+    vy = W[sr, sc + 1] + W[sr, sc + 5] * W[i, W_P + 0] - W[sr, sc + 3] * W[i, W_P + 2]
+    vz = W[sr, sc + 2] + W[sr, sc + 3] * W[i, W_P + 1] - W[sr, sc + 4] * W[i, W_P + 0]
+    wx, wy, wz = W[sr, sc + 3], W[sr, sc + 4], W[sr, sc + 5]
     for a in range(3):
-        dst[a] = W[i, W_R + a] * vx + W[i, W_R + 3 + a] * vy + W[i, W_R + 6 + a] * vz
-        dst[3 + a] = W[i, W_R + a] * wx + W[i, W_R + 3 + a] * wy + W[i, W_R + 6 + a] * wz
+        W[dr, dc + a] = W[i, W_R + a] * vx + W[i, W_R + 3 + a] * vy + W[i, W_R + 6 + a] * vz
+        W[dr, dc + 3 + a] = (W[i, W_R + a] * wx + W[i, W_R + 3 + a] * wy
+                             + W[i, W_R + 6 + a] * wz)
 
 
 @jit(inline="always")
-def _force_to_parent_add(W, i, src, dst):
-    """dst += force src (body i's frame) expressed in the parent frame."""
-    fx = W[i, W_R + 0] * src[0] + W[i, W_R + 1] * src[1] + W[i, W_R + 2] * src[2]
-    fy = W[i, W_R + 3] * src[0] + W[i, W_R + 4] * src[1] + W[i, W_R + 5] * src[2]
-    fz = W[i, W_R + 6] * src[0] + W[i, W_R + 7] * src[1] + W[i, W_R + 8] * src[2]
-    nx = W[i, W_R + 0] * src[3] + W[i, W_R + 1] * src[4] + W[i, W_R + 2] * src[5]
-    ny = W[i, W_R + 3] * src[3] + W[i, W_R + 4] * src[4] + W[i, W_R + 5] * src[5]
-    nz = W[i, W_R + 6] * src[3] + W[i, W_R + 7] * src[4] + W[i, W_R + 8] * src[5]
+def _force_to_parent_add(W, i, sr, sc, dr, dc):
+    """W[dr, dc:dc+6] += the force W[sr, sc:sc+6] (body i's frame) in the
+    parent frame."""
+    s0, s1, s2 = W[sr, sc], W[sr, sc + 1], W[sr, sc + 2]
+    s3, s4, s5 = W[sr, sc + 3], W[sr, sc + 4], W[sr, sc + 5]
+    fx = W[i, W_R + 0] * s0 + W[i, W_R + 1] * s1 + W[i, W_R + 2] * s2
+    fy = W[i, W_R + 3] * s0 + W[i, W_R + 4] * s1 + W[i, W_R + 5] * s2
+    fz = W[i, W_R + 6] * s0 + W[i, W_R + 7] * s1 + W[i, W_R + 8] * s2
+    nx = W[i, W_R + 0] * s3 + W[i, W_R + 1] * s4 + W[i, W_R + 2] * s5
+    ny = W[i, W_R + 3] * s3 + W[i, W_R + 4] * s4 + W[i, W_R + 5] * s5
+    nz = W[i, W_R + 6] * s3 + W[i, W_R + 7] * s4 + W[i, W_R + 8] * s5
     px, py, pz = W[i, W_P + 0], W[i, W_P + 1], W[i, W_P + 2]
-    dst[0] += fx
-    dst[1] += fy
-    dst[2] += fz
-    dst[3] += nx + py * fz - pz * fy
-    dst[4] += ny + pz * fx - px * fz
-    dst[5] += nz + px * fy - py * fx
+    W[dr, dc] += fx
+    W[dr, dc + 1] += fy
+    W[dr, dc + 2] += fz
+    W[dr, dc + 3] += nx + py * fz - pz * fy
+    W[dr, dc + 4] += ny + pz * fx - px * fz
+    W[dr, dc + 5] += nz + px * fy - py * fx
 
 
 @jit(inline="always")
-def _inertia_to_parent_add(W, i, Ic, Ip, T):
-    """Ip += X* Ic X^-1: a symmetric 6x6 inertia of body i in its parent's frame.
+def _inertia_to_parent_add(W, i, sr, sc, dr, dc, tr, tc):
+    """W[dr, dc:dc+36] += X* Ic X^-1, Ic = W[sr, sc:sc+36]: a symmetric 6x6
+    inertia of body i in its parent's frame.
 
     Ic = [[A, B], [B^T, D]] (linear, angular blocks).  Rotated blocks
     A' = R A R^T, B' = R B R^T, D' = R D R^T, then the shift by P = [p]x:
-    top-right Y = B' - A' P, bottom-right D' + P Y - B'^T P.  ``T`` is a
-    36-float scratch (A', B', D', then Y)."""
+    top-right Y = B' - A' P, bottom-right D' + P Y - B'^T P.  W[tr, tc:tc+36]
+    is scratch (A', B', D', then Y)."""
     # T[0:9] = A', T[9:18] = B', T[18:27] = D'  (R M R^T, M = 3x3 block at (r0, c0))
     for blk in range(3):
         r0 = 0 if blk < 2 else 3
         c0 = 0 if blk == 0 else 3
         for a in range(3):
             # m_a = row a of R M: (R M)[a, k] = sum_l R[a, l] M[l, k]
-            m0 = (W[i, W_R + 3 * a] * Ic[6 * r0 + c0]
-                  + W[i, W_R + 3 * a + 1] * Ic[6 * (r0 + 1) + c0]
-                  + W[i, W_R + 3 * a + 2] * Ic[6 * (r0 + 2) + c0])
-            m1 = (W[i, W_R + 3 * a] * Ic[6 * r0 + c0 + 1]
-                  + W[i, W_R + 3 * a + 1] * Ic[6 * (r0 + 1) + c0 + 1]
-                  + W[i, W_R + 3 * a + 2] * Ic[6 * (r0 + 2) + c0 + 1])
-            m2 = (W[i, W_R + 3 * a] * Ic[6 * r0 + c0 + 2]
-                  + W[i, W_R + 3 * a + 1] * Ic[6 * (r0 + 1) + c0 + 2]
-                  + W[i, W_R + 3 * a + 2] * Ic[6 * (r0 + 2) + c0 + 2])
+            m0 = (W[i, W_R + 3 * a] * W[sr, sc + 6 * r0 + c0]
+                  + W[i, W_R + 3 * a + 1] * W[sr, sc + 6 * (r0 + 1) + c0]
+                  + W[i, W_R + 3 * a + 2] * W[sr, sc + 6 * (r0 + 2) + c0])
+            m1 = (W[i, W_R + 3 * a] * W[sr, sc + 6 * r0 + c0 + 1]
+                  + W[i, W_R + 3 * a + 1] * W[sr, sc + 6 * (r0 + 1) + c0 + 1]
+                  + W[i, W_R + 3 * a + 2] * W[sr, sc + 6 * (r0 + 2) + c0 + 1])
+            m2 = (W[i, W_R + 3 * a] * W[sr, sc + 6 * r0 + c0 + 2]
+                  + W[i, W_R + 3 * a + 1] * W[sr, sc + 6 * (r0 + 1) + c0 + 2]
+                  + W[i, W_R + 3 * a + 2] * W[sr, sc + 6 * (r0 + 2) + c0 + 2])
             for b in range(3):
-                T[9 * blk + 3 * a + b] = (m0 * W[i, W_R + 3 * b] + m1 * W[i, W_R + 3 * b + 1]
-                                          + m2 * W[i, W_R + 3 * b + 2])
+                W[tr, tc + 9 * blk + 3 * a + b] = (m0 * W[i, W_R + 3 * b]
+                                                   + m1 * W[i, W_R + 3 * b + 1]
+                                                   + m2 * W[i, W_R + 3 * b + 2])
     px, py, pz = W[i, W_P], W[i, W_P + 1], W[i, W_P + 2]
-    # Y = B' - A' P; (A' P)[a, b] = row a of A' cross... (M P)[a, :] = m_a x p with
+    # Y = B' - A' P; (M P)[a, :] = m_a x p with
     # P = [[0, -pz, py], [pz, 0, -px], [-py, px, 0]]
     for a in range(3):
-        a0, a1, a2 = T[3 * a], T[3 * a + 1], T[3 * a + 2]
-        T[27 + 3 * a] = T[9 + 3 * a] - (a1 * pz - a2 * py)
-        T[27 + 3 * a + 1] = T[9 + 3 * a + 1] - (a2 * px - a0 * pz)
-        T[27 + 3 * a + 2] = T[9 + 3 * a + 2] - (a0 * py - a1 * px)
+        a0, a1, a2 = W[tr, tc + 3 * a], W[tr, tc + 3 * a + 1], W[tr, tc + 3 * a + 2]
+        W[tr, tc + 27 + 3 * a] = W[tr, tc + 9 + 3 * a] - (a1 * pz - a2 * py)
+        W[tr, tc + 27 + 3 * a + 1] = W[tr, tc + 9 + 3 * a + 1] - (a2 * px - a0 * pz)
+        W[tr, tc + 27 + 3 * a + 2] = W[tr, tc + 9 + 3 * a + 2] - (a0 * py - a1 * px)
     for a in range(3):
         for b in range(3):
-            Ip[6 * a + b] += T[3 * a + b]
-            Ip[6 * a + 3 + b] += T[27 + 3 * a + b]
-            Ip[6 * (3 + b) + a] += T[27 + 3 * a + b]
+            W[dr, dc + 6 * a + b] += W[tr, tc + 3 * a + b]
+            W[dr, dc + 6 * a + 3 + b] += W[tr, tc + 27 + 3 * a + b]
+            W[dr, dc + 6 * (3 + b) + a] += W[tr, tc + 27 + 3 * a + b]
     # bottom-right: D' + P Y - B'^T P
+    Y = tc + 27
+    B = tc + 9
     for a in range(3):
         for b in range(3):
             # (P Y)[a, b] = sum_k P[a, k] Y[k, b]
             if a == 0:
-                py_ab = -pz * T[27 + 3 + b] + py * T[27 + 6 + b]
+                py_ab = -pz * W[tr, Y + 3 + b] + py * W[tr, Y + 6 + b]
             elif a == 1:
-                py_ab = pz * T[27 + b] - px * T[27 + 6 + b]
+                py_ab = pz * W[tr, Y + b] - px * W[tr, Y + 6 + b]
             else:
-                py_ab = -py * T[27 + b] + px * T[27 + 3 + b]
+                py_ab = -py * W[tr, Y + b] + px * W[tr, Y + 3 + b]
             # (B'^T P)[a, b] = sum_k B'[k, a] P[k, b]
             if b == 0:
-                bp_ab = T[9 + 3 + a] * pz - T[9 + 6 + a] * py
+                bp_ab = W[tr, B + 3 + a] * pz - W[tr, B + 6 + a] * py
             elif b == 1:
-                bp_ab = -T[9 + a] * pz + T[9 + 6 + a] * px
+                bp_ab = -W[tr, B + a] * pz + W[tr, B + 6 + a] * px
             else:
-                bp_ab = T[9 + a] * py - T[9 + 3 + a] * px
-            Ip[6 * (3 + a) + 3 + b] += T[18 + 3 * a + b] + py_ab - bp_ab
+                bp_ab = W[tr, B + a] * py - W[tr, B + 3 + a] * px
+            W[dr, dc + 6 * (3 + a) + 3 + b] += W[tr, tc + 18 + 3 * a + b] + py_ab - bp_ab
 
 
 @jit(inline="always")
-def _cross_motion_axis(v, jt, ax, ay, az, rate, out):
-    """out = v x (S qdot) for a one-DOF joint of axis (ax, ay, az)."""
-    if jt == J_REVOLUTE:  # S qd = (0, w a)
-        mx, my, mz = ax * rate, ay * rate, az * rate
-        # (v_ang x 0 + v_lin x m, v_ang x m)
-        out[0] = v[1] * mz - v[2] * my
-        out[1] = v[2] * mx - v[0] * mz
-        out[2] = v[0] * my - v[1] * mx
-        out[3] = v[4] * mz - v[5] * my
-        out[4] = v[5] * mx - v[3] * mz
-        out[5] = v[3] * my - v[4] * mx
+def _cross_motion_axis(W, vr, vc, jt, ax, ay, az, rate, dr, dc):
+    """W[dr, dc:dc+6] = v x (S qdot), v = W[vr, vc:vc+6], for a one-DOF joint
+    of axis (ax, ay, az)."""
+    v0, v1, v2 = W[vr, vc], W[vr, vc + 1], W[vr, vc + 2]
+    v3, v4, v5 = W[vr, vc + 3], W[vr, vc + 4], W[vr, vc + 5]
+    mx, my, mz = ax * rate, ay * rate, az * rate
+    if jt == J_REVOLUTE:  # S qd = (0, w a): (v_ang x 0 + v_lin x m, v_ang x m)
+        W[dr, dc] = v1 * mz - v2 * my
+        W[dr, dc + 1] = v2 * mx - v0 * mz
+        W[dr, dc + 2] = v0 * my - v1 * mx
+        W[dr, dc + 3] = v4 * mz - v5 * my
+        W[dr, dc + 4] = v5 * mx - v3 * mz
+        W[dr, dc + 5] = v3 * my - v4 * mx
     else:  # S qd = (a qd, 0): (v_ang x m, 0)
-        mx, my, mz = ax * rate, ay * rate, az * rate
-        out[0] = v[4] * mz - v[5] * my
-        out[1] = v[5] * mx - v[3] * mz
-        out[2] = v[3] * my - v[4] * mx
-        out[3] = 0.0
-        out[4] = 0.0
-        out[5] = 0.0
+        W[dr, dc] = v4 * mz - v5 * my
+        W[dr, dc + 1] = v5 * mx - v3 * mz
+        W[dr, dc + 2] = v3 * my - v4 * mx
+        W[dr, dc + 3] = 0.0
+        W[dr, dc + 4] = 0.0
+        W[dr, dc + 5] = 0.0
 
 
 @jit(inline="always")
-def _mat6_vec(Mat, x, out):
+def _mat6_vec(M, mr, mc, W, xr, xc, dr, dc):
+    """W[dr, dc:dc+6] = M[mr, mc:mc+36] (6x6, row-major) W[xr, xc:xc+6]."""
     for a in range(6):
         s = 0.0
         for b in range(6):
-            s += Mat[6 * a + b] * x[b]
-        out[a] = s
+            s += M[mr, mc + 6 * a + b] * W[xr, xc + b]
+        W[dr, dc + a] = s
 
 
 @jit(inline="always")
-def _cross_force_add(v, f, out):
-    """out += v x* f."""
-    out[0] += v[4] * f[2] - v[5] * f[1]
-    out[1] += v[5] * f[0] - v[3] * f[2]
-    out[2] += v[3] * f[1] - v[4] * f[0]
-    out[3] += v[4] * f[5] - v[5] * f[4] + v[1] * f[2] - v[2] * f[1]
-    out[4] += v[5] * f[3] - v[3] * f[5] + v[2] * f[0] - v[0] * f[2]
-    out[5] += v[3] * f[4] - v[4] * f[3] + v[0] * f[1] - v[1] * f[0]
+def _cross_force_add(W, vr, vc, fr, fc, dr, dc):
+    """W[dr, dc:dc+6] += v x* f, v = W[vr, vc:vc+6], f = W[fr, fc:fc+6]."""
+    v0, v1, v2 = W[vr, vc], W[vr, vc + 1], W[vr, vc + 2]
+    v3, v4, v5 = W[vr, vc + 3], W[vr, vc + 4], W[vr, vc + 5]
+    f0, f1, f2 = W[fr, fc], W[fr, fc + 1], W[fr, fc + 2]
+    f3, f4, f5 = W[fr, fc + 3], W[fr, fc + 4], W[fr, fc + 5]
+    W[dr, dc] += v4 * f2 - v5 * f1
+    W[dr, dc + 1] += v5 * f0 - v3 * f2
+    W[dr, dc + 2] += v3 * f1 - v4 * f0
+    W[dr, dc + 3] += v4 * f5 - v5 * f4 + v1 * f2 - v2 * f1
+    W[dr, dc + 4] += v5 * f3 - v3 * f5 + v2 * f0 - v0 * f2
+    W[dr, dc + 5] += v3 * f4 - v4 * f3 + v0 * f1 - v1 * f0
 
 
 @jit(inline="always")
-def _add_axis(jt, ax, ay, az, x, out):
-    """out += S x for a one-DOF joint."""
+def _add_axis(jt, ax, ay, az, x, W, r, c):
+    """W[r, c:c+6] += S x for a one-DOF joint."""
     if jt == J_REVOLUTE:
-        out[3] += ax * x
-        out[4] += ay * x
-        out[5] += az * x
+        W[r, c + 3] += ax * x
+        W[r, c + 4] += ay * x
+        W[r, c + 5] += az * x
     else:
-        out[0] += ax * x
-        out[1] += ay * x
-        out[2] += az * x
+        W[r, c] += ax * x
+        W[r, c + 1] += ay * x
+        W[r, c + 2] += az * x
 
 
 @jit(inline="always")
-def _axis_dot(jt, ax, ay, az, f):
-    """S^T f for a one-DOF joint."""
+def _axis_dot(jt, ax, ay, az, W, r, c):
+    """S^T f, f = W[r, c:c+6], for a one-DOF joint."""
     if jt == J_REVOLUTE:
-        return ax * f[3] + ay * f[4] + az * f[5]
-    return ax * f[0] + ay * f[1] + az * f[2]
+        return ax * W[r, c + 3] + ay * W[r, c + 4] + az * W[r, c + 5]
+    return ax * W[r, c] + ay * W[r, c + 1] + az * W[r, c + 2]
 
 
 # ------------------------------------------------------------------ velocities
@@ -321,17 +341,17 @@ def _velocities(topo, body, v, W):
         jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
         p = topo[i, T_PARENT]
-        vel = W[i, W_V:W_V + 6]
         if p < 0:
             for k in range(6):
-                vel[k] = 0.0
+                W[i, W_V + k] = 0.0
         else:
-            _motion_to_child(W, i, W[p, W_V:W_V + 6], vel)
+            _motion_to_child(W, i, p, W_V, i, W_V)
         if jt == J_FREE:
             for k in range(6):
-                vel[k] += v[vi + k]
+                W[i, W_V + k] += v[vi + k]
         else:
-            _add_axis(jt, body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2], v[vi], vel)
+            _add_axis(jt, body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2], v[vi],
+                      W, i, W_V)
 
 
 # ------------------------------------------------------------------------ RNEA
@@ -341,54 +361,49 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
     """tau = M(q) a + C(q, v) v + g(q)  (Featherstone's RNEA, Table 5.1)."""
     forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
-    S = W[nb]
-    a0 = S[S_VEC:S_VEC + 6]
-    tmp = S[S_VEC + 6:S_VEC + 12]
+    A0 = S_VEC        # the world's acceleration -g (scratch row)
+    TMP = S_VEC + 6
     for k in range(3):
-        a0[k] = -gravity[k]
-        a0[3 + k] = 0.0
+        W[nb, A0 + k] = -gravity[k]
+        W[nb, A0 + 3 + k] = 0.0
     for i in range(nb):
         jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
         p = topo[i, T_PARENT]
         ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
-        vel = W[i, W_V:W_V + 6]
-        acc = W[i, W_A:W_A + 6]
         if p < 0:
             for k in range(6):
-                vel[k] = 0.0
-            _motion_to_child(W, i, a0, acc)
+                W[i, W_V + k] = 0.0
+            _motion_to_child(W, i, nb, A0, i, W_A)
         else:
-            _motion_to_child(W, i, W[p, W_V:W_V + 6], vel)
-            _motion_to_child(W, i, W[p, W_A:W_A + 6], acc)
+            _motion_to_child(W, i, p, W_V, i, W_V)
+            _motion_to_child(W, i, p, W_A, i, W_A)
         if jt == J_FREE:
             for k in range(6):
-                vel[k] += v[vi + k]
-                acc[k] += a[vi + k]
+                W[i, W_V + k] += v[vi + k]
+                W[i, W_A + k] += a[vi + k]
             # v x (S v) = v x v = 0
         else:
-            _cross_motion_axis(vel, jt, ax, ay, az, v[vi], tmp)
-            _add_axis(jt, ax, ay, az, v[vi], vel)
-            _add_axis(jt, ax, ay, az, a[vi], acc)
+            _cross_motion_axis(W, i, W_V, jt, ax, ay, az, v[vi], nb, TMP)
+            _add_axis(jt, ax, ay, az, v[vi], W, i, W_V)
+            _add_axis(jt, ax, ay, az, a[vi], W, i, W_A)
             for k in range(6):
-                acc[k] += tmp[k]
-        f = W[i, W_F:W_F + 6]
-        I6 = body[i, B_I6:B_I6 + 36]
-        _mat6_vec(I6, acc, f)
-        _mat6_vec(I6, vel, tmp)
-        _cross_force_add(vel, tmp, f)
+                W[i, W_A + k] += W[nb, TMP + k]
+        _mat6_vec(body, i, B_I6, W, i, W_A, i, W_F)
+        _mat6_vec(body, i, B_I6, W, i, W_V, nb, TMP)
+        _cross_force_add(W, i, W_V, nb, TMP, i, W_F)
     for i in range(nb - 1, -1, -1):
         jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
-        f = W[i, W_F:W_F + 6]
         if jt == J_FREE:
             for k in range(6):
-                tau[vi + k] = f[k]
+                tau[vi + k] = W[i, W_F + k]
         else:
-            tau[vi] = _axis_dot(jt, body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2], f)
+            tau[vi] = _axis_dot(jt, body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2],
+                                W, i, W_F)
         p = topo[i, T_PARENT]
         if p >= 0:
-            _force_to_parent_add(W, i, f, W[p, W_F:W_F + 6])
+            _force_to_parent_add(W, i, i, W_F, p, W_F)
 
 
 # ------------------------------------------------------------------------ CRBA
@@ -398,97 +413,98 @@ def crba(topo, body, q, W, H):
     """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2)."""
     forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
-    S = W[nb]
-    F = S[S_M1:S_M1 + 36]   # up to six force columns, column-major (6 per column)
-    T = S[S_M2:S_M2 + 36]
+    F = S_M1   # up to six force columns of the scratch row, 6 floats per column
+    T = S_M2
     for i in range(nb):
         for k in range(36):
             W[i, W_IA + k] = body[i, B_I6 + k]
     for i in range(nb - 1, -1, -1):
         p = topo[i, T_PARENT]
         if p >= 0:
-            _inertia_to_parent_add(W, i, W[i, W_IA:W_IA + 36], W[p, W_IA:W_IA + 36], T)
+            _inertia_to_parent_add(W, i, i, W_IA, p, W_IA, nb, T)
     H[:, :] = 0.0
     for i in range(nb):
         jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
-        Ic = W[i, W_IA:W_IA + 36]
         ncol = 6 if jt == J_FREE else 1
         ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
         for c in range(ncol):
-            col = F[6 * c:6 * c + 6]
+            col = F + 6 * c
             if jt == J_FREE:
                 for a in range(6):
-                    col[a] = Ic[6 * a + c]
+                    W[nb, col + a] = W[i, W_IA + 6 * a + c]
             elif jt == J_REVOLUTE:
                 for a in range(6):
-                    col[a] = Ic[6 * a + 3] * ax + Ic[6 * a + 4] * ay + Ic[6 * a + 5] * az
+                    W[nb, col + a] = (W[i, W_IA + 6 * a + 3] * ax + W[i, W_IA + 6 * a + 4] * ay
+                                      + W[i, W_IA + 6 * a + 5] * az)
             else:
                 for a in range(6):
-                    col[a] = Ic[6 * a + 0] * ax + Ic[6 * a + 1] * ay + Ic[6 * a + 2] * az
+                    W[nb, col + a] = (W[i, W_IA + 6 * a + 0] * ax + W[i, W_IA + 6 * a + 1] * ay
+                                      + W[i, W_IA + 6 * a + 2] * az)
         # diagonal block
         for c in range(ncol):
-            col = F[6 * c:6 * c + 6]
+            col = F + 6 * c
             if jt == J_FREE:
                 for r in range(6):
-                    H[vi + r, vi + c] = col[r]
+                    H[vi + r, vi + c] = W[nb, col + r]
             else:
-                H[vi, vi] = _axis_dot(jt, ax, ay, az, col)
+                H[vi, vi] = _axis_dot(jt, ax, ay, az, W, nb, col)
         j = i
         while topo[j, T_PARENT] >= 0:
             pj = topo[j, T_PARENT]
             for c in range(ncol):
-                col = F[6 * c:6 * c + 6]
+                col = F + 6 * c
                 for k in range(6):
-                    T[k] = 0.0
-                _force_to_parent_add(W, j, col, T)
+                    W[nb, T + k] = 0.0
+                _force_to_parent_add(W, j, nb, col, nb, T)
                 for k in range(6):
-                    col[k] = T[k]
+                    W[nb, col + k] = W[nb, T + k]
             j = pj
             jtj = topo[j, T_JTYPE]
             vj = topo[j, T_VI]
             bx, by, bz = body[j, B_AXIS], body[j, B_AXIS + 1], body[j, B_AXIS + 2]
             for c in range(ncol):
-                col = F[6 * c:6 * c + 6]
+                col = F + 6 * c
                 if jtj == J_FREE:
                     for r in range(6):
-                        H[vj + r, vi + c] = col[r]
-                        H[vi + c, vj + r] = col[r]
+                        H[vj + r, vi + c] = W[nb, col + r]
+                        H[vi + c, vj + r] = W[nb, col + r]
                 else:
-                    h = _axis_dot(jtj, bx, by, bz, col)
+                    h = _axis_dot(jtj, bx, by, bz, W, nb, col)
                     H[vj, vi + c] = h
                     H[vi + c, vj] = h
 
 
 # ------------------------------------------------------------------------- ABA
 
-@jit
-def _chol6_solve(A, b, L, out):
-    """Solve the SPD 6x6 system A out = b (Cholesky); A, L are 36-float rows."""
+@jit(inline="always")
+def _chol6_solve(W, ar, ac, br, bc, lr, lc, dr, dc):
+    """Solve the SPD 6x6 system A x = b (Cholesky), A = W[ar, ac:ac+36],
+    b = W[br, bc:bc+6], x into W[dr, dc:dc+6], the factor into W[lr, lc:lc+36]."""
     for j in range(6):
-        d = A[6 * j + j]
+        d = W[ar, ac + 6 * j + j]
         for k in range(j):
-            d -= L[6 * j + k] * L[6 * j + k]
+            d -= W[lr, lc + 6 * j + k] * W[lr, lc + 6 * j + k]
         if d <= 0.0:
             for i in range(6):
-                out[i] = np.nan
+                W[dr, dc + i] = np.nan
             return
-        L[6 * j + j] = math.sqrt(d)
+        W[lr, lc + 6 * j + j] = math.sqrt(d)
         for i in range(j + 1, 6):
-            s = A[6 * i + j]
+            s = W[ar, ac + 6 * i + j]
             for k in range(j):
-                s -= L[6 * i + k] * L[6 * j + k]
-            L[6 * i + j] = s / L[6 * j + j]
+                s -= W[lr, lc + 6 * i + k] * W[lr, lc + 6 * j + k]
+            W[lr, lc + 6 * i + j] = s / W[lr, lc + 6 * j + j]
     for i in range(6):
-        s = b[i]
+        s = W[br, bc + i]
         for k in range(i):
-            s -= L[6 * i + k] * out[k]
-        out[i] = s / L[6 * i + i]
+            s -= W[lr, lc + 6 * i + k] * W[dr, dc + k]
+        W[dr, dc + i] = s / W[lr, lc + 6 * i + i]
     for i in range(5, -1, -1):
-        s = out[i]
+        s = W[dr, dc + i]
         for k in range(i + 1, 6):
-            s -= L[6 * k + i] * out[k]
-        out[i] = s / L[6 * i + i]
+            s -= W[lr, lc + 6 * k + i] * W[dr, dc + k]
+        W[dr, dc + i] = s / W[lr, lc + 6 * i + i]
 
 
 @jit
@@ -501,40 +517,35 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
     """
     forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
-    S = W[nb]
-    tmp = S[S_VEC:S_VEC + 6]
+    TMP = S_VEC
     # pass 1: velocities, velocity products c_i (in W_A), I^A = I, p^A = v x* I v
     for i in range(nb):
         jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
         p = topo[i, T_PARENT]
         ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
-        vel = W[i, W_V:W_V + 6]
-        c = W[i, W_A:W_A + 6]
         if p < 0:
             for k in range(6):
-                vel[k] = 0.0
+                W[i, W_V + k] = 0.0
         else:
-            _motion_to_child(W, i, W[p, W_V:W_V + 6], vel)
+            _motion_to_child(W, i, p, W_V, i, W_V)
         if jt == J_FREE:
             for k in range(6):
-                vel[k] += v[vi + k]
-                c[k] = 0.0
+                W[i, W_V + k] += v[vi + k]
+                W[i, W_A + k] = 0.0
         else:
-            _cross_motion_axis(vel, jt, ax, ay, az, v[vi], c)
-            _add_axis(jt, ax, ay, az, v[vi], vel)
-        I6 = body[i, B_I6:B_I6 + 36]
+            _cross_motion_axis(W, i, W_V, jt, ax, ay, az, v[vi], i, W_A)
+            _add_axis(jt, ax, ay, az, v[vi], W, i, W_V)
         for k in range(36):
-            W[i, W_IA + k] = I6[k]
-        pA = W[i, W_F:W_F + 6]
-        _mat6_vec(I6, vel, tmp)
+            W[i, W_IA + k] = body[i, B_I6 + k]
+        _mat6_vec(body, i, B_I6, W, i, W_V, nb, TMP)
         for k in range(6):
-            pA[k] = 0.0
-        _cross_force_add(vel, tmp, pA)
+            W[i, W_F + k] = 0.0
+        _cross_force_add(W, i, W_V, nb, TMP, i, W_F)
     # pass 2: articulated inertias, leaves to root
-    M1 = S[S_M1:S_M1 + 36]
-    T = S[S_M2:S_M2 + 36]
-    pa = S[S_VEC + 6:S_VEC + 12]
+    M1 = S_M1
+    T = S_M2
+    PA = S_VEC + 6
     for i in range(nb - 1, -1, -1):
         jt = topo[i, T_JTYPE]
         p = topo[i, T_PARENT]
@@ -542,63 +553,58 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
             continue  # the root: solved in pass 3
         vi = topo[i, T_VI]
         ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
-        IA = W[i, W_IA:W_IA + 36]
-        pA = W[i, W_F:W_F + 6]
-        U = W[i, W_U:W_U + 6]
         for r in range(6):
             if jt == J_REVOLUTE:
-                U[r] = IA[6 * r + 3] * ax + IA[6 * r + 4] * ay + IA[6 * r + 5] * az
+                W[i, W_U + r] = (W[i, W_IA + 6 * r + 3] * ax + W[i, W_IA + 6 * r + 4] * ay
+                                 + W[i, W_IA + 6 * r + 5] * az)
             else:
-                U[r] = IA[6 * r + 0] * ax + IA[6 * r + 1] * ay + IA[6 * r + 2] * az
-        D = _axis_dot(jt, ax, ay, az, U)
+                W[i, W_U + r] = (W[i, W_IA + 6 * r + 0] * ax + W[i, W_IA + 6 * r + 1] * ay
+                                 + W[i, W_IA + 6 * r + 2] * az)
+        D = _axis_dot(jt, ax, ay, az, W, i, W_U)
         W[i, W_D] = D
-        u = tau[vi] - _axis_dot(jt, ax, ay, az, pA)
+        u = tau[vi] - _axis_dot(jt, ax, ay, az, W, i, W_F)
         W[i, W_UU] = u
         if p >= 0:
-            c = W[i, W_A:W_A + 6]
             for r in range(6):
                 for s in range(6):
-                    M1[6 * r + s] = IA[6 * r + s] - U[r] * U[s] / D
-            _mat6_vec(M1, c, pa)
+                    W[nb, M1 + 6 * r + s] = (W[i, W_IA + 6 * r + s]
+                                             - W[i, W_U + r] * W[i, W_U + s] / D)
+            _mat6_vec(W, nb, M1, W, i, W_A, nb, PA)
             for r in range(6):
-                pa[r] += pA[r] + U[r] * u / D
-            _inertia_to_parent_add(W, i, M1, W[p, W_IA:W_IA + 36], T)
-            _force_to_parent_add(W, i, pa, W[p, W_F:W_F + 6])
+                W[nb, PA + r] += W[i, W_F + r] + W[i, W_U + r] * u / D
+            _inertia_to_parent_add(W, i, nb, M1, p, W_IA, nb, T)
+            _force_to_parent_add(W, i, nb, PA, p, W_F)
     # pass 3: accelerations, root to leaves
-    a0 = S[S_VEC:S_VEC + 6]
+    A0 = S_VEC
     for i in range(nb):
         jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
         p = topo[i, T_PARENT]
-        acc = W[i, W_A:W_A + 6]   # holds c_i; becomes a_i
+        # W_A holds c_i; becomes a_i
         if p < 0:
             for k in range(3):
-                a0[k] = -gravity[k]
-                a0[3 + k] = 0.0
-            _motion_to_child(W, i, a0, pa)
+                W[nb, A0 + k] = -gravity[k]
+                W[nb, A0 + 3 + k] = 0.0
+            _motion_to_child(W, i, nb, A0, nb, PA)
         else:
-            _motion_to_child(W, i, W[p, W_A:W_A + 6], pa)
+            _motion_to_child(W, i, p, W_A, nb, PA)
         if jt == J_FREE:
             # I^A (a' + qdd) = tau - p^A, a' = X a_world  =>  a = I^A^-1 (tau - p^A)
-            IA = W[i, W_IA:W_IA + 36]
-            pA = W[i, W_F:W_F + 6]
-            rhs = M1[0:6]
             for k in range(6):
-                rhs[k] = tau[vi + k] - pA[k]
-            _chol6_solve(IA, rhs, T, acc)
+                W[nb, M1 + k] = tau[vi + k] - W[i, W_F + k]
+            _chol6_solve(W, i, W_IA, nb, M1, nb, T, i, W_A)
             for k in range(6):
-                qdd[vi + k] = acc[k] - pa[k]
+                qdd[vi + k] = W[i, W_A + k] - W[nb, PA + k]
         else:
             ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
             for k in range(6):
-                acc[k] += pa[k]
-            U = W[i, W_U:W_U + 6]
+                W[i, W_A + k] += W[nb, PA + k]
             s = 0.0
             for k in range(6):
-                s += U[k] * acc[k]
+                s += W[i, W_U + k] * W[i, W_A + k]
             x = (W[i, W_UU] - s) / W[i, W_D]
             qdd[vi] = x
-            _add_axis(jt, ax, ay, az, x, acc)
+            _add_axis(jt, ax, ay, az, x, W, i, W_A)
 
 
 # ---------------------------------------------------- energy, momentum, frames
@@ -609,14 +615,12 @@ def energy(topo, body, gravity, q, v, W):
     forward_kinematics(topo, body, q, W)
     _velocities(topo, body, v, W)
     nb = topo.shape[0]
-    tmp = W[nb, S_VEC:S_VEC + 6]
     ke = 0.0
     pe = 0.0
     for i in range(nb):
-        vel = W[i, W_V:W_V + 6]
-        _mat6_vec(body[i, B_I6:B_I6 + 36], vel, tmp)
+        _mat6_vec(body, i, B_I6, W, i, W_V, nb, S_VEC)
         for k in range(6):
-            ke += 0.5 * vel[k] * tmp[k]
+            ke += 0.5 * W[i, W_V + k] * W[nb, S_VEC + k]
         m = body[i, B_MASS]
         for a in range(3):
             c = W[i, W_OP + a]
@@ -632,17 +636,16 @@ def momentum(topo, body, q, v, W, out):
     forward_kinematics(topo, body, q, W)
     _velocities(topo, body, v, W)
     nb = topo.shape[0]
-    h = W[nb, S_VEC:S_VEC + 6]
     for k in range(6):
         out[k] = 0.0
     for i in range(nb):
-        _mat6_vec(body[i, B_I6:B_I6 + 36], W[i, W_V:W_V + 6], h)
+        _mat6_vec(body, i, B_I6, W, i, W_V, nb, S_VEC)   # h, body frame
         for a in range(3):
             fl = 0.0
             fa = 0.0
             for k in range(3):
-                fl += W[i, W_OR + 3 * a + k] * h[k]
-                fa += W[i, W_OR + 3 * a + k] * h[3 + k]
+                fl += W[i, W_OR + 3 * a + k] * W[nb, S_VEC + k]
+                fa += W[i, W_OR + 3 * a + k] * W[nb, S_VEC + 3 + k]
             W[nb, S_VEC + 6 + a] = fl
             out[a] += fl
             out[3 + a] += fa
