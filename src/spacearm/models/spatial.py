@@ -71,7 +71,7 @@ W_A = 30       # spatial acceleration (6), or the velocity product c (ABA)
 W_F = 36       # spatial force (6); p^A in ABA
 W_IA = 42      # spatial inertia (36): composite (CRBA) or articulated (ABA)
 W_U = 78       # U = I^A S (6) of a one-DOF joint
-W_D = 84       # D = S^T U
+W_D = 84       # 1 / D, D = S^T U (ABA)
 W_UU = 85      # u = tau - S^T p^A
 W_SIZE = 86
 # scratch row (last): two 6x6 matrices and vectors
@@ -105,56 +105,65 @@ def quat_to_rot(x, y, z, w):
             2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
 
 
+@jit(inline="always")
+def _local_pose(topo, body, q, W, i):
+    """Pose of body i in its parent (W_R, W_P)."""
+    jt = topo[i, T_JTYPE]
+    qi = topo[i, T_QI]
+    if jt == J_FREE:
+        r = quat_to_rot(q[qi + 3], q[qi + 4], q[qi + 5], q[qi + 6])
+        for k in range(9):
+            W[i, W_R + k] = r[k]
+        for k in range(3):
+            W[i, W_P + k] = q[qi + k]
+    elif jt == J_REVOLUTE:
+        r = _axis_rotation(body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2], q[qi])
+        for a in range(3):
+            for b in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += body[i, B_ROT + 3 * a + k] * r[3 * k + b]
+                W[i, W_R + 3 * a + b] = s
+        for a in range(3):
+            W[i, W_P + a] = body[i, B_POS + a]
+    else:  # prismatic: translation along the axis
+        for k in range(9):
+            W[i, W_R + k] = body[i, B_ROT + k]
+        for a in range(3):
+            s = body[i, B_POS + a]
+            for k in range(3):
+                s += body[i, B_ROT + 3 * a + k] * body[i, B_AXIS + k] * q[qi]
+            W[i, W_P + a] = s
+
+
+@jit(inline="always")
+def _world_pose(topo, W, i):
+    """Pose of body i in the world (W_OR, W_OP), after its parent's."""
+    p = topo[i, T_PARENT]
+    if p < 0:
+        for k in range(9):
+            W[i, W_OR + k] = W[i, W_R + k]
+        for k in range(3):
+            W[i, W_OP + k] = W[i, W_P + k]
+    else:
+        for a in range(3):
+            for b in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += W[p, W_OR + 3 * a + k] * W[i, W_R + 3 * k + b]
+                W[i, W_OR + 3 * a + b] = s
+            s = W[p, W_OP + a]
+            for k in range(3):
+                s += W[p, W_OR + 3 * a + k] * W[i, W_P + k]
+            W[i, W_OP + a] = s
+
+
 @jit
 def forward_kinematics(topo, body, q, W):
     """Pose of every body in its parent (W_R, W_P) and in the world (W_OR, W_OP)."""
-    nb = topo.shape[0]
-    for i in range(nb):
-        jt = topo[i, T_JTYPE]
-        qi = topo[i, T_QI]
-        if jt == J_FREE:
-            r = quat_to_rot(q[qi + 3], q[qi + 4], q[qi + 5], q[qi + 6])
-            for k in range(9):
-                W[i, W_R + k] = r[k]
-            for k in range(3):
-                W[i, W_P + k] = q[qi + k]
-        else:
-            if jt == J_REVOLUTE:
-                r = _axis_rotation(body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2],
-                                   q[qi])
-                for a in range(3):
-                    for b in range(3):
-                        s = 0.0
-                        for k in range(3):
-                            s += body[i, B_ROT + 3 * a + k] * r[3 * k + b]
-                        W[i, W_R + 3 * a + b] = s
-                for a in range(3):
-                    W[i, W_P + a] = body[i, B_POS + a]
-            else:  # prismatic: translation along the axis
-                for k in range(9):
-                    W[i, W_R + k] = body[i, B_ROT + k]
-                for a in range(3):
-                    s = body[i, B_POS + a]
-                    for k in range(3):
-                        s += body[i, B_ROT + 3 * a + k] * body[i, B_AXIS + k] * q[qi]
-                    W[i, W_P + a] = s
-        p = topo[i, T_PARENT]
-        if p < 0:
-            for k in range(9):
-                W[i, W_OR + k] = W[i, W_R + k]
-            for k in range(3):
-                W[i, W_OP + k] = W[i, W_P + k]
-        else:
-            for a in range(3):
-                for b in range(3):
-                    s = 0.0
-                    for k in range(3):
-                        s += W[p, W_OR + 3 * a + k] * W[i, W_R + 3 * k + b]
-                    W[i, W_OR + 3 * a + b] = s
-                s = W[p, W_OP + a]
-                for k in range(3):
-                    s += W[p, W_OR + 3 * a + k] * W[i, W_P + k]
-                W[i, W_OP + a] = s
+    for i in range(topo.shape[0]):
+        _local_pose(topo, body, q, W, i)
+        _world_pose(topo, W, i)
 
 
 # --------------------------------------------------- spatial transformations
@@ -208,7 +217,8 @@ def _inertia_to_parent_add(W, i, sr, sc, dr, dc, tr, tc):
     A' = R A R^T, B' = R B R^T, D' = R D R^T, then the shift by P = [p]x:
     top-right Y = B' - A' P, bottom-right D' + P Y - B'^T P.  W[tr, tc:tc+36]
     is scratch (A', B', D', then Y)."""
-    # T[0:9] = A', T[9:18] = B', T[18:27] = D'  (R M R^T, M = 3x3 block at (r0, c0))
+    # T[0:9] = A', T[9:18] = B', T[18:27] = D'  (R M R^T, M = 3x3 block at
+    # (r0, c0)); A' and D' are symmetric: their upper triangles, mirrored
     for blk in range(3):
         r0 = 0 if blk < 2 else 3
         c0 = 0 if blk == 0 else 3
@@ -223,10 +233,11 @@ def _inertia_to_parent_add(W, i, sr, sc, dr, dc, tr, tc):
             m2 = (W[i, W_R + 3 * a] * W[sr, sc + 6 * r0 + c0 + 2]
                   + W[i, W_R + 3 * a + 1] * W[sr, sc + 6 * (r0 + 1) + c0 + 2]
                   + W[i, W_R + 3 * a + 2] * W[sr, sc + 6 * (r0 + 2) + c0 + 2])
-            for b in range(3):
-                W[tr, tc + 9 * blk + 3 * a + b] = (m0 * W[i, W_R + 3 * b]
-                                                   + m1 * W[i, W_R + 3 * b + 1]
-                                                   + m2 * W[i, W_R + 3 * b + 2])
+            for b in range(a if blk != 1 else 0, 3):
+                v = m0 * W[i, W_R + 3 * b] + m1 * W[i, W_R + 3 * b + 1] + m2 * W[i, W_R + 3 * b + 2]
+                W[tr, tc + 9 * blk + 3 * a + b] = v
+                if blk != 1:
+                    W[tr, tc + 9 * blk + 3 * b + a] = v
     px, py, pz = W[i, W_P], W[i, W_P + 1], W[i, W_P + 2]
     # Y = B' - A' P; (M P)[a, :] = m_a x p with
     # P = [[0, -pz, py], [pz, 0, -px], [-py, px, 0]]
@@ -240,11 +251,11 @@ def _inertia_to_parent_add(W, i, sr, sc, dr, dc, tr, tc):
             W[dr, dc + 6 * a + b] += W[tr, tc + 3 * a + b]
             W[dr, dc + 6 * a + 3 + b] += W[tr, tc + 27 + 3 * a + b]
             W[dr, dc + 6 * (3 + b) + a] += W[tr, tc + 27 + 3 * a + b]
-    # bottom-right: D' + P Y - B'^T P
+    # bottom-right: D' + P Y - B'^T P (symmetric: the upper triangle, mirrored)
     Y = tc + 27
     B = tc + 9
     for a in range(3):
-        for b in range(3):
+        for b in range(a, 3):
             # (P Y)[a, b] = sum_k P[a, k] Y[k, b]
             if a == 0:
                 py_ab = -pz * W[tr, Y + 3 + b] + py * W[tr, Y + 6 + b]
@@ -259,7 +270,10 @@ def _inertia_to_parent_add(W, i, sr, sc, dr, dc, tr, tc):
                 bp_ab = -W[tr, B + a] * pz + W[tr, B + 6 + a] * px
             else:
                 bp_ab = W[tr, B + a] * py - W[tr, B + 3 + a] * px
-            W[dr, dc + 6 * (3 + a) + 3 + b] += W[tr, tc + 18 + 3 * a + b] + py_ab - bp_ab
+            v = W[tr, tc + 18 + 3 * a + b] + py_ab - bp_ab
+            W[dr, dc + 6 * (3 + a) + 3 + b] += v
+            if b != a:
+                W[dr, dc + 6 * (3 + b) + 3 + a] += v
 
 
 @jit(inline="always")
@@ -514,15 +528,21 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
     A free root's 6 entries of ``tau`` are a wrench on the base in its own
     frame (zero for a free-floating base); its 6x6 articulated inertia is
     solved by Cholesky.
+
+    It needs the bodies' poses in their parents only: of the world poses
+    (W_OR, W_OP) it sets the root's alone.
     """
-    forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
     TMP = S_VEC
-    # pass 1: velocities, velocity products c_i (in W_A), I^A = I, p^A = v x* I v
+    # pass 1: poses, velocities, velocity products c_i (in W_A), I^A = I,
+    # p^A = v x* I v
     for i in range(nb):
         jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
         p = topo[i, T_PARENT]
+        _local_pose(topo, body, q, W, i)
+        if p < 0:
+            _world_pose(topo, W, i)
         ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
         if p < 0:
             for k in range(6):
@@ -560,18 +580,21 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
             else:
                 W[i, W_U + r] = (W[i, W_IA + 6 * r + 0] * ax + W[i, W_IA + 6 * r + 1] * ay
                                  + W[i, W_IA + 6 * r + 2] * az)
-        D = _axis_dot(jt, ax, ay, az, W, i, W_U)
-        W[i, W_D] = D
+        inv_d = 1.0 / _axis_dot(jt, ax, ay, az, W, i, W_U)
+        W[i, W_D] = inv_d
         u = tau[vi] - _axis_dot(jt, ax, ay, az, W, i, W_F)
         W[i, W_UU] = u
         if p >= 0:
-            for r in range(6):
-                for s in range(6):
-                    W[nb, M1 + 6 * r + s] = (W[i, W_IA + 6 * r + s]
-                                             - W[i, W_U + r] * W[i, W_U + s] / D)
+            for r in range(6):   # I^A - U U^T / D, symmetric
+                ur = W[i, W_U + r] * inv_d
+                for s in range(r, 6):
+                    m = W[i, W_IA + 6 * r + s] - ur * W[i, W_U + s]
+                    W[nb, M1 + 6 * r + s] = m
+                    W[nb, M1 + 6 * s + r] = m
             _mat6_vec(W, nb, M1, W, i, W_A, nb, PA)
+            ud = u * inv_d
             for r in range(6):
-                W[nb, PA + r] += W[i, W_F + r] + W[i, W_U + r] * u / D
+                W[nb, PA + r] += W[i, W_F + r] + W[i, W_U + r] * ud
             _inertia_to_parent_add(W, i, nb, M1, p, W_IA, nb, T)
             _force_to_parent_add(W, i, nb, PA, p, W_F)
     # pass 3: accelerations, root to leaves
@@ -602,7 +625,7 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
             s = 0.0
             for k in range(6):
                 s += W[i, W_U + k] * W[i, W_A + k]
-            x = (W[i, W_UU] - s) / W[i, W_D]
+            x = (W[i, W_UU] - s) * W[i, W_D]
             qdd[vi] = x
             _add_axis(jt, ax, ay, az, x, W, i, W_A)
 
