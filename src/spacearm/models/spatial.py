@@ -106,10 +106,10 @@ def quat_to_rot(x, y, z, w):
 
 
 @jit(inline="always")
-def _local_pose(topo, body, q, W, i):
-    """Pose of body i in its parent (W_R, W_P)."""
+def _local_pose(topo, body, q, qo, W, i):
+    """Pose of body i in its parent (W_R, W_P) at the configuration q[qo:]."""
     jt = topo[i, T_JTYPE]
-    qi = topo[i, T_QI]
+    qi = qo + topo[i, T_QI]
     if jt == J_FREE:
         r = quat_to_rot(q[qi + 3], q[qi + 4], q[qi + 5], q[qi + 6])
         for k in range(9):
@@ -162,7 +162,7 @@ def _world_pose(topo, W, i):
 def forward_kinematics(topo, body, q, W):
     """Pose of every body in its parent (W_R, W_P) and in the world (W_OR, W_OP)."""
     for i in range(topo.shape[0]):
-        _local_pose(topo, body, q, W, i)
+        _local_pose(topo, body, q, 0, W, i)
         _world_pose(topo, W, i)
 
 
@@ -532,6 +532,12 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
     It needs the bodies' poses in their parents only: of the world poses
     (W_OR, W_OP) it sets the root's alone.
     """
+    _aba_at(topo, body, gravity, q, 0, v, 0, tau, W, qdd, 0)
+
+
+@jit
+def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
+    """:func:`aba` on q = q[qo:], v = v[vo:], into qdd[do:] (offsets: no slices)."""
     nb = topo.shape[0]
     TMP = S_VEC
     # pass 1: poses, velocities, velocity products c_i (in W_A), I^A = I,
@@ -540,7 +546,7 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
         jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
         p = topo[i, T_PARENT]
-        _local_pose(topo, body, q, W, i)
+        _local_pose(topo, body, q, qo, W, i)
         if p < 0:
             _world_pose(topo, W, i)
         ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
@@ -551,11 +557,11 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
             _motion_to_child(W, i, p, W_V, i, W_V)
         if jt == J_FREE:
             for k in range(6):
-                W[i, W_V + k] += v[vi + k]
+                W[i, W_V + k] += v[vo + vi + k]
                 W[i, W_A + k] = 0.0
         else:
-            _cross_motion_axis(W, i, W_V, jt, ax, ay, az, v[vi], i, W_A)
-            _add_axis(jt, ax, ay, az, v[vi], W, i, W_V)
+            _cross_motion_axis(W, i, W_V, jt, ax, ay, az, v[vo + vi], i, W_A)
+            _add_axis(jt, ax, ay, az, v[vo + vi], W, i, W_V)
         for k in range(36):
             W[i, W_IA + k] = body[i, B_I6 + k]
         _mat6_vec(body, i, B_I6, W, i, W_V, nb, TMP)
@@ -617,7 +623,7 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
                 W[nb, M1 + k] = tau[vi + k] - W[i, W_F + k]
             _chol6_solve(W, i, W_IA, nb, M1, nb, T, i, W_A)
             for k in range(6):
-                qdd[vi + k] = W[i, W_A + k] - W[nb, PA + k]
+                qdd[do + vi + k] = W[i, W_A + k] - W[nb, PA + k]
         else:
             ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
             for k in range(6):
@@ -626,7 +632,7 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
             for k in range(6):
                 s += W[i, W_U + k] * W[i, W_A + k]
             x = (W[i, W_UU] - s) * W[i, W_D]
-            qdd[vi] = x
+            qdd[do + vi] = x
             _add_axis(jt, ax, ay, az, x, W, i, W_A)
 
 
@@ -783,33 +789,37 @@ def rk4_scratch_size(nq, nv):
 
 
 @jit(inline="always")
-def _chart_to_q(free, q0, y, nq, nv, qk):
-    """The configuration at chart point y (free base: (p, theta, joints))."""
+def _chart_to_q(free, q0, sc, yo, nq, nv, qo):
+    """sc[qo:qo+nq] = the configuration at the chart point y = sc[yo:yo+nv]
+    (free base: (p, theta, joints))."""
     if free:
         for k in range(3):
-            qk[k] = y[k]
-        _quat_exp_mul(q0, 3, y[3], y[4], y[5], qk, 3)
+            sc[qo + k] = sc[yo + k]
+        _quat_exp_mul(q0, 3, sc[yo + 3], sc[yo + 4], sc[yo + 5], sc, qo + 3)
         for k in range(6, nv):
-            qk[k + 1] = y[k]
+            sc[qo + k + 1] = sc[yo + k]
     else:
         for k in range(nq):
-            qk[k] = y[k]
+            sc[qo + k] = sc[yo + k]
 
 
 @jit(inline="always")
-def _chart_rates(free, body_W, y, v, nv, out):
-    """dy/dt at chart point y with velocity v; body_W holds the base rotation
-    (row 0 of the workspace after forward kinematics)."""
+def _chart_rates(free, body_W, sc, yo, vo, nv, oo):
+    """sc[oo:oo+nv] = dy/dt at the chart point y = sc[yo:] with velocity
+    v = sc[vo:]; body_W holds the base rotation (row 0 of the workspace after
+    ABA)."""
     if free:
+        v0, v1, v2 = sc[vo], sc[vo + 1], sc[vo + 2]
         for a in range(3):   # p' = R v_lin (world)
-            out[a] = (body_W[0, W_OR + 3 * a] * v[0] + body_W[0, W_OR + 3 * a + 1] * v[1]
-                      + body_W[0, W_OR + 3 * a + 2] * v[2])
-        out[3], out[4], out[5] = _dexp_inv(y[3], y[4], y[5], v[3], v[4], v[5])
+            sc[oo + a] = (body_W[0, W_OR + 3 * a] * v0 + body_W[0, W_OR + 3 * a + 1] * v1
+                          + body_W[0, W_OR + 3 * a + 2] * v2)
+        sc[oo + 3], sc[oo + 4], sc[oo + 5] = _dexp_inv(sc[yo + 3], sc[yo + 4], sc[yo + 5],
+                                                       sc[vo + 3], sc[vo + 4], sc[vo + 5])
         for k in range(6, nv):
-            out[k] = v[k]
+            sc[oo + k] = sc[vo + k]
     else:
         for k in range(nv):
-            out[k] = v[k]
+            sc[oo + k] = sc[vo + k]
 
 
 @jit
@@ -827,37 +837,47 @@ def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
     nq = q.shape[0]
     nv = v.shape[0]
     free = topo[0, T_JTYPE] == J_FREE
-    y0 = scratch[0:nv]
-    yk = scratch[nv:2 * nv]
-    vk = scratch[2 * nv:3 * nv]
-    ky = scratch[3 * nv:7 * nv]     # 4 stages of dy/dt
-    kv = scratch[7 * nv:11 * nv]    # 4 stages of dv/dt
-    qk = scratch[11 * nv:11 * nv + nq]
+    sc = scratch
+    Y0 = 0             # the chart point at the step's start
+    YK = nv            # the stage's chart point and velocity
+    VK = 2 * nv
+    KY = 3 * nv        # 4 stages of dy/dt
+    KV = 7 * nv        # 4 stages of dv/dt
+    QK = 11 * nv       # the stage's configuration
     if free:
         for k in range(3):
-            y0[k] = q[k]
-            y0[3 + k] = 0.0
+            sc[Y0 + k] = q[k]
+            sc[Y0 + 3 + k] = 0.0
         for k in range(6, nv):
-            y0[k] = q[k + 1]
+            sc[Y0 + k] = q[k + 1]
     else:
         for k in range(nq):
-            y0[k] = q[k]
+            sc[Y0 + k] = q[k]
     for s in range(4):
         h = 0.0 if s == 0 else (0.5 * dt if s < 3 else dt)
         for k in range(nv):
-            yk[k] = y0[k] + h * ky[(s - 1) * nv + k] if s > 0 else y0[k]
-            vk[k] = v[k] + h * kv[(s - 1) * nv + k] if s > 0 else v[k]
-        _chart_to_q(free, q, yk, nq, nv, qk)
-        tau = tau0 if s == 0 else (tau_half if s < 3 else tau1)
-        aba(topo, body, gravity, qk, vk, tau, W, kv[s * nv:(s + 1) * nv])
-        _chart_rates(free, W, yk, vk, nv, ky[s * nv:(s + 1) * nv])
+            if s > 0:
+                sc[YK + k] = sc[Y0 + k] + h * sc[KY + (s - 1) * nv + k]
+                sc[VK + k] = v[k] + h * sc[KV + (s - 1) * nv + k]
+            else:
+                sc[YK + k] = sc[Y0 + k]
+                sc[VK + k] = v[k]
+        _chart_to_q(free, q, sc, YK, nq, nv, QK)
+        if s == 0:
+            _aba_at(topo, body, gravity, sc, QK, sc, VK, tau0, W, sc, KV)
+        elif s < 3:
+            _aba_at(topo, body, gravity, sc, QK, sc, VK, tau_half, W, sc, KV + s * nv)
+        else:
+            _aba_at(topo, body, gravity, sc, QK, sc, VK, tau1, W, sc, KV + s * nv)
+        _chart_rates(free, W, sc, YK, VK, nv, KY + s * nv)
     for k in range(nv):
-        yk[k] = y0[k] + dt / 6.0 * (ky[k] + 2.0 * ky[nv + k] + 2.0 * ky[2 * nv + k]
-                                    + ky[3 * nv + k])
-        v[k] += dt / 6.0 * (kv[k] + 2.0 * kv[nv + k] + 2.0 * kv[2 * nv + k] + kv[3 * nv + k])
-    _chart_to_q(free, q, yk, nq, nv, qk)
+        sc[YK + k] = sc[Y0 + k] + dt / 6.0 * (sc[KY + k] + 2.0 * sc[KY + nv + k]
+                                              + 2.0 * sc[KY + 2 * nv + k] + sc[KY + 3 * nv + k])
+        v[k] += dt / 6.0 * (sc[KV + k] + 2.0 * sc[KV + nv + k] + 2.0 * sc[KV + 2 * nv + k]
+                            + sc[KV + 3 * nv + k])
+    _chart_to_q(free, q, sc, YK, nq, nv, QK)
     for k in range(nq):
-        q[k] = qk[k]
+        q[k] = sc[QK + k]
 
 
 # ------------------------------------------- the controller's joint-space model
