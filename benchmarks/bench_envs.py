@@ -6,7 +6,8 @@
   two-link arm; frame_skip 2 of 10 ms) in the same process;
 * vectorised: environment steps per second of ``TrackingVectorEnv`` at
   N = 1024, on the paper's arm and on the 7-DOF free-flying servicer
-  (``Robot.packaged("servicer_7dof", base="free")``, 1 ms per step).
+  (``Robot.packaged("servicer_7dof", base="free")``, 1 ms per step), and of
+  ``CaptureVectorEnv`` (10 ms per step, a residual over CTC).
 
 Run: ``python benchmarks/bench_envs.py`` (needs ``pip install ".[bench-envs]"``
 for Reacher-v5); record the figures in ``benchmarks/README.md``.
@@ -85,6 +86,11 @@ def main() -> None:
     r_serv, c_serv = vector_rate(servicer, 30)
     print(f"vector env, 7-DOF free-flying servicer, N = {N}: {r_serv / 1e3:.0f} k steps/s "
           f"({c_serv / 1e3:.0f} k per CPU second x {numba.get_num_threads()}) (target >= 100 k)")
+    capture = gym.make_vec("spacearm/Capture-v0", num_envs=N,
+                           vectorization_mode="vector_entry_point", base_controller="ctc")
+    r_cap, c_cap = vector_rate(capture, 30)
+    print(f"vector env, Capture-v0 (CTC + residual), N = {N}: {r_cap / 1e3:.0f} k steps/s "
+          f"({c_cap / 1e3:.0f} k per CPU second x {numba.get_num_threads()})")
     print(f"load average while measuring: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
 

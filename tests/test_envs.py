@@ -147,6 +147,86 @@ def test_vector_trajectories_equal_single_environments_bitwise():
             assert r == V[k + 1][1][i] and te == V[k + 1][2][i] and tr == V[k + 1][3][i]
 
 
+def _compare_with_single_envs(env_id, kw, N, seed, actions):
+    """Step a vector env and N single envs (seeds seed + i) with the same
+    actions and next-step autoreset; the observations, rewards and flags
+    agree bitwise.  Returns the vector env's info of every step."""
+    venv = gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point", **kw)
+    steps = actions.shape[0]
+    obs, _ = venv.reset(seed=seed)
+    V = [(obs, np.zeros(N), np.zeros(N, bool), np.zeros(N, bool))]
+    infos = []
+    for k in range(steps):
+        o, r, te, tr, info = venv.step(actions[k])
+        V.append((o, r, te, tr))
+        infos.append(info)
+    for i in range(N):
+        env = gym.make(env_id, **kw).unwrapped
+        o, _ = env.reset(seed=seed + i)
+        np.testing.assert_array_equal(o, V[0][0][i])
+        done = False
+        for k in range(steps):
+            if done:   # next-step autoreset: the action is ignored
+                o, _ = env.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, _ = env.step(actions[k, i])
+            done = te or tr
+            np.testing.assert_array_equal(o, V[k + 1][0][i])
+            assert r == V[k + 1][1][i] and te == V[k + 1][2][i] and tr == V[k + 1][3][i]
+    return V, infos
+
+
+def _noisy_capture():
+    from spacearm.mission.scenario import load_capture
+    sc = load_capture("capture")
+    return dataclasses.replace(sc, sensor=sa.Sensor(noise_q=1e-4, noise_qd=1e-3, delay=1))
+
+
+def test_capture_vector_trajectories_equal_single_environments_bitwise():
+    # random torques, noise and dispersions: truncations at 0.3 s (30 steps)
+    kw = dict(scenario=_noisy_capture(), t_final=0.3, mass_dispersion=0.2,
+              spin_dispersion=0.3, disturbance_amplitude=0.5, initial_q_dispersion=0.05)
+    N, steps = 3, 70
+    actions = np.random.default_rng(1).uniform(-1, 1, (steps, N, 2))
+    V, _ = _compare_with_single_envs("spacearm/Capture-v0", kw, N, 40, actions)
+    assert sum(int(np.sum(v[3])) for v in V) == 2 * N    # two truncations each
+    # CTC on the planned approach with small residuals: captures end the episodes
+    kw = dict(base_controller="ctc", mass_dispersion=0.05, spin_dispersion=0.05)
+    N, steps = 2, 960
+    actions = np.random.default_rng(2).uniform(-0.1, 0.1, (steps, N, 2))
+    V, infos = _compare_with_single_envs("spacearm/Capture-v0", kw, N, 7, actions)
+    success = np.array([info["is_success"] for info in infos])
+    assert success.any(axis=0).all()               # every environment captured
+    ends = np.array([v[2] for v in V[1:]])
+    np.testing.assert_array_equal(success, ends)   # and a capture terminates
+
+
+def test_vector_environments_render_a_frame_per_environment():
+    for env_id, kw in (("spacearm/Tracking-v0", dict(t_final=0.5, periods_per_step=50)),
+                       ("spacearm/Capture-v0", dict(t_final=2.0))):
+        venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point",
+                            render_mode="rgb_array", **kw)
+        single = gym.make(env_id, render_mode="rgb_array", **kw).unwrapped
+        assert venv.render() is None             # before a reset
+        venv.reset(seed=3)
+        first = venv.render()
+        assert isinstance(first, tuple) and len(first) == 2
+        single.reset(seed=3)
+        np.testing.assert_array_equal(first[0], single.render())   # the single env's drawing
+        for f in first:
+            assert f.ndim == 3 and f.shape[2] == 3 and f.dtype == np.uint8
+        push = np.ones((2, venv.single_action_space.shape[0]))
+        for _ in range(5):
+            venv.step(push)
+            single.step(push[0])
+        later = venv.render()
+        np.testing.assert_array_equal(later[0], single.render())
+        assert all(f.shape == g.shape for f, g in zip(first, later))
+        # the arm moved: the frames changed
+        assert all(np.mean(f != g) > 1e-3 for f, g in zip(first, later))
+
+
 def test_autoreset_follows_next_step_mode():
     from gymnasium.vector import AutoresetMode
 

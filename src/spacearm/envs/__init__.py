@@ -6,7 +6,8 @@ importing the environments themselves, nor gymnasium when it is absent):
 * ``spacearm/Tracking-v0``: :class:`spacearm.envs.tracking.TrackingEnv`, and its
   vector environment :class:`spacearm.envs.vector.TrackingVectorEnv`
   (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``);
-* ``spacearm/Capture-v0``: :class:`spacearm.envs.capture.CaptureEnv`.
+* ``spacearm/Capture-v0``: :class:`spacearm.envs.capture.CaptureEnv`, and its
+  vector environment :class:`spacearm.envs.vector.CaptureVectorEnv`.
 
 See ``docs/envs.md``.
 """
@@ -22,6 +23,7 @@ ENVS = {
     },
     "spacearm/Capture-v0": {
         "entry_point": "spacearm.envs.capture:CaptureEnv",
+        "vector_entry_point": "spacearm.envs.vector:CaptureVectorEnv",
     },
 }
 

@@ -24,6 +24,12 @@ control period of :mod:`spacearm.simulation.kernel` (the same step as
   ``tol_pos`` inside the rim), or a kernel failure (joint limit, torque limit
   under ``on_limit="fail"``, divergence); truncated at ``t_final``.
 
+Its vector environment, :class:`spacearm.envs.vector.CaptureVectorEnv`,
+advances N of them in one compiled call per step; both compute the
+observation, the reward and the ends of every environment in one compiled
+pass (:func:`capture_finish`), so that an environment of the vector env runs
+bitwise the episode of a single one with the same seed.
+
 See ``docs/envs.md``.
 """
 
@@ -36,22 +42,51 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from spacearm._jit import jit
 from spacearm.controllers import CONTROLLERS, PD
 from spacearm.disturbances import SineDisturbance
+from spacearm.envs._batch import Batch
 from spacearm.envs.tracking import (
     RESIDUAL_FRACTION,
     _joints,
     _number,
     _whole,
+    check_actions,
     draw_plant,
 )
+from spacearm.layout import Layout
+from spacearm.mission.debris import Debris
 from spacearm.mission.scenario import CaptureScenario, load_capture
+from spacearm.models import FreeFloatingArm
+from spacearm.models._generated import ff_end_effector, ff_jacobian
+from spacearm.simulation import kernel
 from spacearm.simulation import status as st
 from spacearm.simulation.simulate import _reference
 from spacearm.trajectories import SetPoint
 
 OBS_NAMES = ("dx", "dy", "dvx", "dvy", "q1", "q2", "qd1", "qd2", "th0", "xd0", "yd0", "thd0",
              "t_to_capture")
+# the plant state entries of the observation after the four relative ones
+# (all but the last name, the time to the capture)
+STATE_OBS = OBS_NAMES[4:-1]
+
+# one environment's debris (a row per environment: the spin is drawn at reset)
+DEBRIS = Layout("debris", head=(("centre", 2), ("velocity", 2), ("radius", 1), ("spin", 1),
+                                ("grasp_angle", 1), ("t_capture", 1)))
+(_, DB_CENTRE, DB_VELOCITY, DB_RADIUS, DB_SPIN, DB_GRASP, DB_TC) = DEBRIS.constants()
+# what every environment of a task shares: geometry, tolerances, reward
+CAPTURE = Layout("capture", head=(
+    ("mount", 2), ("l1", 1), ("tol_pos", 1), ("tol_vel", 1), ("t_capture", 1),
+    ("w_position", 1), ("w_velocity", 1), ("w_effort", 1), ("bonus", 1), ("penalty", 1),
+    ("step_time", 1), ("sample_time", 1)))
+(_, C_MOUNT, C_L1, C_TOL_POS, C_TOL_VEL, C_TC, C_WP, C_WV, C_WU, C_BONUS, C_PENALTY,
+ C_STEP_TIME, C_TS) = CAPTURE.constants()
+# the episode so far, per environment
+CAP_METRICS = Layout("capture_metrics", head=(
+    ("position_error", 1), ("velocity_error", 1), ("min_position_error", 1), ("ret", 1),
+    ("steps", 1), ("success", 1), ("collision", 1), ("ee", 2)))
+(_, CM_D, CM_V, CM_BEST, CM_RET, CM_STEPS, CM_SUCCESS, CM_COLLISION,
+ CM_EE) = CAP_METRICS.constants()
 
 
 def segment_distance(p, a, b) -> float:
@@ -61,47 +96,133 @@ def segment_distance(p, a, b) -> float:
     return float(np.linalg.norm(p - (a + s * ab)))
 
 
+@jit(inline="always")
+def _segment_distance(px, py, ax, ay, bx, by):
+    """:func:`segment_distance` in scalars."""
+    abx, aby = bx - ax, by - ay
+    s = ((px - ax) * abx + (py - ay) * aby) / max(abx * abx + aby * aby, 1e-300)
+    s = min(max(s, 0.0), 1.0)
+    dx, dy = px - (ax + s * abx), py - (ay + s * aby)
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@jit
+def capture_finish(X, K, P, debris, const, sel, low, high, clipped, status, active, status_ok,
+                   reset, obs, reward, done, metrics):
+    """Per active environment b, after a step of the kernel (or at a reset,
+    ``reset``): the observation (grasp point minus end effector, their
+    velocity difference, the plant state ``X[b, sel]``, the time to the
+    capture) clipped into [low, high] (a non-finite entry of a diverged state
+    to 0 first), the capture (within ``tol_pos`` and ``tol_vel``), the
+    collision (the debris' disc on link 1, or on link 2 deeper than
+    ``tol_pos``), the reward, ``done`` (terminated) and the episode's metrics.
+
+    ``X`` (N, 10) the free-floating two-link plant states, ``K`` (N,) the
+    sample indices, ``P`` (N, .) the plant vectors, ``debris`` (N, DEBRIS) and
+    ``const`` (CAPTURE) the scene.
+    """
+    N = X.shape[0]
+    ee = np.empty(2)
+    J = np.empty((2, 5))
+    tc = const[C_TC]
+    for b in range(N):
+        if active[b] == 0:
+            reward[b] = 0.0
+            continue
+        x = X[b]
+        p = P[b]
+        db = debris[b]
+        t = K[b] * const[C_TS]
+        s = t - db[DB_TC]
+        phi = db[DB_GRASP] + db[DB_SPIN] * s
+        r = db[DB_RADIUS]
+        u0, u1 = math.cos(phi), math.sin(phi)
+        cx = db[DB_CENTRE] + db[DB_VELOCITY] * s
+        cy = db[DB_CENTRE + 1] + db[DB_VELOCITY + 1] * s
+        gx, gy = cx + r * u0, cy + r * u1
+        w = db[DB_SPIN]
+        gvx = db[DB_VELOCITY] - w * r * u1
+        gvy = db[DB_VELOCITY + 1] + w * r * u0
+        ff_end_effector(p, x[0], x[1], x[2], x[3], x[4], ee)
+        ff_jacobian(p, x[0], x[1], x[2], x[3], x[4], J)
+        vex = 0.0
+        vey = 0.0
+        for j in range(5):
+            vex += J[0, j] * x[5 + j]
+            vey += J[1, j] * x[5 + j]
+        dx, dy = gx - ee[0], gy - ee[1]
+        dvx, dvy = gvx - vex, gvy - vey
+        d = math.sqrt(dx * dx + dy * dy)
+        v = math.sqrt(dvx * dvx + dvy * dvy)
+        o = obs[b]
+        o[0], o[1], o[2], o[3] = dx, dy, dvx, dvy
+        for j in range(sel.shape[0]):
+            o[4 + j] = x[sel[j]]
+        o[4 + sel.shape[0]] = tc - t
+        for j in range(o.shape[0]):
+            y = o[j]
+            if math.isnan(y):
+                y = 0.0
+            o[j] = min(max(y, low[j]), high[j])
+        m = metrics[b]
+        m[CM_EE] = ee[0]
+        m[CM_EE + 1] = ee[1]
+        m[CM_D] = d
+        m[CM_V] = v
+        if reset:
+            m[CM_BEST] = d
+            m[CM_RET] = 0.0
+            m[CM_STEPS] = 0.0
+            m[CM_SUCCESS] = 0.0
+            m[CM_COLLISION] = 0.0
+            done[b] = False
+            continue
+        m[CM_BEST] = min(m[CM_BEST], d)
+        ok = status[b] == status_ok
+        success = ok and d <= const[C_TOL_POS] and v <= const[C_TOL_VEL]
+        collision = False
+        if ok and not success:
+            c0, s0 = math.cos(x[2]), math.sin(x[2])
+            shx = x[0] + c0 * const[C_MOUNT] - s0 * const[C_MOUNT + 1]
+            shy = x[1] + s0 * const[C_MOUNT] + c0 * const[C_MOUNT + 1]
+            a1 = x[2] + x[3]
+            elx = shx + const[C_L1] * math.cos(a1)
+            ely = shy + const[C_L1] * math.sin(a1)
+            collision = (_segment_distance(cx, cy, shx, shy, elx, ely) < r
+                         or _segment_distance(cx, cy, elx, ely, ee[0], ee[1])
+                         < r - const[C_TOL_POS])
+        a2 = 0.0
+        for i in range(clipped.shape[1]):
+            a2 += clipped[b, i] * clipped[b, i]
+        rew = -(const[C_WP] * d + const[C_WV] * v + const[C_WU] * a2) * const[C_STEP_TIME]
+        terminated = success or collision or not ok
+        if success:
+            rew += const[C_BONUS]
+        elif terminated:
+            rew -= const[C_PENALTY]
+        reward[b] = rew
+        done[b] = terminated
+        m[CM_STEPS] += 1.0
+        m[CM_RET] += rew
+        m[CM_SUCCESS] = 1.0 if success else 0.0
+        m[CM_COLLISION] = 1.0 if collision else 0.0
+
+
 @dataclasses.dataclass(frozen=True)
 class CaptureSample:
-    """One episode's chaser (its links' mass scales drawn at the reset)."""
+    """One episode's draw at a reset: the chaser (its links' mass scales),
+    the debris (its spin), the disturbance and the start state."""
 
     plant: object
+    debris: Debris
+    disturbance: SineDisturbance
+    x0: np.ndarray
     mass_scale: np.ndarray
 
 
-class CaptureEnv(gym.Env):
-    """The approach to a tumbling debris object, to a grasp within tolerance.
-
-    Parameters
-    ----------
-    scenario : str, Path or CaptureScenario
-        A capture scenario (default ``"capture"``).
-    base_controller : None or a registered controller's name
-        None: the action is the joint torque; a name: a residual over that
-        controller tracking the planned approach.
-    t_final : float, optional
-        Episode length [s] (truncation); default t_c + 1 s.
-    periods_per_step : int
-        Control periods per step (default 10: 10 ms at the packaged 1 ms).
-    tau_max : float or one per joint, optional
-        The torque of a unit action [N m]; default the actuator's limit
-        (x 0.1 with a base controller).
-    position_weight, velocity_weight, effort_weight : float
-        Reward weights (1 [1/(m s)], 0.1 [1/m], 0.01 [1/s]).
-    success_bonus, failure_penalty : float
-        Added on a capture (100), subtracted on a collision or failure (10).
-    mass_dispersion : float
-        The chaser's link masses scaled by U(1 - d, 1 + d) at each reset.
-    spin_dispersion : float
-        The debris' spin scaled by U(1 - d, 1 + d).
-    disturbance_amplitude : float
-        A joint disturbance of amplitude U(0, d) [N m], 1 rad/s, random phase.
-    initial_q_dispersion : float
-        The start joints plus U(-d, d) [rad].
-    render_mode : None or "rgb_array"
-    """
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+class CaptureTask:
+    """What every Capture-v0 environment of one configuration shares (the
+    keyword arguments of :class:`CaptureEnv`, but ``render_mode``)."""
 
     def __init__(self, scenario="capture", *, base_controller: str | None = None,
                  t_final: float | None = None, periods_per_step: int = 10, tau_max=None,
@@ -109,10 +230,7 @@ class CaptureEnv(gym.Env):
                  effort_weight: float = 0.01, success_bonus: float = 100.0,
                  failure_penalty: float = 10.0, mass_dispersion: float = 0.0,
                  spin_dispersion: float = 0.0, disturbance_amplitude: float = 0.0,
-                 initial_q_dispersion: float = 0.0, render_mode: str | None = None) -> None:
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
-        self.render_mode = render_mode
+                 initial_q_dispersion: float = 0.0) -> None:
         if isinstance(scenario, CaptureScenario):
             sc = scenario
         elif isinstance(scenario, str) or hasattr(scenario, "__fspath__"):
@@ -122,7 +240,10 @@ class CaptureEnv(gym.Env):
                              f"got {type(scenario).__name__}")
         self.scenario = sc
         self.plant = sc.plant
-        n = self.plant.n_joints
+        if not isinstance(self.plant, FreeFloatingArm):
+            raise ValueError(f"scenario: expected a free-floating two-link chaser, "
+                             f"got {type(self.plant).__name__}")
+        self.n_joints = n = self.plant.n_joints
         if base_controller is not None and (not isinstance(base_controller, str)
                                             or base_controller not in CONTROLLERS):
             raise ValueError(f"base_controller: expected None or one of "
@@ -169,27 +290,32 @@ class CaptureEnv(gym.Env):
                                             hi=math.pi)
         self.noisy = bool(np.any(np.asarray(sc.sensor.noise_q) > 0)
                           or np.any(np.asarray(sc.sensor.noise_qd) > 0))
-        from spacearm.envs._batch import Batch
-        self._batch = Batch(self.plant, self.controller, 1, self.ref, self.n_sub, sc.dt,
-                            self.periods, np.zeros(0, np.int64), sc.sensor.delay, False)
+        self.const = CAPTURE.pack(
+            n, mount=self.plant.base.mount, l1=self.plant.arm.l[0], tol_pos=sc.tol_pos,
+            tol_vel=sc.tol_vel, t_capture=sc.t_capture, w_position=self.position_weight,
+            w_velocity=self.velocity_weight, w_effort=self.effort_weight,
+            bonus=self.success_bonus, penalty=self.failure_penalty, step_time=self.step_time,
+            sample_time=Ts)
+        names = self.plant.state_names
+        self.sel = np.array([names.index(s) for s in STATE_OBS], dtype=np.int64)
+        self.obs_names = OBS_NAMES
         B = sc.bound
         low = np.full(len(OBS_NAMES), -B)
         high = np.full(len(OBS_NAMES), B)
         lo, hi = sc.limits.bounds(n)
         low[4:6], high[4:6] = lo, hi
         low[-1], high[-1] = sc.t_capture - self.max_steps * self.step_time, sc.t_capture
-        self.observation_space = spaces.Box(low, high, dtype=np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float64)
-        self._sample = None
+        self.obs_low, self.obs_high = low, high
 
-    # -------------------------------------------------------------- episodes
-    @property
-    def t(self) -> float:
-        return float(self._batch.S[0, self._batch._k]) * self.sample_time
+    def batch(self, n_envs: int, parallel: bool) -> CaptureBatch:
+        return CaptureBatch(self, n_envs, parallel)
 
-    def _draw(self, rng: np.random.Generator, options: dict | None):
+    def sample(self, rng: np.random.Generator, options: dict | None = None) -> CaptureSample:
+        """An episode's chaser, debris, disturbance and start, drawn from
+        ``rng`` in a fixed order (mass, spin, disturbance, joints), each only
+        when its dispersion is > 0; ``options`` may set ``mass_scale``, ``q0``."""
         sc = self.scenario
-        n = self.plant.n_joints
+        n = self.n_joints
         options, scale, plant = draw_plant(rng, self.plant, options, ("mass_scale", "q0"),
                                            self.mass_dispersion)
         debris = sc.debris
@@ -210,104 +336,170 @@ class CaptureEnv(gym.Env):
             q0 = _joints("options['q0']", options["q0"], n, positive=False)
         lo, hi = sc.limits.bounds(n)
         q0 = np.clip(q0, lo + 1e-6, hi - 1e-6)
-        return plant, debris, dist, plant.start_state(q0, (0.0, 0.0)), scale
+        return CaptureSample(plant, debris, dist, plant.start_state(q0, (0.0, 0.0)), scale)
+
+
+class CaptureBatch:
+    """N capture environments: the step kernel's :class:`Batch` plus each
+    one's debris, observation and episode metrics (:func:`capture_finish`)."""
+
+    def __init__(self, task: CaptureTask, n_envs: int, parallel: bool) -> None:
+        sc = task.scenario
+        self.task = task
+        self.batch = Batch(task.plant, task.controller, n_envs, task.ref, task.n_sub, sc.dt,
+                           task.periods, np.zeros(0, np.int64), sc.sensor.delay, parallel)
+        b = self.batch
+        self._pp = slice(int(b.off[kernel.O_PP]), int(b.off[kernel.O_DIST]))
+        self.debris = np.zeros((n_envs, DEBRIS.size(0)))
+        self.obs = np.zeros((n_envs, len(OBS_NAMES)))
+        self.reward = np.zeros(n_envs)
+        self.done = np.zeros(n_envs, dtype=bool)
+        self.metrics = np.zeros((n_envs, CAP_METRICS.size(0)))
+        self.samples: list[CaptureSample | None] = [None] * n_envs
+
+    def load(self, b: int, sample: CaptureSample) -> None:
+        """Environment b at the start of an episode, observed."""
+        sc = self.task.scenario
+        self.batch.set_env(b, sample.plant, self.task.controller, sample.disturbance, sc.sensor,
+                           sc.actuator, sc.limits, sc.bound, sample.x0)
+        d = sample.debris
+        self.debris[b] = DEBRIS.pack(0, centre=d.centre, velocity=d.velocity, radius=d.radius,
+                                     spin=d.spin, grasp_angle=d.grasp_angle,
+                                     t_capture=d.t_capture)
+        self.samples[b] = sample
+        active = np.zeros(self.obs.shape[0], dtype=np.int8)
+        active[b] = 1
+        self._finish(active, True)
+
+    def _finish(self, active: np.ndarray, reset: bool) -> None:
+        b, task = self.batch, self.task
+        capture_finish(b.S[:, b._x], b.S[:, b._k], b.F[:, self._pp], self.debris, task.const,
+                       task.sel, task.obs_low, task.obs_high, b.clipped, b.out[:, 0], active,
+                       st.STATUS_OK, reset, self.obs, self.reward, self.done, self.metrics)
+
+    def step(self) -> None:
+        """Advance the active environments (``batch.active``) one step and
+        finish them: ``obs``, ``reward``, ``done`` (terminated), ``metrics``."""
+        self.batch.step()
+        self._finish(self.batch.active, False)
+
+    def t(self, b) -> np.ndarray:
+        return self.batch.S[b, self.batch._k] * self.task.sample_time
+
+    def ee(self, b: int) -> np.ndarray:
+        """The end effector of environment b at its last observation."""
+        return self.metrics[b, CM_EE:CM_EE + 2].copy()
+
+    def episode(self, b) -> dict:
+        """The metrics of environment(s) b so far."""
+        m = self.metrics[b]
+        return {"t": self.t(b), "position_error": m[..., CM_D].copy(),
+                "velocity_error": m[..., CM_V].copy(),
+                "min_position_error": m[..., CM_BEST].copy(),
+                "episode_return": m[..., CM_RET].copy(),
+                "steps": m[..., CM_STEPS].astype(np.int64),
+                "is_success": m[..., CM_SUCCESS] > 0.5,
+                "collision": m[..., CM_COLLISION] > 0.5}
+
+
+class CaptureEnv(gym.Env):
+    """The approach to a tumbling debris object, to a grasp within tolerance.
+
+    Parameters
+    ----------
+    scenario : str, Path or CaptureScenario
+        A capture scenario (default ``"capture"``).
+    base_controller : None or a registered controller's name
+        None: the action is the joint torque; a name: a residual over that
+        controller tracking the planned approach.
+    t_final : float, optional
+        Episode length [s] (truncation); default t_c + 1 s.
+    periods_per_step : int
+        Control periods per step (default 10: 10 ms at the packaged 1 ms).
+    tau_max : float or one per joint, optional
+        The torque of a unit action [N m]; default the actuator's limit
+        (x 0.1 with a base controller).
+    position_weight, velocity_weight, effort_weight : float
+        Reward weights (1 [1/(m s)], 0.1 [1/m], 0.01 [1/s]).
+    success_bonus, failure_penalty : float
+        Added on a capture (100), subtracted on a collision or failure (10).
+    mass_dispersion : float
+        The chaser's link masses scaled by U(1 - d, 1 + d) at each reset.
+    spin_dispersion : float
+        The debris' spin scaled by U(1 - d, 1 + d).
+    disturbance_amplitude : float
+        A joint disturbance of amplitude U(0, d) [N m], 1 rad/s, random phase.
+    initial_q_dispersion : float
+        The start joints plus U(-d, d) [rad].
+    render_mode : None or "rgb_array"
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, scenario="capture", *, render_mode: str | None = None,
+                 **kwargs) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.task = task = CaptureTask(scenario, **kwargs)
+        self.scenario = task.scenario
+        self.plant = task.plant
+        self.observation_space = spaces.Box(task.obs_low, task.obs_high, dtype=np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, (task.n_joints,), np.float64)
+        self._cb = task.batch(1, parallel=False)
+        self._batch = self._cb.batch
+        self._sample: CaptureSample | None = None
+
+    @property
+    def t(self) -> float:
+        return float(self._cb.t(0))
+
+    @property
+    def _debris(self) -> Debris:
+        return self._sample.debris
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        sc = self.scenario
-        plant, debris, dist, x0, scale = self._draw(self.np_random, options)
-        self._batch.set_env(0, plant, self.controller, dist, sc.sensor, sc.actuator, sc.limits,
-                            sc.bound, x0)
-        self._sample = CaptureSample(plant, scale)
-        self._debris = debris
-        self._steps = 0
-        self._return = 0.0
-        self._best = math.inf
-        self._ee_path = []
+        self._sample = self.task.sample(self.np_random, options)
+        self._cb.load(0, self._sample)
+        self._status = st.STATUS_OK
         self._done = False
-        obs, d, v = self._observe()
-        self._best = d
-        return obs, self._info(d, v, st.STATUS_OK, False, False)
-
-    def _observe(self):
-        x = np.array(self._batch.state(0))
-        plant = self._sample.plant
-        ee = plant.end_effector(x[:5])
-        vee = plant.jacobian(x[:5]) @ x[5:]
-        g, vg, _ = self._debris.grasp_point(self.t)
-        dp, dv = g - ee, vg - vee
-        self._ee_path.append(ee)
-        obs = np.concatenate([dp, dv, x[3:5], x[8:10], x[2:3], x[5:8],
-                              [self.scenario.t_capture - self.t]])
-        obs = np.clip(np.nan_to_num(obs, nan=0.0), self.observation_space.low,
-                      self.observation_space.high)
-        return obs, float(np.linalg.norm(dp)), float(np.linalg.norm(dv))
+        self._ee_path = [self._cb.ee(0)]
+        return self._cb.obs[0].copy(), self._info()
 
     def collided(self) -> bool:
         """The debris' disc touches a link or the gripper is deeper than
-        ``tol_pos`` inside its rim."""
-        x = np.array(self._batch.state(0))
-        plant = self._sample.plant
-        arm = plant.arm
-        th0 = x[2]
-        R = np.array([[math.cos(th0), -math.sin(th0)], [math.sin(th0), math.cos(th0)]])
-        sh = x[:2] + R @ np.asarray(plant.base.mount)
-        a1 = th0 + x[3]
-        el = sh + arm.l[0] * np.array([math.cos(a1), math.sin(a1)])
-        ee = plant.end_effector(x[:5])
-        c = self._debris.centre_at(self.t)
-        r = self._debris.radius
-        return (segment_distance(c, sh, el) < r
-                or segment_distance(c, el, ee) < r - self.scenario.tol_pos)
+        ``tol_pos`` inside its rim (at the last step)."""
+        return bool(self._cb.metrics[0, CM_COLLISION] > 0.5)
 
-    def _info(self, d: float, v: float, status: int, success: bool, collision: bool) -> dict:
-        self._best = min(self._best, d)
-        return {"t": self.t, "position_error": d, "velocity_error": v,
-                "min_position_error": self._best, "episode_return": self._return,
-                "steps": self._steps, "status": st.name(status), "is_success": success,
-                "collision": collision, "mass_scale": self._sample.mass_scale.copy(),
-                "spin": self._debris.spin}
+    def _info(self) -> dict:
+        info = {k: v.item() for k, v in self._cb.episode(0).items()}
+        info["status"] = st.name(self._status)
+        info["mass_scale"] = self._sample.mass_scale.copy()
+        info["spin"] = self._sample.debris.spin
+        return info
 
     def step(self, action):
         if self._sample is None:
             raise RuntimeError("step: call reset() first")
         if self._done:  # past the episode the kernel would read past the reference
             raise RuntimeError("step: the episode has ended; call reset()")
-        n = self.plant.n_joints
-        try:
-            a = np.asarray(action, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"action: expected ({n},) numbers, got {action!r}") from None
-        if a.shape != (n,):
-            raise ValueError(f"action: expected shape ({n},), got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError("action: expected finite numbers, got NaN or inf")
-        a = np.clip(a, -1.0, 1.0)
-        batch = self._batch
-        batch.extra[0] = a * self.tau_scale
-        if self.noisy:
-            batch.Z[0] = self.np_random.standard_normal(batch.Z.shape[1:])
-        batch.step()
-        status = int(batch.out[0, 0])
-        obs, d, v = self._observe()
-        sc = self.scenario
-        success = status == st.STATUS_OK and d <= sc.tol_pos and v <= sc.tol_vel
-        collision = status == st.STATUS_OK and not success and self.collided()
-        r = -(self.position_weight * d + self.velocity_weight * v
-              + self.effort_weight * float(a @ a)) * self.step_time
-        terminated = success or collision or status != st.STATUS_OK
-        if success:
-            r += self.success_bonus
-        elif terminated:
-            r -= self.failure_penalty
-        self._steps += 1
-        self._return += r
-        truncated = not terminated and self._steps >= self.max_steps
+        task, cb = self.task, self._cb
+        a = check_actions(action, (task.n_joints,))
+        cb.batch.set_actions(a[None], task.tau_scale)
+        if task.noisy:
+            cb.batch.Z[0] = self.np_random.standard_normal(cb.batch.Z.shape[1:])
+        cb.step()
+        self._status = int(cb.batch.out[0, 0])
+        terminated = bool(cb.done[0])
+        truncated = not terminated and int(cb.metrics[0, CM_STEPS]) >= task.max_steps
         self._done = terminated or truncated
-        return obs, r, terminated, truncated, self._info(d, v, status, success, collision)
+        self._ee_path.append(cb.ee(0))
+        return (cb.obs[0].copy(), float(cb.reward[0]), terminated, truncated, self._info())
 
     def render(self):
         if self.render_mode != "rgb_array":
             return None
         from spacearm.envs.render import capture_frame
-        return capture_frame(self)
+        return capture_frame(self.scenario, self._sample.plant, self._sample.debris,
+                             np.array(self._batch.state(0)), self.t, self._ee_path)

@@ -56,13 +56,13 @@ def _draw_arm(ax, robot: Robot, q, style: dict) -> list:
     return pts
 
 
-def tracking_frame(env) -> np.ndarray:
-    task = env.task
+def tracking_frame(task, x: np.ndarray, trail: list, t: float) -> np.ndarray:
+    """A Tracking-v0 frame: the arm at plant state ``x`` and its reference
+    pose, beside the joint errors of the observations ``trail`` so far."""
     n = task.n_joints
     robot = kinematic_robot(task.plant)
-    x = env._batch.state(0)
     q_full = np.array(x[:robot.nq])
-    trail = np.array(env._trail)
+    trail = np.array(trail)
     q_ref = q_full.copy()
     q_ref[robot.nq - n:] = trail[-1, 2 * n:3 * n]
     fig = Figure(figsize=SIZE, dpi=DPI)
@@ -74,8 +74,7 @@ def tracking_frame(env) -> np.ndarray:
     ax.set_xlim(-span, span)
     ax.set_ylim(-span, span)
     ax.set_aspect("equal")
-    ax.set_title(f"t = {float(env._batch.S[0, env._batch._k]) * task.sample_time:.2f} s",
-                 fontsize=9)
+    ax.set_title(f"t = {t:.2f} s", fontsize=9)
     t = np.arange(trail.shape[0]) * task.step_time
     for i in range(n):
         ax_e.plot(t, np.degrees(trail[:, i]), lw=1, label=f"e{i + 1}")
@@ -89,12 +88,10 @@ def tracking_frame(env) -> np.ndarray:
     return _pixels(fig)
 
 
-def capture_frame(env) -> np.ndarray:
-    """The chaser, the debris and the grasp point, as in the mission's GIF."""
-    sc = env.scenario
-    x = np.array(env._batch.state(0))
-    t = env.t
-    plant = env._sample.plant
+def capture_frame(sc, plant, deb, x: np.ndarray, t: float, ee_path: list) -> np.ndarray:
+    """A Capture-v0 frame of scenario ``sc``: the chaser ``plant`` at state
+    ``x``, the debris ``deb`` and its grasp point at time ``t``, the end
+    effector's path so far, as in the mission's GIF."""
     arm = plant.arm
     th0 = x[2]
     R = np.array([[math.cos(th0), -math.sin(th0)], [math.sin(th0), math.cos(th0)]])
@@ -107,7 +104,6 @@ def capture_frame(env) -> np.ndarray:
     a2 = a1 + x[4]
     el = sh + arm.l[0] * np.array([math.cos(a1), math.sin(a1)])
     ee = el + arm.l[1] * np.array([math.cos(a2), math.sin(a2)])
-    deb = env._debris
     c = deb.centre_at(t)
     g = deb.grasp_point(t)[0]
     fig = Figure(figsize=(4.0, 4.0), dpi=DPI)
@@ -117,7 +113,7 @@ def capture_frame(env) -> np.ndarray:
     ax.add_patch(_circle(c, deb.radius))
     ax.plot([c[0], g[0]], [c[1], g[1]], color="C3", lw=1.5)
     ax.plot(*g, marker="x", color="C3", ms=8)
-    path = np.array(env._ee_path)
+    path = np.array(ee_path)
     if path.size:
         ax.plot(path[:, 0], path[:, 1], color="C0", lw=0.8, alpha=0.5)
     pts = np.vstack([base, [el, ee, c + deb.radius, c - deb.radius]])

@@ -112,6 +112,18 @@ def dispersed_disturbance(dist: SineDisturbance, n: int, scale: np.ndarray,
                            phase=tuple(ph + phase), bias=tuple(bias * scale))
 
 
+def check_actions(actions, shape: tuple[int, ...]) -> np.ndarray:
+    """The actions as a float array of ``shape`` (their finiteness is checked
+    by ``Batch.set_actions``); a clear error before any compiled code runs."""
+    try:
+        a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action: expected {shape} numbers, got {actions!r}") from None
+    if a.shape != shape:
+        raise ValueError(f"action: expected shape {shape}, got {a.shape}")
+    return a
+
+
 @dataclasses.dataclass
 class Sample:
     """One environment's draw at a reset."""
@@ -336,18 +348,6 @@ class TrackingTask:
         batch.set_env(b, sample.plant, self.controller, sample.disturbance, self.sensor,
                       self.actuator, self.limits, self.bound, sample.x0)
 
-    def check_actions(self, actions, shape: tuple[int, ...]) -> np.ndarray:
-        """The actions as a float array of ``shape`` (their finiteness is
-        checked by ``Batch.set_actions``); a clear error before any compiled
-        code runs."""
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action: expected {shape} numbers, got {actions!r}") from None
-        if a.shape != shape:
-            raise ValueError(f"action: expected shape {shape}, got {a.shape}")
-        return a
-
     def clip(self, obs: np.ndarray) -> np.ndarray:
         """Observations inside the space (a diverged state is not finite)."""
         return np.clip(np.nan_to_num(obs, nan=0.0), self.obs_low, self.obs_high)
@@ -453,7 +453,7 @@ if gym is not None:
             if self._done:  # past the episode the kernel would read past the reference
                 raise RuntimeError("step: the episode has ended; call reset()")
             task, batch = self.task, self._batch
-            a = task.check_actions(action, (task.n_joints,))
+            a = check_actions(action, (task.n_joints,))
             batch.set_actions(a[None], task.tau_scale)
             if task.noisy:
                 batch.Z[0] = self.np_random.standard_normal(batch.Z.shape[1:])
@@ -473,7 +473,9 @@ if gym is not None:
             if self.render_mode != "rgb_array":
                 return None
             from spacearm.envs.render import tracking_frame
-            return tracking_frame(self)
+            b = self._batch
+            return tracking_frame(self.task, np.array(b.state(0)), self._trail,
+                                  float(b.S[0, b._k]) * self.task.sample_time)
 
 else:  # pragma: no cover
     TrackingEnv = _MissingGym
