@@ -123,28 +123,9 @@ def test_vector_trajectories_equal_single_environments_bitwise():
     kw = dict(scenario=_noisy_scenario(), t_final=0.003, base_controller="nsmctc",
               mass_dispersion=0.2, disturbance_dispersion=0.5, initial_q_dispersion=0.01)
     N, steps, seed = 4, 75, 100     # 30 steps per episode: two autoresets each
-    venv = gym.make_vec("spacearm/Tracking-v0", num_envs=N,
-                        vectorization_mode="vector_entry_point", **kw)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, N, 2))
-    obs, _ = venv.reset(seed=seed)
-    V = [(obs, np.zeros(N), np.zeros(N, bool), np.zeros(N, bool))]
-    for k in range(steps):
-        o, r, te, tr, _ = venv.step(actions[k])
-        V.append((o, r, te, tr))
-    for i in range(N):
-        env = gym.make("spacearm/Tracking-v0", **kw).unwrapped
-        o, _ = env.reset(seed=seed + i)
-        np.testing.assert_array_equal(o, V[0][0][i])
-        done = False
-        for k in range(steps):
-            if done:   # next-step autoreset: the action is ignored
-                o, _ = env.reset()
-                r, te, tr = 0.0, False, False
-            else:
-                o, r, te, tr, _ = env.step(actions[k, i])
-            done = te or tr
-            np.testing.assert_array_equal(o, V[k + 1][0][i])
-            assert r == V[k + 1][1][i] and te == V[k + 1][2][i] and tr == V[k + 1][3][i]
+    V, _ = _compare_with_single_envs("spacearm/Tracking-v0", kw, N, seed, actions)
+    assert sum(int(np.sum(v[3])) for v in V) == 2 * N
 
 
 def _compare_with_single_envs(env_id, kw, N, seed, actions):
