@@ -90,19 +90,38 @@ class Batch:
         self._x = slice(int(self.off[kernel.O_X]), int(self.off[kernel.O_CS]))
         self._k = int(self.off[kernel.O_K])
         self._kernel = kernel.step_kernel(plant.plant_code, controller.code, model_code, parallel)
+        self._memo: dict = {}
+
+    def _packed(self, part: str, key: tuple, pack):
+        """``pack()``, or its value of the last call for the same objects
+        ``key`` (compared by identity: the parameter objects are immutable).
+        A vector environment resets thousands of environments with the same
+        hardware and controller, and packing them cost more than a step."""
+        last = self._memo.get(part)
+        if last is None or len(last[0]) != len(key) \
+                or any(a is not k for a, k in zip(last[0], key)):
+            last = (key, pack())
+            self._memo[part] = last
+        return last[1]
 
     def set_env(self, b: int, plant, controller, disturbance, sensor, actuator, limits,
                 bound: float, x0: np.ndarray) -> None:
         """Environment b from its plant, hardware and start state, at k = 0."""
         n = self.n_joints
-        _, mp = model_code_and_vector(controller.model)
-        self.F[b] = np.concatenate([
-            plant.vector, disturbance.vector(n), actuator.vector(n), sensor.vector(n),
-            limits.vector(n, bound), controller.params_vector(), mp])
-        cs = controller.initial_state()
+        off = self.off
+        F = self.F[b]
+        F[off[kernel.O_PP]:off[kernel.O_DIST]] = self._packed("pp", (plant,),
+                                                              lambda: plant.vector)
+        F[off[kernel.O_DIST]:off[kernel.O_ACT]] = self._packed(
+            "dist", (disturbance,), lambda: disturbance.vector(n))
+        F[off[kernel.O_ACT]:off[kernel.O_F_END]] = self._packed(
+            "fixed", (actuator, sensor, limits, bound, controller), lambda: np.concatenate([
+                actuator.vector(n), sensor.vector(n), limits.vector(n, bound),
+                controller.params_vector(), model_code_and_vector(controller.model)[1]]))
+        cs = self._packed("cs", (controller,), controller.initial_state)
         self.S[b] = 0.0
         self.S[b, self._x] = x0
-        cs_at = int(self.off[kernel.O_CS])
+        cs_at = int(off[kernel.O_CS])
         self.S[b, cs_at:cs_at + cs.size] = cs
         self.W[b] = 0.0
         self.metrics[b] = 0.0

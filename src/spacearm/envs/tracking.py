@@ -341,8 +341,19 @@ class TrackingTask:
         lo, hi = self.limits.bounds(n)
         margin = 1e-6 * np.maximum(1.0, np.abs(q0))
         q0 = np.clip(q0, lo + margin, hi - margin)
-        return Sample(plant=plant, disturbance=dist, x0=plant.start_state(q0, qd0),
+        return Sample(plant=plant, disturbance=dist, x0=self._start_state(plant, q0, qd0),
                       mass_scale=scale, disturbance_scale=dscale)
+
+    def _start_state(self, plant, q0: np.ndarray, qd0: np.ndarray) -> np.ndarray:
+        """``plant.start_state(q0, qd0)``, kept for the next reset from the
+        same start (a floating base's zero-momentum velocity is a mass
+        matrix and a solve, and most resets start on the reference)."""
+        key = (q0.tobytes(), qd0.tobytes())
+        last = getattr(self, "_start", None)
+        if last is None or last[0] is not plant or last[1] != key:
+            last = (plant, key, plant.start_state(q0, qd0))
+            self._start = last
+        return last[2].copy()
 
     def load(self, batch: Batch, b: int, sample: Sample) -> None:
         batch.set_env(b, sample.plant, self.controller, sample.disturbance, self.sensor,
