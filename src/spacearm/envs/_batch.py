@@ -198,6 +198,22 @@ def prepare_actions(a, scale, clipped, extra):
     return True
 
 
+@jit(inline="always")
+def clip_row(o, low, high):
+    """o inside [low, high], in place; a NaN (of a diverged state) to 0 first."""
+    for j in range(o.shape[0]):
+        v = o[j]
+        if math.isnan(v):
+            v = 0.0
+        o[j] = min(max(v, low[j]), high[j])
+
+
+@jit
+def clip_observation(o, low, high):
+    """:func:`clip_row` of one observation (a reset's), in place."""
+    clip_row(o, low, high)
+
+
 @jit
 def finish_step(obs, low, high, clipped, tau, active, out, weights, step_time, reward, metrics,
                 status_ok):
@@ -210,11 +226,7 @@ def finish_step(obs, low, high, clipped, tau, active, out, weights, step_time, r
         if active[b] == 0:
             reward[b] = 0.0
             continue
-        for j in range(obs.shape[1]):
-            v = obs[b, j]
-            if not math.isfinite(v):
-                v = 0.0 if math.isnan(v) else v
-            obs[b, j] = min(max(v, low[j]), high[j])
+        clip_row(obs[b], low, high)
         e2 = 0.0
         ed2 = 0.0
         a2 = 0.0

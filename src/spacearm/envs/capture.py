@@ -45,7 +45,7 @@ from gymnasium import spaces
 from spacearm._jit import jit
 from spacearm.controllers import CONTROLLERS, PD
 from spacearm.disturbances import SineDisturbance
-from spacearm.envs._batch import Batch
+from spacearm.envs._batch import Batch, clip_row
 from spacearm.envs.tracking import (
     RESIDUAL_FRACTION,
     _joints,
@@ -89,16 +89,9 @@ CAP_METRICS = Layout("capture_metrics", head=(
  CM_EE) = CAP_METRICS.constants()
 
 
-def segment_distance(p, a, b) -> float:
-    """Distance from point p to the segment a-b."""
-    ab = b - a
-    s = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-300), 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + s * ab)))
-
-
 @jit(inline="always")
 def _segment_distance(px, py, ax, ay, bx, by):
-    """:func:`segment_distance` in scalars."""
+    """Distance from the point p to the segment a-b."""
     abx, aby = bx - ax, by - ay
     s = ((px - ax) * abx + (py - ay) * aby) / max(abx * abx + aby * aby, 1e-300)
     s = min(max(s, 0.0), 1.0)
@@ -159,11 +152,7 @@ def capture_finish(X, K, P, debris, const, sel, low, high, clipped, status, acti
         for j in range(sel.shape[0]):
             o[4 + j] = x[sel[j]]
         o[4 + sel.shape[0]] = tc - t
-        for j in range(o.shape[0]):
-            y = o[j]
-            if math.isnan(y):
-                y = 0.0
-            o[j] = min(max(y, low[j]), high[j])
+        clip_row(o, low, high)
         m = metrics[b]
         m[CM_EE] = ee[0]
         m[CM_EE + 1] = ee[1]
@@ -302,7 +291,7 @@ class CaptureTask:
         B = sc.bound
         low = np.full(len(OBS_NAMES), -B)
         high = np.full(len(OBS_NAMES), B)
-        lo, hi = sc.limits.bounds(n)
+        self.q_lower, self.q_upper = lo, hi = sc.limits.bounds(n)
         low[4:6], high[4:6] = lo, hi
         low[-1], high[-1] = sc.t_capture - self.max_steps * self.step_time, sc.t_capture
         self.obs_low, self.obs_high = low, high
@@ -334,8 +323,7 @@ class CaptureTask:
             q0 += rng.uniform(-1.0, 1.0, n) * self.initial_q_dispersion
         if "q0" in options:
             q0 = _joints("options['q0']", options["q0"], n, positive=False)
-        lo, hi = sc.limits.bounds(n)
-        q0 = np.clip(q0, lo + 1e-6, hi - 1e-6)
+        q0 = np.clip(q0, self.q_lower + 1e-6, self.q_upper - 1e-6)
         return CaptureSample(plant, debris, dist, plant.start_state(q0, (0.0, 0.0)), scale)
 
 

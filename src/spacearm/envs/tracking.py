@@ -20,7 +20,7 @@ import numpy as np
 
 from spacearm.controllers import CONTROLLERS, PD, Controller
 from spacearm.disturbances import SineDisturbance
-from spacearm.envs._batch import WEIGHTS, Batch
+from spacearm.envs._batch import WEIGHTS, Batch, clip_observation
 from spacearm.models import FixedBaseArm, FreeFloatingArm, Robot
 from spacearm.scenarios import Scenario, load_scenario, make_controller
 from spacearm.scenarios.sections import true_arm
@@ -193,7 +193,7 @@ class TrackingTask:
         self.ref = np.ascontiguousarray(np.hstack([qr, qdr, qddr]))
         if not np.all(np.isfinite(self.ref)):
             raise ValueError("reference: not finite over the episode")
-        lo, hi = self.limits.bounds(n)
+        self.q_lower, self.q_upper = lo, hi = self.limits.bounds(n)
         if np.any(qr[0] < lo) or np.any(qr[0] > hi):
             raise ValueError("reference: starts outside the joints' safe region "
                              "(the episodes start on it)")
@@ -338,9 +338,8 @@ class TrackingTask:
             q0 = _joints("options['q0']", options["q0"], n, positive=False)
         if "qd0" in options:
             qd0 = _joints("options['qd0']", options["qd0"], n, positive=False)
-        lo, hi = self.limits.bounds(n)
         margin = 1e-6 * np.maximum(1.0, np.abs(q0))
-        q0 = np.clip(q0, lo + margin, hi - margin)
+        q0 = np.clip(q0, self.q_lower + margin, self.q_upper - margin)
         return Sample(plant=plant, disturbance=dist, x0=self._start_state(plant, q0, qd0),
                       mass_scale=scale, disturbance_scale=dscale)
 
@@ -360,8 +359,10 @@ class TrackingTask:
                       self.actuator, self.limits, self.bound, sample.x0)
 
     def clip(self, obs: np.ndarray) -> np.ndarray:
-        """Observations inside the space (a diverged state is not finite)."""
-        return np.clip(np.nan_to_num(obs, nan=0.0), self.obs_low, self.obs_high)
+        """An observation inside the space (a diverged state is not finite),
+        as the compiled step clips it."""
+        clip_observation(obs, self.obs_low, self.obs_high)
+        return obs
 
 
 try:  # the environment classes need gymnasium (the [gym] extra)
@@ -447,7 +448,7 @@ if gym is not None:
             self.task.load(self._batch, 0, self._sample)
             self._steps = 0
             self._done = False
-            obs = self.task.clip(self._batch.observe(0)[None])[0]
+            obs = self.task.clip(self._batch.observe(0))
             self._trail = [obs]
             return obs, self._info(st.STATUS_OK)
 

@@ -159,7 +159,7 @@ class TrackingVectorEnv(BatchVectorEnv):
         self._mass_scale[b] = sample.mass_scale
         self._disturbance_scale[b] = sample.disturbance_scale
         self.task.load(self._batch, b, sample)
-        self._batch.obs[b] = self.task.clip(self._batch.observe(b)[None])[0]
+        self._batch.obs[b] = self.task.clip(self._batch.observe(b))
 
     def _observations(self) -> np.ndarray:
         return self._batch.obs.copy()
