@@ -101,9 +101,10 @@ def _segment_distance(px, py, ax, ay, bx, by):
 
 @jit
 def capture_finish(X, K, P, debris, const, sel, low, high, clipped, status, active, status_ok,
-                   reset, obs, reward, done, metrics):
-    """Per active environment b, after a step of the kernel (or at a reset,
-    ``reset``): the observation (grasp point minus end effector, their
+                   first, last, reset, obs, reward, done, metrics):
+    """Per active environment b of first <= b < last, after a step of the
+    kernel (or, ``reset``, every one of them at the start of an episode): the
+    observation (grasp point minus end effector, their
     velocity difference, the plant state ``X[b, sel]``, the time to the
     capture) clipped into [low, high] (a non-finite entry of a diverged state
     to 0 first), the capture (within ``tol_pos`` and ``tol_vel``), the
@@ -114,12 +115,11 @@ def capture_finish(X, K, P, debris, const, sel, low, high, clipped, status, acti
     sample indices, ``P`` (N, .) the plant vectors, ``debris`` (N, DEBRIS) and
     ``const`` (CAPTURE) the scene.
     """
-    N = X.shape[0]
     ee = np.empty(2)
     J = np.empty((2, 5))
     tc = const[C_TC]
-    for b in range(N):
-        if active[b] == 0:
+    for b in range(first, last):
+        if not reset and active[b] == 0:
             reward[b] = 0.0
             continue
         x = X[b]
@@ -355,21 +355,20 @@ class CaptureBatch:
                                      spin=d.spin, grasp_angle=d.grasp_angle,
                                      t_capture=d.t_capture)
         self.samples[b] = sample
-        active = np.zeros(self.obs.shape[0], dtype=np.int8)
-        active[b] = 1
-        self._finish(active, True)
+        self._finish(b, b + 1, True)
 
-    def _finish(self, active: np.ndarray, reset: bool) -> None:
+    def _finish(self, first: int, last: int, reset: bool) -> None:
         b, task = self.batch, self.task
         capture_finish(b.S[:, b._x], b.S[:, b._k], b.F[:, self._pp], self.debris, task.const,
-                       task.sel, task.obs_low, task.obs_high, b.clipped, b.out[:, 0], active,
-                       st.STATUS_OK, reset, self.obs, self.reward, self.done, self.metrics)
+                       task.sel, task.obs_low, task.obs_high, b.clipped, b.out[:, 0], b.active,
+                       st.STATUS_OK, first, last, reset, self.obs, self.reward, self.done,
+                       self.metrics)
 
     def step(self) -> None:
         """Advance the active environments (``batch.active``) one step and
         finish them: ``obs``, ``reward``, ``done`` (terminated), ``metrics``."""
         self.batch.step()
-        self._finish(self.batch.active, False)
+        self._finish(0, self.obs.shape[0], False)
 
     def t(self, b) -> np.ndarray:
         return self.batch.S[b, self.batch._k] * self.task.sample_time
