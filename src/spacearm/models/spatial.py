@@ -71,7 +71,7 @@ W_A = 30       # spatial acceleration (6), or the velocity product c (ABA)
 W_F = 36       # spatial force (6); p^A in ABA
 W_IA = 42      # spatial inertia (36): composite (CRBA) or articulated (ABA)
 W_U = 78       # U = I^A S (6) of a one-DOF joint
-W_D = 84       # 1 / D, D = S^T U (ABA)
+W_D = 84       # D = S^T U of a one-DOF joint (spatial.aba keeps 1 / D here)
 W_UU = 85      # u = tau - S^T p^A
 W_SIZE = 86
 # scratch row (last): two 6x6 matrices and vectors
