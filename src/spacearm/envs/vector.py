@@ -149,6 +149,8 @@ class TrackingVectorEnv(BatchVectorEnv):
     ``disturbance_scale``), each with its ``_name`` mask (all True).
     """
 
+    metadata = {**BatchVectorEnv.metadata, "render_fps": 30}
+
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, **kwargs) -> None:
         task = self._setup(TrackingTask, num_envs, render_mode, kwargs)
         self._batch = task.batch(self.num_envs, parallel=True)
@@ -200,13 +202,19 @@ class CaptureVectorEnv(BatchVectorEnv):
     ``spin``), each with its ``_name`` mask (all True).
     """
 
+    metadata = {**BatchVectorEnv.metadata, "render_fps": 10}
+
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, **kwargs) -> None:
         task = self._setup(CaptureTask, num_envs, render_mode, kwargs)
         self._cb = task.batch(self.num_envs, parallel=True)
         self._batch = self._cb.batch
+        self._mass_scale = np.ones((self.num_envs, task.n_joints))
+        self._spin = np.zeros(self.num_envs)
 
     def _load(self, b: int, sample) -> None:
         self._cb.load(b, sample)
+        self._mass_scale[b] = sample.mass_scale
+        self._spin[b] = sample.debris.spin
 
     def _observations(self) -> np.ndarray:
         return self._cb.obs.copy()
@@ -219,8 +227,7 @@ class CaptureVectorEnv(BatchVectorEnv):
 
     def _info(self) -> dict:
         info = {**self._cb.episode(slice(None)), "status": self._names[self._status],
-                "mass_scale": np.array([s.mass_scale for s in self._samples]),
-                "spin": np.array([s.debris.spin for s in self._samples])}
+                "mass_scale": self._mass_scale.copy(), "spin": self._spin.copy()}
         return self._with_masks(info)
 
     def _trail_entry(self, b: int):
