@@ -20,7 +20,7 @@ import numpy as np
 
 from spacearm.controllers import CONTROLLERS, PD, Controller
 from spacearm.disturbances import SineDisturbance
-from spacearm.envs._batch import WEIGHTS, Batch
+from spacearm.envs._batch import WEIGHTS, Batch, clip_observation
 from spacearm.models import FixedBaseArm, FreeFloatingArm, Robot
 from spacearm.scenarios import Scenario, load_scenario, make_controller
 from spacearm.scenarios.sections import true_arm
@@ -112,6 +112,18 @@ def dispersed_disturbance(dist: SineDisturbance, n: int, scale: np.ndarray,
                            phase=tuple(ph + phase), bias=tuple(bias * scale))
 
 
+def check_actions(actions, shape: tuple[int, ...]) -> np.ndarray:
+    """The actions as a float array of ``shape`` (their finiteness is checked
+    by ``Batch.set_actions``); a clear error before any compiled code runs."""
+    try:
+        a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action: expected {shape} numbers, got {actions!r}") from None
+    if a.shape != shape:
+        raise ValueError(f"action: expected shape {shape}, got {a.shape}")
+    return a
+
+
 @dataclasses.dataclass
 class Sample:
     """One environment's draw at a reset."""
@@ -181,7 +193,7 @@ class TrackingTask:
         self.ref = np.ascontiguousarray(np.hstack([qr, qdr, qddr]))
         if not np.all(np.isfinite(self.ref)):
             raise ValueError("reference: not finite over the episode")
-        lo, hi = self.limits.bounds(n)
+        self.q_lower, self.q_upper = lo, hi = self.limits.bounds(n)
         if np.any(qr[0] < lo) or np.any(qr[0] > hi):
             raise ValueError("reference: starts outside the joints' safe region "
                              "(the episodes start on it)")
@@ -326,31 +338,31 @@ class TrackingTask:
             q0 = _joints("options['q0']", options["q0"], n, positive=False)
         if "qd0" in options:
             qd0 = _joints("options['qd0']", options["qd0"], n, positive=False)
-        lo, hi = self.limits.bounds(n)
         margin = 1e-6 * np.maximum(1.0, np.abs(q0))
-        q0 = np.clip(q0, lo + margin, hi - margin)
-        return Sample(plant=plant, disturbance=dist, x0=plant.start_state(q0, qd0),
+        q0 = np.clip(q0, self.q_lower + margin, self.q_upper - margin)
+        return Sample(plant=plant, disturbance=dist, x0=self._start_state(plant, q0, qd0),
                       mass_scale=scale, disturbance_scale=dscale)
+
+    def _start_state(self, plant, q0: np.ndarray, qd0: np.ndarray) -> np.ndarray:
+        """``plant.start_state(q0, qd0)``, kept for the next reset from the
+        same start (a floating base's zero-momentum velocity is a mass
+        matrix and a solve, and most resets start on the reference)."""
+        key = (q0.tobytes(), qd0.tobytes())
+        last = getattr(self, "_start", None)
+        if last is None or last[0] is not plant or last[1] != key:
+            last = (plant, key, plant.start_state(q0, qd0))
+            self._start = last
+        return last[2].copy()
 
     def load(self, batch: Batch, b: int, sample: Sample) -> None:
         batch.set_env(b, sample.plant, self.controller, sample.disturbance, self.sensor,
                       self.actuator, self.limits, self.bound, sample.x0)
 
-    def check_actions(self, actions, shape: tuple[int, ...]) -> np.ndarray:
-        """The actions as a float array of ``shape`` (their finiteness is
-        checked by ``Batch.set_actions``); a clear error before any compiled
-        code runs."""
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action: expected {shape} numbers, got {actions!r}") from None
-        if a.shape != shape:
-            raise ValueError(f"action: expected shape {shape}, got {a.shape}")
-        return a
-
     def clip(self, obs: np.ndarray) -> np.ndarray:
-        """Observations inside the space (a diverged state is not finite)."""
-        return np.clip(np.nan_to_num(obs, nan=0.0), self.obs_low, self.obs_high)
+        """An observation inside the space (a diverged state is not finite),
+        as the compiled step clips it."""
+        clip_observation(obs, self.obs_low, self.obs_high)
+        return obs
 
 
 try:  # the environment classes need gymnasium (the [gym] extra)
@@ -436,7 +448,7 @@ if gym is not None:
             self.task.load(self._batch, 0, self._sample)
             self._steps = 0
             self._done = False
-            obs = self.task.clip(self._batch.observe(0)[None])[0]
+            obs = self.task.clip(self._batch.observe(0))
             self._trail = [obs]
             return obs, self._info(st.STATUS_OK)
 
@@ -453,7 +465,7 @@ if gym is not None:
             if self._done:  # past the episode the kernel would read past the reference
                 raise RuntimeError("step: the episode has ended; call reset()")
             task, batch = self.task, self._batch
-            a = task.check_actions(action, (task.n_joints,))
+            a = check_actions(action, (task.n_joints,))
             batch.set_actions(a[None], task.tau_scale)
             if task.noisy:
                 batch.Z[0] = self.np_random.standard_normal(batch.Z.shape[1:])
@@ -473,7 +485,9 @@ if gym is not None:
             if self.render_mode != "rgb_array":
                 return None
             from spacearm.envs.render import tracking_frame
-            return tracking_frame(self)
+            b = self._batch
+            return tracking_frame(self.task, np.array(b.state(0)), self._trail,
+                                  float(b.S[0, b._k]) * self.task.sample_time)
 
 else:  # pragma: no cover
     TrackingEnv = _MissingGym
