@@ -25,7 +25,8 @@ Pinocchio from the same URDF.
   at 1 kHz of the two-link arm through the closed-form (sympy) plant and
   model, and through the same arm as a URDF tree (``Robot.from_arm``), which
   runs on the planar 3-vector algorithms (``models.planar``); for reference
-  also the same tree forced onto the 6-vector algorithms.
+  also the same tree forced onto the 6-vector algorithms.  CPU time (these
+  runs are single-threaded), best of three interleaved rounds.
 
 Each timing is the best of ``--repeat`` rounds of ``--n`` calls.  Run:
 ``python benchmarks/bench_robot.py`` (about 20 s, most of it compiling).
@@ -156,13 +157,13 @@ def main() -> None:
                        "two_link": two}, f, indent=2)
 
 
-def _best_call(fn, repeat):
+def _best_call(fn, repeat, clock=time.perf_counter):
     fn()
     best = float("inf")
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, clock() - t)
     return best
 
 
@@ -205,9 +206,16 @@ def two_link(repeat) -> dict:
     ref = sa.Sine.paper()
     spatial = Robot(tree.tree, tree.gravity, tree.source)
     spatial.__dict__["planar_algorithms"] = False   # the 6-vector path, for reference
-    closed = _best_call(lambda: sa.simulate(arm, sa.CTC(model=arm), ref, 10.0), repeat)
-    general = _best_call(lambda: sa.simulate(tree, sa.CTC(model=tree), ref, 10.0), repeat)
-    six = _best_call(lambda: sa.simulate(spatial, sa.CTC(model=spatial), ref, 10.0), repeat)
+    # single-threaded runs of ~10 ms: CPU time, which a busy machine disturbs
+    # less than the wall clock; rounds interleaved
+    closed = general = six = float("inf")
+    for _ in range(3):
+        closed = min(closed, _best_call(lambda: sa.simulate(arm, sa.CTC(model=arm), ref, 10.0),
+                                        repeat, time.process_time))
+        general = min(general, _best_call(
+            lambda: sa.simulate(tree, sa.CTC(model=tree), ref, 10.0), repeat, time.process_time))
+        six = min(six, _best_call(lambda: sa.simulate(spatial, sa.CTC(model=spatial), ref, 10.0),
+                                  repeat, time.process_time))
     a = sa.simulate(arm, sa.CTC(model=arm), ref, 10.0)
     b = sa.simulate(tree, sa.CTC(model=tree), ref, 10.0)
     return {"closed_s": closed, "tree_s": general, "spatial_s": six,
