@@ -130,6 +130,47 @@ def test_chunks_give_the_same_rows_bitwise(tiny):
     assert "scenario.t_final" not in whole.schema.names   # fixed: not a column
 
 
+def test_batch_metrics_are_evaluates_per_run(tiny):
+    """The campaign's metrics, computed over a chunk's batch at once, are
+    evaluate()'s of each run on its own, bit for bit, whatever the batch
+    (here: a run that failed early mixed with full ones, and each run alone);
+    the RMSE and the peak torque also against numpy on the logs."""
+    from spacearm.campaign.runner import tracking_metrics
+    from spacearm.metrics import evaluate
+    from spacearm.simulation import simulate_batch
+
+    camp = load_campaign(tiny)
+    scs = [sampling.build(camp, i) for i in range(4)]
+    ref = scs[0].reference()
+    results = simulate_batch([s.plant for s in scs], [s.controller("smc") for s in scs], ref,
+                             0.5, scs[0].dt, sensor=[s.sensor for s in scs],
+                             disturbance=[s.disturbance for s in scs])
+    from spacearm.simulation.hardware import JointLimits
+
+    q0 = results[0].q[0]    # a safe region the reference leaves: the run stops early
+    short = simulate_batch(scs[0].plant, scs[0].controller("smc"), ref, 0.5, scs[0].dt,
+                           limits=JointLimits(tuple(q0 - 0.01), tuple(q0 + 0.01)))[0]
+    assert not short.success and 0 < short.t.size < results[0].t.size
+    runs, sc4 = results + [short], scs + scs[:1]
+    together = tracking_metrics(runs, sc4)
+    alone = [tracking_metrics([r], [s])[0] for r, s in zip(runs, sc4)]
+    for r, s, row, one in zip(runs, sc4, together, alone):
+        m = evaluate(r, band=s.metrics["band"], hf_cutoff=s.metrics["hf_cutoff"])
+        for key in ("rmse", "iae", "itae", "convergence_time", "effort", "chattering_tv",
+                    "chattering_hf"):
+            for j in range(2):
+                want = math.nan if m[key][j] is None else m[key][j]
+                assert np.array_equal(row[f"{key}_{j + 1}"], want, equal_nan=True), key
+        for key, v in m["lyapunov"].items():
+            assert np.array_equal(row[f"lyapunov_{key}"], math.nan if v is None else v,
+                                  equal_nan=True), key
+        assert np.array_equal(np.array(list(row.values())), np.array(list(one.values())),
+                              equal_nan=True)
+        rmse = np.sqrt(((r.q - r.q_ref) ** 2).sum(axis=0) / r.t.size)
+        assert [row["rmse_1"], row["rmse_2"]] == pytest.approx(rmse, rel=1e-12)
+        assert [row["peak_torque_1"], row["peak_torque_2"]] == list(np.abs(r.tau).max(axis=0))
+
+
 def test_cli_local_chunk_sizes_and_dask_two_workers_bitwise(tiny):
     """The command with chunks of 1 and of 4, and on a two-worker Dask
     LocalCluster: the same samples.parquet, bit for bit."""

@@ -13,6 +13,11 @@ import numpy as np
 
 from spacearm.simulation.simulate import SimResult
 
+# evaluate()'s per-joint metrics and its Lyapunov summary
+PER_JOINT = ("rmse", "max_abs_error", "iae", "ise", "itae", "convergence_time", "effort",
+             "peak_torque", "chattering_tv", "chattering_hf")
+LYAPUNOV = ("V0", "V_end", "V_max", "Vdot_nonpositive_share", "Vdot_mean", "Vdot_end")
+
 
 def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     if t.size < 2:
@@ -20,27 +25,54 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.trapezoid(y, t, axis=0)
 
 
+def _rows(a: np.ndarray) -> np.ndarray:
+    """An (N, n) series as (1, n, N) with time along contiguous rows."""
+    return np.ascontiguousarray(np.asarray(a, dtype=float).T)[None]
+
+
+def _convergence(t: np.ndarray, e: np.ndarray, band: float) -> np.ndarray:
+    """(B, n, N) errors -> (B, n): the time after the last sample outside the
+    band (t[0] if none; NaN if the last sample is outside)."""
+    N = t.size
+    outside = np.abs(e) > band
+    last = N - 1 - np.argmax(outside[..., ::-1], axis=-1)
+    after = t[np.minimum(last + 1, N - 1)]
+    return np.where(~outside.any(axis=-1), t[0], np.where(last == N - 1, np.nan, after))
+
+
+def _tv(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    duration = float(t[-1] - t[0]) if t.size > 1 else 1.0
+    return np.abs(np.diff(tau, axis=-1)).sum(axis=-1) / duration
+
+
+def _hf(t: np.ndarray, tau: np.ndarray, cutoff: float) -> np.ndarray:
+    hf = np.zeros(tau.shape[:-1])
+    if t.size < 4:
+        return hf
+    dt = float(np.mean(np.diff(t)))
+    m = fast_length(t.size)  # the last few samples dropped: 200 001 points is a slow FFT
+    high_f = np.fft.rfftfreq(m, dt) > cutoff
+    for b in range(tau.shape[0]):   # one run per call: the same bits in any batch
+        x = tau[b, :, :m] - tau[b, :, :m].mean(axis=-1, keepdims=True)
+        spec = np.abs(np.fft.rfft(x, axis=-1)) ** 2
+        total = spec.sum(axis=-1)
+        high = spec[:, high_f].sum(axis=-1)
+        hf[b] = np.where(total > 0, high / np.where(total > 0, total, 1.0), 0.0)
+    return hf
+
+
 def convergence_time(t: np.ndarray, e: np.ndarray, band: float) -> list[float | None]:
     """Per joint: the first time after which |e| stays inside ``band``.
 
     ``None`` when the error is still outside the band at the end of the run.
     """
-    out: list[float | None] = []
-    for j in range(e.shape[1]):
-        outside = np.nonzero(np.abs(e[:, j]) > band)[0]
-        if outside.size == 0:
-            out.append(float(t[0]))
-        elif outside[-1] == t.size - 1:
-            out.append(None)
-        else:
-            out.append(float(t[outside[-1] + 1]))
-    return out
+    t = np.asarray(t, dtype=float)
+    return [None if math.isnan(v) else v for v in _convergence(t, _rows(e), band)[0].tolist()]
 
 
 def chattering_tv(t: np.ndarray, tau: np.ndarray) -> list[float]:
     """Total variation of the torque per second [N m/s], per joint."""
-    duration = float(t[-1] - t[0]) if t.size > 1 else 1.0
-    return (np.abs(np.diff(tau, axis=0)).sum(axis=0) / duration).tolist()
+    return _tv(np.asarray(t, dtype=float), _rows(tau))[0].tolist()
 
 
 def fast_length(n: int) -> int:
@@ -55,16 +87,20 @@ def fast_length(n: int) -> int:
 
 def chattering_hf(t: np.ndarray, tau: np.ndarray, cutoff: float) -> list[float]:
     """Share of the torque's power (mean removed) above ``cutoff`` [Hz]."""
-    if t.size < 4:
-        return [0.0, 0.0]
-    dt = float(np.mean(np.diff(t)))
-    n = fast_length(t.size)  # the last few samples dropped: 200 001 points is a slow FFT
-    x = tau[:n] - tau[:n].mean(axis=0)
-    spec = np.abs(np.fft.rfft(x, axis=0)) ** 2
-    f = np.fft.rfftfreq(n, dt)
-    total = spec.sum(axis=0)
-    high = spec[f > cutoff].sum(axis=0)
-    return [float(h / s) if s > 0 else 0.0 for h, s in zip(high, total)]
+    return _hf(np.asarray(t, dtype=float), _rows(tau), cutoff)[0].tolist()
+
+
+def lyapunov_v(s: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """V = 1/2 s^T M s (eq. 62) at every sample: s (..., N, n), M (..., N, n, n).
+
+    The double sum is taken term by term in one fixed order (i, then j), so a
+    run's V does not depend on the shape of the batch it is computed in."""
+    n = s.shape[-1]
+    acc = np.zeros(s.shape[:-1])
+    for i in range(n):
+        for j in range(n):
+            acc += s[..., i] * M[..., i, j] * s[..., j]
+    return 0.5 * acc
 
 
 def lyapunov(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
@@ -75,12 +111,66 @@ def lyapunov(result: SimResult) -> tuple[np.ndarray, np.ndarray]:
     V' is the time derivative of the logged V (central differences), so it
     is what the run did, not what the proof assumes.
     """
-    s = result.s
-    M = result.plant.mass_matrices(result.q)
-    V = 0.5 * np.einsum("ni,nij,nj->n", s, M, s)
+    V = lyapunov_v(result.s, result.plant.mass_matrices(result.q))
     if V.size < 3:
         return V, np.zeros_like(V)
     return V, np.gradient(V, result.t)
+
+
+def series_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray, V: np.ndarray,
+                   Vd: np.ndarray, band: float, hf_cutoff: float) -> dict[str, np.ndarray]:
+    """The metrics of :func:`evaluate` for B runs logged at the same N times.
+
+    Parameters
+    ----------
+    t : (N,) times [s], N >= 1
+    e, tau : (B, n, N) tracking error [rad] and torque [N m], time along the
+        last axis (each reduction runs over contiguous rows: a run's numbers do
+        not depend on B or on the other runs)
+    V, Vd : (B, N) Lyapunov function and its derivative (NaN where undefined)
+    band, hf_cutoff : as in :func:`evaluate`
+
+    Returns
+    -------
+    dict
+        ``PER_JOINT`` names -> (B, n) arrays; ``LYAPUNOV`` names -> (B,)
+        arrays; NaN where :func:`evaluate` gives None.
+    """
+    N = t.size
+    out: dict[str, np.ndarray] = {}
+    ae, e2 = np.abs(e), e * e
+
+    def trapz(y):
+        if N < 2:
+            return np.zeros(y.shape[:-1])
+        return np.trapezoid(y, t, axis=-1)
+
+    out["rmse"] = np.sqrt(np.mean(e2, axis=-1))
+    out["max_abs_error"] = np.max(ae, axis=-1)
+    out["iae"] = trapz(ae)
+    out["ise"] = trapz(e2)
+    out["itae"] = trapz((t - t[0]) * ae)
+    out["convergence_time"] = _convergence(t, e, band)
+    out["effort"] = trapz(tau * tau)
+    out["peak_torque"] = np.max(np.abs(tau), axis=-1)
+    out["chattering_tv"] = _tv(t, tau)
+    out["chattering_hf"] = _hf(t, tau, hf_cutoff)
+    finite = np.isfinite(Vd)
+    count = finite.sum(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out["V0"], out["V_end"] = V[:, 0], V[:, -1]
+        out["V_max"] = np.where(np.isnan(V).all(axis=-1), np.nan,
+                                np.max(np.where(np.isnan(V), -np.inf, V), axis=-1))
+        out["Vdot_nonpositive_share"] = np.where(
+            count > 0, ((Vd <= 1e-12) & finite).sum(axis=-1) / np.maximum(count, 1), np.nan)
+        nonnan = ~np.isnan(Vd)
+        out["Vdot_mean"] = np.where(nonnan.any(axis=-1),
+                                    np.where(nonnan, Vd, 0.0).sum(axis=-1)
+                                    / np.maximum(nonnan.sum(axis=-1), 1), np.nan)
+        out["Vdot_end"] = Vd[:, -1]
+    for key in LYAPUNOV:
+        out[key] = np.where(np.isfinite(out[key]), out[key], np.nan)
+    return out
 
 
 def _finite_or_none(v: float) -> float | None:
@@ -117,32 +207,18 @@ def evaluate(result: SimResult, *, band: float = 1e-3, hf_cutoff: float = 50.0,
     out: dict = {"success": bool(result.success), "message": result.message,
                  "t_final": float(t[-1]) if t.size else 0.0, "band": band}
     if t.size == 0:  # failed at the first sample: every metric is undefined
-        for key in ("rmse", "max_abs_error", "iae", "ise", "itae", "convergence_time",
-                    "effort", "peak_torque", "chattering_tv", "chattering_hf"):
-            out[key] = [None, None]
-        out["lyapunov"] = {k: None for k in ("V0", "V_end", "V_max", "Vdot_nonpositive_share",
-                                             "Vdot_mean", "Vdot_end")}
+        for key in PER_JOINT:
+            out[key] = [None] * result.n_joints
+        out["lyapunov"] = {k: None for k in LYAPUNOV}
         return out
-    tt = (t - t[0])[:, None]
-    out["rmse"] = np.sqrt(np.mean(e**2, axis=0)).tolist()
-    out["max_abs_error"] = np.max(np.abs(e), axis=0).tolist()
-    out["iae"] = _trapz(np.abs(e), t).tolist()
-    out["ise"] = _trapz(e**2, t).tolist()
-    out["itae"] = _trapz(tt * np.abs(e), t).tolist()
-    out["convergence_time"] = convergence_time(t, e, band)
-    out["effort"] = _trapz(tau**2, t).tolist()
-    out["peak_torque"] = np.max(np.abs(tau), axis=0).tolist()
-    out["chattering_tv"] = chattering_tv(t, tau)
-    out["chattering_hf"] = chattering_hf(t, tau, hf_cutoff)
     V, Vd = lyapunov(result)
     if settle_from is not None:
         keep = result.t >= settle_from
         V, Vd = V[keep], Vd[keep]
-    finite = np.isfinite(Vd)
-    out["lyapunov"] = {
-        "V0": _finite_or_none(V[0]), "V_end": _finite_or_none(V[-1]),
-        "V_max": _finite_or_none(np.nanmax(V)),
-        "Vdot_nonpositive_share": float(np.mean(Vd[finite] <= 1e-12)) if finite.any() else None,
-        "Vdot_mean": _finite_or_none(np.nanmean(Vd)), "Vdot_end": _finite_or_none(Vd[-1]),
-    }
+    m = series_metrics(t, _rows(e), _rows(tau), V[None], Vd[None], band, hf_cutoff)
+    for key in PER_JOINT:
+        vals = m[key][0].tolist()
+        out[key] = [None if math.isnan(v) else v for v in vals] if key == "convergence_time" \
+            else vals
+    out["lyapunov"] = {key: _finite_or_none(m[key][0]) for key in LYAPUNOV}
     return out

@@ -7,7 +7,9 @@ each run of a batch is computed on its own, so the rows are bitwise the same
 whatever the backend, the number of workers or the chunk size.
 
 * ``local``: the chunks one after another, each through the compiled batch
-  kernel on all cores (numba ``prange`` over the chunk's runs).
+  kernel on all cores, the Python work of one batch (metrics, the next
+  chunk's scenarios, writing) overlapping the kernel of the next
+  (:func:`spacearm.campaign.runner.run_chunks`).
 * ``dask``: ``dask.distributed``.  ``workers=N`` starts a ``LocalCluster`` of
   N worker processes (one thread each; numba's threads share the cores among
   them) listening on the loopback interface only, with its dashboard off
@@ -23,7 +25,7 @@ import logging
 import os
 from collections.abc import Callable, Sequence
 
-from spacearm.campaign.runner import run_chunk
+from spacearm.campaign.runner import run_chunk, run_chunks
 from spacearm.output import check_interrupted
 from spacearm.validation import SpacearmError
 
@@ -39,8 +41,7 @@ class LocalBackend:
         return f"local ({os.cpu_count()} cores)"
 
     def run(self, camp, chunks: Sequence[tuple[int, int]], done: Done) -> None:
-        for a, b in chunks:
-            table = run_chunk(camp, a, b)
+        for a, b, table in run_chunks(camp, chunks):   # the next batch runs meanwhile
             check_interrupted()   # a signal during the kernel call: stop before writing
             done(a, b, table)
 

@@ -6,7 +6,9 @@ the chunk and returns one row per (sample, controller) as a ``pyarrow.Table``.
 
 * **tracking** scenarios: one :func:`spacearm.simulate_batch` call per
   controller over the chunk's samples (the compiled kernel on all cores),
-  then :func:`spacearm.metrics.evaluate` per run;
+  then :func:`spacearm.metrics.evaluate`'s metrics over the batch
+  (:func:`tracking_metrics`); :func:`run_chunks` overlaps that Python work
+  with the next batch's kernel;
 * **capture** scenarios: the mission of :mod:`spacearm.mission.run` per
   sample (its approach is planned per sample, since the debris is), with the
   mission's own success (a capture within the gripper's tolerances and a
@@ -19,9 +21,11 @@ fails its bound).
 
 from __future__ import annotations
 
-import dataclasses
 import math
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
+from dataclasses import dataclass
 
 import numpy as np
 import pyarrow as pa
@@ -87,16 +91,90 @@ def _numba_threads(n: int | None):
 
 def run_chunk(camp: Campaign, start: int, stop: int, threads: int | None = None) -> pa.Table:
     """Rows of samples ``start .. stop-1`` for every controller, sample-major."""
-    with _numba_threads(threads), np.errstate(all="ignore"):
-        vals = [sampling.values(camp, i) for i in range(start, stop)]
-        scs = [sampling.build(camp, i, v) for i, v in zip(range(start, stop), vals)]
-        if camp.kind == "capture":
-            rows = _capture_rows(camp, scs)
-        else:
-            rows = _tracking_rows(camp, scs)
+    return next(run_chunks(camp, [(start, stop)], threads))[2]
+
+
+def run_chunks(camp: Campaign, chunks: Sequence[tuple[int, int]],
+               threads: int | None = None) -> Iterator[tuple[int, int, pa.Table]]:
+    """``(start, stop, rows)`` of each chunk in turn, the Python work overlapping
+    the kernel.
+
+    The compiled batch runs (one per chunk and controller, in order) go
+    through one background thread, one ahead of this one (the kernel
+    releases the GIL): while it runs the next batch, this thread evaluates
+    the previous one, builds the next chunk's scenarios and lets the caller
+    write the finished chunk.  At most two batches of logs are in memory.
+    Every run is computed on its own, so the rows are those of running the
+    chunks one at a time.
+    """
+    if camp.kind == "capture":
+        for a, b in chunks:
+            with _numba_threads(threads), np.errstate(all="ignore"):
+                chunk = _prepare(camp, a, b)
+                rows = _capture_rows(camp, chunk.scs)
+            yield a, b, _table(camp, chunk, rows)
+        return
+    names = camp.controllers
+    jobs = [(c, name) for c in range(len(chunks)) for name in names]
+    prepared: dict[int, _Chunk] = {}
+    done: dict[int, dict[str, list]] = {}
+
+    def prepare(c: int) -> None:
+        if c < len(chunks) and c not in prepared:
+            with np.errstate(all="ignore"):
+                prepared[c] = _prepare(camp, *chunks[c])
+
+    with ThreadPoolExecutor(1, thread_name_prefix="spacearm-kernel") as pool:
+        def launch(k: int):
+            c, name = jobs[k]
+            fut = pool.submit(_simulate, prepared[c], name, threads)
+            if name == names[-1]:
+                prepare(c + 1)    # while the chunk's last batch runs
+            return fut
+
+        prepare(0)
+        running = launch(0)
+        for k, (c, name) in enumerate(jobs):
+            results = running.result()
+            if k + 1 < len(jobs):
+                running = launch(k + 1)
+            with np.errstate(all="ignore"):
+                done.setdefault(c, {})[name] = _tracking_rows(camp, prepared[c], results)
+            del results
+            if name == names[-1]:
+                a, b = chunks[c]
+                yield a, b, _table(camp, prepared.pop(c), done.pop(c))
+
+
+@dataclass
+class _Chunk:
+    """A chunk's inputs: its samples' values and scenarios, the shared reference."""
+
+    start: int
+    stop: int
+    vals: list[dict]
+    scs: list
+    ref: object = None
+    x0: list | None = None
+
+
+def _prepare(camp: Campaign, start: int, stop: int) -> _Chunk:
+    vals = [sampling.values(camp, i) for i in range(start, stop)]
+    scs = [sampling.build(camp, i, v) for i, v in zip(range(start, stop), vals)]
+    chunk = _Chunk(start, stop, vals, scs)
+    if camp.kind == "tracking":
+        chunk.ref = scs[0].reference()
+        for sc in scs:
+            sc.check_start()
+        x0 = [sc.initial_state(chunk.ref) for sc in scs]
+        chunk.x0 = None if all(x is None for x in x0) else x0
+    return chunk
+
+
+def _table(camp: Campaign, chunk: _Chunk, rows: dict[str, list]) -> pa.Table:
     cols: dict[str, list] = {f.name: [] for f in schema(camp)}
-    for k, i in enumerate(range(start, stop)):
-        params = sampling.row(camp, vals[k])
+    for k, i in enumerate(range(chunk.start, chunk.stop)):
+        params = sampling.row(camp, chunk.vals[k])
         for name in camp.controllers:
             success, status, message, metrics = rows[name][k]
             cols["sample"].append(i)
@@ -122,49 +200,59 @@ def _outcome(camp: Campaign, ok: bool, status: str, message: str,
 
 # -- tracking --------------------------------------------------------------------------
 
-def _columns(result):
-    """The result with its (N, n) series column-major: ``evaluate`` reduces
-    along time (axis 0), which numpy does about twice as fast on contiguous
-    columns (the same numbers up to the order of the summation's terms)."""
-    F = np.asfortranarray
-    return dataclasses.replace(result, q=F(result.q), qd=F(result.qd), tau=F(result.tau),
-                               q_ref=F(result.q_ref), qd_ref=F(result.qd_ref),
-                               qdd_ref=F(result.qdd_ref))
-
-
-def _tracking_rows(camp: Campaign, scs: list) -> dict[str, list]:
-    from spacearm.metrics import evaluate
+def _simulate(chunk: _Chunk, name: str, threads: int | None) -> list:
+    """One controller over the chunk's samples: one ``simulate_batch`` call."""
     from spacearm.simulation import simulate_batch
-    from spacearm.simulation import status as st
 
-    base = scs[0]
-    ref = base.reference()
-    for sc in scs:
-        sc.check_start()
-    x0 = [sc.initial_state(ref) for sc in scs]
-    x0 = None if all(x is None for x in x0) else x0
-    n = camp.n_joints
-    out: dict[str, list] = {}
-    for name in camp.controllers:
-        results = simulate_batch(
-            [sc.plant for sc in scs], [sc.controller(name) for sc in scs], ref, base.t_final,
-            base.dt, x0=x0, disturbance=[sc.disturbance for sc in scs],
+    scs, base = chunk.scs, chunk.scs[0]
+    with _numba_threads(threads), np.errstate(all="ignore"):
+        return simulate_batch(
+            [sc.plant for sc in scs], [sc.controller(name) for sc in scs], chunk.ref,
+            base.t_final, base.dt, x0=chunk.x0, disturbance=[sc.disturbance for sc in scs],
             sensor=[sc.sensor for sc in scs], actuator=[sc.actuator for sc in scs],
             limits=[sc.limits for sc in scs], bound=base.bound, log_every=base.log_every)
-        rows = []
-        for sc, r in zip(scs, results):
-            m = evaluate(_columns(r), band=sc.metrics["band"],
-                         hf_cutoff=sc.metrics["hf_cutoff"])
-            metrics = {}
+
+
+def tracking_metrics(results: list, scs: list) -> list[dict[str, float]]:
+    """The campaign's metric columns of each run (:func:`spacearm.metrics.evaluate`'s
+    numbers, None as NaN), computed over the batch: runs with the same number of
+    logged samples and the same ``[metrics]`` settings in one
+    :func:`spacearm.metrics.series_metrics` call."""
+    from spacearm.metrics import LYAPUNOV, lyapunov, series_metrics
+
+    out: list[dict[str, float]] = [{} for _ in results]
+    groups: dict[tuple, list[int]] = {}
+    for k, (r, sc) in enumerate(zip(results, scs)):
+        groups.setdefault((r.t.size, sc.metrics["band"], sc.metrics["hf_cutoff"]), []).append(k)
+    for (N, band, hf_cutoff), ks in groups.items():
+        n = results[ks[0]].n_joints
+        if N == 0:    # failed at the first sample: every metric undefined
+            m = {key: np.full((len(ks), n), math.nan) for key in PER_JOINT["tracking"]}
+            m.update({key: np.full(len(ks), math.nan) for key in LYAPUNOV})
+        else:
+            E, TAU = np.empty((len(ks), n, N)), np.empty((len(ks), n, N))
+            V, Vd = np.empty((len(ks), N)), np.empty((len(ks), N))
+            for g, k in enumerate(ks):
+                r = results[k]
+                np.subtract(r.q.T, r.q_ref.T, out=E[g])
+                TAU[g] = r.tau.T
+                V[g], Vd[g] = lyapunov(r)
+            m = series_metrics(results[ks[0]].t, E, TAU, V, Vd, band, hf_cutoff)
+        for g, k in enumerate(ks):
+            row = out[k]
             for key in PER_JOINT["tracking"]:
-                for j, v in enumerate(_per_joint(m[key], n)):
-                    metrics[f"{key}_{j + 1}"] = v
+                for j, v in enumerate(m[key][g].tolist()):
+                    row[f"{key}_{j + 1}"] = v
             for key in SCALAR["tracking"]:
-                metrics[key] = _scalar(m["lyapunov"][key[len("lyapunov_"):]])
-            rows.append(_outcome(camp, r.success, st.name(r.status), r.message, metrics))
-        out[name] = rows
-        del results
+                row[key] = float(m[key[len("lyapunov_"):]][g])
     return out
+
+
+def _tracking_rows(camp: Campaign, chunk: _Chunk, results: list) -> list:
+    from spacearm.simulation import status as st
+
+    return [_outcome(camp, r.success, st.name(r.status), r.message, metrics)
+            for r, metrics in zip(results, tracking_metrics(results, chunk.scs))]
 
 
 # -- capture ------------------------------------------------------------------------------
@@ -224,4 +312,4 @@ def _capture_rows(camp: Campaign, scs: list) -> dict[str, list]:
     return out
 
 
-__all__ = ["judge", "run_chunk", "schema"]
+__all__ = ["judge", "run_chunk", "run_chunks", "schema", "tracking_metrics"]

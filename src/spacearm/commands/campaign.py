@@ -66,6 +66,7 @@ HELP = "run a Monte Carlo campaign (dispersions in TOML; local cores or Dask); s
 DEFAULT_OUT = "results-campaign"
 FILES = ("samples.parquet", "summary.json", "report.html")
 CHUNK_MEMORY = 256 * 1024 ** 2    # default chunk: about this much of logs in memory
+IN_FLIGHT = 2    # batches of logs held at once (one evaluated while the next runs)
 MAX_CHUNK = 256
 MAX_WORKERS = 1024
 
@@ -182,7 +183,8 @@ def _chunk_size(args, camp, one) -> int:
         return camp.chunk
     if camp.kind == "capture":
         return min(camp.samples, 4)
-    return int(max(1, min(MAX_CHUNK, camp.samples, CHUNK_MEMORY // max(one.memory, 1))))
+    return int(max(1, min(MAX_CHUNK, camp.samples,
+                           CHUNK_MEMORY // (IN_FLIGHT * max(one.memory, 1)))))
 
 
 def _check_budget(args, camp, one, keys: str, remaining: int, chunk: int) -> None:
@@ -190,7 +192,7 @@ def _check_budget(args, camp, one, keys: str, remaining: int, chunk: int) -> Non
     runs = one.times(remaining * len(camp.controllers), 0).named(
         keys, "use fewer samples, a shorter run or a larger sample_time")
     budget.check(runs, src, args.max_steps, args.max_memory)
-    held = 1 if camp.kind == "capture" else chunk    # runs in memory at a time
+    held = 1 if camp.kind == "capture" else IN_FLIGHT * chunk    # runs in memory at a time
     mem = one.times(held).named(
         "--chunk" if args.chunk is not None else
         ("[campaign] chunk" if camp.chunk is not None else keys),
