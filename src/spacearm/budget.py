@@ -36,6 +36,9 @@ CEILING_MEMORY = 1024 ** 4           # what --max-memory accepts at most (1 TiB)
 BYTES_PER_LOGGED = 512               # logs, result arrays, metrics, CSV, plotted lines
 BYTES_PER_SAMPLE = 128               # reference row and its evaluation
 BYTES_PER_PIXEL = 5                  # per pixel and frame of a GIF (measured: 4.6)
+BYTES_PER_KEPT = 32                  # per joint and logged sample a streamed run keeps
+                                     # (torque, V, t for the spectrum and V'; x4: the
+                                     # end's concatenation and FFT temporaries)
 
 
 @dataclass(frozen=True)
@@ -77,6 +80,21 @@ def run_cost(t_final: float, dt: float, sample_time: float, log_every: int = 1,
                 memory=float(samples * BYTES_PER_SAMPLE + logged * BYTES_PER_LOGGED),
                 keys=keys, remedy="log fewer samples ([scenario] log_every) or use a larger "
                                   "sample_time")
+
+
+def streamed_cost(t_final: float, dt: float, sample_time: float, log_every: int,
+                  n_joints: int, window: int, kept: int,
+                  keys: str = "[scenario] t_final, dt, sample_time, log_every") -> Cost:
+    """One run of ``t_final`` seconds, run and written ``window`` control
+    samples at a time (``spacearm simulate``), with ``kept`` logged samples
+    held for the figures: the logs of one window, the figures' copy, and
+    :class:`spacearm.metrics.RunningMetrics`' ``BYTES_PER_KEPT`` per joint
+    and logged sample (the only part that grows with the run)."""
+    whole = run_cost(t_final, dt, sample_time, log_every, keys)
+    one = run_cost(min(t_final, window * sample_time), dt, sample_time, log_every, keys)
+    memory = (one.memory + min(kept, whole.logged) * BYTES_PER_LOGGED
+              + whole.logged * n_joints * BYTES_PER_KEPT)
+    return dataclasses.replace(whole, memory=float(memory))
 
 
 def gif_cost(frames: int, width_px: float, height_px: float,
@@ -149,4 +167,4 @@ def check(cost: Cost, source: str, max_steps: int = DEFAULT_MAX_STEPS,
 
 
 __all__ = ["DEFAULT_MAX_MEMORY", "DEFAULT_MAX_STEPS", "Cost", "add_arguments", "check",
-           "gif_cost", "run_cost"]
+           "gif_cost", "run_cost", "streamed_cost"]

@@ -155,6 +155,13 @@ def series_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray, V: np.ndarray,
     out["peak_torque"] = np.max(np.abs(tau), axis=-1)
     out["chattering_tv"] = _tv(t, tau)
     out["chattering_hf"] = _hf(t, tau, hf_cutoff)
+    out.update(_lyapunov_summary(V, Vd))
+    return out
+
+
+def _lyapunov_summary(V: np.ndarray, Vd: np.ndarray) -> dict[str, np.ndarray]:
+    """(B, N) V and V' -> the ``LYAPUNOV`` summary, (B,) each (NaN: undefined)."""
+    out: dict[str, np.ndarray] = {}
     finite = np.isfinite(Vd)
     count = finite.sum(axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -222,3 +229,110 @@ def evaluate(result: SimResult, *, band: float = 1e-3, hf_cutoff: float = 50.0,
             else vals
     out["lyapunov"] = {key: _finite_or_none(m[key][0]) for key in LYAPUNOV}
     return out
+
+
+class RunningMetrics:
+    """:func:`evaluate` of a run fed window by window (the windows of
+    :func:`spacearm.simulation.simulate_windows`), in memory that does not
+    grow with the run but for the torque and V series (8 (n + 1) bytes per
+    logged sample: the torque's spectrum and V' need them whole).
+
+    The error and torque metrics are running sums over the windows (the
+    trapezoids and total variation take the sample before each window
+    along), so they equal the whole run's to the rounding of the summation
+    order (about 1e-15 relative); the maxima, the convergence time, the
+    chattering spectrum and the Lyapunov summary are computed exactly as
+    :func:`evaluate` computes them, bit for bit.
+    """
+
+    def __init__(self, band: float = 1e-3, hf_cutoff: float = 50.0):
+        self.band, self.hf_cutoff = band, hf_cutoff
+        self.count = 0
+        self.t_first = self.t_last = math.nan
+        self.last = None      # (t, |e|, e^2, (t - t0)|e|, tau, tau^2) of the last sample
+        self.sums: dict[str, np.ndarray] = {}
+        self.conv: np.ndarray | None = None     # convergence time so far (NaN: pending)
+        self.pending = None   # joints whose last outside sample ended the previous window
+        self.taus: list[np.ndarray] = []
+        self.Vs: list[np.ndarray] = []
+        self.ts: list[np.ndarray] = []
+        self.result = None
+
+    def add(self, result: SimResult) -> None:
+        """The next window's logs."""
+        self.result = result
+        t = result.t
+        if t.size == 0:
+            return
+        e = np.ascontiguousarray((result.q - result.q_ref).T)
+        tau = np.ascontiguousarray(result.tau.T)
+        n = e.shape[0]
+        if self.count == 0:
+            self.t_first = float(t[0])
+            self.sums = {k: np.zeros(n) for k in ("e2", "iae", "ise", "itae", "effort", "tv")}
+            self.sums.update(max_e=np.full(n, -np.inf), peak=np.full(n, -np.inf))
+            self.conv = np.full(n, t[0])
+            self.pending = np.zeros(n, dtype=bool)
+        ae = np.abs(e)
+        cur = (t, ae, e * e, (t - self.t_first) * ae, tau, tau * tau)
+        if self.last is not None:   # the interval from the previous window's last sample
+            cur = tuple(np.concatenate([p, c], axis=-1) for p, c in zip(self.last, cur))
+        tt, ae_, e2_, tae_, tau_, tau2_ = cur
+        s = self.sums
+        s["e2"] += (e * e).sum(axis=-1)
+        np.maximum(s["max_e"], ae.max(axis=-1), out=s["max_e"])
+        np.maximum(s["peak"], np.abs(tau).max(axis=-1), out=s["peak"])
+        if tt.size > 1:
+            s["iae"] += np.trapezoid(ae_, tt, axis=-1)
+            s["ise"] += np.trapezoid(e2_, tt, axis=-1)
+            s["itae"] += np.trapezoid(tae_, tt, axis=-1)
+            s["effort"] += np.trapezoid(tau2_, tt, axis=-1)
+            s["tv"] += np.abs(np.diff(tau_, axis=-1)).sum(axis=-1)
+        # convergence: the time of the sample after the last one outside the band
+        self.conv[self.pending] = t[0]
+        self.pending[:] = False
+        outside = ae > self.band
+        for j in np.nonzero(outside.any(axis=-1))[0]:
+            last = int(np.nonzero(outside[j])[0][-1])
+            if last + 1 < t.size:
+                self.conv[j] = t[last + 1]
+            else:
+                self.pending[j] = True
+        self.last = tuple(c[..., -1:] for c in (t, ae, e * e, (t - self.t_first) * ae, tau,
+                                                 tau * tau))
+        self.count += t.size
+        self.t_last = float(t[-1])
+        self.taus.append(tau)
+        self.ts.append(t)
+        self.Vs.append(lyapunov_v(result.s, result.plant.mass_matrices(result.q)))
+
+    def metrics(self) -> dict:
+        """:func:`evaluate`'s dictionary for the run so far (the whole run
+        after its last window)."""
+        r = self.result
+        out: dict = {"success": bool(r.success), "message": r.message,
+                     "t_final": self.t_last if self.count else 0.0, "band": self.band}
+        if self.count == 0:
+            for key in PER_JOINT:
+                out[key] = [None] * r.n_joints
+            out["lyapunov"] = {k: None for k in LYAPUNOV}
+            return out
+        s, N = self.sums, self.count
+        t = np.concatenate(self.ts)
+        tau = np.concatenate(self.taus, axis=-1)
+        V = np.concatenate(self.Vs)
+        Vd = np.zeros_like(V) if V.size < 3 else np.gradient(V, t)
+        duration = float(t[-1] - t[0]) if N > 1 else 1.0
+        conv = np.where(self.pending, np.nan, self.conv)
+        vals = {"rmse": np.sqrt(s["e2"] / N), "max_abs_error": s["max_e"], "iae": s["iae"],
+                "ise": s["ise"], "itae": s["itae"], "convergence_time": conv,
+                "effort": s["effort"], "peak_torque": s["peak"],
+                "chattering_tv": s["tv"] / duration,
+                "chattering_hf": _hf(t, tau[None], self.hf_cutoff)[0]}
+        for key in PER_JOINT:
+            v = vals[key].tolist()
+            out[key] = [None if math.isnan(x) else x for x in v] if key == "convergence_time" \
+                else v
+        lyap = _lyapunov_summary(V[None], Vd[None])
+        out["lyapunov"] = {key: _finite_or_none(lyap[key][0]) for key in LYAPUNOV}
+        return out

@@ -17,9 +17,13 @@ Files written into --out (all at once, when the run is finished):
   error.png        tracking error e = q - q_d per joint (degrees)
   torque.png       applied torque per joint (N m)
 
-Before the run, the RK4 steps (t_final / dt) and the memory of the logs
-(t_final / (sample_time * log_every) samples) are estimated; above the limits
-(--max-steps, --max-memory) the command refuses, naming the keys.
+The run is computed and written in windows of 50 000 control samples (bit
+for bit the run in one piece): each window's rows go to the CSV as it ends,
+and what stays in memory is a copy of at most about 20 000 logged samples for
+the figures and the running metrics (which keep the torque and V, 32 bytes
+per joint and logged sample, for the chattering spectrum and V').  Before
+the run, the RK4 steps (t_final / dt) and that memory are estimated; above
+the limits (--max-steps, --max-memory) the command refuses, naming the keys.
 
 Exit status: 0 when the run completed; 1 when it diverged or a joint left
 its safe region (the files are still written, the reason goes to stderr;
@@ -62,6 +66,8 @@ MAX_T_FINAL = 3600.0  # the scenario schema's bound on [scenario] t_final
 
 ROBOT_DT = 1e-3     # [s] RK4 step and control period of a --robot run
 ROBOT_T_FINAL = 10.0
+WINDOW = 50_000       # control samples per window of the run (memory: one window's logs)
+PLOT_POINTS = 20_000  # at most about this many logged samples kept for the figures
 
 
 def csv_header(n: int) -> tuple[str, ...]:
@@ -259,7 +265,8 @@ def _load(args):
                         f"--t-final with [trajectory.{trajectory}]")
     keys = ("--t-final, [scenario] " if args.t_final is not None
             else "[scenario] t_final, ") + "dt, sample_time, log_every"
-    budget.check(budget.run_cost(t_final, sc.dt, sc.sample_time, sc.log_every, keys),
+    budget.check(budget.streamed_cost(t_final, sc.dt, sc.sample_time, sc.log_every,
+                                      sc.plant.n_joints, WINDOW, PLOT_POINTS, keys),
                  sc.source, args.max_steps, args.max_memory)
     if args.animate:
         from spacearm.animation import FRAME_PX
@@ -272,24 +279,67 @@ def _load(args):
 CSV_CHUNK = 20_000  # rows formatted at a time
 
 
-def write_timeseries(path: Path, result, progress=None) -> None:
-    """The time series as CSV, written ``CSV_CHUNK`` rows at a time (no copy
-    of the whole run in memory); ``progress(rows)`` after each chunk."""
+def write_rows(fh, result, progress=None) -> None:
+    """``result``'s rows of the time series as CSV into ``fh``, ``CSV_CHUNK``
+    rows at a time; ``progress(rows)`` after each chunk."""
     import numpy as np
 
     columns = (result.t[:, None], result.q, result.q_ref, result.qd, result.qd_ref,
                result.tau)
     n = result.q.shape[1]
+    for a in range(0, result.t.size, CSV_CHUNK):
+        rows = slice(a, a + CSV_CHUNK)
+        e = result.q[rows] - result.q_ref[rows]
+        s = np.column_stack([result.internals[f"s{j + 1}"][rows] for j in range(n)])
+        data = np.hstack([c[rows] for c in columns] + [e, s])
+        np.savetxt(fh, data, delimiter=",", fmt="%.10g")
+        if progress is not None:
+            progress(data.shape[0])
+
+
+def write_timeseries(path: Path, result, progress=None) -> None:
+    """The time series of ``result`` as CSV (header and :func:`write_rows`)."""
     with open(path, "w", encoding="utf-8") as fh:
-        fh.write(",".join(csv_header(n)) + "\n")
-        for a in range(0, result.t.size, CSV_CHUNK):
-            rows = slice(a, a + CSV_CHUNK)
-            e = result.q[rows] - result.q_ref[rows]
-            s = np.column_stack([result.internals[f"s{j + 1}"][rows] for j in range(n)])
-            data = np.hstack([c[rows] for c in columns] + [e, s])
-            np.savetxt(fh, data, delimiter=",", fmt="%.10g")
-            if progress is not None:
-                progress(data.shape[0])
+        fh.write(",".join(csv_header(result.q.shape[1])) + "\n")
+        write_rows(fh, result, progress)
+
+
+class Decimated:
+    """Every ``stride``-th logged sample of a run fed window by window, and its
+    last one: the copy the figures and the animation are drawn from."""
+
+    FIELDS = ("t", "q", "qd", "tau", "q_ref", "qd_ref", "qdd_ref", "x")
+
+    def __init__(self, stride: int):
+        self.stride = max(1, int(stride))
+        self.parts: list[dict] = []
+        self.seen = 0
+        self.last = None
+
+    def add(self, w) -> None:
+        first = (-self.seen) % self.stride
+        keep = slice(first, None, self.stride)
+        part = {f: getattr(w, f)[keep].copy() for f in self.FIELDS}
+        part["internals"] = {k: v[keep].copy() for k, v in w.internals.items()}
+        self.parts.append(part)
+        self.seen += w.t.size
+        if w.t.size:
+            self.last = (w, w.t.size - 1, (w.t.size - 1 - first) % self.stride != 0)
+
+    def result(self):
+        """A SimResult of the kept samples (the run's last window's other fields)."""
+        import dataclasses
+
+        import numpy as np
+
+        w, i, extra = self.last
+        parts = self.parts + ([{**{f: getattr(w, f)[i:i + 1] for f in self.FIELDS},
+                                "internals": {k: v[i:i + 1] for k, v in w.internals.items()}}]
+                              if extra else [])
+        joined = {f: np.concatenate([p[f] for p in parts]) for f in self.FIELDS}
+        internals = {k: np.concatenate([p["internals"][k] for p in parts])
+                     for k in w.internals}
+        return dataclasses.replace(w, internals=internals, **joined)
 
 
 def run(args) -> int:
@@ -300,35 +350,48 @@ def run(args) -> int:
     sc, ctrl, trajectory, t_final = _load(args)
 
     from spacearm import plots
-    from spacearm.metrics import evaluate
+    from spacearm.metrics import RunningMetrics
     from spacearm.output import staged_output, write_json
     from spacearm.progress import bar
-    from spacearm.scenarios import run as run_scenario
+    from spacearm.scenarios import run_windows
 
     cost = budget.run_cost(t_final, sc.dt, sc.sample_time, sc.log_every)
-    # one unit per RK4 step for the run, per logged sample for metrics, CSV, plots
-    with bar(cost.steps + 3 * cost.logged, "simulate", "step") as progress:
-        result = run_scenario(sc, ctrl, trajectory=trajectory, t_final=t_final)
-        progress.update(cost.steps)
-        if result.t.size == 0:  # failed in the first control sample: nothing to write
-            sys.stderr.write(f"spacearm simulate: {args.controller.upper()} on {sc.source}: "
-                             f"{result.message}, in the first control sample (nothing "
+    n_sub = max(round(sc.sample_time / sc.dt), 1)
+    label = args.controller.upper()
+    # the run in windows: each window's rows go to the CSV in the stage as
+    # it ends; what stays in memory is a decimated copy for the figures and
+    # the running metrics.  One unit per RK4 step, and per logged sample for
+    # the figures.
+    with bar(cost.steps + cost.logged, "simulate", "step") as progress:
+        windows = run_windows(sc, ctrl, trajectory=trajectory, t_final=t_final, window=WINDOW)
+        first = next(windows)
+        if first.t.size == 0:  # failed in the first control sample: nothing to write
+            sys.stderr.write(f"spacearm simulate: {label} on {sc.source}: "
+                             f"{first.message}, in the first control sample (nothing "
                              f"written to {out})\n")
             return 1
-        metrics = {
-            "scenario": sc.name, "scenario_source": sc.source, "controller": args.controller,
-            "trajectory": trajectory, "t_final_requested": t_final,
-            "sample_time": sc.sample_time, "dt": sc.dt,
-            **evaluate(result, band=sc.metrics["band"], hf_cutoff=sc.metrics["hf_cutoff"]),
-        }
-        if args.controller == "smc":
-            metrics["switching"] = ctrl.switching
-        progress.update(cost.logged)
-
-        label = args.controller.upper()
+        acc = RunningMetrics(band=sc.metrics["band"], hf_cutoff=sc.metrics["hf_cutoff"])
+        kept = Decimated(math.ceil(cost.logged / PLOT_POINTS))
         with staged_output(out, files) as stage:
+            with open(stage / "timeseries.csv", "w", encoding="utf-8") as fh:
+                fh.write(",".join(csv_header(first.q.shape[1])) + "\n")
+                w = first
+                while w is not None:
+                    acc.add(w)
+                    kept.add(w)
+                    write_rows(fh, w)
+                    progress.update(w.t.size * sc.log_every * n_sub)
+                    w = next(windows, None)
+            result = kept.result()
+            metrics = {
+                "scenario": sc.name, "scenario_source": sc.source,
+                "controller": args.controller, "trajectory": trajectory,
+                "t_final_requested": t_final, "sample_time": sc.sample_time, "dt": sc.dt,
+                **acc.metrics(),
+            }
+            if args.controller == "smc":
+                metrics["switching"] = ctrl.switching
             write_json(stage / "metrics.json", metrics)
-            write_timeseries(stage / "timeseries.csv", result, progress.update)
             for name, plot in (("tracking", plots.plot_tracking), ("error", plots.plot_error),
                                ("torque", plots.plot_torque)):
                 plots.save(plot(result, [label]), stage / f"{name}.png")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -391,6 +392,30 @@ def check_reference(reference: Trajectory, t_final: float, source: str, keys: st
                             f"accelerations) overflows over [0, {t_final:g}] s")
 
 
+def _prepared(scenario, controller, trajectory, t_final, options):
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    ctrl = sc.controller(controller) if isinstance(controller, str) else controller
+    if options.get("x0") is None:
+        sc.check_start(trajectory)
+    ref = sc.reference(trajectory)
+    kw = dict(disturbance=sc.disturbance, sensor=sc.sensor, actuator=sc.actuator,
+              limits=sc.limits, bound=sc.bound, log_every=sc.log_every,
+              x0=sc.initial_state(ref))
+    kw.update(options)
+    return sc, ctrl, ref, sc.t_final if t_final is None else t_final, kw
+
+
+def _reference_error(sc: Scenario, trajectory: str | None,
+                     exc: SpacearmError) -> ScenarioError | None:
+    """A reference that overflows, as an error naming the trajectory's keys."""
+    if not str(exc).startswith("reference:"):
+        return None
+    name = trajectory or sc.trajectory
+    keys = ", ".join(TRACKING_SCHEMA["trajectory"][name])
+    return ScenarioError(f"{sc.source}: [trajectory.{name}] {keys}: the reference is not "
+                         "finite over the run (it overflows)")
+
+
 def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc", *,
         trajectory: str | None = None, t_final: float | None = None, **options) -> SimResult:
     """Simulate one controller on a scenario.
@@ -403,29 +428,41 @@ def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc"
     t_final : duration [s] (default: the scenario's)
     options : passed on to :func:`spacearm.simulate`
     """
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    ctrl = sc.controller(controller) if isinstance(controller, str) else controller
-    if options.get("x0") is None:
-        sc.check_start(trajectory)
-    ref = sc.reference(trajectory)
-    kw = dict(disturbance=sc.disturbance, sensor=sc.sensor, actuator=sc.actuator,
-              limits=sc.limits, bound=sc.bound, log_every=sc.log_every,
-              x0=sc.initial_state(ref))
-    kw.update(options)
+    sc, ctrl, ref, t_final, kw = _prepared(scenario, controller, trajectory, t_final, options)
     try:
         with np.errstate(all="ignore"):
-            return simulate(sc.plant, ctrl, ref, sc.t_final if t_final is None else t_final,
-                            sc.dt, **kw)
+            return simulate(sc.plant, ctrl, ref, t_final, sc.dt, **kw)
     except SpacearmError as exc:
-        if not str(exc).startswith("reference:"):
+        err = _reference_error(sc, trajectory, exc)
+        if err is None:
             raise
-        name = trajectory or sc.trajectory
-        keys = ", ".join(TRACKING_SCHEMA["trajectory"][name])
-        raise ScenarioError(f"{sc.source}: [trajectory.{name}] {keys}: the reference is not "
-                            "finite over the run (it overflows)") from None
+        raise err from None
+
+
+def run_windows(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc", *,
+                trajectory: str | None = None, t_final: float | None = None,
+                window: int = 100_000, **options) -> Iterator[SimResult]:
+    """:func:`run` in consecutive windows of about ``window`` control samples
+    (:func:`spacearm.simulation.simulate_windows`: the same run, bit for bit)."""
+    from spacearm.simulation.simulate import simulate_windows
+
+    sc, ctrl, ref, t_final, kw = _prepared(scenario, controller, trajectory, t_final, options)
+    windows = simulate_windows(sc.plant, ctrl, ref, t_final, sc.dt, window=window, **kw)
+    while True:
+        try:
+            with np.errstate(all="ignore"):
+                w = next(windows, None)
+        except SpacearmError as exc:
+            err = _reference_error(sc, trajectory, exc)
+            if err is None:
+                raise
+            raise err from None
+        if w is None:
+            return
+        yield w
 
 
 __all__ = ["SCENARIOS", "TRACKING_SCHEMA", "Field", "Scenario", "ScenarioError",
            "build_scenario", "check_reference", "load_document", "load_scenario",
-           "make_controller", "run",
+           "make_controller", "run", "run_windows",
            "validate"]

@@ -347,23 +347,28 @@ def control_period(PLANT, CTRL, MODEL, pt, mt, params, x, cs, r, t, k, last, n_s
 
 
 @jit(inline="always")
-def _run_one(PLANT, CTRL, MODEL, pt, pp, x0, dist, act, meas, lim, cp, cs, mt, mp, ref, t0,
-             n_sub, dt, stride, dims, x_log, tau_log, c_log):
-    """One closed-loop run; fills the logs, returns (status, n_logged, joint, k).
+def _run_one(PLANT, CTRL, MODEL, pt, pp, x, dist, act, meas, lim, cp, cs, mt, mp, ybuf, ref,
+             t0, k0, final, n_sub, dt, stride, dims, x_log, tau_log, c_log):
+    """One closed-loop run, or one window of it; fills the logs, returns
+    (status, n_logged, joint, k).
 
     ``PLANT``, ``CTRL``, ``MODEL`` are always compile-time constants here: the
     function is inlined into the kernel of :func:`_make_kernel`, whose
     closure holds them, so the branches of other plants and controllers fold
     away.
 
-    ``cs`` (the controller state) is updated in place; ``ref`` is (N+1, 3n),
-    the reference at every control sample; ``k`` is the sample whose
-    control period ended in a failure.  Each sample is one
-    :func:`control_period`.
+    The run's state is updated in place: ``x`` (the plant), ``cs`` (the
+    controller), ``ybuf`` (the sensor's delay line), and the sensor noise's
+    generator (numba's, of this thread: seeded at ``k0 == 0`` only).  ``ref``
+    is (K, 3n), the reference at samples ``k0 .. k0 + K - 1`` (t_k = t0 + k
+    Ts); the last one is the run's last (logged, not applied) when
+    ``final``.  So consecutive windows on one thread, each starting where the
+    last ended, are the whole run, bit for bit.  ``k`` (local to the window)
+    is the sample whose control period ended in a failure.  Each sample is
+    one :func:`control_period`.
     """
     n = dims[DIM_N]
     nx = dims[DIM_NX]
-    x = x0.copy()
     pw = np.zeros(max(dims[DIM_PW], 1))
     mw = np.zeros(max(dims[DIM_MW], 1))
     cw = np.zeros(max(dims[DIM_CW], 1))
@@ -380,8 +385,6 @@ def _run_one(PLANT, CTRL, MODEL, pt, pp, x0, dist, act, meas, lim, cp, cs, mt, m
     y = np.zeros(2 * n)
     z = np.zeros(2 * n)
     cs_keep = np.empty_like(cs)
-    delay = int(meas[M_DELAY])
-    ybuf = np.zeros((delay + 1) * 2 * n)
     params = (pp, dist, act, meas, lim, cp, mp)
     work = (pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y, cs_keep)
     logs = (x_log, tau_log, c_log)
@@ -389,21 +392,21 @@ def _run_one(PLANT, CTRL, MODEL, pt, pp, x0, dist, act, meas, lim, cp, cs, mt, m
     for i in range(2 * n):
         if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:   # noise_q then noise_qd blocks
             noisy = True
-    if noisy:
+    if noisy and k0 == 0:
         np.random.seed(int(meas[M_SEED]))
     Ts = n_sub * dt
     n_samples = ref.shape[0]
     n_logged = 0
     for k in range(n_samples):
-        t = t0 + k * Ts
+        t = t0 + (k0 + k) * Ts
         if noisy:  # the draws of this sample, in the order of the joints' blocks
             for i in range(2 * n):
                 if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:
                     z[i] = np.random.standard_normal()
         row = k // stride if k % stride == 0 else -1
         status, joint, before = control_period(
-            PLANT, CTRL, MODEL, pt, mt, params, x, cs, ref[k], t, k, k == n_samples - 1, n_sub,
-            dt, dims, ybuf, z, extra, False, work, logs, row)
+            PLANT, CTRL, MODEL, pt, mt, params, x, cs, ref[k], t, k0 + k,
+            final and k == n_samples - 1, n_sub, dt, dims, ybuf, z, extra, False, work, logs, row)
         if row >= 0 and not (status == STATUS_NONFINITE and before):
             n_logged = row + 1
         if status != STATUS_OK:
@@ -424,17 +427,17 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
     """
 
     def make_loop():
-        def loop(pt, pp, x0, dist, act, meas, lim, cp, cs, mt, mp, ref, t0, n_sub, dt, stride,
-                 dims, x_log, tau_log, c_log, out):
+        def loop(pt, pp, x, dist, act, meas, lim, cp, cs, mt, mp, ybuf, ref, t0, k0, final,
+                 n_sub, dt, stride, dims, x_log, tau_log, c_log, out):
             """``_run_one`` over the leading (batch) axis of every per-run array;
             ``out[b]`` receives (status, n_logged, joint, k) of run b."""
             if VERSION < 0:  # never: ties the cache entry to the source version
                 return
             for b in range(pp.shape[0]):
-                st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pt, pp[b], x0[b], dist[b], act[b],
-                                          meas[b], lim[b], cp[b], cs[b], mt, mp[b], ref, t0,
-                                          n_sub, dt, stride, dims, x_log[b], tau_log[b],
-                                          c_log[b])
+                st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pt, pp[b], x[b], dist[b], act[b],
+                                          meas[b], lim[b], cp[b], cs[b], mt, mp[b], ybuf[b], ref,
+                                          t0, k0, final, n_sub, dt, stride, dims, x_log[b],
+                                          tau_log[b], c_log[b])
                 out[b, 0] = st
                 out[b, 1] = nl
                 out[b, 2] = jt

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -151,6 +151,172 @@ def _run_sliced(run, shared: tuple, per_run: tuple, tail: tuple, logs: tuple, th
             f.result()
 
 
+class _Batch:
+    """A validated, packed batch of runs that the kernel advances window by
+    window (:meth:`window`): the plant, controller and sensor states are kept
+    between windows, so consecutive windows are the whole run bit for bit."""
+
+    def __init__(self, plants, controllers, reference: Trajectory, t_final: float,
+                 dt: float | None = None, *, x0=None, disturbance=None, sensor=None,
+                 actuator=None, limits=None, bound: float = 1e6, log_every: int = 1,
+                 t0: float = 0.0, controller_state=None, parallel: bool | None = None):
+        _check_reference(reference)
+        n = len(plants) if isinstance(plants, (list, tuple)) else (
+            len(controllers) if isinstance(controllers, (list, tuple)) else 1)
+        plants = _broadcast("plants", list(plants) if isinstance(plants, tuple) else plants, n,
+                            None)
+        ctrls = _broadcast("controllers", list(controllers) if isinstance(controllers, tuple)
+                           else controllers, n, None)
+        for c in ctrls:
+            if not isinstance(c, Controller):
+                raise SpacearmError(
+                    f"controller: expected a Controller, got {type(c).__name__}")
+        for p in plants:
+            check_plant(p)
+        if len({(type(p), p.state_size, p.topology.tobytes()) for p in plants}) != 1:
+            raise SpacearmError("plants: a batch takes plants of one class and one tree")
+        if len({(type(c), c.sample_time, type(c.model), c.model.topology.tobytes())
+                for c in ctrls}) != 1:
+            raise SpacearmError(
+                "controllers: a batch takes controllers of one class, model class and sample time")
+        plant0, ctrl0 = plants[0], ctrls[0]
+        nj = plant0.n_joints
+        if ctrl0.n_joints != nj:
+            raise SpacearmError(f"controller: its model has {ctrl0.n_joints} joints, "
+                                f"the plant {nj}")
+        ts = ctrl0.sample_time
+        t_final = check_positive("t_final", t_final)
+        t0 = check_real("t0", t0)
+        dt = ts if dt is None else check_positive("dt", dt)
+        n_sub = round(ts / dt)
+        if n_sub < 1 or abs(n_sub * dt - ts) > 1e-9 * ts:
+            raise SpacearmError(
+                f"dt: expected the sample time {ts:g} s to be a whole multiple of dt, got {dt:g}")
+        bound = check_positive("bound", bound)
+        if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
+            raise SpacearmError(f"log_every: expected a whole number >= 1, got {log_every!r}")
+        n_steps = int(math.floor(t_final / ts + 1e-9))
+        if n_steps < 1:
+            raise SpacearmError(f"t_final: expected at least one sample period ({ts:g} s)")
+        nx = plant0.state_size
+        if x0 is None:
+            qr, qdr, _ = _reference(reference, np.array([t0 + ts * 0]), nj)
+            x0s = [p.start_state(qr[0], qdr[0]) for p in plants]
+        else:
+            x0s = _per_run_vectors("x0", x0, n)
+        X0 = np.zeros((n, nx))
+        for b, x in enumerate(x0s):
+            a = np.asarray(x, dtype=float)
+            if a.shape != (nx,) or not np.all(np.isfinite(a)):
+                raise SpacearmError(
+                    f"x0: expected {nx} finite numbers per run, got shape {a.shape}")
+            X0[b] = a
+        dists = _broadcast("disturbance", disturbance, n, SineDisturbance.none())
+        sensors = _broadcast("sensor", sensor, n, Sensor())
+        acts = _broadcast("actuator", actuator, n, Actuator())
+        lims = _broadcast("limits", limits, n, JointLimits())
+        for name, items, cls in (("disturbance", dists, SineDisturbance),
+                                 ("sensor", sensors, Sensor), ("actuator", acts, Actuator),
+                                 ("limits", lims, JointLimits)):
+            for it in items:
+                if not isinstance(it, cls):
+                    raise SpacearmError(f"{name}: expected {cls.__name__}, got {type(it).__name__}")
+        # the kernel checks the joints after each control period only: a start
+        # outside the safe region would be reported as leaving it at t0 + ts
+        for b in range(n):
+            q = plants[b].joint_state(X0[b])[0]
+            lo, hi = lims[b].bounds(nj)
+            for j in range(nj):
+                if not lo[j] <= q[j] <= hi[j]:
+                    run = f" (run {b})" if n > 1 else ""
+                    where = "" if x0 is not None else ", on the reference"
+                    raise SpacearmError(
+                        f"x0{run}: joint {j + 1} starts outside its safe region "
+                        f"[{lo[j]:.4g}, {hi[j]:.4g}] rad (q{j + 1} = {q[j]:.4g} rad{where})")
+
+        PP = np.stack([p.vector for p in plants])
+        DIST = np.stack([d.vector(nj) for d in dists])
+        ACT = np.stack([a.vector(nj) for a in acts])
+        MEAS = np.stack([s.vector(nj) for s in sensors])
+        LIM = np.stack([lm.vector(nj, bound) for lm in lims])
+        model_code = model_code_and_vector(ctrl0.model)[0]
+        MP = np.stack([model_code_and_vector(c.model)[1] for c in ctrls])
+        CP = np.stack([c.params_vector() for c in ctrls])
+        if controller_state is None:
+            CS = np.stack([c.initial_state() for c in ctrls])
+        else:
+            states = _per_run_vectors("controller_state", controller_state, n)
+            CS = np.stack([np.asarray(s, float) for s in states])
+            if CS.shape[1] != ctrls[0].initial_state().size:
+                raise SpacearmError("controller_state: wrong size for this controller")
+        names = log_names(nj)
+        jq, jv = plant0.joint_index
+        dims = kernel.DIMS.pack(0, joints=nj, nx=nx, jq=jq, jv=jv,
+                                plant_work=plant0.plant_work_size(),
+                                model_work=ctrl0.model.model_work_size(),
+                                ctrl_work=ctrl0.work_size(), ref=3 * nj).astype(np.int64)
+        delay = max(int(s.delay) for s in sensors)
+        YBUF = np.zeros((n, (delay + 1) * 2 * nj))   # the sensors' delay lines
+        run = kernel.kernel(plant0.plant_code, ctrl0.code, model_code)
+        threads = (os.cpu_count() or 1) if (n > 1 if parallel is None else parallel) else 1
+        self.reference, self.n, self.nj, self.nx, self.ts, self.t0 = reference, n, nj, nx, ts, t0
+        self.dt, self.n_sub, self.n_steps, self.bound, self.log_every = (dt, n_sub, n_steps,
+                                                                         bound, log_every)
+        self.plants, self.ctrls, self.plant0, self.ctrl0 = plants, ctrls, plant0, ctrl0
+        self.dists, self.sensors, self.acts, self.lims = dists, sensors, acts, lims
+        self.PP, self.X0, self.DIST, self.ACT, self.MEAS, self.LIM = PP, X0, DIST, ACT, MEAS, LIM
+        self.CP, self.CS, self.MP, self.YBUF = CP, CS, MP, YBUF
+        self.names, self.dims, self.run, self.threads = names, dims, run, threads
+
+    def window(self, a: int, b: int) -> list[SimResult]:
+        """Samples ``a .. b-1`` of every run (``a`` a multiple of ``log_every``,
+        ``a`` where the previous window ended); ``b = n_steps + 1`` ends the
+        runs.  The results hold that window's logs."""
+        n, nj, nx, ts, t0, log_every = (self.n, self.nj, self.nx, self.ts, self.t0,
+                                        self.log_every)
+        t_samples = t0 + ts * np.arange(a, b)
+        qr, qdr, qddr = _reference(self.reference, t_samples, nj)
+        ref = np.ascontiguousarray(np.hstack([qr, qdr, qddr]))
+        if not np.all(np.isfinite(ref)):
+            raise SpacearmError("reference: non-finite values over the run")
+        final = b == self.n_steps + 1
+        n_log = (b - a - 1) // log_every + 1
+        # rows past a failure are never read (results are sliced to n_logged)
+        x_log = np.empty((n, n_log, nx))
+        tau_log = np.empty((n, n_log, nj))
+        c_log = np.empty((n, n_log, len(self.names)))
+        out = np.zeros((n, 4), dtype=np.int64)
+        _run_sliced(self.run, (np.ascontiguousarray(self.plant0.topology),
+                               np.ascontiguousarray(self.ctrl0.model.topology)),
+                    (self.PP, self.X0, self.DIST, self.ACT, self.MEAS, self.LIM, self.CP,
+                     self.CS, self.MP, self.YBUF),
+                    (ref, t0, a, final, self.n_sub, self.dt, log_every, self.dims),
+                    (x_log, tau_log, c_log, out), self.threads)
+        results = []
+        idx_all = np.arange(0, b - a, log_every)
+        for r in range(n):
+            status, n_ok, joint, k_fail = (int(v) for v in out[r])
+            rows = slice(0, n_ok)
+            idx = idx_all[rows]
+            x = x_log[r, rows]
+            q, qd = self.plants[r].joint_state(x)
+            t_fail = t0 + (a + k_fail + 1) * ts if status != st.STATUS_OK else math.nan
+            results.append(SimResult(
+                t=t_samples[idx], q=q, qd=qd, tau=tau_log[r, rows], q_ref=qr[idx],
+                qd_ref=qdr[idx], qdd_ref=qddr[idx], x=x,
+                internals={name: c_log[r, rows, i] for i, name in enumerate(self.names)},
+                success=status == st.STATUS_OK,
+                message=_message(status, t_fail, joint, self.lims[r], self.bound, self.acts[r],
+                                 nj), status=status,
+                controller_state=self.CS[r] if final else self.CS[r].copy(),
+                plant=self.plants[r], controller=self.ctrls[r], sample_time=ts,
+                t_fail=t_fail, joint=joint,
+                meta={"dt": self.dt, "n_sub": self.n_sub, "log_every": log_every,
+                      "disturbance": self.dists[r], "sensor": self.sensors[r],
+                      "actuator": self.acts[r], "limits": self.lims[r]}))
+        return results
+
+
 def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
                    dt: float | None = None, *, x0=None, disturbance=None, sensor=None,
                    actuator=None, limits=None, bound: float = 1e6, log_every: int = 1,
@@ -189,135 +355,38 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     controller_state : initial controller states (default: each controller's
         ``initial_state()``)
     """
-    _check_reference(reference)
-    n = len(plants) if isinstance(plants, (list, tuple)) else (
-        len(controllers) if isinstance(controllers, (list, tuple)) else 1)
-    plants = _broadcast("plants", list(plants) if isinstance(plants, tuple) else plants, n, None)
-    ctrls = _broadcast("controllers", list(controllers) if isinstance(controllers, tuple)
-                       else controllers, n, None)
-    for c in ctrls:
-        if not isinstance(c, Controller):
-            raise SpacearmError(f"controller: expected a Controller, got {type(c).__name__}")
-    for p in plants:
-        check_plant(p)
-    if len({(type(p), p.state_size, p.topology.tobytes()) for p in plants}) != 1:
-        raise SpacearmError("plants: a batch takes plants of one class and one tree")
-    if len({(type(c), c.sample_time, type(c.model), c.model.topology.tobytes())
-            for c in ctrls}) != 1:
-        raise SpacearmError(
-            "controllers: a batch takes controllers of one class, model class and sample time")
-    plant0, ctrl0 = plants[0], ctrls[0]
-    nj = plant0.n_joints
-    if ctrl0.n_joints != nj:
-        raise SpacearmError(f"controller: its model has {ctrl0.n_joints} joints, "
-                            f"the plant {nj}")
-    ts = ctrl0.sample_time
-    t_final = check_positive("t_final", t_final)
-    t0 = check_real("t0", t0)
-    dt = ts if dt is None else check_positive("dt", dt)
-    n_sub = round(ts / dt)
-    if n_sub < 1 or abs(n_sub * dt - ts) > 1e-9 * ts:
-        raise SpacearmError(
-            f"dt: expected the sample time {ts:g} s to be a whole multiple of dt, got {dt:g}")
-    bound = check_positive("bound", bound)
-    if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
-        raise SpacearmError(f"log_every: expected a whole number >= 1, got {log_every!r}")
-    n_steps = int(math.floor(t_final / ts + 1e-9))
-    if n_steps < 1:
-        raise SpacearmError(f"t_final: expected at least one sample period ({ts:g} s)")
-    t_samples = t0 + ts * np.arange(n_steps + 1)
-    qr, qdr, qddr = _reference(reference, t_samples, nj)
-    ref = np.ascontiguousarray(np.hstack([qr, qdr, qddr]))
-    if not np.all(np.isfinite(ref)):
-        raise SpacearmError("reference: non-finite values over the run")
+    batch = _Batch(plants, controllers, reference, t_final, dt, x0=x0,
+                   disturbance=disturbance, sensor=sensor, actuator=actuator, limits=limits,
+                   bound=bound, log_every=log_every, t0=t0, controller_state=controller_state,
+                   parallel=parallel)
+    return batch.window(0, batch.n_steps + 1)
 
-    nx = plant0.state_size
-    if x0 is None:
-        x0s = [p.start_state(qr[0], qdr[0]) for p in plants]
-    else:
-        x0s = _per_run_vectors("x0", x0, n)
-    X0 = np.zeros((n, nx))
-    for b, x in enumerate(x0s):
-        a = np.asarray(x, dtype=float)
-        if a.shape != (nx,) or not np.all(np.isfinite(a)):
-            raise SpacearmError(f"x0: expected {nx} finite numbers per run, got shape {a.shape}")
-        X0[b] = a
-    dists = _broadcast("disturbance", disturbance, n, SineDisturbance.none())
-    sensors = _broadcast("sensor", sensor, n, Sensor())
-    acts = _broadcast("actuator", actuator, n, Actuator())
-    lims = _broadcast("limits", limits, n, JointLimits())
-    for name, items, cls in (("disturbance", dists, SineDisturbance), ("sensor", sensors, Sensor),
-                             ("actuator", acts, Actuator), ("limits", lims, JointLimits)):
-        for it in items:
-            if not isinstance(it, cls):
-                raise SpacearmError(f"{name}: expected {cls.__name__}, got {type(it).__name__}")
-    # the kernel checks the joints after each control period only: a start
-    # outside the safe region would be reported as leaving it at t0 + ts
-    for b in range(n):
-        q = plants[b].joint_state(X0[b])[0]
-        lo, hi = lims[b].bounds(nj)
-        for j in range(nj):
-            if not lo[j] <= q[j] <= hi[j]:
-                run = f" (run {b})" if n > 1 else ""
-                where = "" if x0 is not None else ", on the reference"
-                raise SpacearmError(
-                    f"x0{run}: joint {j + 1} starts outside its safe region "
-                    f"[{lo[j]:.4g}, {hi[j]:.4g}] rad (q{j + 1} = {q[j]:.4g} rad{where})")
 
-    PP = np.stack([p.vector for p in plants])
-    DIST = np.stack([d.vector(nj) for d in dists])
-    ACT = np.stack([a.vector(nj) for a in acts])
-    MEAS = np.stack([s.vector(nj) for s in sensors])
-    LIM = np.stack([lm.vector(nj, bound) for lm in lims])
-    model_code = model_code_and_vector(ctrl0.model)[0]
-    MP = np.stack([model_code_and_vector(c.model)[1] for c in ctrls])
-    CP = np.stack([c.params_vector() for c in ctrls])
-    if controller_state is None:
-        CS = np.stack([c.initial_state() for c in ctrls])
-    else:
-        states = _per_run_vectors("controller_state", controller_state, n)
-        CS = np.stack([np.asarray(s, float) for s in states])
-        if CS.shape[1] != ctrls[0].initial_state().size:
-            raise SpacearmError("controller_state: wrong size for this controller")
-    names = log_names(nj)
-    jq, jv = plant0.joint_index
-    dims = kernel.DIMS.pack(0, joints=nj, nx=nx, jq=jq, jv=jv, plant_work=plant0.plant_work_size(),
-                            model_work=ctrl0.model.model_work_size(),
-                            ctrl_work=ctrl0.work_size(), ref=3 * nj).astype(np.int64)
-    n_log = n_steps // log_every + 1
-    # rows past a failure are never read (results are sliced to n_logged)
-    x_log = np.empty((n, n_log, nx))
-    tau_log = np.empty((n, n_log, nj))
-    c_log = np.empty((n, n_log, len(names)))
-    out = np.zeros((n, 4), dtype=np.int64)
-    run = kernel.kernel(plant0.plant_code, ctrl0.code, model_code)
-    threads = (os.cpu_count() or 1) if (n > 1 if parallel is None else parallel) else 1
-    _run_sliced(run, (np.ascontiguousarray(plant0.topology),
-                      np.ascontiguousarray(ctrl0.model.topology)),
-                (PP, X0, DIST, ACT, MEAS, LIM, CP, CS, MP),
-                (ref, t0, n_sub, dt, log_every, dims), (x_log, tau_log, c_log, out), threads)
+def simulate_windows(plant, controller, reference: Trajectory, t_final: float,
+                     dt: float | None = None, *, window: int = 100_000,
+                     **options) -> Iterator[SimResult]:
+    """One closed loop, run and returned in consecutive windows of about
+    ``window`` control samples (a multiple of ``log_every``): memory in the
+    window, not in the run length.
 
-    results = []
-    idx_all = np.arange(0, n_steps + 1, log_every)
-    for b in range(n):
-        status, n_ok, joint, k_fail = (int(v) for v in out[b])
-        rows = slice(0, n_ok)
-        idx = idx_all[rows]
-        x = x_log[b, rows]
-        q, qd = plants[b].joint_state(x)
-        t_fail = t0 + (k_fail + 1) * ts if status != st.STATUS_OK else math.nan
-        results.append(SimResult(
-            t=t_samples[idx], q=q, qd=qd, tau=tau_log[b, rows], q_ref=qr[idx], qd_ref=qdr[idx],
-            qdd_ref=qddr[idx], x=x,
-            internals={name: c_log[b, rows, i] for i, name in enumerate(names)},
-            success=status == st.STATUS_OK,
-            message=_message(status, t_fail, joint, lims[b], bound, acts[b], nj), status=status,
-            controller_state=CS[b], plant=plants[b], controller=ctrls[b], sample_time=ts,
-            t_fail=t_fail, joint=joint,
-            meta={"dt": dt, "n_sub": n_sub, "log_every": log_every,
-                  "disturbance": dists[b], "sensor": sensors[b], "actuator": acts[b],
-                  "limits": lims[b]}))
-    return results
+    The windows are the run of :func:`simulate` cut in time, bit for bit:
+    their logs, concatenated, are its logs, and the last window's
+    ``controller_state`` its final state.  A run that fails ends with the
+    window it failed in.  The sensor noise continues numba's generator of
+    the calling thread from one window to the next: consume the windows on
+    one thread, with no other noisy run in between.  Options: those of
+    :func:`simulate_batch` (one run).
+    """
+    if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+        raise SpacearmError(f"window: expected a whole number >= 1, got {window!r}")
+    batch = _Batch(plant, controller, reference, t_final, dt, parallel=False, **options)
+    size = max(1, window // batch.log_every) * batch.log_every
+    end = batch.n_steps + 1
+    for a in range(0, end, size):
+        result = batch.window(a, min(a + size, end))[0]
+        yield result
+        if not result.success:
+            return
 
 
 def simulate(plant, controller, reference: Trajectory, t_final: float,
