@@ -196,6 +196,72 @@ def test_cli_local_chunk_sizes_and_dask_two_workers_bitwise(tiny):
     assert html.count("data:image/png;base64,") >= 4 and "[vary]" in html
 
 
+def _probe_dashboard(monkeypatch) -> list:
+    """Replace DaskBackend._client by one that also GETs the scheduler's
+    ``/status`` page (the dashboard's) while the cluster runs: [(HTTP status,
+    dashboard link)]."""
+    import urllib.error
+    import urllib.request
+
+    from spacearm.campaign.backends import DaskBackend
+
+    seen, real = [], DaskBackend._client
+
+    def client(self):
+        c, cluster = real(self)
+        port = cluster.scheduler.http_server.port
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/status", timeout=20) as r:
+                code = r.status
+        except urllib.error.HTTPError as exc:
+            code = exc.code
+        seen.append((code, self.link if self.dashboard else None))
+        return c, cluster
+
+    monkeypatch.setattr(DaskBackend, "_client", client)
+    return seen
+
+
+def test_dashboard_is_served_only_with_the_option(tiny, monkeypatch, capsys):
+    """Without --dashboard the LocalCluster's scheduler serves no dashboard
+    (/status: 404); with it, /status is the dashboard (200) and the command
+    prints its link."""
+    pytest.importorskip("bokeh")
+    run_chunk(load_campaign(tiny), 0, 1)   # warm numba's disk cache for the worker
+    seen = _probe_dashboard(monkeypatch)
+    args = ["campaign", str(tiny), "--out", "off", "--samples", "2", "--backend", "dask",
+            "--workers", "1"]
+    assert cli(args) == 0
+    assert "dashboard:" not in capsys.readouterr().out
+    assert cli(args[:3] + ["on"] + args[4:] + ["--dashboard"]) == 0
+    assert [code for code, _ in seen] == [404, 200]
+    assert "dashboard: http://127.0.0.1:" in capsys.readouterr().out
+
+
+def test_tls_scheduler_gives_the_local_bits(tiny, monkeypatch):
+    """--scheduler tls://... joins a TLS LocalCluster with Dask's own security
+    configuration (here the certificates of Security.temporary() in
+    distributed.comm.tls.*) and gives the local backend's rows bit for bit."""
+    pytest.importorskip("cryptography")
+    import dask
+    from distributed import LocalCluster
+    from distributed.security import Security
+
+    assert cli(["campaign", str(tiny), "--out", "local", "--samples", "3"]) == 0
+    sec = Security.temporary()
+    config = {"distributed.comm.tls.ca-file": sec.tls_ca_file,
+              "distributed.comm.tls.client.cert": sec.tls_client_cert,
+              "distributed.comm.tls.client.key": sec.tls_client_key,
+              "distributed.comm.require-encryption": True}
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tls://",
+                      host="127.0.0.1", security=sec, dashboard_address=None) as cluster, \
+            dask.config.set(config):
+        assert cluster.scheduler_address.startswith("tls://127.0.0.1:")
+        assert cli(["campaign", str(tiny), "--out", "tls", "--samples", "3", "--backend",
+                    "dask", "--scheduler", cluster.scheduler_address, "--chunk", "2"]) == 0
+    assert_bitwise(pq.read_table("local/samples.parquet"), pq.read_table("tls/samples.parquet"))
+
+
 def test_resume_after_an_interrupt_equals_an_uninterrupted_run(tiny, monkeypatch, capsys):
     assert cli(["campaign", str(tiny), "--out", "whole", "--chunk", "2"]) == 0
     real = store.write_chunk
