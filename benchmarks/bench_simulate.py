@@ -24,7 +24,15 @@
    sequential ``simulate`` calls; runs per second of each.  Both log every
    100th sample (1000 runs x 10 001 samples at full logging would be ~1.8 GB).
 
-Run: ``python benchmarks/bench_simulate.py`` (about a minute on 2 cores).
+3. Memory against the run length (``--memory 10,100``, instead of 1 and 2):
+   ``spacearm simulate --scenario paper --controller ctc --t-final T`` (the
+   paper's task at 0.1 ms, every sample logged: 100 001 samples for 10 s, 1
+   000 001 for 100 s) in a child process for each T; its peak resident memory
+   from ``os.wait4``, its wall time and the size of ``timeseries.csv``.  Flat
+   in T means the run is written window by window, not held.
+
+Run: ``python benchmarks/bench_simulate.py`` (about a minute on 2 cores);
+``python benchmarks/bench_simulate.py --memory 10,100`` (a few minutes).
 """
 
 from __future__ import annotations
@@ -34,7 +42,11 @@ import json
 import math
 import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -136,13 +148,56 @@ def machine() -> str:
             f"numpy {np.__version__}")
 
 
+def simulate_rss(t_final: float, workdir: Path) -> dict:
+    """Peak RSS [MiB] of ``spacearm simulate`` for a run of ``t_final`` seconds."""
+    out = workdir / f"out-{t_final:g}"
+    cmd = [sys.executable, "-m", "spacearm", "simulate", "--scenario", "paper",
+           "--controller", "ctc", "--t-final", f"{t_final:g}", "--out", str(out)]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    seconds = time.perf_counter() - t0
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"simulate --t-final {t_final:g} failed: {err}")
+    return {"t_final": t_final, "peak_rss_mib": usage.ru_maxrss / 1024, "seconds": seconds,
+            "csv_mib": (out / "timeseries.csv").stat().st_size / 1024 ** 2}
+
+
+def memory(lengths: list[float], json_path: str | None) -> int:
+    print(f"machine: {machine()}")
+    print("memory: spacearm simulate --scenario paper --controller ctc (0.1 ms, every sample "
+          "logged)")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        simulate_rss(0.01, Path(tmp))   # warm numba's cache (not counted)
+        for t in lengths:
+            r = simulate_rss(t, Path(tmp))
+            rows.append(r)
+            print(f"  --t-final {t:6g} s: peak RSS {r['peak_rss_mib']:7.1f} MiB, "
+                  f"{r['seconds']:6.1f} s, timeseries.csv {r['csv_mib']:7.1f} MiB", flush=True)
+    if len(rows) > 1:
+        print(f"  peak RSS of the longest / the shortest: "
+              f"{rows[-1]['peak_rss_mib'] / rows[0]['peak_rss_mib']:.2f} "
+              f"(run length x{rows[-1]['t_final'] / rows[0]['t_final']:g})")
+    if json_path:
+        Path(json_path).write_text(json.dumps({"machine": machine(), "memory": rows},
+                                              indent=2) + "\n")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeat", type=int, default=20, help="spacearm repeats (best of)")
     ap.add_argument("--repeat-scipy", type=int, default=3, help="SciPy repeats (best of)")
     ap.add_argument("--batch", type=int, default=1000, help="parameter samples")
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    ap.add_argument("--memory", default=None, metavar="SECONDS,...",
+                    help="instead: peak RSS of spacearm simulate for these run lengths")
     args = ap.parse_args(argv)
+    if args.memory:
+        return memory([float(x) for x in args.memory.split(",")], args.json)
 
     print(f"machine: {machine()}")
     print(f"single run: CTC, paper sine, {T_FINAL:g} s at {1 / TS:g} Hz "

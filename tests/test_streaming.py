@@ -76,7 +76,7 @@ def test_running_metrics_equal_evaluate(setup):
     whole = simulate(sc.plant, ctrl, ref, 1.5, sc.dt, **kw)
     want = evaluate(whole, band=2e-3, hf_cutoff=40.0)
     for window in (1, 7, 500, 5000):
-        acc = RunningMetrics(band=2e-3, hf_cutoff=40.0)
+        acc = RunningMetrics(whole.t.size, band=2e-3, hf_cutoff=40.0)
         for w in simulate_windows(sc.plant, ctrl, ref, 1.5, sc.dt, window=window, **kw):
             acc.add(w)
         got = acc.metrics()

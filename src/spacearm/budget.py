@@ -37,8 +37,8 @@ BYTES_PER_LOGGED = 512               # logs, result arrays, metrics, CSV, plotte
 BYTES_PER_SAMPLE = 128               # reference row and its evaluation
 BYTES_PER_PIXEL = 5                  # per pixel and frame of a GIF (measured: 4.6)
 BYTES_PER_KEPT = 32                  # per joint and logged sample a streamed run keeps
-                                     # (torque, V, t for the spectrum and V'; x4: the
-                                     # end's concatenation and FFT temporaries)
+                                     # (torque, V and t for the spectrum and V', and the
+                                     # temporaries of the FFT and gradient at the end)
 
 
 @dataclass(frozen=True)

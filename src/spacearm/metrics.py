@@ -52,12 +52,12 @@ def _hf(t: np.ndarray, tau: np.ndarray, cutoff: float) -> np.ndarray:
     dt = float(np.mean(np.diff(t)))
     m = fast_length(t.size)  # the last few samples dropped: 200 001 points is a slow FFT
     high_f = np.fft.rfftfreq(m, dt) > cutoff
-    for b in range(tau.shape[0]):   # one run per call: the same bits in any batch
-        x = tau[b, :, :m] - tau[b, :, :m].mean(axis=-1, keepdims=True)
-        spec = np.abs(np.fft.rfft(x, axis=-1)) ** 2
-        total = spec.sum(axis=-1)
-        high = spec[:, high_f].sum(axis=-1)
-        hf[b] = np.where(total > 0, high / np.where(total > 0, total, 1.0), 0.0)
+    for b in range(tau.shape[0]):   # one series per call: the same bits in any batch
+        for j in range(tau.shape[1]):
+            x = tau[b, j, :m] - tau[b, j, :m].mean()
+            spec = np.abs(np.fft.rfft(x)) ** 2
+            total = spec.sum()
+            hf[b, j] = spec[high_f].sum() / total if total > 0 else 0.0
     return hf
 
 
@@ -234,8 +234,9 @@ def evaluate(result: SimResult, *, band: float = 1e-3, hf_cutoff: float = 50.0,
 class RunningMetrics:
     """:func:`evaluate` of a run fed window by window (the windows of
     :func:`spacearm.simulation.simulate_windows`), in memory that does not
-    grow with the run but for the torque and V series (8 (n + 1) bytes per
-    logged sample: the torque's spectrum and V' need them whole).
+    grow with the run but for the torque, V and t series (8 (n + 2) bytes
+    per logged sample, allocated once for ``n_logged`` samples: the torque's
+    spectrum and V' need them whole).
 
     The error and torque metrics are running sums over the windows (the
     trapezoids and total variation take the sample before each window
@@ -245,17 +246,15 @@ class RunningMetrics:
     :func:`evaluate` computes them, bit for bit.
     """
 
-    def __init__(self, band: float = 1e-3, hf_cutoff: float = 50.0):
+    def __init__(self, n_logged: int, band: float = 1e-3, hf_cutoff: float = 50.0):
+        self.capacity = int(n_logged)
         self.band, self.hf_cutoff = band, hf_cutoff
         self.count = 0
-        self.t_first = self.t_last = math.nan
         self.last = None      # (t, |e|, e^2, (t - t0)|e|, tau, tau^2) of the last sample
         self.sums: dict[str, np.ndarray] = {}
-        self.conv: np.ndarray | None = None     # convergence time so far (NaN: pending)
-        self.pending = None   # joints whose last outside sample ended the previous window
-        self.taus: list[np.ndarray] = []
-        self.Vs: list[np.ndarray] = []
-        self.ts: list[np.ndarray] = []
+        self.conv: np.ndarray | None = None     # convergence time so far
+        self.pending: np.ndarray | None = None  # joints last outside at a window's end
+        self.t = self.tau = self.V = None
         self.result = None
 
     def add(self, result: SimResult) -> None:
@@ -273,13 +272,18 @@ class RunningMetrics:
             self.sums.update(max_e=np.full(n, -np.inf), peak=np.full(n, -np.inf))
             self.conv = np.full(n, t[0])
             self.pending = np.zeros(n, dtype=bool)
+            self.t, self.V = np.empty(self.capacity), np.empty(self.capacity)
+            self.tau = np.empty((n, self.capacity))
+        a, b = self.count, self.count + t.size
+        if b > self.capacity:
+            raise ValueError(f"RunningMetrics: more than the {self.capacity} samples announced")
         ae = np.abs(e)
-        cur = (t, ae, e * e, (t - self.t_first) * ae, tau, tau * tau)
-        if self.last is not None:   # the interval from the previous window's last sample
-            cur = tuple(np.concatenate([p, c], axis=-1) for p, c in zip(self.last, cur))
+        now = (t, ae, e * e, (t - self.t_first) * ae, tau, tau * tau)
+        cur = now if self.last is None else tuple(   # and the interval from the last sample
+            np.concatenate([p, c], axis=-1) for p, c in zip(self.last, now))
         tt, ae_, e2_, tae_, tau_, tau2_ = cur
         s = self.sums
-        s["e2"] += (e * e).sum(axis=-1)
+        s["e2"] += now[2].sum(axis=-1)
         np.maximum(s["max_e"], ae.max(axis=-1), out=s["max_e"])
         np.maximum(s["peak"], np.abs(tau).max(axis=-1), out=s["peak"])
         if tt.size > 1:
@@ -298,37 +302,33 @@ class RunningMetrics:
                 self.conv[j] = t[last + 1]
             else:
                 self.pending[j] = True
-        self.last = tuple(c[..., -1:] for c in (t, ae, e * e, (t - self.t_first) * ae, tau,
-                                                 tau * tau))
-        self.count += t.size
-        self.t_last = float(t[-1])
-        self.taus.append(tau)
-        self.ts.append(t)
-        self.Vs.append(lyapunov_v(result.s, result.plant.mass_matrices(result.q)))
+        self.last = tuple(c[..., -1:] for c in now)
+        self.count = b
+        self.t[a:b] = t
+        self.tau[:, a:b] = tau
+        self.V[a:b] = lyapunov_v(result.s, result.plant.mass_matrices(result.q))
 
     def metrics(self) -> dict:
         """:func:`evaluate`'s dictionary for the run so far (the whole run
         after its last window)."""
         r = self.result
+        N = self.count
         out: dict = {"success": bool(r.success), "message": r.message,
-                     "t_final": self.t_last if self.count else 0.0, "band": self.band}
-        if self.count == 0:
+                     "t_final": float(self.t[N - 1]) if N else 0.0, "band": self.band}
+        if N == 0:
             for key in PER_JOINT:
                 out[key] = [None] * r.n_joints
             out["lyapunov"] = {k: None for k in LYAPUNOV}
             return out
-        s, N = self.sums, self.count
-        t = np.concatenate(self.ts)
-        tau = np.concatenate(self.taus, axis=-1)
-        V = np.concatenate(self.Vs)
-        Vd = np.zeros_like(V) if V.size < 3 else np.gradient(V, t)
+        s, t, V = self.sums, self.t[:N], self.V[:N]
+        Vd = np.zeros_like(V) if N < 3 else np.gradient(V, t)
         duration = float(t[-1] - t[0]) if N > 1 else 1.0
-        conv = np.where(self.pending, np.nan, self.conv)
         vals = {"rmse": np.sqrt(s["e2"] / N), "max_abs_error": s["max_e"], "iae": s["iae"],
-                "ise": s["ise"], "itae": s["itae"], "convergence_time": conv,
+                "ise": s["ise"], "itae": s["itae"],
+                "convergence_time": np.where(self.pending, np.nan, self.conv),
                 "effort": s["effort"], "peak_torque": s["peak"],
                 "chattering_tv": s["tv"] / duration,
-                "chattering_hf": _hf(t, tau[None], self.hf_cutoff)[0]}
+                "chattering_hf": _hf(t, self.tau[None, :, :N], self.hf_cutoff)[0]}
         for key in PER_JOINT:
             v = vals[key].tolist()
             out[key] = [None if math.isnan(x) else x for x in v] if key == "convergence_time" \

@@ -370,7 +370,8 @@ def run(args) -> int:
                              f"{first.message}, in the first control sample (nothing "
                              f"written to {out})\n")
             return 1
-        acc = RunningMetrics(band=sc.metrics["band"], hf_cutoff=sc.metrics["hf_cutoff"])
+        acc = RunningMetrics(int(cost.logged), band=sc.metrics["band"],
+                             hf_cutoff=sc.metrics["hf_cutoff"])
         kept = Decimated(math.ceil(cost.logged / PLOT_POINTS))
         with staged_output(out, files) as stage:
             with open(stage / "timeseries.csv", "w", encoding="utf-8") as fh:
