@@ -12,6 +12,8 @@ import math
 import warnings
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from scipy import stats
 
@@ -76,20 +78,21 @@ def summary(path, camp) -> dict:
     metric quantiles, failure causes and convergence; per varied parameter its
     Spearman correlation with each metric and with success, per controller."""
     pf = pq.ParquetFile(path)
-    base = pf.read(columns=["sample", "controller", "success", "status"])
-    controller = _column(base, "controller")
-    masks = {name: controller == name for name in camp.controllers}
+    base = pf.read(columns=["controller", "success", "status"])
+    # the string columns stay in Arrow (no Python string per row)
+    masks = {name: pc.equal(base.column("controller"), name).to_numpy(zero_copy_only=False)
+             for name in camp.controllers}
     success = _column(base, "success").astype(bool)
-    status = _column(base, "status")
+    status = base.column("status")
+    del base
     out: dict = {"campaign": camp.name, "source": camp.source, "scenario": camp.scenario_source,
                  "samples": camp.samples, "seed": camp.seed, "sha256": camp.digest,
                  "controllers": {}, "parameters": {}}
     for name, m in masks.items():
         ok = success[m]
         k, n = int(ok.sum()), int(m.sum())
-        causes: dict[str, int] = {}
-        for s in status[m][~ok]:
-            causes[str(s)] = causes.get(str(s), 0) + 1
+        counts = pc.value_counts(status.filter(pa.array(m & ~success)))
+        causes = {str(c["values"]): int(c["counts"]) for c in counts.to_pylist()}
         out["controllers"][name] = {
             "runs": n, "successes": k, "success_rate": k / n if n else None,
             "wilson_95": list(wilson(k, n)), "failures": dict(sorted(causes.items())),

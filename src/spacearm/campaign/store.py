@@ -112,15 +112,28 @@ def write_chunk(out: Path, start: int, stop: int, table: pa.Table) -> None:
             tmp.unlink(missing_ok=True)
 
 
+ROW_GROUP = 16_384   # rows per row group of samples.parquet
+
+
 def merge(out: Path, dest: Path, schema: pa.Schema) -> int:
     """Every chunk, in sample order, into one parquet file ``dest`` (streamed:
-    one chunk in memory at a time); returns the number of rows."""
-    rows = 0
+    at most a row group of ``ROW_GROUP`` rows in memory); returns the number
+    of rows.  Row groups of many chunks, not one per chunk: the writer keeps
+    every row group's metadata until it closes (at 100 000 samples in chunks
+    of 256, 391 row groups took 20 MiB), and each file is read on its own
+    (``ParquetFile``, not the dataset API, which keeps more per file)."""
+    rows, pending, held = 0, [], 0
     with pq.ParquetWriter(dest, schema) as writer:
         for a, b in done_ranges(out):
-            table = pq.read_table(out / CHUNKS / f"{a:09d}-{b:09d}.parquet", schema=schema)
-            writer.write_table(table)
-            rows += table.num_rows
+            table = pq.ParquetFile(out / CHUNKS / f"{a:09d}-{b:09d}.parquet").read()
+            pending.append(table)
+            held += table.num_rows
+            if held >= ROW_GROUP:
+                writer.write_table(pa.concat_tables(pending))
+                rows, pending, held = rows + held, [], 0
+        if pending:
+            writer.write_table(pa.concat_tables(pending))
+            rows += held
     return rows
 
 
