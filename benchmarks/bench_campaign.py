@@ -3,8 +3,8 @@
 **Throughput.**  The packaged ``robustness`` campaign (the paper's task at
 1 kHz, 10 s, CTC, SMC and NSMCTC, ten dispersed keys) for ``--samples``
 samples through the local backend, as ``spacearm campaign`` runs it:
-sampling, building each sample's scenario, the kernel, ``evaluate`` per
-run, the chunk files (the final merge, statistics and report are timed
+sampling, building each sample's scenario, the kernel, ``evaluate``'s
+metrics over each batch, the chunk files (the final merge, statistics and report are timed
 apart).  Against it, in the same process, ``simulate_batch`` alone on the
 same work: the same plants, controllers, hardware, reference and chunks,
 built beforehand and not timed.  Both warm (kernels loaded first).
