@@ -299,8 +299,9 @@ TRACKING_KEY_CASES = [
     # simulate runs --t-final 0.05 s: 5e8 steps; the others the scenario's 200 s
     ("too-many-steps", _set("scenario", dt=1e-10, sample_time=1e-9, t_final=200.0),
      "dt, sample_time"),
-    # simulate: 5e6 logged samples of 0.05 s (3 GiB); the others: too many steps
-    ("too-much-memory", _set("scenario", dt=1e-8, sample_time=1e-8, t_final=300.0),
+    # simulate: 5e7 steps in 0.05 s (it streams its logs, so its memory stays under
+    # the limit wherever its steps do); the others: too many steps
+    ("too-much-work", _set("scenario", dt=1e-9, sample_time=1e-9, t_final=300.0),
      "--max-"),
     ("kind-capture", _set("scenario", kind="capture"), "kind"),
 ]

@@ -143,3 +143,14 @@ def test_budget_of_simulate_does_not_hold_the_run():
     assert whole(100) / whole(10) == pytest.approx(10, rel=1e-3)
     assert streamed(100) / streamed(10) < 3.5
     assert streamed(3600) < whole(3600) / 4
+
+
+def test_simulate_still_refuses_what_it_would_keep(tmp_path, capsys):
+    """An hour at 0.1 ms keeps 3.6e7 samples of torque and V (2.1 GiB of the
+    estimate): above the default limit, refused before any run, nothing written."""
+    out = tmp_path / "o"
+    assert cli(["simulate", "--scenario", "paper", "--t-final", "3600", "--max-steps", "1e12",
+                "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--max-memory" in err[0] and "--t-final" in err[0]
+    assert not out.exists()
