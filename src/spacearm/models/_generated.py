@@ -15,7 +15,7 @@ from spacearm._jit import jit
 PARAM_NAMES = ('m1', 'm2', 'l1', 'l2', 'lc1', 'lc2', 'lcy1', 'lcy2', 'I1', 'I2', 'g', 'm0', 'I0', 'bx', 'by')
 
 
-@jit(inline="always")
+@jit
 def fb_terms(p, q1, q2, qd1, qd2, M, C, G):
     m1 = p[0]
     m2 = p[1]
@@ -50,7 +50,7 @@ def fb_terms(p, q1, q2, qd1, qd2, M, C, G):
     G[1] = g*m2*x10
 
 
-@jit(inline="always")
+@jit
 def fb_accel(p, q1, q2, qd1, qd2, tau1, tau2):
     m1 = p[0]
     m2 = p[1]
@@ -198,7 +198,7 @@ def fb_jacobian(p, q1, q2, out):
     out[1, 1] = x5
 
 
-@jit(inline="always")
+@jit
 def ff_terms(p, x0, y0, th0, q1, q2, xd0, yd0, thd0, qd1, qd2, M, C):
     m1 = p[0]
     m2 = p[1]

@@ -102,7 +102,7 @@ def _controller_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
     return impl
 
 
-@jit(inline="always")
+@jit
 def _disturbed2(tau, dist, t):
     """Joint torques net of the disturbance: tau - T_d(t)  (eq. 2), two joints."""
     t1 = tau[0] - dist[DIST_HEAD + D_BIAS * 2]
@@ -295,11 +295,15 @@ def control_period(PLANT, CTRL, MODEL, pt, mt, params, x, cs, r, t, k, last, n_s
     # 2. control law (updates cs in place, once per sample)
     for i in range(n_log):
         log[i] = np.nan
+    # (element loops: a slice assignment compiles numba's broadcast checks and
+    # their error messages into every kernel, ~3 s of each cold compile)
     if last:  # the last torque is logged, never applied: keep the state
-        cs_keep[:] = cs  # as it was, so that a chained run adapts t_N once
+        for i in range(cs.shape[0]):  # as it was, so that a chained run adapts t_N once
+            cs_keep[i] = cs[i]
     controller_step(CTRL, cp, cs, MODEL, mt, mp, mw, t, y, r, cw, tau, log)
     if last:
-        cs[:] = cs_keep
+        for i in range(cs.shape[0]):
+            cs[i] = cs_keep[i]
     if residual:
         for i in range(n):
             tau[i] += extra[i]
