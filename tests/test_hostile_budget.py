@@ -59,8 +59,9 @@ def test_bad_sizes(text):
 def test_reproduce_counts_the_runs_it_makes():
     """The reproduction's estimate is built from the run definitions it executes:
     the run matrix and the tuned run here, the sweep and the re-test in the
-    second process, one group per alternative of the sensitivity study, which
-    the default limit refuses and --max-steps 1e8 admits."""
+    second process, one group per alternative of the sensitivity study, whose
+    fixed number of alternatives the default limit admits (--max-steps bounds
+    each alternative, not their sum) and a lower limit refuses."""
     from spacearm.commands import reproduce as rp
     from spacearm.experiments.runs import gas_specs, paper_specs, sweep_specs
     from spacearm.experiments.sensitivity import VALUES
@@ -81,6 +82,9 @@ def test_reproduce_counts_the_runs_it_makes():
 
     sens = rp.planned_runs(scs, sensitivity=True)
     assert len(sens["sensitivity"]) == sum(len(alts) for _, alts in VALUES)
+    total = rp.check_budget(scs, sens, budget.DEFAULT_MAX_STEPS, budget.DEFAULT_MAX_MEMORY)
+    alternatives = [rp.work({"sensitivity": [g]}).steps for g in sens["sensitivity"]]
+    assert total.steps == pytest.approx(cost.steps + sum(alternatives))
+    assert total.steps > budget.DEFAULT_MAX_STEPS  # the sum is above the limit
     with pytest.raises(SpacearmError, match="--max-steps"):
-        rp.check_budget(scs, sens, budget.DEFAULT_MAX_STEPS, budget.DEFAULT_MAX_MEMORY)
-    assert rp.check_budget(scs, sens, 10 ** 8, budget.DEFAULT_MAX_MEMORY).steps > cost.steps
+        rp.check_budget(scs, sens, int(max(alternatives)) - 1, budget.DEFAULT_MAX_MEMORY)

@@ -39,8 +39,8 @@ def add_arguments(parser) -> None:
                         help="skip the measurement of the cost per control step")
     parser.add_argument("--sensitivity", action="store_true",
                         help="also rerun the claims with a low and a high alternative of every "
-                             "value the paper does not give (a few minutes; about 8e7 RK4 steps: "
-                             "pass --max-steps 1e8)")
+                             "value the paper does not give (a few minutes; --max-steps bounds "
+                             "each alternative)")
     budget.add_arguments(parser)
 
 
@@ -130,15 +130,31 @@ def work(plan: dict[str, list[list[tuple]]]) -> budget.Cost:
 def check_budget(scs: dict, plan: dict, max_steps: int, max_memory: int) -> budget.Cost:
     """The cost of the whole reproduction (``plan``: :func:`planned_runs`),
     refused above the limits: each scenario's own runs first, naming its
-    option and file, then all of them."""
+    option and file, then all of them.
+
+    The sensitivity study reruns the claims once per alternative, a number
+    the package fixes (``sensitivity.VALUES``), so ``max_steps`` bounds the
+    reproduction without it and each alternative, not their sum: the
+    packaged scenarios pass with the default limit, and a scenario whose own
+    runs are too long is refused, with or without ``--sensitivity``.  Memory
+    is the peak of the whole plan (two alternatives at a time)."""
+    base = {name: groups for name, groups in plan.items() if name != "sensitivity"}
+    alternatives = [{"sensitivity": [g]} for g in plan.get("sensitivity", [])]
     for role, option in OPTIONS.items():
-        own = {name: [[(sc, s) for sc, s in g if s.role == role] for g in groups]
-               for name, groups in plan.items()}
-        budget.check(work(own).named(f"{scs[role].source}: {KEYS}"), option, max_steps,
-                     max_memory)
+        for part in [base, *alternatives]:
+            own = {name: [[(sc, s) for sc, s in g if s.role == role] for g in groups]
+                   for name, groups in part.items()}
+            what = "" if part is base else "one alternative of --sensitivity: "
+            budget.check(work(own).named(f"{scs[role].source}: {what}{KEYS}"), option,
+                         max_steps, max_memory)
     files = ", ".join(str(scs[role].source) for role in OPTIONS)
+    for part in [base, *alternatives]:
+        what = "" if part is base else "one alternative of --sensitivity: "
+        budget.check(work(part).named(f"{files}: {what}{KEYS}"), "--scenario and --uncertain",
+                     max_steps)
+    # the steps are bounded above, part by part; the memory is the whole plan's peak
     return budget.check(work(plan).named(f"{files}: {KEYS}"), "--scenario and --uncertain",
-                        max_steps, max_memory)
+                        float("inf"), max_memory)
 
 
 def run(args) -> int:
