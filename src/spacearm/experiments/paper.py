@@ -42,76 +42,91 @@ from spacearm.scenarios import Scenario, load_scenario
 TUNED_FIELDS = ("kp", "kd", "lam1", "lam2", "w0")
 
 
-def _figures(runs: dict[tuple, Experiment], sweep: list[dict], out: Path):
-    """Write the figures; returns (file, caption, paper figure) triples."""
-    figs: list[tuple[str, str, str]] = []
+# the figures drawn from the second process's results (the rest can be written
+# while it still works)
+LATE_FIGURES = ("fig07_nsmctc_after_lm.png", "ts_sweep.png")
 
-    def add(fig, name, caption, paper_fig=""):
-        plots.save(fig, out / name)
-        figs.append((name, caption, paper_fig))
+
+def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
+             late: bool | None = None) -> list[tuple[int, str, str, str]]:
+    """Write the figures; returns (place, file, caption, paper figure), ``place``
+    being the figure's rank in the report.  ``late``: only the figures of
+    :data:`LATE_FIGURES` (True), only the others (False), all (None)."""
+    figs: list[tuple[int, str, str, str]] = []
+    place = 0
+
+    def add(draw, name, caption, paper_fig="", made=True):
+        nonlocal place
+        place += 1
+        if made and (late is None or (name in LATE_FIGURES) == late):
+            plots.save(draw(), out / name)
+            figs.append((place, name, caption, paper_fig))
 
     def R(scn, label, traj="sine"):
         return runs[(scn, traj, label)].result
 
     p, u, tr = "paper", "paper-uncertain", cl.TUNE_ROLE
-    add(plots.plot_torque([R(p, "SMC (sin)"), R(p, "SMC, slope 2000/s")],
-                          ["SMC (sin), slope 100/s", "SMC, slope 2000/s"]),
+    add(lambda: plots.plot_torque([R(p, "SMC (sin)"), R(p, "SMC, slope 2000/s")],
+                                  ["SMC (sin), slope 100/s", "SMC, slope 2000/s"]),
         "fig04_smc_torque.png", "SMC output torque, paper scenario: the paper's sin switching "
         "with Lambda = 100 and with the equivalent slope 2000 1/s", "Fig. 4")
-    add(plots.plot_error([R(p, "CTC"), R(p, "NSMCTC")], ["CTC", "NSMCTC"]),
+    add(lambda: plots.plot_error([R(p, "CTC"), R(p, "NSMCTC")], ["CTC", "NSMCTC"]),
         "fig05_ctc_error.png", "Tracking error of CTC (Kp = Kd = 12.5) and of NSMCTC (\"the "
         "proposed CTC\"), paper scenario", "Fig. 5")
-    add(plots.plot_torque([R(tr, "NSMCTC")], ["NSMCTC before LM"]),
+    add(lambda: plots.plot_torque([R(tr, "NSMCTC")], ["NSMCTC before LM"]),
         "fig06_nsmctc_before_lm.png", f"NSMCTC with the paper's numbers before the "
         f"Levenberg-Marquardt tuning, {tr}: torque", "Fig. 6")
-    if (tr, "sine", cl.TUNED_LABEL) in runs:
-        add(plots.plot_torque([R(tr, cl.TUNED_LABEL)], ["NSMCTC after LM"]),
-            "fig07_nsmctc_after_lm.png", f"NSMCTC after the Levenberg-Marquardt tuning of its "
-            f"initial gains and network, {tr}: torque", "Fig. 7")
-    add(plots.plot_tracking([R(p, "NSMCTC")], ["NSMCTC"], joint=None), "fig08_position.png",
-        "Position q against q_d, NSMCTC", "Fig. 8")
-    add(plots.plot_velocity([R(p, "NSMCTC")], ["NSMCTC"]), "fig09_velocity.png",
+    add(lambda: plots.plot_torque([R(tr, cl.TUNED_LABEL)], ["NSMCTC after LM"]),
+        "fig07_nsmctc_after_lm.png", f"NSMCTC after the Levenberg-Marquardt tuning of its "
+        f"initial gains and network, {tr}: torque", "Fig. 7",
+        made=(tr, "sine", cl.TUNED_LABEL) in runs)
+    add(lambda: plots.plot_tracking([R(p, "NSMCTC")], ["NSMCTC"], joint=None),
+        "fig08_position.png", "Position q against q_d, NSMCTC", "Fig. 8")
+    add(lambda: plots.plot_velocity([R(p, "NSMCTC")], ["NSMCTC"]), "fig09_velocity.png",
         "Velocity q' against q'_d, NSMCTC", "Fig. 9")
-    add(plots.plot_error([R(p, "NSMCTC")], ["NSMCTC"]), "fig10_error.png",
+    add(lambda: plots.plot_error([R(p, "NSMCTC")], ["NSMCTC"]), "fig10_error.png",
         "Tracking error e = q - q_d, NSMCTC, sinusoid", "Fig. 10")
-    add(plots.plot_tracking([R(p, "NSMCTC", "poly")], ["NSMCTC"]), "fig11_poly_tracking.png",
-        "NSMCTC tracking of the quintic polynomial reference", "Fig. 11")
-    add(plots.plot_error([R(p, "NSMCTC", "poly")], ["NSMCTC"]), "fig12_poly_error.png",
+    add(lambda: plots.plot_tracking([R(p, "NSMCTC", "poly")], ["NSMCTC"]),
+        "fig11_poly_tracking.png", "NSMCTC tracking of the quintic polynomial reference",
+        "Fig. 11")
+    add(lambda: plots.plot_error([R(p, "NSMCTC", "poly")], ["NSMCTC"]), "fig12_poly_error.png",
         "Tracking error on the polynomial reference", "Fig. 12")
     cmp_runs = [R(u, "CTC"), R(u, "NSMCTC")]
     cmp_labels = ["CTC", "NSMCTC"]
-    add(plots.plot_torque(cmp_runs, cmp_labels), "fig13_cmp_torque.png",
+    add(lambda: plots.plot_torque(cmp_runs, cmp_labels), "fig13_cmp_torque.png",
         "Torque under uncertainty (link-2 mass +30 %, sine disturbance): CTC vs NSMCTC",
         "Fig. 13")
-    add(plots.plot_tracking(cmp_runs, cmp_labels), "fig14_cmp_position.png",
+    add(lambda: plots.plot_tracking(cmp_runs, cmp_labels), "fig14_cmp_position.png",
         "Position under uncertainty: CTC vs NSMCTC", "Fig. 14")
-    add(plots.plot_velocity(cmp_runs, cmp_labels), "fig15_cmp_velocity.png",
+    add(lambda: plots.plot_velocity(cmp_runs, cmp_labels), "fig15_cmp_velocity.png",
         "Velocity under uncertainty: CTC vs NSMCTC", "Fig. 15")
-    add(plots.plot_error(cmp_runs, cmp_labels), "fig16_cmp_error.png",
+    add(lambda: plots.plot_error(cmp_runs, cmp_labels), "fig16_cmp_error.png",
         "Tracking error under uncertainty: CTC vs NSMCTC", "Fig. 16")
-    add(plots.plot_error_rate(cmp_runs, cmp_labels), "fig17_cmp_error_rate.png",
+    add(lambda: plots.plot_error_rate(cmp_runs, cmp_labels), "fig17_cmp_error_rate.png",
         "Rate of the tracking error under uncertainty: CTC vs NSMCTC", "Fig. 17")
-    add(plots.plot_internals([R(u, "NSMCTC")], ["kp1", "kp2", "kd1", "kd2"], ["NSMCTC"]),
+    add(lambda: plots.plot_internals([R(u, "NSMCTC")], ["kp1", "kp2", "kd1", "kd2"],
+                                     ["NSMCTC"]),
         "adapted_gains.png", "NSMCTC adapted gains Kp, Kd (eq. 47-52), paper-uncertain", "")
-    add(plots.plot_internals([R(u, "NSMCTC"), R(u, "NSMCTC, eta_w = 5 (ours)")],
-                             ["tau_nn1", "tau_nn2"], ["eta_w = 0.05 (paper)", "eta_w = 5"]),
+    add(lambda: plots.plot_internals([R(u, "NSMCTC"), R(u, "NSMCTC, eta_w = 5 (ours)")],
+                                     ["tau_nn1", "tau_nn2"],
+                                     ["eta_w = 0.05 (paper)", "eta_w = 5"]),
         "network_torque.png", "NSMCTC network torque tau_NN, learning the residual delta", "")
-    add(plots.plot_lyapunov([R(p, "NSMCTC, initial error")], ["NSMCTC"], log=True),
+    add(lambda: plots.plot_lyapunov([R(p, "NSMCTC, initial error")], ["NSMCTC"], log=True),
         "lyapunov_paper.png", "V = 1/2 s^T M s and V' from an initial error of 0.1 rad, "
         "paper scenario (eq. 62-63)", "sec. 3.6")
-    add(plots.plot_lyapunov([R(u, "NSMCTC")], ["NSMCTC"]), "lyapunov_uncertain.png",
+    add(lambda: plots.plot_lyapunov([R(u, "NSMCTC")], ["NSMCTC"]), "lyapunov_uncertain.png",
         "V and V' under uncertainty, starting on the reference", "sec. 3.6")
-    add(plots.plot_error([R(u, lab) for lab in ("NSMCTC", "NSMCTC, eta_w = 5 (ours)",
-                                                "NSMCTC, no network",
-                                                "NSMCTC, nothing adapted")],
-                         ["NSMCTC (paper)", "eta_w = 5 (ours)", "no network",
-                          "nothing adapted"]),
+    add(lambda: plots.plot_error([R(u, lab) for lab in ("NSMCTC", "NSMCTC, eta_w = 5 (ours)",
+                                                        "NSMCTC, no network",
+                                                        "NSMCTC, nothing adapted")],
+                                 ["NSMCTC (paper)", "eta_w = 5 (ours)", "no network",
+                                  "nothing adapted"]),
         "ablation_error.png", "Ablation under uncertainty: what each adaptive part contributes",
         "")
-    add(plots.plot_tracking([R(u, "NSMCTC literal")], ["NSMCTC literal"]),
+    add(lambda: plots.plot_tracking([R(u, "NSMCTC literal")], ["NSMCTC literal"]),
         "literal_tracking.png", "The printed equations taken literally (model feed-forward "
         "twice, eq. 44's product), paper-uncertain", "")
-    add(_sweep_figure(sweep), "ts_sweep.png", "Sample-time sweep: worst-joint RMSE and "
+    add(lambda: _sweep_figure(sweep), "ts_sweep.png", "Sample-time sweep: worst-joint RMSE and "
         "chattering (RMS of the torque residual above the cut-off) against Ts; a missing "
         "point is a run that diverged", "")
     return figs
@@ -211,6 +226,8 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     job = (_start_sidecar(scs["paper"].source, scs["paper-uncertain"].source, out)
            if measure_cost else None)
     runs = run_experiments(scs, progress, sweep=job is None)
+    # the figures of this process's runs, while the second process still works
+    early = _figures(runs, None, out, late=False) if job else []
     cost, tune, sweep, gas = _finish_sidecar(job) if job else (None,) * 4
     if sweep is None:  # no second process, or it failed: run them here
         if job is not None:
@@ -233,7 +250,8 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         from spacearm.experiments.sensitivity import run_sensitivity
 
         sens = run_sensitivity(names, claims, cost, tune, progress)
-    figs = _figures(runs, sweep, out)
+    figs = [f[1:] for f in sorted(early + _figures(runs, sweep, out,
+                                                   late=None if job is None else True))]
     progress(f"figures: {len(figs)} written")
     doc = {
         "scenarios": {role: sc.source for role, sc in scs.items()},
