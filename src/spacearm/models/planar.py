@@ -218,6 +218,25 @@ def _axis(topo, body, i):
 
 
 @jit(inline="always")
+def _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw, rate):
+    """Body i's velocity v = X v_parent + S rate, stored in W_V, and the
+    velocity product c = v x (S rate) (its angular part is zero):
+    (vx, vy, w, cx, cy)."""
+    vx, vy, w = _parent_motion(topo, W, i, W_V, c, s, px, py, 0.0, 0.0)
+    mx, my, mw = sx * rate, sy * rate, sw * rate
+    # crm(v) m = (-w m_y + v_y m_w, w m_x - v_x m_w, 0)
+    cx = -w * my + vy * mw
+    cy = w * mx - vx * mw
+    vx += mx
+    vy += my
+    w += mw
+    W[i, W_V] = vx
+    W[i, W_V + 1] = vy
+    W[i, W_V + 2] = w
+    return vx, vy, w, cx, cy
+
+
+@jit(inline="always")
 def _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w):
     """v x* (I v) for a planar v (Featherstone's crf)."""
     hx = i00 * vx + i01 * vy + i02 * w
@@ -235,20 +254,12 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
         c, s, px, py = _placement(topo, body, q, W, i)
         vi = topo[i, T_VI]
         sx, sy, sw = _axis(topo, body, i)
-        vx, vy, w = _parent_motion(topo, W, i, W_V, c, s, px, py, 0.0, 0.0)
+        vx, vy, w, cx, cy = _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw, v[vi])
         ax, ay, aw = _parent_motion(topo, W, i, W_A, c, s, px, py, -gravity[0], -gravity[1])
-        rate = v[vi]
-        mx, my, mw = sx * rate, sy * rate, sw * rate
         # a = X a_p + S qdd + v x (S qd)
-        ax += sx * a[vi] - w * my + vy * mw
-        ay += sy * a[vi] + w * mx - vx * mw
+        ax += sx * a[vi] + cx
+        ay += sy * a[vi] + cy
         aw += sw * a[vi]
-        vx += mx
-        vy += my
-        w += mw
-        W[i, W_V] = vx
-        W[i, W_V + 1] = vy
-        W[i, W_V + 2] = w
         W[i, W_A] = ax
         W[i, W_A + 1] = ay
         W[i, W_A + 2] = aw
@@ -315,18 +326,11 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
     for i in range(nb):
         c, s, px, py = _placement(topo, body, q, W, i)
         sx, sy, sw = _axis(topo, body, i)
-        vx, vy, w = _parent_motion(topo, W, i, W_V, c, s, px, py, 0.0, 0.0)
-        rate = v[topo[i, T_VI]]
-        mx, my, mw = sx * rate, sy * rate, sw * rate
-        W[i, W_A] = -w * my + vy * mw
-        W[i, W_A + 1] = w * mx - vx * mw
+        vx, vy, w, cx, cy = _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw,
+                                           v[topo[i, T_VI]])
+        W[i, W_A] = cx
+        W[i, W_A + 1] = cy
         W[i, W_A + 2] = 0.0
-        vx += mx
-        vy += my
-        w += mw
-        W[i, W_V] = vx
-        W[i, W_V + 1] = vy
-        W[i, W_V + 2] = w
         i00, i01, i02, i11, i12, i22 = _body_inertia(body, i)
         _store_inertia(W, i, i00, i01, i02, i11, i12, i22)
         bx, by, bw = _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w)
