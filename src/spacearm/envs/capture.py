@@ -51,8 +51,8 @@ from spacearm.envs.tracking import (
     _joints,
     _number,
     _whole,
-    check_actions,
     draw_plant,
+    load_action,
 )
 from spacearm.layout import Layout
 from spacearm.mission.debris import Debris
@@ -467,15 +467,8 @@ class CaptureEnv(gym.Env):
         return info
 
     def step(self, action):
-        if self._sample is None:
-            raise RuntimeError("step: call reset() first")
-        if self._done:  # past the episode the kernel would read past the reference
-            raise RuntimeError("step: the episode has ended; call reset()")
         task, cb = self.task, self._cb
-        a = check_actions(action, (task.n_joints,))
-        cb.batch.set_actions(a[None], task.tau_scale)
-        if task.noisy:
-            cb.batch.Z[0] = self.np_random.standard_normal(cb.batch.Z.shape[1:])
+        load_action(self, cb.batch, task, action)
         cb.step()
         self._status = int(cb.batch.out[0, 0])
         terminated = bool(cb.done[0])

@@ -124,6 +124,20 @@ def check_actions(actions, shape: tuple[int, ...]) -> np.ndarray:
     return a
 
 
+def load_action(env, batch, task, action) -> None:
+    """The start of a single environment's ``step``: refuse a step outside an
+    episode, check the action and put it (and the step's noise draws, from
+    the env's generator) into row 0 of its ``Batch``."""
+    if env._sample is None:
+        raise RuntimeError("step: call reset() first")
+    if env._done:  # past the episode the kernel would read past the reference
+        raise RuntimeError("step: the episode has ended; call reset()")
+    a = check_actions(action, (task.n_joints,))
+    batch.set_actions(a[None], task.tau_scale)
+    if task.noisy:
+        batch.Z[0] = env.np_random.standard_normal(batch.Z.shape[1:])
+
+
 @dataclasses.dataclass
 class Sample:
     """One environment's draw at a reset."""
@@ -460,15 +474,8 @@ if gym is not None:
             return info
 
         def step(self, action):
-            if self._sample is None:
-                raise RuntimeError("step: call reset() first")
-            if self._done:  # past the episode the kernel would read past the reference
-                raise RuntimeError("step: the episode has ended; call reset()")
             task, batch = self.task, self._batch
-            a = check_actions(action, (task.n_joints,))
-            batch.set_actions(a[None], task.tau_scale)
-            if task.noisy:
-                batch.Z[0] = self.np_random.standard_normal(batch.Z.shape[1:])
+            load_action(self, batch, task, action)
             batch.step()
             batch.finish(task.obs_low, task.obs_high, task.weights, task.step_time)
             status = int(batch.out[0, 0])
