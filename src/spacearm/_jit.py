@@ -12,11 +12,21 @@ from numba.core.errors import TypingError
 OPTIONS = {"cache": True, "error_model": "numpy"}
 
 
-def jit(fn=None, **extra):
-    """``numba.njit`` with the package's options; ``@jit`` or ``@jit(inline="always")``."""
+def jit(fn=None, *, nrt: bool = True, **extra):
+    """``numba.njit`` with the package's options; ``@jit``, ``@jit(inline="always")``
+    or ``@jit(nrt=False)``.
+
+    ``nrt=False`` (numba's ``_nrt`` option) compiles a function without
+    numba's reference counting: for the algorithms of the hot loop, which
+    only read and write the arrays they are given (no allocation, no array
+    returned).  A call of a reference-counted function increments and
+    decrements the count of each array argument, with atomic instructions:
+    for the planar ABA of a two-link arm, 13 of them, 28 % of its time.
+    """
+    options = {**OPTIONS, **extra} if nrt else {**OPTIONS, **extra, "_nrt": False}
     if fn is None:
-        return lambda f: njit(**OPTIONS, **extra)(f)
-    return njit(**OPTIONS)(fn)
+        return lambda f: njit(**options)(f)
+    return njit(**options)(fn)
 
 
 def literal_code(code, what: str) -> int:

@@ -15,7 +15,7 @@ from spacearm._jit import jit
 PARAM_NAMES = ('m1', 'm2', 'l1', 'l2', 'lc1', 'lc2', 'lcy1', 'lcy2', 'I1', 'I2', 'g', 'm0', 'I0', 'bx', 'by')
 
 
-@jit
+@jit(nrt=False)
 def fb_terms(p, q1, q2, qd1, qd2, M, C, G):
     m1 = p[0]
     m2 = p[1]
@@ -50,7 +50,7 @@ def fb_terms(p, q1, q2, qd1, qd2, M, C, G):
     G[1] = g*m2*x10
 
 
-@jit
+@jit(nrt=False)
 def fb_accel(p, q1, q2, qd1, qd2, tau1, tau2):
     m1 = p[0]
     m2 = p[1]
@@ -82,7 +82,7 @@ def fb_accel(p, q1, q2, qd1, qd2, tau1, tau2):
     return (m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det
 
 
-@jit
+@jit(nrt=False)
 def fb_mass(p, q1, q2, out):
     m1 = p[0]
     m2 = p[1]
@@ -104,7 +104,7 @@ def fb_mass(p, q1, q2, out):
     out[1, 1] = x3
 
 
-@jit
+@jit(nrt=False)
 def fb_coriolis(p, q1, q2, qd1, qd2, out):
     m2 = p[1]
     l1 = p[2]
@@ -117,7 +117,7 @@ def fb_coriolis(p, q1, q2, qd1, qd2, out):
     out[1, 1] = 0
 
 
-@jit
+@jit(nrt=False)
 def fb_gravity(p, q1, q2, out):
     m1 = p[0]
     m2 = p[1]
@@ -136,7 +136,7 @@ def fb_gravity(p, q1, q2, out):
     out[1] = g*m2*x4
 
 
-@jit
+@jit(nrt=False)
 def fb_energy(p, q1, q2, qd1, qd2, out):
     m1 = p[0]
     m2 = p[1]
@@ -170,7 +170,7 @@ def fb_energy(p, q1, q2, qd1, qd2, out):
     out[1] = g*m1*(lc1*x16 + lcy1*x17) + g*m2*(l1*x16 + lc2*(x14*x17 + x16*x7) + lcy2*(-x14*x16 + x17*x7))
 
 
-@jit
+@jit(nrt=False)
 def fb_end_effector(p, q1, q2, out):
     l1 = p[2]
     l2 = p[3]
@@ -182,7 +182,7 @@ def fb_end_effector(p, q1, q2, out):
     out[1] = l1*x1 + l2*(x0*x2 + x1*x3)
 
 
-@jit
+@jit(nrt=False)
 def fb_jacobian(p, q1, q2, out):
     l1 = p[2]
     l2 = p[3]
@@ -198,7 +198,7 @@ def fb_jacobian(p, q1, q2, out):
     out[1, 1] = x5
 
 
-@jit
+@jit(nrt=False)
 def ff_terms(p, x0, y0, th0, q1, q2, xd0, yd0, thd0, qd1, qd2, M, C):
     m1 = p[0]
     m2 = p[1]
@@ -353,7 +353,7 @@ def ff_terms(p, x0, y0, th0, q1, q2, xd0, yd0, thd0, qd1, qd2, M, C):
     C[4, 4] = 0
 
 
-@jit
+@jit(nrt=False)
 def ff_mass(p, x0, y0, th0, q1, q2, out):
     m1 = p[0]
     m2 = p[1]
@@ -452,7 +452,7 @@ def ff_mass(p, x0, y0, th0, q1, q2, out):
     out[4, 4] = x51
 
 
-@jit
+@jit(nrt=False)
 def ff_coriolis(p, x0, y0, th0, q1, q2, xd0, yd0, thd0, qd1, qd2, out):
     m1 = p[0]
     m2 = p[1]
@@ -544,7 +544,7 @@ def ff_coriolis(p, x0, y0, th0, q1, q2, xd0, yd0, thd0, qd1, qd2, out):
     out[4, 4] = 0
 
 
-@jit
+@jit(nrt=False)
 def ff_mass_dq1(p, x0, y0, th0, q1, q2, out):
     m1 = p[0]
     m2 = p[1]
@@ -619,7 +619,7 @@ def ff_mass_dq1(p, x0, y0, th0, q1, q2, out):
     out[4, 4] = 0
 
 
-@jit
+@jit(nrt=False)
 def ff_mass_dq2(p, x0, y0, th0, q1, q2, out):
     m2 = p[1]
     l1 = p[2]
@@ -677,7 +677,7 @@ def ff_mass_dq2(p, x0, y0, th0, q1, q2, out):
     out[4, 4] = 0
 
 
-@jit
+@jit(nrt=False)
 def ff_end_effector(p, x0, y0, th0, q1, q2, out):
     l1 = p[2]
     l2 = p[3]
@@ -695,7 +695,7 @@ def ff_end_effector(p, x0, y0, th0, q1, q2, out):
     out[1] = bx*x2 + by*x1 + l1*(x1*x3 + x2*x4) + l2*(x3*x7 + x4*x8) + y0
 
 
-@jit
+@jit(nrt=False)
 def ff_jacobian(p, x0, y0, th0, q1, q2, out):
     l1 = p[2]
     l2 = p[3]
@@ -725,7 +725,7 @@ def ff_jacobian(p, x0, y0, th0, q1, q2, out):
     out[1, 4] = x10
 
 
-@jit
+@jit(nrt=False)
 def ff_com(p, x0, y0, th0, q1, q2, out):
     m1 = p[0]
     m2 = p[1]
@@ -756,7 +756,7 @@ def ff_com(p, x0, y0, th0, q1, q2, out):
     out[1] = x1*(m0*y0 + m1*(lc1*x7 + lcy1*x6 + x15) + m2*(l1*x7 + lc2*x14 + lcy2*x13 + x15))
 
 
-@jit
+@jit(nrt=False)
 def ff_link2_point(p, x0, y0, th0, q1, q2, px, py, out):
     l1 = p[2]
     bx = p[13]
@@ -775,7 +775,7 @@ def ff_link2_point(p, x0, y0, th0, q1, q2, px, py, out):
     out[1] = bx*x2 + by*x1 + l1*(x1*x3 + x2*x4) + px*x10 + py*x9 + y0
 
 
-@jit
+@jit(nrt=False)
 def ff_link2_point_jacobian(p, x0, y0, th0, q1, q2, px, py, out):
     l1 = p[2]
     bx = p[13]

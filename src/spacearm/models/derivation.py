@@ -177,7 +177,7 @@ def _body(header: list[str], exprs, targets, P) -> list[str]:
 
 def _emit(name, args, outputs, P):
     """Emit one numba function writing ``outputs`` (list of (index, expr))."""
-    lines = _body(["@jit", f"def {name}(p, {', '.join(args)}, out):"],
+    lines = _body(["@jit(nrt=False)", f"def {name}(p, {', '.join(args)}, out):"],
                   [e for _, e in outputs], [f"out[{i}]" for i, _ in outputs], P)
     return "\n".join(lines) + "\n"
 
@@ -186,7 +186,7 @@ def _emit_multi(name, args, groups, P):
     """One function filling several outputs with common subexpressions
     shared (one evaluation of each sin and cos per call)."""
     names = [g for g, _ in groups]
-    lines = _body(["@jit", f"def {name}(p, {', '.join(args)}, {', '.join(names)}):"],
+    lines = _body(["@jit(nrt=False)", f"def {name}(p, {', '.join(args)}, {', '.join(names)}):"],
                   [e for _, outs in groups for _, e in outs],
                   [f"{g}[{i}]" for g, outs in groups for i, _ in outs], P)
     return "\n".join(lines) + "\n"
@@ -197,7 +197,7 @@ def _emit_accel(name, M, C, G, qd, P):
     model, returned as a tuple (no arrays: the simulator's innermost call)."""
     tau1, tau2 = sp.symbols("tau1 tau2", real=True)
     r = sp.Matrix([tau1, tau2]) - C * qd - G
-    lines = _body(["@jit", f"def {name}(p, q1, q2, qd1, qd2, tau1, tau2):"],
+    lines = _body(["@jit(nrt=False)", f"def {name}(p, q1, q2, qd1, qd2, tau1, tau2):"],
                   [M[0, 0], M[0, 1], M[1, 1], r[0], r[1]], ["m00", "m01", "m11", "r0", "r1"], P)
     lines.append("    det = m00 * m11 - m01 * m01")
     lines.append("    return (m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det")

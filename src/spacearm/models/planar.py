@@ -246,7 +246,7 @@ def _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w):
 
 # ------------------------------------------------------------------------ RNEA
 
-@jit
+@jit(nrt=False)
 def rnea(topo, body, gravity, q, v, a, W, tau):
     """tau = M(q) a + C(q, v) v + g(q) of a planar tree (RNEA on 3-vectors)."""
     nb = topo.shape[0]
@@ -279,7 +279,7 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
 
 # ------------------------------------------------------------------------ CRBA
 
-@jit
+@jit(nrt=False)
 def crba(topo, body, q, W, H):
     """Joint-space mass matrix H(q) of a planar tree (composite rigid bodies)."""
     nb = topo.shape[0]
@@ -318,7 +318,7 @@ def crba(topo, body, q, W, H):
 
 # ------------------------------------------------------------------------- ABA
 
-@jit
+@jit(nrt=False)
 def aba(topo, body, gravity, q, v, tau, W, qdd):
     """Forward dynamics of a planar tree: qdd with M qdd + C v + g = tau, O(n)."""
     nb = topo.shape[0]
@@ -386,7 +386,7 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
 
 # ----------------------------------------------------------------- integration
 
-@jit
+@jit(nrt=False)
 def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
     """One classical RK4 step of (q, v) in place (``spatial.rk4_step``'s
     contract and scratch; a planar tree has nq = nv, so no chart is needed,
@@ -418,7 +418,7 @@ def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
 
 # ------------------------------------------- the controller's joint-space model
 
-@jit
+@jit(nrt=False)
 def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
     """``spatial.model_torque`` (M a + C vr + G, or H*, C* for a planar base)
     on the planar algorithms."""
