@@ -320,21 +320,77 @@ def clip_lines(fig: Figure, limit: float = PLOT_MAX) -> int:
     return blanked
 
 
+def _bin_extremes(x: np.ndarray, y: np.ndarray, bins: int) -> np.ndarray:
+    """Mask of the points M4 keeps: in each of ``bins`` equal x-intervals the
+    first, last, lowest and highest point (x ascending, all finite)."""
+    n = x.size
+    cut = np.searchsorted(x, np.linspace(x[0], x[-1], bins + 1)[1:-1])
+    starts = np.unique(np.concatenate([[0], cut]))
+    starts = starts[starts < n]
+    ends = np.append(starts[1:], n)
+    seg = np.repeat(np.arange(starts.size), ends - starts)
+    keep = np.zeros(n, dtype=bool)
+    keep[starts] = True
+    keep[ends - 1] = True
+    for extreme in (np.minimum.reduceat(y, starts), np.maximum.reduceat(y, starts)):
+        at = np.flatnonzero(y == extreme[seg])
+        keep[at[np.unique(seg[at], return_index=True)[1]]] = True   # the first of each bin
+    return keep
+
+
+def decimate_lines(fig: Figure, dpi: float, per_pixel: float = 3.0) -> int:
+    """Thin the long lines of ``fig`` to what a raster at ``dpi`` can show.
+
+    M4 decimation (Jugel et al., VLDB 2014): a line with more than 8 points
+    per bin, ``per_pixel`` bins per pixel column of its axes, keeps in each
+    bin its first, last, lowest and highest point, so that the drawn
+    envelope is the same.  A 10 s run logged at 0.1 ms (100 001 points) is
+    drawn from about 7 000 per panel, which halves the time of a figure;
+    the images differ in the antialiasing of the edges of a dense
+    (chattering, noisy) line.  Lines with markers, non-finite
+    points or x not ascending are left as they are.  Returns the number of
+    points removed."""
+    removed = 0
+    for a in fig.axes:
+        bins = int(per_pixel * a.get_position().width * fig.get_figwidth() * dpi) + 1
+        for line in a.get_lines():
+            x = np.asarray(line.get_xdata(), dtype=float)
+            y = np.asarray(line.get_ydata(), dtype=float)
+            if (x.shape != y.shape or x.ndim != 1 or x.size < 8 * bins
+                    or line.get_marker() not in (None, "", " ", "None")
+                    or not (np.isfinite(x).all() and np.isfinite(y).all())
+                    or np.any(np.diff(x) < 0)):
+                continue
+            keep = _bin_extremes(x, y, bins)
+            removed += int(x.size - keep.sum())
+            line.set_data(x[keep], y[keep])
+    return removed
+
+
 def save(fig: Figure, path: str | Path, *, dpi: int = 110) -> Path:
     """Write ``fig`` (format from the suffix, PNG by default) and close it.
 
-    Points beyond :data:`PLOT_MAX` or not finite are not drawn (:func:`clip_lines`)."""
+    Points beyond :data:`PLOT_MAX` or not finite are not drawn
+    (:func:`clip_lines`); in a raster format, long lines are drawn from
+    their per-pixel extremes (:func:`decimate_lines`).  A figure with a
+    layout engine (the ones of this module: constrained) is drawn once; one
+    without is cropped to its contents (``bbox_inches="tight"``, which draws
+    it twice)."""
     path = Path(path)
     if not path.suffix:
         path = path.with_suffix(".png")
     clip_lines(fig)
-    fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    if path.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".webp"):
+        decimate_lines(fig, dpi)
+    if fig.get_layout_engine() is None:
+        fig.savefig(path, dpi=dpi, bbox_inches="tight")
+    else:
+        fig.savefig(path, dpi=dpi)
     if "matplotlib.pyplot" in sys.modules:  # a pyplot figure: drop it from the registry
         sys.modules["matplotlib.pyplot"].close(fig)
     return path
 
 
-__all__ = ["COLORS", "PALETTE", "clip_lines", "colors_for", "finite", "plot_error",
-           "plot_error_rate", "plot_internals", "plot_lyapunov", "plot_torque", "plot_tracking",
-           "plot_velocity",
-           "save"]
+__all__ = ["COLORS", "PALETTE", "clip_lines", "colors_for", "decimate_lines", "finite",
+           "plot_error", "plot_error_rate", "plot_internals", "plot_lyapunov", "plot_torque",
+           "plot_tracking", "plot_velocity", "save"]

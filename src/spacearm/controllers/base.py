@@ -24,7 +24,10 @@ Every step function has the signature
   for :func:`spacearm.models.compiled.model_torque`;
 * writes ``tau`` (n,) and ``log``: the internals worth plotting in the
   per-joint blocks of :data:`LOG` (NaN where a law has no such quantity);
-  ``cw`` is its own scratch.
+  ``cw`` is its own scratch.  A step allocates nothing (no ``np.zeros``,
+  no array results): the kernel's sample loop is compiled without
+  reference counting (:mod:`spacearm._jit`), and numba refuses an
+  allocation there at compile time.
 
 Controllers are registered by name in :mod:`spacearm.controllers.registry`.
 """

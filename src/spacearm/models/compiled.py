@@ -58,13 +58,13 @@ JOINT_POS = {PLANT_FIXED: (0, 1), PLANT_FREE: (3, 4)}
 JOINT_VEL = {PLANT_FIXED: (2, 3), PLANT_FREE: (8, 9)}
 
 
-@jit
+@jit(nrt=False)
 def joint_offset(plant):
     """Index of q1 in the state; velocities start at half the state."""
     return 0 if plant == PLANT_FIXED else 3
 
 
-@jit
+@jit(nrt=False)
 def solve_spd(A, b, n, L, out):
     """Solve A x = b for a symmetric positive definite n x n A (Cholesky).
 
@@ -111,7 +111,7 @@ def make_work():
     return np.zeros(WORK_SIZE)
 
 
-@jit
+@jit(inline="always")
 def _views(work):
     """(M5, C5, L5, D1, D2, v5, r5, dH, Hbb_inv, X) as views into ``work``."""
     M5 = work[0:25].reshape((5, 5))
@@ -150,38 +150,48 @@ def plant_accel(plant, p, x, tau1, tau2, work, acc):
         solve_spd(M5, r5, 5, L5, acc)
 
 
-@jit
+@jit(nrt=False)
 def gim_terms(p, q1, q2, qd1, qd2, work, M, C):
     """Generalized inertia matrix H*(q) and its Christoffel matrix C*(q, qd).
 
     H* = Hmm - Hbm^T Hbb^-1 Hbm with b the base (x0, y0, th0) and m the
     joints, from the free-floating mass matrix at th0 = 0 (H* does not depend
     on the base pose).  dH*/dq_k comes from dM/dq_k by the chain rule,
-    d(Hbb^-1) = -Hbb^-1 dHbb Hbb^-1.
+    d(Hbb^-1) = -Hbb^-1 dHbb Hbb^-1.  X = Hbb^-1 Hbm by two Cholesky solves;
+    nothing is allocated.
     """
-    M5, C5, L5, D1, D2, v5, r5, dH, Hbb_inv, X = _views(work)
+    M5, C5, L5, D1, D2, v5, r5, dH, _, X = _views(work)
     gen.ff_mass(p, 0.0, 0.0, 0.0, q1, q2, M5)
     gen.ff_mass_dq1(p, 0.0, 0.0, 0.0, q1, q2, D1)
     gen.ff_mass_dq2(p, 0.0, 0.0, 0.0, q1, q2, D2)
-    Hbb = np.ascontiguousarray(M5[:3, :3])
-    Hbb_inv[:, :] = np.linalg.inv(Hbb)
-    Hbm = np.ascontiguousarray(M5[:3, 3:])
-    X[:, :] = Hbb_inv @ Hbm  # Hbb^-1 Hbm (3x2)
-    M[:, :] = M5[3:, 3:] - np.ascontiguousarray(Hbm.T) @ X
-    for k in range(2):
+    for c in range(2):   # X = Hbb^-1 Hbm (3x2), column by column
+        for i in range(3):
+            r5[i] = M5[i, 3 + c]
+        solve_spd(M5, r5, 3, L5, v5)
+        for i in range(3):
+            X[i, c] = v5[i]
+    for i in range(2):   # H* = Hmm - Hbm^T X
+        for j in range(2):
+            h = M5[3 + i, 3 + j]
+            for m in range(3):
+                h -= M5[m, 3 + i] * X[m, j]
+            M[i, j] = h
+    for k in range(2):   # d(Hbm^T Hbb^-1 Hbm) = dHbm^T X + X^T dHbm - X^T dHbb X
         D = D1 if k == 0 else D2
-        dHbb = np.ascontiguousarray(D[:3, :3])
-        dHbm = np.ascontiguousarray(D[:3, 3:])
-        # d(Hbm^T Hbb^-1 Hbm) = dHbm^T X + X^T dHbm - X^T dHbb X
-        XT = np.ascontiguousarray(X.T)
-        dH[k, :, :] = D[3:, 3:] - (np.ascontiguousarray(dHbm.T) @ X + XT @ dHbm
-                                   - XT @ dHbb @ X)
-    qd = (qd1, qd2)
+        for i in range(2):
+            for j in range(2):
+                d = D[3 + i, 3 + j]
+                for m in range(3):
+                    d -= D[m, 3 + i] * X[m, j] + X[m, i] * D[m, 3 + j]
+                    for n in range(3):
+                        d += X[m, i] * D[m, n] * X[n, j]
+                dH[k, i, j] = d
     for i in range(2):
         for j in range(2):
             c = 0.0
             for k in range(2):
-                c += 0.5 * (dH[k, i, j] + dH[j, i, k] - dH[i, j, k]) * qd[k]
+                qdk = qd1 if k == 0 else qd2
+                c += 0.5 * (dH[k, i, j] + dH[j, i, k] - dH[i, j, k]) * qdk
             C[i, j] = c
 
 
@@ -272,18 +282,28 @@ def _model_torque(model, mt, mp, mw, q, qd, a, vr, out):
 
 
 @jit
-def mass_matrices(plant, p, q):
-    """Joint-space mass matrices along a path: q is (N, 2), result (N, 2, 2).
+def _fixed_mass_matrices(p, q):
+    out = np.zeros((q.shape[0], 2, 2))
+    for k in range(q.shape[0]):
+        gen.fb_mass(p, q[k, 0], q[k, 1], out[k])
+    return out
 
-    For ``PLANT_FREE`` this is the generalized inertia matrix H*(q).
-    """
-    n = q.shape[0]
-    out = np.zeros((n, 2, 2))
+
+@jit
+def _gim_mass_matrices(p, q):
+    out = np.zeros((q.shape[0], 2, 2))
     work = make_work()
     C = np.zeros((2, 2))
-    for k in range(n):
-        if plant == PLANT_FIXED:
-            gen.fb_mass(p, q[k, 0], q[k, 1], out[k])
-        else:
-            gim_terms(p, q[k, 0], q[k, 1], 0.0, 0.0, work, out[k], C)
+    for k in range(q.shape[0]):
+        gim_terms(p, q[k, 0], q[k, 1], 0.0, 0.0, work, out[k], C)
     return out
+
+
+def mass_matrices(plant: int, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Joint-space mass matrices along a path: q is (N, 2), result (N, 2, 2).
+
+    For ``PLANT_FREE`` this is the generalized inertia matrix H*(q).  One
+    compiled loop per plant: the fixed base's does not carry (nor compile,
+    15 s of CPU) the free flyer's linear algebra.
+    """
+    return (_fixed_mass_matrices if plant == PLANT_FIXED else _gim_mass_matrices)(p, q)

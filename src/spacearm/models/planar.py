@@ -93,13 +93,14 @@ def is_planar_layout(topo: np.ndarray, body: np.ndarray) -> bool:
 # ----------------------------------------------------------------- kinematics
 
 @jit(inline="always")
-def _placement(topo, body, q, W, i):
-    """(cos, sin, x, y) of body i in its parent at q, also stored in W_R, W_P."""
+def _placement(topo, body, q, qo, W, i):
+    """(cos, sin, x, y) of body i in its parent at q (read from ``q[qo:]``),
+    also stored in W_R, W_P."""
     c0 = body[i, B_ROT]
     s0 = body[i, B_ROT + 3]
     px = body[i, B_POS]
     py = body[i, B_POS + 1]
-    qi = q[topo[i, T_QI]]
+    qi = q[qo + topo[i, T_QI]]
     if topo[i, T_JTYPE] == J_REVOLUTE:
         th = body[i, B_AXIS + 2] * qi
         cq = math.cos(th)
@@ -251,7 +252,7 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
     """tau = M(q) a + C(q, v) v + g(q) of a planar tree (RNEA on 3-vectors)."""
     nb = topo.shape[0]
     for i in range(nb):
-        c, s, px, py = _placement(topo, body, q, W, i)
+        c, s, px, py = _placement(topo, body, q, 0, W, i)
         vi = topo[i, T_VI]
         sx, sy, sw = _axis(topo, body, i)
         vx, vy, w, cx, cy = _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw, v[vi])
@@ -284,7 +285,7 @@ def crba(topo, body, q, W, H):
     """Joint-space mass matrix H(q) of a planar tree (composite rigid bodies)."""
     nb = topo.shape[0]
     for i in range(nb):
-        _placement(topo, body, q, W, i)
+        _placement(topo, body, q, 0, W, i)
         i00, i01, i02, i11, i12, i22 = _body_inertia(body, i)
         _store_inertia(W, i, i00, i01, i02, i11, i12, i22)
     for i in range(nb - 1, -1, -1):
@@ -321,13 +322,21 @@ def crba(topo, body, q, W, H):
 @jit(nrt=False)
 def aba(topo, body, gravity, q, v, tau, W, qdd):
     """Forward dynamics of a planar tree: qdd with M qdd + C v + g = tau, O(n)."""
+    _aba_at(topo, body, gravity, q, 0, v, 0, tau, W, qdd, 0)
+
+
+@jit(inline="always")
+def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
+    """:func:`aba` reading q at ``q[qo:]``, v at ``v[vo:]`` and writing qdd at
+    ``qdd[do:]`` (inlined into the RK4 stages, which keep their stage points
+    in one scratch array)."""
     nb = topo.shape[0]
     # pass 1: velocities, velocity products c (W_A), I^A = I, p^A = v x* I v (W_F)
     for i in range(nb):
-        c, s, px, py = _placement(topo, body, q, W, i)
+        c, s, px, py = _placement(topo, body, q, qo, W, i)
         sx, sy, sw = _axis(topo, body, i)
         vx, vy, w, cx, cy = _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw,
-                                           v[topo[i, T_VI]])
+                                           v[vo + topo[i, T_VI]])
         W[i, W_A] = cx
         W[i, W_A + 1] = cy
         W[i, W_A + 2] = 0.0
@@ -341,14 +350,25 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
     for i in range(nb - 1, -1, -1):
         vi = topo[i, T_VI]
         p = topo[i, T_PARENT]
-        sx, sy, sw = _axis(topo, body, i)
         i00, i01, i02 = W[i, W_IA], W[i, W_IA + 1], W[i, W_IA + 2]
         i11, i12, i22 = W[i, W_IA + 4], W[i, W_IA + 5], W[i, W_IA + 8]
-        u0 = i00 * sx + i01 * sy + i02 * sw
-        u1 = i01 * sx + i11 * sy + i12 * sw
-        u2 = i02 * sx + i12 * sy + i22 * sw
-        inv_d = 1.0 / (sx * u0 + sy * u1 + sw * u2)
-        u = tau[vi] - (sx * W[i, W_F] + sy * W[i, W_F + 1] + sw * W[i, W_F + 2])
+        # U = I^A S and D = S^T U, with the zeros of S left out (a product
+        # with a zero is not folded away in IEEE arithmetic)
+        if topo[i, T_JTYPE] == J_REVOLUTE:   # S = (0, 0, sw)
+            sw = body[i, B_AXIS + 2]
+            u0 = i02 * sw
+            u1 = i12 * sw
+            u2 = i22 * sw
+            inv_d = 1.0 / (sw * u2)
+            u = tau[vi] - sw * W[i, W_F + 2]
+        else:                                # S = (sx, sy, 0)
+            sx = body[i, B_AXIS]
+            sy = body[i, B_AXIS + 1]
+            u0 = i00 * sx + i01 * sy
+            u1 = i01 * sx + i11 * sy
+            u2 = i02 * sx + i12 * sy
+            inv_d = 1.0 / (sx * u0 + sy * u1)
+            u = tau[vi] - (sx * W[i, W_F] + sy * W[i, W_F + 1])
         W[i, W_U] = u0
         W[i, W_U + 1] = u1
         W[i, W_U + 2] = u2
@@ -377,11 +397,15 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
         ay += W[i, W_A + 1]
         aw += W[i, W_A + 2]
         x = (W[i, W_UU] - (W[i, W_U] * ax + W[i, W_U + 1] * ay + W[i, W_U + 2] * aw)) * W[i, W_D]
-        qdd[topo[i, T_VI]] = x
-        sx, sy, sw = _axis(topo, body, i)
-        W[i, W_A] = ax + sx * x
-        W[i, W_A + 1] = ay + sy * x
-        W[i, W_A + 2] = aw + sw * x
+        qdd[do + topo[i, T_VI]] = x
+        if topo[i, T_JTYPE] == J_REVOLUTE:
+            W[i, W_A] = ax
+            W[i, W_A + 1] = ay
+            W[i, W_A + 2] = aw + body[i, B_AXIS + 2] * x
+        else:
+            W[i, W_A] = ax + body[i, B_AXIS] * x
+            W[i, W_A + 1] = ay + body[i, B_AXIS + 1] * x
+            W[i, W_A + 2] = aw
 
 
 # ----------------------------------------------------------------- integration
@@ -393,7 +417,6 @@ def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
     and 5 nv floats of the scratch are used: the stage point (q, v), the
     weighted sums of the stages' rates, and the stage's accelerations)."""
     n = v.shape[0]
-    a = scratch[4 * n:5 * n]
     for k in range(n):
         scratch[k] = q[k]            # stage point q
         scratch[n + k] = v[k]        # stage point v
@@ -401,16 +424,17 @@ def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
         scratch[3 * n + k] = 0.0     # sum of w_s v'
     for s in range(4):
         tau = tau0 if s == 0 else (tau_half if s < 3 else tau1)
-        aba(topo, body, gravity, scratch[0:n], scratch[n:2 * n], tau, W, a)
+        _aba_at(topo, body, gravity, scratch, 0, scratch, n, tau, W, scratch, 4 * n)
         w = 1.0 if (s == 0 or s == 3) else 2.0
         h = 0.5 * dt if s < 2 else dt
         for k in range(n):
             vk = scratch[n + k]
+            ak = scratch[4 * n + k]
             scratch[2 * n + k] += w * vk
-            scratch[3 * n + k] += w * a[k]
+            scratch[3 * n + k] += w * ak
             if s < 3:
                 scratch[k] = q[k] + h * vk
-                scratch[n + k] = v[k] + h * a[k]
+                scratch[n + k] = v[k] + h * ak
     for k in range(n):
         q[k] += dt / 6.0 * scratch[2 * n + k]
         v[k] += dt / 6.0 * scratch[3 * n + k]

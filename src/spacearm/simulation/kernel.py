@@ -104,7 +104,7 @@ def _controller_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
     return impl
 
 
-@jit
+@jit(nrt=False)
 def _disturbed2(tau, dist, t):
     """Joint torques net of the disturbance: tau - T_d(t)  (eq. 2), two joints."""
     t1 = tau[0] - dist[DIST_HEAD + D_BIAS * 2]
@@ -399,30 +399,71 @@ def _run_one(PLANT, CTRL, MODEL, pt, pp, x, dist, act, meas, lim, cp, cs, mt, mp
     params = (pp, dist, act, meas, lim, cp, mp)
     work = (pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y, cs_keep)
     logs = (x_log, tau_log, c_log)
-    noisy = False
-    for i in range(2 * n):
-        if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:   # noise_q then noise_qd blocks
-            noisy = True
-    if noisy and k0 == 0:
-        np.random.seed(int(meas[M_SEED]))
-    Ts = n_sub * dt
-    n_samples = ref.shape[0]
-    n_logged = 0
-    for k in range(n_samples):
-        t = t0 + (k0 + k) * Ts
-        if noisy:  # the draws of this sample, in the order of the joints' blocks
-            for i in range(2 * n):
-                if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:
-                    z[i] = np.random.standard_normal()
-        row = k // stride if k % stride == 0 else -1
-        status, joint, before = control_period(
-            PLANT, CTRL, MODEL, pt, mt, params, x, cs, ref[k], t, k0 + k,
-            final and k == n_samples - 1, n_sub, dt, dims, ybuf, z, extra, False, work, logs, row)
-        if row >= 0 and not (status == STATUS_NONFINITE and before):
-            n_logged = row + 1
-        if status != STATUS_OK:
-            return status, n_logged, joint, k - 1 if before else k
-    return STATUS_OK, n_logged, -1, n_samples - 1
+    return samples(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0,
+                   final, n_sub, dt, stride, dims, work, logs)
+
+
+def samples(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final,
+            n_sub, dt, stride, dims, work, logs):
+    """The sample loop of one run's window (compiled code only; the codes are
+    compile-time constants): :func:`_sample_loop` of the combination."""
+    raise NotImplementedError("samples runs in compiled code only")
+
+
+@overload(samples, inline="always")
+def _samples(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final,
+             n_sub, dt, stride, dims, work, logs):
+    loop = _sample_loop(literal_code(PLANT, "plant"), literal_code(CTRL, "controller"),
+                        literal_code(MODEL, "model"), _version(len(registry.steps())))
+
+    def impl(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final,
+             n_sub, dt, stride, dims, work, logs):
+        return loop(pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final, n_sub, dt,
+                    stride, dims, work, logs)
+    return impl
+
+
+@cache
+def _sample_loop(PLANT: int, CTRL: int, MODEL: int, VERSION: int):
+    """The loop over the samples of a window, one :func:`control_period` each,
+    compiled once per combination as a function of its own and without
+    reference counting (``jit(nrt=False)``): it allocates nothing, and the
+    views and tuples of arrays it makes in every period (the reference row,
+    the controller's and the model's views) would otherwise cost two atomic
+    operations each, about a fifth of a paper-arm step."""
+    def loop(pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final, n_sub, dt, stride,
+             dims, work, logs):
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return STATUS_OK, 0, -1, -1
+        meas = params[3]
+        n = dims[DIM_N]
+        noisy = False
+        for i in range(2 * n):
+            if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:   # noise_q then noise_qd blocks
+                noisy = True
+        if noisy and k0 == 0:
+            np.random.seed(int(meas[M_SEED]))
+        Ts = n_sub * dt
+        n_samples = ref.shape[0]
+        n_logged = 0
+        for k in range(n_samples):
+            t = t0 + (k0 + k) * Ts
+            if noisy:  # the draws of this sample, in the order of the joints' blocks
+                for i in range(2 * n):
+                    if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:
+                        z[i] = np.random.standard_normal()
+            row = k // stride if k % stride == 0 else -1
+            status, joint, before = control_period(
+                PLANT, CTRL, MODEL, pt, mt, params, x, cs, ref[k], t, k0 + k,
+                final and k == n_samples - 1, n_sub, dt, dims, ybuf, z, extra, False, work, logs,
+                row)
+            if row >= 0 and not (status == STATUS_NONFINITE and before):
+                n_logged = row + 1
+            if status != STATUS_OK:
+                return status, n_logged, joint, k - 1 if before else k
+        return STATUS_OK, n_logged, -1, n_samples - 1
+
+    return jit(unique_cache_name(loop, "samples", PLANT, CTRL, MODEL), nrt=False)
 
 
 def _make_kernel(PLANT, CTRL, MODEL, VERSION):
