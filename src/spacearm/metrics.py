@@ -45,19 +45,30 @@ def _tv(t: np.ndarray, tau: np.ndarray) -> np.ndarray:
     return np.abs(np.diff(tau, axis=-1)).sum(axis=-1) / duration
 
 
+def _hf_dt(t0: float, t_end: float, N: int) -> float:
+    """The time step of the chattering spectrum's frequency grid: the mean
+    step, (t[-1] - t[0]) / (N - 1) (a run's windows give it too)."""
+    return (float(t_end) - float(t0)) / (N - 1)
+
+
+def _hf_share(x: np.ndarray, high_f: np.ndarray) -> float:
+    """The share of rfft power of ``x`` (mean removed) in the ``high_f`` bins."""
+    x = x - x.mean()
+    spec = np.abs(np.fft.rfft(x)) ** 2
+    total = spec.sum()
+    return spec[high_f].sum() / total if total > 0 else 0.0
+
+
 def _hf(t: np.ndarray, tau: np.ndarray, cutoff: float) -> np.ndarray:
     hf = np.zeros(tau.shape[:-1])
     if t.size < 4:
         return hf
-    dt = float(np.mean(np.diff(t)))
+    dt = _hf_dt(t[0], t[-1], t.size)
     m = fast_length(t.size)  # the last few samples dropped: 200 001 points is a slow FFT
     high_f = np.fft.rfftfreq(m, dt) > cutoff
     for b in range(tau.shape[0]):   # one series per call: the same bits in any batch
         for j in range(tau.shape[1]):
-            x = tau[b, j, :m] - tau[b, j, :m].mean()
-            spec = np.abs(np.fft.rfft(x)) ** 2
-            total = spec.sum()
-            hf[b, j] = spec[high_f].sum() / total if total > 0 else 0.0
+            hf[b, j] = _hf_share(tau[b, j, :m], high_f)
     return hf
 
 
@@ -86,7 +97,13 @@ def fast_length(n: int) -> int:
 
 
 def chattering_hf(t: np.ndarray, tau: np.ndarray, cutoff: float) -> list[float]:
-    """Share of the torque's power (mean removed) above ``cutoff`` [Hz]."""
+    """Share of the torque's power (mean removed) above ``cutoff`` [Hz].
+
+    The power is that of ``numpy.fft.rfft`` of the first ``fast_length(N)``
+    samples, at the frequencies ``numpy.fft.rfftfreq(m, dt)`` with ``dt``
+    the mean time step, ``(t[-1] - t[0]) / (N - 1)``; 0 for fewer than 4
+    samples or no power.  (:class:`RunningMetrics` gives the same from a run
+    in windows.)"""
     return _hf(np.asarray(t, dtype=float), _rows(tau), cutoff)[0].tolist()
 
 
