@@ -347,9 +347,14 @@ def test_bad_capture_key(tmp_path, capsys, case, edit, culprit):
 
 def test_limits_are_raised_only_by_the_option(tmp_path, capsys):
     """The case refused by default passes the budget check with --max-steps (it
-    is then refused by the memory limit, which names its own option)."""
-    path = write_edited(tmp_path / "s.toml", _set("scenario", dt=1e-7, sample_time=1e-7,
-                                                  t_final=200.0))
+    is then refused by the memory limit, which names its own option: the run
+    is streamed, but the chattering spectrum's bins at a cut-off of 1 MHz are
+    not)."""
+    def edit(doc):
+        _set("scenario", dt=1e-7, sample_time=1e-7, t_final=200.0)(doc)
+        _set("metrics", hf_cutoff=1e6)(doc)
+
+    path = write_edited(tmp_path / "s.toml", edit)
     argv = ["simulate", "--scenario", str(path), "--out", "out"]
     line = check(tmp_path, argv, ["--max-steps"], capsys)
     assert "RK4 steps" in line

@@ -82,7 +82,7 @@ def finish(proc: subprocess.Popen, sig: int) -> str:
 
 
 # a long write at a real 1 kHz loop (the packaged `paper` runs at 0.1 ms: 600 s of it
-# would log 6e6 samples, above the default memory limit)
+# would take 6e6 RK4 steps and a 1.1 GB CSV)
 SIMULATE = ["simulate", "--scenario", "paper-1khz", "--t-final", "600", "--out", "out"]
 
 

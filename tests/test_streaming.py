@@ -4,6 +4,7 @@ does not hold the run."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -11,10 +12,12 @@ import numpy as np
 import pytest
 from hostile import cli
 
+from spacearm import FixedBaseArm, bandpower
 from spacearm.commands import simulate as simulate_command
+from spacearm.controllers import LOG_NAMES
 from spacearm.metrics import RunningMetrics, evaluate
 from spacearm.scenarios import load_scenario
-from spacearm.simulation import simulate
+from spacearm.simulation import SimResult, simulate
 from spacearm.simulation.hardware import JointLimits, Sensor
 from spacearm.simulation.simulate import simulate_windows
 
@@ -68,26 +71,299 @@ def test_a_failing_run_ends_with_its_window(setup):
     assert last.t_fail == whole.t_fail
 
 
+EXACT = ("max_abs_error", "peak_torque", "convergence_time", "success", "message", "t_final",
+         "band")
+SUMS = ("rmse", "iae", "ise", "itae", "effort", "chattering_tv")
+EXACT_LYAPUNOV = ("V0", "V_end", "V_max", "Vdot_nonpositive_share", "Vdot_end")
+
+
+def close(got, want, rel, abs_=0.0):
+    """Equal to ``rel`` relative or ``abs_`` (None on both sides alike)."""
+    if want is None or got is None:
+        return got is want
+    if math.isnan(want) or math.isinf(want):
+        return str(got) == str(want)
+    return got == pytest.approx(want, rel=rel, abs=abs_)
+
+
+# The chattering share to 1e-12 relative, or 1e-22 absolute: below shares of about
+# 1e-10, numpy's FFT itself is off the exact share (a long-double FFT's) by up to
+# 5e-12 relative (paper-1khz, SMC: 1.5e-12 of the power above 50 Hz), the chunked
+# one by as much, and the two differ by up to 2e-23 absolute.
+HF_ABS = 1e-22
+
+
+def assert_same(got, want, where):
+    """RunningMetrics' dictionary against evaluate()'s: the maxima, the
+    convergence time and the Lyapunov counts and ends bit for bit; the sums,
+    the mean V' and the chattering share to the rounding of their order."""
+    assert got.keys() == want.keys(), where
+    for key in EXACT:
+        assert got[key] == want[key], (where, key)
+    for key in SUMS:
+        assert all(close(g, w, 1e-12) for g, w in zip(got[key], want[key], strict=True)), \
+            (where, key, got[key], want[key])
+    assert all(close(g, w, 1e-12, HF_ABS) for g, w in zip(got["chattering_hf"],
+                                                          want["chattering_hf"], strict=True)), \
+        (where, got["chattering_hf"], want["chattering_hf"])
+    assert got["lyapunov"].keys() == want["lyapunov"].keys()
+    for key in EXACT_LYAPUNOV:
+        assert got["lyapunov"][key] == want["lyapunov"][key], (where, key)
+    assert close(got["lyapunov"]["Vdot_mean"], want["lyapunov"]["Vdot_mean"], 1e-12), where
+
+
+def windows_of(result: SimResult, sizes) -> list[SimResult]:
+    """``result`` cut into consecutive windows of ``sizes`` samples (cycled)."""
+    out, a, k = [], 0, 0
+    while a < result.t.size:
+        b = min(a + sizes[k % len(sizes)], result.t.size)
+        out.append(dataclasses.replace(
+            result, internals={n: v[a:b] for n, v in result.internals.items()},
+            **{f: getattr(result, f)[a:b] for f in FIELDS}))
+        a, k = b, k + 1
+    return out
+
+
+def streamed(parts, capacity, **kw) -> dict:
+    with RunningMetrics(capacity, **kw) as acc:
+        for w in parts:
+            acc.add(w)
+        return acc.metrics()
+
+
 def test_running_metrics_equal_evaluate(setup):
-    """Fed in windows, the metrics are evaluate()'s of the whole run: the
-    maxima, the convergence time, the spectrum and the Lyapunov summary bit for
-    bit; the sums to the rounding of their order; and the RMSE against numpy."""
+    """Fed in windows (of 1, 2, 3 samples too), the metrics are evaluate()'s
+    of the whole run (a noisy run: t's steps differ in their last bits, so V'
+    is numpy's non-uniform gradient); and the RMSE against numpy."""
     sc, ctrl, ref, kw = setup
     whole = simulate(sc.plant, ctrl, ref, 1.5, sc.dt, **kw)
     want = evaluate(whole, band=2e-3, hf_cutoff=40.0)
-    for window in (1, 7, 500, 5000):
-        acc = RunningMetrics(whole.t.size, band=2e-3, hf_cutoff=40.0)
-        for w in simulate_windows(sc.plant, ctrl, ref, 1.5, sc.dt, window=window, **kw):
-            acc.add(w)
-        got = acc.metrics()
-        for key in ("max_abs_error", "peak_torque", "convergence_time", "chattering_hf",
-                    "lyapunov", "success", "message", "t_final", "band"):
-            assert got[key] == want[key], (window, key)
-        for key in ("rmse", "iae", "ise", "itae", "effort", "chattering_tv"):
-            assert got[key] == pytest.approx(want[key], rel=1e-12, abs=0), (window, key)
+    for window in (1, 2, 3, 7, 500, 5000):
+        parts = simulate_windows(sc.plant, ctrl, ref, 1.5, sc.dt, window=window, **kw)
+        got = streamed(parts, whole.t.size, band=2e-3, hf_cutoff=40.0)
+        assert_same(got, want, window)
     e = whole.q - whole.q_ref
     assert got["rmse"] == pytest.approx(np.sqrt(np.mean(e ** 2, axis=0)), rel=1e-12)
     assert any(v is not None for v in want["convergence_time"])
+    assert 0 < min(want["chattering_hf"]) and max(want["chattering_hf"]) < 1
+
+
+ARM = FixedBaseArm()
+
+
+def synthetic(t, seed=0, tau_scale=1.0, smooth=False) -> SimResult:
+    """A SimResult of given times: a decaying error, a torque (white noise on
+    a mean, or a smooth one with a little noise), a sliding variable for V."""
+    rng = np.random.default_rng(seed)
+    t = np.asarray(t, dtype=float)
+    n = t.size
+    e = np.column_stack([0.01 * np.exp(-t) * np.cos(3 * t), -0.02 * np.exp(-2 * t)])
+    if smooth:
+        tau = np.column_stack([10 + np.sin(2 * np.pi * 0.3 * t), np.cos(t)]) \
+            + 1e-4 * rng.standard_normal((n, 2))
+    else:
+        tau = tau_scale * (rng.standard_normal((n, 2)) + [5.0, -1.0])
+    s = np.column_stack([np.exp(-t), np.sin(5 * t)]) + 0.1 * rng.standard_normal((n, 2))
+    internals = {name: np.full(n, np.nan) for name in LOG_NAMES}
+    internals["s1"], internals["s2"] = s[:, 0].copy(), s[:, 1].copy()
+    q_ref = np.column_stack([np.sin(t), np.cos(t)])
+    return SimResult(t=t, q=q_ref + e, qd=np.zeros((n, 2)), tau=tau, q_ref=q_ref,
+                     qd_ref=np.zeros((n, 2)), qdd_ref=np.zeros((n, 2)),
+                     x=np.hstack([q_ref + e, np.zeros((n, 2))]), internals=internals,
+                     success=True, message="completed", status=0,
+                     controller_state=np.zeros(1), plant=ARM, sample_time=1e-3)
+
+
+def uneven(n, seed=1):
+    return np.concatenate([[0.0], np.cumsum(np.random.default_rng(seed).uniform(5e-4, 2e-3,
+                                                                                n - 1))])
+
+
+STEP = 2.0 ** -10   # a step exact in binary: t's steps all equal, numpy's uniform gradient
+TIMES = {
+    "uniform": STEP * np.arange(3000),
+    "uneven": uneven(3001),
+    "uniform-but-the-last": np.append(STEP * np.arange(2999), 2998 * STEP + 1.5 * STEP),
+    "uniform-but-the-first": np.concatenate([[0.0], 0.5 * STEP + STEP * np.arange(2999)]),
+    "arange": 1e-3 * np.arange(2000),       # as the simulator's: steps differ in last bits
+    "offset": 7.25 + STEP * np.arange(1000),
+}
+
+
+@pytest.mark.parametrize("times", TIMES, ids=TIMES)
+@pytest.mark.parametrize("sizes", [(1,), (2,), (3,), (1, 2, 3, 5, 8), (257,), (10 ** 6,)],
+                         ids=["1", "2", "3", "mixed", "257", "whole"])
+def test_running_metrics_of_synthetic_runs(times, sizes):
+    """Uniform and uneven time steps (numpy's two gradients, and the
+    switch between them at the last or first step), any window sizes."""
+    r = synthetic(TIMES[times])
+    want = evaluate(r, band=5e-3, hf_cutoff=60.0)
+    assert_same(streamed(windows_of(r, sizes), r.t.size + 10, band=5e-3, hf_cutoff=60.0),
+                want, (times, sizes))
+
+
+@pytest.mark.parametrize("N", [1, 2, 3, 4, 5, 6, 7, 9])
+def test_running_metrics_of_short_runs(N):
+    """Fewer than 3 samples (V' = 0), fewer than 4 (no spectrum), just above."""
+    for t in (STEP * np.arange(N), uneven(N, seed=N)):
+        r = synthetic(t, seed=N)
+        want = evaluate(r, band=5e-3, hf_cutoff=60.0)
+        for sizes in ((1,), (2,), (N,)):
+            assert_same(streamed(windows_of(r, sizes), N, band=5e-3, hf_cutoff=60.0), want,
+                        (N, sizes))
+
+
+def test_running_lyapunov_with_undefined_values():
+    """NaN in the sliding variable (V NaN, its neighbours' V' NaN) and an
+    infinite V: the counts, V_max and the None entries are evaluate()'s."""
+    r = synthetic(uneven(400))
+    r.internals["s1"][[0, 50, 51, 199]] = np.nan
+    want = evaluate(r)
+    for sizes in ((1,), (3,), (50,)):
+        assert_same(streamed(windows_of(r, sizes), 400), want, sizes)
+    assert want["lyapunov"]["V0"] is None
+    r.internals["s2"][300] = np.inf
+    want = evaluate(r)
+    assert want["lyapunov"]["V_max"] is None and want["lyapunov"]["Vdot_mean"] is None
+    for sizes in ((1,), (3,), (50,)):
+        assert_same(streamed(windows_of(r, sizes), 400), want, sizes)
+    r.internals["s1"][:] = np.nan
+    want = evaluate(r)
+    assert all(v is None for v in want["lyapunov"].values())
+    assert_same(streamed(windows_of(r, (7,)), 400), want, "all NaN")
+
+
+@pytest.mark.parametrize("cutoff", [0.01, 3.0, 60.0, 240.0, 333.0, 400.0, 499.0, 499.99, 500.0,
+                                    1e6])
+@pytest.mark.parametrize("chunk", [1, 50, 1000, None])
+def test_chattering_in_chunks(monkeypatch, cutoff, chunk):
+    """The spectrum read back in chunks (of 1 sample to the whole), for
+    cut-offs from nearly 0 to above the Nyquist frequency (500 Hz): the low
+    band summed (cut-offs below about a quarter of the sampling rate), the
+    high band summed (above), none (above Nyquist)."""
+    if chunk is not None:
+        monkeypatch.setattr(bandpower, "CHUNK", chunk)
+    for N in (2001, 2000, 1999):   # m = 2000 (even: a Nyquist bin), 1944, 1920
+        r = synthetic(1e-3 * np.arange(N), seed=N)
+        want = evaluate(r, hf_cutoff=cutoff)
+        got = streamed(windows_of(r, (333,)), N, hf_cutoff=cutoff)
+        assert_same(got, want, (N, cutoff, chunk))
+        if cutoff >= 500.0:
+            assert got["chattering_hf"] == [0.0, 0.0]
+
+
+def test_chattering_of_a_smooth_torque():
+    """A smooth torque on a large mean with a little noise: high-band shares
+    of 1e-7 .. 1e-10, where a share taken as the total less the low band
+    would keep nothing."""
+    for N, cutoff in ((30001, 1.0), (30001, 50.0), (30001, 200.0), (200001, 50.0)):
+        r = synthetic(1e-3 * np.arange(N), smooth=True)
+        want = evaluate(r, hf_cutoff=cutoff)
+        assert 1e-11 < min(want["chattering_hf"]) < 1e-6
+        assert_same(streamed(windows_of(r, (50_000,)), N, hf_cutoff=cutoff), want, N)
+
+
+def test_running_metrics_of_the_paper_run():
+    """``spacearm simulate``'s default: the paper's CTC at 0.1 ms, 10 s in
+    windows of 50 000 samples (numpy's non-uniform gradient; power above 50
+    Hz: 3e-12 and 2e-8 of the torques')."""
+    from spacearm.scenarios import run_windows
+
+    sc = load_scenario("paper")
+    whole = simulate(sc.plant, sc.controller("ctc"), sc.reference(), 10.0, sc.dt,
+                     disturbance=sc.disturbance, sensor=sc.sensor, actuator=sc.actuator,
+                     limits=sc.limits, bound=sc.bound, log_every=sc.log_every,
+                     x0=sc.initial_state(sc.reference()))
+    want = evaluate(whole, band=sc.metrics["band"], hf_cutoff=sc.metrics["hf_cutoff"])
+    assert 1e-12 < min(want["chattering_hf"]) < 1e-11
+    parts = run_windows(sc, sc.controller("ctc"), trajectory=sc.trajectory, t_final=10.0,
+                        window=50_000)
+    assert_same(streamed(parts, whole.t.size, band=sc.metrics["band"],
+                         hf_cutoff=sc.metrics["hf_cutoff"]), want, "paper")
+
+
+@pytest.mark.parametrize("scale", [1e150, 1e200])
+def test_running_metrics_of_a_diverging_run(scale):
+    """Torques and V near overflow (a run diverging towards its 1e300 bound):
+    the inf and NaN entries are evaluate()'s (no exception on the way)."""
+    r = synthetic(uneven(300), tau_scale=scale)
+    for name in ("s1", "s2"):
+        r.internals[name][150:] *= scale
+    with np.errstate(all="ignore"):
+        want = evaluate(r)
+        for sizes in ((1,), (7,), (300,)):
+            assert_same(streamed(windows_of(r, sizes), 300), want, (scale, sizes))
+
+
+def test_running_metrics_of_a_constant_torque():
+    """No power after the mean is removed: 0, as evaluate() gives."""
+    r = synthetic(STEP * np.arange(500))
+    r = dataclasses.replace(r, tau=np.zeros((500, 2)))
+    assert evaluate(r)["chattering_hf"] == [0.0, 0.0]
+    assert streamed(windows_of(r, (7,)), 500)["chattering_hf"] == [0.0, 0.0]
+    r = dataclasses.replace(r, tau=np.full((500, 2), 4.0))
+    got = streamed(windows_of(r, (7,)), 500)["chattering_hf"]
+    assert got == pytest.approx(evaluate(r)["chattering_hf"], abs=1e-25)
+
+
+def test_running_metrics_refuse_more_than_announced_and_after_close():
+    r = synthetic(STEP * np.arange(100))
+    acc = RunningMetrics(99)
+    with pytest.raises(ValueError, match="more than the 99"):
+        acc.add(r)
+    acc = RunningMetrics(100)
+    acc.add(r)
+    assert acc.metrics() == acc.metrics()       # mid-run and again: the file is kept
+    acc.close()
+    with pytest.raises(ValueError, match="closed"):
+        acc.metrics()
+
+
+def test_running_metrics_of_a_failing_run(setup):
+    """A run that fails in its 4th window: fewer samples than announced (the
+    spectrum's FFT length is that of the samples logged), evaluate()'s."""
+    sc, ctrl, ref, kw = setup
+    q0 = ref.evaluate([0.0])[0][0]
+    kw = {**kw, "limits": JointLimits(tuple(q0 - 0.3), tuple(q0 + 0.3))}
+    whole = simulate(sc.plant, ctrl, ref, 3.0, sc.dt, **kw)
+    assert not whole.success
+    want = evaluate(whole)
+    for window in (3, 200):
+        parts = simulate_windows(sc.plant, ctrl, ref, 3.0, sc.dt, window=window, **kw)
+        got = streamed(parts, 3001)
+        assert_same(got, want, window)
+        assert not got["success"] and got["message"] == whole.message
+
+
+def test_running_metrics_memory_is_flat():
+    """What RunningMetrics holds and what its spectrum takes at the end
+    (tracemalloc): within budget.spectrum_memory, the same for 10 and 40 s
+    of 0.1 ms samples (but for the spectrum's bins, 16 B per joint)."""
+    import tracemalloc
+
+    from spacearm import budget
+
+    peaks = []
+    for seconds in (10, 40):
+        N = seconds * 10_000 + 1
+        full = synthetic(1e-4 * np.arange(N))
+        parts = windows_of(full, (50_000,))
+        del full
+        tracemalloc.start()
+        acc = RunningMetrics(N)
+        for w in parts:
+            acc.add(w)
+        held = tracemalloc.get_traced_memory()[0]
+        tracemalloc.reset_peak()
+        got = acc.metrics()
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        acc.close()
+        assert 0 < min(got["chattering_hf"])
+        assert held < 1e5, held     # counts and sums; the torque is in the file
+        assert peak < budget.spectrum_memory(2, 50 * seconds + 1), (seconds, peak)
+        peaks.append(peak)
+    assert peaks[1] - peaks[0] < 1e6
 
 
 def test_the_command_streams_the_same_csv_and_metrics(tmp_path, monkeypatch):
@@ -108,9 +384,7 @@ def test_the_command_streams_the_same_csv_and_metrics(tmp_path, monkeypatch):
     assert (out / "timeseries.csv").read_bytes() == (tmp_path / "one.csv").read_bytes()
     got = json.loads((out / "metrics.json").read_text())
     want = evaluate(whole, band=sc.metrics["band"], hf_cutoff=sc.metrics["hf_cutoff"])
-    assert got["peak_torque"] == want["peak_torque"]
-    assert got["lyapunov"] == want["lyapunov"]
-    assert got["rmse"] == pytest.approx(want["rmse"], rel=1e-12)
+    assert_same({k: got[k] for k in want}, want, "command")
     assert sorted(p.name for p in out.iterdir()) == sorted(simulate_command.FILES)
 
 
@@ -128,29 +402,35 @@ def test_decimated_copy_keeps_every_stride_and_the_last_sample(setup):
 
 
 def test_budget_of_simulate_does_not_hold_the_run():
-    """The estimate of a streamed run: one window's logs and the figures'
-    copy, plus the kept series; ten times the run, far less than ten times
-    the memory (while the run held whole grows tenfold)."""
+    """The estimate of a streamed run: one window's logs, the figures' copy
+    and the spectrum's workspace; flat in the run length but for the
+    spectrum's bins (while the run held whole grows tenfold)."""
     from spacearm import budget
 
-    def streamed(t):
+    def streamed(t, cutoff=50.0):
         return budget.streamed_cost(t, 1e-4, 1e-4, 1, 2, simulate_command.WINDOW,
-                                    simulate_command.PLOT_POINTS).memory
+                                    simulate_command.PLOT_POINTS, hf_cutoff=cutoff).memory
 
     def whole(t):
         return budget.run_cost(t, 1e-4, 1e-4, 1).memory
 
     assert whole(100) / whole(10) == pytest.approx(10, rel=1e-3)
-    assert streamed(100) / streamed(10) < 3.5
-    assert streamed(3600) < whole(3600) / 4
+    assert streamed(100) / streamed(10) < 1.05
+    assert streamed(10) < whole(10)
+    assert streamed(3600) < min(2.5 * streamed(10), whole(3600) / 100)  # 112 MiB: 180 001 bins
+    assert streamed(3600, cutoff=1e9) > budget.DEFAULT_MAX_MEMORY   # a quarter of the samples
 
 
-def test_simulate_still_refuses_what_it_would_keep(tmp_path, capsys):
-    """An hour at 0.1 ms keeps 3.6e7 samples of torque and V (2.1 GiB of the
-    estimate): above the default limit, refused before any run, nothing written."""
+def test_simulate_checks_memory_but_does_not_hold_the_run(tmp_path, capsys):
+    """An hour at 0.1 ms: refused for its RK4 steps, not for its memory
+    (about 0.1 GiB of the estimate, flat); a small --max-memory still refuses
+    it, before any run, nothing written."""
     out = tmp_path / "o"
+    assert cli(["simulate", "--scenario", "paper", "--t-final", "3600", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--max-steps" in err[0] and "--max-memory" not in err[0]
     assert cli(["simulate", "--scenario", "paper", "--t-final", "3600", "--max-steps", "1e12",
-                "--out", str(out)]) == 2
+                "--max-memory", "32M", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--max-memory" in err[0] and "--t-final" in err[0]
     assert not out.exists()

@@ -27,9 +27,10 @@ are ``X_k = sum_n x_n W^(k n)``, k = 0 .. m // 2, and the low band
 * When the high band is the smaller one (a cut-off near the Nyquist
   frequency), its bins are summed directly instead.
 
-The result equals the in-memory FFT's to its rounding (about 1e-13
-relative for shares near 1e-8, 1e-12 near 1e-12: the rounding of the FFT
-itself, measured against a long-double FFT).
+The result equals the in-memory FFT's to its rounding: 1e-15 .. 1e-12
+relative for shares above 1e-10; up to 1e-11 (2e-23 absolute) for shares
+near 1e-12, where the in-memory FFT itself is off the exact share (a
+long-double FFT's) by up to 5e-12, and this by as much.
 """
 
 from __future__ import annotations
@@ -54,13 +55,15 @@ class _Sum:
     def add(self, v: float) -> None:
         a, b = self.hi, float(v)
         s = a + b
-        bv = s - a
-        self.lo += (a - (s - bv)) + (b - bv)
+        if math.isfinite(s):
+            bv = s - a
+            self.lo += (a - (s - bv)) + (b - bv)
         self.hi = s
 
     @property
     def value(self) -> float:
-        return self.hi + self.lo
+        """The sum (inf or NaN once a term or the sum is: as numpy's)."""
+        return self.hi + self.lo if math.isfinite(self.hi) else self.hi
 
 
 def _turn(a, b, m: int) -> np.ndarray:
@@ -111,7 +114,7 @@ def low_bins(cutoff: float, m: int, dt: float) -> int | None:
     if not (math.isfinite(val) and val > 0 and math.isfinite(cutoff)):
         return None
     est = cutoff / val
-    k = -1 if est < 0 else min(half, int(est))
+    k = -1 if est < 0 else int(min(est, half))
     while k + 1 <= half and float(k + 1) * val <= cutoff:
         k += 1
     while k >= 0 and float(k) * val > cutoff:
@@ -164,7 +167,7 @@ def high_share(read: Callable[[int, int], np.ndarray], m: int, n: int, K: int,
                 Xn[j].add((1 - 2 * (a % 2)) * (x[0::2].sum() - x[1::2].sum()))
             if bins:
                 X[j] += fwd(x * turn if k_lo else x) * shift
-    Xn2 = np.array([v.value ** 2 if m % 2 == 0 else 0.0 for v in Xn])
+    Xn2 = np.array([v.value * v.value if m % 2 == 0 else 0.0 for v in Xn])
     power = (m * np.array([v.value for v in Sxx]) + np.array([v.value for v in X0]) ** 2
              + Xn2) / 2
     positive = power > 0

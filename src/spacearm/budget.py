@@ -36,9 +36,8 @@ CEILING_MEMORY = 1024 ** 4           # what --max-memory accepts at most (1 TiB)
 BYTES_PER_LOGGED = 512               # logs, result arrays, metrics, CSV, plotted lines
 BYTES_PER_SAMPLE = 128               # reference row and its evaluation
 BYTES_PER_PIXEL = 5                  # per pixel and frame of a GIF (measured: 4.6)
-BYTES_PER_KEPT = 32                  # per joint and logged sample a streamed run keeps
-                                     # (torque, V and t for the spectrum and V', and the
-                                     # temporaries of the FFT and gradient at the end)
+SPECTRUM_CHUNK = 1 << 16             # samples per chunk of a streamed run's spectrum
+                                     # (spacearm.bandpower.CHUNK)
 
 
 @dataclass(frozen=True)
@@ -82,18 +81,34 @@ def run_cost(t_final: float, dt: float, sample_time: float, log_every: int = 1,
                                   "sample_time")
 
 
+def spectrum_memory(n_joints: int, bins: float) -> float:
+    """The workspace of :func:`spacearm.bandpower.high_share` (the chattering
+    spectrum of a streamed run, read back in chunks) for ``bins`` bins of
+    its smaller band: the chirp kernels and FFT buffers of a chunk, the
+    chunk itself and the bins (measured with tracemalloc: within this)."""
+    chunk = max(SPECTRUM_CHUNK, bins)
+    return (160 + 16 * n_joints) * chunk + (160 + 32 * n_joints) * bins
+
+
 def streamed_cost(t_final: float, dt: float, sample_time: float, log_every: int,
                   n_joints: int, window: int, kept: int,
-                  keys: str = "[scenario] t_final, dt, sample_time, log_every") -> Cost:
+                  keys: str = "[scenario] t_final, dt, sample_time, log_every",
+                  hf_cutoff: float = 50.0) -> Cost:
     """One run of ``t_final`` seconds, run and written ``window`` control
     samples at a time (``spacearm simulate``), with ``kept`` logged samples
     held for the figures: the logs of one window, the figures' copy, and
-    :class:`spacearm.metrics.RunningMetrics`' ``BYTES_PER_KEPT`` per joint
-    and logged sample (the only part that grows with the run)."""
+    the workspace of :class:`spacearm.metrics.RunningMetrics`' chattering
+    spectrum at the end (:func:`spectrum_memory`; its bins, those of the
+    smaller band at ``hf_cutoff``, ``hf_cutoff * t_final`` at most, are the
+    only part that grows with the run: about 0.2 kB per bin with their
+    workspace, 50 bins per second of run at 50 Hz).  The torque the spectrum
+    is read from is on disk (8 B per joint and logged sample), as the time
+    series is."""
     whole = run_cost(t_final, dt, sample_time, log_every, keys)
     one = run_cost(min(t_final, window * sample_time), dt, sample_time, log_every, keys)
+    bins = min(max(hf_cutoff, 0.0) * t_final + 1, whole.logged / 4 + 1)
     memory = (one.memory + min(kept, whole.logged) * BYTES_PER_LOGGED
-              + whole.logged * n_joints * BYTES_PER_KEPT)
+              + spectrum_memory(n_joints, bins))
     return dataclasses.replace(whole, memory=float(memory))
 
 
@@ -167,4 +182,4 @@ def check(cost: Cost, source: str, max_steps: int = DEFAULT_MAX_STEPS,
 
 
 __all__ = ["DEFAULT_MAX_MEMORY", "DEFAULT_MAX_STEPS", "Cost", "add_arguments", "check",
-           "gif_cost", "run_cost", "streamed_cost"]
+           "gif_cost", "run_cost", "spectrum_memory", "streamed_cost"]

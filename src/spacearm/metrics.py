@@ -8,9 +8,11 @@ logged samples.
 from __future__ import annotations
 
 import math
+import tempfile
 
 import numpy as np
 
+from spacearm.bandpower import _Sum
 from spacearm.simulation.simulate import SimResult
 
 # evaluate()'s per-joint metrics and its Lyapunov summary
@@ -248,31 +250,162 @@ def evaluate(result: SimResult, *, band: float = 1e-3, hf_cutoff: float = 50.0,
     return out
 
 
+class _RunningLyapunov:
+    """:func:`_lyapunov_summary` of V and V' = ``numpy.gradient(V, t)``
+    (:func:`lyapunov`), fed window by window, in memory of two samples.
+
+    numpy's gradient takes its uniform-spacing formula when every step
+    equals the first, else the non-uniform three-point one (both with
+    one-sided differences at the ends): each interior V' is computed, with
+    numpy's own expression, as soon as its right neighbour arrives, the
+    non-uniform one always and the uniform one while the steps are all
+    equal; the summary keeps what it needs of each (counts, the sum of the
+    non-NaN values with its rounding kept), and the end picks the one numpy
+    would have taken.  So the counts, V0, V_end, V_max and V'_end are
+    numpy's bit for bit, and the mean V' to the rounding of numpy's sum."""
+
+    VARIANTS = ("uniform", "nonuniform")
+
+    def __init__(self):
+        self.count = 0
+        self.tail_t = np.empty(0)    # the last two samples (fewer at the start)
+        self.tail_V = np.empty(0)
+        self.V01 = None              # V[0], V[1]
+        self.d0 = None               # the first time step
+        self.uniform = True
+        self.v_max, self.any_v = -np.inf, False
+        self.acc = {v: {"finite": 0, "nonpos": 0, "nonnan": 0, "inf": 0, "sum": _Sum()}
+                    for v in self.VARIANTS}
+
+    def add(self, t: np.ndarray, V: np.ndarray) -> None:
+        if t.size == 0:
+            return
+        p = self.tail_t.size
+        tt = np.concatenate([self.tail_t, t])
+        VV = np.concatenate([self.tail_V, V])
+        d = np.diff(tt)
+        if self.d0 is None and d.size:
+            self.d0 = d[0]
+            self.V01 = (VV[0], VV[1])
+        if self.uniform and d.size:
+            self.uniform = bool((d[max(p - 1, 0):] == self.d0).all())
+        nan = np.isnan(V)
+        if not nan.all():
+            self.v_max = max(self.v_max, float(np.max(np.where(nan, -np.inf, V))))
+            self.any_v = True
+        if tt.size >= 3:   # the interior values of samples 1 .. -2 of tt: new ones only
+            dx1, dx2 = d[:-1], d[1:]
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                a = -(dx2) / (dx1 * (dx1 + dx2))
+                b = (dx2 - dx1) / (dx1 * dx2)
+                c = dx1 / (dx2 * (dx1 + dx2))
+                self._count("nonuniform", a * VV[:-2] + b * VV[1:-1] + c * VV[2:])
+                if self.uniform:
+                    self._count("uniform", (VV[2:] - VV[:-2]) / (2. * self.d0))
+        self.count += t.size
+        self.tail_t, self.tail_V = tt[-2:].copy(), VV[-2:].copy()
+
+    def _count(self, variant: str, vd: np.ndarray) -> None:
+        acc = self.acc[variant]
+        finite = np.isfinite(vd)
+        nonnan = ~np.isnan(vd)
+        acc["finite"] += int(finite.sum())
+        acc["nonpos"] += int(((vd <= 1e-12) & finite).sum())
+        acc["nonnan"] += int(nonnan.sum())
+        acc["inf"] += int((nonnan & ~finite).sum())
+        with np.errstate(over="ignore"):
+            acc["sum"].add(vd[finite].sum())
+
+    def summary(self) -> dict[str, float]:
+        """The ``LYAPUNOV`` entries (NaN: undefined), as :func:`_lyapunov_summary`."""
+        N = self.count
+        out = {"V0": float(self.V01[0]) if N > 1 else float(self.tail_V[0]),
+               "V_end": float(self.tail_V[-1]),
+               "V_max": self.v_max if self.any_v else math.nan}
+        if N < 3:   # lyapunov(): V' = 0 at every sample
+            out.update(Vdot_nonpositive_share=1.0, Vdot_mean=0.0, Vdot_end=0.0)
+        else:
+            acc = dict(self.acc["uniform" if self.uniform else "nonuniform"])
+            (t1, t2), (V1, V2) = self.tail_t, self.tail_V
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                first = (self.V01[1] - self.V01[0]) / self.d0
+                last = (V2 - V1) / (self.d0 if self.uniform else t2 - t1)
+            total = _Sum()
+            total.add(acc["sum"].value)
+            for v in (first, last):
+                v = float(v)
+                acc["finite"] += math.isfinite(v)
+                acc["nonpos"] += math.isfinite(v) and v <= 1e-12
+                acc["nonnan"] += not math.isnan(v)
+                acc["inf"] += math.isinf(v)
+                if math.isfinite(v):
+                    total.add(v)
+            out["Vdot_nonpositive_share"] = (acc["nonpos"] / acc["finite"] if acc["finite"]
+                                             else math.nan)
+            out["Vdot_mean"] = (math.nan if acc["inf"] or not acc["nonnan"]
+                                else total.value / acc["nonnan"])
+            out["Vdot_end"] = float(last)
+        return {k: v if math.isfinite(v) else math.nan for k, v in out.items()}
+
+
 class RunningMetrics:
     """:func:`evaluate` of a run fed window by window (the windows of
     :func:`spacearm.simulation.simulate_windows`), in memory that does not
-    grow with the run but for the torque, V and t series (8 (n + 2) bytes
-    per logged sample, allocated once for ``n_logged`` samples: the torque's
-    spectrum and V' need them whole).
+    grow with the run.
 
     The error and torque metrics are running sums over the windows (the
     trapezoids and total variation take the sample before each window
     along), so they equal the whole run's to the rounding of the summation
-    order (about 1e-15 relative); the maxima, the convergence time, the
-    chattering spectrum and the Lyapunov summary are computed exactly as
-    :func:`evaluate` computes them, bit for bit.
+    order (about 1e-15 relative); the maxima and the convergence time are
+    :func:`evaluate`'s bit for bit.  The Lyapunov summary comes from V and V'
+    computed as the windows arrive (:class:`_RunningLyapunov`: numpy's
+    gradient, bit for bit; the mean V' to the rounding of numpy's sum).
+
+    The chattering spectrum needs the torque series twice, once its end is
+    known (the FFT length, the mean and the low band are the whole run's,
+    and a failing run is shorter than announced; the high-band power is
+    the energy of the torque less its low band, a second pass): the torque
+    is written, 8 B per joint and logged sample, to an unnamed temporary
+    file (in ``spill_dir``, by default the system's temporary directory),
+    and :meth:`metrics` reads it back in chunks (:mod:`spacearm.bandpower`).
+    The share equals :func:`evaluate`'s to the rounding of the FFT (1e-15
+    .. 1e-12 relative for shares above 1e-10; for shares near 1e-12, as
+    smooth torques have above 50 Hz, up to 1e-11, 2e-23 absolute, where the
+    in-memory FFT itself is off the exact share by as much).  In memory, at
+    the end: a chunk's workspace and the bins of the spectrum's smaller band
+    (``hf_cutoff`` times the duration; about 0.2 kB per bin with their
+    workspace: :func:`spacearm.budget.spectrum_memory`).
+
+    ``n_logged`` is the number of samples announced (more are refused);
+    :meth:`close` (or a ``with`` block) removes the file.
     """
 
-    def __init__(self, n_logged: int, band: float = 1e-3, hf_cutoff: float = 50.0):
+    def __init__(self, n_logged: int, band: float = 1e-3, hf_cutoff: float = 50.0,
+                 spill_dir: str | None = None):
         self.capacity = int(n_logged)
         self.band, self.hf_cutoff = band, hf_cutoff
+        self.spill_dir = spill_dir
         self.count = 0
         self.last = None      # (t, |e|, e^2, (t - t0)|e|, tau, tau^2) of the last sample
         self.sums: dict[str, np.ndarray] = {}
         self.conv: np.ndarray | None = None     # convergence time so far
         self.pending: np.ndarray | None = None  # joints last outside at a window's end
-        self.t = self.tau = self.V = None
+        self.lyap = _RunningLyapunov()
+        self.spill = None     # the torque rows, float64, (count, n)
+        self.t_first = self.t_last = math.nan
         self.result = None
+
+    def __enter__(self) -> RunningMetrics:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Remove the torque's temporary file (the metrics are then final)."""
+        if self.spill is not None:
+            self.spill.close()
+            self.spill = None
 
     def add(self, result: SimResult) -> None:
         """The next window's logs."""
@@ -283,17 +416,15 @@ class RunningMetrics:
         e = np.ascontiguousarray((result.q - result.q_ref).T)
         tau = np.ascontiguousarray(result.tau.T)
         n = e.shape[0]
+        if self.count + t.size > self.capacity:
+            raise ValueError(f"RunningMetrics: more than the {self.capacity} samples announced")
         if self.count == 0:
             self.t_first = float(t[0])
             self.sums = {k: np.zeros(n) for k in ("e2", "iae", "ise", "itae", "effort", "tv")}
             self.sums.update(max_e=np.full(n, -np.inf), peak=np.full(n, -np.inf))
             self.conv = np.full(n, t[0])
             self.pending = np.zeros(n, dtype=bool)
-            self.t, self.V = np.empty(self.capacity), np.empty(self.capacity)
-            self.tau = np.empty((n, self.capacity))
-        a, b = self.count, self.count + t.size
-        if b > self.capacity:
-            raise ValueError(f"RunningMetrics: more than the {self.capacity} samples announced")
+            self.spill = tempfile.TemporaryFile(dir=self.spill_dir)
         ae = np.abs(e)
         now = (t, ae, e * e, (t - self.t_first) * ae, tau, tau * tau)
         cur = now if self.last is None else tuple(   # and the interval from the last sample
@@ -320,10 +451,41 @@ class RunningMetrics:
             else:
                 self.pending[j] = True
         self.last = tuple(c[..., -1:] for c in now)
-        self.count = b
-        self.t[a:b] = t
-        self.tau[:, a:b] = tau
-        self.V[a:b] = lyapunov_v(result.s, result.plant.mass_matrices(result.q))
+        self.count += t.size
+        self.t_last = float(t[-1])
+        self.lyap.add(np.asarray(t, dtype=float),
+                      lyapunov_v(result.s, result.plant.mass_matrices(result.q)))
+        self.spill.seek(0, 2)
+        self.spill.write(np.ascontiguousarray(result.tau, dtype=np.float64))
+
+    def _torque(self, a: int, b: int) -> np.ndarray:
+        """Rows a .. b-1 of the torque, (b - a, n), from the temporary file."""
+        n = self.sums["e2"].size
+        out = np.empty((b - a, n))
+        self.spill.seek(a * n * 8)
+        if self.spill.readinto(out) != out.nbytes:
+            raise OSError("RunningMetrics: the torque's temporary file is short")
+        return out
+
+    def _chattering_hf(self) -> np.ndarray:
+        """:func:`_hf` of the torque so far, from the temporary file."""
+        from spacearm import bandpower
+
+        N, n = self.count, self.sums["e2"].size
+        if N < 4:
+            return np.zeros(n)
+        if self.spill is None:
+            raise ValueError("RunningMetrics: closed (the torque's file is removed)")
+        m = fast_length(N)
+        dt = _hf_dt(self.t_first, self.t_last, N)
+        K = bandpower.low_bins(self.hf_cutoff, m, dt)
+        if K is None:   # not a time grid (t constant, decreasing, NaN): numpy's way, whole
+            high_f = np.fft.rfftfreq(m, dt) > self.hf_cutoff
+            tau = self._torque(0, m)
+            return np.array([_hf_share(np.ascontiguousarray(tau[:, j]), high_f)
+                             for j in range(n)])
+        with np.errstate(over="ignore", invalid="ignore"):   # a diverged run: as numpy's
+            return bandpower.high_share(self._torque, m, n, K)
 
     def metrics(self) -> dict:
         """:func:`evaluate`'s dictionary for the run so far (the whole run
@@ -331,25 +493,24 @@ class RunningMetrics:
         r = self.result
         N = self.count
         out: dict = {"success": bool(r.success), "message": r.message,
-                     "t_final": float(self.t[N - 1]) if N else 0.0, "band": self.band}
+                     "t_final": self.t_last if N else 0.0, "band": self.band}
         if N == 0:
             for key in PER_JOINT:
                 out[key] = [None] * r.n_joints
             out["lyapunov"] = {k: None for k in LYAPUNOV}
             return out
-        s, t, V = self.sums, self.t[:N], self.V[:N]
-        Vd = np.zeros_like(V) if N < 3 else np.gradient(V, t)
-        duration = float(t[-1] - t[0]) if N > 1 else 1.0
+        s = self.sums
+        duration = self.t_last - self.t_first if N > 1 else 1.0
         vals = {"rmse": np.sqrt(s["e2"] / N), "max_abs_error": s["max_e"], "iae": s["iae"],
                 "ise": s["ise"], "itae": s["itae"],
                 "convergence_time": np.where(self.pending, np.nan, self.conv),
                 "effort": s["effort"], "peak_torque": s["peak"],
                 "chattering_tv": s["tv"] / duration,
-                "chattering_hf": _hf(t, self.tau[None, :, :N], self.hf_cutoff)[0]}
+                "chattering_hf": self._chattering_hf()}
         for key in PER_JOINT:
             v = vals[key].tolist()
             out[key] = [None if math.isnan(x) else x for x in v] if key == "convergence_time" \
                 else v
-        lyap = _lyapunov_summary(V[None], Vd[None])
-        out["lyapunov"] = {key: _finite_or_none(lyap[key][0]) for key in LYAPUNOV}
+        lyap = self.lyap.summary()
+        out["lyapunov"] = {key: _finite_or_none(lyap[key]) for key in LYAPUNOV}
         return out

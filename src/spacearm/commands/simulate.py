@@ -20,8 +20,9 @@ Files written into --out (all at once, when the run is finished):
 The run is computed and written in windows of 50 000 control samples (bit
 for bit the run in one piece): each window's rows go to the CSV as it ends,
 and what stays in memory is a copy of at most about 20 000 logged samples for
-the figures and the running metrics (which keep the torque and V, 32 bytes
-per joint and logged sample, for the chattering spectrum and V').  Before
+the figures and the running metrics, in memory flat in the run length (the
+torque goes, 8 bytes per joint and logged sample, to an unnamed temporary
+file in the stage, read back in chunks for the chattering spectrum).  Before
 the run, the RK4 steps (t_final / dt) and that memory are estimated; above
 the limits (--max-steps, --max-memory) the command refuses, naming the keys.
 
@@ -266,7 +267,8 @@ def _load(args):
     keys = ("--t-final, [scenario] " if args.t_final is not None
             else "[scenario] t_final, ") + "dt, sample_time, log_every"
     budget.check(budget.streamed_cost(t_final, sc.dt, sc.sample_time, sc.log_every,
-                                      sc.plant.n_joints, WINDOW, PLOT_POINTS, keys),
+                                      sc.plant.n_joints, WINDOW, PLOT_POINTS, keys,
+                                      hf_cutoff=sc.metrics["hf_cutoff"]),
                  sc.source, args.max_steps, args.max_memory)
     if args.animate:
         from spacearm.animation import FRAME_PX
@@ -319,9 +321,10 @@ class Decimated:
     def add(self, w) -> None:
         first = (-self.seen) % self.stride
         keep = slice(first, None, self.stride)
-        part = {f: getattr(w, f)[keep].copy() for f in self.FIELDS}
-        part["internals"] = {k: v[keep].copy() for k, v in w.internals.items()}
-        self.parts.append(part)
+        if w.t[keep].size:  # a window with no kept sample adds nothing (not even a part)
+            part = {f: getattr(w, f)[keep].copy() for f in self.FIELDS}
+            part["internals"] = {k: v[keep].copy() for k, v in w.internals.items()}
+            self.parts.append(part)
         self.seen += w.t.size
         if w.t.size:
             self.last = (w, w.t.size - 1, (w.t.size - 1 - first) % self.stride != 0)
@@ -370,11 +373,12 @@ def run(args) -> int:
                              f"{first.message}, in the first control sample (nothing "
                              f"written to {out})\n")
             return 1
-        acc = RunningMetrics(int(cost.logged), band=sc.metrics["band"],
-                             hf_cutoff=sc.metrics["hf_cutoff"])
         kept = Decimated(math.ceil(cost.logged / PLOT_POINTS))
         with staged_output(out, files) as stage:
-            with open(stage / "timeseries.csv", "w", encoding="utf-8") as fh:
+            # the running metrics spill the torque to an unnamed file in the stage
+            with RunningMetrics(int(cost.logged), band=sc.metrics["band"],
+                                hf_cutoff=sc.metrics["hf_cutoff"], spill_dir=stage) as acc, \
+                    open(stage / "timeseries.csv", "w", encoding="utf-8") as fh:
                 fh.write(",".join(csv_header(first.q.shape[1])) + "\n")
                 w = first
                 while w is not None:
@@ -383,13 +387,13 @@ def run(args) -> int:
                     write_rows(fh, w)
                     progress.update(w.t.size * sc.log_every * n_sub)
                     w = next(windows, None)
+                metrics = {
+                    "scenario": sc.name, "scenario_source": sc.source,
+                    "controller": args.controller, "trajectory": trajectory,
+                    "t_final_requested": t_final, "sample_time": sc.sample_time, "dt": sc.dt,
+                    **acc.metrics(),
+                }
             result = kept.result()
-            metrics = {
-                "scenario": sc.name, "scenario_source": sc.source,
-                "controller": args.controller, "trajectory": trajectory,
-                "t_final_requested": t_final, "sample_time": sc.sample_time, "dt": sc.dt,
-                **acc.metrics(),
-            }
             if args.controller == "smc":
                 metrics["switching"] = ctrl.switching
             write_json(stage / "metrics.json", metrics)
