@@ -24,15 +24,16 @@
    sequential ``simulate`` calls; runs per second of each.  Both log every
    100th sample (1000 runs x 10 001 samples at full logging would be ~1.8 GB).
 
-3. Memory against the run length (``--memory 10,100``, instead of 1 and 2):
+3. Memory against the run length (``--memory 10,100,300``, instead of 1 and 2):
    ``spacearm simulate --scenario paper --controller ctc --t-final T`` (the
-   paper's task at 0.1 ms, every sample logged: 100 001 samples for 10 s, 1
-   000 001 for 100 s) in a child process for each T; its peak resident memory
-   from ``os.wait4``, its wall time and the size of ``timeseries.csv``.  Flat
-   in T means the run is written window by window, not held.
+   paper's task at 0.1 ms, every sample logged: 100 001 samples for 10 s,
+   1 000 001 for 100 s, 3 000 001 for 300 s) in a child process for each T;
+   its peak resident memory from ``os.wait4``, its wall time and the size of
+   ``timeseries.csv``.  Flat in T means the run is written window by window
+   and its metrics computed as it passes, not held.
 
 Run: ``python benchmarks/bench_simulate.py`` (about a minute on 2 cores);
-``python benchmarks/bench_simulate.py --memory 10,100`` (a few minutes).
+``python benchmarks/bench_simulate.py --memory 10,100,300`` (about a minute).
 """
 
 from __future__ import annotations
