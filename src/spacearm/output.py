@@ -182,7 +182,7 @@ def deferred_signals() -> Iterator[None]:
 
 # -- child processes -----------------------------------------------------------
 
-_CHILDREN: list[subprocess.Popen] = []
+_CHILDREN: list = []   # subprocess.Popen and Forked
 _STAGES: set[Path] = set()   # stage folders of the running commands (for the watchdog)
 
 
@@ -193,6 +193,97 @@ def start_child(cmd: list[str], **kwargs) -> subprocess.Popen:
     proc = subprocess.Popen(cmd, start_new_session=True, **kwargs)
     _CHILDREN.append(proc)
     return proc
+
+
+def exit_with_parent(parent: int | None = None, period: float = 0.5) -> None:
+    """End this process when the one that started it (``parent``, the pid it
+    passed; default: the current parent) is gone, even killed with SIGKILL,
+    which leaves it no chance to end its children.  The pid is passed because
+    a parent killed while this process still imports would otherwise go
+    unnoticed: by then this process has been handed to another parent."""
+    parent = os.getppid() if parent is None else parent
+
+    def watch():
+        while True:
+            time.sleep(period)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+class Forked:
+    """A forked copy of this process, with the part of the
+    :class:`subprocess.Popen` interface :func:`end_children` uses."""
+
+    stdin = stdout = stderr = None
+
+    def __init__(self, pid: int):
+        self.pid = pid
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            try:
+                pid, status = os.waitpid(self.pid, os.WNOHANG)
+            except ChildProcessError:
+                self.returncode = -1
+                return self.returncode
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if end is not None and time.monotonic() > end:
+                raise subprocess.TimeoutExpired(f"fork {self.pid}", timeout)
+            time.sleep(0.01)
+        return self.returncode
+
+    def _signal(self, signum: int) -> None:
+        if self.poll() is None:
+            try:
+                os.kill(self.pid, signum)
+            except ProcessLookupError:
+                pass
+
+    def terminate(self) -> None:
+        self._signal(signal.SIGTERM)
+
+    def kill(self) -> None:
+        self._signal(signal.SIGKILL)
+
+
+def fork_child(work) -> Forked | None:
+    """Run ``work()`` in a forked copy of this process (Linux only; None
+    elsewhere: the caller does the work itself).  The copy shares the
+    parent's data as it was at the fork, without pickling; it ends with
+    ``os._exit`` (0 if ``work`` returned, 1 if it raised), so none of the
+    parent's clean-up runs twice, leaves SIGINT to the parent (which ends it
+    through :func:`end_children`), and ends by itself if the parent dies."""
+    if not sys.platform.startswith("linux"):
+        return None
+    parent = os.getpid()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid:
+        child = Forked(pid)
+        _CHILDREN.append(child)
+        return child
+    code = 1
+    try:   # the child: the parent's handlers and watchdog thread are not its own
+        signal.set_wakeup_fd(-1)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        exit_with_parent(parent)
+        work()
+        code = 0
+    except BaseException:  # noqa: BLE001 - the parent redoes the work
+        code = 1
+    finally:
+        os._exit(code)
 
 
 def end_children(timeout: float = 5.0) -> None:

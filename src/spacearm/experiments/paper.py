@@ -48,10 +48,13 @@ LATE_FIGURES = ("fig07_nsmctc_after_lm.png", "ts_sweep.png")
 
 
 def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
-             late: bool | None = None) -> list[tuple[int, str, str, str]]:
+             late: bool | None = None, share: tuple[int, int] = (0, 1)
+             ) -> list[tuple[int, str, str, str]]:
     """Write the figures; returns (place, file, caption, paper figure), ``place``
     being the figure's rank in the report.  ``late``: only the figures of
-    :data:`LATE_FIGURES` (True), only the others (False), all (None)."""
+    :data:`LATE_FIGURES` (True), only the others (False), all (None).
+    ``share = (i, k)``: of those, draw only every k-th from the i-th (the
+    list returned is all of them)."""
     figs: list[tuple[int, str, str, str]] = []
     place = 0
 
@@ -59,7 +62,8 @@ def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
         nonlocal place
         place += 1
         if made and (late is None or (name in LATE_FIGURES) == late):
-            plots.save(draw(), out / name)
+            if len(figs) % share[1] == share[0]:
+                plots.save(draw(), out / name)
             figs.append((place, name, caption, paper_fig))
 
     def R(scn, label, traj="sine"):
@@ -132,13 +136,37 @@ def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
     return figs
 
 
+def _figures_in_two(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
+                    late: bool) -> list[tuple[int, str, str, str]]:
+    """:func:`_figures`, drawn by this process and by a forked copy of it,
+    half each (matplotlib's drawing is Python, one core per process; the
+    copy shares the runs without pickling them).  If the copy fails, or
+    there is no fork, this process draws its half too."""
+    from spacearm.output import fork_child
+
+    child = fork_child(lambda: _figures(runs, sweep, out, late=late, share=(1, 2)))
+    if child is None:
+        return _figures(runs, sweep, out, late=late)
+    figs = _figures(runs, sweep, out, late=late, share=(0, 2))
+    try:
+        ok = child.wait(timeout=600.0) == 0
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
+        ok = False
+    if not ok:
+        _figures(runs, sweep, out, late=late, share=(1, 2))
+    return figs
+
+
 def _sweep_figure(rows: list[dict]):
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
+    from matplotlib.ticker import NullLocator
 
-    fig = Figure(figsize=(10, 7))
+    fig = Figure(figsize=(10, 7), layout="constrained")
     axes = fig.subplots(2, 2)
     for col, role in enumerate(("paper", "paper-uncertain")):
         for label in SWEEP_RUNS:
@@ -156,10 +184,16 @@ def _sweep_figure(rows: list[dict]):
         axes[1, col].set_ylabel("torque residual above cut-off, RMS [N m]")
         for a in axes[:, col]:
             a.set_xlabel("Ts [ms]")
-            a.grid(True, which="both", alpha=0.3)
+            a.grid(True, which="major", alpha=0.3)
+            a.grid(True, which="minor", axis="x", alpha=0.15)
+            # no minor ticks on a y range of many decades (there they are a
+            # hundred labels to lay out, a second of drawing); on less than
+            # a few decades they carry the labels
+            lo, hi = a.get_ylim()
+            if lo > 0 and hi / lo > 1e4:
+                a.yaxis.set_minor_locator(NullLocator())
             a.invert_xaxis()
     axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
     return fig
 
 
@@ -227,7 +261,7 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
            if measure_cost else None)
     runs = run_experiments(scs, progress, sweep=job is None)
     # the figures of this process's runs, while the second process still works
-    early = _figures(runs, None, out, late=False) if job else []
+    early = _figures_in_two(runs, None, out, late=False) if job else []
     cost, tune, sweep, gas = _finish_sidecar(job) if job else (None,) * 4
     if sweep is None:  # no second process, or it failed: run them here
         if job is not None:
@@ -250,8 +284,9 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         from spacearm.experiments.sensitivity import run_sensitivity
 
         sens = run_sensitivity(names, claims, cost, tune, progress)
-    figs = [f[1:] for f in sorted(early + _figures(runs, sweep, out,
-                                                   late=None if job is None else True))]
+    rest = (_figures(runs, sweep, out) if job is None
+            else _figures_in_two(runs, sweep, out, late=True))
+    figs = [f[1:] for f in sorted(early + rest)]
     progress(f"figures: {len(figs)} written")
     doc = {
         "scenarios": {role: sc.source for role, sc in scs.items()},

@@ -13,14 +13,12 @@ beside the experiments uses the machine's second core.
 from __future__ import annotations
 
 import json
-import os
 import sys
-import threading
-import time
 
 from spacearm.experiments.cost import cost_per_step
 from spacearm.experiments.runs import execute, gas_specs, gas_table, sweep_specs, sweep_table
 from spacearm.experiments.tuning import tune_nsmctc
+from spacearm.output import exit_with_parent
 from spacearm.scenarios import load_scenario, run
 from spacearm.validation import SpacearmError
 
@@ -29,27 +27,10 @@ from spacearm.validation import SpacearmError
 TUNE = {"train": "sine", "test": "poly", "t_final": 2.0, "max_nfev": 8, "parallel": True}
 
 
-def _exit_with_parent(parent: int | None = None, period: float = 0.5) -> None:
-    """End this process when the one that started it (``parent``, the pid it
-    passed; default: the current parent) is gone, even killed with SIGKILL,
-    which leaves it no chance to end its children.  The pid is passed because
-    a parent killed while this process still imports would otherwise go
-    unnoticed: by then this process has been handed to another parent."""
-    parent = os.getppid() if parent is None else parent
-
-    def watch():
-        while True:
-            time.sleep(period)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
-
-
 def main(argv: list[str] | None = None) -> int:
     args = argv if argv is not None else sys.argv[1:]
     nominal, uncertain, out = args[:3]
-    _exit_with_parent(int(args[3]) if len(args) > 3 else None)
+    exit_with_parent(int(args[3]) if len(args) > 3 else None)
     sc = load_scenario(nominal)
     run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
     cost = cost_per_step(sc)
