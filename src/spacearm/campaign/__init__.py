@@ -11,7 +11,16 @@
 Spearman), ``report`` (report.html).
 """
 
-from spacearm.campaign.runner import run_chunk
 from spacearm.campaign.spec import CAMPAIGNS, Campaign, CampaignError, load_campaign
 
 __all__ = ["CAMPAIGNS", "Campaign", "CampaignError", "load_campaign", "run_chunk"]
+
+
+def __getattr__(name: str):
+    # the runner (and SciPy's samplers) on first use only: the command line
+    # reads the campaign limits from ``spec`` to build its parser
+    if name == "run_chunk":
+        from spacearm.campaign.runner import run_chunk
+
+        return run_chunk
+    raise AttributeError(f"module 'spacearm.campaign' has no attribute {name!r}")

@@ -44,17 +44,19 @@ TUNED_FIELDS = ("kp", "kd", "lam1", "lam2", "w0")
 
 # the figures drawn from the second process's results (the rest can be written
 # while it still works)
-LATE_FIGURES = ("fig07_nsmctc_after_lm.png", "ts_sweep.png")
+SWEEP_FIGURE = "ts_sweep.png"   # drawn by the second process when it runs the sweep
+LATE_FIGURES = ("fig07_nsmctc_after_lm.png", SWEEP_FIGURE)
 
 
 def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
-             late: bool | None = None, share: tuple[int, int] = (0, 1)
-             ) -> list[tuple[int, str, str, str]]:
+             late: bool | None = None, share: tuple[int, int] = (0, 1),
+             drawn: tuple[str, ...] = ()) -> list[tuple[int, str, str, str]]:
     """Write the figures; returns (place, file, caption, paper figure), ``place``
     being the figure's rank in the report.  ``late``: only the figures of
     :data:`LATE_FIGURES` (True), only the others (False), all (None).
     ``share = (i, k)``: of those, draw only every k-th from the i-th (the
-    list returned is all of them)."""
+    list returned is all of them); ``drawn``: files already written (listed,
+    not drawn)."""
     figs: list[tuple[int, str, str, str]] = []
     place = 0
 
@@ -62,7 +64,7 @@ def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
         nonlocal place
         place += 1
         if made and (late is None or (name in LATE_FIGURES) == late):
-            if len(figs) % share[1] == share[0]:
+            if name not in drawn and len(figs) % share[1] == share[0]:
                 plots.save(draw(), out / name)
             figs.append((place, name, caption, paper_fig))
 
@@ -130,7 +132,7 @@ def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
     add(lambda: plots.plot_tracking([R(u, "NSMCTC literal")], ["NSMCTC literal"]),
         "literal_tracking.png", "The printed equations taken literally (model feed-forward "
         "twice, eq. 44's product), paper-uncertain", "")
-    add(lambda: _sweep_figure(sweep), "ts_sweep.png", "Sample-time sweep: worst-joint RMSE and "
+    add(lambda: _sweep_figure(sweep), SWEEP_FIGURE, "Sample-time sweep: worst-joint RMSE and "
         "chattering (RMS of the torque residual above the cut-off) against Ts; a missing "
         "point is a run that diverged", "")
     return figs
@@ -263,6 +265,7 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     # the figures of this process's runs, while the second process still works
     early = _figures_in_two(runs, None, out, late=False) if job else []
     cost, tune, sweep, gas = _finish_sidecar(job) if job else (None,) * 4
+    sweep_by_sidecar = sweep is not None and (out / SWEEP_FIGURE).is_file()
     if sweep is None:  # no second process, or it failed: run them here
         if job is not None:
             runs.update(execute(scs, sweep_specs(scs) + gas_specs(), progress))
@@ -284,8 +287,9 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         from spacearm.experiments.sensitivity import run_sensitivity
 
         sens = run_sensitivity(names, claims, cost, tune, progress)
-    rest = (_figures(runs, sweep, out) if job is None
-            else _figures_in_two(runs, sweep, out, late=True))
+    # the second process drew the sweep's figure when it ran the sweep
+    drawn = (SWEEP_FIGURE,) if job is not None and sweep_by_sidecar else ()
+    rest = _figures(runs, sweep, out, late=None if job is None else True, drawn=drawn)
     figs = [f[1:] for f in sorted(early + rest)]
     progress(f"figures: {len(figs)} written")
     doc = {

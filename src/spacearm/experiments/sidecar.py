@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 from spacearm.experiments.cost import cost_per_step
 from spacearm.experiments.runs import execute, gas_specs, gas_table, sweep_specs, sweep_table
@@ -50,9 +51,14 @@ def main(argv: list[str] | None = None) -> int:
         tune = {"scenario": su.name, "error": str(exc)}
     scs = {"paper": sc, "paper-uncertain": su}
     runs = execute(scs, sweep_specs(scs) + gas_specs(), progress=lambda line: None)
+    sweep = sweep_table(runs)
+    # the sweep's figure, here: the main process is still drawing its own
+    from spacearm import plots
+    from spacearm.experiments.paper import SWEEP_FIGURE, _sweep_figure
+
+    plots.save(_sweep_figure(sweep), Path(out).parent / SWEEP_FIGURE)
     with open(out, "w") as fh:
-        json.dump({"cost": cost, "tune": tune, "sweep": sweep_table(runs),
-                   "gas": gas_table(runs)}, fh)
+        json.dump({"cost": cost, "tune": tune, "sweep": sweep, "gas": gas_table(runs)}, fh)
     return 0
 
 
