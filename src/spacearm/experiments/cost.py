@@ -40,10 +40,19 @@ def _step_loop(CTRL: int, MODEL: int):
     return jit(unique_cache_name(loop, CTRL, MODEL))
 
 
-def cost_per_step(sc: Scenario, *, t_final: float = 10.0, repeats: int = 5) -> dict:
-    """ns per control step of every controller in ``CONTROLLERS``."""
+# the controllers whose cost ``spacearm reproduce``'s second process measures
+# (it compiles their kernels); the main process measures the others, whose
+# kernels it compiles for its own runs.  A cold start so spends about as
+# long compiling in either process.
+SECOND_PROCESS = ("nsmctc",)
+
+
+def cost_per_step(sc: Scenario, *, t_final: float = 10.0, repeats: int = 5,
+                  names=None) -> dict:
+    """ns per control step of the controllers ``names`` (default: every one
+    in ``CONTROLLERS``)."""
     ns = {}
-    for name in CONTROLLERS:
+    for name in (CONTROLLERS if names is None else names):
         ctrl = sc.controller(name)
         r = run(sc, ctrl, trajectory="sine", t_final=t_final)
         Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))

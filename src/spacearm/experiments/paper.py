@@ -209,13 +209,16 @@ def _start_sidecar(nominal: str, uncertain: str, out: Path):
 
 def _finish_sidecar(job) -> tuple:
     """(cost, tune, sweep, gas) from the second process; Nones if it failed."""
+    from spacearm.experiments.cost import SECOND_PROCESS
+
     proc, path = job
     _, err = proc.communicate()
     try:
         if proc.returncode != 0:
             raise RuntimeError(err.decode(errors="replace").strip().splitlines()[-1:])
         doc = json.loads(path.read_text())
-        doc["cost"]["method"] += "; measured in a second process while the experiments ran"
+        doc["cost"]["method"] += ("; measured in the two processes of the run, "
+                                  f"{', '.join(SECOND_PROCESS)} in the second")
         return doc["cost"], doc["tune"], doc["sweep"], doc["gas"]
     except (OSError, ValueError, KeyError, RuntimeError) as exc:  # the report says so
         print(f"cost per step, tuning and sample-time sweep not measured: {exc}",
@@ -261,10 +264,22 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     # second process, on the other core, while this one runs the experiments
     job = (_start_sidecar(scs["paper"].source, scs["paper-uncertain"].source, out)
            if measure_cost else None)
+    here = None
+    if job is not None:  # the cost of the controllers whose kernels this process compiles
+        from spacearm.controllers import CONTROLLERS
+        from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
+
+        here = cost_per_step(scs["paper"],
+                             names=[c for c in CONTROLLERS if c not in SECOND_PROCESS])
     runs = run_experiments(scs, progress, sweep=job is None)
     # the figures of this process's runs, while the second process still works
     early = _figures_in_two(runs, None, out, late=False) if job else []
     cost, tune, sweep, gas = _finish_sidecar(job) if job else (None,) * 4
+    if cost is not None and here is not None:   # in the order of the registry
+        from spacearm.controllers import CONTROLLERS
+
+        both = {**here["ns_per_step"], **cost["ns_per_step"]}
+        cost["ns_per_step"] = {c: both[c] for c in CONTROLLERS if c in both}
     sweep_by_sidecar = sweep is not None and (out / SWEEP_FIGURE).is_file()
     if sweep is None:  # no second process, or it failed: run them here
         if job is not None:

@@ -16,7 +16,7 @@ import json
 import sys
 from pathlib import Path
 
-from spacearm.experiments.cost import cost_per_step
+from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
 from spacearm.experiments.runs import execute, gas_specs, gas_table, sweep_specs, sweep_table
 from spacearm.experiments.tuning import tune_nsmctc
 from spacearm.output import exit_with_parent
@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     exit_with_parent(int(args[3]) if len(args) > 3 else None)
     sc = load_scenario(nominal)
     run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
-    cost = cost_per_step(sc)
+    cost = cost_per_step(sc, names=SECOND_PROCESS)
     su = load_scenario(uncertain)  # claims.TUNE_ROLE
     try:
         res = tune_nsmctc(su, **TUNE)
