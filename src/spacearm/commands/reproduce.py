@@ -163,6 +163,11 @@ def run(args) -> int:
     from spacearm.validation import SpacearmError
 
     check_out_dir(args.out, FILES)
+    sidecar = None
+    if not args.no_cost:   # its imports overlap this process's checks; it runs nothing yet
+        from spacearm.experiments.paper import start_sidecar
+
+        sidecar = start_sidecar(args.scenario, args.uncertain)
 
     from spacearm.experiments.paper import reproduce
     from spacearm.output import staged_output
@@ -196,6 +201,6 @@ def run(args) -> int:
             b.update()
 
         reproduce(stage, {role: sc.source for role, sc in scs.items()}, progress=progress,
-                  measure_cost=measure_cost, sensitivity=args.sensitivity)
+                  measure_cost=measure_cost, sensitivity=args.sensitivity, sidecar=sidecar)
     print(f"wrote {args.out}/report.html")
     return 0

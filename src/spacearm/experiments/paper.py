@@ -199,12 +199,32 @@ def _sweep_figure(rows: list[dict]):
     return fig
 
 
-def _start_sidecar(nominal: str, uncertain: str, out: Path):
-    path = out / ".sidecar.json"
-    cmd = [sys.executable, "-m", "spacearm.experiments.sidecar", nominal, uncertain, str(path),
-           str(os.getpid())]  # it ends by itself when this process is gone
+def start_sidecar(nominal: str, uncertain: str) -> subprocess.Popen:
+    """Start the second process before the run is planned: it imports its
+    modules (about a second of CPU, on the core the planning leaves idle),
+    then waits for :func:`reproduce` to send it its output path.  It runs
+    nothing before that; the command ends it on an error or an interrupt,
+    and it ends by itself when this process is gone."""
+    cmd = [sys.executable, "-m", "spacearm.experiments.sidecar", nominal, uncertain, "-",
+           str(os.getpid())]
     # started through spacearm.output, which ends it with the command (error, interrupt)
-    return start_child(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE), path
+    return start_child(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.PIPE)
+
+
+def _start_sidecar(nominal: str, uncertain: str, out: Path, proc=None):
+    """(process, path of its JSON): ``proc`` started by :func:`start_sidecar`
+    and told its path now, or a new one."""
+    path = out / ".sidecar.json"
+    if proc is None:
+        proc = start_sidecar(nominal, uncertain)
+    try:
+        proc.stdin.write(f"{path}\n".encode())
+        proc.stdin.close()
+    except OSError:   # it is gone already: _finish_sidecar reports it
+        pass
+    proc.stdin = None   # communicate() must not flush the closed pipe
+    return proc, path
 
 
 def _finish_sidecar(job) -> tuple:
@@ -248,12 +268,13 @@ def tuned_spec(tune: dict | None) -> Spec | None:
 
 def reproduce(out: Path, scenarios: dict[str, str] | None = None,
               progress: Callable[[str], None] = print, measure_cost: bool = True,
-              sensitivity: bool = False) -> dict:
+              sensitivity: bool = False, sidecar: subprocess.Popen | None = None) -> dict:
     """Run every experiment, write figures, ``metrics.json`` and ``report.html``.
 
     ``scenarios`` maps the two roles (``paper``, ``paper-uncertain``) to a
     packaged name or a TOML path.  ``sensitivity`` adds the sensitivity
-    study (minutes).  Returns the metrics document.
+    study (minutes).  ``sidecar``: the second process, started early by
+    :func:`start_sidecar` on the same scenarios.  Returns the metrics document.
     """
     from spacearm.output import write_json
 
@@ -262,7 +283,7 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     scs = {role: load_scenario(src) for role, src in names.items()}
     # the cost measurement, the LM tuning and the sample-time sweep run in a
     # second process, on the other core, while this one runs the experiments
-    job = (_start_sidecar(scs["paper"].source, scs["paper-uncertain"].source, out)
+    job = (_start_sidecar(scs["paper"].source, scs["paper-uncertain"].source, out, sidecar)
            if measure_cost else None)
     here = None
     if job is not None:  # the cost of the controllers whose kernels this process compiles

@@ -1,6 +1,7 @@
 """The part of ``spacearm reproduce`` that runs in a second process.
 
-``python -m spacearm.experiments.sidecar NOMINAL UNCERTAIN OUT.json [PARENT_PID]`` compiles
+``python -m spacearm.experiments.sidecar NOMINAL UNCERTAIN OUT.json [PARENT_PID]`` (``OUT.json``
+``-``: read the path from the first line of stdin, after the imports) compiles
 the NSMCTC kernel (which the main process then loads from numba's cache),
 measures the cost per control step of every controller
 (:mod:`spacearm.experiments.cost`), runs a short Levenberg-Marquardt tuning
@@ -32,6 +33,10 @@ def main(argv: list[str] | None = None) -> int:
     args = argv if argv is not None else sys.argv[1:]
     nominal, uncertain, out = args[:3]
     exit_with_parent(int(args[3]) if len(args) > 3 else None)
+    if out == "-":   # started early: the output path comes on stdin, or nothing does
+        out = sys.stdin.readline().strip()
+        if not out:
+            return 0
     sc = load_scenario(nominal)
     run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
     cost = cost_per_step(sc, names=SECOND_PROCESS)
