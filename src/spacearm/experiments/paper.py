@@ -22,7 +22,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from spacearm import plots
+from spacearm.controllers import CONTROLLERS
 from spacearm.experiments import claims as cl
+from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
 from spacearm.experiments.runs import (
     SWEEP_RUNS,
     SWEEP_TS,
@@ -229,8 +231,6 @@ def _start_sidecar(nominal: str, uncertain: str, out: Path, proc=None):
 
 def _finish_sidecar(job) -> tuple:
     """(cost, tune, sweep, gas) from the second process; Nones if it failed."""
-    from spacearm.experiments.cost import SECOND_PROCESS
-
     proc, path = job
     _, err = proc.communicate()
     try:
@@ -287,9 +287,6 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
            if measure_cost else None)
     here = None
     if job is not None:  # the cost of the controllers whose kernels this process compiles
-        from spacearm.controllers import CONTROLLERS
-        from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
-
         here = cost_per_step(scs["paper"],
                              names=[c for c in CONTROLLERS if c not in SECOND_PROCESS])
     runs = run_experiments(scs, progress, sweep=job is None)
@@ -297,8 +294,6 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     early = _figures_in_two(runs, None, out, late=False) if job else []
     cost, tune, sweep, gas = _finish_sidecar(job) if job else (None,) * 4
     if cost is not None and here is not None:   # in the order of the registry
-        from spacearm.controllers import CONTROLLERS
-
         both = {**here["ns_per_step"], **cost["ns_per_step"]}
         cost["ns_per_step"] = {c: both[c] for c in CONTROLLERS if c in both}
     sweep_by_sidecar = sweep is not None and (out / SWEEP_FIGURE).is_file()

@@ -96,7 +96,7 @@ def solve_spd(A, b, n, L, out):
         out[i] = v / L[i, i]
 
 
-DYN_WORK = 5 * 25 + 2 * 5 + 8 + 9 + 6   # used by the dynamics (see _views)
+DYN_WORK = 5 * 25 + 2 * 5 + 8 + 6   # used by the dynamics (see _views)
 CTRL_WORK = DYN_WORK                     # start of the controllers' scratch
 WORK_SIZE = DYN_WORK + 64
 
@@ -113,7 +113,7 @@ def make_work():
 
 @jit(inline="always")
 def _views(work):
-    """(M5, C5, L5, D1, D2, v5, r5, dH, Hbb_inv, X) as views into ``work``."""
+    """(M5, C5, L5, D1, D2, v5, r5, dH, X) as views into ``work``."""
     M5 = work[0:25].reshape((5, 5))
     C5 = work[25:50].reshape((5, 5))
     L5 = work[50:75].reshape((5, 5))
@@ -122,9 +122,8 @@ def _views(work):
     v5 = work[125:130]
     r5 = work[130:135]
     dH = work[135:143].reshape((2, 2, 2))
-    Hbb_inv = work[143:152].reshape((3, 3))
-    X = work[152:158].reshape((3, 2))
-    return M5, C5, L5, D1, D2, v5, r5, dH, Hbb_inv, X
+    X = work[143:149].reshape((3, 2))
+    return M5, C5, L5, D1, D2, v5, r5, dH, X
 
 
 @jit
@@ -137,7 +136,7 @@ def plant_accel(plant, p, x, tau1, tau2, work, acc):
     if plant == PLANT_FIXED:
         acc[0], acc[1] = gen.fb_accel(p, x[0], x[1], x[2], x[3], tau1, tau2)
     else:
-        M5, C5, L5, D1, D2, v5, r5, _, _, _ = _views(work)
+        M5, C5, L5, D1, D2, v5, r5, _, _ = _views(work)
         gen.ff_terms(p, x[0], x[1], x[2], x[3], x[4],
                      x[5], x[6], x[7], x[8], x[9], M5, C5)
         for i in range(5):
@@ -160,7 +159,7 @@ def gim_terms(p, q1, q2, qd1, qd2, work, M, C):
     d(Hbb^-1) = -Hbb^-1 dHbb Hbb^-1.  X = Hbb^-1 Hbm by two Cholesky solves;
     nothing is allocated.
     """
-    M5, C5, L5, D1, D2, v5, r5, dH, _, X = _views(work)
+    M5, C5, L5, D1, D2, v5, r5, dH, X = _views(work)
     gen.ff_mass(p, 0.0, 0.0, 0.0, q1, q2, M5)
     gen.ff_mass_dq1(p, 0.0, 0.0, 0.0, q1, q2, D1)
     gen.ff_mass_dq2(p, 0.0, 0.0, 0.0, q1, q2, D2)
