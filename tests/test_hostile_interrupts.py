@@ -30,7 +30,10 @@ TIMEOUT = 240.0  # [s] a cold numba cache compiles the kernels first
 
 
 def start(argv: list[str], cwd: Path, stdout=subprocess.DEVNULL) -> subprocess.Popen:
-    env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    # PYTHONFAULTHANDLER: a crash (one SIGSEGV after SIGTERM was seen once in CI,
+    # 2026-12-15) prints the stacks of every thread into the failure's stderr
+    env = {**os.environ, "PYTHONPATH": SRC + os.pathsep + os.environ.get("PYTHONPATH", ""),
+           "PYTHONFAULTHANDLER": "1"}
     return subprocess.Popen([sys.executable, "-m", "spacearm", *argv], cwd=cwd, env=env,
                             stdout=stdout, stderr=subprocess.PIPE, text=True)
 
