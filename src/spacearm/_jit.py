@@ -6,6 +6,10 @@ by the simulator's divergence check) instead of a Python exception, which
 removes a branch from every division in the hot loop.
 """
 
+import hashlib
+from functools import cache
+from pathlib import Path
+
 from numba import njit, types
 from numba.core.errors import TypingError
 
@@ -37,3 +41,71 @@ def literal_code(code, what: str) -> int:
     if not isinstance(code, types.IntegerLiteral):
         raise TypingError(f"{what}: the code must be a compile-time constant, got {code}")
     return code.literal_value
+
+
+def shared(fn, *codes):
+    """Compile ``fn``, a closure over compile-time codes, as a function of its
+    own that every caller inlines at the LLVM level (numba's
+    ``forceinline``), without reference counting.
+
+    numba types and lowers it once; each kernel that calls it links its
+    code and inlines it, so it runs as fast as code written into the caller.
+    A function inlined at numba's level (``inline="always"``) is instead typed
+    and lowered again in every caller: the controller, plant and model steps
+    shared by the kernels of every combination were most of a cold compile.
+    ``codes`` name its cache index (:func:`unique_cache_name`).
+    """
+    return jit(unique_cache_name(fn, *codes), nrt=False, forceinline=True)
+
+
+def unique_cache_name(fn, *codes):
+    """Give a closure its own name, hence its own numba cache index file.
+
+    Closures made by one factory share a qualified name, so numba keeps all of
+    them in one index; two processes compiling different combinations at once
+    (``spacearm reproduce`` does) would then race on it and could map one
+    combination's entry to another's code.  One index per combination removes
+    the race; entries of the same combination are identical code.
+    """
+    fn.__qualname__ = f"{fn.__qualname__}_{'_'.join(str(c) for c in codes)}"
+    return fn
+
+
+def source_version() -> int:
+    """A hash of the sources the kernels are compiled from.
+
+    numba's on-disk cache checks only the file of the cached function, not the
+    files of the functions it calls (and inlines): a changed controller would
+    run stale code.  The compiled closures capture this hash as a constant
+    (:func:`version`), and numba keys a closure's cache entry on its
+    constants, so any source change compiles afresh.  It covers the package's
+    compiled files and the source of every registered controller, wherever it
+    lives.
+    """
+    from spacearm.controllers import registry
+
+    h = hashlib.sha1()
+    root = Path(__file__).resolve().parent
+    paths = [root / "_jit.py", root / "layout.py", root / "simulation" / "kernel.py",
+             root / "models" / "_generated.py", root / "models" / "compiled.py",
+             root / "models" / "spatial.py", root / "models" / "planar.py",
+             *(root / "controllers").glob("*.py")]
+    for path in sorted(paths):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(path.read_bytes())
+    h.update(registry.source_hash().encode())
+    for s in registry.steps():
+        h.update(f"{s.py_func.__module__}.{s.py_func.__qualname__}".encode())
+    return int(h.hexdigest()[:15], 16)
+
+
+@cache
+def _version(n_registered: int) -> int:
+    return source_version()
+
+
+def version() -> int:
+    """:func:`source_version`, computed once per set of registered controllers."""
+    from spacearm.controllers import registry
+
+    return _version(len(registry.steps()))

@@ -15,17 +15,18 @@ from functools import cache
 
 import numpy as np
 
-from spacearm._jit import jit
+from spacearm._jit import jit, unique_cache_name, version
 from spacearm.controllers import CONTROLLERS
 from spacearm.controllers.base import log_names
 from spacearm.scenarios import Scenario, run
 from spacearm.simulation import kernel
-from spacearm.simulation.kernel import unique_cache_name
 
 
 @cache
-def _step_loop(CTRL: int, MODEL: int):
+def _step_loop(CTRL: int, MODEL: int, VERSION: int):
     def loop(cp, cs, mt, mp, mw, cw, Y, R, n_log, reps):
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return 0.0
         n = Y.shape[1] // 2
         tau = np.zeros(n)
         log = np.zeros(n_log)
@@ -57,7 +58,7 @@ def cost_per_step(sc: Scenario, *, t_final: float = 10.0, repeats: int = 5,
         r = run(sc, ctrl, trajectory="sine", t_final=t_final)
         Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))
         R = np.ascontiguousarray(np.hstack([r.q_ref, r.qd_ref, r.qdd_ref]))
-        loop = _step_loop(ctrl.code, ctrl.model.joint_model_code)
+        loop = _step_loop(ctrl.code, ctrl.model.joint_model_code, version())
         cp = ctrl.params_vector()
         mp = ctrl.model.vector
         mt = ctrl.model.topology

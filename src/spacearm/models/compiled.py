@@ -28,11 +28,13 @@ and the joint-space models a controller can hold of the plant, each through
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 from numba.core.errors import TypingError
 from numba.extending import overload
 
-from spacearm._jit import jit, literal_code
+from spacearm._jit import jit, literal_code, shared, version
 from spacearm.layout import Layout
 from spacearm.models import _generated as gen
 from spacearm.models import planar as pl
@@ -256,6 +258,30 @@ def _closed_combine(M, C, G, a, vr, out):
 
 @overload(model_torque, inline="always")
 def _model_torque(model, mt, mp, mw, q, qd, a, vr, out):
+    call = _model_call(literal_code(model, "model"), version())
+
+    def impl(model, mt, mp, mw, q, qd, a, vr, out):
+        call(mt, mp, mw, q, qd, a, vr, out)
+    return impl
+
+
+@cache
+def _model_call(MODEL: int, VERSION: int):
+    """The model of ``MODEL`` as a function of its own, compiled once and
+    inlined by every controller that uses it (:func:`spacearm._jit.shared`)."""
+    def call(mt, mp, mw, q, qd, a, vr, out):
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return
+        _model_terms(MODEL, mt, mp, mw, q, qd, a, vr, out)
+    return shared(call, "model", MODEL)
+
+
+def _model_terms(model, mt, mp, mw, q, qd, a, vr, out):
+    raise NotImplementedError("_model_terms runs in compiled code only")
+
+
+@overload(_model_terms, inline="always")
+def _model_terms_impl(model, mt, mp, mw, q, qd, a, vr, out):
     code = literal_code(model, "model")
     if code == MODEL_TREE:
         def impl(model, mt, mp, mw, q, qd, a, vr, out):

@@ -22,18 +22,16 @@ Per control sample k (t_k = t0 + k Ts, Ts = n_sub dt), for n joints:
 
 from __future__ import annotations
 
-import hashlib
 import math
 import warnings
 from functools import cache
-from pathlib import Path
 
 import numpy as np
 from numba import prange
 from numba.core.errors import NumbaIRAssumptionWarning, TypingError
 from numba.extending import overload
 
-from spacearm._jit import jit, literal_code
+from spacearm._jit import jit, literal_code, shared, unique_cache_name, version
 from spacearm.controllers import registry
 from spacearm.controllers.base import LOG
 from spacearm.disturbances import DISTURBANCE
@@ -81,18 +79,46 @@ DIMS = Layout("dims", head=(("joints", 1), ("nx", 1), ("jq", 1), ("jv", 1), ("pl
 
 
 def controller_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
-    """One control step of the registered controller ``code`` (compiled code only).
+    """One control step of the registered controller ``code`` with the
+    joint-space model ``model`` (compiled code only).
 
-    ``code`` must be a compile-time constant (the kernels' closure holds it):
-    the registry's step function of that code is the only one typed and
-    compiled into the kernel.  There is no catch-all: an unregistered code
-    fails to compile, naming the code.
+    Both codes must be compile-time constants (the kernels' closures hold
+    them): only that controller's step function is compiled, once per
+    (controller, model) as a function of its own (:func:`spacearm._jit.shared`)
+    that the kernel of every plant, the step kernel and the cost loop inline.
+    There is no catch-all: an unregistered code fails to compile, naming the
+    code.
     """
     raise NotImplementedError("controller_step runs in compiled code only")
 
 
 @overload(controller_step, inline="always")
 def _controller_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+    call = _controller_call(literal_code(code, "controller"), literal_code(model, "model"),
+                            version())
+
+    def impl(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+        call(cp, cs, mt, mp, mw, t, y, r, cw, tau, log)
+    return impl
+
+
+@cache
+def _controller_call(CTRL: int, MODEL: int, VERSION: int):
+    def call(cp, cs, mt, mp, mw, t, y, r, cw, tau, log):
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return
+        registered_step(CTRL, cp, cs, MODEL, mt, mp, mw, t, y, r, cw, tau, log)
+    return shared(call, "ctrl", CTRL, MODEL)
+
+
+def registered_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+    """The registry's step function of ``code``, written into the caller
+    (compiled code only; :func:`controller_step` is the shared one)."""
+    raise NotImplementedError("registered_step runs in compiled code only")
+
+
+@overload(registered_step, inline="always")
+def _registered_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
     c = literal_code(code, "controller")
     steps = registry.steps()
     if not 0 <= c < len(steps):
@@ -203,12 +229,35 @@ def _rk4_tree(rk4_fn, pt, p, x, t, dt, tau, dist, pw):
 def plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
     """One RK4 step of ``plant`` under the held torque, in place on ``x``
     (compiled code only; ``plant`` is a compile-time constant, so only its
-    integrator is compiled into the kernel)."""
+    integrator is compiled, once per plant as a shared function that every
+    controller's kernel inlines)."""
     raise NotImplementedError("plant_step runs in compiled code only")
 
 
 @overload(plant_step, inline="always")
 def _plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
+    call = _plant_call(literal_code(plant, "plant"), version())
+
+    def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
+        call(pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
+    return impl
+
+
+@cache
+def _plant_call(PLANT: int, VERSION: int):
+    def call(pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return
+        _rk4(PLANT, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
+    return shared(call, "plant", PLANT)
+
+
+def _rk4(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
+    raise NotImplementedError("_rk4 runs in compiled code only")
+
+
+@overload(_rk4, inline="always")
+def _rk4_impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
     code = literal_code(plant, "plant")
     if code == PLANT_FIXED:
         def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
@@ -223,31 +272,6 @@ def _plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
         def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
             _rk4_closed(plant, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
     return impl
-
-
-def source_version() -> int:
-    """A hash of the sources the kernels are compiled from.
-
-    numba's on-disk cache checks only the file of the cached function, not the
-    files of the functions it calls (and inlines): a changed controller would
-    run stale code.  The kernels capture this hash as a closure constant, and
-    numba keys a closure's cache entry on its constants, so any source change
-    compiles afresh.  It covers the package's compiled files and the source of
-    every registered controller, wherever it lives.
-    """
-    h = hashlib.sha1()
-    root = Path(__file__).resolve().parents[1]
-    paths = [root / "_jit.py", root / "layout.py", root / "simulation" / "kernel.py",
-             root / "models" / "_generated.py", root / "models" / "compiled.py",
-             root / "models" / "spatial.py", root / "models" / "planar.py",
-             *(root / "controllers").glob("*.py")]
-    for path in sorted(paths):
-        h.update(path.relative_to(root).as_posix().encode())
-        h.update(path.read_bytes())
-    h.update(registry.source_hash().encode())
-    for s in registry.steps():
-        h.update(f"{s.py_func.__module__}.{s.py_func.__qualname__}".encode())
-    return int(h.hexdigest()[:15], 16)
 
 
 @jit(inline="always")
@@ -280,14 +304,41 @@ def control_period(PLANT, CTRL, MODEL, pt, mt, params, x, cs, r, t, k, last, n_s
     """
     pp, dist, act, meas, lim, cp, mp = params
     pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y, cs_keep = work
-    x_log, tau_log, c_log = logs
+    # 1. measurement (noise, then delay); the controller's log row cleared
+    _sense(meas, x, ybuf, z, y, log, k, dims)
+    # 2. control law (updates cs in place, once per sample)
+    if last:  # the last torque is logged, never applied: keep the state
+        _copy(cs, cs_keep)  # as it was, so that a chained run adapts t_N once
+    controller_step(CTRL, cp, cs, MODEL, mt, mp, mw, t, y, r, cw, tau, log)
+    if last:
+        _copy(cs_keep, cs)
+    # 3. actuator, logging
+    status, joint = _actuate(act, tau, extra, residual, tau_app, x, log, logs, row, dims)
+    if status != STATUS_OK:
+        return status, joint, True
+    if last:
+        return STATUS_OK, -1, True
+    # 4. plant over one control period (zero-order hold on tau)
+    for j in range(n_sub):
+        plant_step(PLANT, pt, pp, x, t + j * dt, dt, tau_app, dist, pw, acc,
+                   k1, k2, k3, k4, tmp)
+    status, joint = _check(x, lim, dims)
+    return status, joint, False
+
+
+# The parts of a control period that do not depend on the plant, controller
+# or model: each compiled once (``shared``) and inlined by every kernel.
+# (Element loops throughout: a slice assignment compiles numba's broadcast
+# checks and their error messages into every kernel, ~3 s of a cold compile.)
+
+def _sense_py(meas, x, ybuf, z, y, log, k, dims):
+    """The measured joints ``y`` at sample k: the state's joints plus noise
+    (``z``: the standard normal draws), through the delay line ``ybuf``;
+    ``log`` (the controller's row) set to NaN."""
     n = dims[DIM_N]
-    nx = dims[DIM_NX]
     jq = dims[DIM_JQ]
     jv = dims[DIM_JV]
-    n_log = log.shape[0]
     delay = int(meas[M_DELAY])
-    # 1. measurement (noise, then delay)
     slot = k % (delay + 1)
     for i in range(n):
         ybuf[slot * 2 * n + i] = x[jq + i]
@@ -299,22 +350,27 @@ def control_period(PLANT, CTRL, MODEL, pt, mt, params, x, cs, r, t, k, last, n_s
     src = (k - delay) % (delay + 1) if k >= delay else 0
     for i in range(2 * n):
         y[i] = ybuf[src * 2 * n + i]
-    # 2. control law (updates cs in place, once per sample)
-    for i in range(n_log):
+    for i in range(log.shape[0]):
         log[i] = np.nan
-    # (element loops: a slice assignment compiles numba's broadcast checks and
-    # their error messages into every kernel, ~3 s of each cold compile)
-    if last:  # the last torque is logged, never applied: keep the state
-        for i in range(cs.shape[0]):  # as it was, so that a chained run adapts t_N once
-            cs_keep[i] = cs[i]
-    controller_step(CTRL, cp, cs, MODEL, mt, mp, mw, t, y, r, cw, tau, log)
-    if last:
-        for i in range(cs.shape[0]):
-            cs[i] = cs_keep[i]
+
+
+def _copy_py(src, dst):
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+def _actuate_py(act, tau, extra, residual, tau_app, x, log, logs, row, dims):
+    """The actuator (loss of effectiveness, then saturation) on the command
+    ``tau`` (+ ``extra`` when ``residual``) into ``tau_app``; the sample logged
+    in row ``row`` of ``logs`` when ``row >= 0``.  Returns (status, joint): a
+    non-finite command fails at t_k, before it is logged; with
+    ``on_limit="fail"``, a command beyond its limit fails after."""
+    x_log, tau_log, c_log = logs
+    n = dims[DIM_N]
+    nx = dims[DIM_NX]
     if residual:
         for i in range(n):
             tau[i] += extra[i]
-    # 3. actuator: loss of effectiveness, then saturation (or failure)
     over = -1
     fail = act[A_FAIL] > 0.5
     finite = True
@@ -326,35 +382,43 @@ def control_period(PLANT, CTRL, MODEL, pt, mt, params, x, cs, r, t, k, last, n_s
         tau_app[i] = min(max(u, -lim_i), lim_i)
         if not math.isfinite(tau_app[i]):
             finite = False
-    # a non-finite torque fails at t_k, before it is logged
     if not finite:
-        return STATUS_NONFINITE, -1, True
+        return STATUS_NONFINITE, -1
     if row >= 0:
         for i in range(nx):
             x_log[row, i] = x[i]
         for i in range(n):
             tau_log[row, i] = tau_app[i]
-        for i in range(n_log):
+        for i in range(log.shape[0]):
             c_log[row, i] = log[i]
-    if over >= 0:  # on_limit = "fail": stop at t_k (logged if a log sample)
-        return STATUS_TORQUE_LIMIT, over, True
-    if last:
-        return STATUS_OK, -1, True
-    # 4. plant over one control period (zero-order hold on tau)
-    for j in range(n_sub):
-        plant_step(PLANT, pt, pp, x, t + j * dt, dt, tau_app, dist, pw, acc,
-                   k1, k2, k3, k4, tmp)
+    if over >= 0:
+        return STATUS_TORQUE_LIMIT, over
+    return STATUS_OK, -1
+
+
+def _check_py(x, lim, dims):
+    """(status, joint) of the state after a period: non-finite, beyond the
+    bound, or a joint outside its safe region."""
+    n = dims[DIM_N]
+    nx = dims[DIM_NX]
+    jq = dims[DIM_JQ]
     bound = lim[L_BOUND]
     for i in range(nx):
         if not math.isfinite(x[i]):
-            return STATUS_NONFINITE, -1, False
+            return STATUS_NONFINITE, -1
         if abs(x[i]) > bound:
-            return STATUS_BOUND, -1, False
+            return STATUS_BOUND, -1
     for i in range(n):
         qi = x[jq + i]
         if qi < lim[LIM_HEAD + L_LOWER * n + i] or qi > lim[LIM_HEAD + L_UPPER * n + i]:
-            return STATUS_JOINT_LIMIT, i, False
-    return STATUS_OK, -1, False
+            return STATUS_JOINT_LIMIT, i
+    return STATUS_OK, -1
+
+
+_sense = shared(_sense_py, "period")
+_copy = shared(_copy_py, "period")
+_actuate = shared(_actuate_py, "period")
+_check = shared(_check_py, "period")
 
 
 @jit(inline="always")
@@ -414,7 +478,7 @@ def samples(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, 
 def _samples(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final,
              n_sub, dt, stride, dims, work, logs):
     loop = _sample_loop(literal_code(PLANT, "plant"), literal_code(CTRL, "controller"),
-                        literal_code(MODEL, "model"), _version(len(registry.steps())))
+                        literal_code(MODEL, "model"), version())
 
     def impl(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final,
              n_sub, dt, stride, dims, work, logs):
@@ -620,32 +684,14 @@ def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
                                                     int(PARALLEL)))
 
 
-def unique_cache_name(fn, *codes):
-    """Give a closure its own name, hence its own numba cache index file.
-
-    Closures made by one factory share a qualified name, so numba keeps all of
-    them in one index; two processes compiling different combinations at once
-    (``spacearm reproduce`` does) would then race on it and could map one
-    combination's entry to another's code.  One index per combination removes
-    the race; entries of the same combination are identical code.
-    """
-    fn.__qualname__ = f"{fn.__qualname__}_{'_'.join(str(c) for c in codes)}"
-    return fn
-
-
 @cache
 def _kernel(plant: int, ctrl: int, model: int, version: int):
     return _make_kernel(plant, ctrl, model, version)
 
 
-@cache
-def _version(n_registered: int) -> int:
-    return source_version()
-
-
 def kernel(plant: int, ctrl: int, model: int):
     """The compiled loop of one combination of codes, over a batch (GIL released)."""
-    return _kernel(plant, ctrl, model, _version(len(registry.steps())))
+    return _kernel(plant, ctrl, model, version())
 
 
 @cache
@@ -658,5 +704,5 @@ def step_kernel(plant: int, ctrl: int, model: int, parallel: bool = True):
     advanced by whole control periods (:func:`_make_step_kernel`); ``parallel``
     over all cores (a vector environment), or on the calling thread (one
     environment: no thread-pool start per call)."""
-    return _step_kernel(plant, ctrl, model, _version(len(registry.steps())), bool(parallel))
+    return _step_kernel(plant, ctrl, model, version(), bool(parallel))
 
