@@ -58,7 +58,7 @@ def test_bad_sizes(text):
 
 def test_reproduce_counts_the_runs_it_makes():
     """The reproduction's estimate is built from the run definitions it executes:
-    the run matrix and the tuned run here, the sweep and the re-test in the
+    the run matrix here, the tuned run, the sweep and the re-test in the
     second process, one group per alternative of the sensitivity study, whose
     fixed number of alternatives the default limit admits (--max-steps bounds
     each alternative, not their sum) and a lower limit refuses."""
@@ -69,8 +69,8 @@ def test_reproduce_counts_the_runs_it_makes():
 
     scs = {role: load_scenario(role) for role in rp.OPTIONS}
     plan = rp.planned_runs(scs)
-    assert [len(g) for g in plan["main"]] == [len(paper_specs(scs)) + 1]
-    assert [len(g) for g in plan["second"]] == [len(sweep_specs(scs)) + len(gas_specs())]
+    assert [len(g) for g in plan["main"]] == [len(paper_specs(scs))]
+    assert [len(g) for g in plan["second"]] == [1 + len(sweep_specs(scs)) + len(gas_specs())]
     cost = rp.check_budget(scs, plan, budget.DEFAULT_MAX_STEPS, budget.DEFAULT_MAX_MEMORY)
     matrix = sum(budget.run_cost(scs[s.role].t_final, scs[s.role].dt,
                                  scs[s.role].sample_time).steps for s in paper_specs(scs))

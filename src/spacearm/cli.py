@@ -20,6 +20,7 @@ command:
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 import warnings
@@ -125,5 +126,18 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def console() -> int:
+    """The ``spacearm`` command (the console script): :func:`main`, then
+    everything still alive is moved out of the garbage collector's reach
+    (``gc.freeze``).  The interpreter's exit still runs every ``atexit``
+    handler and closes every file, but its collections no longer traverse
+    the millions of objects the libraries left (numba, matplotlib, SciPy):
+    about 0.3 s of every command's exit.  Not in :func:`main`, which tests
+    and scripts call in a process that goes on."""
+    code = main()
+    gc.freeze()
+    return code
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(console())

@@ -32,6 +32,14 @@ def _rows(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(a, dtype=float).T)[None]
 
 
+def rmse(e: np.ndarray) -> list[float]:
+    """Per joint, the RMS of an (N, n) tracking error over its samples: the
+    ``rmse`` of :func:`evaluate`, computed the same way (the same bits),
+    without the other metrics."""
+    e = _rows(e)
+    return np.sqrt(np.mean(e * e, axis=-1))[0].tolist()
+
+
 def _convergence(t: np.ndarray, e: np.ndarray, band: float) -> np.ndarray:
     """(B, n, N) errors -> (B, n): the time after the last sample outside the
     band (t[0] if none; NaN if the last sample is outside)."""
@@ -164,7 +172,7 @@ def series_metrics(t: np.ndarray, e: np.ndarray, tau: np.ndarray, V: np.ndarray,
             return np.zeros(y.shape[:-1])
         return np.trapezoid(y, t, axis=-1)
 
-    out["rmse"] = np.sqrt(np.mean(e2, axis=-1))
+    out["rmse"] = np.sqrt(np.mean(e2, axis=-1))   # as rmse()
     out["max_abs_error"] = np.max(ae, axis=-1)
     out["iae"] = trapz(ae)
     out["ise"] = trapz(e2)

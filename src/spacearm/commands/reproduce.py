@@ -49,9 +49,10 @@ def planned_runs(scs: dict, measure_cost: bool = True,
     """The runs :func:`spacearm.experiments.paper.reproduce` makes, from the
     definitions of :mod:`spacearm.experiments.runs` and ``.sensitivity``, as
     (scenario, spec) pairs grouped by the process that holds them at once:
-    ``main`` (the run matrix, NSMCTC with the tuned values), ``second`` (the
+    ``main`` (the run matrix), ``second`` (NSMCTC with the tuned values, the
     sample-time sweep and the exact-model re-test; in the main process with
-    --no-cost), ``tuning`` (the second process's, one group per batch) and
+    --no-cost, without the tuned run), ``tuning`` (the second process's, one
+    group per batch) and
     ``sensitivity`` (one group per alternative, two at a time)."""
     from spacearm.experiments import claims as cl
     from spacearm.experiments import sensitivity as sn
@@ -65,8 +66,8 @@ def planned_runs(scs: dict, measure_cost: bool = True,
     # the tuned values are known only after the tuning: count the run as if it fits
     tuned = Spec(cl.TUNE_ROLE, "sine", cl.TUNED_LABEL, "nsmctc")
     plan: dict[str, list[list[tuple]]] = {
-        "main": [pairs(scs, paper_specs(scs) + [tuned])],
-        "second": [pairs(scs, sweep_specs(scs) + gas_specs())],
+        "main": [pairs(scs, paper_specs(scs))],
+        "second": [pairs(scs, [tuned] + sweep_specs(scs) + gas_specs())],
         "sensitivity": [],
     }
     if measure_cost:
@@ -80,7 +81,8 @@ def planned_runs(scs: dict, measure_cost: bool = True,
                  ] * (len(_pack(su.controller("nsmctc"))) + 1)
         plan["tuning"] = [pairs(scs, batch)] * (TUNE["max_nfev"] + 5)
     else:  # no second process: the sweep and the re-tests run here, and no tuning
-        plan["main"] = [pairs(scs, paper_specs(scs)) + plan.pop("second")[0]]
+        plan["main"] = [pairs(scs, paper_specs(scs) + sweep_specs(scs) + gas_specs())]
+        del plan["second"]
     if sensitivity:
         docs = {role: load_document(sc.source) for role, sc in scs.items()}
         for i, (_, alts) in enumerate(sn.VALUES):
@@ -193,8 +195,9 @@ def run(args) -> int:
     from spacearm.progress import bar
 
     # a tick per progress line: one per run of the main process, one per
-    # alternative, and the phases after them (sweep, cost, tuning, figures, report)
-    ticks = sum(len(g) for g in plan["main"]) + len(plan["sensitivity"]) + 5
+    # alternative, and the lines after them (sweep, tuned run, cost, tuning,
+    # figures, report)
+    ticks = sum(len(g) for g in plan["main"]) + len(plan["sensitivity"]) + 6
     with bar(ticks, "reproduce", "step") as b, staged_output(args.out, FILES) as stage:
         def progress(line: str) -> None:
             b.say(line)

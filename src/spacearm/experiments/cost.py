@@ -1,10 +1,12 @@
 """Cost of one control step of each controller in the compiled kernel.
 
 The controller's step (model evaluation, law, adaptation) is called in a
-compiled loop over the measured states and references of a real 10 s run at
+compiled loop over the measured states and references of a real run at
 the scenario's sample time, exactly as the simulator calls it, but without the
 plant; the best of ``repeats`` loops divided by the number of samples is its
-cost per step.
+cost per step.  A 2 s run (20 000 samples at the paper's 0.1 ms) gives loops
+of 0.2 to 20 ms, long against the timer's resolution and short enough that
+the measurement costs ``spacearm reproduce`` a fraction of a second.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ def _step_loop(CTRL: int, MODEL: int, VERSION: int):
 SECOND_PROCESS = ("nsmctc",)
 
 
-def cost_per_step(sc: Scenario, *, t_final: float = 10.0, repeats: int = 5,
+def cost_per_step(sc: Scenario, *, t_final: float = 2.0, repeats: int = 5,
                   names=None) -> dict:
     """ns per control step of the controllers ``names`` (default: every one
     in ``CONTROLLERS``)."""

@@ -33,7 +33,9 @@ from spacearm.experiments.runs import (
     execute,
     gas_specs,
     gas_table,
+    listed,
     paper_specs,
+    run_line,
     sweep_specs,
     sweep_table,
 )
@@ -47,7 +49,8 @@ TUNED_FIELDS = ("kp", "kd", "lam1", "lam2", "w0")
 # the figures drawn from the second process's results (the rest can be written
 # while it still works)
 SWEEP_FIGURE = "ts_sweep.png"   # drawn by the second process when it runs the sweep
-LATE_FIGURES = ("fig07_nsmctc_after_lm.png", SWEEP_FIGURE)
+TUNED_FIGURE = "fig07_nsmctc_after_lm.png"   # and this one when it makes the tuned run
+LATE_FIGURES = (TUNED_FIGURE, SWEEP_FIGURE)
 
 
 def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
@@ -85,7 +88,7 @@ def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
         "fig06_nsmctc_before_lm.png", f"NSMCTC with the paper's numbers before the "
         f"Levenberg-Marquardt tuning, {tr}: torque", "Fig. 6")
     add(lambda: plots.plot_torque([R(tr, cl.TUNED_LABEL)], ["NSMCTC after LM"]),
-        "fig07_nsmctc_after_lm.png", f"NSMCTC after the Levenberg-Marquardt tuning of its "
+        TUNED_FIGURE, f"NSMCTC after the Levenberg-Marquardt tuning of its "
         f"initial gains and network, {tr}: torque", "Fig. 7",
         made=(tr, "sine", cl.TUNED_LABEL) in runs)
     add(lambda: plots.plot_tracking([R(p, "NSMCTC")], ["NSMCTC"], joint=None),
@@ -99,18 +102,20 @@ def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
         "Fig. 11")
     add(lambda: plots.plot_error([R(p, "NSMCTC", "poly")], ["NSMCTC"]), "fig12_poly_error.png",
         "Tracking error on the polynomial reference", "Fig. 12")
-    cmp_runs = [R(u, "CTC"), R(u, "NSMCTC")]
+    def cmp_runs():
+        return [R(u, "CTC"), R(u, "NSMCTC")]
+
     cmp_labels = ["CTC", "NSMCTC"]
-    add(lambda: plots.plot_torque(cmp_runs, cmp_labels), "fig13_cmp_torque.png",
+    add(lambda: plots.plot_torque(cmp_runs(), cmp_labels), "fig13_cmp_torque.png",
         "Torque under uncertainty (link-2 mass +30 %, sine disturbance): CTC vs NSMCTC",
         "Fig. 13")
-    add(lambda: plots.plot_tracking(cmp_runs, cmp_labels), "fig14_cmp_position.png",
+    add(lambda: plots.plot_tracking(cmp_runs(), cmp_labels), "fig14_cmp_position.png",
         "Position under uncertainty: CTC vs NSMCTC", "Fig. 14")
-    add(lambda: plots.plot_velocity(cmp_runs, cmp_labels), "fig15_cmp_velocity.png",
+    add(lambda: plots.plot_velocity(cmp_runs(), cmp_labels), "fig15_cmp_velocity.png",
         "Velocity under uncertainty: CTC vs NSMCTC", "Fig. 15")
-    add(lambda: plots.plot_error(cmp_runs, cmp_labels), "fig16_cmp_error.png",
+    add(lambda: plots.plot_error(cmp_runs(), cmp_labels), "fig16_cmp_error.png",
         "Tracking error under uncertainty: CTC vs NSMCTC", "Fig. 16")
-    add(lambda: plots.plot_error_rate(cmp_runs, cmp_labels), "fig17_cmp_error_rate.png",
+    add(lambda: plots.plot_error_rate(cmp_runs(), cmp_labels), "fig17_cmp_error_rate.png",
         "Rate of the tracking error under uncertainty: CTC vs NSMCTC", "Fig. 17")
     add(lambda: plots.plot_internals([R(u, "NSMCTC")], ["kp1", "kp2", "kd1", "kd2"],
                                      ["NSMCTC"]),
@@ -230,7 +235,9 @@ def _start_sidecar(nominal: str, uncertain: str, out: Path, proc=None):
 
 
 def _finish_sidecar(job) -> tuple:
-    """(cost, tune, sweep, gas) from the second process; Nones if it failed."""
+    """(cost, tune, sweep, gas, tuned) from the second process; Nones if it
+    failed (``tuned``: the metrics and seconds of the tuned run, or None if
+    it did not make it)."""
     proc, path = job
     _, err = proc.communicate()
     try:
@@ -239,11 +246,11 @@ def _finish_sidecar(job) -> tuple:
         doc = json.loads(path.read_text())
         doc["cost"]["method"] += ("; measured in the two processes of the run, "
                                   f"{', '.join(SECOND_PROCESS)} in the second")
-        return doc["cost"], doc["tune"], doc["sweep"], doc["gas"]
+        return doc["cost"], doc["tune"], doc["sweep"], doc["gas"], doc.get("tuned")
     except (OSError, ValueError, KeyError, RuntimeError) as exc:  # the report says so
         print(f"cost per step, tuning and sample-time sweep not measured: {exc}",
               file=sys.stderr)
-        return None, None, None, None
+        return None, None, None, None, None
     finally:
         path.unlink(missing_ok=True)
 
@@ -292,7 +299,7 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     runs = run_experiments(scs, progress, sweep=job is None)
     # the figures of this process's runs, while the second process still works
     early = _figures_in_two(runs, None, out, late=False) if job else []
-    cost, tune, sweep, gas = _finish_sidecar(job) if job else (None,) * 4
+    cost, tune, sweep, gas, tuned = _finish_sidecar(job) if job else (None,) * 5
     if cost is not None and here is not None:   # in the order of the registry
         both = {**here["ns_per_step"], **cost["ns_per_step"]}
         cost["ns_per_step"] = {c: both[c] for c in CONTROLLERS if c in both}
@@ -303,7 +310,12 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         sweep, gas = sweep_table(runs), gas_table(runs)
     progress(f"sample-time sweep: {len(sweep)} runs")
     spec = tuned_spec(tune)
-    if spec is not None:
+    tuned_by_sidecar = (spec is not None and tuned is not None
+                        and (out / TUNED_FIGURE).is_file())
+    if tuned_by_sidecar:   # run and drawn there: its metrics
+        runs[spec.key] = Experiment(spec, None, tuned["metrics"])
+        progress(run_line(spec, tuned["metrics"], tuned["seconds"]))
+    elif spec is not None:
         runs.update(execute(scs, [spec], progress))
     if cost:
         progress("cost per control step: " + ", ".join(
@@ -318,8 +330,10 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         from spacearm.experiments.sensitivity import run_sensitivity
 
         sens = run_sensitivity(names, claims, cost, tune, progress)
-    # the second process drew the sweep's figure when it ran the sweep
-    drawn = (SWEEP_FIGURE,) if job is not None and sweep_by_sidecar else ()
+    # the second process drew the sweep's figure when it ran the sweep, and
+    # Fig. 7 when it made the tuned run
+    drawn = (((SWEEP_FIGURE,) if sweep_by_sidecar else ())
+             + ((TUNED_FIGURE,) if tuned_by_sidecar else ())) if job is not None else ()
     rest = _figures(runs, sweep, out, late=None if job is None else True, drawn=drawn)
     figs = [f[1:] for f in sorted(early + rest)]
     progress(f"figures: {len(figs)} written")
@@ -328,7 +342,7 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         "sample_time": {role: sc.sample_time for role, sc in scs.items()},
         "runs": [{"scenario": e.spec.role, "trajectory": e.spec.trajectory,
                   "controller": e.label, **e.metrics} for e in runs.values()
-                 if not e.spec.tag.startswith("Ts =")],
+                 if listed(e)],
         "claims": claims,
         "sample_time_sweep": sweep,
         "exact_model_tail_error": gas,
@@ -354,7 +368,7 @@ def _metrics_table(runs) -> str:
               "peak τ [N m]"]
     rows = []
     for (scn, traj, label), ex in runs.items():
-        if ex.spec.tag.startswith("Ts ="):
+        if not listed(ex):
             continue
         m = ex.metrics
         rows.append([scn, traj, label, "ok" if m["success"] else "failed: " + m["message"],

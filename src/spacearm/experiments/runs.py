@@ -5,7 +5,9 @@ controller and its overrides, initial error, sensor noise, exact-model
 plant).  :func:`execute` groups the specs that can share one compiled loop
 (same scenario, trajectory, controller class) and runs each group through
 :func:`spacearm.simulation.simulate_batch`, evaluates every result at the full
-sample rate and keeps a decimated copy for the figures.
+sample rate (all of :func:`spacearm.metrics.evaluate`, or only what the
+sample-time sweep and the exact-model re-test read: ``Spec.measure``) and
+keeps a decimated copy for the figures.
 
 Nothing here judges a claim or draws anything (``claims.py``, ``paper.py``).
 """
@@ -13,6 +15,7 @@ Nothing here judges a claim or draws anything (``claims.py``, ``paper.py``).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -21,9 +24,10 @@ import numpy as np
 
 from spacearm.disturbances import SineDisturbance
 from spacearm.experiments.measures import chattering_residual, reference_torque
-from spacearm.metrics import evaluate
+from spacearm.metrics import evaluate, rmse
 from spacearm.scenarios import Scenario
 from spacearm.simulation import Sensor, SimResult, simulate_batch
+from spacearm.trajectories import Trajectory
 
 # sensor noise (Fig. 7: "reducing the impact of noise"): encoder noise std
 NOISE = {"noise_q": (1e-4, 1e-4), "noise_qd": (1e-3, 1e-3)}  # [rad], [rad/s]
@@ -83,6 +87,10 @@ class Spec:
     exact: bool = False           # plant = the controllers' model, no disturbance
     t_final: float | None = None  # default: the scenario's
     sample_time: float | None = None  # default: the scenario's (dt follows it)
+    # what execute() measures: "full" (evaluate() and the chattering residual),
+    # "sweep" (RMSE and the chattering residual), "tail" (max |e| over the last
+    # GAS_TAIL s); the last two are summarised in their own tables, not listed
+    measure: str = "full"
 
     @property
     def key(self) -> tuple:
@@ -92,10 +100,12 @@ class Spec:
 
 @dataclass
 class Experiment:
-    """One simulated run, its metrics, and a decimated copy for the figures."""
+    """One simulated run, its metrics, and a decimated copy for the figures
+    (``result`` None: a run made and drawn in ``spacearm reproduce``'s second
+    process, which sent its metrics only)."""
 
     spec: Spec
-    result: SimResult
+    result: SimResult | None
     metrics: dict
 
     @property
@@ -128,6 +138,29 @@ def _decimate(r: SimResult, every: int) -> SimResult:
         internals={k: dec(v) for k, v in r.internals.items()})
 
 
+class _Tabled(Trajectory):
+    """A trajectory that evaluates each grid of times once: the batches of
+    one scenario, trajectory and sample time sample it on the same grid (the
+    last few grids are kept; the simulator copies what it reads)."""
+
+    KEEP = 4
+
+    def __init__(self, inner: Trajectory):
+        self.inner = inner
+        self._grids: dict = {}
+
+    def evaluate(self, t):
+        t = np.asarray(t, dtype=float)
+        key = (t.shape, hashlib.blake2b(t.tobytes(), digest_size=16).digest())
+        hit = self._grids.get(key)
+        if hit is None:
+            hit = self.inner.evaluate(t)
+            if len(self._grids) >= self.KEEP:
+                self._grids.pop(next(iter(self._grids)))
+            self._grids[key] = hit
+        return hit
+
+
 def _group_key(spec: Spec) -> tuple:
     return (spec.role, spec.trajectory, spec.controller, spec.t_final, spec.sample_time)
 
@@ -145,11 +178,12 @@ def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
         groups.setdefault(_group_key(s), []).append(s)
     out: dict[tuple, Experiment] = {}
     ref_tau: dict[tuple, tuple] = {}
+    refs: dict[tuple, _Tabled] = {}
     for (role, traj, _, t_final, ts), members in groups.items():
         sc = scenarios[role]
         if ts is not None:
             sc = at_sample_time(sc, ts)
-        ref = sc.reference(traj)
+        ref = refs.setdefault((role, traj), _Tabled(sc.reference(traj)))
         tf = sc.t_final if t_final is None else t_final
         band, hf = sc.metrics["band"], sc.metrics["hf_cutoff"]
         if (role, traj) not in ref_tau:
@@ -171,16 +205,44 @@ def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
                 parallel=parallel and len(chunk) > 1)
             dt_run = (time.perf_counter() - t0) / len(chunk)
             for s, r in zip(chunk, results):
-                m = evaluate(r, band=band, hf_cutoff=hf)
-                m.update(chattering_residual(r, ref_tau[(role, traj)], hf))
+                m = _measure(s, r, band, hf, ref_tau[(role, traj)])
                 every = max(1, int(round(1.0 / (FIGURE_RATE * sc.sample_time))))
                 out[s.key] = Experiment(s, _decimate(r, every), m)
-                rm = m.get("rmse") or [float("nan")] * 2
-                rm = [float("nan") if v is None else v for v in rm]
-                status = "ok" if r.success else r.message
-                progress(f"[{role:15s}] {traj:4s} {s.key[2]:40s} rmse = {rm[0]:.3g}, "
-                         f"{rm[1]:.3g} rad  ({status}; {dt_run:.2f} s)")
+                progress(run_line(s, m, dt_run))
     return out
+
+
+def run_line(spec: Spec, metrics: dict, seconds: float) -> str:
+    """The progress line of one run: where, what, its RMSE, its status."""
+    rm = metrics.get("rmse") or [float("nan")] * 2
+    rm = [float("nan") if v is None else v for v in rm]
+    status = "ok" if metrics["success"] else metrics["message"]
+    return (f"[{spec.role:15s}] {spec.trajectory:4s} {spec.key[2]:40s} rmse = {rm[0]:.3g}, "
+            f"{rm[1]:.3g} rad  ({status}; {seconds:.2f} s)")
+
+
+def _measure(spec: Spec, r: SimResult, band: float, hf: float, ref_tau) -> dict:
+    """The metrics of ``spec.measure`` from the full-rate result."""
+    if spec.measure == "full":
+        m = evaluate(r, band=band, hf_cutoff=hf)
+        m.update(chattering_residual(r, ref_tau, hf))
+        return m
+    m = {"success": bool(r.success), "message": r.message}
+    if spec.measure == "sweep":
+        m["rmse"] = rmse(r.e) if r.t.size else None
+        m.update(chattering_residual(r, ref_tau, hf))
+    elif spec.measure == "tail":
+        tail = r.t >= r.t[-1] - GAS_TAIL if r.t.size else r.t.astype(bool)
+        m["tail_error"] = float(np.max(np.abs(r.e[tail]))) if tail.any() else None
+    else:
+        raise ValueError(f"measure: expected 'full', 'sweep' or 'tail', got {spec.measure!r}")
+    return m
+
+
+def listed(ex: Experiment) -> bool:
+    """Whether a run is listed with its own metrics (the sweep's and the
+    re-test's runs are summarised in their own tables)."""
+    return ex.spec.measure == "full"
 
 
 def paper_specs(roles: Iterable[str] = ("paper", "paper-uncertain")) -> list[Spec]:
@@ -205,7 +267,8 @@ def gas_specs() -> list[Spec]:
     every initial error of ``GAS_ERRORS``."""
     runs = {label: (name, over) for label, name, over in PAPER_RUNS}
     return [Spec("paper", "sine", label, runs[label][0], runs[label][1],
-                 tag=f"exact model, {err:g} rad", error0=err, exact=True, t_final=GAS_T_FINAL)
+                 tag=f"exact model, {err:g} rad", error0=err, exact=True, t_final=GAS_T_FINAL,
+                 measure="tail")
             for label in GAS_RUNS for err in GAS_ERRORS]
 
 
@@ -220,9 +283,7 @@ def gas_table(runs: dict[tuple, Experiment]) -> dict[str, list]:
             if ex is None or not ex.result.success:
                 vals.append(None)
                 continue
-            r = ex.result
-            tail = r.t >= r.t[-1] - GAS_TAIL
-            vals.append(float(np.max(np.abs(r.e[tail]))))
+            vals.append(ex.metrics["tail_error"])
         out[label] = vals
     return out
 
@@ -231,7 +292,7 @@ def sweep_specs(roles: Iterable[str] = ("paper", "paper-uncertain")) -> list[Spe
     """Every controller of ``SWEEP_RUNS`` at every sample time of ``SWEEP_TS``."""
     runs = {label: (name, over) for label, name, over in PAPER_RUNS}
     return [Spec(role, "sine", label, runs[label][0], runs[label][1], tag=f"Ts = {ts * 1e3:g} ms",
-                 t_final=SWEEP_T_FINAL, sample_time=ts)
+                 t_final=SWEEP_T_FINAL, sample_time=ts, measure="sweep")
             for role in roles for label in SWEEP_RUNS for ts in SWEEP_TS]
 
 
@@ -240,7 +301,7 @@ def sweep_table(runs: dict[tuple, Experiment]) -> list[dict]:
     rows = []
     for ex in runs.values():
         s = ex.spec
-        if s.sample_time is None or not s.tag.startswith("Ts ="):
+        if s.measure != "sweep":
             continue
         m = ex.metrics
         rows.append({"scenario": s.role, "controller": s.label, "sample_time": s.sample_time,

@@ -5,16 +5,19 @@
 the NSMCTC kernel (which the main process then loads from numba's cache),
 measures the cost per control step of every controller
 (:mod:`spacearm.experiments.cost`), runs a short Levenberg-Marquardt tuning
-(:mod:`spacearm.experiments.tuning`) on the uncertain scenario and the
-sample-time sweep and the exact-model re-test of global asymptotic stability
+(:mod:`spacearm.experiments.tuning`) on the uncertain scenario, makes the
+tuned run and draws it (Fig. 7), runs the sample-time sweep and the
+exact-model re-test of global asymptotic stability
 (:mod:`spacearm.experiments.runs`), and writes them as JSON.  Running it
 beside the experiments uses the machine's second core.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import sys
+import time
 from pathlib import Path
 
 from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
@@ -55,17 +58,28 @@ def main(argv: list[str] | None = None) -> int:
     except SpacearmError as exc:  # the untuned controller fails: say so in the report
         tune = {"scenario": su.name, "error": str(exc)}
     scs = {"paper": sc, "paper-uncertain": su}
+    # the figures of the runs made here: the main process is still drawing its own
+    from spacearm import plots
+    from spacearm.experiments.paper import SWEEP_FIGURE, _figures, _sweep_figure, tuned_spec
+
+    tuned = None
+    spec = tuned_spec(tune)
+    if spec is not None:   # Fig. 7: NSMCTC from what LM found, run and drawn here
+        t0 = time.perf_counter()
+        made = execute(scs, [spec], progress=lambda line: None)
+        seconds = time.perf_counter() - t0
+        _figures(made, None, Path(out).parent, late=True, drawn=(SWEEP_FIGURE,))
+        tuned = {"metrics": made[spec.key].metrics, "seconds": seconds}
     runs = execute(scs, sweep_specs(scs) + gas_specs(), progress=lambda line: None)
     sweep = sweep_table(runs)
-    # the sweep's figure, here: the main process is still drawing its own
-    from spacearm import plots
-    from spacearm.experiments.paper import SWEEP_FIGURE, _sweep_figure
-
     plots.save(_sweep_figure(sweep), Path(out).parent / SWEEP_FIGURE)
     with open(out, "w") as fh:
-        json.dump({"cost": cost, "tune": tune, "sweep": sweep, "gas": gas_table(runs)}, fh)
+        json.dump({"cost": cost, "tune": tune, "sweep": sweep, "gas": gas_table(runs),
+                   "tuned": tuned}, fh)
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    code = main()
+    gc.freeze()   # a quick exit, as the CLI's (spacearm.cli.console)
+    raise SystemExit(code)
