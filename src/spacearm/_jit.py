@@ -53,7 +53,12 @@ def shared(fn, *codes):
     A function inlined at numba's level (``inline="always"``) is instead typed
     and lowered again in every caller: the controller, plant and model steps
     shared by the kernels of every combination were most of a cold compile.
-    ``codes`` name its cache index (:func:`unique_cache_name`).
+    ``codes`` name its cache index (:func:`unique_cache_name`).  numba
+    passes ``forceinline`` on to the functions it calls that do not set it:
+    the small closed forms then inline too (as they should: 8 % of a paper-arm
+    step), while the tree algorithms (``spatial``, ``planar``: ABA inside
+    RK4, RNEA, CRBA) set ``forceinline=False``, since forcing all of them
+    into one function made LLVM's work on the servicer's kernel 13 s longer.
     """
     return jit(unique_cache_name(fn, *codes), nrt=False, forceinline=True)
 

@@ -247,7 +247,8 @@ def _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w):
 
 # ------------------------------------------------------------------------ RNEA
 
-@jit(nrt=False)
+# the algorithms are calls of their own, never forced inline (spacearm._jit.shared)
+@jit(nrt=False, forceinline=False)
 def rnea(topo, body, gravity, q, v, a, W, tau):
     """tau = M(q) a + C(q, v) v + g(q) of a planar tree (RNEA on 3-vectors)."""
     nb = topo.shape[0]
@@ -280,7 +281,7 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
 
 # ------------------------------------------------------------------------ CRBA
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def crba(topo, body, q, W, H):
     """Joint-space mass matrix H(q) of a planar tree (composite rigid bodies)."""
     nb = topo.shape[0]
@@ -319,7 +320,7 @@ def crba(topo, body, q, W, H):
 
 # ------------------------------------------------------------------------- ABA
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def aba(topo, body, gravity, q, v, tau, W, qdd):
     """Forward dynamics of a planar tree: qdd with M qdd + C v + g = tau, O(n)."""
     _aba_at(topo, body, gravity, q, 0, v, 0, tau, W, qdd, 0)
@@ -410,7 +411,7 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
 
 # ----------------------------------------------------------------- integration
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
     """One classical RK4 step of (q, v) in place (``spatial.rk4_step``'s
     contract and scratch; a planar tree has nq = nv, so no chart is needed,
@@ -442,7 +443,7 @@ def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
 
 # ------------------------------------------- the controller's joint-space model
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
     """``spatial.model_torque`` (M a + C vr + G, or H*, C* for a planar base)
     on the planar algorithms."""

@@ -158,7 +158,8 @@ def _world_pose(topo, W, i):
             W[i, W_OP + a] = s
 
 
-@jit(nrt=False)
+# the algorithms are calls of their own, never forced inline (spacearm._jit.shared)
+@jit(nrt=False, forceinline=False)
 def forward_kinematics(topo, body, q, W):
     """Pose of every body in its parent (W_R, W_P) and in the world (W_OR, W_OP)."""
     for i in range(topo.shape[0]):
@@ -347,7 +348,7 @@ def _axis_dot(jt, ax, ay, az, W, r, c):
 
 # ------------------------------------------------------------------ velocities
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def _velocities(topo, body, v, W):
     """Body velocities (W_V) after forward_kinematics."""
     nb = topo.shape[0]
@@ -370,7 +371,7 @@ def _velocities(topo, body, v, W):
 
 # ------------------------------------------------------------------------ RNEA
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def rnea(topo, body, gravity, q, v, a, W, tau):
     """tau = M(q) a + C(q, v) v + g(q)  (Featherstone's RNEA, Table 5.1)."""
     forward_kinematics(topo, body, q, W)
@@ -422,7 +423,7 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
 
 # ------------------------------------------------------------------------ CRBA
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def crba(topo, body, q, W, H):
     """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2)."""
     forward_kinematics(topo, body, q, W)
@@ -521,7 +522,7 @@ def _chol6_solve(W, ar, ac, br, bc, lr, lc, dr, dc):
         W[dr, dc + i] = s / W[lr, lc + 6 * i + i]
 
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def aba(topo, body, gravity, q, v, tau, W, qdd):
     """Forward dynamics: qdd with M qdd + C v + g = tau (Table 7.1), O(n).
 
@@ -535,7 +536,7 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
     _aba_at(topo, body, gravity, q, 0, v, 0, tau, W, qdd, 0)
 
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
     """:func:`aba` on q = q[qo:], v = v[vo:], into qdd[do:] (offsets: no slices)."""
     nb = topo.shape[0]
@@ -822,7 +823,7 @@ def _chart_rates(free, body_W, sc, yo, vo, nv, oo):
             sc[oo + k] = sc[vo + k]
 
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
     """One classical RK4 step of (q, v), in place, under the generalized
     forces ``tau0``, ``tau_half``, ``tau1`` at the stage times t, t + dt/2 and
@@ -905,7 +906,7 @@ def _base_following_bias(rnea_fn, topo, body, zero_g, q, w, nb, X, W, vfull, zac
     rnea_fn(topo, body, zero_g, q, vfull, zacc, W, b)
 
 
-@jit(nrt=False)
+@jit(nrt=False, forceinline=False)
 def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
     """out = M(q) a + C(q, qd) vr + G(q) (see :func:`model_torque_with`), by
     this module's algorithms."""

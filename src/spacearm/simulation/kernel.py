@@ -229,27 +229,20 @@ def _rk4_tree(rk4_fn, pt, p, x, t, dt, tau, dist, pw):
 def plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
     """One RK4 step of ``plant`` under the held torque, in place on ``x``
     (compiled code only; ``plant`` is a compile-time constant, so only its
-    integrator is compiled, once per plant as a shared function that every
-    controller's kernel inlines)."""
+    integrator is compiled into the kernel).
+
+    Unlike the controller and the model it is written into each kernel
+    (numba's inlining), not shared: shared, the paper arm's step was 45 ns
+    (9 %) slower, and what it inlines is small (the RK4 stages around calls
+    of ``fb_accel`` or of the tree's ``rk4_step``, compiled once each)."""
     raise NotImplementedError("plant_step runs in compiled code only")
 
 
 @overload(plant_step, inline="always")
 def _plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-    call = _plant_call(literal_code(plant, "plant"), version())
-
     def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-        call(pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
+        _rk4(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
     return impl
-
-
-@cache
-def _plant_call(PLANT: int, VERSION: int):
-    def call(pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-        if VERSION < 0:  # never: ties the cache entry to the source version
-            return
-        _rk4(PLANT, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
-    return shared(call, "plant", PLANT)
 
 
 def _rk4(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
