@@ -240,17 +240,6 @@ def plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
 
 @overload(plant_step, inline="always")
 def _plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-    def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-        _rk4(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
-    return impl
-
-
-def _rk4(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-    raise NotImplementedError("_rk4 runs in compiled code only")
-
-
-@overload(_rk4, inline="always")
-def _rk4_impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
     code = literal_code(plant, "plant")
     if code == PLANT_FIXED:
         def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
