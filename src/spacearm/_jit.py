@@ -58,7 +58,7 @@ def shared(fn, *codes):
     the small closed forms then inline too (as they should: 8 % of a paper-arm
     step), while the tree algorithms (``spatial``, ``planar``: ABA inside
     RK4, RNEA, CRBA) set ``forceinline=False``, since forcing all of them
-    into one function made LLVM's work on the servicer's kernel 13 s longer.
+    into one function made LLVM's work on the servicer's kernel 8 s longer (58.0 against 49.8 s).
     """
     return jit(unique_cache_name(fn, *codes), nrt=False, forceinline=True)
 
