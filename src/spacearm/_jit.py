@@ -51,14 +51,14 @@ def shared(fn, *codes):
     numba types and lowers it once; each kernel that calls it links its
     code and inlines it, so it runs as fast as code written into the caller.
     A function inlined at numba's level (``inline="always"``) is instead typed
-    and lowered again in every caller: the controller, plant and model steps
-    shared by the kernels of every combination were most of a cold compile.
+    and lowered again in every caller: the controller steps, the models and
+    the control period, the same in every kernel, were most of a cold compile.
     ``codes`` name its cache index (:func:`unique_cache_name`).  numba
     passes ``forceinline`` on to the functions it calls that do not set it:
-    the small closed forms then inline too (as they should: 8 % of a paper-arm
-    step), while the tree algorithms (``spatial``, ``planar``: ABA inside
-    RK4, RNEA, CRBA) set ``forceinline=False``, since forcing all of them
-    into one function made LLVM's work on the servicer's kernel 8 s longer (58.0 against 49.8 s).
+    the small closed forms then inline too, while the tree algorithms
+    (``spatial``, ``planar``: ABA inside RK4, RNEA, CRBA) set
+    ``forceinline=False``, since forcing all of them into one function made
+    LLVM's work on the servicer's kernel 8 s longer (58.0 against 49.8 s).
     """
     return jit(unique_cache_name(fn, *codes), nrt=False, forceinline=True)
 
@@ -85,13 +85,14 @@ def source_version() -> int:
     (:func:`version`), and numba keys a closure's cache entry on its
     constants, so any source change compiles afresh.  It covers the package's
     compiled files and the source of every registered controller, wherever it
-    lives.
+    lives, and the files of the layouts and codes the kernels read.
     """
     from spacearm.controllers import registry
 
     h = hashlib.sha1()
     root = Path(__file__).resolve().parent
-    paths = [root / "_jit.py", root / "layout.py", root / "simulation" / "kernel.py",
+    paths = [root / "_jit.py", root / "layout.py", root / "disturbances.py",
+             *(root / "simulation" / f for f in ("kernel.py", "hardware.py", "status.py")),
              root / "models" / "_generated.py", root / "models" / "compiled.py",
              root / "models" / "spatial.py", root / "models" / "planar.py",
              *(root / "controllers").glob("*.py")]

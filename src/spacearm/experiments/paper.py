@@ -332,8 +332,8 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         sens = run_sensitivity(names, claims, cost, tune, progress)
     # the second process drew the sweep's figure when it ran the sweep, and
     # Fig. 7 when it made the tuned run
-    drawn = (((SWEEP_FIGURE,) if sweep_by_sidecar else ())
-             + ((TUNED_FIGURE,) if tuned_by_sidecar else ())) if job is not None else ()
+    drawn = tuple(name for name, there in ((SWEEP_FIGURE, sweep_by_sidecar),
+                                           (TUNED_FIGURE, tuned_by_sidecar)) if there)
     rest = _figures(runs, sweep, out, late=None if job is None else True, drawn=drawn)
     figs = [f[1:] for f in sorted(early + rest)]
     progress(f"figures: {len(figs)} written")

@@ -231,9 +231,9 @@ def _measure(spec: Spec, r: SimResult, band: float, hf: float, ref_tau) -> dict:
     if spec.measure == "sweep":
         m["rmse"] = rmse(r.e) if r.t.size else None
         m.update(chattering_residual(r, ref_tau, hf))
-    elif spec.measure == "tail":
-        tail = r.t >= r.t[-1] - GAS_TAIL if r.t.size else r.t.astype(bool)
-        m["tail_error"] = float(np.max(np.abs(r.e[tail]))) if tail.any() else None
+    elif spec.measure == "tail":   # a failed run has no tail (gas_table: None)
+        m["tail_error"] = (float(np.max(np.abs(r.e[r.t >= r.t[-1] - GAS_TAIL])))
+                           if r.success and r.t.size else None)
     else:
         raise ValueError(f"measure: expected 'full', 'sweep' or 'tail', got {spec.measure!r}")
     return m

@@ -3,8 +3,8 @@
 ``python -m spacearm.experiments.sidecar NOMINAL UNCERTAIN OUT.json [PARENT_PID]`` (``OUT.json``
 ``-``: read the path from the first line of stdin, after the imports) compiles
 the NSMCTC kernel (which the main process then loads from numba's cache),
-measures the cost per control step of every controller
-(:mod:`spacearm.experiments.cost`), runs a short Levenberg-Marquardt tuning
+measures the cost per control step of the controllers of
+``cost.SECOND_PROCESS`` (:mod:`spacearm.experiments.cost`), runs a short Levenberg-Marquardt tuning
 (:mod:`spacearm.experiments.tuning`) on the uncertain scenario, makes the
 tuned run and draws it (Fig. 7), runs the sample-time sweep and the
 exact-model re-test of global asymptotic stability

@@ -397,10 +397,14 @@ def _check_py(x, lim, dims):
     return STATUS_OK, -1
 
 
-_sense = shared(_sense_py, "period")
-_copy = shared(_copy_py, "period")
-_actuate = shared(_actuate_py, "period")
-_check = shared(_check_py, "period")
+# keyed on the source version like every compiled closure: their cache
+# entries would otherwise be checked against this file only, not against the
+# layouts (hardware, disturbances, status codes) whose offsets they freeze
+_PERIOD = ("period", version())
+_sense = shared(_sense_py, *_PERIOD)
+_copy = shared(_copy_py, *_PERIOD)
+_actuate = shared(_actuate_py, *_PERIOD)
+_check = shared(_check_py, *_PERIOD)
 
 
 @jit(inline="always")
