@@ -67,7 +67,7 @@ out = {"compile_s": cold - warm, "compile_cpu_s": cold_cpu - warm_cpu,
        "nested_s": sum(t for _, t in nested), "nested": sorted(nested, key=lambda kv: -kv[1])[:8]}
 if passes:
     for obj in gc.get_objects():
-        if type(obj).__name__ == "CPUDispatcher" and ".loop_batch_" in obj.py_func.__qualname__:
+        if type(obj).__name__ == "CPUDispatcher" and ".kernel_batch_" in obj.py_func.__qualname__:
             md = obj.get_metadata(obj.signatures[0])["pipeline_times"]["nopython"]
             tot = {k: v.init + v.run + v.finalize for k, v in md.items()}
             out["passes"] = sorted(tot.items(), key=lambda kv: -kv[1])[:6]

@@ -201,11 +201,10 @@ def closed_loop(path, repeat) -> dict:
 
 
 def two_link(repeat) -> dict:
-    arm = sa.FixedBaseArm()
-    tree = Robot.from_arm(arm.params)
+    arm = sa.FixedBaseArm()                 # its own backend: the closed form
+    tree = arm.using("planar tree")         # the same robot on the 3-vector algorithms
     ref = sa.Sine.paper()
-    spatial = Robot(tree.tree, tree.gravity, tree.source)
-    spatial.__dict__["planar_algorithms"] = False   # the 6-vector path, for reference
+    spatial = arm.using("spatial tree")     # the 6-vector path, for reference
     # single-threaded runs of ~10 ms: CPU time, which a busy machine disturbs
     # less than the wall clock; rounds interleaved
     closed = general = six = float("inf")

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from spacearm.cli import COMMANDS, main
-from spacearm.commands.simulate import CSV_HEADER, FILES
+from spacearm.commands.simulate import FILES, csv_header
 
 SAMPLE_TIME = 1e-4  # the paper scenario's control period [s]
 
@@ -92,11 +92,11 @@ def test_good_run_writes_the_five_files(out_dir, capsys):
 
     with open(out_dir / "timeseries.csv", newline="") as fh:
         rows = list(csv.reader(fh))
-    assert tuple(rows[0]) == CSV_HEADER
+    assert tuple(rows[0]) == csv_header(2)
     data = rows[1:]
     assert len(data) == round(t_final / SAMPLE_TIME) + 1
-    assert all(len(r) == len(CSV_HEADER) for r in data)
-    col = {name: i for i, name in enumerate(CSV_HEADER)}
+    assert all(len(r) == len(csv_header(2)) for r in data)
+    col = {name: i for i, name in enumerate(csv_header(2))}
     assert float(data[0][col["t"]]) == 0.0
     assert float(data[-1][col["t"]]) == pytest.approx(t_final)
     for r in data[:: max(1, len(data) // 50)]:

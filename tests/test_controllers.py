@@ -25,7 +25,7 @@ from spacearm import (
     SineDisturbance,
     simulate,
 )
-from spacearm.controllers import CONTROLLERS, LOG_NAMES, SWITCHING, Controller
+from spacearm.controllers import CONTROLLERS, SWITCHING, Controller
 from spacearm.controllers.base import switch
 from spacearm.controllers.smc import PARAMS as smc_layout
 from spacearm.validation import SpacearmError
@@ -66,7 +66,7 @@ def check_controller(name: str, cls: type) -> None:
     n = len(r.t)
     assert n == round(1.0 / ctrl.sample_time) + 1
     assert np.all(np.isfinite(r.tau)) and np.all(np.isfinite(r.x))
-    assert set(r.internals) == set(LOG_NAMES)
+    assert tuple(r.internals) == ctrl.log_names()
     assert all(v.shape == (n,) for v in r.internals.values())
     assert r.controller_state.shape == s0.shape
     assert np.all(np.isfinite(r.controller_state))
@@ -219,7 +219,7 @@ def test_smc_lyapunov_decay_on_a_perfect_model():
     ref = Sine.paper()
     qr, qdr, _ = ref.evaluate(0.0)
     e0, ed0 = np.array([0.2, -0.15]), np.array([0.0, 0.1])
-    x0 = NOMINAL.initial_state(qr[0] + e0, qdr[0] + ed0)
+    x0 = NOMINAL.start_state(qr[0] + e0, qdr[0] + ed0)
     r = simulate(NOMINAL, ctrl, ref, 4.0, x0=x0)
     assert r.success
     s = r.s
@@ -261,7 +261,7 @@ def textbook_terms(q, qd, g=9.8):
 
 
 def model_terms(model, q, qd):
-    return model.mass_matrix(q), model.coriolis_matrix(q, qd), model.gravity(q)
+    return model.mass_matrix(q), model.coriolis_matrix(q, qd), model.gravity_forces(q)
 
 
 def first_torque(ctrl, x0, t0):
@@ -333,5 +333,6 @@ def test_pd_ignores_its_model_and_ctc_needs_it_at_rest():
         r = simulate(NOMINAL, PD(model), SetPoint(tuple(q)), 0.01, x0=x0)
         np.testing.assert_array_equal(r.tau[0], 0.0)
         r = simulate(NOMINAL, CTC(model), SetPoint(tuple(q)), 0.01, x0=x0)
-        np.testing.assert_allclose(r.tau[0], model.gravity(q), rtol=1e-13)
-    np.testing.assert_allclose(NOMINAL.gravity(q), textbook_terms(q, [0.0, 0.0])[2], rtol=1e-13)
+        np.testing.assert_allclose(r.tau[0], model.gravity_forces(q), rtol=1e-13)
+    np.testing.assert_allclose(NOMINAL.gravity_forces(q), textbook_terms(q, [0.0, 0.0])[2],
+                               rtol=1e-13)

@@ -30,6 +30,16 @@ N_SAMPLES = 50
 RTOL = 1e-10
 
 
+
+def Free(arm=None, base=None):  # noqa: N802
+    """The closed forms of the free-floating arm (the backend's Python face)."""
+    return FreeFloatingArm(arm, base).closed_form
+
+
+def Fixed(params=None):  # noqa: N802
+    """The closed forms of the fixed-base arm."""
+    return FixedBaseArm(params).closed_form
+
 def rel_err(a, b) -> float:
     a, b = np.asarray(a, float), np.asarray(b, float)
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
@@ -139,7 +149,7 @@ def test_mechanics_fixed_base(mechanics_fixed, rng, random_arm):
     f_mass, f_forcing = mechanics_fixed
     worst_m = worst_h = 0.0
     for _ in range(N_SAMPLES):
-        arm = FixedBaseArm(random_arm(rng))
+        arm = Fixed(random_arm(rng))
         p = arm.vector
         q = rng.uniform(-np.pi, np.pi, 2)
         qd = rng.uniform(-3, 3, 2)
@@ -159,7 +169,7 @@ def test_mechanics_free_floating(mechanics_free, rng, random_arm, random_base):
     f_mass, f_forcing = mechanics_free
     worst_m = worst_h = 0.0
     for _ in range(N_SAMPLES):
-        ff = FreeFloatingArm(random_arm(rng, g=0.0), random_base(rng))
+        ff = Free(random_arm(rng, g=0.0), random_base(rng))
         p = ff.vector
         x = np.concatenate([rng.uniform(-2, 2, 2), rng.uniform(-np.pi, np.pi, 3)])
         xd = rng.uniform(-2, 2, 5)
@@ -178,7 +188,7 @@ def test_mechanics_sign_convention(mechanics_fixed):
     """Guard for the comparison itself: the forcing of a hanging-down Lewis
     arm at rest is zero and of the horizontal one is -G (gravity pulls down)."""
     f_mass, f_forcing = mechanics_fixed
-    arm = FixedBaseArm()
+    arm = Fixed()
     p = arm.vector
     F = np.asarray(f_forcing([0.0, 0.0], [0.0, 0.0], p), float).ravel()
     # horizontal arm: torques g (m1 lc1 + m2 (l1 + lc2)), g m2 lc2 = 29.4, 9.8

@@ -30,10 +30,15 @@ import pytest
 
 import spacearm
 from spacearm.models import ArmParams, BaseParams, FixedBaseArm, Payload
-from spacearm.models.compiled import PLANT_FIXED, make_work, plant_accel
+from spacearm.models import _generated as gen
 
 N_ARMS = 25
 N_STATES = 40          # 25 x 40 = 1000 random states per property
+
+
+def Closed(params=None):  # noqa: N802
+    """The closed forms of the paper's arm (the backend's Python face)."""
+    return FixedBaseArm(params).closed_form
 
 
 def rel_err(a, b) -> float:
@@ -43,7 +48,7 @@ def rel_err(a, b) -> float:
 
 def random_states(rng, random_arm, n_arms=N_ARMS, n_states=N_STATES):
     for _ in range(n_arms):
-        arm = FixedBaseArm(random_arm(rng))
+        arm = Closed(random_arm(rng))
         for _ in range(n_states):
             yield arm, rng.uniform(-np.pi, np.pi, 2), rng.uniform(-4, 4, 2)
 
@@ -75,7 +80,7 @@ def test_property1_skew_symmetry(rng, random_arm):
 def test_property1_fails_for_a_non_christoffel_c(rng):
     """The check above discriminates: C + S with S qd = 0 (a valid factorisation
     of the same C qd that is not the Christoffel one) breaks skew-symmetry."""
-    arm = FixedBaseArm()
+    arm = Closed()
     q, qd = np.array([0.3, 1.1]), np.array([0.7, -1.3])
     h = 1e-5
     Mdot = (arm.mass_matrix(q + h * qd) - arm.mass_matrix(q - h * qd)) / (2 * h)
@@ -107,7 +112,7 @@ def lewis_eigenvalues(q2):
 
 
 def test_property2_lewis_bounds():
-    arm = FixedBaseArm()
+    arm = Closed()
     q2 = np.linspace(-np.pi, np.pi, 20001)        # contains q2 = 0
     q = np.column_stack([np.zeros_like(q2), q2])
     M = arm.mass_matrices(q)
@@ -151,7 +156,7 @@ def gravity_grid(arm, n=361):
 
 
 def test_property3_gravity_bound_lewis():
-    arm = FixedBaseArm()
+    arm = Closed()
     bound, b1, b2 = gravity_bound(arm.params)
     assert bound == pytest.approx(9.8 * math.sqrt(10), rel=1e-15)
     assert b1 == pytest.approx(29.4, rel=1e-15)
@@ -170,7 +175,7 @@ def test_property3_gravity_bound_lewis():
 
 def test_property3_gravity_bound_random(rng, random_arm):
     for _ in range(4):
-        arm = FixedBaseArm(random_arm(rng))
+        arm = Closed(random_arm(rng))
         p = arm.params
         bound, _, _ = gravity_bound(p)
         norms = np.linalg.norm(gravity_grid(arm, 121), axis=-1)
@@ -216,13 +221,14 @@ def test_energy_conservation(rng, g):
     random initial rates make it O(10) J); the potential energy then swings
     by a comparable amount.
     """
-    arm = FixedBaseArm(ArmParams(g=g))
+    robot = FixedBaseArm(ArmParams(g=g))
+    arm = robot.closed_form
     x0 = np.concatenate([rng.uniform(-np.pi, np.pi, 2), rng.uniform(-3, 3, 2)])
     for _ in range(3):   # the hand-written energy agrees with the model's
         q, qd = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2)
         assert arm.energy(q, qd) == pytest.approx(lewis_energy(q, qd, g), rel=1e-13)
-    ctrl = spacearm.PD(model=arm, kp=(0, 0), kd=(0, 0), sample_time=1e-2)
-    res = spacearm.simulate(arm, ctrl, spacearm.SetPoint(), 10.0, 2.5e-4, x0=x0)
+    ctrl = spacearm.PD(model=robot, kp=(0, 0), kd=(0, 0), sample_time=1e-2)
+    res = spacearm.simulate(robot, ctrl, spacearm.SetPoint(), 10.0, 2.5e-4, x0=x0)
     assert res.success
     assert res.t[-1] == pytest.approx(10.0)
     assert np.all(res.tau == 0.0)
@@ -239,8 +245,6 @@ def test_energy_conservation(rng, g):
 # Faces of the model: forward/inverse dynamics, kinematics
 # ---------------------------------------------------------------------------
 def test_forward_inverse_dynamics(rng, random_arm):
-    acc = np.zeros(5)
-    work = make_work()
     for arm, q, qd in random_states(rng, random_arm, 10, 20):
         tau = rng.uniform(-20, 20, 2)
         qdd = arm.forward_dynamics(q, qd, tau)
@@ -251,15 +255,14 @@ def test_forward_inverse_dynamics(rng, random_arm):
             arm.forward_dynamics(q, qd, arm.inverse_dynamics(q, qd, qdd2)), qdd2,
             rtol=1e-9, atol=1e-10)
         # the simulator's scalar path (fb_accel) gives the same accelerations
-        plant_accel(PLANT_FIXED, arm.vector, np.concatenate([q, qd]), tau[0], tau[1],
-                    work, acc)
-        np.testing.assert_allclose(acc[:2], qdd, rtol=1e-11, atol=1e-11)
+        acc = gen.fb_accel(arm.vector, q[0], q[1], qd[0], qd[1], tau[0], tau[1])
+        np.testing.assert_allclose(acc, qdd, rtol=1e-11, atol=1e-11)
 
 
 def test_end_effector_and_jacobian(rng, random_arm):
     h = 1e-6
     for _ in range(20):
-        arm = FixedBaseArm(random_arm(rng))
+        arm = Closed(random_arm(rng))
         (l1, l2) = arm.params.l
         q = rng.uniform(-np.pi, np.pi, 2)
         ee = np.array([l1 * math.cos(q[0]) + l2 * math.cos(q[0] + q[1]),
@@ -301,7 +304,7 @@ def test_base_and_payload_validation_names_field():
     with pytest.raises(ValueError, match=r"^I: "):
         Payload(m=1.0, I=-1.0)
     with pytest.raises(ValueError, match=r"^q: "):
-        FixedBaseArm().mass_matrix([0.0, 0.0, 0.0])
+        Closed().mass_matrix([0.0, 0.0, 0.0])
 
 
 def test_payload_on_link_axis_parallel_axis():
@@ -320,7 +323,7 @@ def test_payload_on_link_axis_parallel_axis():
     assert got.lc == pytest.approx(hand.lc, rel=1e-15)
     assert got.I == pytest.approx(hand.I, rel=1e-14)
     assert got.lc_perp == (0.0, 0.0)
-    a, b = FixedBaseArm(got), FixedBaseArm(hand)
+    a, b = Closed(got), Closed(hand)
     rng = np.random.default_rng(7)
     for _ in range(20):
         q, qd = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2)
@@ -337,7 +340,7 @@ def test_payload_superposition(rng, random_arm):
         p = random_arm(rng)
         pay = Payload(m=float(rng.uniform(0.1, 5)), I=float(rng.uniform(0, 1)),
                       offset=tuple(rng.uniform(-0.3, 0.3, 2)))
-        bare, loaded = FixedBaseArm(p), FixedBaseArm(p.with_payload(pay))
+        bare, loaded = Closed(p), Closed(p.with_payload(pay))
         l1, l2 = p.l
         ox, oy = pay.offset
         for _ in range(10):

@@ -18,6 +18,15 @@ import spacearm
 from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
 
 
+def Free(arm=None, base=None):  # noqa: N802
+    """The closed forms of the free-floating arm (the backend's Python face)."""
+    return FreeFloatingArm(arm, base).closed_form
+
+
+def Fixed(params=None):  # noqa: N802
+    """The closed forms of the fixed-base arm."""
+    return FixedBaseArm(params).closed_form
+
 def _rot(a, v):
     c, s = math.cos(a), math.sin(a)
     return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
@@ -69,7 +78,7 @@ def hand_momentum(ff, x, xd):
 
 
 def random_free(rng, random_arm, random_base):
-    return FreeFloatingArm(random_arm(rng, g=0.0), random_base(rng))
+    return Free(random_arm(rng, g=0.0), random_base(rng))
 
 
 def random_pose(rng):
@@ -119,12 +128,12 @@ def test_momentum_com_end_effector_vs_hand(rng, random_arm, random_base):
 def _free_run(ff, x0, rng, t_final, dt):
     """Zero-gain PD (tau = 0) plus a random two-joint sine disturbance as the
     only torque source: internal torques, no external force or moment."""
-    ctrl = spacearm.PD(model=ff, kp=(0, 0), kd=(0, 0), sample_time=1e-2)
+    ctrl = spacearm.PD(model=ff.robot, kp=(0, 0), kd=(0, 0), sample_time=1e-2)
     dist = spacearm.SineDisturbance(amplitude=tuple(rng.uniform(0.3, 1.0, 2)),
                                     omega=tuple(rng.uniform(0.5, 3.0, 2)),
                                     phase=tuple(rng.uniform(0, 2 * np.pi, 2)),
                                     bias=tuple(rng.uniform(-0.2, 0.2, 2)))
-    res = spacearm.simulate(ff, ctrl, spacearm.SetPoint(), t_final, dt, x0=x0,
+    res = spacearm.simulate(ff.robot, ctrl, spacearm.SetPoint(), t_final, dt, x0=x0,
                             disturbance=dist)
     assert res.success
     assert res.t[-1] == pytest.approx(t_final)
@@ -181,12 +190,12 @@ def test_center_of_mass_fixed_from_zero_momentum(rng, random_arm, random_base):
 def test_heavy_base_limit_is_fixed_base(rng):
     arm = ArmParams(m=(2.0, 1.5), l=(1.0, 0.8), lc=(0.5, 0.4), I=(0.2, 0.1), g=0.0,
                     lc_perp=(0.05, -0.03))
-    fb = FixedBaseArm(arm)
+    fb = Fixed(arm)
     q, qd, tau = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-2, 2, 2), rng.uniform(-5, 5, 2)
     ref = fb.forward_dynamics(q, qd, tau)
     errs = []
     for m0 in (1e2, 1e4, 1e6, 1e8):
-        ff = FreeFloatingArm(arm, BaseParams(m=m0, I=0.2 * m0, mount=(0.5, 0.1)))
+        ff = Free(arm, BaseParams(m=m0, I=0.2 * m0, mount=(0.5, 0.1)))
         x = np.concatenate([[0.3, -0.2, 0.0], q])   # base at rest, th0 = 0
         acc = ff.forward_dynamics(x, np.concatenate([[0, 0, 0], qd]), tau)
         errs.append(np.linalg.norm(acc[3:] - ref) / np.linalg.norm(ref))
@@ -210,7 +219,7 @@ def test_generalized_inertia_is_schur_complement(rng, random_arm, random_base):
         np.testing.assert_allclose(H, H.T, rtol=1e-14)
         assert np.linalg.eigvalsh(H)[0] > 0
         # lighter than the fixed-base arm: H* <= M_fixed (the base gives way)
-        M_fixed = FixedBaseArm(ff.arm).mass_matrix(x[3:])
+        M_fixed = Fixed(ff.arm).mass_matrix(x[3:])
         assert np.linalg.eigvalsh(M_fixed - H)[0] > -1e-12
         np.testing.assert_allclose(ff.mass_matrices(x[None, 3:])[0], H, rtol=1e-14)
 

@@ -35,6 +35,6 @@ def test_momentum_is_conserved_under_closed_loop_control():
     for k in range(0, r.t.size, 500):
         p, ang = sc.plant.momentum(r.x[k, :5], r.x[k, 5:])
         assert np.all(np.abs(p - p0) <= 1e-9 * max(scale, 1.0))
-        assert abs(ang - l0) <= 1e-9 * max(scale, 1.0)
+        assert np.all(np.abs(ang - l0) <= 1e-9 * max(scale, 1.0))
     # the base recoils: its attitude moves while the arm swings
     assert np.ptp(r.x[:, 2]) > 1e-3

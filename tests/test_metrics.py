@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from spacearm import FixedBaseArm
-from spacearm.controllers import LOG_NAMES
 from spacearm.metrics import chattering_hf, chattering_tv, convergence_time, evaluate, lyapunov
 from spacearm.simulation import SimResult
 
@@ -31,7 +30,7 @@ def make_result(t, e, tau=None, s=None, q_ref=None) -> SimResult:
     qd = np.zeros((n, 2))
     tau = np.zeros((n, 2)) if tau is None else np.asarray(tau, float)
     s = np.zeros((n, 2)) if s is None else np.asarray(s, float)
-    internals = {name: np.full(n, np.nan) for name in LOG_NAMES}
+    internals = {}
     internals["s1"], internals["s2"] = s[:, 0].copy(), s[:, 1].copy()
     return SimResult(t=t, q=q, qd=qd, tau=tau, q_ref=q_ref, qd_ref=np.zeros((n, 2)),
                      qdd_ref=np.zeros((n, 2)), x=np.hstack([q, qd]), internals=internals,

@@ -67,11 +67,10 @@ def test_momentum_is_conserved_through_the_impact(trial, random_arm, random_base
     rng = np.random.default_rng(1000 + trial)
     plant = FreeFloatingArm(random_arm(rng, g=0.0), random_base(rng))
     # any chaser state (its momentum need not be zero), any debris motion
-    state = plant.initial_state(rng.uniform(-2, 2, 2), rng.uniform(-1, 1, 2),
-                                base_pose=rng.uniform(-1, 1, 3),
-                                base_velocity=rng.uniform(-0.3, 0.3, 3))
+    state = np.concatenate([rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 2),
+                            rng.uniform(-0.3, 0.3, 3), rng.uniform(-1, 1, 2)])
     x, xd = state[:5], state[5:]
-    ee = plant.end_effector(x)
+    ee = plant.frame_pose(x, "end_effector")[:2, 3]
     radius = rng.uniform(0.1, 0.6)
     u = rng.normal(size=2)
     u /= np.linalg.norm(u)
@@ -84,26 +83,25 @@ def test_momentum_is_conserved_through_the_impact(trial, random_arm, random_base
     assert imp.position_error < 1e-12           # the grasp point was put at the end effector
 
     # before: chaser + debris, angular momentum about the inertial origin
-    p_a, h_a = plant.momentum(x, xd)
-    c_a = plant.center_of_mass(x)
+    P_a, L_a = plant.momentum(x, xd)
     v_d = np.asarray(debris.velocity)
     c_d = debris.centre_at(t_c)
-    p_before = p_a + debris.mass * v_d
-    h_before = (h_a + _cross(c_a, p_a) + debris.inertia * debris.spin
-                + _cross(c_d, debris.mass * v_d))
+    p_before = P_a[:2] + debris.mass * v_d
+    h_before = L_a[2] + debris.inertia * debris.spin + _cross(c_d, debris.mass * v_d)
     # after: the combined plant alone
     xp, xdp = imp.x_plus[:5], imp.x_plus[5:]
     np.testing.assert_array_equal(xp, x)            # positions do not jump
-    p_c, h_c = imp.plant.momentum(xp, xdp)
-    h_after = h_c + _cross(imp.plant.center_of_mass(xp), p_c)
+    P_c, L_c = imp.plant.momentum(xp, xdp)
+    p_c, h_after = P_c[:2], L_c[2]
     scale_p = max(np.linalg.norm(p_before), 1e-300)
     assert np.linalg.norm(p_c - p_before) / scale_p < 1e-10
     assert abs(h_after - h_before) / abs(h_before) < 1e-10
     # an inelastic capture: kinetic energy cannot increase
     assert imp.energy_after <= imp.energy_before * (1 + 1e-12)
     # the combined mass matrix is the chaser's plus the debris rigidly in link 2
-    point = (plant.arm.l[1] + imp.payload.offset[0], imp.payload.offset[1])
-    pos, jv = plant.link2_point(x, point)
+    point = (plant.two_link.arm.l[1] + imp.payload.offset[0], imp.payload.offset[1], 0.0)
+    pos = (plant.frame_pose(x, "link2") @ [*point, 1.0])[:2]
+    jv = plant.jacobian(x, "link2", point)[:2]
     np.testing.assert_allclose(pos, c_d, atol=1e-12)
     J = np.vstack([jv, [0, 0, 1, 1, 1]])
     D = np.diag([debris.mass, debris.mass, debris.inertia])
@@ -148,8 +146,8 @@ def test_planned_reference_meets_the_grasp_point(scenario, plan):
     assert plan.t[-1] == pytest.approx(t_c)
     # the joint reference at t_c, with the base pose the zero-momentum motion gives
     x = np.concatenate([plan.base[-1], plan.q[-1]])
-    ee = model.end_effector(x)
-    v = model.generalized_jacobian(x) @ plan.qd[-1]
+    ee = model.frame_pose(x, "end_effector")[:2, 3]
+    v = model.generalized_jacobian(x, "end_effector")[:2] @ plan.qd[-1]
     g, vg, _ = scenario.debris.grasp_point(t_c)
     assert np.linalg.norm(ee - g) < 1e-4
     assert np.linalg.norm(v - vg) < 1e-4
@@ -223,8 +221,8 @@ def test_nsmctc_meets_the_grasp_point_and_stays_safe(scenario, nsmctc_run):
     assert imp.velocity_error < 0.01
     x = run.approach.x[-1]
     g, vg, _ = scenario.debris.grasp_point(scenario.t_capture)
-    assert np.linalg.norm(scenario.plant.end_effector(x[:5]) - g) == pytest.approx(
-        imp.position_error)
+    assert np.linalg.norm(scenario.plant.frame_pose(x[:5], "end_effector")[:2, 3] - g) == \
+        pytest.approx(imp.position_error)
     # every joint inside its safe region after the capture (and before)
     lo, hi = np.asarray(scenario.limits.lower), np.asarray(scenario.limits.upper)
     q_after = run.stow.q

@@ -25,6 +25,16 @@ N_SAMPLES = 40
 RTOL = 1e-9
 
 
+
+def Free(arm=None, base=None):  # noqa: N802
+    """The closed forms of the free-floating arm (the backend's Python face)."""
+    return FreeFloatingArm(arm, base).closed_form
+
+
+def Fixed(params=None):  # noqa: N802
+    """The closed forms of the fixed-base arm."""
+    return FixedBaseArm(params).closed_form
+
 def rel_err(a, b) -> float:
     a, b = np.asarray(a, float), np.asarray(b, float)
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
@@ -100,7 +110,7 @@ def _check_model(model, nv):
 def test_fixed_base_vs_mujoco(rng, random_arm):
     worst = dict(M=0.0, bias=0.0, qacc=0.0)
     for _ in range(N_SAMPLES):
-        arm = FixedBaseArm(random_arm(rng))
+        arm = Fixed(random_arm(rng))
         model = mujoco.MjModel.from_xml_string(fixed_base_mjcf(arm.params))
         _check_model(model, 2)
         data = mujoco.MjData(model)
@@ -121,7 +131,7 @@ def test_fixed_base_vs_mujoco(rng, random_arm):
 def test_fixed_base_gravity_only_vs_mujoco():
     """The Lewis arm (point masses): at rest the bias is gravity alone, a
     separate check of G's sign; M is the hand-written 3 + 2c, 1 + c, 1."""
-    arm = FixedBaseArm()
+    arm = Fixed()
     model = mujoco.MjModel.from_xml_string(fixed_base_mjcf(arm.params))
     data = mujoco.MjData(model)
     M, bias, _ = mujoco_terms(model, data, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
@@ -134,7 +144,7 @@ def test_fixed_base_gravity_only_vs_mujoco():
 def test_free_floating_vs_mujoco(rng, random_arm, random_base):
     worst = dict(M=0.0, bias=0.0, qacc=0.0)
     for _ in range(N_SAMPLES):
-        ff = FreeFloatingArm(random_arm(rng, g=0.0), random_base(rng))
+        ff = Free(random_arm(rng, g=0.0), random_base(rng))
         model = mujoco.MjModel.from_xml_string(free_floating_mjcf(ff.arm, ff.base))
         _check_model(model, 5)
         data = mujoco.MjData(model)

@@ -17,16 +17,14 @@ import numpy as np
 import pytest
 
 import spacearm as sa
-from spacearm.models import FreeFloatingArm
 from spacearm.models.robot import Robot
 from spacearm.scenarios import load_scenario, run
 from spacearm.validation import SpacearmError
 
 
 def _tree_twin(model):
-    if isinstance(model, FreeFloatingArm):
-        return Robot.from_arm(model.arm, model.base)
-    return Robot.from_arm(model.params)
+    """The same two-link robot on the planar tree algorithms (not its closed form)."""
+    return model.using("planar tree")
 
 
 def _close(a, b, tol=1e-9):
@@ -47,7 +45,8 @@ def test_tree_path_reproduces_the_closed_form_runs(scenario, name):
     q_closed, qd_closed = closed.q, closed.qd
     assert _close(tree.q, q_closed) and _close(tree.qd, qd_closed)
     assert _close(tree.tau, closed.tau)
-    for key in ("s1", "s2", "kp1", "kd2", "tau_nn1", "tau_sw2"):
+    assert tuple(tree.internals) == tuple(closed.internals) == ctrl.log_names()
+    for key in closed.internals:
         a, b = tree.internals[key], closed.internals[key]
         assert np.array_equal(np.isnan(a), np.isnan(b))
         assert _close(np.nan_to_num(a), np.nan_to_num(b))
@@ -101,7 +100,8 @@ def test_seven_dof_sliding_laws_track_under_a_disturbance(servicer, name):
     r = sa.simulate(servicer, ctrl, _sine7(), 10.0, dt=1e-3, disturbance=dist)
     assert r.success, r.message
     assert np.max(np.abs(r.e)) < 3e-3
-    assert set(r.internals) >= {"s7", "lam1_7", "tau_sw7"}
+    assert set(r.internals) >= ({"s7", "lam1_7", "tau_sw7"} if name == "nsmctc" else
+                                {"s7", "lam7", "tau_sw7"})
 
 
 def test_gain_lengths_are_checked(servicer):

@@ -32,7 +32,7 @@ def _hand_step(arm, c, q, qd, q_ref):
     tau_nn = np.sum(W * phi, axis=1)                       # eq. (41), (44)
     M = arm.mass_matrix(q)
     C = arm.coriolis_matrix(q, qd)
-    tau = M @ v + C @ vr + arm.gravity(q) + sw + tau_nn    # eq. (45)-(46)
+    tau = M @ v + C @ vr + arm.gravity_forces(q) + sw + tau_nn    # eq. (45)-(46)
     sig = k1 * e + k2 * ed                                 # eq. (42)
     W1 = np.clip(W - c.sample_time * c.eta_w * phi * sig[:, None], -c.w_max, c.w_max)
     ts = c.sample_time                                     # rates per second

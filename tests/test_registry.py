@@ -32,7 +32,7 @@ def test_pid_removes_the_gravity_offset_that_pd_leaves():
     pd = sa.simulate(arm, sa.PD(model=arm, kp=100.0, kd=20.0), ref, 20.0)
     pid = sa.simulate(arm, PID(model=arm, kp=100.0, ki=50.0, kd=20.0), ref, 20.0)
     assert pid.success and pd.success
-    g = arm.gravity(pd.q[-1])        # Kp e = -G at the position PD settles at
+    g = arm.gravity_forces(pd.q[-1])        # Kp e = -G at the position PD settles at
     assert np.allclose(pd.e[-1], -g / 100.0, rtol=1e-3)
     assert np.max(np.abs(pid.e[-1])) < 1e-4
     # the state: z = Ts * sum of the errors of the applied samples (the last is not applied)

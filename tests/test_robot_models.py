@@ -38,7 +38,7 @@ def paper_planar():
 
 
 def test_paper_urdf_is_fixed_base_arm(paper_fixed, rng):
-    arm = FixedBaseArm(ArmParams())
+    arm = FixedBaseArm(ArmParams()).closed_form
     for _ in range(50):
         q, qd, tau = rng.uniform(-3, 3, 2), rng.normal(size=2), rng.normal(size=2) * 10
         assert rel(paper_fixed.mass_matrix(q), arm.mass_matrix(q)) < TOL
@@ -55,7 +55,7 @@ def test_paper_urdf_is_fixed_base_arm(paper_fixed, rng):
 
 
 def test_paper_urdf_is_free_floating_arm(paper_planar, rng):
-    ff = FreeFloatingArm(ArmParams(g=0.0), BaseParams())
+    ff = FreeFloatingArm(ArmParams(g=0.0), BaseParams()).closed_form
     for _ in range(50):
         x, xd = rng.uniform(-2, 2, 5), rng.normal(size=5)
         tau = rng.normal(size=2) * 5
@@ -161,8 +161,8 @@ def test_generalized_jacobian_predicts_the_end_effector_velocity(rng):
 def test_model_torque_is_the_closed_form_model(paper_fixed, paper_planar, rng):
     """M a + C vr + G with the Christoffel C: the fixed-base model, and the
     generalized inertia H*, C* of the free-floating arm (sympy-derived)."""
-    arm = FixedBaseArm(ArmParams())
-    ff = FreeFloatingArm(ArmParams(g=0.0), BaseParams())
+    arm = FixedBaseArm(ArmParams()).closed_form
+    ff = FreeFloatingArm(ArmParams(g=0.0), BaseParams()).closed_form
     for _ in range(20):
         q, qd, a, vr = (rng.normal(size=2) for _ in range(4))
         ref = arm.mass_matrix(q) @ a + arm.coriolis_matrix(q, qd) @ vr + arm.gravity(q)

@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support.random_urdf import random_urdf
 
 import spacearm as sa
 from spacearm.models import planar as pl
 from spacearm.models import spatial as sp
-from spacearm.models.compiled import MODEL_PLANAR, MODEL_TREE, PLANT_PLANAR, PLANT_TREE
 from spacearm.models.robot import Robot
-from tests.support.random_urdf import random_urdf
 
 
 def rel(a, b) -> float:
@@ -35,7 +34,7 @@ def _planar(seed, n, branched, base):
                                              (5, True, "planar")])
 def test_planar_algorithms_equal_the_spatial_ones(n, branched, base):
     robot, rng = _planar(11 + n, n, branched, base)
-    assert robot.planar_algorithms
+    assert robot.moves_in_plane and robot.backend.name == "planar tree"
     topo, body, g = robot.tree.topo, robot.tree.body, robot.gravity
     nv = robot.nv
     W1, W2 = sp.make_workspace(topo.shape[0]), sp.make_workspace(topo.shape[0])
@@ -67,26 +66,26 @@ def test_planar_algorithms_equal_the_spatial_ones(n, branched, base):
 def test_which_robots_run_on_the_planar_algorithms():
     rng = np.random.default_rng(3)
     spatial = Robot.from_urdf_string(random_urdf(rng, 4), base="fixed")
-    assert not spatial.planar_algorithms
-    assert (spatial.plant_code, spatial.joint_model_code) == (PLANT_TREE, MODEL_TREE)
-    paper = Robot.from_arm(sa.FixedBaseArm().params)
-    assert paper.planar_algorithms
-    assert (paper.plant_code, paper.joint_model_code) == (PLANT_PLANAR, MODEL_PLANAR)
-    assert Robot.packaged("planar_3link", base="planar").planar_algorithms
-    assert not Robot.packaged("servicer_7dof", base="free").planar_algorithms
+    assert not spatial.moves_in_plane
+    assert spatial.backend.name == "spatial tree"
+    # the paper's arm moves in the plane but runs on its own closed form
+    paper = sa.FixedBaseArm()
+    assert paper.moves_in_plane and paper.backend.name.startswith("two-link closed form")
+    assert paper.using("planar tree").backend.name == "planar tree"
+    assert Robot.packaged("planar_3link", base="planar").moves_in_plane
+    assert not Robot.packaged("servicer_7dof", base="free").moves_in_plane
     # the same arm with one joint turned to move out of the plane
     text = random_urdf(np.random.default_rng(4), 3, prismatic=False, fixed=False, planar=True)
-    assert Robot.from_urdf_string(text).planar_algorithms
+    assert Robot.from_urdf_string(text).moves_in_plane
     tilted = text.replace('<axis xyz="0.0 0.0', '<axis xyz="0.0 1e-3', 1)
-    assert not Robot.from_urdf_string(tilted).planar_algorithms
+    assert not Robot.from_urdf_string(tilted).moves_in_plane
 
 
 @pytest.mark.parametrize("base", ["fixed", "planar"])
 def test_the_closed_loop_is_the_same_on_either_algorithms(base):
     robot, _ = _planar(21, 3, False, base)
-    spatial = Robot(robot.tree, robot.gravity, robot.source)
-    spatial.__dict__["planar_algorithms"] = False   # force the 6-vector path
-    assert spatial.plant_code == PLANT_TREE and robot.plant_code == PLANT_PLANAR
+    spatial = robot.using("spatial tree")   # force the 6-vector path
+    assert robot.backend.name == "planar tree"
     ref = sa.Sine(offset=(0.1, -0.2, 0.3), amplitude=(0.3, 0.2, 0.4), period=2.0)
     a = sa.simulate(robot, sa.CTC(model=robot), ref, 2.0)
     b = sa.simulate(spatial, sa.CTC(model=spatial), ref, 2.0)

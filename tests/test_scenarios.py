@@ -9,7 +9,6 @@ import pytest
 
 from spacearm.cli import main
 from spacearm.controllers import CTC, NSMCTC
-from spacearm.models import FixedBaseArm, FreeFloatingArm
 from spacearm.scenarios import SCENARIOS, ScenarioError, load_scenario, run
 from spacearm.scenarios.schema import dump_toml
 
@@ -25,11 +24,11 @@ def test_packaged_scenarios_load(name):
 
 def test_paper_uncertain_differs_from_the_controllers_model():
     sc = load_scenario("paper-uncertain")
-    assert sc.plant.params.m == pytest.approx((1.0, 1.3))
-    assert sc.model.params.m == pytest.approx((1.0, 1.0))
+    assert sc.plant.two_link.arm.m == pytest.approx((1.0, 1.3))
+    assert sc.model.two_link.arm.m == pytest.approx((1.0, 1.0))
     assert sc.disturbance.amplitude == (0.002, 0.2)
     nominal = load_scenario("paper")
-    assert nominal.plant.params.m == nominal.model.params.m
+    assert nominal.plant.two_link.arm.m == nominal.model.two_link.arm.m
 
 
 def test_paper_parameters_are_the_papers():
@@ -44,7 +43,8 @@ def test_paper_parameters_are_the_papers():
 
 def test_free_floating_scenario_models():
     sc = load_scenario("free-floating")
-    assert isinstance(sc.plant, FreeFloatingArm) and isinstance(sc.model, FreeFloatingArm)
+    assert sc.plant.base == "planar" and sc.model.base == "planar"
+    assert sc.plant.backend.name == "two-link closed form, planar floating base"
 
 
 def _copy(tmp_path, edit, name="paper"):
@@ -70,7 +70,8 @@ def test_free_floating_with_fixed_base_model(tmp_path):
     def edit(raw):
         raw["plant"]["controller_model"] = "fixed"
     sc = load_scenario(_copy(tmp_path, edit, "free-floating"))
-    assert isinstance(sc.plant, FreeFloatingArm) and isinstance(sc.model, FixedBaseArm)
+    assert sc.plant.base == "planar" and sc.model.base == "fixed"
+    assert sc.model.two_link.arm.g == 0.0   # no gravity in orbit
 
 
 @pytest.mark.parametrize("edit, key", [

@@ -155,8 +155,7 @@ def ctc_error_vs_analytic(plant, ts, kp, kd, t_final=3.0):
     ctrl = CTC(plant, sample_time=ts, kp=kp, kd=kd)
     qr, qdr, _ = ref.evaluate(0.0)
     q0, qd0 = qr[0] + e0, qdr[0] + ed0
-    x0 = (plant.zero_momentum_state(q0, qd0) if isinstance(plant, FreeFloatingArm)
-          else plant.initial_state(q0, qd0))
+    x0 = plant.start_state(q0, qd0)   # a floating base at zero momentum
     r = simulate(plant, ctrl, ref, t_final, x0=x0)
     assert r.success
     analytic = np.column_stack([linear_error(r.t, kp[j], kd[j], e0[j], ed0[j])
@@ -447,7 +446,8 @@ def test_free_floating_plant_runs_and_controller_sees_only_joints():
     plant = FreeFloatingArm()
     ctrl = PD(plant, sample_time=0.01, kp=(20.0, 15.0), kd=(6.0, 5.0))
     ref = Sine.paper()
-    x0 = plant.zero_momentum_state([0.2, -0.3], [0.1, 0.0], base_pose=(0.4, -0.2, 0.3))
+    x0 = plant.closed_form.zero_momentum_state([0.2, -0.3], [0.1, 0.0],
+                                               base_pose=(0.4, -0.2, 0.3))
     r = simulate(plant, ctrl, ref, 1.0, 2e-3, x0=x0)
     assert r.success
     n = len(r.t)
@@ -469,7 +469,7 @@ def test_free_floating_plant_runs_and_controller_sees_only_joints():
     # nothing acts on the base: momentum stays zero
     for k in range(0, n, 10):
         p, L = plant.momentum(r.x[k, :5], r.x[k, 5:])
-        assert np.abs(p).max() < 1e-10 and abs(L) < 1e-10
+        assert np.abs(p).max() < 1e-10 and np.abs(L).max() < 1e-10
 
 
 # --------------------------------------------------------------------------

@@ -14,7 +14,6 @@ from hostile import cli
 
 from spacearm import FixedBaseArm, bandpower
 from spacearm.commands import simulate as simulate_command
-from spacearm.controllers import LOG_NAMES
 from spacearm.metrics import RunningMetrics, evaluate
 from spacearm.scenarios import load_scenario
 from spacearm.simulation import SimResult, simulate
@@ -164,7 +163,7 @@ def synthetic(t, seed=0, tau_scale=1.0, smooth=False) -> SimResult:
     else:
         tau = tau_scale * (rng.standard_normal((n, 2)) + [5.0, -1.0])
     s = np.column_stack([np.exp(-t), np.sin(5 * t)]) + 0.1 * rng.standard_normal((n, 2))
-    internals = {name: np.full(n, np.nan) for name in LOG_NAMES}
+    internals = {}
     internals["s1"], internals["s2"] = s[:, 0].copy(), s[:, 1].copy()
     q_ref = np.column_stack([np.sin(t), np.cos(t)])
     return SimResult(t=t, q=q_ref + e, qd=np.zeros((n, 2)), tau=tau, q_ref=q_ref,

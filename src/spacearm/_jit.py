@@ -93,8 +93,8 @@ def source_version() -> int:
     root = Path(__file__).resolve().parent
     paths = [root / "_jit.py", root / "layout.py", root / "disturbances.py",
              *(root / "simulation" / f for f in ("kernel.py", "hardware.py", "status.py")),
-             root / "models" / "_generated.py", root / "models" / "compiled.py",
-             root / "models" / "spatial.py", root / "models" / "planar.py",
+             root / "models" / "_generated.py", root / "models" / "spatial.py",
+             root / "models" / "planar.py", *(root / "models" / "backends").glob("*.py"),
              *(root / "controllers").glob("*.py")]
     for path in sorted(paths):
         h.update(path.relative_to(root).as_posix().encode())

@@ -25,15 +25,11 @@ DPI = 100
 
 
 def robot_of(plant):
-    """The ``Robot`` that draws ``plant`` (itself, or the two-link arm's twin)."""
-    from spacearm.models import FixedBaseArm, FreeFloatingArm, Robot
+    """The ``Robot`` that draws ``plant`` (every plant is one)."""
+    from spacearm.models import Robot
 
     if isinstance(plant, Robot):
         return plant
-    if isinstance(plant, FixedBaseArm):
-        return Robot.from_arm(plant.params)
-    if isinstance(plant, FreeFloatingArm):
-        return Robot.from_arm(plant.arm, plant.base)
     raise TypeError(f"animate: cannot draw a {type(plant).__name__}")
 
 

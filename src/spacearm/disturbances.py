@@ -8,14 +8,46 @@ Per-joint fields take one number for every joint or one number per joint.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from spacearm._jit import jit
 from spacearm.layout import Layout
 from spacearm.validation import check_joints, per_joint
 
 DISTURBANCE = Layout("disturbance", joint=("amplitude", "omega", "phase", "bias"))
+DIST_HEAD, D_AMP, D_OMEGA, D_PHASE, D_BIAS = DISTURBANCE.constants()
+J1, J2 = 0, 1   # the joints of the two-link arm (disturbed2)
+
+
+@jit(inline="always")
+def disturbed(tau, dist, t, out, at):
+    """out[at + i] = tau_i - T_d,i(t)  (eq. 2), n joints (compiled code)."""
+    n = tau.shape[0]
+    for i in range(n):
+        u = tau[i] - dist[DIST_HEAD + D_BIAS * n + i]
+        amp = dist[DIST_HEAD + D_AMP * n + i]
+        if amp != 0.0:
+            u -= amp * math.sin(dist[DIST_HEAD + D_OMEGA * n + i] * t
+                                + dist[DIST_HEAD + D_PHASE * n + i])
+        out[at + i] = u
+
+
+@jit(nrt=False)
+def disturbed2(tau, dist, t):
+    """The two joint torques net of the disturbance, tau - T_d(t) (eq. 2), as
+    scalars (the two-link closed form's RK4)."""
+    t1 = tau[J1] - dist[DIST_HEAD + D_BIAS * 2 + J1]
+    t2 = tau[J2] - dist[DIST_HEAD + D_BIAS * 2 + J2]
+    if dist[DIST_HEAD + D_AMP * 2 + J1] != 0.0:
+        t1 -= dist[DIST_HEAD + D_AMP * 2 + J1] * math.sin(
+            dist[DIST_HEAD + D_OMEGA * 2 + J1] * t + dist[DIST_HEAD + D_PHASE * 2 + J1])
+    if dist[DIST_HEAD + D_AMP * 2 + J2] != 0.0:
+        t2 -= dist[DIST_HEAD + D_AMP * 2 + J2] * math.sin(
+            dist[DIST_HEAD + D_OMEGA * 2 + J2] * t + dist[DIST_HEAD + D_PHASE * 2 + J2])
+    return t1, t2
 
 
 @dataclass(frozen=True)

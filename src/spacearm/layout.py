@@ -35,6 +35,17 @@ class Layout:
     head: tuple[tuple[str, int], ...] = ()
     joint: tuple[str, ...] = ()
     arrays: tuple[tuple[str, int], ...] = ()
+    # optional (field, unit) and (field, meaning) pairs: a logged quantity's
+    # declaration (``controllers.base.logged``), read by plots and the CSV
+    units: tuple[tuple[str, str], ...] = ()
+    docs: tuple[tuple[str, str], ...] = ()
+
+    def unit(self, field: str) -> str | None:
+        """The declared unit of a field (None: none declared)."""
+        return dict(self.units).get(field)
+
+    def doc(self, field: str) -> str | None:
+        return dict(self.docs).get(field)
 
     @property
     def head_size(self) -> int:

@@ -45,11 +45,6 @@ LINEWIDTH = 1.4
 PANEL_SIZE = (7.0, 2.6)  # width, height [in] of one panel
 PLOT_MAX = 1e100  # |values| drawn at most; larger ones (a run diverging to 1e308) are cut
 
-# units of the logged internals (``controllers.base.LOG_NAMES``), by stem
-INTERNAL_UNITS = {
-    "s": "rad/s", "kp": "1/s²", "kd": "1/s", "lam1": "1/s", "lam2": "-",
-    "tau_nn": "N m", "w": "-", "tau_sw": "N m",
-}
 
 
 # -- helpers --------------------------------------------------------------------------
@@ -231,14 +226,16 @@ def plot_torque(results, labels=None, *, joint=None, ax=None, tlim=None,
 
 # -- internals and Lyapunov -----------------------------------------------------------
 
-def _split_internal(name: str) -> tuple[str, int | None]:
-    """``kp1`` -> (``kp``, 1); ``lam1_2`` -> (``lam1``, 2); ``s1`` -> (``s``, 1)."""
-    if "_" in name and name.rsplit("_", 1)[1] in ("1", "2"):
-        stem, j = name.rsplit("_", 1)
-        return stem, int(j)
-    if name[-1:] in ("1", "2") and name[:-1] in INTERNAL_UNITS:
-        return name[:-1], int(name[-1])
-    return name, None
+def _split_internal(result, name: str) -> tuple[str, int | None, str | None]:
+    """(quantity, joint (1-based) or None, unit or None) of a logged name, read
+    off the declaration of the result's controller (its ``LOG``)."""
+    from spacearm.controllers.base import split_log_name
+
+    layout = getattr(result.controller, "LOG", None)
+    if layout is None:
+        return name, None, None
+    stem, j = split_log_name(layout, name)
+    return stem, j, layout.unit(stem)
 
 
 def plot_internals(results, names: Sequence[str], labels=None, *, ax=None, tlim=None,
@@ -246,26 +243,27 @@ def plot_internals(results, names: Sequence[str], labels=None, *, ax=None, tlim=
     """Logged controller quantities (``result.internals``), one panel per name.
 
     ``names`` such as ``("kp1", "kp2", "kd1", "kd2")`` or
-    ``("lam1_1", "lam2_1")``; see ``controllers.base.LOG_NAMES``.  A quantity
-    a controller does not have (all NaN) draws nothing.
+    ``("lam1_1", "lam2_1")``: what the controllers log (their ``LOG``,
+    ``controller.log_names()``), with the units they declare; a controller
+    that does not log a quantity draws nothing in its panel.
     """
     results, labels = _as_list(results, labels)
     if isinstance(names, str):
         names = [names]
     names = list(names)
-    for r in results:
-        for n in names:
-            if n not in r.internals:
-                raise ValueError(f"names: {n!r} is not logged; expected one of "
-                                 f"{', '.join(r.internals)}")
+    logged = {n for r in results for n in r.internals}
+    for n in names:
+        if n not in logged:
+            raise ValueError(f"names: {n!r} is not logged; expected one of "
+                             f"{', '.join(sorted(logged))}")
     fig, axes = _panels(len(names), ax)
     cols = colors_for(labels, colors)
     for a, n in zip(axes, names, strict=True):
-        stem, j = _split_internal(n)
+        stem, j, unit = _split_internal(next(r for r in results if n in r.internals), n)
         for r, lab, c in zip(results, labels, cols, strict=True):
-            a.plot(r.t, finite(r.internals[n]), color=c, lw=LINEWIDTH, label=lab)
+            if n in r.internals:   # a controller that does not log it draws nothing
+                a.plot(r.t, finite(r.internals[n]), color=c, lw=LINEWIDTH, label=lab)
         a.set_title(f"{stem}, joint {j}" if j else stem)
-        unit = INTERNAL_UNITS.get(stem)
         a.set_ylabel(f"{stem} [{unit}]" if unit else stem)
     _finish(axes, None, tlim, legend=len(results) > 1)
     return fig

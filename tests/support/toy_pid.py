@@ -12,19 +12,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from spacearm._jit import jit
-from spacearm.controllers import Controller, register
-from spacearm.controllers.base import L_KD, L_KP, L_S, LOG_HEAD, gains
+from spacearm.controllers import Controller, logged, register
+from spacearm.controllers.base import gains
 from spacearm.layout import Layout
 
 PARAMS = Layout("pid", head=(("ts", 1),), joint=("kp", "ki", "kd"))
 P_HEAD, P_TS, P_KP, P_KI, P_KD = PARAMS.constants()
 STATE = Layout("pid state", joint=("z",))
 S_HEAD, S_Z = STATE.constants()
+LOG = logged("pid", s=("rad", "the error e"), z=("rad s", "the integral of the error"))
+L_HEAD, L_S, L_Z = LOG.constants()
 
 
 @jit(inline="always")
-def pid_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+def pid_step(c, model, t, y, r, tau):
     n = tau.shape[0]
+    cp, cs, log = c.params, c.state, c.log
     for i in range(n):
         e = y[i] - r[i]
         ed = y[n + i] - r[n + i]
@@ -32,9 +35,8 @@ def pid_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
         tau[i] = (-cp[P_HEAD + P_KP * n + i] * e - cp[P_HEAD + P_KI * n + i] * z
                   - cp[P_HEAD + P_KD * n + i] * ed)
         cs[S_HEAD + S_Z * n + i] = z + cp[P_TS] * e
-        log[LOG_HEAD + L_S * n + i] = e
-        log[LOG_HEAD + L_KP * n + i] = cp[P_HEAD + P_KP * n + i]
-        log[LOG_HEAD + L_KD * n + i] = cp[P_HEAD + P_KD * n + i]
+        log[L_HEAD + L_S * n + i] = e
+        log[L_HEAD + L_Z * n + i] = z
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,7 @@ class PID(Controller):
     kd: float | tuple[float, ...] = 20.0
 
     step = pid_step
+    LOG = LOG
     JOINT_FIELDS = ("kp", "ki", "kd")
 
     def __post_init__(self) -> None:

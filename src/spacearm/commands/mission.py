@@ -99,9 +99,9 @@ def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> bud
     # within it), the debris and its drift: a lower bound, so that only what is
     # surely too large is refused here; gif_check measures the frames exactly
     # once the runs are done, before drawing any
-    arm, d = sc.model.params, sc.debris
+    arm, d = sc.model.two_link.arm, sc.debris
     t_end = sc.t_capture + sc.stow_duration + sc.hold
-    side = (math.hypot(*sc.model.base.mount) + sum(arm.l) + 2.0 * d.radius
+    side = (math.hypot(*sc.model.two_link.base.mount) + sum(arm.l) + 2.0 * d.radius
             + math.hypot(*d.velocity) * t_end + 0.5) * sc.animation["px_per_m"]
     if side > MAX_GIF_SIDE:
         raise SpacearmError(f"{src}: [animation] px_per_m (and the scene's size: [arm] l, "

@@ -79,7 +79,6 @@ def csv_header(n: int) -> tuple[str, ...]:
             *(f"s{i}" for i in j))
 
 
-CSV_HEADER = csv_header(2)
 FILES = ("metrics.json", "timeseries.csv", "tracking.png", "error.png", "torque.png")
 
 

@@ -4,7 +4,7 @@ Adding one: a new file with the dataclass and its compiled step function
 (see ``base.py`` for the contract), and one ``register`` line here.
 """
 
-from spacearm.controllers.base import LOG_NAMES, SWITCHING, Controller, log_names
+from spacearm.controllers.base import SWITCHING, Controller, ControllerArrays, logged
 from spacearm.controllers.ctc import CTC
 from spacearm.controllers.nsmctc import NSMCTC
 from spacearm.controllers.pd import PD
@@ -16,5 +16,5 @@ register("ctc", CTC)
 register("smc", SMC)
 register("nsmctc", NSMCTC)
 
-__all__ = ["CONTROLLERS", "CTC", "LOG_NAMES", "NSMCTC", "PD", "SMC", "SWITCHING", "Controller",
-           "log_names", "register"]
+__all__ = ["CONTROLLERS", "CTC", "NSMCTC", "PD", "SMC", "SWITCHING", "Controller",
+           "ControllerArrays", "logged", "register"]

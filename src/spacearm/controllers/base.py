@@ -5,29 +5,34 @@ kernel sees it as:
 
 * ``step``: the compiled step function (class attribute), called once per
   control sample;
-* ``params_vector(n)``: its gains for n joints, packed by a :class:`Layout`;
-* ``initial_state(n)``: its explicit state (one unused zero for static laws).
+* ``LOG``: the quantities it logs, declared once with their units and
+  meaning (:func:`logged`); the kernel logs them beside the state, and
+  ``SimResult.internals``, the CSV files and the plots read their names and
+  units from this declaration;
+* ``params_vector()``: its gains for n joints, packed by a :class:`Layout`;
+* ``initial_state()``: its explicit state (one unused zero for static laws).
   A controller that adapts (NSMCTC) updates this state once per control
   sample; the simulator returns the final state in ``SimResult.controller_state``;
-* ``work_size(n)``: the scratch its step needs;
+* ``work_size()``: the scratch its step needs;
 
 plus the joint-space model it holds of the plant (``model``: a
-``FixedBaseArm``, ``FreeFloatingArm`` or ``Robot``) and its sample period
-``sample_time`` [s], over which its torque is held (zero-order hold).
+:class:`~spacearm.models.Robot`) and its sample period ``sample_time`` [s],
+over which its torque is held (zero-order hold).
 
-Every step function has the signature
-``step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log)``:
+Every step function has the signature ``step(c, model, t, y, r, tau)``:
 
-* ``y`` the measured joints ``(q (n), qd (n))``; ``r`` the reference
-  ``(q_d (n), qd_d (n), qdd_d (n))``;
-* ``model, mt, mp, mw``: the model's code, topology, parameters and scratch,
-  for :func:`spacearm.models.compiled.model_torque`;
-* writes ``tau`` (n,) and ``log``: the internals worth plotting in the
-  per-joint blocks of :data:`LOG` (NaN where a law has no such quantity);
-  ``cw`` is its own scratch.  A step allocates nothing (no ``np.zeros``,
-  no array results): the kernel's sample loop is compiled without
-  reference counting (:mod:`spacearm._jit`), and numba refuses an
-  allocation there at compile time.
+* ``c`` its arrays, a :class:`ControllerArrays`: ``c.params``, ``c.state``,
+  ``c.work`` (its scratch) and ``c.log`` (the row of its ``LOG`` for this
+  sample, NaN until written);
+* ``model`` the joint-space model's bundle (its backend's), for
+  :func:`spacearm.models.backends.model_torque` ``(model, q, qd, a, vr, out)``
+  = ``M a + C(q, qd) vr + G``;
+* ``t`` the sample time [s]; ``y`` the measured joints ``(q (n), qd (n))``;
+  ``r`` the reference ``(q_d (n), qd_d (n), qdd_d (n))``;
+* writes ``tau`` (n,).  A step allocates nothing (no ``np.zeros``, no array
+  results): the kernel's sample loop is compiled without reference counting
+  (:mod:`spacearm._jit`), and numba refuses an allocation there at compile
+  time.
 
 Controllers are registered by name in :mod:`spacearm.controllers.registry`.
 """
@@ -36,7 +41,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -47,29 +52,40 @@ from spacearm.validation import SpacearmError, check_joints, check_positive, per
 # switching functions f(s) of the sliding terms (paper eq. 17 uses sin)
 SWITCHING = {"sign": 0, "sat": 1, "tanh": 2, "sin": 3}
 
-LOG = Layout("log", joint=("s", "kp", "kd", "lam1", "lam2", "tau_nn", "w", "tau_sw"))
-LOG_HEAD, L_S, L_KP, L_KD, L_LAM1, L_LAM2, L_TAU_NN, L_W, L_TAU_SW = LOG.constants()
-LOG_STEMS = {"lam1": "lam1_", "lam2": "lam2_"}
-LOG_DOC = {
-    "s": "sliding variable",
-    "kp": "proportional gain (adapted by NSMCTC)",
-    "kd": "derivative gain",
-    "lam1": "sliding-surface weight on e (Lambda1)",
-    "lam2": "sliding-surface weight on e' (Lambda2)",
-    "tau_nn": "NSMCTC network torque",
-    "w": "NSMCTC adaptive CTC weight W-hat",
-    "tau_sw": "robust sliding torque -alpha f(s) - A s",
-}
+
+class ControllerArrays(NamedTuple):
+    """A controller's arrays in compiled code, for one run."""
+
+    params: np.ndarray   # params_vector(): its gains (its PARAMS layout)
+    state: np.ndarray    # initial_state(), updated in place once per sample
+    work: np.ndarray     # work_size() floats of scratch
+    log: np.ndarray      # this sample's logged quantities (its LOG layout)
 
 
-def log_names(n: int) -> tuple[str, ...]:
-    """Names of the logged internals for n joints: ``s1 .. sn``, ``kp1`` ...,
-    ``lam1_1`` ...; per-joint blocks in the order of :data:`LOG`."""
-    return LOG.names(n, LOG_STEMS)
+def logged(name: str, **quantities: tuple[str, str]) -> Layout:
+    """A controller's logged quantities, one value per joint each: ``name=(unit,
+    meaning)``.  Logged as ``name1 .. namen`` (``lam1_1 ..`` for a name that
+    ends in a digit)."""
+    return Layout(f"{name} log", joint=tuple(quantities),
+                  units=tuple((k, u) for k, (u, _) in quantities.items()),
+                  docs=tuple((k, d) for k, (_, d) in quantities.items()))
 
 
-LOG_NAMES = log_names(2)
-LOG_SIZE = len(LOG_NAMES)
+def log_names(layout: Layout, n: int) -> tuple[str, ...]:
+    """The names of a controller's logged quantities for n joints: per-joint
+    blocks in the order of its ``LOG`` (``s1 .. sn``, ``kp1`` ..., ``lam1_1`` ...)."""
+    stems = {f: f + "_" for f in layout.joint if f[-1:].isdigit()}
+    return layout.names(n, stems)
+
+
+def split_log_name(layout: Layout, name: str) -> tuple[str, int | None]:
+    """``kp1`` -> (``kp``, 1); ``lam1_2`` -> (``lam1``, 2): the quantity and its
+    joint (1-based) of a logged name."""
+    for f in layout.joint:
+        stem = f + "_" if f[-1:].isdigit() else f
+        if name.startswith(stem) and name[len(stem):].isdigit():
+            return f, int(name[len(stem):])
+    return name, None
 
 
 @jit
@@ -83,16 +99,6 @@ def switch(kind, s, phi):
     if kind == 2:
         return math.tanh(s / phi)
     return math.sin(s)
-
-
-def model_code_and_vector(model) -> tuple[int, np.ndarray]:
-    """The kernel's view of a controller's model: (MODEL_* code, params)."""
-    try:
-        return model.joint_model_code, model.vector
-    except AttributeError:
-        raise SpacearmError(
-            f"model: expected FixedBaseArm, FreeFloatingArm or Robot, "
-            f"got {type(model).__name__}") from None
 
 
 def switching_code(name: str) -> int:
@@ -128,10 +134,13 @@ class Controller:
     sample_time: float = 1e-3
 
     step: ClassVar = None
+    LOG: ClassVar[Layout] = logged("controller")
     JOINT_FIELDS: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:
-        model_code_and_vector(self.model)
+        from spacearm.models.robot import check_plant
+
+        check_plant(self.model, "model")
         object.__setattr__(self, "sample_time",
                            check_positive("sample_time", self.sample_time))
         n = self.n_joints
@@ -140,7 +149,13 @@ class Controller:
 
     @property
     def n_joints(self) -> int:
-        return int(getattr(self.model, "n_joints", 2))
+        from spacearm.models.robot import check_plant
+
+        return int(check_plant(self.model, "model").n_joints)
+
+    def log_names(self) -> tuple[str, ...]:
+        """The names of its logged quantities (``SimResult.internals``)."""
+        return log_names(self.LOG, self.n_joints)
 
     @property
     def code(self) -> int:
@@ -168,6 +183,10 @@ class Controller:
 
 PD_PARAMS = Layout("pd", joint=("kp", "kd"))
 PD_HEAD, PD_KP, PD_KD = PD_PARAMS.constants()
+# what PD and CTC log: the error dynamics' sliding variable and their gains
+PD_LOG = logged("pd", s=("rad/s", "sliding variable e' + (Kp/Kd) e"),
+                kp=("1/s²", "proportional gain"), kd=("1/s", "derivative gain"))
+PD_LOG_HEAD, PL_S, PL_KP, PL_KD = PD_LOG.constants()
 
 
 @dataclass(frozen=True)
@@ -178,6 +197,7 @@ class PDGains(Controller):
     kp: float | tuple[float, ...] = 100.0
     kd: float | tuple[float, ...] = 20.0
 
+    LOG = PD_LOG
     JOINT_FIELDS = ("kp", "kd")
 
     def __post_init__(self) -> None:

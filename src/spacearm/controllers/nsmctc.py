@@ -49,21 +49,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from spacearm._jit import jit
-from spacearm.controllers.base import (
-    L_KD,
-    L_KP,
-    L_LAM1,
-    L_LAM2,
-    L_S,
-    L_TAU_NN,
-    L_TAU_SW,
-    L_W,
-    LOG_HEAD,
-    Controller,
-    gains,
-)
+from spacearm.controllers.base import Controller, gains, logged
 from spacearm.layout import Layout
-from spacearm.models.compiled import model_torque
+from spacearm.models.backends import model_torque
 from spacearm.validation import (
     SpacearmError,
     check_joints,
@@ -74,18 +62,24 @@ from spacearm.validation import (
 
 N_HIDDEN = 10
 N_INPUT = 4  # s, sin s, q, qd
+INPUTS = Layout("nsmctc hidden input", head=(("s", 1), ("sin_s", 1), ("q", 1), ("qd", 1)))
+_, Z_S, Z_SIN_S, Z_Q, Z_QD = INPUTS.constants()
 
 PARAMS = Layout(
     "nsmctc",
-    head=(("eta", 5),      # eta_kp, eta_kd, eta_l1, eta_l2, eta_w
-          ("box", 9),      # kp_min, kp_max, kd_min, kd_max, l1_min, l1_max, l2_min, l2_max, w_max
-          ("flags", 4),    # adapt_gains, adapt_slope, network, literal
+    head=(("eta_kp", 1), ("eta_kd", 1), ("eta_lam1", 1), ("eta_lam2", 1),   # learning rates
+          ("eta_w", 1),
+          ("kp_min", 1), ("kp_max", 1), ("kd_min", 1), ("kd_max", 1),         # projection
+          ("lam1_min", 1), ("lam1_max", 1), ("lam2_min", 1), ("lam2_max", 1), ("w_max", 1),
+          ("adapt_gains", 1), ("adapt_slope", 1), ("network", 1), ("literal", 1),  # flags
           ("ts", 1),       # sample time
           ("lnmax", 1),    # bound on the equivalent slope Lambda_N in the reference (0: none)
-          ("v", N_HIDDEN * N_INPUT),   # hidden input weights (10 x 4)
+          ("v", N_HIDDEN * N_INPUT),   # hidden input weights (10 x 4, INPUTS per neuron)
           ("bias", N_HIDDEN)),         # hidden biases
     joint=("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0"))
-(P_HEAD, P_ETA, P_BOX, P_FLAGS, P_TS, P_LNMAX, P_V, P_BIAS,
+(P_HEAD, P_ETA_KP, P_ETA_KD, P_ETA_L1, P_ETA_L2, P_ETA_W, P_KP_MIN, P_KP_MAX, P_KD_MIN,
+ P_KD_MAX, P_L1_MIN, P_L1_MAX, P_L2_MIN, P_L2_MAX, P_W_MAX, P_ADAPT_GAINS, P_ADAPT_SLOPE,
+ P_NETWORK, P_LITERAL, P_TS, P_LNMAX, P_V, P_BIAS,
  P_KP, P_KD, P_L1, P_L2, P_A, P_ALPHA, P_K1, P_K2, P_K0) = PARAMS.constants()
 
 STATE = Layout("nsmctc state", head=(("started", 1),),
@@ -93,8 +87,22 @@ STATE = Layout("nsmctc state", head=(("started", 1),),
                arrays=(("w", N_HIDDEN),))
 S_HEAD, S_INIT, S_KP, S_KD, S_L1, S_L2, S_EDPREV, S_EDD, S_W = STATE.constants()
 
+NSMCTC_LOG = logged(
+    "nsmctc", s=("-", "sliding variable s = tanh(Lambda1 e + Lambda2 e') (eq. 27-28)"),
+    kp=("1/s²", "proportional gain (adapted, eq. 47-52)"),
+    kd=("1/s", "derivative gain (adapted)"),
+    lam1=("1/rad", "sliding-layer weight on e, Lambda1 (adapted, eq. 53-61)"),
+    lam2=("s/rad", "sliding-layer weight on e', Lambda2 (adapted)"),
+    tau_nn=("N m", "network torque (eq. 41, 44)"),
+    w=("N m", "first output weight of the network, W-hat (eq. 42)"),
+    tau_sw=("N m", "robust sliding torque -A s - alpha sin s (eq. 17)"))
+(L_HEAD, L_S, L_KP, L_KD, L_LAM1, L_LAM2, L_TAU_NN, L_W,
+ L_TAU_SW) = NSMCTC_LOG.constants()
+
 # the controller's scratch: per-joint blocks, then the hidden layer
-_W_V, _W_AR, _W_VR, _W_E, _W_ED, _W_S, _W_YV, _W_EXTRA, _W_TMP, _W_PHI = range(10)
+WORK = Layout("nsmctc work", head=(("phi", N_HIDDEN),),
+              joint=("v", "ar", "vr", "e", "ed", "s", "yv", "extra", "tmp"))
+W_HEAD, W_PHI, W_V, W_AR, W_VR, W_E, W_ED, W_S, W_YV, W_EXTRA, W_TMP = WORK.constants()
 
 VARIANTS = ("coherent", "literal")
 
@@ -118,24 +126,31 @@ def _clip(v, lo, hi):
 
 
 @jit(inline="always")
-def nsmctc_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+def _block(a, k, n):
+    """Per-joint block k of a packed vector with ``n`` joints after its head."""
+    return a[W_HEAD + k * n:W_HEAD + (k + 1) * n]
+
+
+@jit(inline="always")
+def nsmctc_step(c, model, t, y, r, tau):
     n = tau.shape[0]
+    cp, cs, cw, log = c.params, c.state, c.work, c.log
     ts = cp[P_TS]
-    adapt_gains = cp[P_FLAGS] > 0.5
-    adapt_slope = cp[P_FLAGS + 1] > 0.5
-    use_net = cp[P_FLAGS + 2] > 0.5
-    literal = cp[P_FLAGS + 3] > 0.5
+    adapt_gains = cp[P_ADAPT_GAINS] > 0.5
+    adapt_slope = cp[P_ADAPT_SLOPE] > 0.5
+    use_net = cp[P_NETWORK] > 0.5
+    literal = cp[P_LITERAL] > 0.5
     started = cs[S_INIT] > 0.5
-    v = cw[_W_V * n:(_W_V + 1) * n]
-    ar = cw[_W_AR * n:(_W_AR + 1) * n]
-    vr = cw[_W_VR * n:(_W_VR + 1) * n]
-    e = cw[_W_E * n:(_W_E + 1) * n]
-    ed = cw[_W_ED * n:(_W_ED + 1) * n]
-    s = cw[_W_S * n:(_W_S + 1) * n]
-    yv = cw[_W_YV * n:(_W_YV + 1) * n]
-    extra = cw[_W_EXTRA * n:(_W_EXTRA + 1) * n]
-    tmp = cw[_W_TMP * n:(_W_TMP + 1) * n]
-    phi = cw[_W_PHI * n:_W_PHI * n + N_HIDDEN]
+    v = _block(cw, W_V, n)
+    ar = _block(cw, W_AR, n)
+    vr = _block(cw, W_VR, n)
+    e = _block(cw, W_E, n)
+    ed = _block(cw, W_ED, n)
+    s = _block(cw, W_S, n)
+    yv = _block(cw, W_YV, n)
+    extra = _block(cw, W_EXTRA, n)
+    tmp = _block(cw, W_TMP, n)
+    phi = cw[W_PHI:W_PHI + N_HIDDEN]
     for i in range(n):
         e[i] = y[i] - r[i]                                   # eq. (4)
         ed[i] = y[n + i] - r[n + i]                          # eq. (5)
@@ -185,61 +200,61 @@ def nsmctc_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
                 z3 = y[n + i]
                 for j in range(N_HIDDEN):
                     base = P_V + j * N_INPUT
-                    act = (cp[base] * z0 + cp[base + 1] * z1 + cp[base + 2] * z2
-                           + cp[base + 3] * z3 + cp[P_BIAS + j] + k0_i)
+                    act = (cp[base + Z_S] * z0 + cp[base + Z_SIN_S] * z1 + cp[base + Z_Q] * z2
+                           + cp[base + Z_QD] * z3 + cp[P_BIAS + j] + k0_i)
                     phi[j] = math.tanh(act)                  # eq. (29)-(32)
                     tau_nn += cs[w0 + j] * phi[j]            # eq. (41), (44)
         extra[i] = sw + tau_nn
-        log[LOG_HEAD + L_S * n + i] = s[i]
-        log[LOG_HEAD + L_KP * n + i] = kp
-        log[LOG_HEAD + L_KD * n + i] = kd
-        log[LOG_HEAD + L_LAM1 * n + i] = l1
-        log[LOG_HEAD + L_LAM2 * n + i] = l2
-        log[LOG_HEAD + L_TAU_NN * n + i] = tau_nn
-        log[LOG_HEAD + L_W * n + i] = cs[w0]
-        log[LOG_HEAD + L_TAU_SW * n + i] = sw
+        log[L_HEAD + L_S * n + i] = s[i]
+        log[L_HEAD + L_KP * n + i] = kp
+        log[L_HEAD + L_KD * n + i] = kd
+        log[L_HEAD + L_LAM1 * n + i] = l1
+        log[L_HEAD + L_LAM2 * n + i] = l2
+        log[L_HEAD + L_TAU_NN * n + i] = tau_nn
+        log[L_HEAD + L_W * n + i] = cs[w0]
+        log[L_HEAD + L_TAU_SW * n + i] = sw
         # --- adaptation for sample t+1 (eq. 42, 47-61), then projection ---
         if use_net:
             sig = cp[P_HEAD + P_K1 * n + i] * e[i] + cp[P_HEAD + P_K2 * n + i] * ed[i]
-            wmax = cp[P_BOX + 8]
+            wmax = cp[P_W_MAX]
             if literal:
-                cs[w0] = _clip(cs[w0] + ts * cp[P_ETA + 4] * sig, -wmax, wmax)  # eq. (42)
+                cs[w0] = _clip(cs[w0] + ts * cp[P_ETA_W] * sig, -wmax, wmax)  # eq. (42)
             else:
                 for j in range(N_HIDDEN):
-                    cs[w0 + j] = _clip(cs[w0 + j] - ts * cp[P_ETA + 4] * phi[j] * sig,
+                    cs[w0 + j] = _clip(cs[w0 + j] - ts * cp[P_ETA_W] * phi[j] * sig,
                                        -wmax, wmax)           # eq. (42)
         sech2 = 1.0 - s[i] * s[i]  # f'(y) = 1 - tanh(y)^2 = 4e^{-2y}/(1+e^{-2y})^2
         if adapt_gains:
             if literal:
-                kp_new = kp + ts * cp[P_ETA] * e[i] * s[i]            # eq. (51)
-                kd_new = kd + ts * cp[P_ETA + 1] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
+                kp_new = kp + ts * cp[P_ETA_KP] * e[i] * s[i]            # eq. (51)
+                kd_new = kd + ts * cp[P_ETA_KD] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
             else:
                 # dW/dKp = e * 1 * dtau/dKp = -e^2 ; dW/dKd = -e e'; rates per second
-                kp_new = kp + ts * cp[P_ETA] * e[i] * e[i]            # eq. (47), (49)
-                kd_new = kd + ts * cp[P_ETA + 1] * e[i] * ed[i]       # eq. (48), (50)
-            cs[S_HEAD + S_KP * n + i] = _clip(kp_new, cp[P_BOX], cp[P_BOX + 1])
-            cs[S_HEAD + S_KD * n + i] = _clip(kd_new, cp[P_BOX + 2], cp[P_BOX + 3])
+                kp_new = kp + ts * cp[P_ETA_KP] * e[i] * e[i]            # eq. (47), (49)
+                kd_new = kd + ts * cp[P_ETA_KD] * e[i] * ed[i]       # eq. (48), (50)
+            cs[S_HEAD + S_KP * n + i] = _clip(kp_new, cp[P_KP_MIN], cp[P_KP_MAX])
+            cs[S_HEAD + S_KD * n + i] = _clip(kd_new, cp[P_KD_MIN], cp[P_KD_MAX])
         if adapt_slope:
             if literal:
                 g = kp + kd * (1.0 - math.tanh(s[i]) ** 2)  # eq. (56): 4e^{-2s}/(1+e^{-2s})^2
             else:
                 # dtau/ds = -(A + alpha cos s); ds/dy = f'(y)
                 g = (a_i + alpha_i * math.cos(s[i])) * sech2
-            l1_new = l1 + ts * cp[P_ETA + 2] * e[i] * e[i] * g        # eq. (59)
-            l2_new = l2 + ts * cp[P_ETA + 3] * e[i] * ed[i] * g       # eq. (60)
-            cs[S_HEAD + S_L1 * n + i] = _clip(l1_new, cp[P_BOX + 4], cp[P_BOX + 5])
-            cs[S_HEAD + S_L2 * n + i] = _clip(l2_new, cp[P_BOX + 6], cp[P_BOX + 7])
+            l1_new = l1 + ts * cp[P_ETA_L1] * e[i] * e[i] * g        # eq. (59)
+            l2_new = l2 + ts * cp[P_ETA_L2] * e[i] * ed[i] * g       # eq. (60)
+            cs[S_HEAD + S_L1 * n + i] = _clip(l1_new, cp[P_L1_MIN], cp[P_L1_MAX])
+            cs[S_HEAD + S_L2 * n + i] = _clip(l2_new, cp[P_L2_MIN], cp[P_L2_MAX])
     cs[S_INIT] = 1.0
     q = y[0:n]
     qd = y[n:2 * n]
     if literal:
         # tau_CTC of eq. (23) plus tau_SMC of eq. (17): the model twice
-        model_torque(model, mt, mp, mw, q, qd, v, qd, tau)
-        model_torque(model, mt, mp, mw, q, qd, ar, vr, tmp)
+        model_torque(model, q, qd, v, qd, tau)
+        model_torque(model, q, qd, ar, vr, tmp)
         for i in range(n):
             tau[i] = tau[i] + tmp[i]
     else:
-        model_torque(model, mt, mp, mw, q, qd, v, vr, tau)
+        model_torque(model, q, qd, v, vr, tau)
     for i in range(n):
         tau[i] = tau[i] + extra[i]                                   # eq. (45)-(46)
 
@@ -320,6 +335,7 @@ class NSMCTC(Controller):
     state_inputs: bool = True
 
     step = nsmctc_step
+    LOG = NSMCTC_LOG
     JOINT_FIELDS = ("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0")
     JOINT_ARRAYS = {"w0": N_HIDDEN}
 
@@ -362,7 +378,7 @@ class NSMCTC(Controller):
         super().__post_init__()
 
     def work_size(self) -> int:
-        return 10 * self.n_joints + N_HIDDEN
+        return WORK.size(self.n_joints)
 
     def params_vector(self) -> np.ndarray:
         hidden = _default_hidden()
@@ -371,9 +387,13 @@ class NSMCTC(Controller):
             v[:, 2:] = 0.0
         return PARAMS.pack(
             self.n_joints,
-            eta=(self.eta_kp, self.eta_kd, self.eta_lam1, self.eta_lam2, self.eta_w),
-            box=(*self.kp_box, *self.kd_box, *self.lam1_box, *self.lam2_box, self.w_max),
-            flags=(self.adapt_gains, self.adapt_slope, self.network, self.variant == "literal"),
+            eta_kp=self.eta_kp, eta_kd=self.eta_kd, eta_lam1=self.eta_lam1,
+            eta_lam2=self.eta_lam2, eta_w=self.eta_w,
+            kp_min=self.kp_box[0], kp_max=self.kp_box[1], kd_min=self.kd_box[0],
+            kd_max=self.kd_box[1], lam1_min=self.lam1_box[0], lam1_max=self.lam1_box[1],
+            lam2_min=self.lam2_box[0], lam2_max=self.lam2_box[1], w_max=self.w_max,
+            adapt_gains=self.adapt_gains, adapt_slope=self.adapt_slope, network=self.network,
+            literal=self.variant == "literal",
             ts=self.sample_time,
             lnmax=self.slope_max if self.slope_max is not None else 0.0,   # 0: none
             v=v.ravel(), bias=hidden[N_HIDDEN * N_INPUT:],

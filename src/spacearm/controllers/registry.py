@@ -33,6 +33,9 @@ def register(name: str, cls: type) -> int:
         raise SpacearmError(f"register: expected a Controller subclass, got {cls!r}")
     if cls.step is None:
         raise SpacearmError(f"register: {cls.__name__} has no compiled step function")
+    if not cls.LOG.joint or "s" not in cls.LOG.joint:
+        raise SpacearmError(f"register: {cls.__name__}.LOG must declare its logged quantities "
+                            "(controllers.base.logged), the sliding variable s among them")
     if name in CONTROLLERS and CONTROLLERS[name] is not cls:
         raise SpacearmError(f"register: the name {name!r} is taken by "
                             f"{CONTROLLERS[name].__name__}")

@@ -17,34 +17,32 @@ from dataclasses import dataclass
 import numpy as np
 
 from spacearm._jit import jit
-from spacearm.controllers.base import (
-    L_LAM1,
-    L_LAM2,
-    L_S,
-    L_TAU_SW,
-    LOG_HEAD,
-    Controller,
-    gains,
-    switch,
-    switching_code,
-)
+from spacearm.controllers.base import Controller, gains, logged, switch, switching_code
 from spacearm.layout import Layout
-from spacearm.models.compiled import model_torque
+from spacearm.models.backends import model_torque
 from spacearm.validation import check_joints, check_positive
 
 PARAMS = Layout("smc", head=(("switching", 1), ("phi", 1)),
                 joint=("lam", "A", "alpha", "td_hat"))
 P_HEAD, P_SWITCHING, P_PHI, P_LAM, P_A, P_ALPHA, P_TD_HAT = PARAMS.constants()
+SMC_LOG = logged("smc", s=("rad/s", "sliding variable s = Lambda e + e' (eq. 7)"),
+             lam=("1/s", "sliding-surface slope Lambda"),
+             tau_sw=("N m", "robust sliding torque -alpha f(s) - A s (eq. 17)"))
+L_HEAD, L_S, L_LAM, L_TAU_SW = SMC_LOG.constants()
+# the step's scratch: the sliding reference rate and acceleration, the sliding torque
+WORK = Layout("smc work", joint=("vr", "ar", "sw"))
+W_HEAD, W_VR, W_AR, W_SW = WORK.constants()
 
 
 @jit(inline="always")
-def smc_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+def smc_step(c, model, t, y, r, tau):
     n = tau.shape[0]
+    cp, cw, log = c.params, c.work, c.log
     kind = int(cp[P_SWITCHING])
     phi = cp[P_PHI]
-    vr = cw[0:n]
-    ar = cw[n:2 * n]
-    sw = cw[2 * n:3 * n]
+    vr = cw[W_HEAD + W_VR * n:W_HEAD + (W_VR + 1) * n]
+    ar = cw[W_HEAD + W_AR * n:W_HEAD + (W_AR + 1) * n]
+    sw = cw[W_HEAD + W_SW * n:W_HEAD + (W_SW + 1) * n]
     for i in range(n):
         lam = cp[P_HEAD + P_LAM * n + i]
         e = y[i] - r[i]                       # eq. (4)
@@ -54,11 +52,10 @@ def smc_step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
         ar[i] = r[2 * n + i] - lam * ed       # eq. (9)
         sw[i] = (-cp[P_HEAD + P_ALPHA * n + i] * switch(kind, s, phi)
                  - cp[P_HEAD + P_A * n + i] * s)
-        log[LOG_HEAD + L_S * n + i] = s
-        log[LOG_HEAD + L_LAM1 * n + i] = lam
-        log[LOG_HEAD + L_LAM2 * n + i] = 1.0
-        log[LOG_HEAD + L_TAU_SW * n + i] = sw[i]
-    model_torque(model, mt, mp, mw, y[0:n], y[n:2 * n], ar, vr, tau)
+        log[L_HEAD + L_S * n + i] = s
+        log[L_HEAD + L_LAM * n + i] = lam
+        log[L_HEAD + L_TAU_SW * n + i] = sw[i]
+    model_torque(model, y[0:n], y[n:2 * n], ar, vr, tau)
     for i in range(n):
         tau[i] = tau[i] + cp[P_HEAD + P_TD_HAT * n + i] + sw[i]  # eq. (17)
 
@@ -92,6 +89,7 @@ class SMC(Controller):
     td_hat: float | tuple[float, ...] = 0.0
 
     step = smc_step
+    LOG = SMC_LOG
     JOINT_FIELDS = ("lam", "A", "alpha", "td_hat")
 
     def __post_init__(self) -> None:
@@ -102,6 +100,9 @@ class SMC(Controller):
         object.__setattr__(self, "phi", check_positive("phi", self.phi))
         object.__setattr__(self, "td_hat", check_joints("td_hat", self.td_hat))
         super().__post_init__()
+
+    def work_size(self) -> int:
+        return WORK.size(self.n_joints)
 
     def params_vector(self) -> np.ndarray:
         return PARAMS.pack(self.n_joints, switching=switching_code(self.switching),

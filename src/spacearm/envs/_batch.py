@@ -17,7 +17,6 @@ import math
 import numpy as np
 
 from spacearm._jit import jit
-from spacearm.controllers.base import log_names, model_code_and_vector
 from spacearm.disturbances import DISTURBANCE
 from spacearm.layout import Layout
 from spacearm.simulation import kernel
@@ -49,47 +48,50 @@ class Batch:
         self.n_envs = n_envs
         self.ref = np.ascontiguousarray(ref, dtype=float)
         self.n_sub, self.dt, self.periods = int(n_sub), float(dt), int(periods)
-        self.sel = np.ascontiguousarray(sel, dtype=np.int64)
-        self.pt = np.ascontiguousarray(plant.topology)
-        self.mt = np.ascontiguousarray(controller.model.topology)
-        model_code, mp = model_code_and_vector(controller.model)
+        sel = np.ascontiguousarray(sel, dtype=np.int64)
+        model = controller.model
         nx = plant.state_size
         jq, jv = plant.joint_index
-        self.dims = kernel.DIMS.pack(
-            0, joints=n, nx=nx, jq=jq, jv=jv, plant_work=plant.plant_work_size(),
-            model_work=controller.model.model_work_size(), ctrl_work=controller.work_size(),
-            ref=3 * n).astype(np.int64)
+        n_log = len(controller.log_names())
+        self.sizes = kernel.Sizes(
+            joints=n, nx=nx, jq=jq, jv=jv, plant_work=plant.plant_work_size(),
+            model_work=model.model_work_size(), ctrl_work=controller.work_size(), log=n_log)
+        self.clock = kernel.Clock(dt=self.dt, n_sub=self.n_sub)
         cs = controller.initial_state()
         sizes = {
-            "pp": plant.vector.size, "dist": DISTURBANCE.size(n), "act": ACTUATOR.size(n),
+            "pp": plant.plant_params.size, "dist": DISTURBANCE.size(n), "act": ACTUATOR.size(n),
             "meas": SENSOR.size(n), "lim": LIMITS.size(n), "cp": controller.params_vector().size,
-            "mp": mp.size, "x": nx, "cs": cs.size, "ybuf": (delay + 1) * 2 * n, "k": 1,
-            "pw": max(plant.plant_work_size(), 1), "mw": max(controller.model.model_work_size(), 1),
-            "cw": max(controller.work_size(), 1), "acc": 5, "k1": nx, "k2": nx, "k3": nx,
-            "k4": nx, "tmp": nx, "tau": n, "tau_app": n, "log": len(log_names(n)), "y": 2 * n,
-            "cs_keep": cs.size}
+            "mp": model.model_params.size, "x": nx, "cs": cs.size, "ybuf": (delay + 1) * 2 * n,
+            "k": 1, "pw": max(plant.plant_work_size(), 1), "mw": max(model.model_work_size(), 1),
+            "cw": max(controller.work_size(), 1), "tau": n, "tau_app": n, "log": n_log,
+            "y": 2 * n, "keep": cs.size}
         self.off = kernel.step_offsets(sizes)
         f_size = int(self.off[kernel.O_F_END])
         s_size = int(self.off[kernel.O_S_END])
         w_size = int(self.off[kernel.O_W_END])
-        self.F = np.zeros((n_envs, f_size))
-        self.S = np.zeros((n_envs, s_size))
-        self.W = np.zeros((n_envs, w_size))
-        self.extra = np.zeros((n_envs, n))
-        self.Z = np.zeros((n_envs, self.periods, 2 * n))
-        self.active = np.ones(n_envs, dtype=np.int8)
-        self.obs = np.zeros((n_envs, 4 * n + self.sel.size))
-        self.tau = np.zeros((n_envs, n))
-        self.out = np.zeros((n_envs, 3), dtype=np.int64)
+        self.envs = kernel.EnvBatch(
+            plant_topo=np.ascontiguousarray(plant.topology),
+            model_topo=np.ascontiguousarray(model.topology), F=np.zeros((n_envs, f_size)),
+            S=np.zeros((n_envs, s_size)), W=np.zeros((n_envs, w_size)), off=self.off,
+            extra=np.zeros((n_envs, n)), Z=np.zeros((n_envs, self.periods, 2 * n)),
+            active=np.ones(n_envs, dtype=np.int8), sel=sel)
+        self.F, self.S, self.W = self.envs.F, self.envs.S, self.envs.W
+        self.extra, self.Z, self.active, self.sel = (self.envs.extra, self.envs.Z,
+                                                     self.envs.active, sel)
+        self.result = kernel.EnvOutput(obs=np.zeros((n_envs, 4 * n + sel.size)),
+                                       tau=np.zeros((n_envs, n)),
+                                       out=np.zeros((n_envs, kernel.ENV_OUT_SIZE),
+                                                    dtype=np.int64))
+        self.obs, self.tau, self.out = self.result
         self.clipped = np.zeros((n_envs, n))
         self.reward = np.zeros(n_envs)
         self.metrics = np.zeros((n_envs, METRICS.size(n)))
         self._rmse = slice(MET_HEAD + MET_RMSE * n, MET_HEAD + (MET_RMSE + 1) * n)
         self._peak = slice(MET_HEAD + MET_PEAK * n, MET_HEAD + (MET_PEAK + 1) * n)
-        self._scratch = np.zeros((1, 1))
         self._x = slice(int(self.off[kernel.O_X]), int(self.off[kernel.O_CS]))
         self._k = int(self.off[kernel.O_K])
-        self._kernel = kernel.step_kernel(plant.plant_code, controller.code, model_code, parallel)
+        self._kernel = kernel.step_kernel(plant.backend.code, controller.code,
+                                          model.backend.code, parallel)
         self._memo: dict = {}
 
     def _packed(self, part: str, key: tuple, pack):
@@ -111,13 +113,13 @@ class Batch:
         off = self.off
         F = self.F[b]
         F[off[kernel.O_PP]:off[kernel.O_DIST]] = self._packed("pp", (plant,),
-                                                              lambda: plant.vector)
+                                                              lambda: plant.plant_params)
         F[off[kernel.O_DIST]:off[kernel.O_ACT]] = self._packed(
             "dist", (disturbance,), lambda: disturbance.vector(n))
         F[off[kernel.O_ACT]:off[kernel.O_F_END]] = self._packed(
             "fixed", (actuator, sensor, limits, bound, controller), lambda: np.concatenate([
                 actuator.vector(n), sensor.vector(n), limits.vector(n, bound),
-                controller.params_vector(), model_code_and_vector(controller.model)[1]]))
+                controller.params_vector(), controller.model.model_params]))
         cs = self._packed("cs", (controller,), controller.initial_state)
         self.S[b] = 0.0
         self.S[b, self._x] = x0
@@ -140,7 +142,7 @@ class Batch:
         n = self.n_joints
         x = self.S[b, self._x]
         r = self.ref[int(self.S[b, self._k])]
-        jq, jv = int(self.dims[kernel.DIM_JQ]), int(self.dims[kernel.DIM_JV])
+        jq, jv = self.sizes.jq, self.sizes.jv
         return np.concatenate([x[jq:jq + n] - r[:n], x[jv:jv + n] - r[n:2 * n], r[:n],
                                r[n:2 * n], x[self.sel]])
 
@@ -167,9 +169,7 @@ class Batch:
         """Advance every active environment (``active``) by ``periods``
         control periods under the torques ``extra`` added to the controller's;
         fills ``obs``, ``tau`` and ``out`` = (status, joint, periods run)."""
-        self._kernel(self.pt, self.mt, self.F, self.S, self.W, self.ref, self.extra, self.Z,
-                     self.active, self.off, self.dims, self.n_sub, self.dt, self.periods,
-                     self.sel, self.obs, self.tau, self.out, self._scratch)
+        self._kernel(self.envs, self.sizes, self.clock, self.ref, self.periods, self.result)
 
 
 # the episode so far, per environment (a row of Batch.metrics)
@@ -239,7 +239,7 @@ def finish_step(obs, low, high, clipped, tau, active, out, weights, step_time, r
             a2 += clipped[b, i] * clipped[b, i]
             u2 += tau[b, i] * tau[b, i]
         r = -(weights[W_ERROR] * e2 + weights[W_RATE] * ed2 + weights[W_EFFORT] * a2) * step_time
-        if out[b, 0] != status_ok:
+        if out[b, kernel.EO_STATUS] != status_ok:
             r -= weights[W_FAILURE]
         reward[b] = r
         m = metrics[b]

@@ -57,7 +57,6 @@ from spacearm.envs.tracking import (
 from spacearm.layout import Layout
 from spacearm.mission.debris import Debris
 from spacearm.mission.scenario import CaptureScenario, load_capture
-from spacearm.models import FreeFloatingArm
 from spacearm.models._generated import ff_end_effector, ff_jacobian
 from spacearm.simulation import kernel
 from spacearm.simulation import status as st
@@ -229,9 +228,9 @@ class CaptureTask:
                              f"got {type(scenario).__name__}")
         self.scenario = sc
         self.plant = sc.plant
-        if not isinstance(self.plant, FreeFloatingArm):
+        if self.plant.two_link is None or self.plant.base != "planar":
             raise ValueError(f"scenario: expected a free-floating two-link chaser, "
-                             f"got {type(self.plant).__name__}")
+                             f"got {self.plant!r}")
         self.n_joints = n = self.plant.n_joints
         if base_controller is not None and (not isinstance(base_controller, str)
                                             or base_controller not in CONTROLLERS):
@@ -280,13 +279,16 @@ class CaptureTask:
         self.noisy = bool(np.any(np.asarray(sc.sensor.noise_q) > 0)
                           or np.any(np.asarray(sc.sensor.noise_qd) > 0))
         self.const = CAPTURE.pack(
-            n, mount=self.plant.base.mount, l1=self.plant.arm.l[0], tol_pos=sc.tol_pos,
+            n, mount=self.plant.two_link.base.mount, l1=self.plant.two_link.arm.l[0],
+            tol_pos=sc.tol_pos,
             tol_vel=sc.tol_vel, t_capture=sc.t_capture, w_position=self.position_weight,
             w_velocity=self.velocity_weight, w_effort=self.effort_weight,
             bonus=self.success_bonus, penalty=self.failure_penalty, step_time=self.step_time,
             sample_time=Ts)
+        jq, jv = self.plant.joint_index
         names = self.plant.state_names
-        self.sel = np.array([names.index(s) for s in STATE_OBS], dtype=np.int64)
+        self.sel = np.array([*range(jq, jq + n), *range(jv, jv + n),
+                             *(names.index(s) for s in STATE_OBS[2 * n:])], dtype=np.int64)
         self.obs_names = OBS_NAMES
         B = sc.bound
         low = np.full(len(OBS_NAMES), -B)
@@ -360,7 +362,8 @@ class CaptureBatch:
     def _finish(self, first: int, last: int, reset: bool) -> None:
         b, task = self.batch, self.task
         capture_finish(b.S[:, b._x], b.S[:, b._k], b.F[:, self._pp], self.debris, task.const,
-                       task.sel, task.obs_low, task.obs_high, b.clipped, b.out[:, 0], b.active,
+                       task.sel, task.obs_low, task.obs_high, b.clipped,
+                       b.out[:, kernel.EO_STATUS], b.active,
                        st.STATUS_OK, first, last, reset, self.obs, self.reward, self.done,
                        self.metrics)
 
@@ -470,7 +473,7 @@ class CaptureEnv(gym.Env):
         task, cb = self.task, self._cb
         load_action(self, cb.batch, task, action)
         cb.step()
-        self._status = int(cb.batch.out[0, 0])
+        self._status = int(cb.batch.out[0, kernel.EO_STATUS])
         terminated = bool(cb.done[0])
         truncated = not terminated and int(cb.metrics[0, CM_STEPS]) >= task.max_steps
         self._done = terminated or truncated

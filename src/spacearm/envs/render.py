@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from spacearm.models import FixedBaseArm, FreeFloatingArm, Robot
+from spacearm.models import Robot
 
 SIZE = (6.4, 3.2)  # [in] at 100 dpi: 640 x 320 frames
 DPI = 100
@@ -30,10 +30,6 @@ def kinematic_robot(plant) -> Robot:
     """A tree with the plant's kinematics (the closed forms as URDF trees)."""
     if isinstance(plant, Robot):
         return plant
-    if isinstance(plant, FreeFloatingArm):
-        return Robot.from_arm(plant.arm, plant.base)
-    if isinstance(plant, FixedBaseArm):
-        return Robot.from_arm(plant.params)
     raise TypeError(f"render: no kinematics for {type(plant).__name__}")
 
 
@@ -92,14 +88,14 @@ def capture_frame(sc, plant, deb, x: np.ndarray, t: float, ee_path: list) -> np.
     """A Capture-v0 frame of scenario ``sc``: the chaser ``plant`` at state
     ``x``, the debris ``deb`` and its grasp point at time ``t``, the end
     effector's path so far, as in the mission's GIF."""
-    arm = plant.arm
+    arm, mount = plant.two_link.arm, plant.two_link.base.mount
     th0 = x[2]
     R = np.array([[math.cos(th0), -math.sin(th0)], [math.sin(th0), math.cos(th0)]])
-    half = max(0.3, float(np.max(np.abs(plant.base.mount))))
+    half = max(0.3, float(np.max(np.abs(mount))))
     corners = np.array([[-half, -half], [half, -half], [half, half], [-half, half],
                         [-half, -half]])
     base = x[:2] + corners @ R.T
-    sh = x[:2] + R @ np.asarray(plant.base.mount)
+    sh = x[:2] + R @ np.asarray(mount)
     a1 = th0 + x[3]
     a2 = a1 + x[4]
     el = sh + arm.l[0] * np.array([math.cos(a1), math.sin(a1)])

@@ -21,10 +21,9 @@ import numpy as np
 from spacearm.controllers import CONTROLLERS, PD, Controller
 from spacearm.disturbances import SineDisturbance
 from spacearm.envs._batch import WEIGHTS, Batch, clip_observation
-from spacearm.models import FixedBaseArm, FreeFloatingArm, Robot
+from spacearm.models import Robot
 from spacearm.scenarios import Scenario, load_scenario, make_controller
-from spacearm.scenarios.sections import true_arm
-from spacearm.simulation import Actuator, JointLimits, Sensor
+from spacearm.simulation import Actuator, JointLimits, Sensor, kernel
 from spacearm.simulation import status as st
 from spacearm.simulation.simulate import _reference
 from spacearm.trajectories import Sine, Trajectory
@@ -73,13 +72,7 @@ def dispersed_plant(plant, scale: np.ndarray):
     """``plant`` with the body of joint j ``scale[j]`` times as heavy (its
     inertia about the centre of mass too), the base unchanged: what a
     scenario's ``[plant] mass_scale`` does."""
-    if isinstance(plant, Robot):
-        return plant.scaled(scale)
-    arm = true_arm(plant.params, {"mass_scale": tuple(scale),
-                                  "inertia_scale": (1.0,) * len(scale)})
-    if isinstance(plant, FreeFloatingArm):
-        return FreeFloatingArm(arm, plant.base)
-    return FixedBaseArm(arm)
+    return plant.scaled(scale)
 
 
 def draw_plant(rng: np.random.Generator, plant, options: dict | None, allowed: tuple,
@@ -478,7 +471,7 @@ if gym is not None:
             load_action(self, batch, task, action)
             batch.step()
             batch.finish(task.obs_low, task.obs_high, task.weights, task.step_time)
-            status = int(batch.out[0, 0])
+            status = int(batch.out[0, kernel.EO_STATUS])
             obs = batch.obs[0].copy()
             terminated = status != st.STATUS_OK
             self._steps += 1

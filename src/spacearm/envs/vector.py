@@ -30,6 +30,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from spacearm.envs.capture import CaptureTask
 from spacearm.envs.tracking import TrackingTask, check_actions
+from spacearm.simulation import kernel
 from spacearm.simulation import status as st
 
 
@@ -170,7 +171,7 @@ class TrackingVectorEnv(BatchVectorEnv):
         task, batch = self.task, self._batch
         batch.step()
         batch.finish(task.obs_low, task.obs_high, task.weights, task.step_time)
-        self._status = np.where(running, batch.out[:, 0], st.STATUS_OK)
+        self._status = np.where(running, batch.out[:, kernel.EO_STATUS], st.STATUS_OK)
         terminated = running & (self._status != st.STATUS_OK)
         return batch.obs.copy(), batch.reward.copy(), terminated
 
@@ -222,7 +223,7 @@ class CaptureVectorEnv(BatchVectorEnv):
     def _finish(self, running):
         cb = self._cb
         cb.step()
-        self._status = np.where(running, self._batch.out[:, 0], st.STATUS_OK)
+        self._status = np.where(running, self._batch.out[:, kernel.EO_STATUS], st.STATUS_OK)
         return cb.obs.copy(), cb.reward.copy(), running & cb.done
 
     def _info(self) -> dict:

@@ -19,28 +19,29 @@ import numpy as np
 
 from spacearm._jit import jit, unique_cache_name, version
 from spacearm.controllers import CONTROLLERS
-from spacearm.controllers.base import log_names
+from spacearm.controllers.base import ControllerArrays
 from spacearm.scenarios import Scenario, run
 from spacearm.simulation import kernel
 
 
 @cache
 def _step_loop(CTRL: int, MODEL: int, VERSION: int):
-    def loop(cp, cs, mt, mp, mw, cw, Y, R, n_log, reps):
+    def loop(c, model, Y, R, reps):
         if VERSION < 0:  # never: ties the cache entry to the source version
             return 0.0
         n = Y.shape[1] // 2
         tau = np.zeros(n)
-        log = np.zeros(n_log)
         acc = 0.0
         for _ in range(reps):
             for k in range(Y.shape[0]):
-                kernel.controller_step(CTRL, cp, cs, MODEL, mt, mp, mw, k * 1e-3, Y[k], R[k],
-                                       cw, tau, log)
-                acc += tau[0]
+                kernel.controller_step(CTRL, c, model, k * 1e-3, Y[k], R[k], tau)
+                acc += tau[J1]
         return acc
 
     return jit(unique_cache_name(loop, CTRL, MODEL))
+
+
+J1 = 0   # the first joint (the loop's checksum: its use keeps the steps alive)
 
 
 # the controllers whose cost ``spacearm reproduce``'s second process measures
@@ -60,19 +61,22 @@ def cost_per_step(sc: Scenario, *, t_final: float = 2.0, repeats: int = 5,
         r = run(sc, ctrl, trajectory="sine", t_final=t_final)
         Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))
         R = np.ascontiguousarray(np.hstack([r.q_ref, r.qd_ref, r.qdd_ref]))
-        loop = _step_loop(ctrl.code, ctrl.model.joint_model_code, version())
+        model = ctrl.model
+        loop = _step_loop(ctrl.code, model.backend.code, version())
         cp = ctrl.params_vector()
-        mp = ctrl.model.vector
-        mt = ctrl.model.topology
-        mw = np.zeros(ctrl.model.model_work_size())
-        cw = np.zeros(ctrl.work_size())
-        n_log = len(log_names(ctrl.n_joints))
-        loop(cp, ctrl.initial_state(), mt, mp, mw, cw, Y, R, n_log, 1)  # compile / warm
+        bundle = model.backend.model(np.ascontiguousarray(model.topology), model.model_params,
+                                     np.zeros(model.model_work_size()))
+
+        def arrays(cs, cp=cp, ctrl=ctrl):
+            return ControllerArrays(cp, cs, np.zeros(ctrl.work_size()),
+                                    np.zeros(len(ctrl.log_names())))
+
+        loop(arrays(ctrl.initial_state()), bundle, Y, R, 1)  # compile / warm
         best = float("inf")
         for _ in range(repeats):
-            cs = ctrl.initial_state()
+            c = arrays(ctrl.initial_state())
             t0 = time.perf_counter()
-            loop(cp, cs, mt, mp, mw, cw, Y, R, n_log, 1)
+            loop(c, bundle, Y, R, 1)
             best = min(best, time.perf_counter() - t0)
         ns[name] = best / Y.shape[0] * 1e9
     return {

@@ -25,6 +25,7 @@ import numpy as np
 from spacearm.disturbances import SineDisturbance
 from spacearm.experiments.measures import chattering_residual, reference_torque
 from spacearm.metrics import evaluate, rmse
+from spacearm.models import FixedBaseArm, FreeFloatingArm
 from spacearm.scenarios import Scenario
 from spacearm.simulation import Sensor, SimResult, simulate_batch
 from spacearm.trajectories import Trajectory
@@ -121,8 +122,9 @@ def at_sample_time(sc: Scenario, ts: float) -> Scenario:
 def _controller(sc: Scenario, spec: Spec):
     over = dict(spec.overrides)
     if over.get("model") == "massless":
-        params = dataclasses.replace(sc.model.params, m=(1e-3, 1e-3), I=(0.0, 0.0))
-        over["model"] = type(sc.model)(params)
+        params = dataclasses.replace(sc.model.two_link.arm, m=(1e-3, 1e-3), I=(0.0, 0.0))
+        over["model"] = (FixedBaseArm(params) if sc.model.base == "fixed"
+                         else FreeFloatingArm(params, sc.model.two_link.base))
     return sc.controller(spec.controller, **over)
 
 
@@ -197,7 +199,7 @@ def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
             results = simulate_batch(
                 [sc.model if s.exact else sc.plant for s in chunk],
                 [_controller(sc, s) for s in chunk], ref, tf, sc.dt,
-                x0=[sc.plant.initial_state(q0[0] + s.error0, qd0[0]) for s in chunk],
+                x0=[sc.plant.start_state(q0[0] + s.error0, qd0[0]) for s in chunk],
                 disturbance=[SineDisturbance.none() if s.exact else sc.disturbance
                              for s in chunk],
                 sensor=[Sensor(**NOISE, seed=1) if s.noise else sc.sensor for s in chunk],

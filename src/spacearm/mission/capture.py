@@ -102,15 +102,16 @@ class Impact:
 
 def system_momentum(plant: FreeFloatingArm, x, xd) -> tuple[np.ndarray, float]:
     """Linear momentum and angular momentum about the inertial origin."""
-    lin, ang_com = plant.momentum(x, xd)
-    com = plant.center_of_mass(x)
+    forms = plant.closed_form
+    lin, ang_com = forms.momentum(x, xd)
+    com = forms.center_of_mass(x)
     return lin, ang_com + _cross(com, lin)
 
 
 def debris_jacobian(plant: FreeFloatingArm, x, point) -> tuple[np.ndarray, np.ndarray]:
     """Position (2,) and (3, 5) Jacobian (velocity; rotation rate) of a body
     whose centre of mass is at ``point`` in the link-2 frame (from joint 2)."""
-    pos, jv = plant.link2_point(x, point)
+    pos, jv = plant.closed_form.link2_point(x, point)
     J = np.vstack([jv, [0.0, 0.0, 1.0, 1.0, 1.0]])
     return pos, J
 
@@ -131,23 +132,24 @@ def grasp(plant: FreeFloatingArm, state: np.ndarray, debris: Debris, t: float) -
     if state.shape != (10,) or not np.all(np.isfinite(state)):
         raise SpacearmError("state: expected 10 finite numbers (free-floating state)")
     x, xd = state[:5], state[5:]
-    arm = plant.arm
+    arm, base = plant.two_link.arm, plant.two_link.base
+    forms = plant.closed_form
     a2 = x[2] + x[3] + x[4]                      # absolute angle of link 2
-    ee = plant.end_effector(x)
+    ee = forms.end_effector(x)
     c = debris.centre_at(t)
     d = c - ee
     ca, sa = math.cos(a2), math.sin(a2)
     offset = (ca * d[0] + sa * d[1], -sa * d[0] + ca * d[1])   # R(a2)^T d
     payload = Payload(m=debris.mass, I=debris.inertia, offset=offset)
-    combined = FreeFloatingArm(arm.with_payload(payload), plant.base)
+    combined = FreeFloatingArm(arm.with_payload(payload), base)
     point = (arm.l[1] + offset[0], offset[1])
     pos, J = debris_jacobian(plant, x, point)
     if not np.allclose(pos, c, atol=1e-9, rtol=0):
         raise AssertionError("payload placement: the debris centre moved in the grasp")
     p_lin, h = debris.momentum()
     p_d = np.array([p_lin[0], p_lin[1], h])
-    Ma = plant.mass_matrix(x)
-    Mc = combined.mass_matrix(x)
+    Ma = forms.mass_matrix(x)
+    Mc = combined.closed_form.mass_matrix(x)
     rhs = Ma @ xd + J.T @ p_d
     xd_plus = np.linalg.solve(Mc, rhs)
     # a few steps of iterative refinement: the test asks 1e-10 on momentum
@@ -155,7 +157,7 @@ def grasp(plant: FreeFloatingArm, state: np.ndarray, debris: Debris, t: float) -
         xd_plus += np.linalg.solve(Mc, rhs - Mc @ xd_plus)
 
     # grasp errors (the gripper closes wherever the end effector is)
-    Jee = plant.jacobian(x)
+    Jee = forms.jacobian(x)
     v_ee = Jee @ xd
     g, vg, _ = debris.grasp_point(t)
     lin_a, ang_a = system_momentum(plant, x, xd)
@@ -164,9 +166,9 @@ def grasp(plant: FreeFloatingArm, state: np.ndarray, debris: Debris, t: float) -
     lin_c, ang_c = system_momentum(combined, x, xd_plus)
     after = {"linear": lin_c, "angular": ang_c}
     v_d = np.asarray(debris.velocity)
-    e_before = (plant.energy(x, xd) + 0.5 * debris.mass * float(v_d @ v_d)
+    e_before = (forms.energy(x, xd) + 0.5 * debris.mass * float(v_d @ v_d)
                 + 0.5 * debris.inertia * debris.spin**2)
-    e_after = combined.energy(x, xd_plus)
+    e_after = combined.closed_form.energy(x, xd_plus)
     return Impact(plant=combined, payload=payload, x_minus=state.copy(),
                   x_plus=np.concatenate([x, xd_plus]),
                   position_error=float(np.linalg.norm(ee - g)),

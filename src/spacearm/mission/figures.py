@@ -94,8 +94,9 @@ def _ee_track(mission: Mission, run: ControllerRun, stride: int):
     plant = mission.scenario.plant
     deb = mission.scenario.debris
     t = r.t[idx]
-    pos = np.array([plant.end_effector(x[:5]) for x in r.x[idx]])
-    vel = np.array([plant.jacobian(x[:5]) @ x[5:] for x in r.x[idx]])
+    forms = plant.closed_form
+    pos = np.array([forms.end_effector(x[:5]) for x in r.x[idx]])
+    vel = np.array([forms.jacobian(x[:5]) @ x[5:] for x in r.x[idx]])
     g, vg, _ = deb.grasp_point(t)
     return t, pos, vel, g, vg
 
@@ -210,9 +211,9 @@ def _scene(mission: Mission, run: ControllerRun, t_frames: np.ndarray):
     x = s["x"]
     n1 = run.approach.t.size
     plant0 = sc.plant
-    half = max(0.3, float(np.max(np.abs(sc.plant.base.mount))))
+    half = max(0.3, float(np.max(np.abs(sc.plant.two_link.base.mount))))
     corners = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
-    arm = sc.plant.arm
+    arm = sc.plant.two_link.arm
     frames = []
     if run.impact is not None:
         imp = run.impact
@@ -230,13 +231,13 @@ def _scene(mission: Mission, run: ControllerRun, t_frames: np.ndarray):
         th0 = xk[2]
         R = np.array([[math.cos(th0), -math.sin(th0)], [math.sin(th0), math.cos(th0)]])
         base = xk[:2] + corners @ R.T
-        sh = xk[:2] + R @ np.asarray(sc.plant.base.mount)
+        sh = xk[:2] + R @ np.asarray(sc.plant.two_link.base.mount)
         a1 = th0 + xk[3]
         a2 = a1 + xk[4]
         el = sh + arm.l[0] * np.array([math.cos(a1), math.sin(a1)])
         ee = el + arm.l[1] * np.array([math.cos(a2), math.sin(a2)])
         if after:
-            c, _ = plant0.link2_point(xk[:5], point)
+            c, _ = plant0.closed_form.link2_point(xk[:5], point)
             phi = a2 + rel
         else:
             c = sc.debris.centre_at(t[k])
@@ -302,7 +303,7 @@ def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
     ax.add_patch(debris)
     (spoke,) = ax.plot([], [], color="#8a5a00", lw=2, **aa)
     (grasp,) = ax.plot([], [], "o", color="#8a5a00", ms=5, mfc="white", **aa)
-    com = mission.scenario.plant.center_of_mass(s["x"][0, :5])
+    com = mission.scenario.plant.closed_form.center_of_mass(s["x"][0, :5])
     ax.plot(*com, "+", color="0.4", ms=8, **aa)
     text = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9,
                    antialiased=False)

@@ -40,7 +40,7 @@ from scipy.interpolate import CubicHermiteSpline
 from spacearm.mission.debris import Debris
 from spacearm.models import FreeFloatingArm
 from spacearm.models import _generated as gen
-from spacearm.models.compiled import gim_terms, make_work
+from spacearm.models.backends.closed_form import SCRATCH_END, gim_terms
 from spacearm.simulation import JointLimits
 from spacearm.trajectories import Tabulated
 from spacearm.validation import SpacearmError
@@ -90,7 +90,7 @@ class _ZeroMomentum:
     """Zero-momentum kinematics of a free-floating arm (allocation-light)."""
 
     def __init__(self, model: FreeFloatingArm) -> None:
-        self.p = model.vector
+        self.p = model.two_link.vector
         self.M = np.zeros((5, 5))
         self.J = np.zeros((2, 5))
         self.ee = np.zeros(2)
@@ -104,6 +104,14 @@ class _ZeroMomentum:
         X = np.linalg.solve(self.M[:3, :3], self.M[:3, 3:])
         Js = self.J[:, 3:] - self.J[:, :3] @ X
         return self.ee.copy(), Js, X
+
+
+def _zero_momentum_state(model, q0, base_pose) -> np.ndarray:
+    """The chaser at rest (joints at q0, the base at ``base_pose``), zero momentum."""
+    x = np.concatenate([np.asarray(base_pose, float), np.asarray(q0, float), np.zeros(5)])
+    M = model.closed_form.mass_matrix(x[:5])
+    x[5:8] = -np.linalg.solve(M[:3, :3], M[:3, 3:] @ x[8:10])
+    return x
 
 
 def _sigma_min(A: np.ndarray) -> float:
@@ -226,15 +234,15 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
         raise PlanningError(f"t_capture: expected a whole number (>= 2) of control samples "
                             f"of {step:g} s, got {t_capture:g} s", cause="t_capture")
     t = step * np.arange(n + 1)
-    arm = model.arm
+    arm, base = model.two_link.arm, model.two_link.base
     q0 = np.asarray(q0, float)
-    x0 = model.zero_momentum_state(q0, (0.0, 0.0), base_pose)
+    x0 = _zero_momentum_state(model, q0, base_pose)
     g, vg, ag = debris.grasp_point(t_capture)
 
     # -- reach (from the shoulder at t = 0; the base recoil is checked by J*) --
     th = base_pose[2]
     R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
-    shoulder = np.asarray(base_pose[:2]) + R @ np.asarray(model.base.mount)
+    shoulder = np.asarray(base_pose[:2]) + R @ np.asarray(base.mount)
     reach = arm.l[0] + arm.l[1]
     inner = abs(arm.l[0] - arm.l[1])
     dist = float(np.linalg.norm(g - shoulder))
@@ -328,11 +336,11 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
     qdd_c = spline(tc, 2)[:, 3:5]
     qdd_c[-1] = qdd[-1]
     tau = np.empty((m + 1, 2))
-    work = make_work()
+    work = np.zeros(SCRATCH_END)
     H = np.zeros((2, 2))
     Cs = np.zeros((2, 2))
     for k in range(m + 1):
-        gim_terms(model.vector, Z[k, 3], Z[k, 4], Zd[k, 3], Zd[k, 4], work, H, Cs)
+        gim_terms(model.two_link.vector, Z[k, 3], Z[k, 4], Zd[k, 3], Zd[k, 4], work, H, Cs)
         tau[k] = H @ qdd_c[k] + Cs @ Zd[k, 3:5]
     tmax = np.broadcast_to(np.asarray(tau_max, float), (2,))
     for j in range(2):

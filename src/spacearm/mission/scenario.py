@@ -214,8 +214,8 @@ class CaptureScenario:
         """The physical set-up, for the report."""
         d = self.debris
         return {
-            "arm": dataclasses.asdict(self.plant.arm),
-            "base": dataclasses.asdict(self.plant.base),
+            "arm": dataclasses.asdict(self.plant.two_link.arm),
+            "base": dataclasses.asdict(self.plant.two_link.base),
             "debris": {"mass": d.mass, "radius": d.radius, "inertia": d.inertia,
                        "spin_deg_s": math.degrees(d.spin), "centre_at_capture": d.centre,
                        "velocity": d.velocity,

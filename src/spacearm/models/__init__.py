@@ -1,13 +1,26 @@
-"""Plants: the paper's arm (fixed base, free-floating base) in closed form, and any
-URDF tree (``Robot``) on a fixed, planar or free-flying base."""
+"""Plants: every plant is a :class:`Robot`, a rigid-body tree on a base joint.
 
-from spacearm.models.fixed_base import FixedBaseArm
-from spacearm.models.free_floating import FreeFloatingArm
+* ``Robot.from_urdf(path, base=...)``, ``Robot.packaged(name, ...)``: any tree
+  from URDF on a fixed, planar or free-flying base (:mod:`spacearm.models.bases`);
+* ``FixedBaseArm(ArmParams(...))``, ``FreeFloatingArm(ArmParams(...),
+  BaseParams(...))``: the paper's two-link arm, as such a Robot.
+
+How a Robot's dynamics run in the compiled loop is its backend
+(:mod:`spacearm.models.backends`), chosen by the robot itself: the two-link
+closed form (sympy), the planar or the spatial tree algorithms.
+"""
+
+from spacearm.models import backends
+from spacearm.models.backends import closed_form, tree
 from spacearm.models.params import ArmParams, BaseParams, Payload
-from spacearm.models.plant import JointModel, Plant
-from spacearm.models.robot import Robot, packaged_robots
+from spacearm.models.robot import Robot, check_plant, packaged_robots
+from spacearm.models.two_link import FixedBaseArm, FreeFloatingArm
 
-MODELS = {"fixed": FixedBaseArm, "free-floating": FreeFloatingArm}
+# the backends, most specialised first (a Robot takes the first that accepts it)
+backends.register(closed_form.FIXED)
+backends.register(closed_form.FREE)
+backends.register(tree.PLANAR)
+backends.register(tree.SPATIAL)
 
-__all__ = ["ArmParams", "BaseParams", "FixedBaseArm", "FreeFloatingArm", "JointModel", "MODELS",
-           "Payload", "Plant", "Robot", "packaged_robots"]
+__all__ = ["ArmParams", "BaseParams", "FixedBaseArm", "FreeFloatingArm", "Payload", "Robot",
+           "check_plant", "packaged_robots"]

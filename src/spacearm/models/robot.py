@@ -34,18 +34,17 @@ from pathlib import Path
 
 import numpy as np
 
-from spacearm.models import planar
+from spacearm.models import backends, planar
 from spacearm.models import spatial as sp
-from spacearm.models.compiled import (
-    MODEL_PLANAR,
-    MODEL_TREE,
-    PLANT_PLANAR,
-    PLANT_TREE,
-    TREE,
-    tree_model_work_size,
+from spacearm.models.backends.closed_form import (
+    FixedArmForms,
+    FreeArmForms,
+    TwoLink,
+    as_vector,
+    recognize,
 )
-from spacearm.models.fixed_base import as_vector
-from spacearm.models.urdf import BASES, Tree, build_tree, parse, spatial_inertia
+from spacearm.models.bases import BASES, BaseType, base_type
+from spacearm.models.urdf import Tree, build_tree, parse, spatial_inertia
 from spacearm.validation import SpacearmError
 
 PACKAGED_DIR = Path(__file__).resolve().parent / "robots"
@@ -107,22 +106,26 @@ class Robot:
     """
 
     def __init__(self, tree: Tree, gravity=(0.0, 0.0, 0.0), source: str = "<robot>",
-                 urdf: str | None = None) -> None:
+                 urdf: str | None = None, two_link: TwoLink | None = None) -> None:
         self.tree = tree
         self.gravity = _gravity(gravity)
         self.source = source
         self.urdf = urdf
         self._scaled_from = None   # (nominal Robot, mass_scale, inertia_scale) of scaled()
         self._W = sp.make_workspace(tree.topo.shape[0])
+        # the two-link parameters this robot was built from (FixedBaseArm,
+        # FreeFloatingArm): exactly the closed form's, where reading them back
+        # from the tree could differ in the last bit
+        self._two_link = two_link
+        self._backend: str | None = None   # forced by using()
 
     # ------------------------------------------------------------------ loading
     @classmethod
     def from_urdf_string(cls, text: str, base: str = "fixed", gravity=(0.0, 0.0, 0.0),
-                         source: str = "<string>") -> Robot:
-        if base not in BASES:
-            raise SpacearmError(f"base: expected one of {', '.join(BASES)}, got {base!r}")
+                         source: str = "<string>", two_link: TwoLink | None = None) -> Robot:
+        base_type(base)
         tree = build_tree(parse(text, source), source, base)
-        return cls(tree, gravity, source, text)
+        return cls(tree, gravity, source, text, two_link)
 
     @classmethod
     def from_urdf(cls, path, base: str = "fixed", gravity=(0.0, 0.0, 0.0)) -> Robot:
@@ -151,8 +154,10 @@ class Robot:
 
         text = two_link_urdf(arm, base)
         if base is None:
-            return cls.from_urdf_string(text, "fixed", (0.0, -arm.g, 0.0), "<two-link arm>")
-        return cls.from_urdf_string(text, "planar", (0.0, 0.0, 0.0), "<two-link arm>")
+            return cls.from_urdf_string(text, "fixed", (0.0, -arm.g, 0.0), "<two-link arm>",
+                                        TwoLink(arm))
+        return cls.from_urdf_string(text, "planar", (0.0, 0.0, 0.0), "<two-link arm>",
+                                    TwoLink(arm, base))
 
     def __repr__(self) -> str:
         return (f"Robot({self.tree.name!r}, base={self.base!r}, n_joints={self.n_joints}, "
@@ -180,9 +185,14 @@ class Robot:
         return len(self.tree.joint_names)
 
     @property
+    def base_type(self) -> BaseType:
+        """The base joint (:data:`spacearm.models.bases.BASES`)."""
+        return BASES[self.base]
+
+    @property
     def n_base(self) -> int:
         """Velocity coordinates of the base: 0, 3 or 6."""
-        return {"fixed": 0, "planar": 3, "free": 6}[self.base]
+        return self.base_type.nv
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -208,7 +218,7 @@ class Robot:
     def is_planar(self) -> bool:
         """Every joint axis (and the base, if any) moves in the world's x-y plane
         at q = 0: revolute axes along z, prismatic axes in the plane."""
-        if self.base == "free":
+        if not self.base_type.in_plane:
             return False
         W = self._W
         sp.forward_kinematics(self.tree.topo, self.tree.body, self.neutral(), W)
@@ -224,17 +234,16 @@ class Robot:
     def neutral(self) -> np.ndarray:
         """The configuration with every coordinate zero (identity base attitude)."""
         q = np.zeros(self.nq)
-        if self.base == "free":
-            q[6] = 1.0
+        b = self.base_type
+        q[:b.nq] = b.neutral
         return q
 
     # ----------------------------------------------------------------- helpers
     def _q(self, q) -> np.ndarray:
         q = _vector("q", q, self.nq)
-        if self.base == "free":
-            n = float(np.linalg.norm(q[3:7]))
-            if abs(n - 1.0) > 1e-6:
-                raise SpacearmError(f"q: the base quaternion q[3:7] must be unit, has norm {n}")
+        check = self.base_type.check
+        if check is not None:
+            check(q[:self.base_type.nq])
         return q
 
     def _link(self, link) -> tuple[int, np.ndarray]:
@@ -251,22 +260,50 @@ class Robot:
         nb = self.n_base
         return v[:nb], v[nb:]
 
-    # ------------------------------------------ the plant protocol (simulation)
+    # ------------------------------------------ the compiled dynamics (backend)
     @cached_property
-    def planar_algorithms(self) -> bool:
-        """Whether the compiled loop runs this robot on the 3-vector algorithms
-        of :mod:`spacearm.models.planar` (every body frame keeps z along the
-        world's z; same dynamics, several times cheaper) rather than the
-        6-vector ones of :mod:`spacearm.models.spatial`."""
+    def moves_in_plane(self) -> bool:
+        """Every body frame keeps z along the world's z (rotations about z,
+        revolute axes along z, prismatic axes in the plane): the 3-vector
+        algorithms of :mod:`spacearm.models.planar` run it exactly."""
         return planar.is_planar_layout(self.tree.topo, self.tree.body)
 
-    @property
-    def plant_code(self) -> int:
-        return PLANT_PLANAR if self.planar_algorithms else PLANT_TREE
+    @cached_property
+    def two_link(self) -> TwoLink | None:
+        """The paper's arm as parameters, when this robot is it
+        (:func:`spacearm.models.backends.closed_form.recognize`), else None."""
+        return self._two_link if self._two_link is not None else recognize(self)
 
     @property
-    def joint_model_code(self) -> int:
-        return MODEL_PLANAR if self.planar_algorithms else MODEL_TREE
+    def closed_form(self):
+        """The two-link closed forms from Python (``FixedArmForms`` or
+        ``FreeArmForms``), or None."""
+        tl = self.two_link
+        if tl is None or self.base not in ("fixed", "planar"):
+            return None
+        return FixedArmForms(tl, self) if self.base == "fixed" else FreeArmForms(tl, self)
+
+    @cached_property
+    def backend(self) -> backends.Backend:
+        """The compiled dynamics that run this robot: the first registered
+        backend that accepts it (:mod:`spacearm.models.backends`)."""
+        if self._backend is not None:
+            return backends.BACKENDS[self._backend]
+        return backends.choose(self)
+
+    def using(self, backend: str) -> Robot:
+        """The same robot on the named backend (tests and benchmarks compare
+        backends; a user never needs it).  The backend must accept it."""
+        b = backends.BACKENDS.get(backend)
+        if b is None:
+            raise SpacearmError(f"backend: expected one of {', '.join(backends.BACKENDS)}, "
+                                f"got {backend!r}")
+        if not b.accepts(self):
+            raise SpacearmError(f"backend: {backend!r} does not run {self.name!r}")
+        out = Robot(self.tree, self.gravity, self.source, self.urdf, self._two_link)
+        out._scaled_from = self._scaled_from
+        out._backend = backend
+        return out
 
     @property
     def state_size(self) -> int:
@@ -274,33 +311,35 @@ class Robot:
 
     @property
     def state_names(self) -> tuple[str, ...]:
-        base = {"fixed": (), "planar": ("x0", "y0", "th0"),
-                "free": ("x0", "y0", "z0", "qx0", "qy0", "qz0", "qw0")}[self.base]
-        rates = {"fixed": (), "planar": ("xd0", "yd0", "thd0"),
-                 "free": ("vx0", "vy0", "vz0", "wx0", "wy0", "wz0")}[self.base]
-        return (*base, *self.joint_names, *rates, *(f"{j}_rate" for j in self.joint_names))
+        b = self.base_type
+        return (*b.coordinates, *self.joint_names, *b.rates,
+                *(f"{j}_rate" for j in self.joint_names))
 
     @property
     def joint_index(self) -> tuple[int, int]:
         return self.nq - self.n_joints, self.nq + self.nv - self.n_joints
 
     @cached_property
-    def vector(self) -> np.ndarray:
-        """Gravity, base DOF and the body table, packed for the compiled code."""
-        head = TREE.pack(0, gravity=self.gravity, n_base=float(self.n_base))
-        return np.concatenate([head, self.tree.body.ravel()])
+    def plant_params(self) -> np.ndarray:
+        """The robot packed for its backend's plant."""
+        return np.ascontiguousarray(self.backend.plant_params(self), dtype=float)
+
+    @cached_property
+    def model_params(self) -> np.ndarray:
+        """The robot packed for its backend's joint-space model (a controller's)."""
+        return np.ascontiguousarray(self.backend.model_params(self), dtype=float)
 
     @property
     def topology(self) -> np.ndarray:
-        return self.tree.topo
+        return self.backend.topology(self)
 
     def plant_work_size(self) -> int:
-        nbod = self.tree.topo.shape[0]
-        # ABA workspace, RK4 scratch, three stage torques
-        return (nbod + 1) * sp.W_SIZE + sp.rk4_scratch_size(self.nq, self.nv) + 3 * self.nv
+        """Scratch floats of one run's plant (its backend's)."""
+        return int(self.backend.plant_work(self))
 
     def model_work_size(self) -> int:
-        return tree_model_work_size(self.tree.topo.shape[0], self.nq, self.nv)
+        """Scratch floats of a controller's model of this robot."""
+        return int(self.backend.model_work(self))
 
     def state(self, q, v) -> np.ndarray:
         """The state vector (q, v)."""
@@ -325,6 +364,9 @@ class Robot:
         """The joint-space inertia along an (N, n_joints) path: M for a fixed
         base, H* for a floating one."""
         q = np.asarray(q, dtype=float)
+        forms = self.closed_form
+        if forms is not None:   # a compiled loop over the closed form: the same numbers
+            return forms.mass_matrices(q)
         out = np.zeros((q.shape[0], self.n_joints, self.n_joints))
         full = self.neutral()
         n = self.n_joints
@@ -356,13 +398,22 @@ class Robot:
         for j, link in enumerate(self.tree.joint_link):
             link_mass[self.tree.link_names.index(link)] *= ms[j]
         tree = dataclasses.replace(self.tree, body=body, link_mass=link_mass)
-        out = Robot(tree, self.gravity, self.source, None)
+        two_link = None
+        if self._two_link is not None:   # the same scaling of the closed form's parameters
+            arm = self._two_link.arm
+            two_link = dataclasses.replace(self._two_link, arm=dataclasses.replace(
+                arm, m=tuple(float(m * f) for m, f in zip(arm.m, ms)),
+                I=tuple(float(i * (f * g)) for i, f, g in zip(arm.I, ms, js))))
+        out = Robot(tree, self.gravity, self.source, None, two_link)
         out._scaled_from = (self, ms, js)
         return out
 
     def fixed_base_model(self) -> Robot:
         """The same arm with its root welded to the world (a controller's
         fixed-base model of a floating plant)."""
+        if self._two_link is not None and self._two_link.base is not None:
+            # the closed form's own fixed-base arm (no gravity in orbit)
+            return Robot.from_arm(dataclasses.replace(self._two_link.arm, g=0.0))
         if self.urdf is None:
             if self._scaled_from is not None:  # a scaled copy: scale the nominal's
                 nominal, ms, js = self._scaled_from
@@ -388,6 +439,25 @@ class Robot:
     def bias_forces(self, q, v) -> np.ndarray:
         """C(q, v) v + g(q)."""
         return self.inverse_dynamics(q, v, np.zeros(self.nv))
+
+    def coriolis_matrix(self, q, v) -> np.ndarray:
+        """C(q, v) (nv, nv) in the Christoffel form (M' - 2C skew-symmetric):
+        ``C(q, v) w`` is the symmetric bilinear form of the velocity product
+        c(u) = C(q, u) u, recovered column by column by polarisation,
+        ``C e_k = (c(v + e_k) - c(v - e_k)) / 4`` (2 nv RNEA passes without gravity)."""
+        q = self._q(q)
+        v = _vector("v", v, self.nv)
+        zero = np.zeros(self.nv)
+        C = np.zeros((self.nv, self.nv))
+        plus, minus = np.zeros(self.nv), np.zeros(self.nv)
+        g0 = np.zeros(3)
+        for k in range(self.nv):
+            e = np.zeros(self.nv)
+            e[k] = 1.0
+            sp.rnea(self.tree.topo, self.tree.body, g0, q, v + e, zero, self._W, plus)
+            sp.rnea(self.tree.topo, self.tree.body, g0, q, v - e, zero, self._W, minus)
+            C[:, k] = 0.25 * (plus - minus)
+        return C
 
     def gravity_forces(self, q) -> np.ndarray:
         """g(q)."""
@@ -455,24 +525,17 @@ class Robot:
 
     # ---------------------------------------------------- floating-base (GIM, J*)
     def _floating(self, what: str) -> int:
-        if self.base == "fixed":
-            raise SpacearmError(f"{what}: defined for a planar or free base only, "
-                                "this robot's base is fixed")
+        if not self.base_type.floating:
+            raise SpacearmError(f"{what}: defined for a floating base only, "
+                                f"this robot's base is {self.base}")
         return self.n_base
 
     def base_momentum(self, q, momentum) -> np.ndarray:
         """The base rows of M v (the momentum conjugate to the base velocity)
         from the world-frame (linear, angular about the world origin) momentum."""
-        nb = self._floating("momentum")
-        q = self._q(q)
+        self._floating("momentum")
         m = _vector("momentum", momentum, 6)
-        P, L = m[:3], m[3:]
-        if nb == 3:  # x, y world; yaw about the base origin
-            x, y = q[0], q[1]
-            return np.array([P[0], P[1], L[2] - (x * P[1] - y * P[0])])
-        R = self.frame_pose(q, self.link_names[0])[:3, :3]
-        p = q[:3]
-        return np.concatenate([R.T @ P, R.T @ (L - np.cross(p, P))])
+        return self.base_type.base_momentum(self, self._q(q), m[:3], m[3:])
 
     def generalized_inertia(self, q) -> np.ndarray:
         """Umetani and Yoshida's H*(q) = Hmm - Hbm^T Hbb^-1 Hbm (n_joints square).
@@ -567,3 +630,12 @@ class Robot:
             sp.rk4_step(self.tree.topo, self.tree.body, self.gravity, q, v, tau, tau, tau,
                         float(dt), self._W, scratch)
         return q, v
+
+
+def check_plant(plant, name: str = "plant") -> Robot:
+    """``plant`` if it is a Robot, else a SpacearmError naming ``name``."""
+    if not isinstance(plant, Robot):
+        raise SpacearmError(
+            f"{name}: expected a Robot (Robot.from_urdf, FixedBaseArm, FreeFloatingArm), "
+            f"got {type(plant).__name__}")
+    return plant

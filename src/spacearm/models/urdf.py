@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from spacearm.models import spatial as sp
+from spacearm.models.bases import base_type
 from spacearm.validation import SpacearmError
 
-BASES = ("fixed", "planar", "free")
 MOVABLE = {"revolute": sp.J_REVOLUTE, "continuous": sp.J_REVOLUTE,
            "prismatic": sp.J_PRISMATIC}
 
@@ -197,8 +197,7 @@ def _joint_limits(source, joint) -> tuple[float, float, float, float]:
 
 def build_tree(robot, source: str, base: str) -> Tree:
     """Validate the parsed robot and lay it out for the compiled algorithms."""
-    if base not in BASES:
-        raise SpacearmError(f"base: expected one of {', '.join(BASES)}, got {base!r}")
+    base_joint = base_type(base)
     links = {}
     for link in robot.links:
         if link.name in links:
@@ -253,14 +252,7 @@ def build_tree(robot, source: str, base: str) -> Tree:
         nv += 6 if jtype == sp.J_FREE else 1
         return len(topo_rows) - 1
 
-    if base == "fixed":
-        root_body = -1
-    elif base == "planar":
-        bx = new_body(-1, sp.J_PRISMATIC, np.array([1.0, 0.0, 0.0]), np.eye(4))
-        by = new_body(bx, sp.J_PRISMATIC, np.array([0.0, 1.0, 0.0]), np.eye(4))
-        root_body = new_body(by, sp.J_REVOLUTE, np.array([0.0, 0.0, 1.0]), np.eye(4))
-    else:
-        root_body = new_body(-1, sp.J_FREE, np.zeros(3), np.eye(4))
+    root_body = base_joint.build(new_body)
 
     link_names, link_body, link_pose, link_parent = [], [], [], []
     joint_names, joint_types, joint_body, joint_link = [], [], [], []
@@ -310,7 +302,7 @@ def build_tree(robot, source: str, base: str) -> Tree:
         body[i, sp.B_ICOM:sp.B_ICOM + 9] = Ic.ravel()
         body[i, sp.B_I6:sp.B_I6 + 36] = spatial_inertia(m, c, Ic).ravel()
     masses = np.array([_link_inertia(source, links[n])[0] for n in link_names])
-    if base != "fixed" and body[root_body, sp.B_MASS] <= 0:
+    if base_joint.floating and body[root_body, sp.B_MASS] <= 0:
         raise SpacearmError(
             f"{source}: link {root!r}: a {base} base needs a mass > 0 (the base carries the arm)")
     return Tree(

@@ -1,10 +1,21 @@
 """The compiled closed loop: plant + controller + RK4, over time and a batch.
 
 One kernel serves every plant, controller and caller (a single run is a
-batch of one), compiled once per (plant, controller, model) combination and
-cached on disk.  Everything that varies is data: integer codes pick the plant
-(``PLANT_*``), the controller (its code in the registry) and its model
-(``MODEL_*``); float vectors with named layouts carry parameters.
+batch of one), compiled once per (plant backend, controller, model backend)
+combination and cached on disk.  Everything a run touches travels in named
+bundles (``NamedTuple``s of arrays and numbers, typed natively by numba):
+
+* the **plant** and the controller's **model**: their backend's bundles
+  (:mod:`spacearm.models.backends`), ``(topo, params, work)`` each;
+* the **controller**: :class:`~spacearm.controllers.base.ControllerArrays`
+  ``(params, state, work, log)``;
+* the **hardware**: :class:`Hardware` ``(disturbance, actuator, sensor,
+  limits)``, vectors with the named layouts of ``disturbances`` and
+  ``simulation.hardware``;
+* the **signals** of a control period: :class:`Signals` (measurement, noise
+  draws, delay line, torques);
+* the run's **sizes** (:class:`Sizes`) and **clock** (:class:`Clock`: ``dt``,
+  ``n_sub``), the window (:class:`Window`), the **logs** (:class:`Logs`).
 
 Per control sample k (t_k = t0 + k Ts, Ts = n_sub dt), for n joints:
 
@@ -23,29 +34,20 @@ Per control sample k (t_k = t0 + k Ts, Ts = n_sub dt), for n joints:
 from __future__ import annotations
 
 import math
-import warnings
 from functools import cache
+from typing import NamedTuple
 
 import numpy as np
 from numba import prange
-from numba.core.errors import NumbaIRAssumptionWarning, TypingError
+from numba.core.errors import TypingError
 from numba.extending import overload
 
 from spacearm._jit import jit, literal_code, shared, unique_cache_name, version
 from spacearm.controllers import registry
-from spacearm.controllers.base import LOG
-from spacearm.disturbances import DISTURBANCE
+from spacearm.controllers.base import ControllerArrays
 from spacearm.layout import Layout
-from spacearm.models import planar as pl
-from spacearm.models import spatial as sp
-from spacearm.models._generated import fb_accel
-from spacearm.models.compiled import (
-    PLANT_FIXED,
-    PLANT_PLANAR,
-    PLANT_TREE,
-    plant_accel,
-    tree_views,
-)
+from spacearm.models import backends
+from spacearm.models.backends import plant_step
 from spacearm.simulation.hardware import ACTUATOR, LIMITS, SENSOR
 from spacearm.simulation.status import (
     STATUS_BOUND,
@@ -55,271 +57,238 @@ from spacearm.simulation.status import (
     STATUS_TORQUE_LIMIT,
 )
 
-__all__ = ["STATUS_BOUND", "STATUS_JOINT_LIMIT", "STATUS_NONFINITE", "STATUS_OK",
-           "STATUS_TORQUE_LIMIT", "STEP", "control_period", "kernel", "step_kernel",
-           "step_offsets"]
-
-# numba's pedantic check of its own SSA pass flags variables of the inlined
-# overloads ("variable ... is not in scope"); the code is right (the tree path
-# equals the closed form to 1e-9 in the tests), and users should not see it
-warnings.filterwarnings("ignore", category=NumbaIRAssumptionWarning)
+__all__ = ["OUT", "STATUS_BOUND", "STATUS_JOINT_LIMIT", "STATUS_NONFINITE", "STATUS_OK",
+           "STATUS_TORQUE_LIMIT", "STEP", "Batch", "Clock", "EnvBatch", "EnvOutput",
+           "Hardware", "Logs", "Sizes", "Window", "control_period", "controller_step", "kernel",
+           "step_kernel", "step_offsets"]
 
 # the layouts the kernel reads (module-level ints: numba folds them)
-DIST_HEAD, D_AMP, D_OMEGA, D_PHASE, D_BIAS = DISTURBANCE.constants()
 ACT_HEAD, A_FAIL, A_EFF, A_TAU_MAX = ACTUATOR.constants()
 MEAS_HEAD, M_DELAY, M_SEED, M_NOISE_Q, M_NOISE_QD = SENSOR.constants()
 LIM_HEAD, L_BOUND, L_LOWER, L_UPPER = LIMITS.constants()
-LOG_SIZE_PER_JOINT = len(LOG.joint)
-
-# sizes of one run, computed in Python from the plant, model and controller
-DIMS = Layout("dims", head=(("joints", 1), ("nx", 1), ("jq", 1), ("jv", 1), ("plant_work", 1),
-                            ("model_work", 1), ("ctrl_work", 1), ("ref", 1)))
-(DIMS_HEAD, DIM_N, DIM_NX, DIM_JQ, DIM_JV, DIM_PW, DIM_MW, DIM_CW,
- DIM_REF) = DIMS.constants()
+# a run's outcome, one row per run of a batch
+OUT = Layout("run outcome", head=(("status", 1), ("logged", 1), ("joint", 1), ("k", 1)))
+OUT_SIZE, OUT_STATUS, OUT_LOGGED, OUT_JOINT, OUT_K = OUT.constants()
 
 
-def controller_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+# ------------------------------------------------------------------ the bundles
+
+class Hardware(NamedTuple):
+    """What stands between the controller and the plant, for one run."""
+
+    disturbance: np.ndarray   # disturbances.DISTURBANCE
+    actuator: np.ndarray      # hardware.ACTUATOR
+    sensor: np.ndarray        # hardware.SENSOR
+    limits: np.ndarray        # hardware.LIMITS
+
+
+class Signals(NamedTuple):
+    """A control period's signals (scratch of one run)."""
+
+    y: np.ndarray         # the measured joints (q, qd), 2n
+    z: np.ndarray         # this sample's standard normal noise draws, 2n
+    ybuf: np.ndarray      # the sensor's delay line, (delay + 1) * 2n (kept between windows)
+    tau: np.ndarray       # the controller's command, n
+    tau_app: np.ndarray   # the torque applied (actuator), n
+    extra: np.ndarray     # a torque added to the command (the environments' action), n
+    keep: np.ndarray      # the controller's state before the last sample of a run
+
+
+class Sizes(NamedTuple):
+    """The sizes of one run (the same for every run of a batch)."""
+
+    joints: int        # n
+    nx: int            # state size
+    jq: int            # first joint position in the state
+    jv: int            # first joint rate in the state
+    plant_work: int    # floats of the plant's scratch
+    model_work: int    # of the model's
+    ctrl_work: int     # of the controller's
+    log: int           # logged quantities of the controller
+
+
+class Clock(NamedTuple):
+    """The RK4 step ``dt`` [s] and the steps per control period ``n_sub``."""
+
+    dt: float
+    n_sub: int
+
+
+class Window(NamedTuple):
+    """Samples ``k0 ..`` of a run from ``t0`` [s]; ``final``: the window ends
+    the run (its last sample is logged, never applied); log every ``stride``."""
+
+    t0: float
+    k0: int
+    final: bool
+    stride: int
+
+
+class Logs(NamedTuple):
+    """What a run logs, one row per logged sample (the batch's first axis
+    before the kernel slices a run)."""
+
+    x: np.ndarray          # the plant state
+    tau: np.ndarray        # the torque applied over the following period
+    internals: np.ndarray  # the controller's logged quantities
+
+
+class Run(NamedTuple):
+    """Everything one run's control period touches (built in compiled code)."""
+
+    plant: tuple           # the plant backend's bundle
+    model: tuple           # the model backend's bundle
+    ctrl: ControllerArrays
+    hw: Hardware
+    sig: Signals
+    sizes: Sizes
+    x: np.ndarray          # the plant state
+    residual: bool         # add sig.extra to the command (the environments)
+
+
+class Batch(NamedTuple):
+    """A batch of runs for :func:`kernel`: per-run arrays stacked on their
+    first axis, and the topologies every run shares."""
+
+    plant_topo: np.ndarray
+    model_topo: np.ndarray
+    plant_params: np.ndarray
+    x: np.ndarray
+    disturbance: np.ndarray
+    actuator: np.ndarray
+    sensor: np.ndarray
+    limits: np.ndarray
+    ctrl_params: np.ndarray
+    ctrl_state: np.ndarray
+    model_params: np.ndarray
+    ybuf: np.ndarray
+
+
+# the fields of a Batch that every run shares (the rest are sliced per run)
+SHARED = ("plant_topo", "model_topo")
+
+
+# ------------------------------------------------------------- controller dispatch
+
+def controller_step(code, c, model, t, y, r, tau):
     """One control step of the registered controller ``code`` with the
-    joint-space model ``model`` (compiled code only).
+    joint-space model bundle ``model`` (compiled code only).
 
-    Both codes must be compile-time constants (the kernels' closures hold
-    them): only that controller's step function is compiled, once per
-    (controller, model) as a function of its own (:func:`spacearm._jit.shared`)
+    ``code`` must be a compile-time constant (the kernels' closures hold it):
+    only that controller's step function is compiled, once per (controller,
+    model backend) as a function of its own (:func:`spacearm._jit.shared`)
     that the kernel of every plant, the step kernel and the cost loop inline.
-    There is no catch-all: an unregistered code fails to compile, naming the
-    code.
+    There is no catch-all: an unregistered code fails to compile, naming it.
     """
     raise NotImplementedError("controller_step runs in compiled code only")
 
 
 @overload(controller_step, inline="always")
-def _controller_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
-    call = _controller_call(literal_code(code, "controller"), literal_code(model, "model"),
-                            version())
+def _controller_step(code, c, model, t, y, r, tau):
+    model_code = backends._of_class(backends._bundle_class(model, "model"), "model").code
+    call = _controller_call(literal_code(code, "controller"), model_code, version())
 
-    def impl(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
-        call(cp, cs, mt, mp, mw, t, y, r, cw, tau, log)
+    def impl(code, c, model, t, y, r, tau):
+        call(c, model, t, y, r, tau)
     return impl
 
 
 @cache
 def _controller_call(CTRL: int, MODEL: int, VERSION: int):
-    def call(cp, cs, mt, mp, mw, t, y, r, cw, tau, log):
+    def call(c, model, t, y, r, tau):
         if VERSION < 0:  # never: ties the cache entry to the source version
             return
-        registered_step(CTRL, cp, cs, MODEL, mt, mp, mw, t, y, r, cw, tau, log)
+        registered_step(CTRL, c, model, t, y, r, tau)
     return shared(call, "ctrl", CTRL, MODEL)
 
 
-def registered_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
+def registered_step(code, c, model, t, y, r, tau):
     """The registry's step function of ``code``, written into the caller
     (compiled code only; :func:`controller_step` is the shared one)."""
     raise NotImplementedError("registered_step runs in compiled code only")
 
 
 @overload(registered_step, inline="always")
-def _registered_step(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
-    c = literal_code(code, "controller")
+def _registered_step(code, c, model, t, y, r, tau):
+    k = literal_code(code, "controller")
     steps = registry.steps()
-    if not 0 <= c < len(steps):
-        raise TypingError(f"controller: no controller is registered under code {c}")
-    step = steps[c]
+    if not 0 <= k < len(steps):
+        raise TypingError(f"controller: no controller is registered under code {k}")
+    step = steps[k]
 
-    def impl(code, cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log):
-        step(cp, cs, model, mt, mp, mw, t, y, r, cw, tau, log)
+    def impl(code, c, model, t, y, r, tau):
+        step(c, model, t, y, r, tau)
     return impl
 
 
-@jit(nrt=False)
-def _disturbed2(tau, dist, t):
-    """Joint torques net of the disturbance: tau - T_d(t)  (eq. 2), two joints."""
-    t1 = tau[0] - dist[DIST_HEAD + D_BIAS * 2]
-    t2 = tau[1] - dist[DIST_HEAD + D_BIAS * 2 + 1]
-    if dist[DIST_HEAD + D_AMP * 2] != 0.0:
-        t1 -= dist[DIST_HEAD + D_AMP * 2] * math.sin(dist[DIST_HEAD + D_OMEGA * 2] * t
-                                                     + dist[DIST_HEAD + D_PHASE * 2])
-    if dist[DIST_HEAD + D_AMP * 2 + 1] != 0.0:
-        t2 -= dist[DIST_HEAD + D_AMP * 2 + 1] * math.sin(
-            dist[DIST_HEAD + D_OMEGA * 2 + 1] * t + dist[DIST_HEAD + D_PHASE * 2 + 1])
-    return t1, t2
+# ------------------------------------------------------------- one control period
 
+def control_period(CTRL, run, clock, r, t, k, last, row, logs):
+    """One control period of ``run`` from t = t_k, in place on ``run.x`` and
+    the controller's state; returns (status, joint, before): ``before`` is
+    True when the period failed before the plant moved (a non-finite or, with
+    ``on_limit="fail"``, a too large torque command at t_k), False when it
+    failed during the period (compiled code only; ``CTRL`` a compile-time
+    constant).
 
-@jit(inline="always")
-def _disturbed(tau, dist, t, out, at):
-    """out[at + i] = tau_i - T_d,i(t)  (eq. 2), n joints."""
-    n = tau.shape[0]
-    for i in range(n):
-        u = tau[i] - dist[DIST_HEAD + D_BIAS * n + i]
-        amp = dist[DIST_HEAD + D_AMP * n + i]
-        if amp != 0.0:
-            u -= amp * math.sin(dist[DIST_HEAD + D_OMEGA * n + i] * t
-                                + dist[DIST_HEAD + D_PHASE * n + i])
-        out[at + i] = u
-
-
-@jit
-def _deriv(plant, p, x, t, tau, dist, work, acc, out):
-    nq = x.shape[0] // 2
-    t1, t2 = _disturbed2(tau, dist, t)
-    plant_accel(plant, p, x, t1, t2, work, acc)
-    for i in range(nq):
-        out[i] = x[nq + i]
-        out[nq + i] = acc[i]
-
-
-@jit(inline="always")
-def _rk4_fixed(p, x, t, dt, tau, dist):
-    """RK4 for the fixed-base plant in scalars (the hot path of the paper's runs)."""
-    q1, q2, w1, w2 = x[0], x[1], x[2], x[3]
-    h = 0.5 * dt
-    u1, u2 = _disturbed2(tau, dist, t)
-    a1, a2 = fb_accel(p, q1, q2, w1, w2, u1, u2)
-    u1, u2 = _disturbed2(tau, dist, t + h)
-    b1, b2 = fb_accel(p, q1 + h * w1, q2 + h * w2, w1 + h * a1, w2 + h * a2, u1, u2)
-    c1, c2 = fb_accel(p, q1 + h * (w1 + h * a1), q2 + h * (w2 + h * a2),
-                      w1 + h * b1, w2 + h * b2, u1, u2)
-    u1, u2 = _disturbed2(tau, dist, t + dt)
-    d1, d2 = fb_accel(p, q1 + dt * (w1 + h * b1), q2 + dt * (w2 + h * b2),
-                      w1 + dt * c1, w2 + dt * c2, u1, u2)
-    x[0] = q1 + dt / 6.0 * (w1 + 2.0 * (w1 + h * a1) + 2.0 * (w1 + h * b1) + (w1 + dt * c1))
-    x[1] = q2 + dt / 6.0 * (w2 + 2.0 * (w2 + h * a2) + 2.0 * (w2 + h * b2) + (w2 + dt * c2))
-    x[2] = w1 + dt / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
-    x[3] = w2 + dt / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
-
-
-@jit(inline="always")
-def _rk4_closed(plant, p, x, t, dt, tau, dist, work, acc, k1, k2, k3, k4, tmp):
-    """RK4 of the free-floating two-link plant (closed form), in place on ``x``."""
-    n = x.shape[0]
-    _deriv(plant, p, x, t, tau, dist, work, acc, k1)
-    for i in range(n):
-        tmp[i] = x[i] + 0.5 * dt * k1[i]
-    _deriv(plant, p, tmp, t + 0.5 * dt, tau, dist, work, acc, k2)
-    for i in range(n):
-        tmp[i] = x[i] + 0.5 * dt * k2[i]
-    _deriv(plant, p, tmp, t + 0.5 * dt, tau, dist, work, acc, k3)
-    for i in range(n):
-        tmp[i] = x[i] + dt * k3[i]
-    _deriv(plant, p, tmp, t + dt, tau, dist, work, acc, k4)
-    for i in range(n):
-        x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-
-
-@jit(inline="always")
-def _rk4_tree(rk4_fn, pt, p, x, t, dt, tau, dist, pw):
-    """RK4 of a tree plant (``rk4_fn``: the manifold RK4 of ``spatial.rk4_step``
-    or ``planar.rk4_step``): the held joint torques net of the disturbance at
-    the three stage times."""
-    body, gravity, nb, nv, nq, W, ws = tree_views(pt, p, tau.shape[0], pw)
-    rs = sp.rk4_scratch_size(nq, nv)
-    scratch = pw[ws:ws + rs]
-    tau0 = pw[ws + rs:ws + rs + nv]
-    tauh = pw[ws + rs + nv:ws + rs + 2 * nv]
-    tau1 = pw[ws + rs + 2 * nv:ws + rs + 3 * nv]
-    for k in range(nb):
-        tau0[k] = 0.0
-        tauh[k] = 0.0
-        tau1[k] = 0.0
-    _disturbed(tau, dist, t, tau0, nb)
-    _disturbed(tau, dist, t + 0.5 * dt, tauh, nb)
-    _disturbed(tau, dist, t + dt, tau1, nb)
-    rk4_fn(pt, body, gravity, x[0:nq], x[nq:nq + nv], tau0, tauh, tau1, dt, W, scratch)
-
-
-def plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-    """One RK4 step of ``plant`` under the held torque, in place on ``x``
-    (compiled code only; ``plant`` is a compile-time constant, so only its
-    integrator is compiled into the kernel).
-
-    Unlike the controller and the model it is written into each kernel
-    (numba's inlining), not shared: shared, the paper arm's step was 45 ns
-    (9 %) slower, and what it inlines is small (the RK4 stages around calls
-    of ``fb_accel`` or of the tree's ``rk4_step``, compiled once each)."""
-    raise NotImplementedError("plant_step runs in compiled code only")
-
-
-@overload(plant_step, inline="always")
-def _plant_step(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-    code = literal_code(plant, "plant")
-    if code == PLANT_FIXED:
-        def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-            _rk4_fixed(p, x, t, dt, tau, dist)
-    elif code == PLANT_TREE:
-        def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-            _rk4_tree(sp.rk4_step, pt, p, x, t, dt, tau, dist, pw)
-    elif code == PLANT_PLANAR:
-        def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-            _rk4_tree(pl.rk4_step, pt, p, x, t, dt, tau, dist, pw)
-    else:
-        def impl(plant, pt, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp):
-            _rk4_closed(plant, p, x, t, dt, tau, dist, pw, acc, k1, k2, k3, k4, tmp)
-    return impl
-
-
-@jit(inline="always")
-def control_period(PLANT, CTRL, MODEL, pt, mt, params, x, cs, r, t, k, last, n_sub, dt, dims,
-                   ybuf, z, extra, residual, work, logs, row):
-    """One control period from t = t_k, in place on ``x`` and ``cs``; returns
-    (status, joint, before): ``before`` is True when the period failed before
-    the plant moved (a non-finite or, with ``on_limit="fail"``, a too large
-    torque command at t_k), False when it failed during the period.
-
-    Both kernels call it: the whole-run loop (:func:`_run_one`) once per
-    sample, the step kernel (:func:`_make_step_kernel`) once per control period
-    of each environment.  It is inlined, so ``PLANT``, ``CTRL`` and ``MODEL``
-    stay compile-time constants.
-
-    * measurement: ``ybuf`` (flat, ``(delay + 1) * 2n``) is the delay line,
-      ``z`` (2n) the standard normal draws of the noise (read where a
-      standard deviation is > 0);
-    * control: ``r`` is the reference row at t_k; ``extra`` (n) is a torque
-      added to the controller's output before the actuator when
-      ``residual`` (the environments' action); with ``last`` the
-      controller's state is kept as it was (the last torque of a run is
-      logged, never applied) and the plant does not move;
-    * logging: row ``row`` of ``logs = (x_log, tau_log, c_log)`` when
-      ``row >= 0`` (not written when the torque is not finite);
-    * ``params = (pp, dist, act, meas, lim, cp, mp)``, the run's packed vectors;
-      ``work = (pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y,
-      cs_keep)``, its scratch (the arrays travel in tuples: a call of more than
-      30 arguments compiles to a ``*args`` call, which numba cannot inline).
+    Both kernels call it: the whole-run loop once per sample, the step kernel
+    once per control period of each environment.  ``r`` is the reference row
+    (q_d, qd_d, qdd_d) at t_k; with ``last`` the controller's state is kept as
+    it was (the last torque of a run is logged, never applied) and the plant
+    does not move; row ``row`` of ``logs`` is written when ``row >= 0`` (not
+    when the torque is not finite).
     """
-    pp, dist, act, meas, lim, cp, mp = params
-    pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y, cs_keep = work
-    # 1. measurement (noise, then delay); the controller's log row cleared
-    _sense(meas, x, ybuf, z, y, log, k, dims)
-    # 2. control law (updates cs in place, once per sample)
-    if last:  # the last torque is logged, never applied: keep the state
-        _copy(cs, cs_keep)  # as it was, so that a chained run adapts t_N once
-    controller_step(CTRL, cp, cs, MODEL, mt, mp, mw, t, y, r, cw, tau, log)
-    if last:
-        _copy(cs_keep, cs)
-    # 3. actuator, logging
-    status, joint = _actuate(act, tau, extra, residual, tau_app, x, log, logs, row, dims)
-    if status != STATUS_OK:
-        return status, joint, True
-    if last:
-        return STATUS_OK, -1, True
-    # 4. plant over one control period (zero-order hold on tau)
-    for j in range(n_sub):
-        plant_step(PLANT, pt, pp, x, t + j * dt, dt, tau_app, dist, pw, acc,
-                   k1, k2, k3, k4, tmp)
-    status, joint = _check(x, lim, dims)
-    return status, joint, False
+    raise NotImplementedError("control_period runs in compiled code only")
+
+
+@overload(control_period, inline="always")
+def _control_period(CTRL, run, clock, r, t, k, last, row, logs):
+    ctrl = literal_code(CTRL, "controller")
+
+    def impl(CTRL, run, clock, r, t, k, last, row, logs):
+        c = run.ctrl
+        sig = run.sig
+        # 1. measurement (noise, then delay); the controller's log row cleared
+        _sense(run.x, run.hw, sig, c.log, run.sizes, k)
+        # 2. control law (updates the controller's state in place, once per sample)
+        if last:  # the last torque is logged, never applied: keep the state
+            _copy(c.state, sig.keep)  # as it was, so that a chained run adapts t_N once
+        controller_step(ctrl, c, run.model, t, sig.y, r, sig.tau)
+        if last:
+            _copy(sig.keep, c.state)
+        # 3. actuator, logging
+        status, joint = _actuate(run.x, run.hw, sig, c.log, run.sizes, run.residual, row,
+                                 logs)
+        if status != STATUS_OK:
+            return status, joint, True
+        if last:
+            return STATUS_OK, -1, True
+        # 4. plant over one control period (zero-order hold on tau)
+        for j in range(clock.n_sub):
+            plant_step(run.plant, run.x, t + j * clock.dt, clock.dt, sig.tau_app,
+                       run.hw.disturbance)
+        status, joint = _check(run.x, run.hw, run.sizes)
+        return status, joint, False
+    return impl
 
 
 # The parts of a control period that do not depend on the plant, controller
-# or model: each compiled once (``shared``) and inlined by every kernel.
+# or model: each compiled once (``shared``) and inlined by every kernel.  They
+# take only bundles whose types are the same for every combination (never a
+# Run, whose type holds the backends' bundles), so that each has one
+# signature: one compile, and one cache entry.
 # (Element loops throughout: a slice assignment compiles numba's broadcast
 # checks and their error messages into every kernel, ~3 s of a cold compile.)
 
-def _sense_py(meas, x, ybuf, z, y, log, k, dims):
+def _sense_py(x, hw, sig, log, sizes, k):
     """The measured joints ``y`` at sample k: the state's joints plus noise
-    (``z``: the standard normal draws), through the delay line ``ybuf``;
-    ``log`` (the controller's row) set to NaN."""
-    n = dims[DIM_N]
-    jq = dims[DIM_JQ]
-    jv = dims[DIM_JV]
+    (``z``: the standard normal draws), through the delay line ``ybuf``; the
+    controller's log row set to NaN."""
+    n = sizes.joints
+    jq = sizes.jq
+    jv = sizes.jv
+    meas = hw.sensor
+    ybuf = sig.ybuf
     delay = int(meas[M_DELAY])
     slot = k % (delay + 1)
     for i in range(n):
@@ -328,10 +297,10 @@ def _sense_py(meas, x, ybuf, z, y, log, k, dims):
     for i in range(2 * n):
         std = meas[MEAS_HEAD + M_NOISE_Q * n + i]   # noise_q then noise_qd blocks
         if std > 0.0:
-            ybuf[slot * 2 * n + i] += std * z[i]
+            ybuf[slot * 2 * n + i] += std * sig.z[i]
     src = (k - delay) % (delay + 1) if k >= delay else 0
     for i in range(2 * n):
-        y[i] = ybuf[src * 2 * n + i]
+        sig.y[i] = ybuf[src * 2 * n + i]
     for i in range(log.shape[0]):
         log[i] = np.nan
 
@@ -341,18 +310,19 @@ def _copy_py(src, dst):
         dst[i] = src[i]
 
 
-def _actuate_py(act, tau, extra, residual, tau_app, x, log, logs, row, dims):
+def _actuate_py(x, hw, sig, log, sizes, residual, row, logs):
     """The actuator (loss of effectiveness, then saturation) on the command
     ``tau`` (+ ``extra`` when ``residual``) into ``tau_app``; the sample logged
     in row ``row`` of ``logs`` when ``row >= 0``.  Returns (status, joint): a
     non-finite command fails at t_k, before it is logged; with
     ``on_limit="fail"``, a command beyond its limit fails after."""
-    x_log, tau_log, c_log = logs
-    n = dims[DIM_N]
-    nx = dims[DIM_NX]
+    n = sizes.joints
+    nx = sizes.nx
+    act = hw.actuator
+    tau, tau_app = sig.tau, sig.tau_app
     if residual:
         for i in range(n):
-            tau[i] += extra[i]
+            tau[i] += sig.extra[i]
     over = -1
     fail = act[A_FAIL] > 0.5
     finite = True
@@ -368,22 +338,23 @@ def _actuate_py(act, tau, extra, residual, tau_app, x, log, logs, row, dims):
         return STATUS_NONFINITE, -1
     if row >= 0:
         for i in range(nx):
-            x_log[row, i] = x[i]
+            logs.x[row, i] = x[i]
         for i in range(n):
-            tau_log[row, i] = tau_app[i]
+            logs.tau[row, i] = tau_app[i]
         for i in range(log.shape[0]):
-            c_log[row, i] = log[i]
+            logs.internals[row, i] = log[i]
     if over >= 0:
         return STATUS_TORQUE_LIMIT, over
     return STATUS_OK, -1
 
 
-def _check_py(x, lim, dims):
+def _check_py(x, hw, sizes):
     """(status, joint) of the state after a period: non-finite, beyond the
     bound, or a joint outside its safe region."""
-    n = dims[DIM_N]
-    nx = dims[DIM_NX]
-    jq = dims[DIM_JQ]
+    n = sizes.joints
+    nx = sizes.nx
+    jq = sizes.jq
+    lim = hw.limits
     bound = lim[L_BOUND]
     for i in range(nx):
         if not math.isfinite(x[i]):
@@ -407,106 +378,53 @@ _actuate = shared(_actuate_py, *_PERIOD)
 _check = shared(_check_py, *_PERIOD)
 
 
-@jit(inline="always")
-def _run_one(PLANT, CTRL, MODEL, pt, pp, x, dist, act, meas, lim, cp, cs, mt, mp, ybuf, ref,
-             t0, k0, final, n_sub, dt, stride, dims, x_log, tau_log, c_log):
-    """One closed-loop run, or one window of it; fills the logs, returns
-    (status, n_logged, joint, k).
-
-    ``PLANT``, ``CTRL``, ``MODEL`` are always compile-time constants here: the
-    function is inlined into the kernel of :func:`_make_kernel`, whose
-    closure holds them, so the branches of other plants and controllers fold
-    away.
-
-    The run's state is updated in place: ``x`` (the plant), ``cs`` (the
-    controller), ``ybuf`` (the sensor's delay line), and the sensor noise's
-    generator (numba's, of this thread: seeded at ``k0 == 0`` only).  ``ref``
-    is (K, 3n), the reference at samples ``k0 .. k0 + K - 1`` (t_k = t0 + k
-    Ts); the last one is the run's last (logged, not applied) when
-    ``final``.  So consecutive windows on one thread, each starting where the
-    last ended, are the whole run, bit for bit.  ``k`` (local to the window)
-    is the sample whose control period ended in a failure.  Each sample is
-    one :func:`control_period`.
-    """
-    n = dims[DIM_N]
-    nx = dims[DIM_NX]
-    pw = np.zeros(max(dims[DIM_PW], 1))
-    mw = np.zeros(max(dims[DIM_MW], 1))
-    cw = np.zeros(max(dims[DIM_CW], 1))
-    acc = np.zeros(5)
-    k1 = np.zeros(nx)
-    k2 = np.zeros(nx)
-    k3 = np.zeros(nx)
-    k4 = np.zeros(nx)
-    tmp = np.zeros(nx)
-    tau = np.zeros(n)
-    tau_app = np.zeros(n)
-    extra = np.zeros(n)
-    log = np.zeros(c_log.shape[1])
-    y = np.zeros(2 * n)
-    z = np.zeros(2 * n)
-    cs_keep = np.empty_like(cs)
-    params = (pp, dist, act, meas, lim, cp, mp)
-    work = (pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y, cs_keep)
-    logs = (x_log, tau_log, c_log)
-    return samples(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0,
-                   final, n_sub, dt, stride, dims, work, logs)
-
-
-def samples(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final,
-            n_sub, dt, stride, dims, work, logs):
-    """The sample loop of one run's window (compiled code only; the codes are
-    compile-time constants): :func:`_sample_loop` of the combination."""
-    raise NotImplementedError("samples runs in compiled code only")
-
-
-@overload(samples, inline="always")
-def _samples(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final,
-             n_sub, dt, stride, dims, work, logs):
-    loop = _sample_loop(literal_code(PLANT, "plant"), literal_code(CTRL, "controller"),
-                        literal_code(MODEL, "model"), version())
-
-    def impl(PLANT, CTRL, MODEL, pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final,
-             n_sub, dt, stride, dims, work, logs):
-        return loop(pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final, n_sub, dt,
-                    stride, dims, work, logs)
-    return impl
-
+# ------------------------------------------------------------------ the run kernel
 
 @cache
 def _sample_loop(PLANT: int, CTRL: int, MODEL: int, VERSION: int):
-    """The loop over the samples of a window, one :func:`control_period` each,
-    compiled once per combination as a function of its own and without
+    """The loop over the samples of one run's window, one control period each
+    (compiled code only): returns (status, n_logged, joint, k), ``k`` (local
+    to the window) the sample whose control period ended in a failure.
+
+    The run's state is updated in place: the plant state, the controller
+    state, the sensor's delay line and the sensor noise's generator (numba's,
+    of this thread: seeded at ``k0 == 0`` only).  ``ref`` is (K, 3n), the
+    reference at samples ``k0 .. k0 + K - 1``; the last one is the run's last
+    (logged, not applied) when ``window.final``.  So consecutive windows on
+    one thread, each starting where the last ended, are the whole run, bit
+    for bit.
+
+    Compiled once per combination as a function of its own and without
     reference counting (``jit(nrt=False)``): it allocates nothing, and the
     views and tuples of arrays it makes in every period (the reference row,
     the controller's and the model's views) would otherwise cost two atomic
     operations each, about a fifth of a paper-arm step."""
-    def loop(pt, mt, params, x, cs, ybuf, z, extra, ref, t0, k0, final, n_sub, dt, stride,
-             dims, work, logs):
+    def loop(run, clock, window, ref, logs):
         if VERSION < 0:  # never: ties the cache entry to the source version
             return STATUS_OK, 0, -1, -1
-        meas = params[3]
-        n = dims[DIM_N]
+        meas = run.hw.sensor
+        n = run.sizes.joints
+        z = run.sig.z
         noisy = False
         for i in range(2 * n):
             if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:   # noise_q then noise_qd blocks
                 noisy = True
-        if noisy and k0 == 0:
+        if noisy and window.k0 == 0:
             np.random.seed(int(meas[M_SEED]))
-        Ts = n_sub * dt
+        Ts = clock.n_sub * clock.dt
         n_samples = ref.shape[0]
         n_logged = 0
+        stride = window.stride
         for k in range(n_samples):
-            t = t0 + (k0 + k) * Ts
+            t = window.t0 + (window.k0 + k) * Ts
             if noisy:  # the draws of this sample, in the order of the joints' blocks
                 for i in range(2 * n):
                     if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:
                         z[i] = np.random.standard_normal()
             row = k // stride if k % stride == 0 else -1
             status, joint, before = control_period(
-                PLANT, CTRL, MODEL, pt, mt, params, x, cs, ref[k], t, k0 + k,
-                final and k == n_samples - 1, n_sub, dt, dims, ybuf, z, extra, False, work, logs,
-                row)
+                CTRL, run, clock, ref[k], t, window.k0 + k,
+                window.final and k == n_samples - 1, row, logs)
             if row >= 0 and not (status == STATUS_NONFINITE and before):
                 n_logged = row + 1
             if status != STATUS_OK:
@@ -517,51 +435,107 @@ def _sample_loop(PLANT: int, CTRL: int, MODEL: int, VERSION: int):
 
 
 def _make_kernel(PLANT, CTRL, MODEL, VERSION):
-    """Compile the loop for one (plant, controller, model) combination.
+    """Compile the run kernel of one (plant backend, controller, model
+    backend) combination: :func:`_sample_loop` over the runs of a batch.
 
-    The three codes are closure constants, so the compiler removes the
-    branches of every other plant and controller: the loop carries only the
-    code it runs (a runtime code costs about twice the time per step, in
-    reference counting of the arrays of the dead branches).  Each combination
-    is compiled once and cached on disk: numba keys a closure's cache entry on
-    the values it captures, so the closure holds only integers (a captured
-    dispatcher would pickle differently in every process and never hit).
+    The three codes are closure constants, so the compiler keeps only the
+    code the combination runs (a runtime code costs about twice the time per
+    step, in reference counting of the arrays of the dead branches).  Each
+    combination is compiled once and cached on disk: numba keys a closure's
+    cache entry on the values it captures, so the closure holds only
+    integers (a captured dispatcher or class would pickle differently in
+    every process and never hit); the bundle classes come from the registry
+    through :func:`_plant` and :func:`_model` at typing time.
     """
+    loop = _sample_loop(PLANT, CTRL, MODEL, VERSION)
 
-    def make_loop():
-        def loop(pt, pp, x, dist, act, meas, lim, cp, cs, mt, mp, ybuf, ref, t0, k0, final,
-                 n_sub, dt, stride, dims, x_log, tau_log, c_log, out):
-            """``_run_one`` over the leading (batch) axis of every per-run array;
-            ``out[b]`` receives (status, n_logged, joint, k) of run b."""
+    def make():
+        def kernel(batch, sizes, clock, window, ref, logs, out):
+            """The sample loop of every run of ``batch`` (its first axis),
+            each with its own scratch; ``out[b]`` (:data:`OUT`) receives run
+            b's (status, n_logged, joint, k)."""
             if VERSION < 0:  # never: ties the cache entry to the source version
                 return
-            for b in range(pp.shape[0]):
-                st, nl, jt, kf = _run_one(PLANT, CTRL, MODEL, pt, pp[b], x[b], dist[b], act[b],
-                                          meas[b], lim[b], cp[b], cs[b], mt, mp[b], ybuf[b], ref,
-                                          t0, k0, final, n_sub, dt, stride, dims, x_log[b],
-                                          tau_log[b], c_log[b])
-                out[b, 0] = st
-                out[b, 1] = nl
-                out[b, 2] = jt
-                out[b, 3] = kf
-        return loop
+            n = sizes.joints
+            for b in range(batch.x.shape[0]):
+                plant = _plant(PLANT, batch.plant_topo, batch.plant_params[b],
+                               np.zeros(max(sizes.plant_work, 1)))
+                model = _model(MODEL, batch.model_topo, batch.model_params[b],
+                               np.zeros(max(sizes.model_work, 1)))
+                ctrl = ControllerArrays(batch.ctrl_params[b], batch.ctrl_state[b],
+                                        np.zeros(max(sizes.ctrl_work, 1)), np.zeros(sizes.log))
+                sig = Signals(np.zeros(2 * n), np.zeros(2 * n), batch.ybuf[b], np.zeros(n),
+                              np.zeros(n), np.zeros(n), np.empty_like(batch.ctrl_state[b]))
+                hw = Hardware(batch.disturbance[b], batch.actuator[b], batch.sensor[b],
+                              batch.limits[b])
+                run = Run(plant, model, ctrl, hw, sig, sizes, batch.x[b], False)
+                st, nl, jt, kf = loop(run, clock, window, ref,
+                                      Logs(logs.x[b], logs.tau[b], logs.internals[b]))
+                out[b, OUT_STATUS] = st
+                out[b, OUT_LOGGED] = nl
+                out[b, OUT_JOINT] = jt
+                out[b, OUT_K] = kf
+        return kernel
 
     # one serial kernel per combination, released from the GIL: a batch runs
     # on all cores as slices in threads (simulate_batch), which compiles in
     # about 3/4 of the time of a numba parallel loop and gives the same bits
-    return jit(nogil=True)(unique_cache_name(make_loop(), "batch", PLANT, CTRL, MODEL))
+    return jit(nogil=True)(unique_cache_name(make(), "batch", PLANT, CTRL, MODEL))
 
+
+def _plant(PLANT, topo, params, work):
+    """The bundle of the plant backend ``PLANT`` (a compile-time code) on these
+    arrays (compiled code only)."""
+    raise NotImplementedError("_plant runs in compiled code only")
+
+
+@overload(_plant, inline="always")
+def _plant_impl(PLANT, topo, params, work):
+    Plant = backends.by_code(literal_code(PLANT, "plant")).plant
+
+    def impl(PLANT, topo, params, work):
+        return Plant(topo, params, work)
+    return impl
+
+
+def _model(MODEL, topo, params, work):
+    """The bundle of the model backend ``MODEL`` on these arrays (compiled code only)."""
+    raise NotImplementedError("_model runs in compiled code only")
+
+
+@overload(_model, inline="always")
+def _model_impl(MODEL, topo, params, work):
+    Model = backends.by_code(literal_code(MODEL, "model")).model
+
+    def impl(MODEL, topo, params, work):
+        return Model(topo, params, work)
+    return impl
+
+
+@cache
+def _kernel(plant: int, ctrl: int, model: int, version: int):
+    return _make_kernel(plant, ctrl, model, version)
+
+
+def kernel(plant: int, ctrl: int, model: int):
+    """The compiled run kernel of one combination of codes (the plant's
+    backend, the controller, the model's backend), over a batch (GIL released)."""
+    return _kernel(plant, ctrl, model, version())
+
+
+# ---------------------------------------------------------------- the step kernel
 
 # where each environment's packed rows keep their parts (the step kernel's
 # offsets into its parameter row F, its state row S and its work row W)
 STEP = Layout("step", head=tuple((name, 1) for name in (
     "pp", "dist", "act", "meas", "lim", "cp", "mp", "f_end",
     "x", "cs", "ybuf", "k", "s_end",
-    "pw", "mw", "cw", "acc", "k1", "k2", "k3", "k4", "tmp", "tau", "tau_app", "log", "y",
-    "cs_keep", "w_end")))
+    "pw", "mw", "cw", "tau", "tau_app", "log", "y", "keep", "w_end")))
 (STEP_HEAD, O_PP, O_DIST, O_ACT, O_MEAS, O_LIM, O_CP, O_MP, O_F_END, O_X, O_CS, O_YBUF, O_K,
- O_S_END, O_PW, O_MW, O_CW, O_ACC, O_K1, O_K2, O_K3, O_K4, O_TMP, O_TAU, O_TAU_APP, O_LOG, O_Y,
- O_CS_KEEP, O_W_END) = STEP.constants()
+ O_S_END, O_PW, O_MW, O_CW, O_TAU, O_TAU_APP, O_LOG, O_Y, O_KEEP, O_W_END) = STEP.constants()
+# an environment's outcome after a step
+ENV_OUT = Layout("env outcome", head=(("status", 1), ("joint", 1), ("periods", 1)))
+ENV_OUT_SIZE, EO_STATUS, EO_JOINT, EO_PERIODS = ENV_OUT.constants()
 
 
 def step_offsets(sizes: dict[str, int]) -> np.ndarray:
@@ -580,104 +554,104 @@ def step_offsets(sizes: dict[str, int]) -> np.ndarray:
     return off
 
 
+class EnvBatch(NamedTuple):
+    """N environments packed for :func:`step_kernel`: per environment b a
+    parameter row ``F[b]``, a state row ``S[b]`` and a work row ``W[b]`` (parts
+    at the offsets ``off`` of :data:`STEP`), the torque ``extra[b]`` added to
+    the controller's output (the action), the noise draws ``Z[b, p]`` of
+    period p, ``active[b] == 0`` to skip it; the plant state entries ``sel``
+    appended to the observation."""
+
+    plant_topo: np.ndarray
+    model_topo: np.ndarray
+    F: np.ndarray
+    S: np.ndarray
+    W: np.ndarray
+    off: np.ndarray
+    extra: np.ndarray
+    Z: np.ndarray
+    active: np.ndarray
+    sel: np.ndarray
+
+
+class EnvOutput(NamedTuple):
+    """What a step writes per environment: the observation (q - q_d,
+    qd - qd_d, q_d, qd_d, x[sel]) at the new sample, the torque applied over
+    the last period, and :data:`ENV_OUT` (status, joint, periods run)."""
+
+    obs: np.ndarray
+    tau: np.ndarray
+    out: np.ndarray
+
+
 def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
-    """Compile the step kernel of one combination: every environment of a
-    batch advances by ``n_periods`` control periods per call, each period one
-    :func:`control_period` (the same compiled step as a whole run's).
+    """Compile the step kernel of one combination: every active environment
+    of a batch advances by ``n_periods`` control periods per call, each
+    period one :func:`control_period` (the same compiled step as a whole
+    run's).  ``ref`` (K + 1, 3n) is the reference at every sample k
+    (t_k = k Ts), shared by all environments."""
 
-    Per environment b (rows of the packed arrays, offsets ``off`` of
-    :data:`STEP`): ``F[b]`` its parameters (plant, disturbance, actuator,
-    sensor, limits, controller, model), ``S[b]`` its state (plant state,
-    controller state, delay line, sample index k), ``W[b]`` its scratch;
-    ``extra[b]`` the torque added to the controller's output (the action),
-    ``Z[b, p]`` the noise draws of period p, ``active[b] == 0`` skips it.
-    ``ref`` (K + 1, 3n) is the reference at every sample k (t_k = k Ts), shared
-    by all environments.  Writes ``obs[b]`` = (q - q_d, qd - qd_d, q_d, qd_d,
-    x[sel]) at the new sample, ``tau_out[b]`` the torque applied over the last
-    period, ``out[b]`` = (status, joint, periods run).
-    """
-
-    def make_step():
-        def step(pt, mt, F, S, W, ref, extra, Z, active, off, dims, n_sub, dt, n_periods, sel,
-                 obs, tau_out, out, scratch):
+    def make():
+        def step(envs, sizes, clock, ref, n_periods, result):
             if VERSION < 0:  # never: ties the cache entry to the source version
                 return
-            n = dims[DIM_N]
-            jq = dims[DIM_JQ]
-            jv = dims[DIM_JV]
-            Ts = n_sub * dt
-            for b in prange(F.shape[0]):  # a plain range when not compiled parallel
-                if active[b] != 0:
-                    f = F[b]
-                    s = S[b]
-                    w = W[b]
-                    pp = f[off[O_PP]:off[O_DIST]]
-                    dist = f[off[O_DIST]:off[O_ACT]]
-                    act = f[off[O_ACT]:off[O_MEAS]]
-                    meas = f[off[O_MEAS]:off[O_LIM]]
-                    lim = f[off[O_LIM]:off[O_CP]]
-                    cp = f[off[O_CP]:off[O_MP]]
-                    mp = f[off[O_MP]:off[O_F_END]]
+            n = sizes.joints
+            jq = sizes.jq
+            jv = sizes.jv
+            off = envs.off
+            Ts = clock.n_sub * clock.dt
+            scratch = np.zeros((1, 1))
+            for b in prange(envs.F.shape[0]):  # a plain range when not compiled parallel
+                if envs.active[b] != 0:
+                    f = envs.F[b]
+                    s = envs.S[b]
+                    w = envs.W[b]
+                    plant = _plant(PLANT, envs.plant_topo, f[off[O_PP]:off[O_DIST]],
+                                   w[off[O_PW]:off[O_MW]])
+                    model = _model(MODEL, envs.model_topo, f[off[O_MP]:off[O_F_END]],
+                                   w[off[O_MW]:off[O_CW]])
+                    ctrl = ControllerArrays(f[off[O_CP]:off[O_MP]], s[off[O_CS]:off[O_YBUF]],
+                                            w[off[O_CW]:off[O_TAU]], w[off[O_LOG]:off[O_Y]])
+                    hw = Hardware(f[off[O_DIST]:off[O_ACT]], f[off[O_ACT]:off[O_MEAS]],
+                                  f[off[O_MEAS]:off[O_LIM]], f[off[O_LIM]:off[O_CP]])
+                    sig = Signals(w[off[O_Y]:off[O_KEEP]], envs.Z[b, 0],
+                                  s[off[O_YBUF]:off[O_K]], w[off[O_TAU]:off[O_TAU_APP]],
+                                  w[off[O_TAU_APP]:off[O_LOG]], envs.extra[b],
+                                  w[off[O_KEEP]:off[O_W_END]])
                     x = s[off[O_X]:off[O_CS]]
-                    cs = s[off[O_CS]:off[O_YBUF]]
-                    ybuf = s[off[O_YBUF]:off[O_K]]
-                    pw = w[off[O_PW]:off[O_MW]]
-                    mw = w[off[O_MW]:off[O_CW]]
-                    cw = w[off[O_CW]:off[O_ACC]]
-                    acc = w[off[O_ACC]:off[O_K1]]
-                    k1 = w[off[O_K1]:off[O_K2]]
-                    k2 = w[off[O_K2]:off[O_K3]]
-                    k3 = w[off[O_K3]:off[O_K4]]
-                    k4 = w[off[O_K4]:off[O_TMP]]
-                    tmp = w[off[O_TMP]:off[O_TAU]]
-                    tau = w[off[O_TAU]:off[O_TAU_APP]]
-                    tau_app = w[off[O_TAU_APP]:off[O_LOG]]
-                    log = w[off[O_LOG]:off[O_Y]]
-                    y = w[off[O_Y]:off[O_CS_KEEP]]
-                    cs_keep = w[off[O_CS_KEEP]:off[O_W_END]]
-                    ex = extra[b]
-                    params = (pp, dist, act, meas, lim, cp, mp)
-                    work = (pw, mw, cw, acc, k1, k2, k3, k4, tmp, tau, tau_app, log, y, cs_keep)
-                    logs = (scratch, scratch, scratch)
+                    logs = Logs(scratch, scratch, scratch)
                     k = int(s[off[O_K]])
                     status = STATUS_OK
                     joint = -1
                     done = 0
                     for p in range(n_periods):
+                        run = Run(plant, model, ctrl, hw,
+                                  Signals(sig.y, envs.Z[b, p], sig.ybuf, sig.tau, sig.tau_app,
+                                          sig.extra, sig.keep), sizes, x, True)
                         status, joint, before = control_period(
-                            PLANT, CTRL, MODEL, pt, mt, params, x, cs, ref[k], k * Ts, k, False,
-                            n_sub, dt, dims, ybuf, Z[b, p], ex, True, work, logs, -1)
+                            CTRL, run, clock, ref[k], k * Ts, k, False, -1, logs)
                         if not before:  # the plant moved over this period
                             k += 1
                             done += 1
                         if status != STATUS_OK:
                             break
                     s[off[O_K]] = k
+                    obs = result.obs
                     for i in range(n):
                         obs[b, i] = x[jq + i] - ref[k, i]
                         obs[b, n + i] = x[jv + i] - ref[k, n + i]
                         obs[b, 2 * n + i] = ref[k, i]
                         obs[b, 3 * n + i] = ref[k, n + i]
-                        tau_out[b, i] = tau_app[i]
-                    for j in range(sel.shape[0]):
-                        obs[b, 4 * n + j] = x[sel[j]]
-                    out[b, 0] = status
-                    out[b, 1] = joint
-                    out[b, 2] = done
+                        result.tau[b, i] = sig.tau_app[i]
+                    for j in range(envs.sel.shape[0]):
+                        obs[b, 4 * n + j] = x[envs.sel[j]]
+                    result.out[b, EO_STATUS] = status
+                    result.out[b, EO_JOINT] = joint
+                    result.out[b, EO_PERIODS] = done
         return step
 
-    return jit(parallel=PARALLEL)(unique_cache_name(make_step(), "step", PLANT, CTRL, MODEL,
+    return jit(parallel=PARALLEL)(unique_cache_name(make(), "step", PLANT, CTRL, MODEL,
                                                     int(PARALLEL)))
-
-
-@cache
-def _kernel(plant: int, ctrl: int, model: int, version: int):
-    return _make_kernel(plant, ctrl, model, version)
-
-
-def kernel(plant: int, ctrl: int, model: int):
-    """The compiled loop of one combination of codes, over a batch (GIL released)."""
-    return _kernel(plant, ctrl, model, version())
 
 
 @cache
@@ -691,4 +665,3 @@ def step_kernel(plant: int, ctrl: int, model: int, parallel: bool = True):
     over all cores (a vector environment), or on the calling thread (one
     environment: no thread-pool start per call)."""
     return _step_kernel(plant, ctrl, model, version(), bool(parallel))
-

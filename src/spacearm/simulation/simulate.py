@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from spacearm.controllers.base import Controller, log_names, model_code_and_vector
+from spacearm.controllers.base import Controller
 from spacearm.disturbances import SineDisturbance
-from spacearm.models.plant import check_plant
+from spacearm.models.robot import check_plant
 from spacearm.simulation import kernel
 from spacearm.simulation import status as st
 from spacearm.simulation.hardware import Actuator, JointLimits, Sensor
@@ -37,7 +37,7 @@ class SimResult:
     q_ref, qd_ref, qdd_ref : (N, n_joints) the reference at the same times
     x : (N, state_size) the plant's full state (the base's too, for a floating base)
     internals : dict of (N,) arrays, the controller's logged quantities
-        (``s1``, ``s2``, adapted gains...; see ``controllers.base.log_names``)
+        (``s1``, ``s2``, adapted gains...: its ``LOG``, ``controller.log_names()``)
     success : bool, and ``message`` saying why a run stopped
     status : ``kernel.STATUS_*``; ``t_fail`` and ``joint`` (0-based) when it failed
     controller_state : the controller's explicit state at the end
@@ -131,20 +131,28 @@ def _reference(reference: Trajectory, t: np.ndarray, n: int):
     return qr, qdr, qddr
 
 
-def _run_sliced(run, shared: tuple, per_run: tuple, tail: tuple, logs: tuple, threads: int):
+def _slice_batch(batch: kernel.Batch, a: int, b: int) -> kernel.Batch:
+    """Runs a .. b-1 of a batch (the topologies are shared)."""
+    return kernel.Batch(**{name: v if name in kernel.SHARED else v[a:b]
+                           for name, v in zip(kernel.Batch._fields, batch)})
+
+
+def _run_sliced(run, batch: kernel.Batch, sizes: kernel.Sizes, clock: kernel.Clock,
+                window: kernel.Window, ref: np.ndarray, logs: kernel.Logs, out: np.ndarray,
+                threads: int):
     """``run`` over the batch, split into contiguous slices run by ``threads``
     threads at once (the kernel releases the GIL; every run is independent,
     so the result is the same whatever the split)."""
-    n = per_run[0].shape[0]
+    n = batch.x.shape[0]
     threads = max(1, min(threads, n))
     if threads == 1:
-        run(*shared[:1], *per_run[:8], shared[1], *per_run[8:], *tail, *logs)
+        run(batch, sizes, clock, window, ref, logs, out)
         return
     bounds = np.linspace(0, n, threads + 1).astype(int)
 
     def part(a: int, b: int) -> None:
-        run(*shared[:1], *(v[a:b] for v in per_run[:8]), shared[1],
-            *(v[a:b] for v in per_run[8:]), *tail, *(v[a:b] for v in logs))
+        run(_slice_batch(batch, a, b), sizes, clock, window, ref,
+            kernel.Logs(*(v[a:b] for v in logs)), out[a:b])
 
     with ThreadPoolExecutor(threads) as pool:
         for f in [pool.submit(part, a, b) for a, b in zip(bounds[:-1], bounds[1:])]:
@@ -173,12 +181,14 @@ class _Batch:
                     f"controller: expected a Controller, got {type(c).__name__}")
         for p in plants:
             check_plant(p)
-        if len({(type(p), p.state_size, p.topology.tobytes()) for p in plants}) != 1:
-            raise SpacearmError("plants: a batch takes plants of one class and one tree")
-        if len({(type(c), c.sample_time, type(c.model), c.model.topology.tobytes())
-                for c in ctrls}) != 1:
-            raise SpacearmError(
-                "controllers: a batch takes controllers of one class, model class and sample time")
+        if len({(p.backend.name, p.state_size, p.topology.tobytes(), p.plant_params.size)
+                for p in plants}) != 1:
+            raise SpacearmError("plants: a batch takes plants of one tree (their masses and "
+                                "inertias may differ)")
+        if len({(type(c), c.sample_time, c.model.backend.name, c.model.topology.tobytes(),
+                 c.model.model_params.size) for c in ctrls}) != 1:
+            raise SpacearmError("controllers: a batch takes controllers of one class, one "
+                                "sample time and models of one tree")
         plant0, ctrl0 = plants[0], ctrls[0]
         nj = plant0.n_joints
         if ctrl0.n_joints != nj:
@@ -234,39 +244,46 @@ class _Batch:
                         f"x0{run}: joint {j + 1} starts outside its safe region "
                         f"[{lo[j]:.4g}, {hi[j]:.4g}] rad (q{j + 1} = {q[j]:.4g} rad{where})")
 
-        PP = np.stack([p.vector for p in plants])
-        DIST = np.stack([d.vector(nj) for d in dists])
-        ACT = np.stack([a.vector(nj) for a in acts])
-        MEAS = np.stack([s.vector(nj) for s in sensors])
-        LIM = np.stack([lm.vector(nj, bound) for lm in lims])
-        model_code = model_code_and_vector(ctrl0.model)[0]
-        MP = np.stack([model_code_and_vector(c.model)[1] for c in ctrls])
-        CP = np.stack([c.params_vector() for c in ctrls])
-        if controller_state is None:
-            CS = np.stack([c.initial_state() for c in ctrls])
-        else:
-            states = _per_run_vectors("controller_state", controller_state, n)
-            CS = np.stack([np.asarray(s, float) for s in states])
-            if CS.shape[1] != ctrls[0].initial_state().size:
-                raise SpacearmError("controller_state: wrong size for this controller")
-        names = log_names(nj)
+        model0 = ctrl0.model
+        self.batch = kernel.Batch(
+            plant_topo=np.ascontiguousarray(plant0.topology),
+            model_topo=np.ascontiguousarray(model0.topology),
+            plant_params=np.stack([p.plant_params for p in plants]),
+            x=X0,
+            disturbance=np.stack([d.vector(nj) for d in dists]),
+            actuator=np.stack([a.vector(nj) for a in acts]),
+            sensor=np.stack([s.vector(nj) for s in sensors]),
+            limits=np.stack([lm.vector(nj, bound) for lm in lims]),
+            ctrl_params=np.stack([c.params_vector() for c in ctrls]),
+            ctrl_state=self._controller_states(ctrls, controller_state, n),
+            model_params=np.stack([c.model.model_params for c in ctrls]),
+            # the sensors' delay lines
+            ybuf=np.zeros((n, (max(int(s.delay) for s in sensors) + 1) * 2 * nj)))
+        names = ctrl0.log_names()
         jq, jv = plant0.joint_index
-        dims = kernel.DIMS.pack(0, joints=nj, nx=nx, jq=jq, jv=jv,
-                                plant_work=plant0.plant_work_size(),
-                                model_work=ctrl0.model.model_work_size(),
-                                ctrl_work=ctrl0.work_size(), ref=3 * nj).astype(np.int64)
-        delay = max(int(s.delay) for s in sensors)
-        YBUF = np.zeros((n, (delay + 1) * 2 * nj))   # the sensors' delay lines
-        run = kernel.kernel(plant0.plant_code, ctrl0.code, model_code)
+        self.sizes = kernel.Sizes(
+            joints=nj, nx=nx, jq=jq, jv=jv, plant_work=plant0.plant_work_size(),
+            model_work=model0.model_work_size(), ctrl_work=ctrl0.work_size(), log=len(names))
+        self.clock = kernel.Clock(dt=float(dt), n_sub=int(n_sub))
+        run = kernel.kernel(plant0.backend.code, ctrl0.code, model0.backend.code)
         threads = (os.cpu_count() or 1) if (n > 1 if parallel is None else parallel) else 1
         self.reference, self.n, self.nj, self.nx, self.ts, self.t0 = reference, n, nj, nx, ts, t0
         self.dt, self.n_sub, self.n_steps, self.bound, self.log_every = (dt, n_sub, n_steps,
                                                                          bound, log_every)
         self.plants, self.ctrls, self.plant0, self.ctrl0 = plants, ctrls, plant0, ctrl0
         self.dists, self.sensors, self.acts, self.lims = dists, sensors, acts, lims
-        self.PP, self.X0, self.DIST, self.ACT, self.MEAS, self.LIM = PP, X0, DIST, ACT, MEAS, LIM
-        self.CP, self.CS, self.MP, self.YBUF = CP, CS, MP, YBUF
-        self.names, self.dims, self.run, self.threads = names, dims, run, threads
+        self.CS = self.batch.ctrl_state
+        self.names, self.run, self.threads = names, run, threads
+
+    @staticmethod
+    def _controller_states(ctrls, controller_state, n: int) -> np.ndarray:
+        if controller_state is None:
+            return np.stack([c.initial_state() for c in ctrls])
+        states = _per_run_vectors("controller_state", controller_state, n)
+        CS = np.stack([np.asarray(s, float) for s in states])
+        if CS.shape[1] != ctrls[0].initial_state().size:
+            raise SpacearmError("controller_state: wrong size for this controller")
+        return CS
 
     def window(self, a: int, b: int) -> list[SimResult]:
         """Samples ``a .. b-1`` of every run (``a`` a multiple of ``log_every``,
@@ -282,29 +299,28 @@ class _Batch:
         final = b == self.n_steps + 1
         n_log = (b - a - 1) // log_every + 1
         # rows past a failure are never read (results are sliced to n_logged)
-        x_log = np.empty((n, n_log, nx))
-        tau_log = np.empty((n, n_log, nj))
-        c_log = np.empty((n, n_log, len(self.names)))
-        out = np.zeros((n, 4), dtype=np.int64)
-        _run_sliced(self.run, (np.ascontiguousarray(self.plant0.topology),
-                               np.ascontiguousarray(self.ctrl0.model.topology)),
-                    (self.PP, self.X0, self.DIST, self.ACT, self.MEAS, self.LIM, self.CP,
-                     self.CS, self.MP, self.YBUF),
-                    (ref, t0, a, final, self.n_sub, self.dt, log_every, self.dims),
-                    (x_log, tau_log, c_log, out), self.threads)
+        logs = kernel.Logs(x=np.empty((n, n_log, nx)), tau=np.empty((n, n_log, nj)),
+                           internals=np.empty((n, n_log, len(self.names))))
+        out = np.zeros((n, kernel.OUT_SIZE), dtype=np.int64)
+        window = kernel.Window(t0=float(t0), k0=int(a), final=bool(final),
+                               stride=int(log_every))
+        _run_sliced(self.run, self.batch, self.sizes, self.clock, window, ref, logs, out,
+                    self.threads)
         results = []
         idx_all = np.arange(0, b - a, log_every)
         for r in range(n):
-            status, n_ok, joint, k_fail = (int(v) for v in out[r])
+            status, n_ok, joint, k_fail = (int(out[r, f]) for f in (
+                kernel.OUT_STATUS, kernel.OUT_LOGGED, kernel.OUT_JOINT, kernel.OUT_K))
             rows = slice(0, n_ok)
             idx = idx_all[rows]
-            x = x_log[r, rows]
+            x = logs.x[r, rows]
             q, qd = self.plants[r].joint_state(x)
             t_fail = t0 + (a + k_fail + 1) * ts if status != st.STATUS_OK else math.nan
             results.append(SimResult(
-                t=t_samples[idx], q=q, qd=qd, tau=tau_log[r, rows], q_ref=qr[idx],
+                t=t_samples[idx], q=q, qd=qd, tau=logs.tau[r, rows], q_ref=qr[idx],
                 qd_ref=qdr[idx], qdd_ref=qddr[idx], x=x,
-                internals={name: c_log[r, rows, i] for i, name in enumerate(self.names)},
+                internals={name: logs.internals[r, rows, i]
+                           for i, name in enumerate(self.names)},
                 success=status == st.STATUS_OK,
                 message=_message(status, t_fail, joint, self.lims[r], self.bound, self.acts[r],
                                  nj), status=status,
@@ -331,7 +347,7 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
 
     Parameters
     ----------
-    plants : plant or list of them (``FixedBaseArm``, ``FreeFloatingArm``, ``Robot``)
+    plants : Robot or list of them (one tree; their parameters may differ)
     controllers : controller or list of them
     reference : Trajectory
     t_final : float
