@@ -12,6 +12,16 @@ joint.  The packer (Python) and the reader (numba) use the same names:
   integer constants unpacked from the layout (``HEAD, A, B = L.constants()``):
   numba folds them at compile time, so a name costs nothing at run time.
 
+A layout with a head only describes one row of a 2-D table: the columns of
+the tree arrays (``topo``, ``body``) and of the rigid-body workspace ``W`` of
+:mod:`spacearm.models.spatial` are such layouts (``body[i, B_MASS]``).
+
+Inside a field, the entries are named by the component constants at the end
+of this module (``X, Y, Z``, ``LIN, ANG``, ``XX ... ZZ``, the planar ``TH``,
+``I_XX ... I_THTH``, ``COS, SIN``): ``W[i, W_V + ANG + Z]`` is the angular
+z velocity of body i.  Like the layouts' constants they are module-level
+integers, folded by numba at compile time.
+
 No compiled code indexes such a vector by a bare number.
 """
 
@@ -125,3 +135,27 @@ class Layout:
         size = dict(self.head)[field]
         return vector[..., start:start + size]
 
+
+# ---------------------------------------------------------------- components
+# The names of the entries inside a field, added to the field's offset
+# (``W[i, W_IA + I_XY]``, ``body[i, B_AXIS + Z]``).  Sizes first, for the
+# layouts that hold such fields.
+VEC3 = 3       # a 3-vector
+MAT3 = 9       # a 3x3 matrix, row major
+VEC6 = 6       # a spatial vector: linear part, then angular (Pinocchio's order)
+MAT6 = 36      # a 6x6 spatial matrix, row major
+
+# a 3-vector
+X, Y, Z = 0, 1, 2
+# the halves of a spatial vector: component k of the angular part is ANG + k
+LIN, ANG = 0, 3
+# a 3x3 matrix, row major: XY is row x, column y
+XX, XY, XZ, YX, YY, YZ, ZX, ZY, ZZ = range(MAT3)
+
+# a planar vector (x, y, theta): a motion (vx, vy, w) or a force (fx, fy, n),
+# linear x and y, then the rotation about z (TH = Z: its place in a 3-vector)
+TH = 2
+# a planar 3x3 matrix (an inertia) over (x, y, theta), row major
+I_XX, I_XY, I_XTH, I_YX, I_YY, I_YTH, I_THX, I_THY, I_THTH = range(MAT3)
+# a planar rotation, stored as the (cos, sin) of its angle
+COS, SIN = 0, 1
