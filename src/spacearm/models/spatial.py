@@ -2,11 +2,13 @@
 
 A tree is two arrays with named layouts, built by :mod:`spacearm.models.urdf`:
 
-* ``topo`` (nb, TOPO_SIZE) int: parent body (-1: the world), joint type, index
-  of the joint's first coordinate in ``q`` and in ``v``;
-* ``body`` (nb, BODY_SIZE) float: joint axis, the joint's placement in the
-  parent (rotation, translation), mass, centre of mass, rotational inertia
-  about the centre of mass, and the 6x6 spatial inertia about the body origin.
+* ``topo`` (nb, TOPO_SIZE) int, columns :data:`TOPO`: parent body (-1: the
+  world), joint type, index of the joint's first coordinate in ``q`` and in
+  ``v``;
+* ``body`` (nb, BODY_SIZE) float, columns :data:`BODY`: joint axis, the
+  joint's placement in the parent (rotation, translation), mass, centre of
+  mass, rotational inertia about the centre of mass, and the 6x6 spatial
+  inertia about the body origin.
 
 Bodies are numbered so that a parent comes before its children.
 
@@ -22,7 +24,9 @@ Conventions are Pinocchio's, so that numbers compare directly:
 * gravity enters as an acceleration ``-g`` of the world (RNEA, ABA).
 
 Every function takes a preallocated workspace ``W`` (nb + 1, W_SIZE) from
-:func:`make_workspace` (the last row is scratch) and allocates nothing.
+:func:`make_workspace`, columns :data:`WORKSPACE` (the last row is scratch,
+:data:`SCRATCH`), and allocates nothing.  Entries inside a field are named
+by the components of :mod:`spacearm.layout` (``W[i, W_V + ANG + Z]``).
 
 References
 ----------
@@ -38,47 +42,86 @@ import math
 import numpy as np
 
 from spacearm._jit import jit
+from spacearm.layout import (
+    ANG,
+    LIN,
+    MAT3,
+    MAT6,
+    VEC3,
+    VEC6,
+    XX,
+    XY,
+    XZ,
+    YX,
+    YY,
+    YZ,
+    ZX,
+    ZY,
+    ZZ,
+    Layout,
+    X,
+    Y,
+    Z,
+)
 
 # ---- joint types
 J_REVOLUTE = 0
 J_PRISMATIC = 1
 J_FREE = 2
 
-# ---- topo columns
-T_PARENT = 0
-T_JTYPE = 1
-T_QI = 2   # first coordinate in q
-T_VI = 3   # first coordinate in v
-TOPO_SIZE = 4
+ROOT = 0   # the root body's row (bodies are numbered parents first)
+
+# ---- topo columns (int)
+TOPO = Layout("topo", head=(
+    ("parent", 1),
+    ("jtype", 1),
+    ("qi", 1),     # first coordinate in q
+    ("vi", 1),     # first coordinate in v
+))
+TOPO_SIZE, T_PARENT, T_JTYPE, T_QI, T_VI = TOPO.constants()
 
 # ---- body columns
-B_AXIS = 0     # joint axis (3), unit, in the joint (child) frame
-B_ROT = 3      # R_t: joint placement rotation in the parent (9, row-major)
-B_POS = 12     # p_t: joint placement translation in the parent (3)
-B_MASS = 15
-B_COM = 16     # centre of mass in the body frame (3)
-B_ICOM = 19    # rotational inertia about the centre of mass (9)
-B_I6 = 28      # spatial inertia about the body origin (36, row-major)
-BODY_SIZE = 64
+BODY = Layout("body", head=(
+    ("axis", VEC3),   # joint axis, unit, in the joint (child) frame
+    ("rot", MAT3),    # R_t: joint placement rotation in the parent
+    ("pos", VEC3),    # p_t: joint placement translation in the parent
+    ("mass", 1),
+    ("com", VEC3),    # centre of mass in the body frame
+    ("icom", MAT3),   # rotational inertia about the centre of mass
+    ("i6", MAT6),     # spatial inertia about the body origin
+))
+BODY_SIZE, B_AXIS, B_ROT, B_POS, B_MASS, B_COM, B_ICOM, B_I6 = BODY.constants()
 
 # ---- workspace columns (one row per body, one scratch row)
-W_R = 0        # rotation of the body in its parent (9)
-W_P = 9        # translation of the body in its parent (3)
-W_OR = 12      # rotation in the world (9)
-W_OP = 21      # origin in the world (3)
-W_V = 24       # spatial velocity (6), body frame
-W_A = 30       # spatial acceleration (6), or the velocity product c (ABA)
-W_F = 36       # spatial force (6); p^A in ABA
-W_IA = 42      # spatial inertia (36): composite (CRBA) or articulated (ABA)
-W_U = 78       # U = I^A S (6) of a one-DOF joint
-W_D = 84       # D = S^T U of a one-DOF joint (spatial.aba keeps 1 / D here)
-W_UU = 85      # u = tau - S^T p^A
-W_SIZE = 86
-# scratch row (last): two 6x6 matrices and vectors
-S_M1 = 0
-S_M2 = 36
-S_VEC = 72     # two 6-vectors
-S_L = 48       # Cholesky factor (36), overlaps nothing used with it
+WORKSPACE = Layout("workspace", head=(
+    ("r", MAT3),      # rotation of the body in its parent
+    ("p", VEC3),      # translation of the body in its parent
+    ("or", MAT3),     # rotation in the world
+    ("op", VEC3),     # origin in the world
+    ("v", VEC6),      # spatial velocity, body frame
+    ("a", VEC6),      # spatial acceleration, or the velocity product c (ABA)
+    ("f", VEC6),      # spatial force; p^A in ABA
+    ("ia", MAT6),     # spatial inertia: composite (CRBA) or articulated (ABA)
+    ("u", VEC6),      # U = I^A S of a one-DOF joint
+    ("d", 1),         # D = S^T U of a one-DOF joint (spatial.aba keeps 1 / D here)
+    ("uu", 1),        # u = tau - S^T p^A
+))
+(W_SIZE, W_R, W_P, W_OR, W_OP, W_V, W_A, W_F, W_IA, W_U, W_D,
+ W_UU) = WORKSPACE.constants()
+# the scratch row (the last): two 6x6 matrices and two 6-vectors
+SCRATCH = Layout("workspace scratch row", head=(
+    ("m1", MAT6),
+    ("m2", MAT6),
+    ("vec", VEC6),
+    ("vec2", VEC6),
+))
+SCRATCH_SIZE, S_M1, S_M2, S_VEC, S_VEC2 = SCRATCH.constants()
+assert SCRATCH_SIZE <= W_SIZE
+# the scratch of _inertia_to_parent_add: the rotated 3x3 blocks A', B', D'
+# of an inertia (consecutive: the loop over them steps by 9), then Y
+ROTATED = Layout("rotated inertia blocks", head=(
+    ("a", MAT3), ("b", MAT3), ("d", MAT3), ("y", MAT3)))
+ROTATED_SIZE, RB_A, RB_B, RB_D, RB_Y = ROTATED.constants()
 
 
 def make_workspace(nb: int) -> np.ndarray:
@@ -117,7 +160,7 @@ def _local_pose(topo, body, q, qo, W, i):
         for k in range(3):
             W[i, W_P + k] = q[qi + k]
     elif jt == J_REVOLUTE:
-        r = _axis_rotation(body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2], q[qi])
+        r = _axis_rotation(body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z], q[qi])
         for a in range(3):
             for b in range(3):
                 s = 0.0
@@ -178,35 +221,39 @@ def forward_kinematics(topo, body, q, W):
 def _motion_to_child(W, i, sr, sc, dr, dc):
     """W[dr, dc:dc+6] = the motion vector W[sr, sc:sc+6] (parent frame) in
     body i's frame (source and destination apart)."""
-    vx = W[sr, sc] + W[sr, sc + 4] * W[i, W_P + 2] - W[sr, sc + 5] * W[i, W_P + 1]
-    vy = W[sr, sc + 1] + W[sr, sc + 5] * W[i, W_P + 0] - W[sr, sc + 3] * W[i, W_P + 2]
-    vz = W[sr, sc + 2] + W[sr, sc + 3] * W[i, W_P + 1] - W[sr, sc + 4] * W[i, W_P + 0]
-    wx, wy, wz = W[sr, sc + 3], W[sr, sc + 4], W[sr, sc + 5]
-    for a in range(3):
-        W[dr, dc + a] = W[i, W_R + a] * vx + W[i, W_R + 3 + a] * vy + W[i, W_R + 6 + a] * vz
-        W[dr, dc + 3 + a] = (W[i, W_R + a] * wx + W[i, W_R + 3 + a] * wy
-                             + W[i, W_R + 6 + a] * wz)
+    vx = (W[sr, sc + LIN + X] + W[sr, sc + ANG + Y] * W[i, W_P + Z]
+          - W[sr, sc + ANG + Z] * W[i, W_P + Y])
+    vy = (W[sr, sc + LIN + Y] + W[sr, sc + ANG + Z] * W[i, W_P + X]
+          - W[sr, sc + ANG + X] * W[i, W_P + Z])
+    vz = (W[sr, sc + LIN + Z] + W[sr, sc + ANG + X] * W[i, W_P + Y]
+          - W[sr, sc + ANG + Y] * W[i, W_P + X])
+    wx, wy, wz = W[sr, sc + ANG + X], W[sr, sc + ANG + Y], W[sr, sc + ANG + Z]
+    for a in range(3):   # R^T: column a of R
+        W[dr, dc + LIN + a] = (W[i, W_R + XX + a] * vx + W[i, W_R + YX + a] * vy
+                               + W[i, W_R + ZX + a] * vz)
+        W[dr, dc + ANG + a] = (W[i, W_R + XX + a] * wx + W[i, W_R + YX + a] * wy
+                               + W[i, W_R + ZX + a] * wz)
 
 
 @jit(inline="always")
 def _force_to_parent_add(W, i, sr, sc, dr, dc):
     """W[dr, dc:dc+6] += the force W[sr, sc:sc+6] (body i's frame) in the
     parent frame."""
-    s0, s1, s2 = W[sr, sc], W[sr, sc + 1], W[sr, sc + 2]
-    s3, s4, s5 = W[sr, sc + 3], W[sr, sc + 4], W[sr, sc + 5]
-    fx = W[i, W_R + 0] * s0 + W[i, W_R + 1] * s1 + W[i, W_R + 2] * s2
-    fy = W[i, W_R + 3] * s0 + W[i, W_R + 4] * s1 + W[i, W_R + 5] * s2
-    fz = W[i, W_R + 6] * s0 + W[i, W_R + 7] * s1 + W[i, W_R + 8] * s2
-    nx = W[i, W_R + 0] * s3 + W[i, W_R + 1] * s4 + W[i, W_R + 2] * s5
-    ny = W[i, W_R + 3] * s3 + W[i, W_R + 4] * s4 + W[i, W_R + 5] * s5
-    nz = W[i, W_R + 6] * s3 + W[i, W_R + 7] * s4 + W[i, W_R + 8] * s5
-    px, py, pz = W[i, W_P + 0], W[i, W_P + 1], W[i, W_P + 2]
-    W[dr, dc] += fx
-    W[dr, dc + 1] += fy
-    W[dr, dc + 2] += fz
-    W[dr, dc + 3] += nx + py * fz - pz * fy
-    W[dr, dc + 4] += ny + pz * fx - px * fz
-    W[dr, dc + 5] += nz + px * fy - py * fx
+    s0, s1, s2 = W[sr, sc + LIN + X], W[sr, sc + LIN + Y], W[sr, sc + LIN + Z]
+    s3, s4, s5 = W[sr, sc + ANG + X], W[sr, sc + ANG + Y], W[sr, sc + ANG + Z]
+    fx = W[i, W_R + XX] * s0 + W[i, W_R + XY] * s1 + W[i, W_R + XZ] * s2
+    fy = W[i, W_R + YX] * s0 + W[i, W_R + YY] * s1 + W[i, W_R + YZ] * s2
+    fz = W[i, W_R + ZX] * s0 + W[i, W_R + ZY] * s1 + W[i, W_R + ZZ] * s2
+    nx = W[i, W_R + XX] * s3 + W[i, W_R + XY] * s4 + W[i, W_R + XZ] * s5
+    ny = W[i, W_R + YX] * s3 + W[i, W_R + YY] * s4 + W[i, W_R + YZ] * s5
+    nz = W[i, W_R + ZX] * s3 + W[i, W_R + ZY] * s4 + W[i, W_R + ZZ] * s5
+    px, py, pz = W[i, W_P + X], W[i, W_P + Y], W[i, W_P + Z]
+    W[dr, dc + LIN + X] += fx
+    W[dr, dc + LIN + Y] += fy
+    W[dr, dc + LIN + Z] += fz
+    W[dr, dc + ANG + X] += nx + py * fz - pz * fy
+    W[dr, dc + ANG + Y] += ny + pz * fx - px * fz
+    W[dr, dc + ANG + Z] += nz + px * fy - py * fx
 
 
 @jit(inline="always")
@@ -217,87 +264,89 @@ def _inertia_to_parent_add(W, i, sr, sc, dr, dc, tr, tc):
     Ic = [[A, B], [B^T, D]] (linear, angular blocks).  Rotated blocks
     A' = R A R^T, B' = R B R^T, D' = R D R^T, then the shift by P = [p]x:
     top-right Y = B' - A' P, bottom-right D' + P Y - B'^T P.  W[tr, tc:tc+36]
-    is scratch (A', B', D', then Y)."""
+    is scratch (:data:`ROTATED`: A', B', D', then Y)."""
     # T[0:9] = A', T[9:18] = B', T[18:27] = D'  (R M R^T, M = 3x3 block at
     # (r0, c0)); A' and D' are symmetric: their upper triangles, mirrored
     for blk in range(3):
-        r0 = 0 if blk < 2 else 3
-        c0 = 0 if blk == 0 else 3
+        r0 = LIN if blk < 2 else ANG
+        c0 = LIN if blk == 0 else ANG
         for a in range(3):
             # m_a = row a of R M: (R M)[a, k] = sum_l R[a, l] M[l, k]
-            m0 = (W[i, W_R + 3 * a] * W[sr, sc + 6 * r0 + c0]
-                  + W[i, W_R + 3 * a + 1] * W[sr, sc + 6 * (r0 + 1) + c0]
-                  + W[i, W_R + 3 * a + 2] * W[sr, sc + 6 * (r0 + 2) + c0])
-            m1 = (W[i, W_R + 3 * a] * W[sr, sc + 6 * r0 + c0 + 1]
-                  + W[i, W_R + 3 * a + 1] * W[sr, sc + 6 * (r0 + 1) + c0 + 1]
-                  + W[i, W_R + 3 * a + 2] * W[sr, sc + 6 * (r0 + 2) + c0 + 1])
-            m2 = (W[i, W_R + 3 * a] * W[sr, sc + 6 * r0 + c0 + 2]
-                  + W[i, W_R + 3 * a + 1] * W[sr, sc + 6 * (r0 + 1) + c0 + 2]
-                  + W[i, W_R + 3 * a + 2] * W[sr, sc + 6 * (r0 + 2) + c0 + 2])
+            m0 = (W[i, W_R + 3 * a + X] * W[sr, sc + 6 * (r0 + X) + c0 + X]
+                  + W[i, W_R + 3 * a + Y] * W[sr, sc + 6 * (r0 + Y) + c0 + X]
+                  + W[i, W_R + 3 * a + Z] * W[sr, sc + 6 * (r0 + Z) + c0 + X])
+            m1 = (W[i, W_R + 3 * a + X] * W[sr, sc + 6 * (r0 + X) + c0 + Y]
+                  + W[i, W_R + 3 * a + Y] * W[sr, sc + 6 * (r0 + Y) + c0 + Y]
+                  + W[i, W_R + 3 * a + Z] * W[sr, sc + 6 * (r0 + Z) + c0 + Y])
+            m2 = (W[i, W_R + 3 * a + X] * W[sr, sc + 6 * (r0 + X) + c0 + Z]
+                  + W[i, W_R + 3 * a + Y] * W[sr, sc + 6 * (r0 + Y) + c0 + Z]
+                  + W[i, W_R + 3 * a + Z] * W[sr, sc + 6 * (r0 + Z) + c0 + Z])
             for b in range(a if blk != 1 else 0, 3):
-                v = m0 * W[i, W_R + 3 * b] + m1 * W[i, W_R + 3 * b + 1] + m2 * W[i, W_R + 3 * b + 2]
+                v = (m0 * W[i, W_R + 3 * b + X] + m1 * W[i, W_R + 3 * b + Y]
+                     + m2 * W[i, W_R + 3 * b + Z])
                 W[tr, tc + 9 * blk + 3 * a + b] = v
                 if blk != 1:
                     W[tr, tc + 9 * blk + 3 * b + a] = v
-    px, py, pz = W[i, W_P], W[i, W_P + 1], W[i, W_P + 2]
+    px, py, pz = W[i, W_P + X], W[i, W_P + Y], W[i, W_P + Z]
     # Y = B' - A' P; (M P)[a, :] = m_a x p with
     # P = [[0, -pz, py], [pz, 0, -px], [-py, px, 0]]
     for a in range(3):
-        a0, a1, a2 = W[tr, tc + 3 * a], W[tr, tc + 3 * a + 1], W[tr, tc + 3 * a + 2]
-        W[tr, tc + 27 + 3 * a] = W[tr, tc + 9 + 3 * a] - (a1 * pz - a2 * py)
-        W[tr, tc + 27 + 3 * a + 1] = W[tr, tc + 9 + 3 * a + 1] - (a2 * px - a0 * pz)
-        W[tr, tc + 27 + 3 * a + 2] = W[tr, tc + 9 + 3 * a + 2] - (a0 * py - a1 * px)
+        a0, a1, a2 = (W[tr, tc + RB_A + 3 * a + X], W[tr, tc + RB_A + 3 * a + Y],
+                      W[tr, tc + RB_A + 3 * a + Z])
+        W[tr, tc + RB_Y + 3 * a + X] = W[tr, tc + RB_B + 3 * a + X] - (a1 * pz - a2 * py)
+        W[tr, tc + RB_Y + 3 * a + Y] = W[tr, tc + RB_B + 3 * a + Y] - (a2 * px - a0 * pz)
+        W[tr, tc + RB_Y + 3 * a + Z] = W[tr, tc + RB_B + 3 * a + Z] - (a0 * py - a1 * px)
     for a in range(3):
         for b in range(3):
-            W[dr, dc + 6 * a + b] += W[tr, tc + 3 * a + b]
-            W[dr, dc + 6 * a + 3 + b] += W[tr, tc + 27 + 3 * a + b]
-            W[dr, dc + 6 * (3 + b) + a] += W[tr, tc + 27 + 3 * a + b]
+            W[dr, dc + 6 * (LIN + a) + LIN + b] += W[tr, tc + RB_A + 3 * a + b]
+            W[dr, dc + 6 * (LIN + a) + ANG + b] += W[tr, tc + RB_Y + 3 * a + b]
+            W[dr, dc + 6 * (ANG + b) + LIN + a] += W[tr, tc + RB_Y + 3 * a + b]
     # bottom-right: D' + P Y - B'^T P (symmetric: the upper triangle, mirrored)
-    Y = tc + 27
-    B = tc + 9
+    yo = tc + RB_Y
+    bo = tc + RB_B
     for a in range(3):
         for b in range(a, 3):
             # (P Y)[a, b] = sum_k P[a, k] Y[k, b]
             if a == 0:
-                py_ab = -pz * W[tr, Y + 3 + b] + py * W[tr, Y + 6 + b]
+                py_ab = -pz * W[tr, yo + YX + b] + py * W[tr, yo + ZX + b]
             elif a == 1:
-                py_ab = pz * W[tr, Y + b] - px * W[tr, Y + 6 + b]
+                py_ab = pz * W[tr, yo + XX + b] - px * W[tr, yo + ZX + b]
             else:
-                py_ab = -py * W[tr, Y + b] + px * W[tr, Y + 3 + b]
+                py_ab = -py * W[tr, yo + XX + b] + px * W[tr, yo + YX + b]
             # (B'^T P)[a, b] = sum_k B'[k, a] P[k, b]
             if b == 0:
-                bp_ab = W[tr, B + 3 + a] * pz - W[tr, B + 6 + a] * py
+                bp_ab = W[tr, bo + YX + a] * pz - W[tr, bo + ZX + a] * py
             elif b == 1:
-                bp_ab = -W[tr, B + a] * pz + W[tr, B + 6 + a] * px
+                bp_ab = -W[tr, bo + XX + a] * pz + W[tr, bo + ZX + a] * px
             else:
-                bp_ab = W[tr, B + a] * py - W[tr, B + 3 + a] * px
-            v = W[tr, tc + 18 + 3 * a + b] + py_ab - bp_ab
-            W[dr, dc + 6 * (3 + a) + 3 + b] += v
+                bp_ab = W[tr, bo + XX + a] * py - W[tr, bo + YX + a] * px
+            v = W[tr, tc + RB_D + 3 * a + b] + py_ab - bp_ab
+            W[dr, dc + 6 * (ANG + a) + ANG + b] += v
             if b != a:
-                W[dr, dc + 6 * (3 + b) + 3 + a] += v
+                W[dr, dc + 6 * (ANG + b) + ANG + a] += v
 
 
 @jit(inline="always")
 def _cross_motion_axis(W, vr, vc, jt, ax, ay, az, rate, dr, dc):
     """W[dr, dc:dc+6] = v x (S qdot), v = W[vr, vc:vc+6], for a one-DOF joint
     of axis (ax, ay, az)."""
-    v0, v1, v2 = W[vr, vc], W[vr, vc + 1], W[vr, vc + 2]
-    v3, v4, v5 = W[vr, vc + 3], W[vr, vc + 4], W[vr, vc + 5]
+    v0, v1, v2 = W[vr, vc + LIN + X], W[vr, vc + LIN + Y], W[vr, vc + LIN + Z]
+    v3, v4, v5 = W[vr, vc + ANG + X], W[vr, vc + ANG + Y], W[vr, vc + ANG + Z]
     mx, my, mz = ax * rate, ay * rate, az * rate
     if jt == J_REVOLUTE:  # S qd = (0, w a): (v_ang x 0 + v_lin x m, v_ang x m)
-        W[dr, dc] = v1 * mz - v2 * my
-        W[dr, dc + 1] = v2 * mx - v0 * mz
-        W[dr, dc + 2] = v0 * my - v1 * mx
-        W[dr, dc + 3] = v4 * mz - v5 * my
-        W[dr, dc + 4] = v5 * mx - v3 * mz
-        W[dr, dc + 5] = v3 * my - v4 * mx
+        W[dr, dc + LIN + X] = v1 * mz - v2 * my
+        W[dr, dc + LIN + Y] = v2 * mx - v0 * mz
+        W[dr, dc + LIN + Z] = v0 * my - v1 * mx
+        W[dr, dc + ANG + X] = v4 * mz - v5 * my
+        W[dr, dc + ANG + Y] = v5 * mx - v3 * mz
+        W[dr, dc + ANG + Z] = v3 * my - v4 * mx
     else:  # S qd = (a qd, 0): (v_ang x m, 0)
-        W[dr, dc] = v4 * mz - v5 * my
-        W[dr, dc + 1] = v5 * mx - v3 * mz
-        W[dr, dc + 2] = v3 * my - v4 * mx
-        W[dr, dc + 3] = 0.0
-        W[dr, dc + 4] = 0.0
-        W[dr, dc + 5] = 0.0
+        W[dr, dc + LIN + X] = v4 * mz - v5 * my
+        W[dr, dc + LIN + Y] = v5 * mx - v3 * mz
+        W[dr, dc + LIN + Z] = v3 * my - v4 * mx
+        W[dr, dc + ANG + X] = 0.0
+        W[dr, dc + ANG + Y] = 0.0
+        W[dr, dc + ANG + Z] = 0.0
 
 
 @jit(inline="always")
@@ -313,37 +362,37 @@ def _mat6_vec(M, mr, mc, W, xr, xc, dr, dc):
 @jit(inline="always")
 def _cross_force_add(W, vr, vc, fr, fc, dr, dc):
     """W[dr, dc:dc+6] += v x* f, v = W[vr, vc:vc+6], f = W[fr, fc:fc+6]."""
-    v0, v1, v2 = W[vr, vc], W[vr, vc + 1], W[vr, vc + 2]
-    v3, v4, v5 = W[vr, vc + 3], W[vr, vc + 4], W[vr, vc + 5]
-    f0, f1, f2 = W[fr, fc], W[fr, fc + 1], W[fr, fc + 2]
-    f3, f4, f5 = W[fr, fc + 3], W[fr, fc + 4], W[fr, fc + 5]
-    W[dr, dc] += v4 * f2 - v5 * f1
-    W[dr, dc + 1] += v5 * f0 - v3 * f2
-    W[dr, dc + 2] += v3 * f1 - v4 * f0
-    W[dr, dc + 3] += v4 * f5 - v5 * f4 + v1 * f2 - v2 * f1
-    W[dr, dc + 4] += v5 * f3 - v3 * f5 + v2 * f0 - v0 * f2
-    W[dr, dc + 5] += v3 * f4 - v4 * f3 + v0 * f1 - v1 * f0
+    v0, v1, v2 = W[vr, vc + LIN + X], W[vr, vc + LIN + Y], W[vr, vc + LIN + Z]
+    v3, v4, v5 = W[vr, vc + ANG + X], W[vr, vc + ANG + Y], W[vr, vc + ANG + Z]
+    f0, f1, f2 = W[fr, fc + LIN + X], W[fr, fc + LIN + Y], W[fr, fc + LIN + Z]
+    f3, f4, f5 = W[fr, fc + ANG + X], W[fr, fc + ANG + Y], W[fr, fc + ANG + Z]
+    W[dr, dc + LIN + X] += v4 * f2 - v5 * f1
+    W[dr, dc + LIN + Y] += v5 * f0 - v3 * f2
+    W[dr, dc + LIN + Z] += v3 * f1 - v4 * f0
+    W[dr, dc + ANG + X] += v4 * f5 - v5 * f4 + v1 * f2 - v2 * f1
+    W[dr, dc + ANG + Y] += v5 * f3 - v3 * f5 + v2 * f0 - v0 * f2
+    W[dr, dc + ANG + Z] += v3 * f4 - v4 * f3 + v0 * f1 - v1 * f0
 
 
 @jit(inline="always")
 def _add_axis(jt, ax, ay, az, x, W, r, c):
     """W[r, c:c+6] += S x for a one-DOF joint."""
     if jt == J_REVOLUTE:
-        W[r, c + 3] += ax * x
-        W[r, c + 4] += ay * x
-        W[r, c + 5] += az * x
+        W[r, c + ANG + X] += ax * x
+        W[r, c + ANG + Y] += ay * x
+        W[r, c + ANG + Z] += az * x
     else:
-        W[r, c] += ax * x
-        W[r, c + 1] += ay * x
-        W[r, c + 2] += az * x
+        W[r, c + LIN + X] += ax * x
+        W[r, c + LIN + Y] += ay * x
+        W[r, c + LIN + Z] += az * x
 
 
 @jit(inline="always")
 def _axis_dot(jt, ax, ay, az, W, r, c):
     """S^T f, f = W[r, c:c+6], for a one-DOF joint."""
     if jt == J_REVOLUTE:
-        return ax * W[r, c + 3] + ay * W[r, c + 4] + az * W[r, c + 5]
-    return ax * W[r, c] + ay * W[r, c + 1] + az * W[r, c + 2]
+        return ax * W[r, c + ANG + X] + ay * W[r, c + ANG + Y] + az * W[r, c + ANG + Z]
+    return ax * W[r, c + LIN + X] + ay * W[r, c + LIN + Y] + az * W[r, c + LIN + Z]
 
 
 # ------------------------------------------------------------------ velocities
@@ -365,7 +414,7 @@ def _velocities(topo, body, v, W):
             for k in range(6):
                 W[i, W_V + k] += v[vi + k]
         else:
-            _add_axis(jt, body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2], v[vi],
+            _add_axis(jt, body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z], v[vi],
                       W, i, W_V)
 
 
@@ -377,15 +426,15 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
     forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
     A0 = S_VEC        # the world's acceleration -g (scratch row)
-    TMP = S_VEC + 6
+    TMP = S_VEC2
     for k in range(3):
-        W[nb, A0 + k] = -gravity[k]
-        W[nb, A0 + 3 + k] = 0.0
+        W[nb, A0 + LIN + k] = -gravity[k]
+        W[nb, A0 + ANG + k] = 0.0
     for i in range(nb):
         jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
         p = topo[i, T_PARENT]
-        ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
+        ax, ay, az = body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z]
         if p < 0:
             for k in range(6):
                 W[i, W_V + k] = 0.0
@@ -414,7 +463,7 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
             for k in range(6):
                 tau[vi + k] = W[i, W_F + k]
         else:
-            tau[vi] = _axis_dot(jt, body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2],
+            tau[vi] = _axis_dot(jt, body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z],
                                 W, i, W_F)
         p = topo[i, T_PARENT]
         if p >= 0:
@@ -442,7 +491,7 @@ def crba(topo, body, q, W, H):
         jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
         ncol = 6 if jt == J_FREE else 1
-        ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
+        ax, ay, az = body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z]
         for c in range(ncol):
             col = F + 6 * c
             if jt == J_FREE:
@@ -450,12 +499,14 @@ def crba(topo, body, q, W, H):
                     W[nb, col + a] = W[i, W_IA + 6 * a + c]
             elif jt == J_REVOLUTE:
                 for a in range(6):
-                    W[nb, col + a] = (W[i, W_IA + 6 * a + 3] * ax + W[i, W_IA + 6 * a + 4] * ay
-                                      + W[i, W_IA + 6 * a + 5] * az)
+                    W[nb, col + a] = (W[i, W_IA + 6 * a + ANG + X] * ax
+                                      + W[i, W_IA + 6 * a + ANG + Y] * ay
+                                      + W[i, W_IA + 6 * a + ANG + Z] * az)
             else:
                 for a in range(6):
-                    W[nb, col + a] = (W[i, W_IA + 6 * a + 0] * ax + W[i, W_IA + 6 * a + 1] * ay
-                                      + W[i, W_IA + 6 * a + 2] * az)
+                    W[nb, col + a] = (W[i, W_IA + 6 * a + LIN + X] * ax
+                                      + W[i, W_IA + 6 * a + LIN + Y] * ay
+                                      + W[i, W_IA + 6 * a + LIN + Z] * az)
         # diagonal block
         for c in range(ncol):
             col = F + 6 * c
@@ -477,7 +528,7 @@ def crba(topo, body, q, W, H):
             j = pj
             jtj = topo[j, T_JTYPE]
             vj = topo[j, T_VI]
-            bx, by, bz = body[j, B_AXIS], body[j, B_AXIS + 1], body[j, B_AXIS + 2]
+            bx, by, bz = body[j, B_AXIS + X], body[j, B_AXIS + Y], body[j, B_AXIS + Z]
             for c in range(ncol):
                 col = F + 6 * c
                 if jtj == J_FREE:
@@ -550,7 +601,7 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
         _local_pose(topo, body, q, qo, W, i)
         if p < 0:
             _world_pose(topo, W, i)
-        ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
+        ax, ay, az = body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z]
         if p < 0:
             for k in range(6):
                 W[i, W_V + k] = 0.0
@@ -572,21 +623,23 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
     # pass 2: articulated inertias, leaves to root
     M1 = S_M1
     T = S_M2
-    PA = S_VEC + 6
+    PA = S_VEC2
     for i in range(nb - 1, -1, -1):
         jt = topo[i, T_JTYPE]
         p = topo[i, T_PARENT]
         if jt == J_FREE:
             continue  # the root: solved in pass 3
         vi = topo[i, T_VI]
-        ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
+        ax, ay, az = body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z]
         for r in range(6):
             if jt == J_REVOLUTE:
-                W[i, W_U + r] = (W[i, W_IA + 6 * r + 3] * ax + W[i, W_IA + 6 * r + 4] * ay
-                                 + W[i, W_IA + 6 * r + 5] * az)
+                W[i, W_U + r] = (W[i, W_IA + 6 * r + ANG + X] * ax
+                                 + W[i, W_IA + 6 * r + ANG + Y] * ay
+                                 + W[i, W_IA + 6 * r + ANG + Z] * az)
             else:
-                W[i, W_U + r] = (W[i, W_IA + 6 * r + 0] * ax + W[i, W_IA + 6 * r + 1] * ay
-                                 + W[i, W_IA + 6 * r + 2] * az)
+                W[i, W_U + r] = (W[i, W_IA + 6 * r + LIN + X] * ax
+                                 + W[i, W_IA + 6 * r + LIN + Y] * ay
+                                 + W[i, W_IA + 6 * r + LIN + Z] * az)
         inv_d = 1.0 / _axis_dot(jt, ax, ay, az, W, i, W_U)
         W[i, W_D] = inv_d
         u = tau[vi] - _axis_dot(jt, ax, ay, az, W, i, W_F)
@@ -613,8 +666,8 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
         # W_A holds c_i; becomes a_i
         if p < 0:
             for k in range(3):
-                W[nb, A0 + k] = -gravity[k]
-                W[nb, A0 + 3 + k] = 0.0
+                W[nb, A0 + LIN + k] = -gravity[k]
+                W[nb, A0 + ANG + k] = 0.0
             _motion_to_child(W, i, nb, A0, nb, PA)
         else:
             _motion_to_child(W, i, p, W_A, nb, PA)
@@ -626,7 +679,7 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
             for k in range(6):
                 qdd[do + vi + k] = W[i, W_A + k] - W[nb, PA + k]
         else:
-            ax, ay, az = body[i, B_AXIS], body[i, B_AXIS + 1], body[i, B_AXIS + 2]
+            ax, ay, az = body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z]
             for k in range(6):
                 W[i, W_A + k] += W[nb, PA + k]
             s = 0.0
@@ -674,16 +727,16 @@ def momentum(topo, body, q, v, W, out):
             fl = 0.0
             fa = 0.0
             for k in range(3):
-                fl += W[i, W_OR + 3 * a + k] * W[nb, S_VEC + k]
-                fa += W[i, W_OR + 3 * a + k] * W[nb, S_VEC + 3 + k]
-            W[nb, S_VEC + 6 + a] = fl
-            out[a] += fl
-            out[3 + a] += fa
-        ox, oy, oz = W[i, W_OP], W[i, W_OP + 1], W[i, W_OP + 2]
-        fx, fy, fz = W[nb, S_VEC + 6], W[nb, S_VEC + 7], W[nb, S_VEC + 8]
-        out[3] += oy * fz - oz * fy
-        out[4] += oz * fx - ox * fz
-        out[5] += ox * fy - oy * fx
+                fl += W[i, W_OR + 3 * a + k] * W[nb, S_VEC + LIN + k]
+                fa += W[i, W_OR + 3 * a + k] * W[nb, S_VEC + ANG + k]
+            W[nb, S_VEC2 + a] = fl
+            out[LIN + a] += fl
+            out[ANG + a] += fa
+        ox, oy, oz = W[i, W_OP + X], W[i, W_OP + Y], W[i, W_OP + Z]
+        fx, fy, fz = W[nb, S_VEC2 + X], W[nb, S_VEC2 + Y], W[nb, S_VEC2 + Z]
+        out[ANG + X] += oy * fz - oz * fy
+        out[ANG + Y] += oz * fx - ox * fz
+        out[ANG + Z] += ox * fy - oy * fx
 
 
 @jit
@@ -711,10 +764,10 @@ def point_jacobian(topo, body, q, W, bi, point, J):
             ml = np.zeros(3)
             ma = np.zeros(3)
             if jt == J_FREE:
-                if c < 3:
-                    ml[c] = 1.0
+                if c < ANG:
+                    ml[c - LIN] = 1.0
                 else:
-                    ma[c - 3] = 1.0
+                    ma[c - ANG] = 1.0
             elif jt == J_REVOLUTE:
                 for k in range(3):
                     ma[k] = body[j, B_AXIS + k]
@@ -727,15 +780,15 @@ def point_jacobian(topo, body, q, W, bi, point, J):
                 for k in range(3):
                     wl[a] += W[j, W_OR + 3 * a + k] * ml[k]
                     wa[a] += W[j, W_OR + 3 * a + k] * ma[k]
-            r0 = P[0] - W[j, W_OP]
-            r1 = P[1] - W[j, W_OP + 1]
-            r2 = P[2] - W[j, W_OP + 2]
-            J[0, vj + c] = wl[0] + wa[1] * r2 - wa[2] * r1
-            J[1, vj + c] = wl[1] + wa[2] * r0 - wa[0] * r2
-            J[2, vj + c] = wl[2] + wa[0] * r1 - wa[1] * r0
-            J[3, vj + c] = wa[0]
-            J[4, vj + c] = wa[1]
-            J[5, vj + c] = wa[2]
+            r0 = P[X] - W[j, W_OP + X]
+            r1 = P[Y] - W[j, W_OP + Y]
+            r2 = P[Z] - W[j, W_OP + Z]
+            J[LIN + X, vj + c] = wl[X] + wa[Y] * r2 - wa[Z] * r1
+            J[LIN + Y, vj + c] = wl[Y] + wa[Z] * r0 - wa[X] * r2
+            J[LIN + Z, vj + c] = wl[Z] + wa[X] * r1 - wa[Y] * r0
+            J[ANG + X, vj + c] = wa[X]
+            J[ANG + Y, vj + c] = wa[Y]
+            J[ANG + Z, vj + c] = wa[Z]
         j = topo[j, T_PARENT]
 
 
@@ -812,8 +865,9 @@ def _chart_rates(free, body_W, sc, yo, vo, nv, oo):
     if free:
         v0, v1, v2 = sc[vo], sc[vo + 1], sc[vo + 2]
         for a in range(3):   # p' = R v_lin (world)
-            sc[oo + a] = (body_W[0, W_OR + 3 * a] * v0 + body_W[0, W_OR + 3 * a + 1] * v1
-                          + body_W[0, W_OR + 3 * a + 2] * v2)
+            sc[oo + a] = (body_W[ROOT, W_OR + 3 * a + X] * v0
+                          + body_W[ROOT, W_OR + 3 * a + Y] * v1
+                          + body_W[ROOT, W_OR + 3 * a + Z] * v2)
         sc[oo + 3], sc[oo + 4], sc[oo + 5] = _dexp_inv(sc[yo + 3], sc[yo + 4], sc[yo + 5],
                                                        sc[vo + 3], sc[vo + 4], sc[vo + 5])
         for k in range(6, nv):
@@ -837,7 +891,7 @@ def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
     """
     nq = q.shape[0]
     nv = v.shape[0]
-    free = topo[0, T_JTYPE] == J_FREE
+    free = topo[ROOT, T_JTYPE] == J_FREE
     sc = scratch
     Y0 = 0             # the chart point at the step's start
     YK = nv            # the stage's chart point and velocity
@@ -936,7 +990,7 @@ def model_torque_with(rnea_fn, crba_fn, topo, body, gravity, nb, q, qd, a, vr, W
     zacc = scratch[nv * nv + nv:nv * nv + 2 * nv]
     b = scratch[nv * nv + 2 * nv:nv * nv + 3 * nv]
     L = scratch[nv * nv + 4 * nv:nv * nv + 4 * nv + 36]
-    zero_g = L[0:3]
+    zero_g = L[0:VEC3]
     if nb == 0:   # (the views of the floating case are made below only: a
         #           reshape costs as much as a small RNEA pass)
         for k in range(nv):
