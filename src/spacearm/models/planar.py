@@ -37,6 +37,30 @@ import math
 import numpy as np
 
 from spacearm._jit import jit
+from spacearm.layout import (
+    ANG,
+    COS,
+    I_THTH,
+    I_THX,
+    I_THY,
+    I_XTH,
+    I_XX,
+    I_XY,
+    I_YTH,
+    I_YX,
+    I_YY,
+    LIN,
+    MAT3,
+    SIN,
+    TH,
+    VEC3,
+    VEC6,
+    XX,
+    YX,
+    X,
+    Y,
+    Z,
+)
 from spacearm.models.spatial import (
     B_AXIS,
     B_I6,
@@ -44,6 +68,7 @@ from spacearm.models.spatial import (
     B_ROT,
     J_PRISMATIC,
     J_REVOLUTE,
+    S_M1,
     T_JTYPE,
     T_PARENT,
     T_QI,
@@ -62,6 +87,16 @@ from spacearm.models.spatial import (
 
 _TOL = 1e-12
 
+# the planar block (rows and columns linear x, linear y, angular z) of a 6x6
+# spatial inertia, row major
+_PX, _PY, _PTH = LIN + X, LIN + Y, ANG + Z
+I6_XX = VEC6 * _PX + _PX
+I6_XY = VEC6 * _PX + _PY
+I6_XTH = VEC6 * _PX + _PTH
+I6_YY = VEC6 * _PY + _PY
+I6_YTH = VEC6 * _PY + _PTH
+I6_THTH = VEC6 * _PTH + _PTH
+
 
 def is_planar_layout(topo: np.ndarray, body: np.ndarray) -> bool:
     """True when the tree's own frames keep z along the world's z: every
@@ -69,8 +104,8 @@ def is_planar_layout(topo: np.ndarray, body: np.ndarray) -> bool:
     the x-y plane (and no free root)."""
     for i in range(topo.shape[0]):
         jt = int(topo[i, T_JTYPE])
-        R = body[i, B_ROT:B_ROT + 9].reshape(3, 3)
-        axis = body[i, B_AXIS:B_AXIS + 3]
+        R = body[i, B_ROT:B_ROT + MAT3].reshape(3, 3)
+        axis = body[i, B_AXIS:B_AXIS + VEC3]
         if abs(R[2, 2] - 1.0) > _TOL or np.any(np.abs(R[2, :2]) > _TOL) \
                 or np.any(np.abs(R[:2, 2]) > _TOL):
             return False
@@ -96,28 +131,28 @@ def is_planar_layout(topo: np.ndarray, body: np.ndarray) -> bool:
 def _placement(topo, body, q, qo, W, i):
     """(cos, sin, x, y) of body i in its parent at q (read from ``q[qo:]``),
     also stored in W_R, W_P."""
-    c0 = body[i, B_ROT]
-    s0 = body[i, B_ROT + 3]
-    px = body[i, B_POS]
-    py = body[i, B_POS + 1]
+    c0 = body[i, B_ROT + XX]   # a rotation about z: (cos, sin) its first column
+    s0 = body[i, B_ROT + YX]
+    px = body[i, B_POS + X]
+    py = body[i, B_POS + Y]
     qi = q[qo + topo[i, T_QI]]
     if topo[i, T_JTYPE] == J_REVOLUTE:
-        th = body[i, B_AXIS + 2] * qi
+        th = body[i, B_AXIS + Z] * qi
         cq = math.cos(th)
         sq = math.sin(th)
         c = c0 * cq - s0 * sq
         s = s0 * cq + c0 * sq
     else:
-        ax = body[i, B_AXIS]
-        ay = body[i, B_AXIS + 1]
+        ax = body[i, B_AXIS + X]
+        ay = body[i, B_AXIS + Y]
         px += (c0 * ax - s0 * ay) * qi
         py += (s0 * ax + c0 * ay) * qi
         c = c0
         s = s0
-    W[i, W_R] = c
-    W[i, W_R + 1] = s
-    W[i, W_P] = px
-    W[i, W_P + 1] = py
+    W[i, W_R + COS] = c
+    W[i, W_R + SIN] = s
+    W[i, W_P + X] = px
+    W[i, W_P + Y] = py
     return c, s, px, py
 
 
@@ -137,19 +172,19 @@ def _parent_motion(topo, W, i, col, c, s, px, py, gx, gy):
     p = topo[i, T_PARENT]
     if p < 0:
         return _to_child(c, s, px, py, gx, gy, 0.0)
-    return _to_child(c, s, px, py, W[p, col], W[p, col + 1], W[p, col + 2])
+    return _to_child(c, s, px, py, W[p, col + X], W[p, col + Y], W[p, col + TH])
 
 
 @jit(inline="always")
 def _force_to_parent_add(W, i, p, fx, fy, n, col):
     """W[p, col:col+3] += planar force (fx, fy, n) of body i, in the parent's frame."""
-    c = W[i, W_R]
-    s = W[i, W_R + 1]
+    c = W[i, W_R + COS]
+    s = W[i, W_R + SIN]
     gx = c * fx - s * fy
     gy = s * fx + c * fy
-    W[p, col] += gx
-    W[p, col + 1] += gy
-    W[p, col + 2] += n + W[i, W_P] * gy - W[i, W_P + 1] * gx
+    W[p, col + X] += gx
+    W[p, col + Y] += gy
+    W[p, col + TH] += n + W[i, W_P + X] * gy - W[i, W_P + Y] * gx
 
 
 @jit(inline="always")
@@ -157,10 +192,10 @@ def _inertia_to_parent_add(W, i, p, i00, i01, i02, i11, i12, i22):
     """W[p, W_IA:] += X^T I X: the symmetric 3x3 inertia I of body i in its
     parent's frame, X = [[c, s, e], [-s, c, f], [0, 0, 1]] the parent-to-child
     motion transform (e = s px - c py, f = c px + s py)."""
-    c = W[i, W_R]
-    s = W[i, W_R + 1]
-    px = W[i, W_P]
-    py = W[i, W_P + 1]
+    c = W[i, W_R + COS]
+    s = W[i, W_R + SIN]
+    px = W[i, W_P + X]
+    py = W[i, W_P + Y]
     e = s * px - c * py
     f = c * px + s * py
     # Y = I X, by rows of I (of its last row, only the last entry is needed)
@@ -178,44 +213,44 @@ def _inertia_to_parent_add(W, i, p, i00, i01, i02, i11, i12, i22):
     o11 = s * y01 + c * y11
     o12 = s * y02 + c * y12
     o22 = e * y02 + f * y12 + y22
-    W[p, W_IA] += o00
-    W[p, W_IA + 1] += o01
-    W[p, W_IA + 2] += o02
-    W[p, W_IA + 3] += o01
-    W[p, W_IA + 4] += o11
-    W[p, W_IA + 5] += o12
-    W[p, W_IA + 6] += o02
-    W[p, W_IA + 7] += o12
-    W[p, W_IA + 8] += o22
+    W[p, W_IA + I_XX] += o00
+    W[p, W_IA + I_XY] += o01
+    W[p, W_IA + I_XTH] += o02
+    W[p, W_IA + I_YX] += o01
+    W[p, W_IA + I_YY] += o11
+    W[p, W_IA + I_YTH] += o12
+    W[p, W_IA + I_THX] += o02
+    W[p, W_IA + I_THY] += o12
+    W[p, W_IA + I_THTH] += o22
 
 
 @jit(inline="always")
 def _body_inertia(body, i):
     """(i00, i01, i02, i11, i12, i22): the planar block (linear x, y and
     angular z) of body i's spatial inertia about its origin."""
-    return (body[i, B_I6], body[i, B_I6 + 1], body[i, B_I6 + 5], body[i, B_I6 + 7],
-            body[i, B_I6 + 11], body[i, B_I6 + 35])
+    return (body[i, B_I6 + I6_XX], body[i, B_I6 + I6_XY], body[i, B_I6 + I6_XTH],
+            body[i, B_I6 + I6_YY], body[i, B_I6 + I6_YTH], body[i, B_I6 + I6_THTH])
 
 
 @jit(inline="always")
 def _store_inertia(W, i, i00, i01, i02, i11, i12, i22):
-    W[i, W_IA] = i00
-    W[i, W_IA + 1] = i01
-    W[i, W_IA + 2] = i02
-    W[i, W_IA + 3] = i01
-    W[i, W_IA + 4] = i11
-    W[i, W_IA + 5] = i12
-    W[i, W_IA + 6] = i02
-    W[i, W_IA + 7] = i12
-    W[i, W_IA + 8] = i22
+    W[i, W_IA + I_XX] = i00
+    W[i, W_IA + I_XY] = i01
+    W[i, W_IA + I_XTH] = i02
+    W[i, W_IA + I_YX] = i01
+    W[i, W_IA + I_YY] = i11
+    W[i, W_IA + I_YTH] = i12
+    W[i, W_IA + I_THX] = i02
+    W[i, W_IA + I_THY] = i12
+    W[i, W_IA + I_THTH] = i22
 
 
 @jit(inline="always")
 def _axis(topo, body, i):
     """The joint's motion subspace S = (sx, sy, sw)."""
     if topo[i, T_JTYPE] == J_REVOLUTE:
-        return 0.0, 0.0, body[i, B_AXIS + 2]
-    return body[i, B_AXIS], body[i, B_AXIS + 1], 0.0
+        return 0.0, 0.0, body[i, B_AXIS + Z]
+    return body[i, B_AXIS + X], body[i, B_AXIS + Y], 0.0
 
 
 @jit(inline="always")
@@ -231,9 +266,9 @@ def _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw, rate):
     vx += mx
     vy += my
     w += mw
-    W[i, W_V] = vx
-    W[i, W_V + 1] = vy
-    W[i, W_V + 2] = w
+    W[i, W_V + X] = vx
+    W[i, W_V + Y] = vy
+    W[i, W_V + TH] = w
     return vx, vy, w, cx, cy
 
 
@@ -257,21 +292,21 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
         vi = topo[i, T_VI]
         sx, sy, sw = _axis(topo, body, i)
         vx, vy, w, cx, cy = _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw, v[vi])
-        ax, ay, aw = _parent_motion(topo, W, i, W_A, c, s, px, py, -gravity[0], -gravity[1])
+        ax, ay, aw = _parent_motion(topo, W, i, W_A, c, s, px, py, -gravity[X], -gravity[Y])
         # a = X a_p + S qdd + v x (S qd)
         ax += sx * a[vi] + cx
         ay += sy * a[vi] + cy
         aw += sw * a[vi]
-        W[i, W_A] = ax
-        W[i, W_A + 1] = ay
-        W[i, W_A + 2] = aw
+        W[i, W_A + X] = ax
+        W[i, W_A + Y] = ay
+        W[i, W_A + TH] = aw
         i00, i01, i02, i11, i12, i22 = _body_inertia(body, i)
         bx, by, bw = _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w)
-        W[i, W_F] = i00 * ax + i01 * ay + i02 * aw + bx
-        W[i, W_F + 1] = i01 * ax + i11 * ay + i12 * aw + by
-        W[i, W_F + 2] = i02 * ax + i12 * ay + i22 * aw + bw
+        W[i, W_F + X] = i00 * ax + i01 * ay + i02 * aw + bx
+        W[i, W_F + Y] = i01 * ax + i11 * ay + i12 * aw + by
+        W[i, W_F + TH] = i02 * ax + i12 * ay + i22 * aw + bw
     for i in range(nb - 1, -1, -1):
-        fx, fy, n = W[i, W_F], W[i, W_F + 1], W[i, W_F + 2]
+        fx, fy, n = W[i, W_F + X], W[i, W_F + Y], W[i, W_F + TH]
         sx, sy, sw = _axis(topo, body, i)
         tau[topo[i, T_VI]] = sx * fx + sy * fy + sw * n
         p = topo[i, T_PARENT]
@@ -292,27 +327,29 @@ def crba(topo, body, q, W, H):
     for i in range(nb - 1, -1, -1):
         p = topo[i, T_PARENT]
         if p >= 0:
-            _inertia_to_parent_add(W, i, p, W[i, W_IA], W[i, W_IA + 1], W[i, W_IA + 2],
-                                   W[i, W_IA + 4], W[i, W_IA + 5], W[i, W_IA + 8])
-    S = W[nb]   # scratch row: the force column carried to the root
+            _inertia_to_parent_add(W, i, p, W[i, W_IA + I_XX], W[i, W_IA + I_XY],
+                                   W[i, W_IA + I_XTH], W[i, W_IA + I_YY], W[i, W_IA + I_YTH],
+                                   W[i, W_IA + I_THTH])
+    S = W[nb]   # scratch row: the force column carried to the root, at F
+    F = S_M1
     for i in range(nb):
         vi = topo[i, T_VI]
         sx, sy, sw = _axis(topo, body, i)
         for r in range(3):
-            S[r] = (W[i, W_IA + 3 * r] * sx + W[i, W_IA + 3 * r + 1] * sy
-                    + W[i, W_IA + 3 * r + 2] * sw)
-        H[vi, vi] = sx * S[0] + sy * S[1] + sw * S[2]
+            S[F + r] = (W[i, W_IA + 3 * r + X] * sx + W[i, W_IA + 3 * r + Y] * sy
+                        + W[i, W_IA + 3 * r + TH] * sw)
+        H[vi, vi] = sx * S[F + X] + sy * S[F + Y] + sw * S[F + TH]
         j = i
         while topo[j, T_PARENT] >= 0:
             pj = topo[j, T_PARENT]
-            fx, fy, n = S[0], S[1], S[2]
-            S[0] = 0.0
-            S[1] = 0.0
-            S[2] = 0.0
-            _force_to_parent_add(W, j, nb, fx, fy, n, 0)
+            fx, fy, n = S[F + X], S[F + Y], S[F + TH]
+            S[F + X] = 0.0
+            S[F + Y] = 0.0
+            S[F + TH] = 0.0
+            _force_to_parent_add(W, j, nb, fx, fy, n, F)
             j = pj
             bx, by, bw = _axis(topo, body, j)
-            h = bx * S[0] + by * S[1] + bw * S[2]
+            h = bx * S[F + X] + by * S[F + Y] + bw * S[F + TH]
             vj = topo[j, T_VI]
             H[vj, vi] = h
             H[vi, vj] = h
@@ -338,41 +375,41 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
         sx, sy, sw = _axis(topo, body, i)
         vx, vy, w, cx, cy = _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw,
                                            v[vo + topo[i, T_VI]])
-        W[i, W_A] = cx
-        W[i, W_A + 1] = cy
-        W[i, W_A + 2] = 0.0
+        W[i, W_A + X] = cx
+        W[i, W_A + Y] = cy
+        W[i, W_A + TH] = 0.0
         i00, i01, i02, i11, i12, i22 = _body_inertia(body, i)
         _store_inertia(W, i, i00, i01, i02, i11, i12, i22)
         bx, by, bw = _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w)
-        W[i, W_F] = bx
-        W[i, W_F + 1] = by
-        W[i, W_F + 2] = bw
+        W[i, W_F + X] = bx
+        W[i, W_F + Y] = by
+        W[i, W_F + TH] = bw
     # pass 2: articulated inertias, leaves to root
     for i in range(nb - 1, -1, -1):
         vi = topo[i, T_VI]
         p = topo[i, T_PARENT]
-        i00, i01, i02 = W[i, W_IA], W[i, W_IA + 1], W[i, W_IA + 2]
-        i11, i12, i22 = W[i, W_IA + 4], W[i, W_IA + 5], W[i, W_IA + 8]
+        i00, i01, i02 = W[i, W_IA + I_XX], W[i, W_IA + I_XY], W[i, W_IA + I_XTH]
+        i11, i12, i22 = W[i, W_IA + I_YY], W[i, W_IA + I_YTH], W[i, W_IA + I_THTH]
         # U = I^A S and D = S^T U, with the zeros of S left out (a product
         # with a zero is not folded away in IEEE arithmetic)
         if topo[i, T_JTYPE] == J_REVOLUTE:   # S = (0, 0, sw)
-            sw = body[i, B_AXIS + 2]
+            sw = body[i, B_AXIS + Z]
             u0 = i02 * sw
             u1 = i12 * sw
             u2 = i22 * sw
             inv_d = 1.0 / (sw * u2)
-            u = tau[vi] - sw * W[i, W_F + 2]
+            u = tau[vi] - sw * W[i, W_F + TH]
         else:                                # S = (sx, sy, 0)
-            sx = body[i, B_AXIS]
-            sy = body[i, B_AXIS + 1]
+            sx = body[i, B_AXIS + X]
+            sy = body[i, B_AXIS + Y]
             u0 = i00 * sx + i01 * sy
             u1 = i01 * sx + i11 * sy
             u2 = i02 * sx + i12 * sy
             inv_d = 1.0 / (sx * u0 + sy * u1)
-            u = tau[vi] - (sx * W[i, W_F] + sy * W[i, W_F + 1])
-        W[i, W_U] = u0
-        W[i, W_U + 1] = u1
-        W[i, W_U + 2] = u2
+            u = tau[vi] - (sx * W[i, W_F + X] + sy * W[i, W_F + Y])
+        W[i, W_U + X] = u0
+        W[i, W_U + Y] = u1
+        W[i, W_U + TH] = u2
         W[i, W_D] = inv_d
         W[i, W_UU] = u
         if p >= 0:
@@ -384,29 +421,30 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
             a11 = i11 - u1 * d1
             a12 = i12 - u1 * d2
             a22 = i22 - u2 * d2
-            cx, cy, cw = W[i, W_A], W[i, W_A + 1], W[i, W_A + 2]
-            fx = W[i, W_F] + a00 * cx + a01 * cy + a02 * cw + d0 * u
-            fy = W[i, W_F + 1] + a01 * cx + a11 * cy + a12 * cw + d1 * u
-            n = W[i, W_F + 2] + a02 * cx + a12 * cy + a22 * cw + d2 * u
+            cx, cy, cw = W[i, W_A + X], W[i, W_A + Y], W[i, W_A + TH]
+            fx = W[i, W_F + X] + a00 * cx + a01 * cy + a02 * cw + d0 * u
+            fy = W[i, W_F + Y] + a01 * cx + a11 * cy + a12 * cw + d1 * u
+            n = W[i, W_F + TH] + a02 * cx + a12 * cy + a22 * cw + d2 * u
             _inertia_to_parent_add(W, i, p, a00, a01, a02, a11, a12, a22)
             _force_to_parent_add(W, i, p, fx, fy, n, W_F)
     # pass 3: accelerations, root to leaves
     for i in range(nb):
-        c, s, px, py = W[i, W_R], W[i, W_R + 1], W[i, W_P], W[i, W_P + 1]
-        ax, ay, aw = _parent_motion(topo, W, i, W_A, c, s, px, py, -gravity[0], -gravity[1])
-        ax += W[i, W_A]
-        ay += W[i, W_A + 1]
-        aw += W[i, W_A + 2]
-        x = (W[i, W_UU] - (W[i, W_U] * ax + W[i, W_U + 1] * ay + W[i, W_U + 2] * aw)) * W[i, W_D]
+        c, s, px, py = W[i, W_R + COS], W[i, W_R + SIN], W[i, W_P + X], W[i, W_P + Y]
+        ax, ay, aw = _parent_motion(topo, W, i, W_A, c, s, px, py, -gravity[X], -gravity[Y])
+        ax += W[i, W_A + X]
+        ay += W[i, W_A + Y]
+        aw += W[i, W_A + TH]
+        x = ((W[i, W_UU] - (W[i, W_U + X] * ax + W[i, W_U + Y] * ay + W[i, W_U + TH] * aw))
+             * W[i, W_D])
         qdd[do + topo[i, T_VI]] = x
         if topo[i, T_JTYPE] == J_REVOLUTE:
-            W[i, W_A] = ax
-            W[i, W_A + 1] = ay
-            W[i, W_A + 2] = aw + body[i, B_AXIS + 2] * x
+            W[i, W_A + X] = ax
+            W[i, W_A + Y] = ay
+            W[i, W_A + TH] = aw + body[i, B_AXIS + Z] * x
         else:
-            W[i, W_A] = ax + body[i, B_AXIS] * x
-            W[i, W_A + 1] = ay + body[i, B_AXIS + 1] * x
-            W[i, W_A + 2] = aw
+            W[i, W_A + X] = ax + body[i, B_AXIS + X] * x
+            W[i, W_A + Y] = ay + body[i, B_AXIS + Y] * x
+            W[i, W_A + TH] = aw
 
 
 # ----------------------------------------------------------------- integration
