@@ -54,6 +54,8 @@ import argparse
 import sys
 import time
 
+import numpy as np
+
 from spacearm import budget
 from spacearm.controllers import CONTROLLERS
 from spacearm.output import add_out_argument
@@ -82,6 +84,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     budget.add_arguments(parser)
 
 
+def _reach(sc) -> float:
+    """The chaser's extent from its base's centre at q0: the base to its first
+    joint, then the links of the gripper's chain [m]."""
+    from spacearm.mission.planning import chain_to
+
+    m = sc.model
+    q = m.start_state(sc.q0)[:m.nq]
+    points = np.array([m.frame_pose(q, link)[:3, 3] for link in
+                       (m.link_names[0], *chain_to(m, sc.gripper), sc.gripper)])
+    return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+
+
 def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> budget.Cost:
     """The runs (approach, stow and hold, the mass sweep's stows per controller)
     and the GIF, refused above the limits naming the keys."""
@@ -99,9 +113,9 @@ def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> bud
     # within it), the debris and its drift: a lower bound, so that only what is
     # surely too large is refused here; gif_check measures the frames exactly
     # once the runs are done, before drawing any
-    arm, d = sc.model.two_link.arm, sc.debris
+    d = sc.debris
     t_end = sc.t_capture + sc.stow_duration + sc.hold
-    side = (math.hypot(*sc.model.two_link.base.mount) + sum(arm.l) + 2.0 * d.radius
+    side = (_reach(sc) + 2.0 * d.radius
             + math.hypot(*d.velocity) * t_end + 0.5) * sc.animation["px_per_m"]
     if side > MAX_GIF_SIDE:
         raise SpacearmError(f"{src}: [animation] px_per_m (and the scene's size: [arm] l, "

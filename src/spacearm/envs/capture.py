@@ -1,21 +1,24 @@
-"""``spacearm/Capture-v0``: the capture mission's approach on the free-floating base.
+"""``spacearm/Capture-v0``: the capture mission's approach on a floating base.
 
-The chaser of a capture scenario (``scenarios/data/capture.toml``: a
-two-link arm on a free-floating base, no gravity) must bring its end
-effector onto the grasp point of a tumbling debris object (``mission.Debris``)
-with the grasp point's velocity, within the mission's tolerances
-(``[capture] tol_pos``, ``tol_vel``).  The plant runs through the compiled
-control period of :mod:`spacearm.simulation.kernel` (the same step as
-``spacearm mission``'s runs).
+The chaser of a capture scenario (``scenarios/data/capture.toml``: the
+two-link arm on a free-floating base, no gravity; or any ``[robot]`` on a
+planar or free base) must bring its gripper onto the grasp point of a
+tumbling debris object (``mission.Debris``) with the grasp point's velocity,
+within the mission's tolerances (``[capture] tol_pos``, ``tol_vel``).  The
+plant runs through the compiled control period of
+:mod:`spacearm.simulation.kernel` (the same step as ``spacearm mission``'s
+runs); the gripper's kinematics are the tree algorithms of
+:mod:`spacearm.models.spatial`.
 
 * **Action:** normalised joint torques in [-1, 1] scaled by the actuator's
   ``tau_max``; with ``base_controller="ctc" | "smc" | "nsmctc"`` a residual
   torque (0.1 ``tau_max`` per unit) over that controller tracking the
   mission's planned approach (``CaptureScenario.plan``).
-* **Observation** (13): grasp point minus end effector (2) [m], their
-  velocity difference (2) [m/s], joints q (2) [rad], qd (2) [rad/s], base
-  attitude th0 [rad] and rates (xd0, yd0 [m/s], thd0 [rad/s]), time to the
-  planned capture t_c - t [s].
+* **Observation** (``obs_names``): grasp point minus gripper (d) [m], their
+  velocity difference (d) [m/s], with d = 2 (the x-y plane) for a chaser in
+  the plane and 3 on a free base; the joints q (n) [rad], qd (n) [rad/s]; the
+  base's attitude (th0, or its quaternion) and rates; the time to the
+  planned capture t_c - t [s].  The paper's two-link chaser: 13 entries.
 * **Reward** (shaped): ``-(w_p |d| + w_v |v| + w_u |a|^2) step_time`` with
   d, v the position and velocity differences; ``+ success_bonus`` on a
   capture; ``- failure_penalty`` on a collision or failure.
@@ -37,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -54,38 +58,79 @@ from spacearm.envs.tracking import (
     draw_plant,
     load_action,
 )
-from spacearm.layout import Layout
+from spacearm.layout import VEC3, Layout, X, Y
 from spacearm.mission.debris import Debris
+from spacearm.mission.planning import chain_to, task_dims
 from spacearm.mission.scenario import CaptureScenario, load_capture
-from spacearm.models._generated import ff_end_effector, ff_jacobian
+from spacearm.models import spatial as sp
 from spacearm.simulation import kernel
 from spacearm.simulation import status as st
 from spacearm.simulation.simulate import _reference
 from spacearm.trajectories import SetPoint
 
-OBS_NAMES = ("dx", "dy", "dvx", "dvy", "q1", "q2", "qd1", "qd2", "th0", "xd0", "yd0", "thd0",
-             "t_to_capture")
-# the plant state entries of the observation after the four relative ones
-# (all but the last name, the time to the capture)
-STATE_OBS = OBS_NAMES[4:-1]
-
 # one environment's debris (a row per environment: the spin is drawn at reset)
 DEBRIS = Layout("debris", head=(("centre", 2), ("velocity", 2), ("radius", 1), ("spin", 1),
-                                ("grasp_angle", 1), ("t_capture", 1)))
-(_, DB_CENTRE, DB_VELOCITY, DB_RADIUS, DB_SPIN, DB_GRASP, DB_TC) = DEBRIS.constants()
-# what every environment of a task shares: geometry, tolerances, reward
+                                ("grasp_angle", 1), ("t_capture", 1), ("plane_z", 1)))
+(_, DB_CENTRE, DB_VELOCITY, DB_RADIUS, DB_SPIN, DB_GRASP, DB_TC, DB_Z) = DEBRIS.constants()
+# what every environment of a task shares: tolerances, reward
 CAPTURE = Layout("capture", head=(
-    ("mount", 2), ("l1", 1), ("tol_pos", 1), ("tol_vel", 1), ("t_capture", 1),
+    ("tol_pos", 1), ("tol_vel", 1), ("t_capture", 1),
     ("w_position", 1), ("w_velocity", 1), ("w_effort", 1), ("bonus", 1), ("penalty", 1),
     ("step_time", 1), ("sample_time", 1)))
-(_, C_MOUNT, C_L1, C_TOL_POS, C_TOL_VEL, C_TC, C_WP, C_WV, C_WU, C_BONUS, C_PENALTY,
+(_, C_TOL_POS, C_TOL_VEL, C_TC, C_WP, C_WV, C_WU, C_BONUS, C_PENALTY,
  C_STEP_TIME, C_TS) = CAPTURE.constants()
 # the episode so far, per environment
 CAP_METRICS = Layout("capture_metrics", head=(
     ("position_error", 1), ("velocity_error", 1), ("min_position_error", 1), ("ret", 1),
-    ("steps", 1), ("success", 1), ("collision", 1), ("ee", 2)))
+    ("steps", 1), ("success", 1), ("collision", 1), ("ee", VEC3)))
 (_, CM_D, CM_V, CM_BEST, CM_RET, CM_STEPS, CM_SUCCESS, CM_COLLISION,
  CM_EE) = CAP_METRICS.constants()
+# the observation's head: the grasp point minus the gripper, then their
+# velocity difference (d = 2 or 3 entries each), then the plant state entries
+# ``sel`` (joints, rates, the base's attitude and rates), then the time to t_c
+OBS_REL, OBS_VEL = 0, 1   # blocks of d entries
+POINT_MOTION_SIZE = sp.POINT_MOTION.size(0)
+
+
+class Scene(NamedTuple):
+    """What every environment of a task shares in :func:`capture_finish`: the
+    chaser's (nominal) tree for its kinematics and a workspace, the gripper's
+    body and point in it, the bodies of the gripper's chain (joint origins:
+    the links checked for a collision), the constants (:data:`CAPTURE`), the
+    state entries observed and the observation's bounds."""
+
+    topo: np.ndarray
+    body: np.ndarray
+    W: np.ndarray
+    gripper: int
+    point: np.ndarray
+    chain: np.ndarray
+    const: np.ndarray
+    sel: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    dims: int
+
+
+class Envs(NamedTuple):
+    """Per environment: plant states (N, nq + nv), sample indices (N,),
+    debris rows (N, DEBRIS), clipped actions (N, n), kernel statuses, active flags."""
+
+    X: np.ndarray
+    K: np.ndarray
+    debris: np.ndarray
+    clipped: np.ndarray
+    status: np.ndarray
+    active: np.ndarray
+
+
+class Finished(NamedTuple):
+    """What :func:`capture_finish` writes per environment."""
+
+    obs: np.ndarray
+    reward: np.ndarray
+    done: np.ndarray
+    metrics: np.ndarray
 
 
 @jit(inline="always")
@@ -99,97 +144,98 @@ def _segment_distance(px, py, ax, ay, bx, by):
 
 
 @jit
-def capture_finish(X, K, P, debris, const, sel, low, high, clipped, status, active, status_ok,
-                   first, last, reset, obs, reward, done, metrics):
+def capture_finish(scene, envs, out, nq, first, last, reset, status_ok):
     """Per active environment b of first <= b < last, after a step of the
     kernel (or, ``reset``, every one of them at the start of an episode): the
-    observation (grasp point minus end effector, their
-    velocity difference, the plant state ``X[b, sel]``, the time to the
-    capture) clipped into [low, high] (a non-finite entry of a diverged state
-    to 0 first), the capture (within ``tol_pos`` and ``tol_vel``), the
-    collision (the debris' disc on link 1, or on link 2 deeper than
-    ``tol_pos``), the reward, ``done`` (terminated) and the episode's metrics.
-
-    ``X`` (N, 10) the free-floating two-link plant states, ``K`` (N,) the
-    sample indices, ``P`` (N, .) the plant vectors, ``debris`` (N, DEBRIS) and
-    ``const`` (CAPTURE) the scene.
-    """
-    ee = np.empty(2)
-    J = np.empty((2, 5))
+    observation (grasp point minus gripper, their velocity difference, the
+    plant state ``X[b, sel]``, the time to the capture) clipped into [low,
+    high] (a non-finite entry of a diverged state to 0 first), the capture
+    (within ``tol_pos`` and ``tol_vel``), the collision (the debris' disc on a
+    link of the gripper's chain, or on its last link deeper than
+    ``tol_pos``), the reward, ``done`` (terminated) and the episode's
+    metrics.  The gripper's kinematics are the chaser's tree algorithms; the
+    task space is the x-y plane (d = 2) or 3-D (d = 3, a free base)."""
+    d = scene.dims
+    pm = np.empty(POINT_MOTION_SIZE)
+    const = scene.const
     tc = const[C_TC]
+    nc = scene.chain.shape[0]
     for b in range(first, last):
-        if not reset and active[b] == 0:
-            reward[b] = 0.0
+        if not reset and envs.active[b] == 0:
+            out.reward[b] = 0.0
             continue
-        x = X[b]
-        p = P[b]
-        db = debris[b]
-        t = K[b] * const[C_TS]
+        x = envs.X[b]
+        db = envs.debris[b]
+        t = envs.K[b] * const[C_TS]
         s = t - db[DB_TC]
         phi = db[DB_GRASP] + db[DB_SPIN] * s
         r = db[DB_RADIUS]
         u0, u1 = math.cos(phi), math.sin(phi)
-        cx = db[DB_CENTRE] + db[DB_VELOCITY] * s
-        cy = db[DB_CENTRE + 1] + db[DB_VELOCITY + 1] * s
-        gx, gy = cx + r * u0, cy + r * u1
+        cx = db[DB_CENTRE + X] + db[DB_VELOCITY + X] * s
+        cy = db[DB_CENTRE + Y] + db[DB_VELOCITY + Y] * s
         w = db[DB_SPIN]
-        gvx = db[DB_VELOCITY] - w * r * u1
-        gvy = db[DB_VELOCITY + 1] + w * r * u0
-        ff_end_effector(p, x[0], x[1], x[2], x[3], x[4], ee)
-        ff_jacobian(p, x[0], x[1], x[2], x[3], x[4], J)
-        vex = 0.0
-        vey = 0.0
-        for j in range(5):
-            vex += J[0, j] * x[5 + j]
-            vey += J[1, j] * x[5 + j]
-        dx, dy = gx - ee[0], gy - ee[1]
-        dvx, dvy = gvx - vex, gvy - vey
-        d = math.sqrt(dx * dx + dy * dy)
-        v = math.sqrt(dvx * dvx + dvy * dvy)
-        o = obs[b]
-        o[0], o[1], o[2], o[3] = dx, dy, dvx, dvy
-        for j in range(sel.shape[0]):
-            o[4 + j] = x[sel[j]]
-        o[4 + sel.shape[0]] = tc - t
-        clip_row(o, low, high)
-        m = metrics[b]
-        m[CM_EE] = ee[0]
-        m[CM_EE + 1] = ee[1]
-        m[CM_D] = d
-        m[CM_V] = v
+        grasp = (cx + r * u0, cy + r * u1, db[DB_Z])
+        grasp_v = (db[DB_VELOCITY + X] - w * r * u1, db[DB_VELOCITY + Y] + w * r * u0, 0.0)
+        sp.point_motion(scene.topo, scene.body, x[0:nq], x[nq:], scene.W, scene.gripper,
+                        scene.point, pm)
+        o = out.obs[b]
+        d2 = 0.0
+        v2 = 0.0
+        for a in range(d):
+            dp = grasp[a] - pm[sp.PM_POS + a]
+            dv = grasp_v[a] - pm[sp.PM_VEL + a]
+            o[OBS_REL * d + a] = dp
+            o[OBS_VEL * d + a] = dv
+            d2 += dp * dp
+            v2 += dv * dv
+        dist = math.sqrt(d2)
+        vel = math.sqrt(v2)
+        for j in range(scene.sel.shape[0]):
+            o[2 * d + j] = x[scene.sel[j]]
+        o[2 * d + scene.sel.shape[0]] = tc - t
+        clip_row(o, scene.low, scene.high)
+        m = out.metrics[b]
+        for a in range(VEC3):
+            m[CM_EE + a] = pm[sp.PM_POS + a]
+        m[CM_D] = dist
+        m[CM_V] = vel
         if reset:
-            m[CM_BEST] = d
+            m[CM_BEST] = dist
             m[CM_RET] = 0.0
             m[CM_STEPS] = 0.0
             m[CM_SUCCESS] = 0.0
             m[CM_COLLISION] = 0.0
-            done[b] = False
+            out.done[b] = False
             continue
-        m[CM_BEST] = min(m[CM_BEST], d)
-        ok = status[b] == status_ok
-        success = ok and d <= const[C_TOL_POS] and v <= const[C_TOL_VEL]
+        m[CM_BEST] = min(m[CM_BEST], dist)
+        ok = envs.status[b] == status_ok
+        success = ok and dist <= const[C_TOL_POS] and vel <= const[C_TOL_VEL]
         collision = False
-        if ok and not success:
-            c0, s0 = math.cos(x[2]), math.sin(x[2])
-            shx = x[0] + c0 * const[C_MOUNT] - s0 * const[C_MOUNT + 1]
-            shy = x[1] + s0 * const[C_MOUNT] + c0 * const[C_MOUNT + 1]
-            a1 = x[2] + x[3]
-            elx = shx + const[C_L1] * math.cos(a1)
-            ely = shy + const[C_L1] * math.sin(a1)
-            collision = (_segment_distance(cx, cy, shx, shy, elx, ely) < r
-                         or _segment_distance(cx, cy, elx, ely, ee[0], ee[1])
-                         < r - const[C_TOL_POS])
+        if ok and not success:   # the chain's links in the debris' plane (x-y)
+            W = scene.W
+            for k in range(nc):
+                a = scene.chain[k]
+                ax, ay = W[a, sp.W_OP + X], W[a, sp.W_OP + Y]
+                if k + 1 < nc:
+                    bb = scene.chain[k + 1]
+                    bx, by = W[bb, sp.W_OP + X], W[bb, sp.W_OP + Y]
+                    if _segment_distance(cx, cy, ax, ay, bx, by) < r:
+                        collision = True
+                else:   # the last link, to the gripper: it may touch the rim
+                    if _segment_distance(cx, cy, ax, ay, pm[sp.PM_POS + X],
+                                         pm[sp.PM_POS + Y]) < r - const[C_TOL_POS]:
+                        collision = True
         a2 = 0.0
-        for i in range(clipped.shape[1]):
-            a2 += clipped[b, i] * clipped[b, i]
-        rew = -(const[C_WP] * d + const[C_WV] * v + const[C_WU] * a2) * const[C_STEP_TIME]
+        for i in range(envs.clipped.shape[1]):
+            a2 += envs.clipped[b, i] * envs.clipped[b, i]
+        rew = -(const[C_WP] * dist + const[C_WV] * vel + const[C_WU] * a2) * const[C_STEP_TIME]
         terminated = success or collision or not ok
         if success:
             rew += const[C_BONUS]
         elif terminated:
             rew -= const[C_PENALTY]
-        reward[b] = rew
-        done[b] = terminated
+        out.reward[b] = rew
+        out.done[b] = terminated
         m[CM_STEPS] += 1.0
         m[CM_RET] += rew
         m[CM_SUCCESS] = 1.0 if success else 0.0
@@ -228,8 +274,8 @@ class CaptureTask:
                              f"got {type(scenario).__name__}")
         self.scenario = sc
         self.plant = sc.plant
-        if self.plant.two_link is None or self.plant.base != "planar":
-            raise ValueError(f"scenario: expected a free-floating two-link chaser, "
+        if not self.plant.base_type.floating:
+            raise ValueError(f"scenario: expected a chaser on a floating base, "
                              f"got {self.plant!r}")
         self.n_joints = n = self.plant.n_joints
         if base_controller is not None and (not isinstance(base_controller, str)
@@ -279,24 +325,42 @@ class CaptureTask:
         self.noisy = bool(np.any(np.asarray(sc.sensor.noise_q) > 0)
                           or np.any(np.asarray(sc.sensor.noise_qd) > 0))
         self.const = CAPTURE.pack(
-            n, mount=self.plant.two_link.base.mount, l1=self.plant.two_link.arm.l[0],
-            tol_pos=sc.tol_pos,
-            tol_vel=sc.tol_vel, t_capture=sc.t_capture, w_position=self.position_weight,
-            w_velocity=self.velocity_weight, w_effort=self.effort_weight,
-            bonus=self.success_bonus, penalty=self.failure_penalty, step_time=self.step_time,
-            sample_time=Ts)
-        jq, jv = self.plant.joint_index
-        names = self.plant.state_names
-        self.sel = np.array([*range(jq, jq + n), *range(jv, jv + n),
-                             *(names.index(s) for s in STATE_OBS[2 * n:])], dtype=np.int64)
-        self.obs_names = OBS_NAMES
+            0, tol_pos=sc.tol_pos, tol_vel=sc.tol_vel, t_capture=sc.t_capture,
+            w_position=self.position_weight, w_velocity=self.velocity_weight,
+            w_effort=self.effort_weight, bonus=self.success_bonus,
+            penalty=self.failure_penalty, step_time=self.step_time, sample_time=Ts)
+        # the observation: the gripper relative to the grasp point in the task
+        # space, then the joints, their rates, the base's attitude and rates
+        plant = self.plant
+        self.dims = d = task_dims(plant)
+        base = plant.base_type
+        jq, jv = plant.joint_index
+        attitude = [i for i, name in enumerate(base.coordinates) if i >= base.n_position]
+        self.sel = np.array([*range(jq, jq + n), *range(jv, jv + n), *attitude,
+                             *range(plant.nq, plant.nq + base.nv)], dtype=np.int64)
+        axes = "xyz"[:d]
+        self.obs_names = (*(f"d{a}" for a in axes), *(f"dv{a}" for a in axes),
+                          *(f"q{i + 1}" for i in range(n)), *(f"qd{i + 1}" for i in range(n)),
+                          *(base.coordinates[i] for i in attitude), *base.rates,
+                          "t_to_capture")
         B = sc.bound
-        low = np.full(len(OBS_NAMES), -B)
-        high = np.full(len(OBS_NAMES), B)
+        size = len(self.obs_names)
+        low = np.full(size, -B)
+        high = np.full(size, B)
         self.q_lower, self.q_upper = lo, hi = sc.limits.bounds(n)
-        low[4:6], high[4:6] = lo, hi
+        low[2 * d:2 * d + n], high[2 * d:2 * d + n] = lo, hi
         low[-1], high[-1] = sc.t_capture - self.max_steps * self.step_time, sc.t_capture
         self.obs_low, self.obs_high = low, high
+        # the gripper's kinematics on the nominal tree (the masses do not enter)
+        model = sc.model
+        gi, pose = model._link(sc.gripper)
+        self.scene = Scene(
+            topo=np.ascontiguousarray(model.tree.topo), body=np.ascontiguousarray(model.tree.body),
+            W=sp.make_workspace(model.tree.topo.shape[0]), gripper=int(gi),
+            point=np.ascontiguousarray(pose[:3, 3]),
+            chain=np.array([model._link(link)[0] for link in chain_to(model, sc.gripper)],
+                           dtype=np.int64),
+            const=self.const, sel=self.sel, low=low, high=high, dims=int(d))
 
     def batch(self, n_envs: int, parallel: bool) -> CaptureBatch:
         return CaptureBatch(self, n_envs, parallel)
@@ -326,7 +390,7 @@ class CaptureTask:
         if "q0" in options:
             q0 = _joints("options['q0']", options["q0"], n, positive=False)
         q0 = np.clip(q0, self.q_lower + 1e-6, self.q_upper - 1e-6)
-        return CaptureSample(plant, debris, dist, plant.start_state(q0, (0.0, 0.0)), scale)
+        return CaptureSample(plant, debris, dist, plant.start_state(q0), scale)
 
 
 class CaptureBatch:
@@ -338,10 +402,8 @@ class CaptureBatch:
         self.task = task
         self.batch = Batch(task.plant, task.controller, n_envs, task.ref, task.n_sub, sc.dt,
                            task.periods, np.zeros(0, np.int64), sc.sensor.delay, parallel)
-        b = self.batch
-        self._pp = slice(int(b.off[kernel.O_PP]), int(b.off[kernel.O_DIST]))
         self.debris = np.zeros((n_envs, DEBRIS.size(0)))
-        self.obs = np.zeros((n_envs, len(OBS_NAMES)))
+        self.obs = np.zeros((n_envs, len(task.obs_names)))
         self.reward = np.zeros(n_envs)
         self.done = np.zeros(n_envs, dtype=bool)
         self.metrics = np.zeros((n_envs, CAP_METRICS.size(0)))
@@ -355,17 +417,16 @@ class CaptureBatch:
         d = sample.debris
         self.debris[b] = DEBRIS.pack(0, centre=d.centre, velocity=d.velocity, radius=d.radius,
                                      spin=d.spin, grasp_angle=d.grasp_angle,
-                                     t_capture=d.t_capture)
+                                     t_capture=d.t_capture, plane_z=d.plane_z)
         self.samples[b] = sample
         self._finish(b, b + 1, True)
 
     def _finish(self, first: int, last: int, reset: bool) -> None:
         b, task = self.batch, self.task
-        capture_finish(b.S[:, b._x], b.S[:, b._k], b.F[:, self._pp], self.debris, task.const,
-                       task.sel, task.obs_low, task.obs_high, b.clipped,
-                       b.out[:, kernel.EO_STATUS], b.active,
-                       st.STATUS_OK, first, last, reset, self.obs, self.reward, self.done,
-                       self.metrics)
+        envs = Envs(X=b.S[:, b._x], K=b.S[:, b._k], debris=self.debris, clipped=b.clipped,
+                    status=b.out[:, kernel.EO_STATUS], active=b.active)
+        capture_finish(task.scene, envs, Finished(self.obs, self.reward, self.done, self.metrics),
+                       task.plant.nq, first, last, reset, st.STATUS_OK)
 
     def step(self) -> None:
         """Advance the active environments (``batch.active``) one step and
@@ -377,8 +438,8 @@ class CaptureBatch:
         return self.batch.S[b, self.batch._k] * self.task.sample_time
 
     def ee(self, b: int) -> np.ndarray:
-        """The end effector of environment b at its last observation."""
-        return self.metrics[b, CM_EE:CM_EE + 2].copy()
+        """The gripper of environment b at its last observation (3,) [m]."""
+        return self.metrics[b, CM_EE:CM_EE + VEC3].copy()
 
     def episode(self, b) -> dict:
         """The metrics of environment(s) b so far."""

@@ -8,8 +8,6 @@ the tumbling debris with its grasp point, the end effector's path.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -86,33 +84,32 @@ def tracking_frame(task, x: np.ndarray, trail: list, t: float) -> np.ndarray:
 
 def capture_frame(sc, plant, deb, x: np.ndarray, t: float, ee_path: list) -> np.ndarray:
     """A Capture-v0 frame of scenario ``sc``: the chaser ``plant`` at state
-    ``x``, the debris ``deb`` and its grasp point at time ``t``, the end
-    effector's path so far, as in the mission's GIF."""
-    arm, mount = plant.two_link.arm, plant.two_link.base.mount
-    th0 = x[2]
-    R = np.array([[math.cos(th0), -math.sin(th0)], [math.sin(th0), math.cos(th0)]])
-    half = max(0.3, float(np.max(np.abs(mount))))
-    corners = np.array([[-half, -half], [half, -half], [half, half], [-half, half],
-                        [-half, -half]])
-    base = x[:2] + corners @ R.T
-    sh = x[:2] + R @ np.asarray(mount)
-    a1 = th0 + x[3]
-    a2 = a1 + x[4]
-    el = sh + arm.l[0] * np.array([math.cos(a1), math.sin(a1)])
-    ee = el + arm.l[1] * np.array([math.cos(a2), math.sin(a2)])
+    ``x``, the debris ``deb`` and its grasp point at time ``t``, the
+    gripper's path so far, as in the mission's GIF (the x-y plane)."""
+    from spacearm.mission.figures import base_outline
+    from spacearm.mission.planning import chain_to
+
+    q = x[:plant.nq]
+    chain = chain_to(plant, sc.gripper)
+    root = plant.frame_pose(q, plant.link_names[0])
+    shoulder = np.linalg.inv(root) @ plant.frame_pose(q, chain[0])[:, 3]
+    base = base_outline(plant, q, max(0.3, float(np.max(np.abs(shoulder[:2])))))
+    base = np.vstack([base, base[:1]])
+    arm = np.array([plant.frame_pose(q, link)[:2, 3] for link in (*chain, sc.gripper)])
+    ee = arm[-1]
     c = deb.centre_at(t)
     g = deb.grasp_point(t)[0]
     fig = Figure(figsize=(4.0, 4.0), dpi=DPI)
     ax = fig.subplots()
     ax.fill(base[:, 0], base[:, 1], color="0.8", ec="0.3")
-    ax.plot([sh[0], el[0], ee[0]], [sh[1], el[1], ee[1]], color="C0", lw=3, marker="o", ms=4)
+    ax.plot(arm[:, 0], arm[:, 1], color="C0", lw=3, marker="o", ms=4)
     ax.add_patch(_circle(c, deb.radius))
     ax.plot([c[0], g[0]], [c[1], g[1]], color="C3", lw=1.5)
     ax.plot(*g, marker="x", color="C3", ms=8)
     path = np.array(ee_path)
     if path.size:
         ax.plot(path[:, 0], path[:, 1], color="C0", lw=0.8, alpha=0.5)
-    pts = np.vstack([base, [el, ee, c + deb.radius, c - deb.radius]])
+    pts = np.vstack([base, arm, [c + deb.radius, c - deb.radius]])
     lo, hi = pts.min(0) - 0.3, pts.max(0) + 0.3
     mid, span = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
     ax.set_xlim(mid[0] - span, mid[0] + span)

@@ -1,41 +1,47 @@
-"""The capture: the debris becomes part of link 2, momentum conserved.
+"""The capture: the debris becomes part of the gripper's link, momentum conserved.
 
-At ``t_c`` the gripper closes and the debris is rigidly joined to the end
-effector where it is: its centre of mass, seen from the end effector in the
-link-2 frame, becomes the payload ``offset`` and the combined plant is
-``FreeFloatingArm(arm.with_payload(Payload(m_d, I_d, offset)), base)``.
+At ``t_c`` the gripper closes and the debris is rigidly joined to the
+gripper's link where it is: its centre of mass and inertia, seen in the
+gripper's frame, become a payload of that link, and the combined plant is
+``plant.with_payload(gripper, m_d, com, I_d)`` (for the paper's two-link
+arm, ``ArmParams.with_payload``: it keeps its closed form).
 
 The joining is a perfectly inelastic impact, short enough that the
-configuration ``x`` does not change while the velocities jump.  The contact
+configuration ``q`` does not change while the velocities jump.  The contact
 impulses are internal to chaser + debris, so the generalized momentum of the
 union is conserved:
 
-    M_c(x) xd+ = M_a(x) xd- + J_d(x)^T p_d
+    M_c(q) v+ = M_a(q) v- + J_d(q)^T p_d
 
 with ``M_a`` the chaser's mass matrix, ``M_c`` the combined plant's
-(``M_c = M_a + J_d^T diag(m_d, m_d, I_d) J_d``), ``J_d`` the (3, 5) Jacobian
-of the debris seen as a body fixed in link 2 (rows: the velocity of its
-centre of mass, from ``FreeFloatingArm.link2_point``, and its rotation rate,
-``[0, 0, 1, 1, 1]``), and ``p_d = (m_d v_d, I_d w_d)`` its momentum just
-before.  The first three rows are the linear momentum and the angular
-momentum about the base centre of mass, so both are conserved (the base is
-free), and the kinetic energy lost is the work of the contact impulse.
+(``M_c = M_a + J_d^T diag(m_d, m_d, m_d, I_d) J_d``), ``J_d`` the (6, nv)
+Jacobian of the debris seen as a body fixed in the gripper's link (the
+velocity of its centre of mass and its angular velocity, world axes:
+``Robot.jacobian``), and ``p_d = (m_d v_d, I_d w_d)`` its momentum just
+before.  The base is free, so the rows of the base are the linear momentum
+and the angular momentum: both are conserved, and the kinetic energy lost is
+the work of the contact impulse.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from spacearm.mission.debris import Debris
-from spacearm.models import FreeFloatingArm, Payload
+from spacearm.mission.planning import task_dims
 from spacearm.validation import SpacearmError
 
 
-def _cross(a, b) -> float:
-    return float(a[0] * b[1] - a[1] * b[0])
+@dataclass(frozen=True)
+class Grasped:
+    """The debris as grasped: its mass [kg], its centre of mass ``offset`` (3,)
+    [m] and its inertia (3x3) [kg m^2] in the gripper's frame."""
+
+    m: float
+    offset: np.ndarray
+    inertia: np.ndarray
 
 
 @dataclass
@@ -44,22 +50,22 @@ class Impact:
 
     Attributes
     ----------
-    plant : FreeFloatingArm
-        Chaser + debris (link 2 carries the debris).
-    payload : Payload
-        The debris as grasped (offset in the link-2 frame from the end effector).
-    x_minus, x_plus : (10,) states just before and just after
+    plant : Robot
+        Chaser + debris (the gripper's link carries the debris).
+    payload : Grasped
+        The debris as grasped.
+    x_minus, x_plus : states just before and just after
     position_error, velocity_error : float
-        Distance [m] and relative speed [m/s] of end effector and grasp point.
+        Distance [m] and relative speed [m/s] of the gripper and the grasp point.
     momentum_before, momentum_after : dict
-        Linear (2,) and angular momentum about the inertial origin of
-        chaser + debris.
+        Linear and angular momentum about the inertial origin of chaser +
+        debris (the x-y components and the z moment for a chaser in the plane).
     energy_before, energy_after : float
         Kinetic energy [J] (the difference is dissipated in the grasp).
     """
 
-    plant: FreeFloatingArm
-    payload: Payload
+    plant: object
+    payload: Grasped
     x_minus: np.ndarray
     x_plus: np.ndarray
     position_error: float
@@ -78,100 +84,105 @@ class Impact:
 
     @property
     def angular_momentum_error(self) -> float:
-        a = self.momentum_before["angular"]
-        b = self.momentum_after["angular"]
-        return float(abs(b - a) / max(abs(a), 1e-300))
+        a = np.asarray(self.momentum_before["angular"])
+        b = np.asarray(self.momentum_after["angular"])
+        return float(np.linalg.norm(b - a) / max(np.linalg.norm(a), 1e-300))
 
     def summary(self) -> dict:
+        nq = self.plant.nq
+        n = self.plant.n_joints
+        d = task_dims(self.plant)
+
+        def listed(v):
+            return float(v) if np.ndim(v) == 0 else list(map(float, v))
+
         return {
             "position_error_m": self.position_error,
             "velocity_error_m_s": self.velocity_error,
-            "payload_offset_m": list(self.payload.offset),
-            "linear_momentum_before": list(map(float, self.momentum_before["linear"])),
-            "linear_momentum_after": list(map(float, self.momentum_after["linear"])),
-            "angular_momentum_before": float(self.momentum_before["angular"]),
-            "angular_momentum_after": float(self.momentum_after["angular"]),
+            "payload_offset_m": list(map(float, self.payload.offset[:d])),
+            "linear_momentum_before": listed(self.momentum_before["linear"]),
+            "linear_momentum_after": listed(self.momentum_after["linear"]),
+            "angular_momentum_before": listed(self.momentum_before["angular"]),
+            "angular_momentum_after": listed(self.momentum_after["angular"]),
             "linear_momentum_rel_error": self.linear_momentum_error,
             "angular_momentum_rel_error": self.angular_momentum_error,
             "kinetic_energy_before_J": self.energy_before,
             "kinetic_energy_after_J": self.energy_after,
-            "joint_rates_before_deg_s": np.degrees(self.x_minus[8:10]).tolist(),
-            "joint_rates_after_deg_s": np.degrees(self.x_plus[8:10]).tolist(),
+            "joint_rates_before_deg_s": np.degrees(self.x_minus[-n:]).tolist(),
+            "joint_rates_after_deg_s": np.degrees(self.x_plus[nq:][-n:]).tolist(),
         }
 
 
-def system_momentum(plant: FreeFloatingArm, x, xd) -> tuple[np.ndarray, float]:
-    """Linear momentum and angular momentum about the inertial origin."""
-    forms = plant.closed_form
-    lin, ang_com = forms.momentum(x, xd)
-    com = forms.center_of_mass(x)
-    return lin, ang_com + _cross(com, lin)
+def system_momentum(plant, q, v) -> tuple[np.ndarray, np.ndarray | float]:
+    """Linear momentum and angular momentum about the inertial origin: the x-y
+    components and the z moment for a chaser in the plane, 3-D otherwise."""
+    P, L = plant.momentum(q, v)
+    if task_dims(plant) == 2:
+        return P[:2], float(L[2])
+    return P, L
 
 
-def debris_jacobian(plant: FreeFloatingArm, x, point) -> tuple[np.ndarray, np.ndarray]:
-    """Position (2,) and (3, 5) Jacobian (velocity; rotation rate) of a body
-    whose centre of mass is at ``point`` in the link-2 frame (from joint 2)."""
-    pos, jv = plant.closed_form.link2_point(x, point)
-    J = np.vstack([jv, [0.0, 0.0, 1.0, 1.0, 1.0]])
-    return pos, J
+def _view(plant, P: np.ndarray, L: np.ndarray):
+    return (P[:2], float(L[2])) if task_dims(plant) == 2 else (P, L)
 
 
-def grasp(plant: FreeFloatingArm, state: np.ndarray, debris: Debris, t: float) -> Impact:
-    """Join ``debris`` to the end effector of ``plant`` at time ``t``.
+def grasp(plant, state: np.ndarray, debris: Debris, t: float,
+          gripper: str = "end_effector") -> Impact:
+    """Join ``debris`` to the gripper of ``plant`` at time ``t``.
 
     Parameters
     ----------
-    plant : FreeFloatingArm
-        The chaser as it flies (the true arm).
-    state : (10,) the chaser's state just before the impact
+    plant : Robot
+        The chaser as it flies (the true one), on a planar or free base.
+    state : the chaser's state just before the impact
     debris : Debris
     t : float
         The impact time [s].
+    gripper : str
+        The link that grasps.
     """
     state = np.asarray(state, dtype=float)
-    if state.shape != (10,) or not np.all(np.isfinite(state)):
-        raise SpacearmError("state: expected 10 finite numbers (free-floating state)")
-    x, xd = state[:5], state[5:]
-    arm, base = plant.two_link.arm, plant.two_link.base
-    forms = plant.closed_form
-    a2 = x[2] + x[3] + x[4]                      # absolute angle of link 2
-    ee = forms.end_effector(x)
-    c = debris.centre_at(t)
-    d = c - ee
-    ca, sa = math.cos(a2), math.sin(a2)
-    offset = (ca * d[0] + sa * d[1], -sa * d[0] + ca * d[1])   # R(a2)^T d
-    payload = Payload(m=debris.mass, I=debris.inertia, offset=offset)
-    combined = FreeFloatingArm(arm.with_payload(payload), base)
-    point = (arm.l[1] + offset[0], offset[1])
-    pos, J = debris_jacobian(plant, x, point)
-    if not np.allclose(pos, c, atol=1e-9, rtol=0):
+    nq = plant.nq
+    if state.shape != (plant.state_size,) or not np.all(np.isfinite(state)):
+        raise SpacearmError(f"state: expected {plant.state_size} finite numbers (the "
+                            "chaser's state)")
+    q, v = state[:nq], state[nq:]
+    d = task_dims(plant)
+    T = plant.frame_pose(q, gripper)
+    R, p = T[:3, :3], T[:3, 3]
+    c = debris.centre_3d(t)
+    offset = R.T @ (c - p)
+    inertia = R.T @ debris.inertia_tensor() @ R
+    combined = plant.with_payload(gripper, debris.mass, offset, inertia)
+    J = plant.jacobian(q, gripper, offset)
+    if not np.allclose((T @ np.append(offset, 1.0))[:3], c, atol=1e-9, rtol=0):
         raise AssertionError("payload placement: the debris centre moved in the grasp")
-    p_lin, h = debris.momentum()
-    p_d = np.array([p_lin[0], p_lin[1], h])
-    Ma = forms.mass_matrix(x)
-    Mc = combined.closed_form.mass_matrix(x)
-    rhs = Ma @ xd + J.T @ p_d
-    xd_plus = np.linalg.solve(Mc, rhs)
+    v_d = np.append(np.asarray(debris.velocity, float), 0.0)
+    w_d = np.array([0.0, 0.0, debris.spin])
+    I_w = debris.inertia_tensor()
+    p_d = np.concatenate([debris.mass * v_d, I_w @ w_d])
+    Ma = plant.mass_matrix(q)
+    Mc = combined.mass_matrix(q)
+    rhs = Ma @ v + J.T @ p_d
+    v_plus = np.linalg.solve(Mc, rhs)
     # a few steps of iterative refinement: the test asks 1e-10 on momentum
     for _ in range(2):
-        xd_plus += np.linalg.solve(Mc, rhs - Mc @ xd_plus)
+        v_plus += np.linalg.solve(Mc, rhs - Mc @ v_plus)
 
-    # grasp errors (the gripper closes wherever the end effector is)
-    Jee = forms.jacobian(x)
-    v_ee = Jee @ xd
-    g, vg, _ = debris.grasp_point(t)
-    lin_a, ang_a = system_momentum(plant, x, xd)
-    before = {"linear": lin_a + p_lin,
-              "angular": ang_a + debris.angular_momentum_about(t)}
-    lin_c, ang_c = system_momentum(combined, x, xd_plus)
-    after = {"linear": lin_c, "angular": ang_c}
-    v_d = np.asarray(debris.velocity)
-    e_before = (forms.energy(x, xd) + 0.5 * debris.mass * float(v_d @ v_d)
-                + 0.5 * debris.inertia * debris.spin**2)
-    e_after = combined.closed_form.energy(x, xd_plus)
-    return Impact(plant=combined, payload=payload, x_minus=state.copy(),
-                  x_plus=np.concatenate([x, xd_plus]),
-                  position_error=float(np.linalg.norm(ee - g)),
+    # grasp errors (the gripper closes wherever it is)
+    v_ee = plant.jacobian(q, gripper)[:d] @ v
+    g, vg, _ = (a[:d] for a in debris.grasp_point_3d(t))
+    P_a, L_a = plant.momentum(q, v)
+    before = _view(plant, P_a + debris.mass * v_d,
+                   L_a + I_w @ w_d + np.cross(c, debris.mass * v_d))
+    after = _view(plant, *combined.momentum(q, v_plus))
+    e_before = (plant.energy(q, v)[0] + 0.5 * debris.mass * float(v_d @ v_d)
+                + 0.5 * float(w_d @ I_w @ w_d))
+    e_after = combined.energy(q, v_plus)[0]
+    return Impact(plant=combined, payload=Grasped(debris.mass, offset, inertia),
+                  x_minus=state.copy(), x_plus=np.concatenate([q, v_plus]),
+                  position_error=float(np.linalg.norm(p[:d] - g)),
                   velocity_error=float(np.linalg.norm(v_ee - vg)),
-                  momentum_before=before, momentum_after=after,
+                  momentum_before={"linear": before[0], "angular": before[1]},
+                  momentum_after={"linear": after[0], "angular": after[1]},
                   energy_before=float(e_before), energy_after=float(e_after))

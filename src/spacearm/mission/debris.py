@@ -51,6 +51,9 @@ class Debris:
         Direction of the grasp point from the centre at the capture time [rad].
     t_capture : float
         The capture time t_c [s].
+    plane_z : float
+        The height of the plane it moves in [m] (a chaser on a free base
+        reaches it in 3-D).
     """
 
     mass: float
@@ -61,6 +64,7 @@ class Debris:
     velocity: tuple[float, float] = (0.0, 0.0)
     grasp_angle: float = math.pi
     t_capture: float = 0.0
+    plane_z: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mass", check_positive("mass", self.mass))
@@ -74,6 +78,7 @@ class Debris:
         object.__setattr__(self, "velocity", check_pair("velocity", self.velocity))
         object.__setattr__(self, "grasp_angle", check_real("grasp_angle", self.grasp_angle))
         object.__setattr__(self, "t_capture", check_real("t_capture", self.t_capture))
+        object.__setattr__(self, "plane_z", check_real("plane_z", self.plane_z))
 
     @staticmethod
     def disc_inertia(mass: float, radius: float) -> float:
@@ -109,6 +114,23 @@ class Debris:
         vel = np.asarray(self.velocity) + w * r * n + 0.0 * u
         acc = -w * w * r * u
         return pos, vel, acc
+
+    def grasp_point_3d(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`grasp_point` in 3-D: at the height ``plane_z``, moving in its plane."""
+        pos, vel, acc = self.grasp_point(t)
+        z = np.zeros(pos.shape[:-1] + (1,))
+        return (np.concatenate([pos, z + self.plane_z], axis=-1),
+                np.concatenate([vel, z], axis=-1), np.concatenate([acc, z], axis=-1))
+
+    def centre_3d(self, t) -> np.ndarray:
+        """Its centre of mass in 3-D [m]."""
+        c = self.centre_at(t)
+        return np.concatenate([c, np.zeros(c.shape[:-1] + (1,)) + self.plane_z], axis=-1)
+
+    def inertia_tensor(self) -> np.ndarray:
+        """Its inertia about its centre of mass in world axes, a thin disc in
+        its plane: ``inertia`` about z, half of it about x and y [kg m^2]."""
+        return np.diag([0.5 * self.inertia, 0.5 * self.inertia, self.inertia])
 
     def momentum(self) -> tuple[np.ndarray, float]:
         """Linear momentum (2,) [kg m/s] and spin angular momentum about its

@@ -15,7 +15,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 
 from spacearm import plots
-from spacearm.mission.run import ControllerRun, Mission
+from spacearm.mission.planning import chain_to, task_dims
+from spacearm.mission.run import ControllerRun, Mission, base_attitude, base_rate, relative_rate
 
 DEG = 180.0 / math.pi
 CAPTURE_LINE = {"color": "0.45", "linestyle": ":", "linewidth": 1.2}
@@ -63,20 +64,26 @@ def _per_joint(axes, mission: Mission, signal, scale: float = 1.0) -> list[str]:
     return names
 
 
+def _n(mission: Mission) -> int:
+    return mission.scenario.plant.n_joints
+
+
 def plot_joints(mission: Mission) -> Figure:
     """Joint angles against the reference (approach, then stow)."""
-    fig, axes = _panels(2, "joint angles (capture at the dotted line)")
+    n = _n(mission)
+    fig, axes = _panels(n, "joint angles (capture at the dotted line)")
     names = _per_joint(axes, mission, lambda s: s["q"], DEG)
     s = mission.runs[names[0]].series()
     for j, a in enumerate(axes):
         a.plot(s["t"], plots.finite(s["q_ref"][:, j] * DEG), **plots.REFERENCE)
         a.set_title(f"joint {j + 1}", fontsize="medium")
-    return _finish(fig, axes, mission.scenario.t_capture, ["q [deg]", "q [deg]"])
+    return _finish(fig, axes, mission.scenario.t_capture, ["q [deg]"] * n)
 
 
 def plot_errors(mission: Mission) -> Figure:
     """Tracking error e = q - q_ref per joint."""
-    fig, axes = _panels(2, "tracking error e = q - q_ref")
+    n = _n(mission)
+    fig, axes = _panels(n, "tracking error e = q - q_ref")
     names = list(mission.runs)
     for name, color in zip(names, _colors(names)):
         s = mission.runs[name].series()
@@ -85,20 +92,25 @@ def plot_errors(mission: Mission) -> Figure:
             a.plot(s["t"], plots.finite(e[:, j] * DEG), color=color, lw=plots.LINEWIDTH,
                    label=_label(name))
             a.set_title(f"joint {j + 1}", fontsize="medium")
-    return _finish(fig, axes, mission.scenario.t_capture, ["e [deg]", "e [deg]"])
+    return _finish(fig, axes, mission.scenario.t_capture, ["e [deg]"] * n)
 
 
 def _ee_track(mission: Mission, run: ControllerRun, stride: int):
     r = run.approach
     idx = np.unique(np.r_[np.arange(0, r.t.size, stride), r.t.size - 1])
-    plant = mission.scenario.plant
-    deb = mission.scenario.debris
+    sc = mission.scenario
+    plant = sc.plant
+    nq, d = plant.nq, task_dims(plant)
     t = r.t[idx]
-    forms = plant.closed_form
-    pos = np.array([forms.end_effector(x[:5]) for x in r.x[idx]])
-    vel = np.array([forms.jacobian(x[:5]) @ x[5:] for x in r.x[idx]])
-    g, vg, _ = deb.grasp_point(t)
+    pos = np.array([plant.frame_pose(x[:nq], sc.gripper)[:d, 3] for x in r.x[idx]])
+    vel = np.array([plant.jacobian(x[:nq], sc.gripper)[:d] @ x[nq:] for x in r.x[idx]])
+    g, vg, _ = (a[..., :d] for a in sc.debris.grasp_point_3d(t))
     return t, pos, vel, g, vg
+
+
+def _every(n: int, points: int = 600) -> np.ndarray:
+    """About ``points`` sample indices of n, the last included."""
+    return np.unique(np.r_[np.arange(0, n, max(1, n // points)), n - 1])
 
 
 def plot_capture(mission: Mission) -> Figure:
@@ -125,10 +137,11 @@ def plot_capture(mission: Mission) -> Figure:
 
 def plot_torques(mission: Mission) -> Figure:
     """Applied torque per joint with the drive limits."""
-    fig, axes = _panels(2, "joint torques")
+    n = _n(mission)
+    fig, axes = _panels(n, "joint torques")
     names = _per_joint(axes, mission, lambda s: s["tau"])
     for j, a in enumerate(axes):
-        lim = mission.scenario.actuator.tau_max[j]
+        lim = mission.scenario.actuator.limit(j, n)
         if math.isfinite(lim):
             a.axhline(lim, color="0.3", ls="--", lw=1, label="limit" if j == 0 else None)
             a.axhline(-lim, color="0.3", ls="--", lw=1)
@@ -137,26 +150,30 @@ def plot_torques(mission: Mission) -> Figure:
             a.set_ylim(-1.15 * max(min(lim, 3 * peak), peak), 1.15 * max(min(lim, 3 * peak),
                                                                         peak))
         a.set_title(f"joint {j + 1}", fontsize="medium")
-    return _finish(fig, axes, mission.scenario.t_capture, ["tau [N m]", "tau [N m]"])
+    return _finish(fig, axes, mission.scenario.t_capture, ["tau [N m]"] * n)
 
 
 def plot_base(mission: Mission) -> Figure:
     """Base attitude and the debris' rotation rate relative to the base."""
     fig, axes = _panels(2, "base attitude and the tumble relative to the chaser")
     names = list(mission.runs)
-    spin = mission.scenario.debris.spin
+    sc = mission.scenario
+    spin = sc.debris.spin
     for name, color in zip(names, _colors(names)):
         run = mission.runs[name]
         s = run.series()
-        axes[0].plot(s["t"], plots.finite((s["x"][:, 2] - s["x"][0, 2]) * DEG), color=color,
-                     lw=plots.LINEWIDTH, label=_label(name))
+        axes[0].plot(s["t"], plots.finite(base_attitude(sc.plant, s["x"], s["x"][0]) * DEG),
+                     color=color, lw=plots.LINEWIDTH, label=_label(name))
         r1 = run.approach
-        axes[1].plot(r1.t, plots.finite((spin - r1.x[:, 7]) * DEG), color=color, lw=plots.LINEWIDTH,
-                     label=_label(name))
+        k1 = _every(r1.t.size)
+        axes[1].plot(r1.t[k1], plots.finite(np.array([spin - base_rate(sc.plant, x)
+                                                      for x in r1.x[k1]]) * DEG),
+                     color=color, lw=plots.LINEWIDTH, label=_label(name))
         if run.stow is not None:
             r2 = run.stow
-            axes[1].plot(r2.t, plots.finite((r2.qd[:, 0] + r2.qd[:, 1]) * DEG), color=color,
-                         lw=plots.LINEWIDTH)
+            k2 = _every(r2.t.size)
+            rate = np.array([relative_rate(run.impact.plant, sc.gripper, x) for x in r2.x[k2]])
+            axes[1].plot(r2.t[k2], plots.finite(rate * DEG), color=color, lw=plots.LINEWIDTH)
     return _finish(fig, axes, mission.scenario.t_capture,
                    ["base attitude [deg]", "debris rate rel. base [deg/s]"])
 
@@ -202,48 +219,57 @@ def save_plots(mission: Mission, folder: Path, dpi: int = 90) -> list[Path]:
 
 # -- animation --------------------------------------------------------------------------
 
+def base_outline(plant, q: np.ndarray, half: float) -> np.ndarray:
+    """The base drawn as a square of side 2 half about its frame, in the x-y plane."""
+    corners = np.array([[-half, -half, 0.0, 1.0], [half, -half, 0.0, 1.0],
+                        [half, half, 0.0, 1.0], [-half, half, 0.0, 1.0]])
+    T = plant.frame_pose(q, plant.link_names[0])
+    return (corners @ T.T)[:, :2]
+
+
+def _yaw(T: np.ndarray) -> float:
+    return math.atan2(T[1, 0], T[0, 0])
+
+
 def _scene(mission: Mission, run: ControllerRun, t_frames: np.ndarray):
-    """Per frame: base corners (4, 2), arm points (3, 2), debris centre (2,),
-    spoke end (2,), captured flag."""
+    """Per frame: base corners (4, 2), arm points (joints then gripper, in the
+    x-y plane), debris centre (2,), spoke end (2,), captured flag."""
     sc = mission.scenario
     s = run.series()
     t = s["t"]
     x = s["x"]
     n1 = run.approach.t.size
-    plant0 = sc.plant
-    half = max(0.3, float(np.max(np.abs(sc.plant.two_link.base.mount))))
-    corners = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
-    arm = sc.plant.two_link.arm
+    plant = sc.plant
+    nq = plant.nq
+    chain = chain_to(plant, sc.gripper)
+    q0 = x[0, :nq]
+    root = plant.frame_pose(q0, plant.link_names[0])
+    shoulder = np.linalg.inv(root) @ plant.frame_pose(q0, chain[0])[:, 3]
+    half = max(0.3, float(np.max(np.abs(shoulder[:2]))))
     frames = []
     if run.impact is not None:
-        imp = run.impact
-        xm = imp.x_minus
-        a2_c = xm[2] + xm[3] + xm[4]
-        rel = float(sc.debris.angle_at(sc.t_capture)) - a2_c
-        point = (arm.l[1] + imp.payload.offset[0], imp.payload.offset[1])
+        xm = run.impact.x_minus
+        rel = float(sc.debris.angle_at(sc.t_capture)) - _yaw(plant.frame_pose(xm[:nq],
+                                                                              sc.gripper))
+        offset = np.append(run.impact.payload.offset, 1.0)
     for tf in t_frames:
         after = run.stow is not None and tf > sc.t_capture + 1e-12
         if after:
             k = n1 + int(np.clip(np.searchsorted(t[n1:], tf), 0, t.size - n1 - 1))
         else:
             k = int(np.clip(np.searchsorted(t[:n1], tf), 0, n1 - 1))
-        xk = x[k]
-        th0 = xk[2]
-        R = np.array([[math.cos(th0), -math.sin(th0)], [math.sin(th0), math.cos(th0)]])
-        base = xk[:2] + corners @ R.T
-        sh = xk[:2] + R @ np.asarray(sc.plant.two_link.base.mount)
-        a1 = th0 + xk[3]
-        a2 = a1 + xk[4]
-        el = sh + arm.l[0] * np.array([math.cos(a1), math.sin(a1)])
-        ee = el + arm.l[1] * np.array([math.cos(a2), math.sin(a2)])
+        qk = x[k, :nq]
+        base = base_outline(plant, qk, half)
+        arm = np.array([plant.frame_pose(qk, link)[:2, 3] for link in (*chain, sc.gripper)])
         if after:
-            c, _ = plant0.closed_form.link2_point(xk[:5], point)
-            phi = a2 + rel
+            Tg = plant.frame_pose(qk, sc.gripper)
+            c = (Tg @ offset)[:2]
+            phi = _yaw(Tg) + rel
         else:
             c = sc.debris.centre_at(t[k])
             phi = float(sc.debris.angle_at(t[k]))
         spoke = c + sc.debris.radius * np.array([math.cos(phi), math.sin(phi)])
-        frames.append((t[k], base, np.array([sh, el, ee]), c, spoke, after))
+        frames.append((t[k], base, arm, c, spoke, after))
     return frames
 
 
@@ -258,7 +284,7 @@ def _frames(mission: Mission, name: str, frames: int):
     scene = _scene(mission, run, t_frames)
     r = sc.debris.radius
     pts = np.vstack([np.vstack([f[1], f[2], f[3] + r, f[3] - r]) for f in scene]
-                    + [mission.plan.ee_path])
+                    + [mission.plan.ee_path[:, :2]])
     pts = plots.finite(pts, 1e6)  # a run that diverged: draw the scene it had
     lo = np.nanmin(pts, axis=0) - 0.25
     hi = np.nanmax(pts, axis=0) + 0.25
@@ -294,7 +320,7 @@ def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
     color = plots.colors_for([name])[0]
     # no anti-aliasing: a handful of flat colours keeps the GIF small
     aa = {"antialiased": False}
-    ax.plot(*mission.plan.ee_path.T, color="0.6", lw=1, ls="--", **aa)
+    ax.plot(*mission.plan.ee_path[:, :2].T, color="0.6", lw=1, ls="--", **aa)
     base = Polygon(scene[0][1], closed=True, fc="#c9d6e3", ec="#34495e", lw=1.5, **aa)
     ax.add_patch(base)
     (arm_line,) = ax.plot([], [], color=color, lw=3, solid_capstyle="round", **aa)
@@ -303,7 +329,7 @@ def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
     ax.add_patch(debris)
     (spoke,) = ax.plot([], [], color="#8a5a00", lw=2, **aa)
     (grasp,) = ax.plot([], [], "o", color="#8a5a00", ms=5, mfc="white", **aa)
-    com = mission.scenario.plant.closed_form.center_of_mass(s["x"][0, :5])
+    com = sc.plant.center_of_mass(s["x"][0, :sc.plant.nq])[:2]
     ax.plot(*com, "+", color="0.4", ms=8, **aa)
     text = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9,
                    antialiased=False)
@@ -312,7 +338,7 @@ def animate(mission: Mission, name: str, path: Path, *, frames: int = 100,
         tk, b, a, c, sp, after = scene[i]
         base.set_xy(b)
         arm_line.set_data(a[:, 0], a[:, 1])
-        joints.set_data(a[:2, 0], a[:2, 1])
+        joints.set_data(a[:-1, 0], a[:-1, 1])
         debris.set_center(c)
         spoke.set_data([c[0], sp[0]], [c[1], sp[1]])
         grasp.set_data([sp[0]], [sp[1]])

@@ -38,9 +38,6 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from spacearm.mission.debris import Debris
-from spacearm.models import FreeFloatingArm
-from spacearm.models import _generated as gen
-from spacearm.models.backends.closed_form import SCRATCH_END, gim_terms
 from spacearm.simulation import JointLimits
 from spacearm.trajectories import Tabulated
 from spacearm.validation import SpacearmError
@@ -87,40 +84,67 @@ def eval_poly(c: np.ndarray, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 class _ZeroMomentum:
-    """Zero-momentum kinematics of a free-floating arm (allocation-light)."""
+    """Zero-momentum kinematics of the chaser's gripper, by the Robot API: its
+    position, the generalized Jacobian J* of its position rows and
+    X = Hbb^-1 Hbm, the base's velocity per joint rate (``-X qd``)."""
 
-    def __init__(self, model: FreeFloatingArm) -> None:
-        self.p = model.two_link.vector
-        self.M = np.zeros((5, 5))
-        self.J = np.zeros((2, 5))
-        self.ee = np.zeros(2)
+    def __init__(self, model, gripper: str, dims: int) -> None:
+        self.model, self.gripper, self.d = model, gripper, dims
+        self.nb = model.n_base
+        self.nqb = model.base_type.nq
+        self.qdot = model.base_type.qdot
 
     def eval(self, z):
-        """(end effector (2,), J* (2, 2), X = Hbb^-1 Hbm (3, 2)) at z (5,)."""
-        a = (float(z[0]), float(z[1]), float(z[2]), float(z[3]), float(z[4]))
-        gen.ff_mass(self.p, *a, self.M)
-        gen.ff_jacobian(self.p, *a, self.J)
-        gen.ff_end_effector(self.p, *a, self.ee)
-        X = np.linalg.solve(self.M[:3, :3], self.M[:3, 3:])
-        Js = self.J[:, 3:] - self.J[:, :3] @ X
-        return self.ee.copy(), Js, X
+        """(gripper position (d,), J* (d, n), X (nb, n)) at the configuration z."""
+        m, nb = self.model, self.nb
+        p = m.frame_pose(z, self.gripper)[:self.d, 3]
+        J = m.jacobian(z, self.gripper)[:self.d]
+        H = m.mass_matrix(z)
+        X = np.linalg.solve(H[:nb, :nb], H[:nb, nb:])
+        Js = J[:, nb:] - J[:, :nb] @ X
+        return p, Js, X
+
+    def rates(self, z, qd, X) -> np.ndarray:
+        """dz/dt of the zero-momentum motion with joint rates qd."""
+        return np.concatenate([self.qdot(z[:self.nqb], -X @ qd), qd])
 
 
-def _zero_momentum_state(model, q0, base_pose) -> np.ndarray:
-    """The chaser at rest (joints at q0, the base at ``base_pose``), zero momentum."""
-    x = np.concatenate([np.asarray(base_pose, float), np.asarray(q0, float), np.zeros(5)])
-    M = model.closed_form.mass_matrix(x[:5])
-    x[5:8] = -np.linalg.solve(M[:3, :3], M[:3, 3:] @ x[8:10])
-    return x
+def _solve(Js: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Joint rates for the task velocity v: the inverse of a square J*, the
+    least-norm solution of a redundant one."""
+    if Js.shape[0] == Js.shape[1]:
+        return np.linalg.solve(Js, v)
+    return np.linalg.lstsq(Js, v, rcond=None)[0]
 
 
 def _sigma_min(A: np.ndarray) -> float:
-    # smallest singular value of a 2x2 matrix
-    a, b, c, d = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
-    s1 = a * a + b * b + c * c + d * d
-    det = abs(a * d - b * c)
-    disc = math.sqrt(max(s1 * s1 - 4 * det * det, 0.0))
-    return math.sqrt(max(0.5 * (s1 - disc), 0.0))
+    """Smallest singular value of the task rows of J* (d <= n)."""
+    if A.shape == (2, 2):   # in closed form (the paper's arm, every step of the plan)
+        a, b, c, d = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+        s1 = a * a + b * b + c * c + d * d
+        det = abs(a * d - b * c)
+        disc = math.sqrt(max(s1 * s1 - 4 * det * det, 0.0))
+        return math.sqrt(max(0.5 * (s1 - disc), 0.0))
+    return float(np.linalg.svd(A, compute_uv=False)[-1])
+
+
+def chain_to(robot, link: str) -> list[str]:
+    """The links of the actuated joints from the root to ``link`` (the
+    URDF's joint frame is its child link's frame)."""
+    parents = dict(zip(robot.link_names, robot.parents))
+    moving = set(robot.tree.joint_link)
+    chain, name = [], link
+    while name is not None:
+        if name in moving:
+            chain.append(name)
+        name = parents[name]
+    return chain[::-1]
+
+
+def task_dims(robot) -> int:
+    """The task space of a capture: the x-y plane for a robot that moves in
+    it, 3-D positions on a free base."""
+    return 2 if robot.base_type.in_plane else 3
 
 
 @dataclass
@@ -130,14 +154,17 @@ class ApproachPlan:
     Attributes
     ----------
     t : (N,) [s], from 0 to t_c
-    q, qd, qdd : (N, 2) joint references [rad], [rad/s], [rad/s^2]
-    base : (N, 3) base pose (x0, y0, th0) the reference implies (zero momentum)
-    ee_path, ee_velocity : (N, 2) the Cartesian path the end effector follows
+    q, qd, qdd : (N, n) joint references [rad], [rad/s], [rad/s^2]
+    base : (N, nq_base) the base's configuration the reference implies (zero
+        momentum): (x0, y0, th0) of a planar base, (x, y, z, qx, qy, qz, qw)
+        of a free one
+    ee_path, ee_velocity : (N, d) the task-space path the gripper follows
+        (d = 2: the x-y plane; d = 3 on a free base)
     t_plan : (M,) the planner's own (coarser) integration grid [s]
-    ee : (M, 2) the end effector of the integrated configuration on it
-    tau : (M, 2) the torque the nominal model needs along it [N m]
-    x0 : (10,) the chaser's initial state
-    grasp_position, grasp_velocity : (2,) the grasp point at t_c
+    ee : (M, d) the gripper of the integrated configuration on it
+    tau : (M, n) the torque the nominal model needs along it [N m]
+    x0 : the chaser's initial state (zero momentum)
+    grasp_position, grasp_velocity : (d,) the grasp point at t_c
     position_error, velocity_error : float
         Kinematic miss of the reference at t_c [m], [m/s].
     sigma_min : float
@@ -165,6 +192,7 @@ class ApproachPlan:
     sigma_min: float
     clearance: float
     path_length: float
+    attitude_change: float = 0.0
 
     @property
     def reference(self) -> Tabulated:
@@ -181,32 +209,41 @@ class ApproachPlan:
             "q_capture_deg": np.degrees(self.q[-1]).tolist(),
             "qd_capture_deg_s": np.degrees(self.qd[-1]).tolist(),
             "peak_reference_torque_Nm": np.abs(self.tau).max(axis=0).tolist(),
-            "base_attitude_change_deg": float(np.degrees(self.base[-1, 2] - self.base[0, 2])),
+            "base_attitude_change_deg": float(np.degrees(self.attitude_change)),
         }
 
 
-def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
-                  step: float, *, limits: JointLimits | None = None,
-                  tau_max=(math.inf, math.inf), base_pose=(0.0, 0.0, 0.0),
-                  ik_gain: float = 20.0, min_sigma: float = 0.05,
-                  reach_margin: float = 0.02, clearance_window: float = 0.5,
-                  penetration_tol: float = 0.005, plan_step: float = 0.01) -> ApproachPlan:
-    """Plan the approach of ``model``'s end effector to ``debris``' grasp point.
+def _deg(q: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.1f}" for v in np.degrees(q)) + ")"
+
+
+def plan_approach(model, q0, debris: Debris, t_capture: float, step: float, *,
+                  gripper: str = "end_effector", limits: JointLimits | None = None,
+                  tau_max=math.inf, base_pose=None, ik_gain: float = 20.0,
+                  min_sigma: float = 0.05, reach_margin: float = 0.02,
+                  clearance_window: float = 0.5, penetration_tol: float = 0.005,
+                  plan_step: float = 0.01) -> ApproachPlan:
+    """Plan the approach of ``model``'s gripper to ``debris``' grasp point.
 
     Parameters
     ----------
-    model : FreeFloatingArm
-        The chaser as the planner knows it (the controllers' nominal model).
-    q0 : (2,) initial joint angles [rad]; the chaser starts at rest.
+    model : Robot
+        The chaser as the planner knows it (the controllers' nominal model), on
+        a planar or free base.
+    q0 : (n,) initial joint angles [rad]; the chaser starts at rest.
     debris : Debris
+        The target; it moves in the world's x-y plane, at the height
+        ``debris.plane_z`` (a free base reaches it in 3-D).
     t_capture : float
         t_c [s]; a whole number of ``step``.
     step : float
         Grid of the reference (the controller's sample time) [s].
+    gripper : str
+        The link whose frame origin grasps.
     limits : JointLimits, optional
         The joint safe region the reference must stay in.
-    tau_max : (2,) actuator limits the nominal torque must respect [N m].
-    base_pose : (3,) the base's initial pose.
+    tau_max : actuator limits the nominal torque must respect [N m] (one, or one per joint).
+    base_pose : the base's initial configuration (default: at the origin).
     ik_gain : float
         K of the closed-loop inverse kinematics [1/s].
     min_sigma : float
@@ -228,37 +265,49 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
         references leave the safe region or need more torque than available,
         or the path goes through the debris.
     """
+    if not model.base_type.floating:
+        raise PlanningError("model: a capture needs a floating base (planar or free), "
+                            f"this robot's is {model.base}", cause="base")
     limits = limits if limits is not None else JointLimits()
+    n_joints = model.n_joints
+    d = task_dims(model)
     n = int(round(t_capture / step))
     if n < 2 or abs(n * step - t_capture) > 1e-9 * max(t_capture, 1.0):
         raise PlanningError(f"t_capture: expected a whole number (>= 2) of control samples "
                             f"of {step:g} s, got {t_capture:g} s", cause="t_capture")
     t = step * np.arange(n + 1)
-    arm, base = model.two_link.arm, model.two_link.base
     q0 = np.asarray(q0, float)
-    x0 = _zero_momentum_state(model, q0, base_pose)
-    g, vg, ag = debris.grasp_point(t_capture)
+    x0 = model.start_state(q0, np.zeros(n_joints))
+    nqb = model.base_type.nq
+    if base_pose is not None:
+        x0[:nqb] = np.asarray(base_pose, float)
+    g, vg, ag = (v[:d] for v in debris.grasp_point_3d(t_capture))
 
-    # -- reach (from the shoulder at t = 0; the base recoil is checked by J*) --
-    th = base_pose[2]
-    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
-    shoulder = np.asarray(base_pose[:2]) + R @ np.asarray(base.mount)
-    reach = arm.l[0] + arm.l[1]
-    inner = abs(arm.l[0] - arm.l[1])
+    # -- reach: the chain's links at t = 0 (the base recoil is checked by J*) --
+    nq = model.nq
+    z0 = x0[:nq]
+    chain = chain_to(model, gripper)
+    joints = np.array([model.frame_pose(z0, link)[:d, 3] for link in chain])
+    points = np.vstack([joints, model.frame_pose(z0, gripper)[:d, 3]])
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    shoulder = joints[0]
+    reach = float(np.sum(lengths))
+    inner = max(0.0, 2.0 * float(np.max(lengths)) - reach)
     dist = float(np.linalg.norm(g - shoulder))
+    where = "(" + ", ".join(f"{v:.3f}" for v in g) + ")"
     if dist > (1.0 - reach_margin) * reach:
         raise PlanningError(
             f"unreachable target: the grasp point at t_c = {t_capture:g} s, "
-            f"({g[0]:.3f}, {g[1]:.3f}) m, is {dist:.3f} m from the shoulder; the arm reaches "
+            f"{where} m, is {dist:.3f} m from the shoulder; the arm reaches "
             f"{reach:.3f} m (less a {100 * reach_margin:g} % margin)", cause="reach")
     if dist < inner + reach_margin * reach:
         raise PlanningError(
             f"unreachable target: the grasp point at t_c = {t_capture:g} s is {dist:.3f} m "
             f"from the shoulder, inside the arm's inner limit {inner:.3f} m", cause="reach")
 
-    kin = _ZeroMomentum(model)
-    ee0, _, _ = kin.eval(x0[:5])
-    coef = hermite_quintic(ee0, (0, 0), (0, 0), g, vg, ag, t_capture)
+    kin = _ZeroMomentum(model, gripper, d)
+    ee0, _, _ = kin.eval(z0)
+    coef = hermite_quintic(ee0, np.zeros(d), np.zeros(d), g, vg, ag, t_capture)
 
     # -- closed-loop inverse kinematics, RK4 on the grid --
     sig = [math.inf]
@@ -267,18 +316,14 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
         ee, Js, X = kin.eval(z)
         s = _sigma_min(Js)
         if s < min_sigma:
-            q = np.degrees(z[3:5])
             raise PlanningError(
                 f"the approach passes near a singular configuration at t = {k_time:.3f} s "
-                f"(q = ({q[0]:.1f}, {q[1]:.1f}) deg, smallest singular value of the "
+                f"(q = {_deg(z[nqb:])} deg, smallest singular value of the "
                 f"generalized Jacobian {s:.3g} < {min_sigma:g} m/rad): the target is at "
                 "the edge of the reachable workspace", cause="singular")
         sig[0] = min(sig[0], s)
-        qd = np.linalg.solve(Js, vd_ + ik_gain * (pd_ - ee))
-        out = np.empty(5)
-        out[0:3] = -X @ qd
-        out[3:5] = qd
-        return out
+        qd = _solve(Js, vd_ + ik_gain * (pd_ - ee))
+        return kin.rates(z, qd, X)
 
     # integrate on a grid of at most ``plan_step`` (the kinematics are smooth),
     # then interpolate q, qd (cubic Hermite) onto the controller's grid
@@ -288,10 +333,11 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
     half = 0.5 * h
     p_c, v_c, _ = eval_poly(coef, tc)
     p_m, v_m, _ = eval_poly(coef, tc[:-1] + half)
-    Z = np.empty((m + 1, 5))
-    Zd = np.empty((m + 1, 5))
-    Z[0] = x0[:5]
+    Z = np.empty((m + 1, nq))
+    Zd = np.empty((m + 1, nq))
+    Z[0] = z0
     z = Z[0].copy()
+    unit = model.base_type.check is not None   # a quaternion: kept unit on the grid
     for k in range(m):
         k1 = f(tc[k], z, p_c[k], v_c[k])
         Zd[k] = k1
@@ -299,6 +345,8 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
         k3 = f(tc[k] + half, z + half * k2, p_m[k], v_m[k])
         k4 = f(tc[k + 1], z + h * k3, p_c[k + 1], v_c[k + 1])
         z = z + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        if unit:
+            z[3:7] /= np.linalg.norm(z[3:7])
         Z[k + 1] = z
     Zd[m] = f(tc[m], z, p_c[m], v_c[m])
     spline = CubicHermiteSpline(tc, Z, Zd, axis=0)
@@ -306,14 +354,17 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
     Zf[-1] = Z[-1]
     Zdf = spline(t, 1)
     Zdf[-1] = Zd[-1]
-    q, qd = Zf[:, 3:5], Zdf[:, 3:5]
+    q, qd = Zf[:, nqb:], Zdf[:, nqb:]
     qdd = np.gradient(qd, step, axis=0, edge_order=2)
 
     # -- how well the reference meets the grasp point (kinematically) --
-    ee_c = np.empty((m + 1, 2))
+    ee_c = np.empty((m + 1, d))
     for k in range(m + 1):
         ee_c[k] = kin.eval(Z[k])[0]
-    ee_end, Js_end, _ = kin.eval(Zf[-1])
+    zf = Zf[-1].copy()
+    if unit:
+        zf[3:7] /= np.linalg.norm(zf[3:7])
+    ee_end, Js_end, _ = kin.eval(zf)
     pos_err = float(np.linalg.norm(ee_end - g))
     vel_err = float(np.linalg.norm(Js_end @ qd[-1] - vg))
     ik_err = float(np.max(np.linalg.norm(ee_c - p_c, axis=1)))
@@ -322,8 +373,8 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
                             f"(error up to {ik_err:.3g} m)", cause="ik")
 
     # -- joint safe region --
-    lo, hi = np.asarray(limits.lower), np.asarray(limits.upper)
-    for j in range(2):
+    lo, hi = limits.bounds(n_joints)
+    for j in range(n_joints):
         bad = np.nonzero((q[:, j] < lo[j]) | (q[:, j] > hi[j]))[0]
         if bad.size:
             k = bad[0]
@@ -332,18 +383,15 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
                 f"[{math.degrees(lo[j]):.4g}, {math.degrees(hi[j]):.4g}] deg at "
                 f"t = {t[k]:.3f} s (q{j + 1} = {math.degrees(q[k, j]):.2f} deg)", cause="limits")
 
-    # -- torque the nominal model needs: H* qdd + C* qd --
-    qdd_c = spline(tc, 2)[:, 3:5]
+    # -- torque the nominal model needs: H* qdd + c* (zero momentum) --
+    qdd_c = spline(tc, 2)[:, nqb:]
     qdd_c[-1] = qdd[-1]
-    tau = np.empty((m + 1, 2))
-    work = np.zeros(SCRATCH_END)
-    H = np.zeros((2, 2))
-    Cs = np.zeros((2, 2))
+    tau = np.empty((m + 1, n_joints))
     for k in range(m + 1):
-        gim_terms(model.two_link.vector, Z[k, 3], Z[k, 4], Zd[k, 3], Zd[k, 4], work, H, Cs)
-        tau[k] = H @ qdd_c[k] + Cs @ Zd[k, 3:5]
-    tmax = np.broadcast_to(np.asarray(tau_max, float), (2,))
-    for j in range(2):
+        H, c = model.generalized_dynamics(Z[k], Zd[k, nqb:])
+        tau[k] = H @ qdd_c[k] + c
+    tmax = np.broadcast_to(np.asarray(tau_max, float), (n_joints,))
+    for j in range(n_joints):
         bad = np.nonzero(np.abs(tau[:, j]) > tmax[j])[0]
         if bad.size:
             k = bad[0]
@@ -352,12 +400,13 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
                 f"t = {tc[k]:.3f} s, beyond its limit tau_max = {tmax[j]:g} N m "
                 "(lengthen the approach or lower the debris' speed)", cause="torque")
 
-    # -- the path must not go through the debris before the grasp --
+    # -- the path must not go through the debris before the grasp (in its plane) --
     early = tc <= t_capture - clearance_window
     if early.any():
-        d = np.linalg.norm(p_c[early] - debris.centre_at(tc[early]), axis=1) - debris.radius
-        k = int(np.argmin(d))
-        clearance = float(d[k])
+        dd = (np.linalg.norm(p_c[early][:, :2] - debris.centre_at(tc[early]), axis=1)
+              - debris.radius)
+        k = int(np.argmin(dd))
+        clearance = float(dd[k])
         if clearance < -penetration_tol:
             raise PlanningError(
                 f"the approach path goes through the debris at t = {tc[early][k]:.3f} s "
@@ -367,8 +416,9 @@ def plan_approach(model: FreeFloatingArm, q0, debris: Debris, t_capture: float,
         clearance = math.nan
     p_d, v_d, _ = eval_poly(coef, t)
     length = float(np.sum(np.linalg.norm(np.diff(p_d, axis=0), axis=1)))
-    return ApproachPlan(t=t, q=q.copy(), qd=qd.copy(), qdd=qdd, base=Zf[:, 0:3].copy(),
+    turn = model.base_type.attitude(Zf[-1, :nqb], Zf[0, :nqb])
+    return ApproachPlan(t=t, q=q.copy(), qd=qd.copy(), qdd=qdd, base=Zf[:, :nqb].copy(),
                         ee_path=p_d, ee_velocity=v_d, ee=ee_c, t_plan=tc, tau=tau, x0=x0,
                         grasp_position=g, grasp_velocity=vg, position_error=pos_err,
                         velocity_error=vel_err, sigma_min=float(sig[0]),
-                        clearance=clearance, path_length=length)
+                        clearance=clearance, path_length=length, attitude_change=turn)

@@ -13,6 +13,8 @@ import html
 import math
 from pathlib import Path
 
+import numpy as np
+
 from spacearm.mission.run import Mission
 
 NOTES = """
@@ -73,6 +75,25 @@ def _pair(v, fmt=".3g", scale=1.0) -> str:
     return " / ".join(_f(x, fmt, scale) for x in v)
 
 
+def _joints(values, fmt: str) -> str:
+    return "(" + ", ".join(format(float(v), fmt) for v in values) + ")"
+
+
+def _joints_deg(q) -> str:
+    return _joints(np.degrees(q), ".4g")
+
+
+def _chaser(sc) -> str:
+    """The chaser in a few words: its base and mass."""
+    p = sc.plant
+    base_mass = float(p.tree.link_mass[0])   # the root link's own mass
+    tl = p.two_link
+    if tl is not None and tl.base is not None:
+        return f"base {tl.base.m:g} kg / {tl.base.I:g} kg m²"
+    return (f"{p.name} ({p.n_joints} joints, {p.total_mass:.4g} kg) on a {p.base} base "
+            f"of {base_mass:.4g} kg")
+
+
 def _table(head, rows) -> str:
     h = "".join(f"<th>{html.escape(c)}</th>" for c in head)
     body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
@@ -115,6 +136,10 @@ def build_html(mission: Mission, folder: Path, images: list[Path], gif: Path | N
     d = sc.debris
     plan = mission.plan.summary()
     head, rows = comparison_rows(mission)
+    n = sc.plant.n_joints
+    lims = [sc.actuator.limit(j, n) for j in range(n)]
+    lo, hi = sc.limits.bounds(n)
+    safe = " / ".join(f"[{math.degrees(a):.4g}, {math.degrees(b):.4g}]" for a, b in zip(lo, hi))
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
         f"<title>spacearm mission: {html.escape(sc.name)}</title>",
@@ -131,15 +156,12 @@ def build_html(mission: Mission, folder: Path, images: list[Path], gif: Path | N
         f"kg m², tumbling at {math.degrees(d.spin):.3g} deg/s, drifting at "
         f"{math.hypot(*d.velocity):.3g} m/s) is met by the end effector at "
         f"t_c = {sc.t_capture:g} s with matching velocity, grasped, and stowed at "
-        f"q = ({math.degrees(sc.stow_q[0]):.4g}, {math.degrees(sc.stow_q[1]):.4g}) deg over "
-        f"{sc.stow_duration:g} s, then held for {sc.hold:g} s. The chaser: base "
-        f"{sc.plant.two_link.base.m:g} kg / {sc.plant.two_link.base.I:g} kg m², "
-        "no attitude control; "
-        f"drive limits {sc.actuator.tau_max[0]:g} / {sc.actuator.tau_max[1]:g} N m "
+        f"q = {_joints_deg(sc.stow_q)} deg over "
+        f"{sc.stow_duration:g} s, then held for {sc.hold:g} s. The chaser: "
+        f"{html.escape(_chaser(sc))}, no attitude control; "
+        f"drive limits {_joints(lims, '.4g')} N m "
         f"({'a torque at its limit fails the run' if sc.on_limit == 'fail' else 'saturating'}); "
-        f"joint safe region [{math.degrees(sc.limits.lower[0]):.4g}, "
-        f"{math.degrees(sc.limits.upper[0]):.4g}] / [{math.degrees(sc.limits.lower[1]):.4g}, "
-        f"{math.degrees(sc.limits.upper[1]):.4g}] deg.</p>",
+        f"joint safe region {safe} deg.</p>",
         "<h2>Comparison</h2>",
         _table(head, rows),
         "<p><small>Capture errors: end effector vs grasp point at t_c (true states). "

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spacearm.mission.capture import Impact, grasp, system_momentum
-from spacearm.mission.planning import ApproachPlan
+from spacearm.mission.planning import ApproachPlan, task_dims
 from spacearm.mission.scenario import COMPARED, CaptureScenario
 from spacearm.simulation import SimResult, simulate, simulate_batch
 from spacearm.simulation import kernel as _kernel
@@ -121,7 +121,7 @@ def settling_time(t, q, qd, target, band: float, rate_band: float,
     """Per joint: time after ``t_from`` from which |q - target| <= band and
     |qd| <= rate_band hold to the end (None: not settled)."""
     out: list[float | None] = []
-    for j in range(2):
+    for j in range(q.shape[1]):
         ok = (np.abs(q[:, j] - target[j]) <= band) & (np.abs(qd[:, j]) <= rate_band)
         bad = np.nonzero(~ok)[0]
         if bad.size == 0:
@@ -138,7 +138,38 @@ def _deg(v):
 
 
 def _margin_deg(sc: CaptureScenario, q: np.ndarray) -> list[float]:
-    return _deg(sc.limits.margin(q)) if q.size else [math.nan, math.nan]
+    return _deg(sc.limits.margin(q)) if q.size else [math.nan] * sc.plant.n_joints
+
+
+def relative_rate(plant, gripper: str, x: np.ndarray) -> float:
+    """The gripper link's (hence the debris') rotation rate relative to the base
+    at state x [rad/s]: the z rate for a chaser in the plane, the magnitude of
+    the relative angular velocity on a free base."""
+    nq, base = plant.nq, plant.base_type
+    w_link = plant.jacobian(x[:nq], gripper)[3:] @ x[nq:]
+    w = w_link - base.angular_rate(x[:base.nq], x[nq:nq + base.nv])
+    return float(w[2]) if task_dims(plant) == 2 else float(np.linalg.norm(w))
+
+
+def base_rate(plant, x: np.ndarray) -> float:
+    """The base's rotation rate [rad/s]: its yaw rate in the plane, the
+    magnitude of its angular velocity on a free base."""
+    base, nq = plant.base_type, plant.nq
+    w = base.angular_rate(x[:base.nq], x[nq:nq + base.nv])
+    return float(w[2]) if task_dims(plant) == 2 else float(np.linalg.norm(w))
+
+
+def base_attitude(plant, x: np.ndarray, x_ref: np.ndarray | None = None) -> np.ndarray:
+    """The base's rotation from ``x_ref``'s attitude (default: the neutral
+    one) along the rows of x [rad]: signed yaw in the plane, the rotation
+    angle on a free base."""
+    base = plant.base_type
+    ref = (np.asarray(base.neutral, float) if x_ref is None else x_ref[:base.nq])
+    return np.array([base.attitude(row[:base.nq], ref) for row in np.atleast_2d(x)])
+
+
+def _split(plant, x):
+    return x[..., :plant.nq], x[..., plant.nq:]
 
 
 def stow_metrics(sc: CaptureScenario, result: SimResult, impact: Impact,
@@ -151,10 +182,11 @@ def stow_metrics(sc: CaptureScenario, result: SimResult, impact: Impact,
     settle = settling_time(t, q, qd, sc.stow_q, band, rate, sc.t_capture)
     complete = message is None and t.size and t[-1] >= sc.t_final - 1e-9
     overall = (max(settle) if complete and all(s is not None for s in settle) else None)
-    lin0, ang0 = system_momentum(impact.plant, x[0, :5], x[0, 5:])
-    lin1, ang1 = system_momentum(impact.plant, x[-1, :5], x[-1, 5:])
-    rel_spin = qd[:, 0] + qd[:, 1]       # debris (= link 2) rotation relative to the base
-    tmax = np.asarray(sc.actuator.tau_max)
+    plant = impact.plant
+    lin0, ang0 = system_momentum(plant, *_split(plant, x[0]))
+    lin1, ang1 = system_momentum(plant, *_split(plant, x[-1]))
+    n = plant.n_joints
+    tmax = np.array([sc.actuator.limit(j, n) for j in range(n)])
     peak = np.abs(result.tau).max(axis=0)
     return {
         "success": message is None,
@@ -168,15 +200,19 @@ def stow_metrics(sc: CaptureScenario, result: SimResult, impact: Impact,
         "peak_torque_Nm": peak.tolist(),
         "torque_limit_share": (peak / tmax).tolist(),
         "saturated_share": [float(np.mean(np.abs(result.tau[:, j]) >= tmax[j] * (1 - 1e-12)))
-                            for j in range(2)],
+                            for j in range(n)],
         "joint_limit_margin_deg": _margin_deg(sc, q),
-        "relative_spin_after_impact_deg_s": float(np.degrees(rel_spin[0])),
-        "relative_spin_final_deg_s": float(np.degrees(rel_spin[-1])),
-        "stack_rate_final_deg_s": float(np.degrees(x[-1, 7])),
-        "base_attitude_excursion_deg": float(np.degrees(np.max(np.abs(x[:, 2])))),
+        # the debris (the gripper's link) rotating relative to the base
+        "relative_spin_after_impact_deg_s": math.degrees(relative_rate(plant, sc.gripper,
+                                                                       x[0])),
+        "relative_spin_final_deg_s": math.degrees(relative_rate(plant, sc.gripper, x[-1])),
+        "stack_rate_final_deg_s": math.degrees(base_rate(plant, x[-1])),
+        "base_attitude_excursion_deg": float(np.degrees(np.max(np.abs(base_attitude(plant,
+                                                                                     x))))),
         "momentum_drift": {
             "linear": float(np.linalg.norm(lin1 - lin0) / max(np.linalg.norm(lin0), 1e-12)),
-            "angular": float(abs(ang1 - ang0) / max(abs(ang0), 1e-12)),
+            "angular": float(np.linalg.norm(np.asarray(ang1) - ang0)
+                             / max(np.linalg.norm(ang0), 1e-12)),
         },
     }
 
@@ -185,7 +221,9 @@ def _mission_metrics(sc: CaptureScenario, run: ControllerRun) -> dict:
     s = run.series()
     x = s["x"]
     r1 = run.approach
-    th = x[:, 2] - x[0, 2]
+    plant = sc.plant
+    th = base_attitude(plant, x, x[0])
+    npos = plant.base_type.n_position
     out: dict = {
         "success": run.success,
         "message": run.message,
@@ -194,15 +232,17 @@ def _mission_metrics(sc: CaptureScenario, run: ControllerRun) -> dict:
         "base": {
             "attitude_excursion_deg": float(np.degrees(np.max(np.abs(th)))),
             "attitude_excursion_approach_deg": float(np.degrees(np.max(np.abs(
-                r1.x[:, 2] - x[0, 2])))),
-            "attitude_at_capture_deg": (float(np.degrees(r1.x[-1, 2] - x[0, 2]))
+                base_attitude(plant, r1.x, x[0]))))),
+            "attitude_at_capture_deg": (float(np.degrees(base_attitude(plant, r1.x[-1],
+                                                                       x[0])[0]))
                                         if run.impact is not None else None),
             "attitude_final_deg": float(np.degrees(th[-1])),
-            "displacement_max_m": float(np.max(np.linalg.norm(x[:, :2] - x[0, :2], axis=1))),
+            "displacement_max_m": float(np.max(np.linalg.norm(x[:, :npos] - x[0, :npos],
+                                                              axis=1))),
         },
         "peak_torque_Nm": np.abs(s["tau"]).max(axis=0).tolist(),
         "peak_torque_approach_Nm": np.abs(r1.tau).max(axis=0).tolist(),
-        "tau_max_Nm": list(sc.actuator.tau_max),
+        "tau_max_Nm": [sc.actuator.limit(j, plant.n_joints) for j in range(plant.n_joints)],
         "joint_limit_margin_deg": _margin_deg(sc, s["q"]),
         "approach_rmse_deg": _deg(np.sqrt(np.mean(r1.e**2, axis=0))),
     }
@@ -215,7 +255,8 @@ def _mission_metrics(sc: CaptureScenario, run: ControllerRun) -> dict:
             **{k: v for k, v in imp.summary().items()
                if k not in ("position_error_m", "velocity_error_m_s")},
             "debris_spin_deg_s": math.degrees(sc.debris.spin),
-            "relative_spin_before_deg_s": math.degrees(sc.debris.spin - imp.x_minus[7]),
+            "relative_spin_before_deg_s": math.degrees(sc.debris.spin
+                                                       - base_rate(plant, imp.x_minus)),
         }
     if run.stow is not None:
         st = stow_metrics(sc, run.stow, run.impact,
@@ -244,7 +285,7 @@ def fly(sc: CaptureScenario, name: str, plan: ApproachPlan | None = None, *,
         return run
     if abs(r1.t[-1] - sc.t_capture) > 1e-9:
         raise AssertionError("the approach did not end at the capture time")
-    impact = grasp(sc.plant, r1.x[-1], sc.debris, sc.t_capture)
+    impact = grasp(sc.plant, r1.x[-1], sc.debris, sc.t_capture, sc.gripper)
     if impact.position_error > sc.tol_pos or impact.velocity_error > sc.tol_vel:
         msg = (f"{sc.source}: [capture] tol_pos/tol_vel: capture: missed the grasp point at "
                f"t_c = {sc.t_capture:g} s by "
@@ -253,7 +294,7 @@ def fly(sc: CaptureScenario, name: str, plan: ApproachPlan | None = None, *,
         run = ControllerRun(name, r1, impact, None, False, msg, "capture", runtime=timing)
         run.metrics = _mission_metrics(sc, run)
         return run
-    ref2 = sc.stow_reference(r1.x[-1, 3:5])
+    ref2 = sc.stow_reference(sc.plant.joint_state(r1.x[-1])[0])
     t0 = time.perf_counter()
     r2 = simulate(impact.plant, ctrl, ref2, sc.stow_duration + sc.hold, sc.dt,
                   x0=impact.x_plus, t0=sc.t_capture,
@@ -276,8 +317,9 @@ def mass_sweep(sc: CaptureScenario, ctrl, approach: SimResult,
                masses: Sequence[float]) -> list[dict]:
     """Phase 3 for each debris mass, one batch through the compiled kernel."""
     x_c = approach.x[-1]
-    impacts = [grasp(sc.plant, x_c, sc.debris.with_mass(m), sc.t_capture) for m in masses]
-    ref2 = sc.stow_reference(x_c[3:5])
+    impacts = [grasp(sc.plant, x_c, sc.debris.with_mass(m), sc.t_capture, sc.gripper)
+               for m in masses]
+    ref2 = sc.stow_reference(sc.plant.joint_state(x_c)[0])
     results = simulate_batch(
         [imp.plant for imp in impacts], ctrl, ref2, sc.stow_duration + sc.hold, sc.dt,
         x0=[imp.x_plus for imp in impacts], t0=sc.t_capture,

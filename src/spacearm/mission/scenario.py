@@ -22,9 +22,15 @@ import numpy as np
 
 from spacearm.controllers import CONTROLLERS, Controller
 from spacearm.mission.debris import Debris
-from spacearm.mission.planning import ApproachPlan, PlanningError, plan_approach
-from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
-from spacearm.scenarios import _controller_fields, load_document, make_controller
+from spacearm.mission.planning import ApproachPlan, PlanningError, chain_to, plan_approach
+from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm, Robot
+from spacearm.scenarios import (
+    _controller_fields,
+    _robot,
+    _robot_defaults,
+    load_document,
+    make_controller,
+)
 from spacearm.scenarios.schema import (
     Field,
     ScenarioError,
@@ -41,6 +47,7 @@ from spacearm.scenarios.sections import (
     NONNEG,
     PLANT,
     POS,
+    ROBOT,
     SENSOR,
     header,
     true_arm,
@@ -70,6 +77,11 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
         "dt": Field("float", 1e-3, **POS, hi=0.1, doc="RK4 step [s]"),
         "sample_time": Field("float", 1e-3, **POS, hi=0.1, doc="control period [s]"),
     },
+    # any chaser from a URDF (instead of [arm] and [base]) on a planar or free
+    # base, and the link that grasps
+    "robot": {**with_defaults(ROBOT, base="free"),
+              "gripper": Field("str", doc="the link that grasps (default: the last link "
+                                          "of the first joint's chain)")},
     # the chaser's links as its controllers know them (no gravity)
     "arm": with_defaults(ARM, m=(10.0, 10.0), lc=(0.5, 0.5), I=(10.0 / 12.0, 10.0 / 12.0)),
     "plant": PLANT,  # the true links, relative to [arm]
@@ -86,6 +98,8 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
         # the planner's error on where the grasp point is at t_c [m]: the approach
         # aims at the true grasp point shifted by it (0: perfect knowledge)
         "grasp_error": Field("floats", (0.0, 0.0), size=2, lo=-100.0, hi=100.0),
+        # the height of the plane it moves in [m] (a chaser on a free base)
+        "plane_z": Field("float", 0.0, lo=-1e3, hi=1e3),
     },
     "approach": {
         "q0_deg": Field("joints", (-20.0, 120.0)),
@@ -144,8 +158,8 @@ class CaptureScenario:
     name: str
     source: str
     doc: dict
-    model: FreeFloatingArm          # the nominal chaser (the planner's model)
-    plant: FreeFloatingArm          # the true chaser
+    model: Robot                    # the nominal chaser (the planner's model)
+    plant: Robot                    # the true chaser
     debris: Debris                  # the true debris
     q0: np.ndarray                  # [rad]
     t_capture: float
@@ -165,6 +179,7 @@ class CaptureScenario:
     metrics: dict = field(default_factory=dict)
     animation: dict = field(default_factory=dict)
     controller_model: object = None  # the controllers' model (default: ``model``, GIM)
+    gripper: str = "end_effector"    # the link that grasps
 
     @property
     def t_final(self) -> float:
@@ -188,7 +203,7 @@ class CaptureScenario:
                                                             self.debris.centre[1] + err[1]))
         try:
             return plan_approach(self.model, self.q0, believed, self.t_capture,
-                                 self.sample_time, limits=self.limits,
+                                 self.sample_time, gripper=self.gripper, limits=self.limits,
                                  tau_max=self.actuator.tau_max, ik_gain=a["ik_gain"],
                                  min_sigma=a["min_sigma"], reach_margin=a["reach_margin"])
         except PlanningError as exc:
@@ -213,9 +228,15 @@ class CaptureScenario:
     def parameters(self) -> dict:
         """The physical set-up, for the report."""
         d = self.debris
+        tl = self.plant.two_link
+        chaser = ({"arm": dataclasses.asdict(tl.arm), "base": dataclasses.asdict(tl.base)}
+                  if tl is not None else
+                  {"robot": {"name": self.plant.name, "source": self.plant.source,
+                             "base": self.plant.base, "joints": list(self.plant.joint_names),
+                             "gripper": self.gripper,
+                             "total_mass_kg": self.plant.total_mass}})
         return {
-            "arm": dataclasses.asdict(self.plant.two_link.arm),
-            "base": dataclasses.asdict(self.plant.two_link.base),
+            **chaser,
             "debris": {"mass": d.mass, "radius": d.radius, "inertia": d.inertia,
                        "spin_deg_s": math.degrees(d.spin), "centre_at_capture": d.centre,
                        "velocity": d.velocity,
@@ -234,11 +255,46 @@ def load_capture(name_or_path: str | Path) -> CaptureScenario:
     return build_capture(raw, str(path))
 
 
+def _chaser(robot, doc: dict, source: str, built):
+    """(nominal, true, controllers' model, gripper) of a validated document:
+    the two-link arm of ``[arm]`` and ``[base]``, or the robot of ``[robot]``
+    scaled by ``[plant]`` (one path from either table to a Robot)."""
+    plant = doc["plant"]
+    if robot is not None:
+        for section in ("arm", "base"):
+            del doc[section]
+        if robot.base not in ("planar", "free"):
+            raise ScenarioError(f"{source}: [robot] base: a capture needs a planar or free "
+                                f"base, got {robot.base!r}")
+        links = robot.link_names
+        gripper = doc["robot"].get("gripper") or chain_to(robot, robot.tree.joint_link[-1])[-1]
+        if gripper not in links:
+            raise ScenarioError(f"{source}: [robot] gripper: expected one of "
+                                f"{', '.join(links)}, got {gripper!r}")
+        true_plant = built("[plant]", lambda: robot.scaled(plant["mass_scale"],
+                                                           plant["inertia_scale"]))
+        ctrl_model = robot if plant["controller_model"] == "gim" else robot.fixed_base_model()
+        return robot, true_plant, ctrl_model, gripper
+    del doc["robot"]
+    arm, base = doc["arm"], doc["base"]
+    nominal = built("[arm]", lambda: ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"],
+                                               I=arm["I"], g=0.0))
+    # a product of two valid scales can underflow to 0: name both tables
+    real = built("[arm] with [plant] mass_scale, inertia_scale:",
+                 lambda: true_arm(nominal, plant))
+    bp = built("[base]", lambda: BaseParams(m=base["m"], I=base["I"], mount=base["mount"]))
+    model = FreeFloatingArm(nominal, bp)
+    ctrl_model = model if plant["controller_model"] == "gim" else FixedBaseArm(nominal)
+    return model, FreeFloatingArm(real, bp), ctrl_model, "end_effector"
+
+
 def build_capture(raw: dict, source: str) -> CaptureScenario:
     """Validate a parsed capture document and build its objects."""
     require_scenario_table(raw, source)
-    doc = validate(raw, CAPTURE_SCHEMA, source)
-    sc, arm, plant, base, deb = (doc[k] for k in ("scenario", "arm", "plant", "base", "debris"))
+    robot = _robot(raw, source, CAPTURE_SCHEMA["robot"])
+    n = 2 if robot is None else robot.n_joints
+    doc = validate(raw, CAPTURE_SCHEMA, source, n)
+    sc, deb = doc["scenario"], doc["debris"]
     app, stow, act, lim = doc["approach"], doc["stow"], doc["actuator"], doc["limits"]
     if "name" not in sc:
         sc["name"] = Path(source).stem
@@ -252,6 +308,7 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
         if k < 2 or abs(k * sc["sample_time"] - v) > 1e-9 * max(v, 1.0):
             raise ScenarioError(f"{source}: [{sect}] {key}: expected a whole number (>= 2) of "
                                 f"control periods of {sc['sample_time']:g} s, got {v:g}")
+
     def built(section: str, make):
         """``make()``; a parameter class's error names the file and the table(s)."""
         try:
@@ -259,15 +316,9 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
         except SpacearmError as exc:
             raise ScenarioError(f"{source}: {section} {exc}") from None
 
-    nominal = built("[arm]", lambda: ArmParams(m=arm["m"], l=arm["l"], lc=arm["lc"],
-                                               I=arm["I"], g=0.0))
-    # a product of two valid scales can underflow to 0: name both tables
-    real = built("[arm] with [plant] mass_scale, inertia_scale:",
-                 lambda: true_arm(nominal, plant))
-    bp = built("[base]", lambda: BaseParams(m=base["m"], I=base["I"], mount=base["mount"]))
-    model = FreeFloatingArm(nominal, bp)
-    true_plant = FreeFloatingArm(real, bp)
-    ctrl_model = model if plant["controller_model"] == "gim" else FixedBaseArm(nominal)
+    if robot is not None:
+        _robot_defaults(raw, doc, robot)   # the URDF's limits and efforts
+    model, true_plant, ctrl_model, gripper = _chaser(robot, doc, source, built)
     try:
         sensor = Sensor(noise_q=doc["sensor"]["noise_q"], noise_qd=doc["sensor"]["noise_qd"],
                         delay=doc["sensor"]["delay"], seed=doc["sensor"]["seed"])
@@ -276,13 +327,13 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
     except SpacearmError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
     lo, hi = lim["lower_deg"], lim["upper_deg"]
-    for j in range(2):
+    for j in range(n):
         if not lo[j] < hi[j]:
             raise ScenarioError(f"{source}: [limits] lower_deg[{j}]: expected below "
                                 f"upper_deg[{j}] = {hi[j]:g}, got {lo[j]:g}")
     limits = JointLimits(lower=tuple(np.radians(lo)), upper=tuple(np.radians(hi)))
     for key, q in (("[approach] q0_deg", app["q0_deg"]), ("[stow] q_deg", stow["q_deg"])):
-        for j in range(2):
+        for j in range(n):
             if not lo[j] < q[j] < hi[j]:
                 raise ScenarioError(
                     f"{source}: {key}[{j}]: expected inside the safe region of joint {j + 1} "
@@ -293,8 +344,9 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
     t_c = app["t_capture"]
     if "grasp_angle_deg" in deb:
         grasp_angle = math.radians(deb["grasp_angle_deg"])
-    else:
-        shoulder = np.asarray(bp.mount)       # the base starts at the origin, th0 = 0
+    else:   # the base starts at the origin, at rest, with the joints at q0
+        x0 = model.start_state(np.radians(app["q0_deg"]))
+        shoulder = model.frame_pose(x0[:model.nq], chain_to(model, gripper)[0])[:2, 3]
         d = shoulder - centre
         if np.linalg.norm(d) < 1e-9:
             raise ScenarioError(f"{source}: [debris] centre: on the shoulder")
@@ -302,7 +354,8 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
     inertia = deb.get("inertia", Debris.disc_inertia(deb["mass"], deb["radius"]))
     debris = Debris(mass=deb["mass"], radius=deb["radius"], inertia=inertia,
                     spin=math.radians(deb["spin_deg_s"]), centre=tuple(centre),
-                    velocity=tuple(deb["velocity"]), grasp_angle=grasp_angle, t_capture=t_c)
+                    velocity=tuple(deb["velocity"]), grasp_angle=grasp_angle, t_capture=t_c,
+                    plane_z=deb["plane_z"])
     scenario = CaptureScenario(
         name=sc["name"], source=source, doc=doc, model=model, plant=true_plant, debris=debris,
         q0=np.radians(app["q0_deg"]), t_capture=t_c, dt=sc["dt"],
@@ -311,7 +364,7 @@ def build_capture(raw: dict, source: str) -> CaptureScenario:
         on_limit=act["on_limit"], limits=limits, bound=lim["bound"],
         tol_pos=doc["capture"]["tol_pos"], tol_vel=doc["capture"]["tol_vel"],
         mass_sweep=tuple(deb["mass_sweep"]), metrics=doc["metrics"],
-        animation=doc["animation"], controller_model=ctrl_model)
+        animation=doc["animation"], controller_model=ctrl_model, gripper=gripper)
     for name in CONTROLLERS:   # a bad gain fails at load, naming its table
         scenario.controller(name)
     return scenario

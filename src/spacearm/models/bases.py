@@ -23,6 +23,7 @@ few lines) and one :func:`register` line here.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -55,6 +56,15 @@ class BaseType:
         Whether it keeps the root link in the world's x-y plane.
     check : (q_base) -> None, or None
         Raises a SpacearmError for an invalid base configuration.
+    qdot : (q_base, v_base) -> (nq,) array
+        The rate of its configuration under its velocity (kinematics).
+    attitude : (q_base, q_ref) -> float
+        Its rotation from the attitude ``q_ref`` [rad]: the signed yaw change
+        of a planar base, the (positive) rotation angle of a free one.
+    angular_rate : (q_base, v_base) -> (3,) array
+        Its angular velocity in world axes [rad/s].
+    n_position : int
+        The leading coordinates that are its position in the world.
     """
 
     name: str
@@ -67,6 +77,10 @@ class BaseType:
     base_momentum: Callable | None = None
     in_plane: bool = True
     check: Callable | None = None
+    qdot: Callable | None = None
+    attitude: Callable | None = None
+    angular_rate: Callable | None = None
+    n_position: int = 0
     doc: str = ""
 
     @property
@@ -112,6 +126,39 @@ def _planar_momentum(robot, q, P, L) -> np.ndarray:
     return np.array([P[0], P[1], L[2] - (x * P[1] - y * P[0])])
 
 
+def _planar_attitude(qb, q_ref) -> float:
+    return float(qb[2] - q_ref[2])
+
+
+def _planar_rate(qb, vb) -> np.ndarray:
+    return np.array([0.0, 0.0, vb[2]])
+
+
+def _rotation(qb) -> np.ndarray:
+    from spacearm.models import spatial as sp
+
+    return np.array(sp.quat_to_rot(qb[3], qb[4], qb[5], qb[6])).reshape(3, 3)
+
+
+def _free_qdot(qb, vb) -> np.ndarray:
+    """p' = R v; quat' = 1/2 quat (x) (w, 0), quaternions (x, y, z, w)."""
+    x, y, z, w = qb[3], qb[4], qb[5], qb[6]
+    wx, wy, wz = vb[3], vb[4], vb[5]
+    return np.concatenate([_rotation(qb) @ vb[:3], 0.5 * np.array([
+        w * wx + y * wz - z * wy, w * wy + z * wx - x * wz, w * wz + x * wy - y * wx,
+        -x * wx - y * wy - z * wz])])
+
+
+def _free_attitude(qb, q_ref) -> float:
+    """The angle of the rotation between two attitudes."""
+    d = abs(float(np.dot(qb[3:7], q_ref[3:7])))
+    return 2.0 * math.acos(min(1.0, d))
+
+
+def _free_rate(qb, vb) -> np.ndarray:
+    return _rotation(qb) @ vb[3:6]
+
+
 def _free(new_body) -> int:
     from spacearm.models import spatial as sp
 
@@ -131,14 +178,19 @@ def _free_momentum(robot, q, P, L) -> np.ndarray:
 
 
 FIXED = register(BaseType("fixed", 0, 0, (), (), (), _fixed,
+                          qdot=lambda qb, vb: np.zeros(0), attitude=lambda qb, q_ref: 0.0,
+                          angular_rate=lambda qb, vb: np.zeros(3),
                           doc="the root link welded to the world"))
 PLANAR = register(BaseType(
     "planar", 3, 3, ("x0", "y0", "th0"), ("xd0", "yd0", "thd0"), (0.0, 0.0, 0.0), _planar,
-    _planar_momentum, doc="the root link moves in the world's x-y plane (x0, y0, yaw th0)"))
+    _planar_momentum, qdot=lambda qb, vb: np.asarray(vb, float).copy(),
+    attitude=_planar_attitude, angular_rate=_planar_rate, n_position=2,
+    doc="the root link moves in the world's x-y plane (x0, y0, yaw th0)"))
 FREE = register(BaseType(
     "free", 7, 6, ("x0", "y0", "z0", "qx0", "qy0", "qz0", "qw0"),
     ("vx0", "vy0", "vz0", "wx0", "wy0", "wz0"), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), _free,
-    _free_momentum, in_plane=False, check=_unit_quaternion,
+    _free_momentum, in_plane=False, check=_unit_quaternion, qdot=_free_qdot,
+    attitude=_free_attitude, angular_rate=_free_rate, n_position=3,
     doc="a free flyer: the root link's pose in the world (Pinocchio's)"))
 
 __all__ = ["BASES", "BaseType", "base_type", "register"]

@@ -375,6 +375,51 @@ class Robot:
             out[k] = self.generalized_inertia(full) if self.n_base else self.mass_matrix(full)
         return out
 
+    def with_payload(self, link: str, mass: float, com, inertia) -> Robot:
+        """The robot with a rigid body fixed to ``link`` (a grasped object):
+        ``mass`` [kg], its centre of mass ``com`` (3,) and its inertia about it
+        (3x3) in the link's frame.  The link's body carries both (parallel
+        axes); the tree, the joints and their limits are unchanged.  The
+        two-link arm keeps its closed form (``ArmParams.with_payload``)."""
+        from spacearm.models.urdf import _combine
+
+        m = float(mass)
+        if not (math.isfinite(m) and m >= 0):
+            raise SpacearmError(f"mass: expected a finite mass >= 0, got {mass!r}")
+        c = _vector("com", com, 3)
+        Ic = np.asarray(inertia, dtype=float)
+        if Ic.shape != (3, 3) or not np.all(np.isfinite(Ic)):
+            raise SpacearmError("inertia: expected a finite 3x3 matrix")
+        bi, pose = self._link(link)
+        if bi < 0:
+            raise SpacearmError(f"link: {link!r} is fixed to the world; a payload there "
+                                "does not move")
+        body = self.tree.body.copy()
+        bodies = {bi: (body[bi, sp.B_MASS], body[bi, sp.B_COM:sp.B_COM + 3].copy(),
+                       body[bi, sp.B_ICOM:sp.B_ICOM + 9].reshape(3, 3).copy())}
+        _combine(bodies, bi, m, c, Ic, pose)
+        mt, ct, It = bodies[bi]
+        body[bi, sp.B_MASS] = mt
+        body[bi, sp.B_COM:sp.B_COM + 3] = ct
+        body[bi, sp.B_ICOM:sp.B_ICOM + 9] = It.ravel()
+        body[bi, sp.B_I6:sp.B_I6 + 36] = spatial_inertia(mt, ct, It).ravel()
+        link_mass = self.tree.link_mass.copy()
+        link_mass[self.tree.link_names.index(link)] += m
+        tree = dataclasses.replace(self.tree, body=body, link_mass=link_mass)
+        two_link = None
+        if self._two_link is not None and bi == int(self.tree.joint_body[-1]):
+            # the closed form's payload: centre of mass from the end effector in
+            # the link-2 frame (the body frame), inertia about z
+            from spacearm.models.params import Payload
+
+            arm = self._two_link.arm
+            R, p = pose[:3, :3], pose[:3, 3]
+            cb = p + R @ c
+            Iz = float((R @ Ic @ R.T)[2, 2])
+            two_link = dataclasses.replace(self._two_link, arm=arm.with_payload(
+                Payload(m=m, I=Iz, offset=(float(cb[0] - arm.l[1]), float(cb[1])))))
+        return Robot(tree, self.gravity, self.source, None, two_link)
+
     def scaled(self, mass_scale=1.0, inertia_scale=1.0) -> Robot:
         """The same tree with the body of joint j ``mass_scale[j]`` times as
         heavy and its rotational inertia about the centre of mass

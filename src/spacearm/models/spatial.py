@@ -739,6 +739,32 @@ def momentum(topo, body, q, v, W, out):
         out[ANG + Z] += ox * fy - oy * fx
 
 
+# a point's position and linear velocity in the world (point_motion's output)
+POINT_MOTION = Layout("point motion", head=(("position", VEC3), ("velocity", VEC3)))
+_, PM_POS, PM_VEL = POINT_MOTION.constants()
+
+
+@jit(nrt=False, forceinline=False)
+def point_motion(topo, body, q, v, W, bi, point, out):
+    """World position and linear velocity of a point fixed in body ``bi`` (body
+    coordinates ``point``) at the state (q, v), into ``out`` (POINT_MOTION):
+    forward kinematics and the body velocities, allocation free."""
+    forward_kinematics(topo, body, q, W)
+    _velocities(topo, body, v, W)
+    px, py, pz = point[X], point[Y], point[Z]
+    # the point's velocity in the body frame: v + w x p
+    wx, wy, wz = W[bi, W_V + ANG + X], W[bi, W_V + ANG + Y], W[bi, W_V + ANG + Z]
+    ux = W[bi, W_V + LIN + X] + wy * pz - wz * py
+    uy = W[bi, W_V + LIN + Y] + wz * px - wx * pz
+    uz = W[bi, W_V + LIN + Z] + wx * py - wy * px
+    for a in range(VEC3):
+        r0 = W[bi, W_OR + 3 * a + X]
+        r1 = W[bi, W_OR + 3 * a + Y]
+        r2 = W[bi, W_OR + 3 * a + Z]
+        out[PM_POS + a] = W[bi, W_OP + a] + r0 * px + r1 * py + r2 * pz
+        out[PM_VEL + a] = r0 * ux + r1 * uy + r2 * uz
+
+
 @jit
 def point_jacobian(topo, body, q, W, bi, point, J):
     """Jacobian (6, nv) of a point fixed in body ``bi`` (body coordinates):

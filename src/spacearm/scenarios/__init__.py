@@ -253,12 +253,13 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return build_scenario(raw, str(path))
 
 
-def _robot(raw: dict, source: str) -> Robot | None:
+def _robot(raw: dict, source: str, schema: dict | None = None) -> Robot | None:
     """The nominal robot of a scenario's ``[robot]`` table (None without one);
-    a URDF path is relative to the scenario file."""
+    a URDF path is relative to the scenario file.  ``schema``: the table's
+    (default: the tracking scenarios')."""
     if "robot" not in raw:
         return None
-    rob = validate({"robot": raw["robot"]}, {"robot": ROBOT}, source)["robot"]
+    rob = validate({"robot": raw["robot"]}, {"robot": schema or ROBOT}, source)["robot"]
     for section, why in (("arm", "the links come from the robot's URDF"),
                          ("base", "the base comes from the robot's URDF and [robot] base")):
         if section in raw:

@@ -17,6 +17,7 @@ import dataclasses
 import math
 
 from spacearm.models import ArmParams
+from spacearm.models.bases import BASES
 from spacearm.scenarios.schema import Field
 
 INF = math.inf
@@ -87,7 +88,7 @@ def true_arm(nominal: ArmParams, plant: dict) -> ArmParams:
 ROBOT: dict[str, Field] = {
     "urdf": Field("str", doc="URDF file, relative to the scenario file"),
     "packaged": Field("str", doc="a packaged robot's name"),
-    "base": Field("str", "fixed", choices=("fixed", "planar", "free")),
+    "base": Field("str", "fixed", choices=tuple(BASES)),
     "gravity": Field("floats", (0.0, 0.0, 0.0), size=3, lo=-MAX_GRAVITY, hi=MAX_GRAVITY),
 }
 

@@ -614,10 +614,11 @@ def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
                                             w[off[O_CW]:off[O_TAU]], w[off[O_LOG]:off[O_Y]])
                     hw = Hardware(f[off[O_DIST]:off[O_ACT]], f[off[O_ACT]:off[O_MEAS]],
                                   f[off[O_MEAS]:off[O_LIM]], f[off[O_LIM]:off[O_CP]])
-                    sig = Signals(w[off[O_Y]:off[O_KEEP]], envs.Z[b, 0],
-                                  s[off[O_YBUF]:off[O_K]], w[off[O_TAU]:off[O_TAU_APP]],
-                                  w[off[O_TAU_APP]:off[O_LOG]], envs.extra[b],
-                                  w[off[O_KEEP]:off[O_W_END]])
+                    y = w[off[O_Y]:off[O_KEEP]]
+                    ybuf = s[off[O_YBUF]:off[O_K]]
+                    tau = w[off[O_TAU]:off[O_TAU_APP]]
+                    tau_app = w[off[O_TAU_APP]:off[O_LOG]]
+                    keep = w[off[O_KEEP]:off[O_W_END]]
                     x = s[off[O_X]:off[O_CS]]
                     logs = Logs(scratch, scratch, scratch)
                     k = int(s[off[O_K]])
@@ -625,9 +626,9 @@ def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
                     joint = -1
                     done = 0
                     for p in range(n_periods):
-                        run = Run(plant, model, ctrl, hw,
-                                  Signals(sig.y, envs.Z[b, p], sig.ybuf, sig.tau, sig.tau_app,
-                                          sig.extra, sig.keep), sizes, x, True)
+                        # this period's noise draws
+                        sig = Signals(y, envs.Z[b, p], ybuf, tau, tau_app, envs.extra[b], keep)
+                        run = Run(plant, model, ctrl, hw, sig, sizes, x, True)
                         status, joint, before = control_period(
                             CTRL, run, clock, ref[k], k * Ts, k, False, -1, logs)
                         if not before:  # the plant moved over this period
@@ -642,7 +643,7 @@ def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
                         obs[b, n + i] = x[jv + i] - ref[k, n + i]
                         obs[b, 2 * n + i] = ref[k, i]
                         obs[b, 3 * n + i] = ref[k, n + i]
-                        result.tau[b, i] = sig.tau_app[i]
+                        result.tau[b, i] = tau_app[i]
                     for j in range(envs.sel.shape[0]):
                         obs[b, 4 * n + j] = x[envs.sel[j]]
                     result.out[b, EO_STATUS] = status
