@@ -76,6 +76,18 @@ def unique_cache_name(fn, *codes):
     return fn
 
 
+# the source files of compiled code registered from anywhere (a controller
+# defined in a user's file): the registries add them (:func:`track`), so that
+# this ground-floor module imports nothing above it
+_TRACKED: list[tuple[str, str]] = []
+
+
+def track(name: str, path) -> None:
+    """Add a compiled function's name and source file to :func:`source_version`
+    (``controllers.registry.register`` calls it for every step function)."""
+    _TRACKED.append((str(name), str(path)))
+
+
 def source_version() -> int:
     """A hash of the sources the kernels are compiled from.
 
@@ -84,11 +96,9 @@ def source_version() -> int:
     run stale code.  The compiled closures capture this hash as a constant
     (:func:`version`), and numba keys a closure's cache entry on its
     constants, so any source change compiles afresh.  It covers the package's
-    compiled files and the source of every registered controller, wherever it
-    lives, and the files of the layouts and codes the kernels read.
+    compiled files, the files of the layouts and codes the kernels read, and
+    the source of every tracked function (:func:`track`), wherever it lives.
     """
-    from spacearm.controllers import registry
-
     h = hashlib.sha1()
     root = Path(__file__).resolve().parent
     paths = [root / "_jit.py", root / "layout.py", root / "disturbances.py",
@@ -99,19 +109,17 @@ def source_version() -> int:
     for path in sorted(paths):
         h.update(path.relative_to(root).as_posix().encode())
         h.update(path.read_bytes())
-    h.update(registry.source_hash().encode())
-    for s in registry.steps():
-        h.update(f"{s.py_func.__module__}.{s.py_func.__qualname__}".encode())
+    for name, path in _TRACKED:
+        h.update(name.encode())
+        h.update(Path(path).read_bytes())
     return int(h.hexdigest()[:15], 16)
 
 
 @cache
-def _version(n_registered: int) -> int:
+def _version(n_tracked: int) -> int:
     return source_version()
 
 
 def version() -> int:
-    """:func:`source_version`, computed once per set of registered controllers."""
-    from spacearm.controllers import registry
-
-    return _version(len(registry.steps()))
+    """:func:`source_version`, computed once per set of tracked functions."""
+    return _version(len(_TRACKED))

@@ -16,14 +16,25 @@ from __future__ import annotations
 
 import copy
 import zlib
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import special
 
-from spacearm.campaign.spec import Campaign, Param, set_key
+if TYPE_CHECKING:   # the campaign's types (spec imports this module: no runtime import)
+    from spacearm.campaign.spec import Campaign, Param
 
 SEED_STREAM = zlib.crc32(b"sensor.seed")
 MAX_SENSOR_SEED = 2 ** 31 - 2   # the capture schema's bound (it uses seed + 1 after capture)
+
+
+def set_key(doc: dict, key: str, value) -> None:
+    """Set a dotted key in a raw scenario document (tables created as needed)."""
+    parts = key.split(".")
+    node = doc
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+    node[parts[-1]] = value
 
 
 def uniforms(seed: int, stream: int, index: int, size: int) -> np.ndarray:

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from spacearm.campaign.sampling import build, set_key
 from spacearm.scenarios.schema import Field, ScenarioError, read_toml, show
 
 DATA = Path(__file__).parent / "data"
@@ -182,15 +183,6 @@ def _lookup(tree: dict, key: str):
             return None
         node = node[part]
     return node
-
-
-def set_key(doc: dict, key: str, value) -> None:
-    """Set a dotted key in a raw scenario document (tables created as needed)."""
-    parts = key.split(".")
-    node = doc
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-    node[parts[-1]] = value
 
 
 def _shared(kind: str, key: str) -> bool:
@@ -484,8 +476,6 @@ def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
         chunk=chunk, params=tuple(params), bounds=bounds, metrics=metrics, n_joints=n)
     # sample 0 through the scenario's own validation: a fixed value or a drawn
     # one the schema refuses fails here, before anything runs or is written
-    from spacearm.campaign.sampling import build
-
     try:
         built = build(camp, 0)
     except ScenarioError as exc:

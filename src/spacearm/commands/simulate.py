@@ -54,14 +54,13 @@ import sys
 from pathlib import Path
 
 from spacearm import budget
-from spacearm.controllers import CONTROLLERS
+from spacearm.controllers import CONTROLLERS, SWITCHING
 from spacearm.output import add_out_argument
+from spacearm.trajectories import TRAJECTORIES
 from spacearm.validation import SpacearmError
 
 HELP = "simulate one controller on a scenario; write metrics, time series and plots"
 
-TRAJECTORY_NAMES = ("sine", "poly", "setpoint")
-SWITCHING_NAMES = ("sign", "sat", "tanh", "sin")
 DEFAULT_OUT = "out-simulate"
 MAX_T_FINAL = 3600.0  # the scenario schema's bound on [scenario] t_final
 
@@ -124,7 +123,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="control law: pd, ctc (computed torque), smc (sliding mode), nsmctc "
              "(the paper's neural sliding-mode computed torque); default: %(default)s")
     parser.add_argument(
-        "--trajectory", choices=TRAJECTORY_NAMES, default=None,
+        "--trajectory", choices=tuple(TRAJECTORIES), default=None,
         help="reference: sine (the paper's), poly (quintic through waypoints), setpoint; "
              "default: the scenario's")
     parser.add_argument(
@@ -154,7 +153,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ref.add_argument("--period", type=positive_seconds, default=None, metavar="SECONDS",
                      help="sine period [s] ([trajectory.sine] period)")
     parser.add_argument(
-        "--switching", choices=SWITCHING_NAMES, default=None,
+        "--switching", choices=tuple(SWITCHING), default=None,
         help="switching function of the sliding term (smc only): sign, sat, tanh or sin; "
              "default: the scenario's")
     parser.add_argument(

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from spacearm import budget
 from spacearm.commands.simulate import positive_seconds
+from spacearm.trajectories import TRAJECTORIES
 from spacearm.validation import SpacearmError
 
 MAX_NFEV = 10_000  # upper bound of --max-nfev
@@ -57,9 +58,9 @@ def add_arguments(parser) -> None:
                         help="packaged scenario name or TOML path (e.g. paper-uncertain)")
     parser.add_argument("--controller", choices=["nsmctc"], default="nsmctc",
                         help="the controller to tune (only nsmctc has a network)")
-    parser.add_argument("--train", choices=["sine", "poly"], default="sine",
+    parser.add_argument("--train", choices=tuple(TRAJECTORIES), default="sine",
                         help="training trajectory (default: sine)")
-    parser.add_argument("--test", choices=["sine", "poly"], default="poly",
+    parser.add_argument("--test", choices=tuple(TRAJECTORIES), default="poly",
                         help="held-out trajectory (default: poly)")
     parser.add_argument("--max-nfev", type=_positive_int, default=40, metavar="N",
                         help="budget of Levenberg-Marquardt evaluations, 1 to 10000 "

@@ -46,6 +46,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from spacearm._jit import jit
+from spacearm.controllers.registry import code_of
 from spacearm.layout import Layout
 from spacearm.validation import SpacearmError, check_joints, check_positive, per_joint
 
@@ -159,7 +160,6 @@ class Controller:
 
     @property
     def code(self) -> int:
-        from spacearm.controllers.registry import code_of
         return code_of(type(self))
 
     def params_vector(self) -> np.ndarray:

@@ -14,10 +14,9 @@ user's own code before the first simulation with it.
 
 from __future__ import annotations
 
-import hashlib
 import inspect
-from pathlib import Path
 
+from spacearm._jit import track
 from spacearm.validation import SpacearmError
 
 CONTROLLERS: dict[str, type] = {}
@@ -27,9 +26,8 @@ _STEPS: list = []
 
 def register(name: str, cls: type) -> int:
     """Register ``cls`` under ``name``; returns its code."""
-    from spacearm.controllers.base import Controller
-
-    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+    if not (isinstance(cls, type) and callable(getattr(cls, "params_vector", None))
+            and hasattr(cls, "LOG")):
         raise SpacearmError(f"register: expected a Controller subclass, got {cls!r}")
     if cls.step is None:
         raise SpacearmError(f"register: {cls.__name__} has no compiled step function")
@@ -44,6 +42,9 @@ def register(name: str, cls: type) -> int:
     CONTROLLERS[name] = cls
     _CODES[cls] = len(_STEPS)
     _STEPS.append(cls.step)
+    # the kernels inline it: its source enters their cache key
+    track(f"{cls.step.py_func.__module__}.{cls.step.py_func.__qualname__}",
+          inspect.getsourcefile(cls.step.py_func))
     return _CODES[cls]
 
 
@@ -58,14 +59,3 @@ def code_of(cls: type) -> int:
 def steps() -> list:
     """The step functions, indexed by code."""
     return list(_STEPS)
-
-
-def source_hash() -> str:
-    """A hash of the source files of every registered step function (the
-    kernels inline them; numba's cache checks only the kernel's own file)."""
-    h = hashlib.sha1()
-    for step in _STEPS:
-        path = Path(inspect.getsourcefile(step.py_func))
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()

@@ -13,6 +13,7 @@ the kernel, the same compiled step as ``simulate``'s.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -155,8 +156,8 @@ class Batch:
     def finish(self, low: np.ndarray, high: np.ndarray, weights: np.ndarray,
                step_time: float) -> None:
         """Observations clipped into the space, rewards and metrics (:func:`finish_step`)."""
-        finish_step(self.obs, low, high, self.clipped, self.tau, self.active, self.out, weights,
-                    step_time, self.reward, self.metrics, STATUS_OK)
+        finish_step(Rewarded(self.obs, self.clipped, self.tau, self.active, self.out),
+                    Shaping(low, high, weights, step_time), self.reward, self.metrics, STATUS_OK)
 
     def episode(self, b) -> dict:
         """The metrics of environment(s) b so far."""
@@ -214,13 +215,35 @@ def clip_observation(o, low, high):
     clip_row(o, low, high)
 
 
+class Rewarded(NamedTuple):
+    """What a step of the kernel left per environment: its observation (the
+    kernel's), its clipped action, the torque applied, whether it is active,
+    the kernel's outcome (:data:`kernel.ENV_OUT`)."""
+
+    obs: np.ndarray
+    clipped: np.ndarray
+    tau: np.ndarray
+    active: np.ndarray
+    out: np.ndarray
+
+
+class Shaping(NamedTuple):
+    """The observation's bounds and the reward's weights (:data:`WEIGHTS`) and step [s]."""
+
+    low: np.ndarray
+    high: np.ndarray
+    weights: np.ndarray
+    step_time: float
+
+
 @jit
-def finish_step(obs, low, high, clipped, tau, active, out, weights, step_time, reward, metrics,
-                status_ok):
+def finish_step(envs, shaping, reward, metrics, status_ok):
     """After a step of the kernel, per active environment: the observation
     clipped into [low, high] (a non-finite entry of a diverged state to 0 first),
     the reward -(w_e |e|^2 + w_ed |e'|^2 + w_u |a|^2) step_time (- w_failure on a
     failure), the episode's metrics; inactive environments get reward 0."""
+    obs, clipped, tau, active, out = envs
+    low, high, weights, step_time = shaping
     N, n = clipped.shape
     for b in range(N):
         if active[b] == 0:

@@ -21,6 +21,7 @@ from spacearm.experiments.runs import (
     GAS_TAIL,
     INITIAL_ERROR,
     NOISE_RUNS,
+    Spec,
 )
 from spacearm.metrics import convergence_time, lyapunov
 from spacearm.report import fmt
@@ -30,6 +31,15 @@ PAPER_VDOT = -7.957e-6
 # the role whose NSMCTC Levenberg-Marquardt tunes (Figs. 6 and 7)
 TUNE_ROLE = "paper-uncertain"
 TUNED_LABEL = "NSMCTC after LM"
+TUNED_FIELDS = ("kp", "kd", "lam1", "lam2", "w0")
+
+
+def tuned_spec(tune: dict | None) -> Spec | None:
+    """NSMCTC with the initial values Levenberg-Marquardt found (Fig. 7)."""
+    if not tune or "tuned" not in tune:
+        return None
+    over = {k: tuple(v) for k, v in tune["tuned"].items() if k in TUNED_FIELDS}
+    return Spec(TUNE_ROLE, "sine", TUNED_LABEL, "nsmctc", over)
 
 
 @dataclass(frozen=True)

@@ -24,12 +24,12 @@ from pathlib import Path
 from spacearm import plots
 from spacearm.controllers import CONTROLLERS
 from spacearm.experiments import claims as cl
+from spacearm.experiments.claims import tuned_spec
 from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
 from spacearm.experiments.runs import (
     SWEEP_RUNS,
     SWEEP_TS,
     Experiment,
-    Spec,
     execute,
     gas_specs,
     gas_table,
@@ -42,9 +42,6 @@ from spacearm.experiments.runs import (
 from spacearm.output import start_child
 from spacearm.report import esc, fmt, image, page, table, verdict
 from spacearm.scenarios import Scenario, load_scenario
-
-TUNED_FIELDS = ("kp", "kd", "lam1", "lam2", "w0")
-
 
 # the figures drawn from the second process's results (the rest can be written
 # while it still works)
@@ -263,14 +260,6 @@ def run_experiments(scs: dict[str, Scenario], progress: Callable[[str], None], *
     if sweep:
         specs += sweep_specs(scs) + gas_specs()
     return execute(scs, specs, progress, parallel=parallel)
-
-
-def tuned_spec(tune: dict | None) -> Spec | None:
-    """NSMCTC with the initial values Levenberg-Marquardt found (Fig. 7)."""
-    if not tune or "tuned" not in tune:
-        return None
-    over = {k: tuple(v) for k, v in tune["tuned"].items() if k in TUNED_FIELDS}
-    return Spec(cl.TUNE_ROLE, "sine", cl.TUNED_LABEL, "nsmctc", over)
 
 
 def reproduce(out: Path, scenarios: dict[str, str] | None = None,

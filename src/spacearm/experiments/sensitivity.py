@@ -140,10 +140,9 @@ def run_sensitivity(names: dict[str, str], baseline: list[dict], cost: dict | No
     """One entry per value of ``VALUES``: its alternatives (setting, every claim's
     verdict, the claims whose verdict differs from the baseline's) and
     ``depends``, the claims whose verdict changes under either alternative."""
-    from spacearm.experiments.paper import tuned_spec
 
     _BASE.update(docs={role: load_document(src) for role, src in names.items()},
-                 cost=cost, tune=tune, tuned=tuned_spec(tune))
+                 cost=cost, tune=tune, tuned=cl.tuned_spec(tune))
     jobs = [(value, alt, setting, i, k) for i, (value, alts) in enumerate(VALUES)
             for k, (alt, setting, _) in enumerate(alts)]
     base = {r["key"]: r["verdict"] for r in baseline}

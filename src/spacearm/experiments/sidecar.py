@@ -60,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
     scs = {"paper": sc, "paper-uncertain": su}
     # the figures of the runs made here: the main process is still drawing its own
     from spacearm import plots
-    from spacearm.experiments.paper import SWEEP_FIGURE, _figures, _sweep_figure, tuned_spec
+    from spacearm.experiments.claims import tuned_spec
+    from spacearm.experiments.paper import SWEEP_FIGURE, _figures, _sweep_figure
 
     tuned = None
     spec = tuned_spec(tune)

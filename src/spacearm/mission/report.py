@@ -66,6 +66,8 @@ def _img(path: Path, mime: str, alt: str, width: str | None = None) -> str:
 def _f(v, fmt: str = ".3g", scale: float = 1.0) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "–"
+    if isinstance(v, (list, tuple)):   # a vector (3-D momentum)
+        return _pair(v, fmt, scale)
     return format(v * scale, fmt)
 
 

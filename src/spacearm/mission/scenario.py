@@ -80,8 +80,8 @@ CAPTURE_SCHEMA: dict[str, dict[str, Any]] = {
     # any chaser from a URDF (instead of [arm] and [base]) on a planar or free
     # base, and the link that grasps
     "robot": {**with_defaults(ROBOT, base="free"),
-              "gripper": Field("str", doc="the link that grasps (default: the last link "
-                                          "of the first joint's chain)")},
+              "gripper": Field("str", doc="the link that grasps (default: the deepest link "
+                                          "the last joint carries)")},
     # the chaser's links as its controllers know them (no gravity)
     "arm": with_defaults(ARM, m=(10.0, 10.0), lc=(0.5, 0.5), I=(10.0 / 12.0, 10.0 / 12.0)),
     "plant": PLANT,  # the true links, relative to [arm]
@@ -255,6 +255,23 @@ def load_capture(name_or_path: str | Path) -> CaptureScenario:
     return build_capture(raw, str(path))
 
 
+def default_gripper(robot) -> str:
+    """The link that grasps when a scenario names none: the deepest link that
+    the last actuated joint carries (its end effector, fixed to it, if any)."""
+    parents = dict(zip(robot.link_names, robot.parents))
+    last = robot.tree.joint_link[-1]
+
+    def depth(link):   # links from ``last`` down to ``link`` (None: not below it)
+        k = 0
+        while link is not None and link != last:
+            link, k = parents[link], k + 1
+        return k if link == last else None
+
+    below = [(depth(link), i, link) for i, link in enumerate(robot.link_names)
+             if depth(link) is not None]
+    return max(below)[2]
+
+
 def _chaser(robot, doc: dict, source: str, built):
     """(nominal, true, controllers' model, gripper) of a validated document:
     the two-link arm of ``[arm]`` and ``[base]``, or the robot of ``[robot]``
@@ -267,7 +284,7 @@ def _chaser(robot, doc: dict, source: str, built):
             raise ScenarioError(f"{source}: [robot] base: a capture needs a planar or free "
                                 f"base, got {robot.base!r}")
         links = robot.link_names
-        gripper = doc["robot"].get("gripper") or chain_to(robot, robot.tree.joint_link[-1])[-1]
+        gripper = doc["robot"].get("gripper") or default_gripper(robot)
         if gripper not in links:
             raise ScenarioError(f"{source}: [robot] gripper: expected one of "
                                 f"{', '.join(links)}, got {gripper!r}")

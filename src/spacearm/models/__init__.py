@@ -11,10 +11,10 @@ closed form (sympy), the planar or the spatial tree algorithms.
 """
 
 from spacearm.models import backends
+from spacearm.models.arms import FixedBaseArm, FreeFloatingArm
 from spacearm.models.backends import closed_form, tree
 from spacearm.models.params import ArmParams, BaseParams, Payload
 from spacearm.models.robot import Robot, check_plant, packaged_robots
-from spacearm.models.two_link import FixedBaseArm, FreeFloatingArm
 
 # the backends, most specialised first (a Robot takes the first that accepts it)
 backends.register(closed_form.FIXED)

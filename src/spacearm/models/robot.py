@@ -44,7 +44,9 @@ from spacearm.models.backends.closed_form import (
     recognize,
 )
 from spacearm.models.bases import BASES, BaseType, base_type
-from spacearm.models.urdf import Tree, build_tree, parse, spatial_inertia
+from spacearm.models.params import Payload
+from spacearm.models.two_link import two_link_urdf
+from spacearm.models.urdf import Tree, _combine, build_tree, parse, spatial_inertia
 from spacearm.validation import SpacearmError
 
 PACKAGED_DIR = Path(__file__).resolve().parent / "robots"
@@ -150,8 +152,6 @@ class Robot:
         """The two-link planar arm of ``ArmParams`` as a tree: on a fixed base
         with gravity -g along y (``FixedBaseArm``), or with ``BaseParams`` on a
         planar free-floating base (``FreeFloatingArm``, no gravity)."""
-        from spacearm.models.two_link import two_link_urdf
-
         text = two_link_urdf(arm, base)
         if base is None:
             return cls.from_urdf_string(text, "fixed", (0.0, -arm.g, 0.0), "<two-link arm>",
@@ -381,8 +381,6 @@ class Robot:
         (3x3) in the link's frame.  The link's body carries both (parallel
         axes); the tree, the joints and their limits are unchanged.  The
         two-link arm keeps its closed form (``ArmParams.with_payload``)."""
-        from spacearm.models.urdf import _combine
-
         m = float(mass)
         if not (math.isfinite(m) and m >= 0):
             raise SpacearmError(f"mass: expected a finite mass >= 0, got {mass!r}")
@@ -410,8 +408,6 @@ class Robot:
         if self._two_link is not None and bi == int(self.tree.joint_body[-1]):
             # the closed form's payload: centre of mass from the end effector in
             # the link-2 frame (the body frame), inertia about z
-            from spacearm.models.params import Payload
-
             arm = self._two_link.arm
             R, p = pose[:3, :3], pose[:3, 3]
             cb = p + R @ c

@@ -11,7 +11,6 @@ in degrees (keys ending ``_deg``); everything else is SI.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,7 +47,7 @@ from spacearm.scenarios.sections import (
     true_arm,
 )
 from spacearm.simulation import Actuator, JointLimits, Sensor, SimResult, simulate
-from spacearm.trajectories import Quintic, SetPoint, Sine, Trajectory
+from spacearm.trajectories import TRAJECTORIES, Trajectory
 from spacearm.validation import SpacearmError
 
 DATA = Path(__file__).parent / "data"
@@ -93,7 +92,7 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
         "t_final": Field("float", 20.0, **POS, hi=3600.0),
         "dt": Field("float", 1e-3, **POS, hi=1.0, doc="RK4 step [s]"),
         "sample_time": Field("float", 1e-3, **POS, hi=1.0, doc="control period [s]"),
-        "trajectory": Field("str", "sine", choices=("sine", "poly", "setpoint")),
+        "trajectory": Field("str", "sine", choices=tuple(TRAJECTORIES)),
         "initial_q_deg": Field("joints", doc="initial joint angles; default: on the reference"),
         "log_every": Field("int", 1, lo=1, hi=100000),
     },
@@ -108,20 +107,8 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
     "sensor": SENSOR,
     "actuator": ACTUATOR,
     "limits": LIMITS,
-    "trajectory": {
-        "sine": {
-            "offset_deg": Field("joints", (27.5, 42.5), other_n=0.0),
-            "amplitude_deg": Field("joints", (27.5, 42.5), other_n=10.0),
-            "period": Field("float", 10.0, **POS),
-            "phase": Field("float", -math.pi / 2),
-        },
-        "poly": {
-            "times": Field("floats", (0.0, 5.0, 10.0)),
-            "waypoints_deg": Field("points", ((0.0, 0.0), (55.0, 85.0), (0.0, 0.0)),
-                                   other_n=(0.0, 30.0, 0.0)),
-        },
-        "setpoint": {"q_deg": Field("joints", (45.0, 45.0), other_n=10.0)},
-    },
+    # one table per registered trajectory type (spacearm.trajectories.TRAJECTORIES)
+    "trajectory": {name: kind.table for name, kind in TRAJECTORIES.items()},
     "controllers": {name: _controller_fields(cls) for name, cls in CONTROLLERS.items()},
     "metrics": {
         "band": Field("float", 1e-3, **POS, doc="convergence band [rad]"),
@@ -169,25 +156,18 @@ class Scenario:
     metrics: dict = field(default_factory=dict)
 
     def reference(self, name: str | None = None) -> Trajectory:
-        """The scenario's reference, or another of its trajectory tables."""
+        """The scenario's reference, or another of its trajectory tables (a
+        registered trajectory type: ``spacearm.trajectories.TRAJECTORIES``)."""
         name = name or self.trajectory
-        t = self.doc["trajectory"]
-        rad = np.radians
-        if name == "sine":
-            s = t["sine"]
-            return Sine(offset=tuple(rad(s["offset_deg"])),
-                        amplitude=tuple(rad(s["amplitude_deg"])),
-                        period=s["period"], phase=s["phase"])
-        if name == "poly":
-            p = t["poly"]
-            if len(p["times"]) != len(p["waypoints_deg"]):
-                raise ScenarioError(f"{self.source}: [trajectory.poly] times and waypoints_deg "
-                                    "must have the same length")
-            return Quintic(times=p["times"],
-                           waypoints=tuple(tuple(rad(w)) for w in p["waypoints_deg"]))
-        if name == "setpoint":
-            return SetPoint(q=tuple(rad(t["setpoint"]["q_deg"])))
-        raise ScenarioError(f"trajectory: expected sine, poly or setpoint, got {name!r}")
+        if name not in TRAJECTORIES:
+            raise ScenarioError(f"trajectory: expected one of {', '.join(TRAJECTORIES)}, "
+                                f"got {name!r}")
+        try:
+            return TRAJECTORIES[name].build(self.doc["trajectory"][name])
+        except ScenarioError:
+            raise
+        except SpacearmError as exc:
+            raise ScenarioError(f"{self.source}: [trajectory.{name}] {exc}") from None
 
     def controller(self, name: str, **overrides) -> Controller:
         """The named controller with the scenario's gains (and any overrides)."""
@@ -297,8 +277,11 @@ def _robot_defaults(raw: dict, doc: dict, robot: Robot) -> None:
 def build_scenario(raw: dict, source: str) -> Scenario:
     """Validate a parsed tracking document and build its objects."""
     require_scenario_table(raw, source)
-    # controllers registered since import have a table too
+    # controllers and trajectory types registered since import have a table too
     TRACKING_SCHEMA["controllers"] = {n: _controller_fields(c) for n, c in CONTROLLERS.items()}
+    TRACKING_SCHEMA["trajectory"] = {name: kind.table for name, kind in TRAJECTORIES.items()}
+    TRACKING_SCHEMA["scenario"]["trajectory"] = dataclasses.replace(
+        TRACKING_SCHEMA["scenario"]["trajectory"], choices=tuple(TRAJECTORIES))
     robot = _robot(raw, source)
     n = 2 if robot is None else robot.n_joints
     doc = validate(raw, TRACKING_SCHEMA, source, n)
@@ -364,13 +347,8 @@ def build_scenario(raw: dict, source: str) -> Scenario:
     # build every controller and reference once, so that a bad value fails at load
     for name in CONTROLLERS:
         scenario.controller(name)
-    for name in ("sine", "poly", "setpoint"):
-        try:
-            scenario.reference(name)
-        except ScenarioError:
-            raise
-        except SpacearmError as exc:
-            raise ScenarioError(f"{source}: [trajectory.{name}] {exc}") from None
+    for name in TRAJECTORIES:
+        scenario.reference(name)
         check_reference(scenario.reference(name), sc["t_final"], source,
                         f"[trajectory.{name}] {', '.join(TRACKING_SCHEMA['trajectory'][name])}")
     return scenario
