@@ -189,6 +189,20 @@ PD_LOG = logged("pd", s=("rad/s", "sliding variable e' + (Kp/Kd) e"),
 PD_LOG_HEAD, PL_S, PL_KP, PL_KD = PD_LOG.constants()
 
 
+@jit(inline="always")
+def pd_errors(c, y, r, n, i):
+    """(e, e', Kp, Kd) of joint i for the laws with PD gains (PD, CTC), and
+    their log: the sliding variable e' + (Kp/Kd) e and the gains."""
+    e = y[i] - r[i]                     # eq. (4)
+    ed = y[n + i] - r[n + i]            # eq. (5)
+    kp = c.params[PD_HEAD + PD_KP * n + i]
+    kd = c.params[PD_HEAD + PD_KD * n + i]
+    c.log[PD_LOG_HEAD + PL_S * n + i] = ed + (kp / kd) * e if kd > 0.0 else ed
+    c.log[PD_LOG_HEAD + PL_KP * n + i] = kp
+    c.log[PD_LOG_HEAD + PL_KD * n + i] = kd
+    return e, ed, kp, kd
+
+
 @dataclass(frozen=True)
 class PDGains(Controller):
     """A controller whose parameters are a proportional and a derivative gain

@@ -12,33 +12,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from spacearm._jit import jit
-from spacearm.controllers.base import (
-    PD_HEAD,
-    PD_KD,
-    PD_KP,
-    PD_LOG_HEAD,
-    PL_KD,
-    PL_KP,
-    PL_S,
-    PDGains,
-)
+from spacearm.controllers.base import PDGains, pd_errors
 from spacearm.models.backends import model_torque
 
 
 @jit(inline="always")
 def ctc_step(c, model, t, y, r, tau):
     n = tau.shape[0]
-    cp, log = c.params, c.log
     v = c.work[0:n]
     for i in range(n):
-        e = y[i] - r[i]
-        ed = y[n + i] - r[n + i]
-        kp = cp[PD_HEAD + PD_KP * n + i]
-        kd = cp[PD_HEAD + PD_KD * n + i]
+        e, ed, kp, kd = pd_errors(c, y, r, n, i)
         v[i] = r[2 * n + i] - kd * ed - kp * e  # eq. (22)-(23)
-        log[PD_LOG_HEAD + PL_S * n + i] = ed + (kp / kd) * e if kd > 0.0 else ed
-        log[PD_LOG_HEAD + PL_KP * n + i] = kp
-        log[PD_LOG_HEAD + PL_KD * n + i] = kd
     model_torque(model, y[0:n], y[n:2 * n], v, y[n:2 * n], tau)  # eq. (23)
 
 

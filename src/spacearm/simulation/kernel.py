@@ -483,33 +483,25 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
     return jit(nogil=True)(unique_cache_name(make(), "batch", PLANT, CTRL, MODEL))
 
 
-def _plant(PLANT, topo, params, work):
-    """The bundle of the plant backend ``PLANT`` (a compile-time code) on these
-    arrays (compiled code only)."""
-    raise NotImplementedError("_plant runs in compiled code only")
+def _constructor(role: str):
+    """``make(CODE, topo, params, work)``: the ``role`` ("plant" or "model")
+    bundle of the backend with the compile-time code ``CODE`` on these arrays
+    (compiled code only)."""
+    def make(CODE, topo, params, work):
+        raise NotImplementedError(f"the {role} bundle is made in compiled code only")
+
+    @overload(make, inline="always")
+    def _make(CODE, topo, params, work):
+        cls = getattr(backends.by_code(literal_code(CODE, role)), role)
+
+        def impl(CODE, topo, params, work):
+            return cls(topo, params, work)
+        return impl
+    return make
 
 
-@overload(_plant, inline="always")
-def _plant_impl(PLANT, topo, params, work):
-    Plant = backends.by_code(literal_code(PLANT, "plant")).plant
-
-    def impl(PLANT, topo, params, work):
-        return Plant(topo, params, work)
-    return impl
-
-
-def _model(MODEL, topo, params, work):
-    """The bundle of the model backend ``MODEL`` on these arrays (compiled code only)."""
-    raise NotImplementedError("_model runs in compiled code only")
-
-
-@overload(_model, inline="always")
-def _model_impl(MODEL, topo, params, work):
-    Model = backends.by_code(literal_code(MODEL, "model")).model
-
-    def impl(MODEL, topo, params, work):
-        return Model(topo, params, work)
-    return impl
+_plant = _constructor("plant")
+_model = _constructor("model")
 
 
 @cache

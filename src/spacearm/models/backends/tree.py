@@ -120,24 +120,24 @@ def _torque(torque_fn, model, q, qd, a, vr, out):
     torque_fn(model.topo, body, gravity, nb, qfull, qd, a, vr, W, scratch, out)
 
 
-@jit(inline="always")
-def spatial_step(plant, x, t, dt, tau, dist):
-    _rk4(sp.rk4_step, plant, x, t, dt, tau, dist)
+def _on(algorithms):
+    """The plant step and the model torque of a backend on ``algorithms``
+    (:mod:`spacearm.models.spatial` or :mod:`spacearm.models.planar`)."""
+    rk4_fn, torque_fn = algorithms.rk4_step, algorithms.model_torque
+
+    @jit(inline="always")
+    def step(plant, x, t, dt, tau, dist):
+        _rk4(rk4_fn, plant, x, t, dt, tau, dist)
+
+    @jit(inline="always")
+    def torque(model, q, qd, a, vr, out):
+        _torque(torque_fn, model, q, qd, a, vr, out)
+
+    return step, torque
 
 
-@jit(inline="always")
-def planar_step(plant, x, t, dt, tau, dist):
-    _rk4(pl.rk4_step, plant, x, t, dt, tau, dist)
-
-
-@jit(inline="always")
-def spatial_torque(model, q, qd, a, vr, out):
-    _torque(sp.model_torque, model, q, qd, a, vr, out)
-
-
-@jit(inline="always")
-def planar_torque(model, q, qd, a, vr, out):
-    _torque(pl.model_torque, model, q, qd, a, vr, out)
+spatial_step, spatial_torque = _on(sp)
+planar_step, planar_torque = _on(pl)
 
 
 # ------------------------------------------------------------------ Python side
