@@ -5,7 +5,9 @@ Each command lives in ``spacearm/commands/NAME.py`` with ``HELP`` (one line),
 command:
 
 * exit 0: done; 1: a run failed (diverged, left its safe region), its files
-  are still written and the reason goes to stderr; 2: an input error (a bad
+  are still written and the reason goes to stderr; or the runs were made but
+  their files could not be written (a full disk, an output directory that
+  became read-only): one line, nothing in ``--out`` changed; 2: an input error (a bad
   option, scenario file or key, output path, or work above a limit), one line
   on stderr naming the option or the file and key, nothing written;
   130 / 143: interrupted by SIGINT / SIGTERM, nothing written.
@@ -81,10 +83,25 @@ def _quiet_unraisable(unraisable) -> None:
     command's own one-line message is what the user reads."""
 
 
+def _ignore_file_size_signal() -> None:
+    """Past a file-size limit (``RLIMIT_FSIZE``) the kernel sends SIGXFSZ, whose
+    default action kills the process (core dump) with the stage left behind;
+    ignored, the write fails with ``EFBIG`` instead, which the command reports
+    as a full disk (one line, exit code 1, the stage removed)."""
+    import signal
+
+    if hasattr(signal, "SIGXFSZ"):
+        try:
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        except ValueError:   # not the main thread
+            pass
+
+
 def main(argv: list[str] | None = None) -> int:
-    from spacearm.output import Interrupted, end_children, signals
+    from spacearm.output import Interrupted, WriteFailed, end_children, full_cause, is_full, signals
 
     sys.unraisablehook = _quiet_unraisable
+    _ignore_file_size_signal()
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv:
         sys.stderr.write(USAGE + " (spacearm --help for the commands)\n")
@@ -102,6 +119,9 @@ def main(argv: list[str] | None = None) -> int:
                 return int(args._run(args) or 0)
             finally:
                 end_children()
+    except WriteFailed as exc:   # the runs were made, their files could not be written
+        sys.stderr.write(f"{prefix}: error: {one_line(exc)}\n")
+        return 1
     except SpacearmError as exc:
         sys.stderr.write(f"{prefix}: error: {one_line(exc)}\n")
         return 2
@@ -117,6 +137,16 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         sys.stderr.write(f"{prefix}: error: out of memory; see the limits in "
                          f"'spacearm {args.command} --help'\n")
+        return 2
+    except OSError as exc:
+        name = getattr(exc, "filename", None)
+        if is_full(exc):   # a write outside a stage (a campaign's chunk): exit 1
+            where = f" writing {name}" if name else ""
+            sys.stderr.write(f"{prefix}: error: {full_cause(exc)}{where}\n")
+            return 1
+        what = getattr(exc, "strerror", None) or exc
+        where = f"{name}: " if name else ""
+        sys.stderr.write(f"{prefix}: error: {one_line(f'{where}{what}')}\n")
         return 2
     except _INPUT_ERRORS as exc:
         name = getattr(exc, "filename", None)

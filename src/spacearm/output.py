@@ -21,6 +21,7 @@ Every command that writes files goes through this module:
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import shutil
@@ -40,6 +41,41 @@ from spacearm.validation import SpacearmError
 
 STAGE_PREFIX = ".spacearm-stage-"
 MAX_NAME_BYTES = 100  # a file name stem taken from an input, in UTF-8 bytes
+
+
+class WriteFailed(SpacearmError):
+    """The runs were made but their files could not be written (a full disk,
+    an output directory that became read-only): exit code 1, one line,
+    nothing in ``--out`` changed."""
+
+    exit_code = 1
+
+
+class DiskFull(WriteFailed):
+    """A write failed for want of room (exit code 1)."""
+
+
+FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+_FULL_TEXT = ("no space left on device", "file too large", "disk quota exceeded")
+
+
+def is_full(exc: BaseException) -> bool:
+    """Whether ``exc`` is a write that failed for want of room: ``ENOSPC``,
+    ``EDQUOT``, or ``EFBIG`` past a file-size limit (``RLIMIT_FSIZE``)."""
+    if not isinstance(exc, OSError):
+        return False
+    if exc.errno in FULL_ERRNOS:
+        return True
+    text = f"{exc.strerror or ''} {exc}".lower()   # pyarrow's errors carry no errno
+    return any(t in text for t in _FULL_TEXT)
+
+
+def full_cause(exc: OSError) -> str:
+    """The cause in a few words: "no space left on device", "file too large"."""
+    if exc.errno in FULL_ERRNOS:
+        return os.strerror(exc.errno).lower()
+    text = str(exc).lower()
+    return next((t for t in _FULL_TEXT if t in text), "no space left on device")
 
 
 class Interrupted(KeyboardInterrupt):
@@ -399,7 +435,14 @@ def staged_output(out_dir: str | Path, files: Iterable[str] = (),
         raise SpacearmError(f"{option}: cannot write in {anchor} ({exc.strerror})") from None
     _STAGES.add(stage)
     try:
-        yield stage
+        try:
+            yield stage
+        except OSError as exc:
+            if not is_full(exc):
+                raise
+            raise DiskFull(f"{option}: {full_cause(exc)} while writing the outputs "
+                           f"(in {anchor}); nothing was written to {out} and the staging "
+                           "folder was removed") from None
         check_interrupted()
         with deferred_signals():
             if existed:
@@ -413,18 +456,52 @@ def staged_output(out_dir: str | Path, files: Iterable[str] = (),
             _STAGES.discard(stage)
 
 
+BACKUP_PREFIX = ".spacearm-old-"
+
+
 def _move_into(stage: Path, out: Path, option: str) -> None:
+    """Every staged file into ``out``, all or none: a same-name file is first
+    kept as a hard link in the stage, so that a move that fails half-way (an
+    ``out`` that became read-only, a full disk) puts back every file it had
+    replaced and removes every one it had added, before the one-line error."""
     items = sorted(stage.iterdir())
     for item in items:  # check everything before moving anything
         _check_target(out / item.name, option)
         if item.is_dir():
             raise AssertionError(f"a command staged a directory ({item.name})")
-    for item in items:
-        try:
-            os.replace(item, out / item.name)
-        except OSError as exc:
-            raise SpacearmError(f"{option}: cannot write {out / item.name} "
-                                f"({exc.strerror})") from None
+    # (target, its old file's link; None: there was none; False: not kept)
+    done: list[tuple[Path, Path | None | bool]] = []
+    try:
+        for item in items:
+            target = out / item.name
+            old: Path | None | bool = None
+            if os.path.lexists(target):
+                old = stage / f"{BACKUP_PREFIX}{item.name}"
+                try:
+                    os.link(target, old, follow_symlinks=False)
+                except OSError as exc:
+                    if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.EMLINK):
+                        raise
+                    old = False   # a filesystem without hard links: not restorable
+            os.replace(item, target)
+            done.append((target, old))
+    except OSError as exc:
+        lost = []
+        for target, old in reversed(done):   # undo, newest first
+            try:
+                if old is None:
+                    os.unlink(target)
+                elif old is False:
+                    lost.append(target.name)
+                else:
+                    os.replace(old, target)
+            except OSError:
+                lost.append(target.name)
+        why = full_cause(exc) if is_full(exc) else (exc.strerror or str(exc))
+        cls = DiskFull if is_full(exc) else WriteFailed
+        state = (f"{out} is as it was" if not lost else
+                 f"could not restore {', '.join(lost)} in {out}")
+        raise cls(f"{option}: cannot write {out} ({why}) after the runs; {state}") from None
 
 
 def _rename_into_place(stage: Path, out: Path, anchor: Path, option: str) -> None:
@@ -450,7 +527,9 @@ def _rename_into_place(stage: Path, out: Path, anchor: Path, option: str) -> Non
                 p.rmdir()
             except OSError:
                 pass
-        raise SpacearmError(f"{option}: cannot create {out} ({exc.strerror})") from None
+        cls = DiskFull if is_full(exc) else WriteFailed
+        raise cls(f"{option}: cannot create {out} ({exc.strerror}) after the runs; nothing "
+                  "was written") from None
 
 
 def check_out_file(out: Path, option: str = "--out", suffix: str | None = None) -> Path:

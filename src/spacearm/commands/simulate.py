@@ -26,9 +26,19 @@ file in the stage, read back in chunks for the chattering spectrum).  Before
 the run, the RK4 steps (t_final / dt) and that memory are estimated; above
 the limits (--max-steps, --max-memory) the command refuses, naming the keys.
 
+Before the run, the gains are checked against the sample time (the
+eigenvalues of the sampled loop of the law's linear part): a loop predicted
+unstable is a warning line naming the controller, the keys and the remedy
+(--strict: an error), and the run's message says so if it diverges.  The
+size of timeseries.csv is estimated (an upper bound, 17 bytes a value) and a
+run whose files would not fit on the output's filesystem is refused
+(--force runs it anyway).
+
 Exit status: 0 when the run completed; 1 when it diverged or a joint left
 its safe region (the files are still written, the reason goes to stderr;
-when it failed in the very first control sample there is nothing to write);
+when it failed in the very first control sample there is nothing to write),
+or when the disk filled or --out became read-only while the files were
+written (one line; nothing half-written in --out, the stage removed);
 2 on a bad option or scenario file (one line on stderr, nothing written).
 
 Any robot: --robot takes a URDF file or a packaged robot (spacearm robot
@@ -53,8 +63,8 @@ import math
 import sys
 from pathlib import Path
 
-from spacearm import budget
-from spacearm.controllers import CONTROLLERS
+from spacearm import budget, disk
+from spacearm.controllers import CONTROLLERS, sample_time
 from spacearm.output import add_out_argument
 from spacearm.validation import SpacearmError
 
@@ -167,6 +177,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="frames of the animation (1 to 2000); default: %(default)s")
     add_out_argument(parser, DEFAULT_OUT)
     budget.add_arguments(parser)
+    sample_time.add_argument(parser)
+    disk.add_argument(parser)
 
 
 def _document(args) -> tuple[dict, str]:
@@ -351,6 +363,19 @@ def run(args) -> int:
     files = FILES + (("animation.gif",) if args.animate else ())
     out = check_out_dir(args.out, files)
     sc, ctrl, trajectory, t_final = _load(args)
+    metrics_keys = ("--t-final, [scenario] " if args.t_final is not None
+                    else "[scenario] t_final, ") + "sample_time, log_every, [metrics] hf_cutoff"
+    from spacearm.metrics import check_logged
+
+    check_logged(t_final, sc.sample_time, sc.log_every, f"{sc.source}: {metrics_keys}",
+                 sc.metrics["hf_cutoff"])
+    checked = sample_time.warn(sc, [args.controller], args.strict, "spacearm simulate",
+                               trajectory, t_final, {args.controller: ctrl})
+    logged, n = int(budget.run_cost(t_final, sc.dt, sc.sample_time, sc.log_every).logged), \
+        sc.plant.n_joints
+    disk.check_room(out, disk.csv_bytes(logged, n), "timeseries.csv", args.force,
+                    keys=("--t-final, " if args.t_final is not None else "[scenario] t_final, ")
+                    + "[scenario] log_every", spill=8 * n * logged)
 
     from spacearm import plots
     from spacearm.metrics import RunningMetrics
@@ -369,8 +394,9 @@ def run(args) -> int:
         windows = run_windows(sc, ctrl, trajectory=trajectory, t_final=t_final, window=WINDOW)
         first = next(windows)
         if first.t.size == 0:  # failed in the first control sample: nothing to write
+            why = sample_time.predicted(first.message, checked.get(args.controller))
             sys.stderr.write(f"spacearm simulate: {label} on {sc.source}: "
-                             f"{first.message}, in the first control sample (nothing "
+                             f"{why}, in the first control sample (nothing "
                              f"written to {out})\n")
             return 1
         kept = Decimated(math.ceil(cost.logged / PLOT_POINTS))
@@ -413,6 +439,7 @@ def run(args) -> int:
         f"joint {j + 1}: {v:.4g} rad ({math.degrees(v):.4g} deg)" for j, v in enumerate(rmse)))
     print(f"wrote {', '.join(files)} to {out}")
     if not result.success:
-        sys.stderr.write(f"spacearm simulate: {result.message} (outputs written to {out})\n")
+        why = sample_time.predicted(result.message, checked.get(args.controller))
+        sys.stderr.write(f"spacearm simulate: {why} (outputs written to {out})\n")
         return 1
     return 0

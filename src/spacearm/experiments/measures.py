@@ -23,11 +23,31 @@ REFERENCE_RATE = 50.0  # [Hz]: the model torque of a smooth reference, interpola
 SETTLE = 0.5  # [s]: the start-up transient is not chattering; measured from here on
 
 
+def joint_model_torque(model, q, qd, qdd) -> np.ndarray:
+    """``M(q) qdd + C(q, qd) qd + G(q)`` in joint space, of any joint-space
+    model a controller holds (the term its ``model_torque`` computes), from
+    the joints alone.
+
+    Asked of what the model offers, not of its class: a model with a
+    joint-space ``model_torque`` (a ``Robot``: M, C, G of a fixed base, or
+    H* and C* at zero momentum of a floating one) uses it; a closed form with
+    a generalized inertia (the two-link free flyer) gives H* qdd + C* qd (no
+    gravity in orbit); a fixed-base closed form its inverse dynamics.
+    """
+    if hasattr(model, "model_torque"):
+        return np.asarray(model.model_torque(q, qd, qdd), dtype=float)
+    if hasattr(model, "generalized_inertia") and hasattr(model, "generalized_coriolis"):
+        return (model.generalized_inertia(q) @ np.asarray(qdd, float)
+                + model.generalized_coriolis(q, qd) @ np.asarray(qd, float))
+    return np.asarray(model.inverse_dynamics(q, qd, qdd), dtype=float)
+
+
 def reference_torque(model, reference: Trajectory, t_final: float) -> tuple[np.ndarray, ...]:
-    """(t, tau) of the model's inverse dynamics along the reference [s], [N m]."""
+    """(t, tau) of the model's joint-space torque along the reference [s], [N m]
+    (:func:`joint_model_torque`)."""
     t = np.linspace(0.0, t_final, int(round(t_final * REFERENCE_RATE)) + 1)
     q, qd, qdd = reference.evaluate(t)
-    tau = np.array([model.inverse_dynamics(q[k], qd[k], qdd[k]) for k in range(t.size)])
+    tau = np.array([joint_model_torque(model, q[k], qd[k], qdd[k]) for k in range(t.size)])
     return t, tau
 
 
@@ -52,7 +72,7 @@ def chattering_residual(r: SimResult, ref_tau: tuple[np.ndarray, np.ndarray],
     if not r.success or r.t.size < 4:
         return {"chattering_rms": None, "residual_tv": None}
     tr, taur = ref_tau
-    ff = np.column_stack([np.interp(r.t, tr, taur[:, j]) for j in range(2)])
+    ff = np.column_stack([np.interp(r.t, tr, taur[:, j]) for j in range(taur.shape[1])])
     keep = r.t >= r.t[0] + SETTLE
     if keep.sum() < 4:
         return {"chattering_rms": None, "residual_tv": None}
