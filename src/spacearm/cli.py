@@ -98,7 +98,14 @@ def _ignore_file_size_signal() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from spacearm.output import Interrupted, WriteFailed, end_children, full_cause, is_full, signals
+    from spacearm.output import (
+        CommandFailed,
+        Interrupted,
+        end_children,
+        full_cause,
+        is_full,
+        signals,
+    )
 
     sys.unraisablehook = _quiet_unraisable
     _ignore_file_size_signal()
@@ -119,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                 return int(args._run(args) or 0)
             finally:
                 end_children()
-    except WriteFailed as exc:   # the runs were made, their files could not be written
+    except CommandFailed as exc:   # a cluster lost, files that could not be written
         sys.stderr.write(f"{prefix}: error: {one_line(exc)}\n")
         return 1
     except SpacearmError as exc:

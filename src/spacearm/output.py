@@ -43,12 +43,16 @@ STAGE_PREFIX = ".spacearm-stage-"
 MAX_NAME_BYTES = 100  # a file name stem taken from an input, in UTF-8 bytes
 
 
-class WriteFailed(SpacearmError):
-    """The runs were made but their files could not be written (a full disk,
-    an output directory that became read-only): exit code 1, one line,
-    nothing in ``--out`` changed."""
+class CommandFailed(SpacearmError):
+    """Not the input's fault: the command could not finish (its cluster went
+    away, its files could not be written).  One line, exit code 1."""
 
     exit_code = 1
+
+
+class WriteFailed(CommandFailed):
+    """The runs were made but their files could not be written (a full disk,
+    an output directory that became read-only): nothing in ``--out`` changed."""
 
 
 class DiskFull(WriteFailed):
@@ -91,15 +95,44 @@ class Interrupted(KeyboardInterrupt):
 # received: the last signal of the block; an exception raised inside a C
 # callback (numba's compiler calls back into Python) is swallowed there, so
 # staged_output checks this before moving anything into place
-_SIGNALS = {"defer": 0, "pending": None, "received": None, "done": True}
+_SIGNALS = {"defer": 0, "pending": None, "received": None, "done": True, "compiling": 0}
 
 
 def _on_signal(signum, frame):  # noqa: ARG001 - the signal module's signature
     _SIGNALS["received"] = signum
-    if _SIGNALS["defer"]:
+    if _SIGNALS["defer"] or _SIGNALS["compiling"]:
         _SIGNALS["pending"] = signum
         return
     raise Interrupted(signum)
+
+
+def _guard_compilation() -> None:
+    """Hold SIGINT/SIGTERM while numba compiles (or loads a kernel from its
+    cache): while it holds its compiler lock, LLVM calls back into Python
+    through llvmlite's ctypes callbacks (the object cache's hooks), and an
+    exception raised there by the signal handler cannot propagate: ctypes
+    swallows it and hands LLVM whatever the callback had not yet written (an
+    unset buffer pointer, a size), which then crashes the process (the
+    SIGSEGV after SIGTERM seen once in CI) or leaves llvmlite objects whose
+    disposal fails at exit.  The signal is raised again when the lock is
+    released; the watchdog still ends a compilation longer than ``GRACE``."""
+    if _SIGNALS.get("guarded"):
+        return
+    from numba.core import event
+
+    class Guard(event.Listener):
+        def on_start(self, ev):
+            _SIGNALS["compiling"] += 1
+
+        def on_end(self, ev):
+            _SIGNALS["compiling"] -= 1
+            if (not _SIGNALS["compiling"] and not _SIGNALS["defer"]
+                    and _SIGNALS["pending"] is not None and not _SIGNALS["done"]):
+                signum, _SIGNALS["pending"] = _SIGNALS["pending"], None
+                signal.raise_signal(signum)   # handled once this frame returns to Python
+
+    event.install_listener("numba:compiler_lock", Guard())
+    _SIGNALS["guarded"] = True
 
 
 def _unraisable(hook):
@@ -161,7 +194,9 @@ def signals(prefix: str = "spacearm") -> Iterator[None]:
     watchdog thread ends the command within ``GRACE`` seconds of a signal even
     when the main thread is inside a long C call (``prefix`` starts its line)."""
     old = {}
+    _guard_compilation()
     _SIGNALS["received"] = None
+    _SIGNALS["pending"] = None
     _SIGNALS["done"] = False
     for s in (signal.SIGINT, signal.SIGTERM):
         try:

@@ -32,6 +32,11 @@ from spacearm.validation import SpacearmError
 Done = Callable[[int, int, object], None]
 
 
+class ClusterLost(Exception):
+    """The Dask scheduler went away (or a task could not be run on any
+    worker): the command ends with one line, the finished chunks kept."""
+
+
 class LocalBackend:
     """The chunks in this process, each on all cores."""
 
@@ -108,14 +113,38 @@ class DaskBackend:
                        for a, b in chunks]
             where = {f.key: ab for f, ab in zip(futures, chunks)}
             for fut in as_completed(futures):
-                table = fut.result()
+                table = self._result(fut)
                 a, b = where[fut.key]
                 check_interrupted()
-                done(a, b, table)
+                done(a, b, table)   # a full disk here is the caller's
         finally:
-            client.close()
+            try:
+                client.close(timeout=10)
+            except (OSError, TimeoutError, RuntimeError):   # the scheduler is gone
+                pass
             if cluster is not None:
                 cluster.close()
+
+    def _result(self, fut):
+        """A chunk's rows; a lost scheduler (the futures cancelled, the comm
+        closed) or a task that killed its workers too often is
+        :class:`ClusterLost`.  A worker lost mid-chunk is not: the scheduler
+        runs the task again on another worker (``distributed.scheduler
+        .allowed-failures`` times), and the rows are the same."""
+        from concurrent.futures import CancelledError
+
+        from distributed import KilledWorker
+        from distributed.comm.core import CommClosedError
+
+        where = self.scheduler or "the LocalCluster"
+        try:
+            return fut.result()
+        except KilledWorker as exc:
+            raise ClusterLost(f"--backend dask: a chunk's task ended every worker it ran on "
+                              f"({exc})") from None
+        except (CancelledError, CommClosedError, TimeoutError, OSError) as exc:
+            raise ClusterLost(f"--backend dask: lost the scheduler {where} "
+                              f"({type(exc).__name__}: {exc or 'cancelled'})") from None
 
 
 def backend(name: str, workers: int | None = None, scheduler: str | None = None,
@@ -125,4 +154,4 @@ def backend(name: str, workers: int | None = None, scheduler: str | None = None,
     return DaskBackend(workers, scheduler, dashboard)
 
 
-__all__ = ["DaskBackend", "LocalBackend", "backend"]
+__all__ = ["ClusterLost", "DaskBackend", "LocalBackend", "backend"]

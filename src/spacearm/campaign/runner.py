@@ -107,6 +107,8 @@ def run_chunks(camp: Campaign, chunks: Sequence[tuple[int, int]],
     Every run is computed on its own, so the rows are those of running the
     chunks one at a time.
     """
+    if not chunks:   # a --resume with every chunk on disk: nothing to run
+        return
     if camp.kind == "capture":
         for a, b in chunks:
             with _numba_threads(threads), np.errstate(all="ignore"):

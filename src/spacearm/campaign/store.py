@@ -8,12 +8,17 @@
     DIR/chunks/START-STOP.parquet   one per finished chunk (samples START..STOP-1)
     DIR/samples.parquet  DIR/summary.json  DIR/report.html   at the end
 
-A chunk is written to a hidden temporary file beside its final name and
-renamed (``os.replace``) with SIGINT/SIGTERM held, so that a chunk file is
-either complete or absent.  ``--resume`` reads which sample ranges exist and
-runs only the others (in chunks of any size: a sample's values depend only
-on (seed, index)).  When the results are written, the chunk files are
-removed (the campaign wrote them; ``samples.parquet`` holds every row).
+A chunk is written to a hidden temporary file beside its final name, flushed
+to the disk (``fsync``) and renamed (``os.replace``) with SIGINT/SIGTERM
+held, so that a chunk file is either complete or absent.  ``--resume`` reads
+which sample ranges exist and runs only the others (in chunks of any size: a
+sample's values depend only on (seed, index)).  Before that it checks every
+chunk file without reading its rows: a leftover temporary, or a file whose
+parquet footer is missing or unreadable, whose schema or number of rows is
+not the chunk's (a copy cut short, a disk that lost its tail), is removed
+and its samples run again, never read.  A staging folder left in ``DIR`` by
+a SIGKILL during the final assembly is removed too.  When the results are
+written, the chunk files are removed (the campaign wrote them; ``samples.parquet`` holds every row).
 """
 
 from __future__ import annotations
@@ -76,8 +81,10 @@ def _atomic_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def done_ranges(out: Path) -> list[tuple[int, int]]:
-    """The finished chunks' sample ranges, sorted; leftover temporaries removed."""
+def done_ranges(out: Path, camp=None) -> list[tuple[int, int]]:
+    """The finished chunks' sample ranges, sorted; leftover temporaries removed.
+    With ``camp``, a chunk file that is not whole (:func:`chunk_ok`) is removed
+    too, so that its samples are run again."""
     ranges = []
     for p in (out / CHUNKS).iterdir():
         if p.name.startswith(TMP_PREFIX):
@@ -85,8 +92,43 @@ def done_ranges(out: Path) -> list[tuple[int, int]]:
             continue
         m = _NAME.fullmatch(p.name)
         if m:
-            ranges.append((int(m.group(1)), int(m.group(2))))
+            a, b = int(m.group(1)), int(m.group(2))
+            if camp is not None and not chunk_ok(p, camp, a, b):
+                p.unlink(missing_ok=True)   # ours, and cut short: redone
+                continue
+            ranges.append((a, b))
     return sorted(ranges)
+
+
+def chunk_ok(path: Path, camp, start: int, stop: int) -> bool:
+    """Whether a chunk file is whole: its parquet footer reads, its schema is
+    the campaign's and it holds one row per sample and controller (read from
+    the footer: no row is read)."""
+    from spacearm.campaign.runner import schema
+
+    try:
+        meta = pq.ParquetFile(path)
+        ok = (0 <= start < stop <= camp.samples
+              and meta.metadata.num_rows == (stop - start) * len(camp.controllers)
+              and meta.schema_arrow.equals(schema(camp)))
+    except (OSError, ValueError, pa.ArrowException):
+        return False
+    return bool(ok)
+
+
+def remove_stages(out: Path) -> list[str]:
+    """Staging folders (``.spacearm-stage-*``) a killed final assembly left in
+    ``out``; removed, their names returned."""
+    import shutil
+
+    from spacearm.output import STAGE_PREFIX
+
+    gone = []
+    for p in out.iterdir():
+        if p.name.startswith(STAGE_PREFIX) and p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+            gone.append(p.name)
+    return gone
 
 
 def missing(samples: int, done: list[tuple[int, int]], chunk: int) -> list[tuple[int, int]]:
@@ -107,6 +149,11 @@ def write_chunk(out: Path, start: int, stop: int, table: pa.Table) -> None:
     with deferred_signals():
         try:
             pq.write_table(table, tmp)
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)   # whole on the disk before it has its name
+            finally:
+                os.close(fd)
             os.replace(tmp, final)
         finally:
             tmp.unlink(missing_ok=True)
@@ -159,5 +206,5 @@ def is_complete(out: Path) -> bool:
         return False
 
 
-__all__ = ["check_resume", "create", "done_ranges", "is_complete", "mark_complete", "merge",
-           "missing", "remove_chunks", "write_chunk"]
+__all__ = ["check_resume", "chunk_ok", "create", "done_ranges", "is_complete", "mark_complete",
+           "merge", "missing", "remove_chunks", "remove_stages", "write_chunk"]

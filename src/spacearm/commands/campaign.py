@@ -33,9 +33,21 @@ tls:// with Dask's own security configuration).
 Before any run, the RK4 steps of every run and the memory of one chunk are
 estimated; above the limits (--max-steps, --max-memory) the command refuses.
 
+Before any run, the nominal scenario's controllers are checked against its
+sample time (a warning line for a sampled loop predicted unstable; --strict
+makes it an error).
+
+Faults survived: a Dask worker lost mid-chunk (the scheduler runs its task
+again elsewhere; the rows are the same); a scheduler lost, a full disk or a
+DIR that became read-only (one line, exit 1, the finished chunks kept, and
+--resume completes the campaign bitwise as an undisturbed run would); a
+SIGKILL (--resume removes the chunk files cut short and the staging folder
+of an assembly, and redoes what is missing).
+
 Exit status: 0 when the campaign is complete (failed runs are results, not
-errors); 2 on a bad option, campaign or scenario file, or an existing DIR
-(one line on stderr, nothing written); 130/143 interrupted (the finished
+errors); 1 when the cluster went away or the disk filled (one line; resume
+with --resume); 2 on a bad option, campaign or scenario file, or an existing
+DIR (one line on stderr, nothing written); 130/143 interrupted (the finished
 chunks stay in DIR; the message says how to resume).
 
 Examples:
@@ -58,7 +70,7 @@ import time
 from pathlib import Path
 
 from spacearm import budget
-from spacearm.output import Interrupted
+from spacearm.output import CommandFailed, DiskFull, Interrupted, WriteFailed, full_cause, is_full
 from spacearm.validation import SpacearmError
 
 HELP = "run a Monte Carlo campaign (dispersions in TOML; local cores or Dask); statistics"
@@ -115,6 +127,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true",
                         help="continue the campaign in DIR (the same campaign only)")
     budget.add_arguments(parser)
+    from spacearm.controllers import sample_time
+
+    sample_time.add_argument(parser)
 
 
 class _Stopped(Interrupted):
@@ -229,12 +244,17 @@ def run(args) -> int:
         from spacearm.cli import one_line
 
         raise SpacearmError(f"CAMPAIGN: {one_line(exc)}") from None
+    _check_nominal(args, camp)
     if args.resume:
         store.check_resume(out, camp)
+        left = store.remove_stages(out)   # a final assembly killed outright
         if store.is_complete(out):
             print(f"{camp.name}: complete in {out} ({camp.samples} samples); nothing to run")
             return 0
-        done = store.done_ranges(out)
+        if left:
+            print(f"removed the staging folder of an assembly that was cut short: "
+                  f"{', '.join(left)}")
+        done = store.done_ranges(out, camp)   # chunks cut short are removed and redone
     else:
         done = []
     one, keys = _costs(camp)
@@ -248,6 +268,12 @@ def run(args) -> int:
         try:
             store.create(out, camp)
         except OSError as exc:
+            import shutil
+
+            shutil.rmtree(out, ignore_errors=True)   # ours, just made: nothing of the user's
+            if is_full(exc):
+                raise DiskFull(f"--out: {full_cause(exc)} while creating {out}; nothing was "
+                               "written") from None
             raise SpacearmError(f"--out: cannot create {out} ({exc.strerror})") from None
     print(f"{camp.name}: {camp.samples} samples x {len(camp.controllers)} controllers "
           f"({', '.join(c.upper() for c in camp.controllers)}) of {camp.scenario_source}, "
@@ -263,12 +289,22 @@ def run(args) -> int:
                 store.write_chunk(out, a, b, table)
                 progress.update(b - a)
 
-            engine.run(camp, todo, write)
+            if todo:   # a --resume of a run killed in its final assembly has none
+                engine.run(camp, todo, write)
     except Interrupted as exc:
         raise _Stopped(exc.signum, _resume_hint(args, out, camp.samples)) from None
     except KeyboardInterrupt:
         raise _Stopped(signal.SIGINT, _resume_hint(args, out, camp.samples)) \
             from None
+    except backends.ClusterLost as exc:
+        raise CommandFailed(f"{exc}; the finished chunks are kept: "
+                            f"{_resume_hint(args, out, camp.samples)}") from None
+    except OSError as exc:
+        if not is_full(exc):
+            raise
+        raise DiskFull(f"--out: {full_cause(exc)} while writing a chunk in {out}/chunks (the "
+                       "chunk was not kept); the finished chunks are kept: "
+                       f"{_resume_hint(args, out, camp.samples)}") from None
     seconds = time.perf_counter() - t_run
     if getattr(engine, "link", None):
         print(f"dashboard: {engine.link}")
@@ -276,6 +312,9 @@ def run(args) -> int:
         summary = _finish(out, camp)
     except Interrupted as exc:
         raise _Stopped(exc.signum, _resume_hint(args, out, camp.samples)) from None
+    except WriteFailed as exc:   # a full disk, a read-only DIR: the chunks stay
+        raise type(exc)(f"{exc}; the finished chunks are kept: "
+                        f"{_resume_hint(args, out, camp.samples)}") from None
     for name, c in summary["controllers"].items():
         lo, hi = c["wilson_95"]
         print(f"  {name.upper():7s} success {100 * c['success_rate']:5.1f} % "
@@ -287,6 +326,25 @@ def run(args) -> int:
                      f"({rate:.3g} samples/s), {time.perf_counter() - t_start:.1f} s in all; "
                      f"wrote {', '.join(FILES)} to {out}\n")
     return 0
+
+
+def _check_nominal(args, camp) -> None:
+    """Before any run: the campaign's scenario as written (its nominal values)
+    logs what the metrics need, and each controller's sampled loop is stable
+    at its sample time (a warning line, or with --strict an error).  The
+    samples' own values are not checked: a dispersed gain or sample time may
+    still diverge, which the rows record."""
+    from spacearm.campaign import sampling
+    from spacearm.controllers import sample_time
+
+    nominal = sampling.build(camp, 0, {})   # no key set: the scenario as written
+    if camp.kind == "tracking":
+        from spacearm.metrics import check_logged
+
+        check_logged(nominal.t_final, nominal.sample_time, nominal.log_every,
+                     f"{camp.scenario_source}: [scenario] t_final, sample_time, log_every, "
+                     "[metrics] hf_cutoff", nominal.metrics["hf_cutoff"])
+    sample_time.warn(nominal, camp.controllers, args.strict, "spacearm campaign")
 
 
 def _finish(out: Path, camp) -> dict:

@@ -55,7 +55,7 @@ import sys
 import time
 
 from spacearm import budget
-from spacearm.controllers import CONTROLLERS
+from spacearm.controllers import CONTROLLERS, sample_time
 from spacearm.output import add_out_argument
 from spacearm.scenarios.schema import show
 from spacearm.validation import SpacearmError
@@ -80,6 +80,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
              "default: ctc,smc,nsmctc")
     add_out_argument(parser, DEFAULT_OUT)
     budget.add_arguments(parser)
+    sample_time.add_argument(parser)
 
 
 def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> budget.Cost:
@@ -148,13 +149,14 @@ def run(args) -> int:
     except SpacearmError as exc:
         raise SpacearmError(f"SCENARIO: {scenario_error(exc)}") from None
     check_budget(sc, len(names), args.max_steps, args.max_memory)
+    checked = sample_time.warn(sc, names, args.strict, "spacearm mission")
     from spacearm.progress import bar
 
     with bar(len(names) + 3, "mission", "step") as progress:
-        return _fly(args, sc, names, out, t_start, progress)
+        return _fly(args, sc, names, out, t_start, progress, checked)
 
 
-def _fly(args, sc, names, out, t_start, progress) -> int:
+def _fly(args, sc, names, out, t_start, progress, checked=None) -> int:
     def say(line: str) -> None:
         progress.say(line)
         progress.update()
@@ -195,5 +197,6 @@ def _fly(args, sc, names, out, t_start, progress) -> int:
     say(f"wrote {', '.join(files)} to {out} ({time.perf_counter() - t_start:.1f} s)")
     failed = [r for r in mission.runs.values() if not r.success]
     for r in failed:
-        sys.stderr.write(f"spacearm mission: {r.name}: {r.message}\n")
+        why = sample_time.predicted(r.message, (checked or {}).get(r.name))
+        sys.stderr.write(f"spacearm mission: {r.name}: {why}\n")
     return 1 if failed else 0

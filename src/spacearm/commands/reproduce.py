@@ -16,9 +16,21 @@ tuning and, with --sensitivity, every alternative) are estimated; above the
 limits (--max-steps, --max-memory) the command refuses, naming the scenario
 file and its keys.  A second process measures the cost per control step; it
 ends with the command, however the command ends.
+
+A scenario the reproduction cannot judge is refused at load: one that is
+not the paper's two-link arm, or whose log (log_every) is too coarse for the
+metrics.  When runs fail (diverged, left their safe region), the command
+still writes everything, lists on stderr one line per kind (the runs that
+failed, with what the sample-time check predicted; the figures that could
+not be made whole; the claims that could not be judged), says the same at
+the top of report.html, and exits with 1.  The sample-time sweep is exempt
+(its divergences are its result); its table shows beside each point what
+the sample-time check predicts.
 """
 
 from __future__ import annotations
+
+import sys
 
 from spacearm import budget
 from spacearm.output import add_out_argument
@@ -185,6 +197,7 @@ def run(args) -> int:
             raise SpacearmError(f"{option}: {scenario_error(exc)}") from None
     for role, sc in scs.items():
         try:
+            check_reproducible(sc)
             for trajectory in ("sine", "poly"):  # the references the experiments run
                 sc.check_start(trajectory)
         except SpacearmError as exc:
@@ -203,7 +216,35 @@ def run(args) -> int:
             b.say(line)
             b.update()
 
-        reproduce(stage, {role: sc.source for role, sc in scs.items()}, progress=progress,
-                  measure_cost=measure_cost, sensitivity=args.sensitivity, sidecar=sidecar)
+        doc = reproduce(stage, {role: sc.source for role, sc in scs.items()},
+                        progress=progress, measure_cost=measure_cost,
+                        sensitivity=args.sensitivity, sidecar=sidecar)
     print(f"wrote {args.out}/report.html")
-    return 0
+    from spacearm.cli import one_line
+    from spacearm.experiments.failures import lines
+
+    found = lines(doc.get("failures") or {})
+    for line in found:   # one line per kind: runs, figures, claims
+        sys.stderr.write(f"spacearm reproduce: {one_line(line)}\n")
+    return 1 if found else 0
+
+
+def check_reproducible(sc) -> None:
+    """Refuse, before any run, a scenario the reproduction cannot judge: the
+    paper's experiments are of a two-joint arm (an ``[arm]`` table; figures,
+    claims and the tuning are per joint of it), and every run's log must give
+    the metrics (:func:`spacearm.metrics.check_logged`, with the run matrix's
+    ``t_final`` and the tuning's runs of at most 10 s)."""
+    from spacearm.metrics import check_logged
+    from spacearm.validation import SpacearmError
+
+    n = sc.plant.n_joints
+    if n != 2 or "arm" not in sc.doc:
+        raise SpacearmError(
+            f"{sc.source}: the reproduction runs the paper's experiments on its two-link arm "
+            f"(an [arm] table); this scenario has a [robot] of {n} joints; use 'spacearm "
+            "simulate' or 'spacearm campaign' with it")
+    for tf in {sc.t_final, min(sc.t_final, 1.0)}:   # the run matrix; the tuning's shortest
+        check_logged(tf, sc.sample_time, sc.log_every,
+                     f"{sc.source}: [scenario] t_final, sample_time, log_every, "
+                     "[metrics] hf_cutoff", sc.metrics["hf_cutoff"])

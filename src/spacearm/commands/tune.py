@@ -32,6 +32,7 @@ from pathlib import Path
 
 from spacearm import budget
 from spacearm.commands.simulate import positive_seconds
+from spacearm.controllers import sample_time
 from spacearm.validation import SpacearmError
 
 MAX_NFEV = 10_000  # upper bound of --max-nfev
@@ -71,6 +72,7 @@ def add_arguments(parser) -> None:
                         help="tuned scenario file (default: ./NAME-tuned.toml, NAME the "
                              "scenario's name); an existing regular file is replaced")
     budget.add_arguments(parser)
+    sample_time.add_argument(parser)
 
 
 def run(args) -> int:
@@ -109,6 +111,11 @@ def run(args) -> int:
     if t_final < 10 * sc.sample_time:
         raise SpacearmError(f"{sc.source}: {keys}: runs of {t_final:g} s are fewer than 10 "
                             "control periods; use a longer --t-final")
+    from spacearm.metrics import check_logged
+
+    check_logged(t_final, sc.sample_time, sc.log_every, f"{sc.source}: {keys}, log_every",
+                 sc.metrics["hf_cutoff"])
+    sample_time.warn(sc, ["nsmctc"], args.strict, "spacearm tune", args.train, t_final)
     print(f"tuning NSMCTC on {sc.name} ({args.train} for {t_final:g} s, held-out "
           f"{args.test}) ...", flush=True)
     from spacearm import progress

@@ -24,6 +24,7 @@ from pathlib import Path
 from spacearm import plots
 from spacearm.controllers import CONTROLLERS
 from spacearm.experiments import claims as cl
+from spacearm.experiments import failures
 from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
 from spacearm.experiments.runs import (
     SWEEP_RUNS,
@@ -143,6 +144,41 @@ def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
         "chattering (RMS of the torque residual above the cut-off) against Ts; a missing "
         "point is a run that diverged", "")
     return figs
+
+
+class _Recorder:
+    """Stands in for :mod:`spacearm.plots` in a dry run of :func:`_figures`:
+    every plot returns the results it was given, ``save`` keeps them by file
+    name; nothing is drawn."""
+
+    def __init__(self):
+        self.used: dict[str, list] = {}
+
+    def save(self, results, path) -> None:
+        self.used[Path(path).name] = list(results)
+
+    def __getattr__(self, name):
+        return lambda results, *args, **kwargs: results
+
+
+def _figure_failures(runs: dict[tuple, Experiment], sweep) -> tuple[list, dict]:
+    """(missing figures with why, {figure: labels of the failed runs it is drawn
+    from}), by a dry run of :func:`_figures` (for :mod:`.failures`)."""
+    global plots
+    rec, real = _Recorder(), plots
+    plots = rec
+    try:
+        made = {f[1] for f in _figures(runs, sweep, Path("."), drawn=(SWEEP_FIGURE,))}
+    finally:
+        plots = real
+    missing = [] if TUNED_FIGURE in made else [
+        (TUNED_FIGURE, "no tuned run: the Levenberg-Marquardt tuning did not give one")]
+    labels = {id(ex.result): f"{ex.spec.role} {ex.spec.trajectory} {ex.label}"
+              for ex in runs.values() if ex.result is not None}
+    failed = {name: [labels.get(id(r), "?") for r in used
+                     if r is not None and not getattr(r, "success", True)]
+              for name, used in rec.used.items()}
+    return missing, {name: r for name, r in failed.items() if r}
 
 
 def _figures_in_two(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
@@ -309,6 +345,7 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
             runs.update(execute(scs, sweep_specs(scs) + gas_specs(), progress))
         sweep, gas = sweep_table(runs), gas_table(runs)
     progress(f"sample-time sweep: {len(sweep)} runs")
+    failures.annotate_sweep(scs, sweep)   # what the sample-time check predicts per point
     spec = tuned_spec(tune)
     tuned_by_sidecar = (spec is not None and tuned is not None
                         and (out / TUNED_FIGURE).is_file())
@@ -337,6 +374,8 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     rest = _figures(runs, sweep, out, late=None if job is None else True, drawn=drawn)
     figs = [f[1:] for f in sorted(early + rest)]
     progress(f"figures: {len(figs)} written")
+    failed = failures.collect(scs, runs, claims, *_figure_failures(runs, sweep),
+                              tuning=measure_cost)
     doc = {
         "scenarios": {role: sc.source for role, sc in scs.items()},
         "sample_time": {role: sc.sample_time for role, sc in scs.items()},
@@ -350,12 +389,13 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         "cost_per_step": cost,
         "levenberg_marquardt": tune,
         "machine": {"platform": platform.platform(), "python": platform.python_version()},
+        "failures": failed,
     }
     if sens is not None:
         doc["sensitivity"] = sens
     write_json(out / "metrics.json", doc)
     elapsed = time.perf_counter() - t_start
-    _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elapsed)
+    _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elapsed, failed)
     progress(f"report written ({elapsed:.1f} s)")
     return doc
 
@@ -383,10 +423,10 @@ def _sweep_html(sweep: list[dict]) -> str:
     for r in sorted(sweep, key=lambda r: (r["scenario"], SWEEP_RUNS.index(r["controller"]),
                                           -r["sample_time"])):
         rows.append([r["scenario"], r["controller"], f"{r['sample_time'] * 1e3:g}",
-                     "ok" if r["success"] else r["message"], r["rmse"], r["chattering_rms"],
-                     r["residual_tv"]])
-    return (table(["scenario", "controller", "Ts [ms]", "status", "RMSE [rad]",
-                   "chattering [N m]", "residual TV [N m/s]"], rows, left=4)
+                     "ok" if r["success"] else r["message"], r.get("check", ""), r["rmse"],
+                     r["chattering_rms"], r["residual_tv"]])
+    return (table(["scenario", "controller", "Ts [ms]", "status", "sample-time check",
+                   "RMSE [rad]", "chattering [N m]", "residual TV [N m/s]"], rows, left=5)
             + "<p class=note>Each controller at " + ", ".join(f"{t * 1e3:g}" for t in SWEEP_TS)
             + " ms, one RK4 step per period, 10 s (one period of the reference). Chattering: RMS "
             "of the torque minus the model torque of the reference, above the cut-off. A law "
@@ -428,8 +468,19 @@ def _sensitivity_html(sens: list[dict], claims: list[dict]) -> str:
     return body
 
 
-def _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elapsed) -> None:
-    intro = (
+def _failures_html(failed: dict | None) -> str:
+    """The report's top line: what could not be judged (nothing when all ran)."""
+    found = failures.lines(failed or {})
+    if not found:
+        return ""
+    return ("<p class=note style='border:2px solid #b00;padding:0.5em'><b>Not everything "
+            "could be judged</b> (<code>spacearm reproduce</code> exited with 1):<br>"
+            + "<br>".join(esc(line) for line in found) + "</p>")
+
+
+def _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elapsed,
+                  failed=None) -> None:
+    intro = _failures_html(failed) + (
         "<p class=note>Reproduction of section 4 of <i>Intelligent and Robust Control of Space "
         "Manipulator for Sustainable Removal of Space Debris</i> with spacearm, at a sample time "
         f"of {scs['paper'].sample_time * 1e3:g} ms (the paper's Simulink model was most likely "
