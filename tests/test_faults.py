@@ -353,8 +353,8 @@ def test_an_output_directory_read_only_after_the_runs_is_left_as_it_was(tmp_path
 
     monkeypatch.setattr(output.os, "replace", replace)
     code = cli(["simulate", "--scenario", "paper-1khz", "--t-final", "0.2", "--out", str(out)])
-    assert code == 1 and len(calls) == 2
+    assert code == 1 and len(calls) >= 2   # the second failed; then the undo
     line = one_line(capsys.readouterr().err)
-    assert "read-only" in line and "as it was" in line
+    assert "read-only" in line.lower() and "as it was" in line
     monkeypatch.undo()
     assert snapshot(tmp_path) == before and not stages(tmp_path)

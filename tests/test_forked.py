@@ -4,6 +4,7 @@ ended by the parent, gone with the parent."""
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -52,9 +53,10 @@ def test_a_failure_is_an_exit_code_without_traceback(capfd):
 
 def test_end_children_ends_a_running_copy():
     child = output.fork_child(lambda: time.sleep(60))
-    t0 = time.monotonic()
     output.end_children(timeout=5.0)
-    assert child.poll() is not None and time.monotonic() - t0 < 5.0
+    # ended by the SIGTERM of end_children, not by its own sleep or the SIGKILL fallback
+    # (how long it took is the benchmarks' business, not a test's)
+    assert child.poll() == -signal.SIGTERM
     assert not _alive(child.pid)
 
 

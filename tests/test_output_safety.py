@@ -90,6 +90,7 @@ def test_a_child_process_ends_with_the_block(tmp_path):
 
 def test_sigterm_becomes_an_exception_and_cleans_up(tmp_path):
     out = tmp_path / "out"
+    before = signal.getsignal(signal.SIGTERM)
     with signals(), pytest.raises(Interrupted) as exc:
         with staged_output(out) as stage:
             (stage / "half.png").write_text("half")
@@ -98,8 +99,7 @@ def test_sigterm_becomes_an_exception_and_cleans_up(tmp_path):
                 pass
     assert exc.value.signum == signal.SIGTERM
     assert list(tmp_path.iterdir()) == []
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL or callable(
-        signal.getsignal(signal.SIGTERM))
+    assert signal.getsignal(signal.SIGTERM) is before   # the handler it replaced, restored
 
 
 def test_write_file_replaces_a_regular_file_atomically(tmp_path):

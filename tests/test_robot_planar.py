@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from support.random_urdf import random_urdf
 
 import spacearm as sa
 from spacearm.models import planar as pl
 from spacearm.models import spatial as sp
 from spacearm.models.compiled import MODEL_PLANAR, MODEL_TREE, PLANT_PLANAR, PLANT_TREE
 from spacearm.models.robot import Robot
-from tests.support.random_urdf import random_urdf
 
 
 def rel(a, b) -> float:

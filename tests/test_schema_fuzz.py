@@ -17,6 +17,8 @@ import math
 import os
 import tomllib
 
+import numpy as np
+import pytest
 from hostile import cli, one_line, raw, stages
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
@@ -124,8 +126,17 @@ def test_random_valid_documents_load_and_run_or_fail_cleanly(doc, controller):
         assert msg.startswith("random.toml: [") and "\n" not in msg, msg
         return
     result = run(sc, controller)
-    assert result.success or result.message
-    assert result.t.size >= 1 or not result.success
+    from spacearm.simulation import status
+
+    if result.success:   # the whole run, every logged value finite
+        assert result.status == status.STATUS_OK
+        assert result.t.size >= 1 and result.t[-1] == pytest.approx(sc.t_final,
+                                                                   abs=sc.sample_time)
+        assert np.all(np.isfinite(result.q)) and np.all(np.isfinite(result.tau))
+    else:   # a failure names itself and stops before the end
+        assert result.status != status.STATUS_OK
+        assert result.message and status.name(result.status) != status.name(status.STATUS_OK)
+        assert result.t.size == 0 or result.t[-1] < sc.t_final
 
 
 @st.composite
