@@ -94,8 +94,9 @@ FILE_CASES = [
     ("low-above-high", _edit("low = 0.8, high = 1.2", "low = 1.2, high = 0.8"), "low <= high"),
     ("out-of-range", _edit("low = 0.8, high = 1.2", "low = -1.0, high = 1.2"),
      "[vary] 'plant.mass_scale'"),
+    # mass_scale > 0: a normal of std 0.2 about 1 reaches 0 within 8 std
     ("unbounded-normal", _edit('dist = "uniform", low = 0.8, high = 1.2',
-                               'dist = "normal", mean = 1.0, std = 0.1'), "truncate"),
+                               'dist = "normal", mean = 1.0, std = 0.2'), "truncate"),
     ("lognormal-bounded", _edit('dist = "uniform", low = 0.8, high = 1.2',
                                 'dist = "lognormal", mu = 0.0, sigma = 0.1'), "lognormal"),
     ("int-key-uniform", _vary('"sensor.delay" = { dist = "uniform", low = 0, high = 3 }'),
@@ -208,3 +209,22 @@ def test_the_good_file_runs(tmp_path, good):
     """The corpus' base case works (so that each case fails for its own reason)."""
     assert cli(["campaign", str(good), "--out", "out"]) == 0
     assert os.path.isfile("out/samples.parquet")
+
+
+def test_a_normal_far_from_the_keys_bounds_is_truncated_there(tmp_path, good):
+    """A normal on a bounded key with no low/high is accepted when the bounds lie
+    beyond 8 standard deviations (mass_scale > 0, mean 1, std 0.1: 10 std), truncated
+    at the key's bounds, and summary.json says so."""
+    import json
+
+    from spacearm.campaign import load_campaign
+
+    path = tmp_path / "far.toml"
+    path.write_text(good.read_text().replace('dist = "uniform", low = 0.8, high = 1.2',
+                                             'dist = "normal", mean = 1.0, std = 0.1'))
+    camp = load_campaign(path)
+    (p,) = [p for p in camp.params if p.key == "plant.mass_scale"]
+    assert p.args["truncated_at_key_bounds"][0] == 0.0 and 0.0 < p.args["low"][0] < 1e-300
+    assert cli(["campaign", str(path), "--out", "far"]) == 0
+    summary = json.loads(Path("far/summary.json").read_text())
+    assert "plant.mass_scale" in summary["truncated_at_key_bounds"]

@@ -47,9 +47,25 @@ def test_every_figure_and_the_report(reproduced):
     for section in ("Claims of sections 4 and 5", "Sample-time sweep",
                     "Convergence-time search", "Metrics per controller"):
         assert section in html, section
-    for claim in ("4.999", "4.994", "5.002", "-7.957e-6", "chattering", "under uncertainty",
-                  "computational cost"):
+    for claim in ("chattering", "under uncertainty", "computational cost"):
         assert claim in html, claim
+    # the computed values, not the paper's constants (which the report holds whatever
+    # is computed): every claim's own reading is in the table, and the numbers behind
+    # the convergence and Lyapunov claims are those of the runs
+    from spacearm.report import esc
+
+    claims = {c["key"]: c for c in doc["claims"]}
+    for c in doc["claims"]:
+        assert esc(c["ours"]) in html, c["key"]
+    for key in ("convergence_position", "convergence_error_sine", "convergence_error_poly"):
+        for m in claims[key]["numbers"]["matches"]:
+            assert all(0.0 <= t <= 10.0 for t in m["times"]), (key, m)
+            run = _run(doc, m["scenario"], "NSMCTC", m["trajectory"])
+            assert run["success"]
+    lyap = claims["lyapunov"]["numbers"]
+    assert 0.0 <= lyap["share_reaching"] <= 1.0 and np.isfinite(lyap["Vdot_end"])
+    assert not doc["failures"]["runs"], doc["failures"]   # every run of the paper completes
+    assert "Not everything could be judged" not in html
     assert "sensitivity" not in doc  # only with --sensitivity
     assert not list(out.glob(".spacearm-*")), "staging folder left behind"
 

@@ -181,3 +181,25 @@ def test_robot_info_cli(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 2
     assert out.stderr.count("\n") == 1 and str(bad) in out.stderr
+
+
+@pytest.mark.parametrize("where", ["element", "attribute"])
+def test_an_external_entity_is_never_read(tmp_path, capsys, where):
+    """XXE: a URDF declaring an external entity (a local file here, as
+    ``file:///etc/passwd`` would be) used in an element's text or in an
+    attribute is refused with one line naming the file; the file's contents
+    appear nowhere, neither in the output nor in a robot."""
+    from hostile import cli, one_line
+
+    secret = tmp_path / "secret.txt"
+    secret.write_text("TOP-SECRET-4711")
+    use = ('<link name="a"/><material name="m"><texture filename="x"/>&x;</material>'
+           if where == "element" else '<link name="&x;"/>')
+    evil = tmp_path / "evil.urdf"
+    evil.write_text(f'<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY x SYSTEM '
+                    f'"file://{secret}">]>\n<robot name="r">{use}</robot>\n')
+    assert cli(["robot", "info", str(evil)]) == 2
+    out, err = capsys.readouterr()
+    assert len(err.strip().splitlines()) == 1 and "evil.urdf" in err
+    assert "TOP-SECRET" not in out + err
+    assert "entity" in one_line(err).lower()

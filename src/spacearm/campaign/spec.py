@@ -68,6 +68,9 @@ OWNED = {"sensor.seed": "the campaign draws each sample's sensor seed from (seed
 CAMPAIGN_KEYS = ("name", "description", "scenario", "controllers", "samples", "seed", "chunk")
 
 
+TRUNCATION_STD = 8.0   # a normal on a bounded key: the key's bounds truncate it this far out
+
+
 class CampaignError(ScenarioError):
     """A campaign file that cannot be used; the message names file and key."""
 
@@ -304,11 +307,24 @@ def _param(key: str, spec, f: Field, base_value, kind: str, source: str, n: int)
             hi = args.get("high", np.full(size, math.inf))
             if np.any(lo >= hi):
                 raise CampaignError(f"{where}: expected low < high (the truncation)")
-            if (np.any(~np.isfinite(lo)) and math.isfinite(f.lo)) or \
-                    (np.any(~np.isfinite(hi)) and math.isfinite(f.hi)):
-                raise CampaignError(
-                    f"{where}: the key is bounded ([{f.lo:g}, {f.hi:g}]) and a normal is "
-                    "not: truncate it with low and high")
+            open_lo = ~np.isfinite(lo) & math.isfinite(f.lo)
+            open_hi = ~np.isfinite(hi) & math.isfinite(f.hi)
+            if np.any(open_lo) or np.any(open_hi):
+                # a bounded key: the key's bounds truncate the normal when they lie
+                # beyond TRUNCATION_STD standard deviations of the mean (the
+                # truncation then moves no sample that a double would tell apart
+                # from the normal's own); nearer, the user chooses low and high
+                far = ((~open_lo | (args["mean"] - TRUNCATION_STD * args["std"] >= f.lo))
+                       & (~open_hi | (args["mean"] + TRUNCATION_STD * args["std"] <= f.hi)))
+                if not np.all(far):
+                    raise CampaignError(
+                        f"{where}: the key is bounded ([{f.lo:g}, {f.hi:g}]) within "
+                        f"{TRUNCATION_STD:g} standard deviations of the mean: truncate the "
+                        "normal with low and high")
+                # one ulp inside: a key's bound may be exclusive (mass_scale > 0)
+                lo = np.where(open_lo, np.nextafter(f.lo, math.inf), lo)
+                hi = np.where(open_hi, np.nextafter(f.hi, -math.inf), hi)
+                args["truncated_at_key_bounds"] = [float(f.lo), float(f.hi)]
             _check_range(np.concatenate([lo[np.isfinite(lo)], hi[np.isfinite(hi)]]), f,
                          where)
             args["low"], args["high"] = lo, hi

@@ -17,6 +17,8 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from scipy import stats
 
+from spacearm.campaign.spec import TRUNCATION_STD
+
 QUANTILES = (0.05, 0.5, 0.95)
 
 
@@ -87,7 +89,13 @@ def summary(path, camp) -> dict:
     del base
     out: dict = {"campaign": camp.name, "source": camp.source, "scenario": camp.scenario_source,
                  "samples": camp.samples, "seed": camp.seed, "sha256": camp.digest,
-                 "controllers": {}, "parameters": {}}
+                 "controllers": {}, "parameters": {},
+                 # normals on bounded keys given no low/high: truncated at the key's bounds
+                 "truncated_at_key_bounds": {
+                     p.key: {"bounds": p.args["truncated_at_key_bounds"],
+                             "note": f"normal truncated at the key's bounds, which lie beyond "
+                                     f"{TRUNCATION_STD:g} standard deviations of its mean"}
+                     for p in camp.params if "truncated_at_key_bounds" in p.args}}
     for name, m in masks.items():
         ok = success[m]
         k, n = int(ok.sum()), int(m.sum())
