@@ -1,4 +1,4 @@
-"""The sample-time check (controllers/sample_time.py) against the Jury
+"""The sample-time check (simulation/sample_time.py) against the Jury
 conditions worked by hand, against divergences it must predict, and the
 commands' warnings; ``reproduce`` on every packaged tracking scenario."""
 
@@ -12,9 +12,9 @@ import pytest
 from hostile import cli, one_line, write_edited
 
 from spacearm.controllers import CTC, NSMCTC, SMC
-from spacearm.controllers import sample_time as st
 from spacearm.models import FixedBaseArm
 from spacearm.scenarios import SCENARIOS, load_document, load_scenario
+from spacearm.simulation import sample_time as st
 
 Q = np.zeros((1, 2))
 

@@ -127,7 +127,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true",
                         help="continue the campaign in DIR (the same campaign only)")
     budget.add_arguments(parser)
-    from spacearm.controllers import sample_time
+    from spacearm.simulation import sample_time
 
     sample_time.add_argument(parser)
 
@@ -335,7 +335,7 @@ def _check_nominal(args, camp) -> None:
     samples' own values are not checked: a dispersed gain or sample time may
     still diverge, which the rows record."""
     from spacearm.campaign import sampling
-    from spacearm.controllers import sample_time
+    from spacearm.simulation import sample_time
 
     nominal = sampling.build(camp, 0, {})   # no key set: the scenario as written
     if camp.kind == "tracking":

@@ -55,9 +55,10 @@ import sys
 import time
 
 from spacearm import budget
-from spacearm.controllers import CONTROLLERS, sample_time
+from spacearm.controllers import CONTROLLERS
 from spacearm.output import add_out_argument
 from spacearm.scenarios.schema import show
+from spacearm.simulation import sample_time
 from spacearm.validation import SpacearmError
 
 HELP = "fly the debris-capture mission (approach, grasp, stow); compare controllers"

@@ -64,8 +64,9 @@ import sys
 from pathlib import Path
 
 from spacearm import budget, disk
-from spacearm.controllers import CONTROLLERS, sample_time
+from spacearm.controllers import CONTROLLERS
 from spacearm.output import add_out_argument
+from spacearm.simulation import sample_time
 from spacearm.validation import SpacearmError
 
 HELP = "simulate one controller on a scenario; write metrics, time series and plots"

@@ -32,7 +32,7 @@ from pathlib import Path
 
 from spacearm import budget
 from spacearm.commands.simulate import positive_seconds
-from spacearm.controllers import sample_time
+from spacearm.simulation import sample_time
 from spacearm.validation import SpacearmError
 
 MAX_NFEV = 10_000  # upper bound of --max-nfev

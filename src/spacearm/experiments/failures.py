@@ -11,13 +11,13 @@ the top of the report and exits with 1.
 
 The runs of the deliberate sample-time sweep are exempt: their failures are
 the sweep's result.  :func:`annotate_sweep` adds, to each of its rows, what
-the sample-time check (:mod:`spacearm.controllers.sample_time`) predicts.
+the sample-time check (:mod:`spacearm.simulation.sample_time`) predicts.
 """
 
 from __future__ import annotations
 
-from spacearm.controllers import sample_time as st
 from spacearm.experiments.runs import _controller, at_sample_time, sweep_specs
+from spacearm.simulation import sample_time as st
 
 
 def check_spec(scs: dict, spec):
