@@ -335,3 +335,69 @@ def test_a_robot_scenario_file_runs_with_the_urdf_efforts_as_torque_scale(tmp_pa
     for _ in range(60):
         assert all(venv.single_observation_space.contains(o) for o in obs)
         obs, r, term, trunc, info = venv.step(venv.action_space.sample())
+
+
+def test_tracking_rewards_are_the_documented_formula_with_the_failure_penalty(tmp_path):
+    """docs/envs.md: r = -(error_weight |e|^2 + rate_weight |e'|^2 + effort_weight
+    |a|^2) step_time, minus failure_penalty on a failure; e, e' the observation
+    after the step, a the action clipped to [-1, 1], step_time = periods_per_step
+    sample_time.  Weights unlike the defaults and unlike each other, so that a
+    swapped or dropped term shows; actions beyond [-1, 1] check the clipping."""
+    from hostile import write_edited
+
+    w = dict(error_weight=3.0, rate_weight=0.5, effort_weight=0.2, failure_penalty=7.0)
+
+    def formula(obs, a, n, step_time, failed):
+        a = np.clip(a, -1.0, 1.0)
+        r = -(w["error_weight"] * np.sum(obs[:n] ** 2) + w["rate_weight"]
+              * np.sum(obs[n:2 * n] ** 2) + w["effort_weight"] * np.sum(a ** 2)) * step_time
+        return r - (w["failure_penalty"] if failed else 0.0)
+
+    env = gym.make("spacearm/Tracking-v0", scenario="paper-1khz", periods_per_step=5,
+                   t_final=0.1, **w).unwrapped
+    step_time = 5 * load_scenario("paper-1khz").sample_time
+    rng = np.random.default_rng(7)
+    env.reset(seed=1)
+    for _ in range(10):
+        a = rng.uniform(-1.5, 1.5, 2)
+        obs, r, term, trunc, info = env.step(a)
+        assert not term
+        assert r == pytest.approx(formula(obs, a, 2, step_time, False), rel=1e-12, abs=1e-15)
+    # a joint leaves its safe region under full torque: terminated, the penalty
+    tight = write_edited(tmp_path / "tight.toml", lambda d: d.update(
+        limits={"lower_deg": [-5.0, -5.0], "upper_deg": [60.0, 90.0]}), "paper-1khz")
+    env = gym.make("spacearm/Tracking-v0", scenario=str(tight), periods_per_step=5,
+                   t_final=2.0, **w).unwrapped
+    env.reset(seed=1)
+    term = False
+    while not term:
+        a = np.array([-2.0, -2.0])
+        obs, r, term, trunc, info = env.step(a)
+        assert not trunc, "never left its safe region"
+        assert r == pytest.approx(formula(obs, a, 2, step_time, term), rel=1e-12, abs=1e-15)
+    assert info["status"] != "completed"
+
+
+def test_capture_rewards_are_the_documented_formula():
+    """docs/envs.md: -(position_weight |d| + velocity_weight |v| + effort_weight
+    |a|^2) step_time, + success_bonus on a capture; d, v the observation's first
+    four entries; step_time = periods_per_step sample_time."""
+    w = dict(position_weight=2.0, velocity_weight=0.3, effort_weight=0.05, success_bonus=40.0,
+             failure_penalty=6.0)
+    env = gym.make("spacearm/Capture-v0", base_controller="ctc", **w).unwrapped
+    step_time = 10 * env.scenario.sample_time
+    env.reset(seed=0)
+    rng = np.random.default_rng(3)
+    term = trunc = False
+    k = 0
+    while not (term or trunc):
+        a = rng.uniform(-1.5, 1.5, 2) * (k < 5)   # a few random residuals, then none
+        obs, r, term, trunc, info = env.step(a)
+        k += 1
+        base = -(w["position_weight"] * np.linalg.norm(obs[0:2]) + w["velocity_weight"]
+                 * np.linalg.norm(obs[2:4]) + w["effort_weight"]
+                 * np.sum(np.clip(a, -1, 1) ** 2)) * step_time
+        bonus = (w["success_bonus"] if info["is_success"] else 0.0) - (
+            w["failure_penalty"] if term and not info["is_success"] else 0.0)
+        assert r == pytest.approx(base + bonus, rel=1e-12, abs=1e-15), k
+    assert info["is_success"]
