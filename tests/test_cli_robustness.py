@@ -160,9 +160,13 @@ def test_run_failing_in_its_first_period_exits_1_with_one_line(tmp_path, capsys)
     out = tmp_path / "X"
     code = cli(["simulate", "--scenario", str(path), "--controller", "ctc", "--t-final", "0.1",
                 "--out", str(out)])
-    line = one_error_line(capsys.readouterr().err)
+    # the gains were made to diverge: the sample-time check warns first, in one line,
+    # and the failure's line says it predicted it
+    warning, line = capsys.readouterr().err.strip().splitlines()
     assert code == 1
+    assert warning.startswith("spacearm simulate: warning: ") and "CTC" in warning
     assert "diverged" in line and "0.0010 s" in line
+    assert "the sample-time check predicted it" in line
 
 
 # -- 3. tune --out: a file as directory, a directory as file ---------------------------

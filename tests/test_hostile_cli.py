@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 
 import pytest
-from hostile import check, cli, one_line, raw, stages, write_edited
+from hostile import check, cli, raw, stages, write_edited
 
 from spacearm.scenarios.schema import dump_toml
 
@@ -427,8 +427,10 @@ def test_a_run_diverging_towards_1e308_still_writes_its_figures(tmp_path, capsys
         doc["controllers"]["ctc"].update(kp=[1e5, 1e5], kd=[1e3, 1e3])
     path = write_edited(tmp_path / "diverges.toml", edit)
     assert cli(["simulate", "--scenario", str(path), "--out", "out"]) == 1
-    line = one_line(capsys.readouterr().err)
-    assert "diverged" in line
+    # Kd Ts = 50 > 2: the sample-time check's warning line, then the failure's
+    warning, line = capsys.readouterr().err.strip().splitlines()
+    assert "warning" in warning and "CTC" in warning and "kd" in warning
+    assert "diverged" in line and "predicted it" in line
     files = sorted(p.name for p in (tmp_path / "out").iterdir())
     assert files == sorted(["metrics.json", "timeseries.csv", "tracking.png", "error.png",
                             "torque.png"])

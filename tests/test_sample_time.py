@@ -129,3 +129,16 @@ def test_every_packaged_tracking_scenario_reproduces_or_is_refused(tmp_path, cap
         if row["predicted_stable"] is False:
             assert row["success"] is False, row
     assert math.isfinite(doc["runs"][0]["rmse"][0])
+
+
+def test_a_log_too_sparse_for_the_metrics_is_refused_at_load(tmp_path, capsys):
+    """log_every as long as the run: refused before any run, naming the keys
+    (simulate and reproduce), nothing written."""
+    path = write_edited(tmp_path / "sparse.toml",
+                        lambda d: d["scenario"].update(log_every=100000))
+    for argv in (["simulate", "--scenario", str(path)],
+                 ["reproduce", "--no-cost", "--uncertain", str(path)]):
+        assert cli(argv + ["--out", str(tmp_path / "o")]) == 2
+        line = one_line(capsys.readouterr().err)
+        assert "log_every" in line and "sparse.toml" in line and "logged samples" in line
+        assert not (tmp_path / "o").exists()

@@ -23,29 +23,22 @@ LYAPUNOV = ("V0", "V_end", "V_max", "Vdot_nonpositive_share", "Vdot_mean", "Vdot
 MIN_LOGGED = 3   # logged samples a run needs: V' by second-order differences (np.gradient)
 
 
-def check_logged(t_final: float, sample_time: float, log_every: int, where: str,
-                 hf_cutoff: float = 50.0) -> None:
+def check_logged(t_final: float, sample_time: float, log_every: int, where: str) -> None:
     """Refuse, before any run, a run whose log cannot give the metrics: fewer
-    than :data:`MIN_LOGGED` logged samples, or a logging interval
-    ``log_every * sample_time`` too coarse to see the chattering band (its
-    Nyquist frequency at or below ``hf_cutoff``: the chattering share would be
-    0 whatever the torque).  ``where`` names the file and keys."""
+    than :data:`MIN_LOGGED` logged samples (``log_every`` against ``t_final``:
+    the metrics would come out undefined, NaN, with the run "completed").
+    ``where`` names the file and keys.  (A log coarser than the chattering
+    band is not refused: it gives a chattering share of 0, not an undefined
+    metric, and a slow control loop is a legitimate set-up.)"""
     from spacearm.validation import SpacearmError
 
     every = max(int(log_every), 1)
     logged = int(round(t_final / sample_time)) // every + 1
-    interval = every * sample_time
     if logged < MIN_LOGGED:
         raise SpacearmError(
             f"{where}: a run of {t_final:g} s logged every {every} samples of {sample_time:g} s "
             f"has {logged} logged samples; the metrics need at least {MIN_LOGGED}: lower "
             "log_every or lengthen the run")
-    if hf_cutoff > 0 and 0.5 / interval <= hf_cutoff:
-        raise SpacearmError(
-            f"{where}: logged every {interval:g} s (log_every {every} x sample_time "
-            f"{sample_time:g} s), the log cannot see the chattering band above [metrics] "
-            f"hf_cutoff = {hf_cutoff:g} Hz (needs log_every x sample_time < "
-            f"{0.5 / hf_cutoff:g} s): lower log_every")
 
 
 def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:

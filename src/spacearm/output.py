@@ -131,7 +131,7 @@ def _guard_compilation() -> None:
                 signum, _SIGNALS["pending"] = _SIGNALS["pending"], None
                 signal.raise_signal(signum)   # handled once this frame returns to Python
 
-    event.install_listener("numba:compiler_lock", Guard())
+    event.register("numba:compiler_lock", Guard())   # for the life of the process
     _SIGNALS["guarded"] = True
 
 

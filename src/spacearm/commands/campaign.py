@@ -342,8 +342,7 @@ def _check_nominal(args, camp) -> None:
         from spacearm.metrics import check_logged
 
         check_logged(nominal.t_final, nominal.sample_time, nominal.log_every,
-                     f"{camp.scenario_source}: [scenario] t_final, sample_time, log_every, "
-                     "[metrics] hf_cutoff", nominal.metrics["hf_cutoff"])
+                     f"{camp.scenario_source}: [scenario] t_final, sample_time, log_every")
     sample_time.warn(nominal, camp.controllers, args.strict, "spacearm campaign")
 
 

@@ -246,5 +246,4 @@ def check_reproducible(sc) -> None:
             "simulate' or 'spacearm campaign' with it")
     for tf in {sc.t_final, min(sc.t_final, 1.0)}:   # the run matrix; the tuning's shortest
         check_logged(tf, sc.sample_time, sc.log_every,
-                     f"{sc.source}: [scenario] t_final, sample_time, log_every, "
-                     "[metrics] hf_cutoff", sc.metrics["hf_cutoff"])
+                     f"{sc.source}: [scenario] t_final, sample_time, log_every")

@@ -365,11 +365,10 @@ def run(args) -> int:
     out = check_out_dir(args.out, files)
     sc, ctrl, trajectory, t_final = _load(args)
     metrics_keys = ("--t-final, [scenario] " if args.t_final is not None
-                    else "[scenario] t_final, ") + "sample_time, log_every, [metrics] hf_cutoff"
+                    else "[scenario] t_final, ") + "sample_time, log_every"
     from spacearm.metrics import check_logged
 
-    check_logged(t_final, sc.sample_time, sc.log_every, f"{sc.source}: {metrics_keys}",
-                 sc.metrics["hf_cutoff"])
+    check_logged(t_final, sc.sample_time, sc.log_every, f"{sc.source}: {metrics_keys}")
     checked = sample_time.warn(sc, [args.controller], args.strict, "spacearm simulate",
                                trajectory, t_final, {args.controller: ctrl})
     logged, n = int(budget.run_cost(t_final, sc.dt, sc.sample_time, sc.log_every).logged), \

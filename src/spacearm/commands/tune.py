@@ -113,8 +113,7 @@ def run(args) -> int:
                             "control periods; use a longer --t-final")
     from spacearm.metrics import check_logged
 
-    check_logged(t_final, sc.sample_time, sc.log_every, f"{sc.source}: {keys}, log_every",
-                 sc.metrics["hf_cutoff"])
+    check_logged(t_final, sc.sample_time, sc.log_every, f"{sc.source}: {keys}, log_every")
     sample_time.warn(sc, ["nsmctc"], args.strict, "spacearm tune", args.train, t_final)
     print(f"tuning NSMCTC on {sc.name} ({args.train} for {t_final:g} s, held-out "
           f"{args.test}) ...", flush=True)
