@@ -84,6 +84,9 @@ def campaign(tmp_path_factory):
 
 # -- Dask: a lost worker, a lost scheduler ---------------------------------------------------
 
+# the scheduler's HTTP server moves off 8787 when another process of this shared
+# machine holds it, and says so
+@pytest.mark.filterwarnings("ignore:Port 8787 is already in use")
 def test_a_dask_worker_killed_mid_chunk_is_survived(campaign, tmp_path):
     """A LocalCluster of two worker processes; one is SIGKILLed while the
     scheduler says it runs a chunk.  Its nanny restarts it, the scheduler runs
@@ -94,19 +97,19 @@ def test_a_dask_worker_killed_mid_chunk_is_survived(campaign, tmp_path):
     out = tmp_path / "dask"
     killed = []
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        scheduler = cluster.scheduler   # in this process: read its state, no second client
+
         def kill_one_running():
             end = time.monotonic() + TIMEOUT
             while time.monotonic() < end and not killed:
-                busy = {w: ks for w, ks in client.processing().items()
-                        if any(str(k).startswith("spacearm-campaign-") for k in ks)}
-                if busy and _chunks(out):   # a chunk is done and another one runs
-                    pids = client.run(os.getpid)
-                    worker = sorted(busy)[0]
-                    os.kill(pids[worker], signal.SIGKILL)
-                    killed.append(worker)
-                    return
+                if _chunks(out):   # a chunk is done: find a worker running another one
+                    for ws in list(scheduler.workers.values()):
+                        keys = [str(getattr(ts, "key", ts)) for ts in list(ws.processing)]
+                        if any(k.startswith("spacearm-campaign-") for k in keys):
+                            os.kill(ws.pid, signal.SIGKILL)
+                            killed.append(ws.address)
+                            return
                 time.sleep(0.02)
 
         t = threading.Thread(target=kill_one_running, daemon=True)

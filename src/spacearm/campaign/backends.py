@@ -112,8 +112,17 @@ class DaskBackend:
                                      key=f"spacearm-campaign-{camp.digest[:12]}-{a}-{b}")
                        for a, b in chunks]
             where = {f.key: ab for f, ab in zip(futures, chunks)}
-            for fut in as_completed(futures):
+            pending = as_completed(futures)
+            del futures
+            seen: set = set()
+            for fut in pending:
+                if fut.key in seen:   # finished again after a lost worker: written already
+                    continue
                 table = self._result(fut)
+                seen.add(fut.key)
+                # the chunk is ours now: released, its result is not recomputed when
+                # the worker that holds it is lost later
+                fut.release()
                 a, b = where[fut.key]
                 check_interrupted()
                 done(a, b, table)   # a full disk here is the caller's
