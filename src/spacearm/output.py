@@ -148,7 +148,8 @@ def check_interrupted() -> None:
         raise Interrupted(_SIGNALS["received"])
 
 
-GRACE = 5.0  # [s] a command not ended by then after a signal is stuck in C code
+GRACE = 4.0  # [s] a command not ended by then after a signal is stuck in C code (or
+#            compiling, where signals are held): the watchdog ends it, within the 5 s promised
 
 
 def _watchdog(fd: int, prefix: str) -> None:
