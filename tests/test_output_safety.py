@@ -165,3 +165,47 @@ def test_a_reference_overflowing_between_the_load_checks_names_its_keys(monkeypa
     monkeypatch.setattr(Scenario, "reference", lambda self, name=None: Spike())
     with pytest.raises(ScenarioError, match=r"\[trajectory.sine\] offset_deg, amplitude_deg"):
         run(sc, "ctc", t_final=0.01)
+
+
+def test_a_signal_during_a_numba_compilation_is_held_until_it_ends(tmp_path):
+    """SIGTERM sent from inside numba's compiler (a compiler pass, the compiler
+    lock held): the handler must not raise there (LLVM calls back into Python
+    through ctypes, where an exception is swallowed and leaves LLVM objects
+    freed twice: the SIGSEGV after SIGTERM).  The Interrupted comes when the
+    lock is released, from no frame of numba's passes or of llvmlite, and the
+    function is compiled whole."""
+    import traceback
+
+    import numba
+    from numba.core import event
+
+    sent = []
+
+    class SendOnce(event.Listener):
+        def on_start(self, ev):
+            if not sent:
+                sent.append(True)
+                os.kill(os.getpid(), signal.SIGTERM)
+
+        def on_end(self, ev):
+            pass
+
+    def f(x):
+        return x * 2.0 + 1.0
+
+    fn = numba.njit(f)
+    frames = []
+    with signals(), pytest.raises(Interrupted):
+        try:
+            with event.install_listener("numba:run_pass", SendOnce()):
+                fn(1.0)
+                for _ in range(1000):   # where a signal sent after the compile lands
+                    pass
+        except Interrupted as exc:
+            frames = [fs.filename for fs in traceback.extract_tb(exc.__traceback__)]
+            raise
+    assert sent and frames
+    assert not any("llvmlite" in f or "compiler_machinery" in f or "typed_passes" in f
+                   for f in frames), frames
+    assert len(fn.overloads) == 1   # compiled whole, then interrupted
+    assert fn(2.0) == 5.0
