@@ -20,6 +20,26 @@ PER_JOINT = ("rmse", "max_abs_error", "iae", "ise", "itae", "convergence_time", 
              "peak_torque", "chattering_tv", "chattering_hf")
 LYAPUNOV = ("V0", "V_end", "V_max", "Vdot_nonpositive_share", "Vdot_mean", "Vdot_end")
 
+MIN_LOGGED = 3   # logged samples a run needs: V' by second-order differences (np.gradient)
+
+
+def check_logged(t_final: float, sample_time: float, log_every: int, where: str) -> None:
+    """Refuse, before any run, a run whose log cannot give the metrics: fewer
+    than :data:`MIN_LOGGED` logged samples (``log_every`` against ``t_final``:
+    the metrics would come out undefined, NaN, with the run "completed").
+    ``where`` names the file and keys.  (A log coarser than the chattering
+    band is not refused: it gives a chattering share of 0, not an undefined
+    metric, and a slow control loop is a legitimate set-up.)"""
+    from spacearm.validation import SpacearmError
+
+    every = max(int(log_every), 1)
+    logged = int(round(t_final / sample_time)) // every + 1
+    if logged < MIN_LOGGED:
+        raise SpacearmError(
+            f"{where}: a run of {t_final:g} s logged every {every} samples of {sample_time:g} s "
+            f"has {logged} logged samples; the metrics need at least {MIN_LOGGED}: lower "
+            "log_every or lengthen the run")
+
 
 def _trapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     if t.size < 2:

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from spacearm import budget
 from spacearm.commands.simulate import positive_seconds
+from spacearm.simulation import sample_time
 from spacearm.trajectories import TRAJECTORIES
 from spacearm.validation import SpacearmError
 
@@ -72,6 +73,7 @@ def add_arguments(parser) -> None:
                         help="tuned scenario file (default: ./NAME-tuned.toml, NAME the "
                              "scenario's name); an existing regular file is replaced")
     budget.add_arguments(parser)
+    sample_time.add_argument(parser)
 
 
 def run(args) -> int:
@@ -110,6 +112,10 @@ def run(args) -> int:
     if t_final < 10 * sc.sample_time:
         raise SpacearmError(f"{sc.source}: {keys}: runs of {t_final:g} s are fewer than 10 "
                             "control periods; use a longer --t-final")
+    from spacearm.metrics import check_logged
+
+    check_logged(t_final, sc.sample_time, sc.log_every, f"{sc.source}: {keys}, log_every")
+    sample_time.warn(sc, ["nsmctc"], args.strict, "spacearm tune", args.train, t_final)
     print(f"tuning NSMCTC on {sc.name} ({args.train} for {t_final:g} s, held-out "
           f"{args.test}) ...", flush=True)
     from spacearm import progress
