@@ -21,7 +21,7 @@ import pytest
 sp = pytest.importorskip("sympy")
 me = pytest.importorskip("sympy.physics.mechanics")
 
-from spacearm.models import FixedBaseArm, FreeFloatingArm  # noqa: E402
+from support.closed_forms import Fixed, Free  # noqa: E402
 
 GENERATED = (Path(__file__).resolve().parents[1] / "src" / "spacearm" / "models"
              / "_generated.py")
@@ -29,16 +29,6 @@ GENERATED = (Path(__file__).resolve().parents[1] / "src" / "spacearm" / "models"
 N_SAMPLES = 50
 RTOL = 1e-10
 
-
-
-def Free(arm=None, base=None):  # noqa: N802
-    """The closed forms of the free-floating arm (the backend's Python face)."""
-    return FreeFloatingArm(arm, base).closed_form
-
-
-def Fixed(params=None):  # noqa: N802
-    """The closed forms of the fixed-base arm."""
-    return FixedBaseArm(params).closed_form
 
 def rel_err(a, b) -> float:
     a, b = np.asarray(a, float), np.asarray(b, float)

@@ -13,19 +13,11 @@ import math
 
 import numpy as np
 import pytest
+from support.closed_forms import Fixed, Free  # noqa: E402
 
 import spacearm
-from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm
+from spacearm.models import ArmParams, BaseParams, FreeFloatingArm
 
-
-def Free(arm=None, base=None):  # noqa: N802
-    """The closed forms of the free-floating arm (the backend's Python face)."""
-    return FreeFloatingArm(arm, base).closed_form
-
-
-def Fixed(params=None):  # noqa: N802
-    """The closed forms of the fixed-base arm."""
-    return FixedBaseArm(params).closed_form
 
 def _rot(a, v):
     c, s = math.cos(a), math.sin(a)

@@ -19,21 +19,11 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from spacearm.models import FixedBaseArm, FreeFloatingArm  # noqa: E402
+from support.closed_forms import Fixed, Free  # noqa: E402
 
 N_SAMPLES = 40
 RTOL = 1e-9
 
-
-
-def Free(arm=None, base=None):  # noqa: N802
-    """The closed forms of the free-floating arm (the backend's Python face)."""
-    return FreeFloatingArm(arm, base).closed_form
-
-
-def Fixed(params=None):  # noqa: N802
-    """The closed forms of the fixed-base arm."""
-    return FixedBaseArm(params).closed_form
 
 def rel_err(a, b) -> float:
     a, b = np.asarray(a, float), np.asarray(b, float)
