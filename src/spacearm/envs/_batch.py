@@ -65,7 +65,7 @@ class Batch:
             "mp": model.model_params.size, "x": nx, "cs": cs.size, "ybuf": (delay + 1) * 2 * n,
             "k": 1, "pw": max(plant.plant_work_size(), 1), "mw": max(model.model_work_size(), 1),
             "cw": max(controller.work_size(), 1), "tau": n, "tau_app": n, "log": n_log,
-            "y": 2 * n, "keep": cs.size}
+            "y": 2 * n, "keep": cs.size, "z": 2 * n}
         self.off = kernel.step_offsets(sizes)
         f_size = int(self.off[kernel.O_F_END])
         s_size = int(self.off[kernel.O_S_END])

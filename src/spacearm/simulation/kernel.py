@@ -522,9 +522,10 @@ def kernel(plant: int, ctrl: int, model: int):
 STEP = Layout("step", head=tuple((name, 1) for name in (
     "pp", "dist", "act", "meas", "lim", "cp", "mp", "f_end",
     "x", "cs", "ybuf", "k", "s_end",
-    "pw", "mw", "cw", "tau", "tau_app", "log", "y", "keep", "w_end")))
+    "pw", "mw", "cw", "tau", "tau_app", "log", "y", "keep", "z", "w_end")))
 (STEP_HEAD, O_PP, O_DIST, O_ACT, O_MEAS, O_LIM, O_CP, O_MP, O_F_END, O_X, O_CS, O_YBUF, O_K,
- O_S_END, O_PW, O_MW, O_CW, O_TAU, O_TAU_APP, O_LOG, O_Y, O_KEEP, O_W_END) = STEP.constants()
+ O_S_END, O_PW, O_MW, O_CW, O_TAU, O_TAU_APP, O_LOG, O_Y, O_KEEP, O_Z,
+ O_W_END) = STEP.constants()
 # an environment's outcome after a step
 ENV_OUT = Layout("env outcome", head=(("status", 1), ("joint", 1), ("periods", 1)))
 ENV_OUT_SIZE, EO_STATUS, EO_JOINT, EO_PERIODS = ENV_OUT.constants()
@@ -576,12 +577,47 @@ class EnvOutput(NamedTuple):
     out: np.ndarray
 
 
+@cache
+def _env_periods(PLANT: int, CTRL: int, MODEL: int, VERSION: int):
+    """``n_periods`` control periods of one environment from sample ``k``,
+    each with its row of noise draws ``Z`` (periods x 2n) copied into
+    ``run.sig.z``; returns (status, joint, k, periods run).
+
+    Compiled once per combination without reference counting, like the run
+    kernel's sample loop: the bundles the step kernel made for the
+    environment cost nothing per period (in the reference-counted parallel
+    loop, each would update the shared count of its parent array, from
+    every thread, in every period)."""
+    def periods(run, clock, ref, Z, k, n_periods, logs):
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return STATUS_OK, -1, k, 0
+        Ts = clock.n_sub * clock.dt
+        z = run.sig.z
+        status = STATUS_OK
+        joint = -1
+        done = 0
+        for p in range(n_periods):
+            for i in range(z.shape[0]):   # this period's noise draws
+                z[i] = Z[p, i]
+            status, joint, before = control_period(CTRL, run, clock, ref[k], k * Ts, k, False,
+                                                   -1, logs)
+            if not before:  # the plant moved over this period
+                k += 1
+                done += 1
+            if status != STATUS_OK:
+                break
+        return status, joint, k, done
+
+    return jit(unique_cache_name(periods, "env", PLANT, CTRL, MODEL), nrt=False)
+
+
 def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
     """Compile the step kernel of one combination: every active environment
     of a batch advances by ``n_periods`` control periods per call, each
     period one :func:`control_period` (the same compiled step as a whole
-    run's).  ``ref`` (K + 1, 3n) is the reference at every sample k
-    (t_k = k Ts), shared by all environments."""
+    run's, :func:`_env_periods`).  ``ref`` (K + 1, 3n) is the reference at
+    every sample k (t_k = k Ts), shared by all environments."""
+    periods = _env_periods(PLANT, CTRL, MODEL, VERSION)
 
     def make():
         def step(envs, sizes, clock, ref, n_periods, result):
@@ -591,7 +627,6 @@ def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
             jq = sizes.jq
             jv = sizes.jv
             off = envs.off
-            Ts = clock.n_sub * clock.dt
             scratch = np.zeros((1, 1))
             for b in prange(envs.F.shape[0]):  # a plain range when not compiled parallel
                 if envs.active[b] != 0:
@@ -606,28 +641,15 @@ def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
                                             w[off[O_CW]:off[O_TAU]], w[off[O_LOG]:off[O_Y]])
                     hw = Hardware(f[off[O_DIST]:off[O_ACT]], f[off[O_ACT]:off[O_MEAS]],
                                   f[off[O_MEAS]:off[O_LIM]], f[off[O_LIM]:off[O_CP]])
-                    y = w[off[O_Y]:off[O_KEEP]]
-                    ybuf = s[off[O_YBUF]:off[O_K]]
-                    tau = w[off[O_TAU]:off[O_TAU_APP]]
                     tau_app = w[off[O_TAU_APP]:off[O_LOG]]
-                    keep = w[off[O_KEEP]:off[O_W_END]]
+                    sig = Signals(w[off[O_Y]:off[O_KEEP]], w[off[O_Z]:off[O_W_END]],
+                                  s[off[O_YBUF]:off[O_K]], w[off[O_TAU]:off[O_TAU_APP]], tau_app,
+                                  envs.extra[b], w[off[O_KEEP]:off[O_Z]])
                     x = s[off[O_X]:off[O_CS]]
-                    logs = Logs(scratch, scratch, scratch)
-                    k = int(s[off[O_K]])
-                    status = STATUS_OK
-                    joint = -1
-                    done = 0
-                    for p in range(n_periods):
-                        # this period's noise draws
-                        sig = Signals(y, envs.Z[b, p], ybuf, tau, tau_app, envs.extra[b], keep)
-                        run = Run(plant, model, ctrl, hw, sig, sizes, x, True)
-                        status, joint, before = control_period(
-                            CTRL, run, clock, ref[k], k * Ts, k, False, -1, logs)
-                        if not before:  # the plant moved over this period
-                            k += 1
-                            done += 1
-                        if status != STATUS_OK:
-                            break
+                    run = Run(plant, model, ctrl, hw, sig, sizes, x, True)
+                    status, joint, k, done = periods(run, clock, ref, envs.Z[b],
+                                                     int(s[off[O_K]]), n_periods,
+                                                     Logs(scratch, scratch, scratch))
                     s[off[O_K]] = k
                     obs = result.obs
                     for i in range(n):
