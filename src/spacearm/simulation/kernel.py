@@ -92,6 +92,7 @@ class Signals(NamedTuple):
     tau_app: np.ndarray   # the torque applied (actuator), n
     extra: np.ndarray     # a torque added to the command (the environments' action), n
     keep: np.ndarray      # the controller's state before the last sample of a run
+    draws: np.ndarray     # an environment's noise draws of a step (periods, 2n); unused by runs
 
 
 class Sizes(NamedTuple):
@@ -447,8 +448,6 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
     every process and never hit); the bundle classes come from the registry
     through :func:`_plant` and :func:`_model` at typing time.
     """
-    loop = _sample_loop(PLANT, CTRL, MODEL, VERSION)
-
     def make():
         def kernel(batch, sizes, clock, window, ref, logs, out):
             """The sample loop of every run of ``batch`` (its first axis),
@@ -465,12 +464,13 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
                 ctrl = ControllerArrays(batch.ctrl_params[b], batch.ctrl_state[b],
                                         np.zeros(max(sizes.ctrl_work, 1)), np.zeros(sizes.log))
                 sig = Signals(np.zeros(2 * n), np.zeros(2 * n), batch.ybuf[b], np.zeros(n),
-                              np.zeros(n), np.zeros(n), np.empty_like(batch.ctrl_state[b]))
+                              np.zeros(n), np.zeros(n), np.empty_like(batch.ctrl_state[b]),
+                              np.zeros((1, 2 * n)))
                 hw = Hardware(batch.disturbance[b], batch.actuator[b], batch.sensor[b],
                               batch.limits[b])
                 run = Run(plant, model, ctrl, hw, sig, sizes, batch.x[b], False)
-                st, nl, jt, kf = loop(run, clock, window, ref,
-                                      Logs(logs.x[b], logs.tau[b], logs.internals[b]))
+                st, nl, jt, kf = sample_loop(PLANT, CTRL, MODEL, run, clock, window, ref,
+                                             Logs(logs.x[b], logs.tau[b], logs.internals[b]))
                 out[b, OUT_STATUS] = st
                 out[b, OUT_LOGGED] = nl
                 out[b, OUT_JOINT] = jt
@@ -577,28 +577,71 @@ class EnvOutput(NamedTuple):
     out: np.ndarray
 
 
+def sample_loop(PLANT, CTRL, MODEL, run, clock, window, ref, logs):
+    """:func:`_sample_loop` of the combination (compile-time codes), called from
+    the run kernel (compiled code only).  Reached through an overload, not
+    captured by the kernel's closure: a captured dispatcher pickles differently
+    in every process, so numba's cache key of the closure would change with
+    every process and every process would compile the kernel afresh."""
+    raise NotImplementedError("sample_loop runs in compiled code only")
+
+
+@overload(sample_loop)
+def _sample_loop_impl(PLANT, CTRL, MODEL, run, clock, window, ref, logs):
+    loop = _sample_loop(literal_code(PLANT, "plant"), literal_code(CTRL, "controller"),
+                        literal_code(MODEL, "model"), version())
+
+    def impl(PLANT, CTRL, MODEL, run, clock, window, ref, logs):
+        return loop(run, clock, window, ref, logs)
+    return impl
+
+
+class EnvSteps(NamedTuple):
+    """An environment's step: ``n_periods`` control periods from sample ``k``."""
+
+    k: int
+    n_periods: int
+
+
+def env_periods(PLANT, CTRL, MODEL, run, clock, ref, steps, logs):
+    """:func:`_env_periods` of the combination, called from the step kernel
+    (compiled code only; reached through an overload like :func:`sample_loop`)."""
+    raise NotImplementedError("env_periods runs in compiled code only")
+
+
+@overload(env_periods)
+def _env_periods_impl(PLANT, CTRL, MODEL, run, clock, ref, steps, logs):
+    periods = _env_periods(literal_code(PLANT, "plant"), literal_code(CTRL, "controller"),
+                           literal_code(MODEL, "model"), version())
+
+    def impl(PLANT, CTRL, MODEL, run, clock, ref, steps, logs):
+        return periods(run, clock, ref, steps, logs)
+    return impl
+
+
 @cache
 def _env_periods(PLANT: int, CTRL: int, MODEL: int, VERSION: int):
-    """``n_periods`` control periods of one environment from sample ``k``,
-    each with its row of noise draws ``Z`` (periods x 2n) copied into
-    ``run.sig.z``; returns (status, joint, k, periods run).
+    """``steps.n_periods`` control periods of one environment from sample
+    ``steps.k``, each with its row of noise draws (``run.sig.draws``, periods
+    x 2n) copied into ``run.sig.z``; returns (status, joint, k, periods run).
 
     Compiled once per combination without reference counting, like the run
     kernel's sample loop: the bundles the step kernel made for the
     environment cost nothing per period (in the reference-counted parallel
     loop, each would update the shared count of its parent array, from
     every thread, in every period)."""
-    def periods(run, clock, ref, Z, k, n_periods, logs):
+    def periods(run, clock, ref, steps, logs):
+        k = steps.k
         if VERSION < 0:  # never: ties the cache entry to the source version
             return STATUS_OK, -1, k, 0
         Ts = clock.n_sub * clock.dt
-        z = run.sig.z
+        z, draws = run.sig.z, run.sig.draws
         status = STATUS_OK
         joint = -1
         done = 0
-        for p in range(n_periods):
+        for p in range(steps.n_periods):
             for i in range(z.shape[0]):   # this period's noise draws
-                z[i] = Z[p, i]
+                z[i] = draws[p, i]
             status, joint, before = control_period(CTRL, run, clock, ref[k], k * Ts, k, False,
                                                    -1, logs)
             if not before:  # the plant moved over this period
@@ -617,8 +660,6 @@ def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
     period one :func:`control_period` (the same compiled step as a whole
     run's, :func:`_env_periods`).  ``ref`` (K + 1, 3n) is the reference at
     every sample k (t_k = k Ts), shared by all environments."""
-    periods = _env_periods(PLANT, CTRL, MODEL, VERSION)
-
     def make():
         def step(envs, sizes, clock, ref, n_periods, result):
             if VERSION < 0:  # never: ties the cache entry to the source version
@@ -644,12 +685,12 @@ def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
                     tau_app = w[off[O_TAU_APP]:off[O_LOG]]
                     sig = Signals(w[off[O_Y]:off[O_KEEP]], w[off[O_Z]:off[O_W_END]],
                                   s[off[O_YBUF]:off[O_K]], w[off[O_TAU]:off[O_TAU_APP]], tau_app,
-                                  envs.extra[b], w[off[O_KEEP]:off[O_Z]])
+                                  envs.extra[b], w[off[O_KEEP]:off[O_Z]], envs.Z[b])
                     x = s[off[O_X]:off[O_CS]]
                     run = Run(plant, model, ctrl, hw, sig, sizes, x, True)
-                    status, joint, k, done = periods(run, clock, ref, envs.Z[b],
-                                                     int(s[off[O_K]]), n_periods,
-                                                     Logs(scratch, scratch, scratch))
+                    status, joint, k, done = env_periods(
+                        PLANT, CTRL, MODEL, run, clock, ref,
+                        EnvSteps(int(s[off[O_K]]), n_periods), Logs(scratch, scratch, scratch))
                     s[off[O_K]] = k
                     obs = result.obs
                     for i in range(n):
