@@ -41,18 +41,19 @@ def annotate_sweep(scs: dict, sweep: list[dict]) -> None:
 
 
 def collect(scs: dict, runs: dict, claims: list[dict], missing: list[tuple[str, str]],
-            from_failed: dict[str, list[str]], tuning: bool = True) -> dict[str, list[str]]:
+            from_failed: dict[str, list[str]], untuned: str | None = None
+            ) -> dict[str, list[str]]:
     """``runs``: each failed run (not of the sweep) with its message and the
     check's prediction; ``figures``: ``missing`` (file, why) and the figures
     drawn from a failed run (``from_failed``: file -> runs); ``claims``: the
-    claims not evaluated, with why.  Without the ``tuning`` (``--no-cost``:
-    no second process), Fig. 7 and what reads the tuned run are not asked
-    for, so not missing."""
+    claims not evaluated, with why.  ``untuned``: without the tuning
+    (``--no-cost``: no second process), the name of the tuned figure (Fig. 7),
+    which, like what reads the tuned run, is then not asked for, so not
+    missing."""
     from spacearm.experiments.claims import TUNED_LABEL
-    from spacearm.experiments.paper import TUNED_FIGURE
 
-    if not tuning:
-        missing = [(name, why) for name, why in missing if name != TUNED_FIGURE]
+    if untuned is not None:
+        missing = [(name, why) for name, why in missing if name != untuned]
         claims = [c for c in claims if TUNED_LABEL not in str(c.get("ours", ""))]
     failed = []
     for ex in runs.values():

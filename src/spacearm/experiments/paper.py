@@ -364,7 +364,7 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     figs = [f[1:] for f in sorted(early + rest)]
     progress(f"figures: {len(figs)} written")
     failed = failures.collect(scs, runs, claims, *_figure_failures(runs, sweep),
-                              tuning=measure_cost)
+                              untuned=None if measure_cost else TUNED_FIGURE)
     doc = {
         "scenarios": {role: sc.source for role, sc in scs.items()},
         "sample_time": {role: sc.sample_time for role, sc in scs.items()},
