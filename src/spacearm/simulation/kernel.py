@@ -209,7 +209,7 @@ def registered_step(code, c, model, t, y, r, tau):
     raise NotImplementedError("registered_step runs in compiled code only")
 
 
-@overload(registered_step, inline="always")
+@overload(registered_step, jit_options={"_nrt": False, "forceinline": True})
 def _registered_step(code, c, model, t, y, r, tau):
     k = literal_code(code, "controller")
     steps = registry.steps()
@@ -224,6 +224,7 @@ def _registered_step(code, c, model, t, y, r, tau):
 
 # ------------------------------------------------------------- one control period
 
+@jit(inline="always")
 def control_period(CTRL, run, clock, r, t, k, last, row, logs):
     """One control period of ``run`` from t = t_k, in place on ``run.x`` and
     the controller's state; returns (status, joint, before): ``before`` is
@@ -239,38 +240,29 @@ def control_period(CTRL, run, clock, r, t, k, last, row, logs):
     does not move; row ``row`` of ``logs`` is written when ``row >= 0`` (not
     when the torque is not finite).
     """
-    raise NotImplementedError("control_period runs in compiled code only")
-
-
-@overload(control_period, inline="always")
-def _control_period(CTRL, run, clock, r, t, k, last, row, logs):
-    ctrl = literal_code(CTRL, "controller")
-
-    def impl(CTRL, run, clock, r, t, k, last, row, logs):
-        c = run.ctrl
-        sig = run.sig
-        # 1. measurement (noise, then delay); the controller's log row cleared
-        _sense(run.x, run.hw, sig, c.log, run.sizes, k)
-        # 2. control law (updates the controller's state in place, once per sample)
-        if last:  # the last torque is logged, never applied: keep the state
-            _copy(c.state, sig.keep)  # as it was, so that a chained run adapts t_N once
-        controller_step(ctrl, c, run.model, t, sig.y, r, sig.tau)
-        if last:
-            _copy(sig.keep, c.state)
-        # 3. actuator, logging
-        status, joint = _actuate(run.x, run.hw, sig, c.log, run.sizes, run.residual, row,
-                                 logs)
-        if status != STATUS_OK:
-            return status, joint, True
-        if last:
-            return STATUS_OK, -1, True
-        # 4. plant over one control period (zero-order hold on tau)
-        for j in range(clock.n_sub):
-            plant_step(run.plant, run.x, t + j * clock.dt, clock.dt, sig.tau_app,
-                       run.hw.disturbance)
-        status, joint = _check(run.x, run.hw, run.sizes)
-        return status, joint, False
-    return impl
+    c = run.ctrl
+    sig = run.sig
+    # 1. measurement (noise, then delay); the controller's log row cleared
+    _sense(run.x, run.hw, sig, c.log, run.sizes, k)
+    # 2. control law (updates the controller's state in place, once per sample)
+    if last:  # the last torque is logged, never applied: keep the state
+        _copy(c.state, sig.keep)  # as it was, so that a chained run adapts t_N once
+    controller_step(CTRL, c, run.model, t, sig.y, r, sig.tau)
+    if last:
+        _copy(sig.keep, c.state)
+    # 3. actuator, logging
+    status, joint = _actuate(run.x, run.hw, sig, c.log, run.sizes, run.residual, row,
+                             logs)
+    if status != STATUS_OK:
+        return status, joint, True
+    if last:
+        return STATUS_OK, -1, True
+    # 4. plant over one control period (zero-order hold on tau)
+    for j in range(clock.n_sub):
+        plant_step(run.plant, run.x, t + j * clock.dt, clock.dt, sig.tau_app,
+                   run.hw.disturbance)
+    status, joint = _check(run.x, run.hw, run.sizes)
+    return status, joint, False
 
 
 # The parts of a control period that do not depend on the plant, controller
