@@ -160,6 +160,8 @@ MAT6 = 36      # a 6x6 spatial matrix, row major
 X, Y, Z = 0, 1, 2
 # the halves of a spatial vector: component k of the angular part is ANG + k
 LIN, ANG = 0, 3
+# a unit quaternion, Pinocchio's and SciPy's order (x, y, z, w)
+QX, QY, QZ, QW = range(4)
 # a 3x3 matrix, row major: XY is row x, column y
 XX, XY, XZ, YX, YY, YZ, ZX, ZY, ZZ = range(MAT3)
 
