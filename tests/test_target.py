@@ -205,3 +205,28 @@ def test_urdf_link_with_a_fixture(tmp_path):
     toml.write_text('[target]\nurdf = "debris.urdf"\nlink = "nope"\n')
     with pytest.raises(ScenarioError, match=r"\[target\] urdf: .*link: no link 'nope'"):
         load_target(toml)
+
+
+def test_packaged_example_loads_every_table():
+    """examples/target_upper_stage.toml: the target, sensor, estimator and contact."""
+    from pathlib import Path
+
+    from spacearm.mission.contact import contact_from_table
+    from spacearm.mission.estimation import estimator_from_table
+    from spacearm.mission.sensing import pose_sensor_from_table
+    from spacearm.scenarios.schema import read_toml
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "target_upper_stage.toml"
+    doc = read_toml(path)
+    target = load_target(path)
+    sensor = pose_sensor_from_table(doc["pose_sensor"], str(path))
+    flt, sigma = estimator_from_table(doc["estimator"], target, sensor, str(path))
+    law = contact_from_table(doc["contact"], str(path))
+    assert target.mass == 300.0 and len(target.fixtures) == 2
+    rate = np.degrees(np.linalg.norm(target.rate))
+    assert 2.5 < rate < 3.5
+    # about a non-principal axis: the rate is along no principal axis
+    _, V = target.principal()
+    cos = np.abs(V.T @ target.rate) / np.linalg.norm(target.rate)
+    assert cos.max() < 0.95
+    assert sensor.rate_hz == 10.0 and law.exponent == 1.5 and sigma.shape == (4,)

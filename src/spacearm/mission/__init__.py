@@ -11,11 +11,18 @@ Modules: ``debris`` (the tumbling target), ``planning`` (the approach
 reference through the generalized Jacobian), ``capture`` (the impact),
 ``run`` (the phases, the comparison, the mass sweep), ``scenario`` (the TOML
 schema and loader), ``figures`` and ``report`` (GIF, plots, report.html).
+
+The 3-D capture's foundations (issue 19; not yet flown by the mission):
+``target`` (a rigid body tumbling torque-free, its grasp fixtures),
+``sensing`` (the servicer's pose sensor), ``estimation`` (the target's MEKF)
+and ``contact`` (compliant contact in physical units).
 See ``docs/mission.md``.
 """
 
 from spacearm.mission.capture import Impact, grasp, system_momentum
+from spacearm.mission.contact import ContactLaw, contact_from_table
 from spacearm.mission.debris import Debris
+from spacearm.mission.estimation import Estimate, TargetFilter, estimator_from_table
 from spacearm.mission.planning import ApproachPlan, PlanningError, plan_approach
 from spacearm.mission.run import ControllerRun, Mission, fly, fly_all, mass_sweep
 from spacearm.mission.scenario import (
@@ -25,9 +32,14 @@ from spacearm.mission.scenario import (
     build_capture,
     load_capture,
 )
+from spacearm.mission.sensing import PoseSensor, pose_sensor_from_table
+from spacearm.mission.target import Fixture, Target, load_target, target_from_table
 
 __all__ = [
-    "CAPTURE_SCHEMA", "COMPARED", "ApproachPlan", "CaptureScenario", "ControllerRun", "Debris",
-    "Impact", "Mission", "PlanningError", "build_capture", "fly", "fly_all", "grasp",
-    "load_capture", "mass_sweep", "plan_approach", "system_momentum",
+    "CAPTURE_SCHEMA", "COMPARED", "ApproachPlan", "CaptureScenario", "ContactLaw",
+    "ControllerRun", "Debris", "Estimate", "Fixture", "Impact", "Mission", "PlanningError",
+    "PoseSensor", "Target", "TargetFilter", "build_capture", "contact_from_table",
+    "estimator_from_table", "fly", "fly_all", "grasp", "load_capture", "load_target",
+    "mass_sweep", "plan_approach", "pose_sensor_from_table", "system_momentum",
+    "target_from_table",
 ]

@@ -120,7 +120,7 @@ class GraspPrediction(NamedTuple):
         dp = self.position - np.asarray(position_true, float)
         dv = self.velocity - np.asarray(velocity_true, float)
         return {
-            "t_s": self.t,
+            "t_s": float(self.t),
             "position_m": self.position.tolist(),
             "position_true_m": np.asarray(position_true, float).tolist(),
             "position_error_m": float(np.linalg.norm(dp)),
