@@ -116,7 +116,8 @@ def test_grasp_point_predicted_at_capture_beside_the_truth(runs, record_property
 
 def test_van_loan_series_matches_scipy_expm():
     flt = TargetFilter.for_sensor(TARGET, SENSOR)
-    F = flt._jacobian(np.array([0.05, -0.03, 0.04]))
+    F = flt._jacobian(flt.initial(np.zeros(3), np.zeros(3), [0, 0, 0, 1], [0.05, -0.03, 0.04],
+                                  SIGMA0))
     Qc = np.diag([0, 0, 0, 1e-6, 2e-6, 3e-6, 0, 0, 0, 4e-8, 5e-8, 6e-8])
     h = 0.05
     Phi, Qd = van_loan(F, Qc, h)
@@ -179,3 +180,57 @@ def test_tables_build_sensor_and_filter():
     assert s.period == 0.2 and s.noise_att == pytest.approx(math.radians(0.2))
     f, sigma = estimator_from_table({"sigma0_rate_deg_s": 1.0}, TARGET, s, "s.toml")
     assert f.noise_att == s.noise_att and sigma[3] == pytest.approx(math.radians(1.0))
+
+
+WRONG = AXES @ np.diag([100.0, 180.0, 190.0]) @ AXES.T   # the ratios 20 % and 14 % off
+
+
+def test_inertia_ratios_estimated_from_the_tumble():
+    """The filter's inertia has the wrong ratios; estimating them recovers the
+    truth and the prediction of the grasp point 30 s ahead."""
+    flt = TargetFilter(WRONG, TARGET.com, SENSOR.noise_pos, SENSOR.noise_att,
+                       estimate_ratios=True)
+    k_true = flt.true_ratios(TARGET.inertia)
+    assert np.allclose(np.exp(k_true), [1.5, 2.2])
+    c, q, w = TARGET.state_at(45.0)
+    fixture_true = TARGET.fixture_motion(*TARGET.state_at(75.0))[0]
+    n_runs, nees, err, miss = 8, [], [], []
+    for s in range(n_runs):
+        rng = np.random.default_rng(3000 + s)
+        e0 = rng.normal(0.0, np.repeat(SIGMA0, 3))
+        q0 = (Rotation.from_quat(TARGET.attitude) * Rotation.from_rotvec(-e0[6:9])).as_quat()
+        est0 = flt.initial(TARGET.position - e0[:3], TARGET.velocity - e0[3:6], q0,
+                           TARGET.rate - e0[9:], SIGMA0)
+        est = flt.run(est0, SENSOR.measure(TARGET, 45.0, SERVICER, seed=3000 + s)).at(45.0)
+        nees.append(est.nees(c, TARGET.velocity, q, w, k_true))
+        err.append(est.ratios - k_true)
+        pred = flt.predict_fixture(est, TARGET.fixture(), 75.0)
+        miss.append(np.linalg.norm(pred.position - fixture_true))
+    assert np.sqrt(np.mean(np.square(err))) < 0.02           # the ratios to 2 %
+    lo, hi = chi2.ppf([0.025, 0.975], 14 * n_runs) / n_runs
+    assert lo < np.mean(nees) < hi
+    assert np.sqrt(np.mean(np.square(miss))) < 0.01
+    # the same filter with its wrong ratios held misses by decimetres
+    fixed = TargetFilter(WRONG, TARGET.com, SENSOR.noise_pos, SENSOR.noise_att)
+    est = fixed.run(fixed.initial(TARGET.position, TARGET.velocity, TARGET.attitude,
+                                  TARGET.rate, SIGMA0),
+                    SENSOR.measure(TARGET, 45.0, SERVICER, seed=3000)).at(45.0)
+    held = np.linalg.norm(fixed.predict_fixture(est, TARGET.fixture(), 75.0).position
+                          - fixture_true)
+    assert held > 10 * np.sqrt(np.mean(np.square(miss)))
+
+
+def test_ratio_jacobian_against_finite_differences():
+    flt = TargetFilter(WRONG, TARGET.com, 0.01, 0.01, estimate_ratios=True)
+    est = flt.initial(np.zeros(3), np.zeros(3), [0, 0, 0, 1], [0.05, -0.03, 0.04], SIGMA0)
+    F = flt._jacobian(est)
+    w = est.rate
+
+    def rate(k):
+        inertia = flt.inertia_of(est._replace(ratios=k))
+        return np.linalg.solve(inertia, np.cross(inertia @ w, w))
+    for j in range(2):
+        dk = np.zeros(2)
+        dk[j] = 1e-6
+        fd = (rate(est.ratios + dk) - rate(est.ratios - dk)) / 2e-6
+        assert np.allclose(F[9:12, 12 + j], fd, rtol=1e-6, atol=1e-12)
