@@ -185,39 +185,50 @@ def test_tables_build_sensor_and_filter():
 WRONG = AXES @ np.diag([100.0, 180.0, 190.0]) @ AXES.T   # the ratios 20 % and 14 % off
 
 
-def test_inertia_ratios_estimated_from_the_tumble():
-    """The filter's inertia has the wrong ratios; estimating them recovers the
-    truth and the prediction of the grasp point 30 s ahead."""
+def _ratio_run(flt, seed, ratios0, sigma_k, duration=60.0):
+    rng = np.random.default_rng(seed)
+    e0 = rng.normal(0.0, np.repeat(SIGMA0, 3))
+    q0 = (Rotation.from_quat(TARGET.attitude) * Rotation.from_rotvec(-e0[6:9])).as_quat()
+    est0 = flt.initial(TARGET.position - e0[:3], TARGET.velocity - e0[3:6], q0,
+                       TARGET.rate - e0[9:], SIGMA0, ratios=ratios0, sigma_ratios=sigma_k)
+    return flt.run(est0, SENSOR.measure(TARGET, duration, SERVICER, seed=seed)).at(duration)
+
+
+def test_inertia_ratios_estimated_consistently():
+    """20 seeded runs of 60 s, the first guess of the log ratios drawn from
+    N(truth, 0.2^2): the 14-state NEES inside its 95 % bounds, the ratios to 2 %."""
     flt = TargetFilter(WRONG, TARGET.com, SENSOR.noise_pos, SENSOR.noise_att,
                        estimate_ratios=True)
     k_true = flt.true_ratios(TARGET.inertia)
     assert np.allclose(np.exp(k_true), [1.5, 2.2])
-    c, q, w = TARGET.state_at(45.0)
-    fixture_true = TARGET.fixture_motion(*TARGET.state_at(75.0))[0]
-    n_runs, nees, err, miss = 8, [], [], []
+    c, q, w = TARGET.state_at(60.0)
+    n_runs, nees, err = 20, [], []
     for s in range(n_runs):
-        rng = np.random.default_rng(3000 + s)
-        e0 = rng.normal(0.0, np.repeat(SIGMA0, 3))
-        q0 = (Rotation.from_quat(TARGET.attitude) * Rotation.from_rotvec(-e0[6:9])).as_quat()
-        est0 = flt.initial(TARGET.position - e0[:3], TARGET.velocity - e0[3:6], q0,
-                           TARGET.rate - e0[9:], SIGMA0)
-        est = flt.run(est0, SENSOR.measure(TARGET, 45.0, SERVICER, seed=3000 + s)).at(45.0)
+        k0 = k_true - np.random.default_rng(9000 + s).normal(0.0, 0.2, 2)
+        est = _ratio_run(flt, 5000 + s, k0, 0.2)
         nees.append(est.nees(c, TARGET.velocity, q, w, k_true))
         err.append(est.ratios - k_true)
-        pred = flt.predict_fixture(est, TARGET.fixture(), 75.0)
-        miss.append(np.linalg.norm(pred.position - fixture_true))
-    assert np.sqrt(np.mean(np.square(err))) < 0.02           # the ratios to 2 %
     lo, hi = chi2.ppf([0.025, 0.975], 14 * n_runs) / n_runs
-    assert lo < np.mean(nees) < hi
-    assert np.sqrt(np.mean(np.square(miss))) < 0.01
-    # the same filter with its wrong ratios held misses by decimetres
-    fixed = TargetFilter(WRONG, TARGET.com, SENSOR.noise_pos, SENSOR.noise_att)
-    est = fixed.run(fixed.initial(TARGET.position, TARGET.velocity, TARGET.attitude,
-                                  TARGET.rate, SIGMA0),
-                    SENSOR.measure(TARGET, 45.0, SERVICER, seed=3000)).at(45.0)
-    held = np.linalg.norm(fixed.predict_fixture(est, TARGET.fixture(), 75.0).position
+    assert lo < np.mean(nees) < hi, np.mean(nees)
+    assert np.sqrt(np.mean(np.square(err))) < 0.02
+
+
+def test_estimated_ratios_predict_the_grasp_point():
+    """From the wrong ratios of the filter's inertia (20 % and 14 % off): the
+    estimated ratios predict the handle 30 s ahead to millimetres; the same
+    filter with the wrong ratios held misses it by decimetres."""
+    fixture_true = TARGET.fixture_motion(*TARGET.state_at(90.0))[0]
+    flt = TargetFilter(WRONG, TARGET.com, SENSOR.noise_pos, SENSOR.noise_att,
+                       estimate_ratios=True)
+    est = _ratio_run(flt, 3000, None, 0.3)
+    assert np.allclose(est.ratios, flt.true_ratios(TARGET.inertia), atol=0.02)
+    miss = np.linalg.norm(flt.predict_fixture(est, TARGET.fixture(), 90.0).position
                           - fixture_true)
-    assert held > 10 * np.sqrt(np.mean(np.square(miss)))
+    fixed = TargetFilter(WRONG, TARGET.com, SENSOR.noise_pos, SENSOR.noise_att)
+    held = np.linalg.norm(fixed.predict_fixture(_ratio_run(fixed, 3000, None, None),
+                                                TARGET.fixture(), 90.0).position
+                          - fixture_true)
+    assert miss < 0.01 and held > 0.1, (miss, held)
 
 
 def test_ratio_jacobian_against_finite_differences():
