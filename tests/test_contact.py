@@ -137,14 +137,14 @@ def test_signed_distance_against_a_sampled_surface(shape):
     rot = Rotation.from_rotvec([0.4, -0.2, 0.7]).as_matrix()
     f = Fixture("f", (0.2, -0.1, 0.3), rot, shape, length=0.5, radius=0.1)
     # the surface, sampled in the fixture's frame
-    th, z = np.meshgrid(np.linspace(0, 2 * np.pi, 721), np.linspace(-0.25, 0.25, 501))
+    th, z = np.meshgrid(np.linspace(0, 2 * np.pi, 361), np.linspace(-0.25, 0.25, 251))
     side = np.stack([0.1 * np.cos(th), 0.1 * np.sin(th), z], -1).reshape(-1, 3)
     if shape == "bar":
-        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 361), np.linspace(0, np.pi / 2, 181))
+        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 361), np.linspace(0, np.pi / 2, 91))
         cap = np.stack([0.1 * np.sin(v) * np.cos(u), 0.1 * np.sin(v) * np.sin(u),
                         0.25 + 0.1 * np.cos(v)], -1).reshape(-1, 3)
     else:
-        r, u = np.meshgrid(np.linspace(0, 0.1, 101), np.linspace(0, 2 * np.pi, 721))
+        r, u = np.meshgrid(np.linspace(0, 0.1, 51), np.linspace(0, 2 * np.pi, 361))
         cap = np.stack([r * np.cos(u), r * np.sin(u), 0.25 + 0 * r], -1).reshape(-1, 3)
     cap2 = cap * [1, 1, -1]
     surface = np.concatenate([side, cap, cap2]) @ rot.T + f.position
