@@ -150,11 +150,16 @@ def test_sensor_samples_rate_latency_dropout_and_noise():
     # without noise the world pose is the truth
     exact = PoseSensor(noise_pos=0.0, noise_att=0.0, mount_position=(1, 2, 3),
                        mount_rotation=Rotation.from_rotvec([0.4, 0, 0]).as_matrix())
-    e = exact.measure(TARGET, 5.0, SERVICER)
-    o, R = e.world(len(e.stamp) - 1)
-    Rt = Rotation.from_quat(e.quat_true[-1])
-    assert np.allclose(o, e.com[-1] - Rt.apply(TARGET.com), atol=1e-12)
-    assert (Rt.inv() * R).magnitude() < 1e-12
+    def moving(t):       # a servicer drifting and turning
+        return np.array([0.1, 0.0, 0.0]) + 0.02 * t, Rotation.from_rotvec([0.0, 0.01 * t, 0.05 * t])
+    e = exact.measure(TARGET, 5.0, moving)
+    for k in (0, len(e.stamp) - 1):
+        o, R = e.world(k)
+        Rt = Rotation.from_quat(e.quat_true[k])
+        assert np.allclose(o, e.com[k] - Rt.apply(TARGET.com), atol=1e-12)
+        assert (Rt.inv() * R).magnitude() < 1e-12
+    # the sensor frame itself: the target seen from the sensor turns with it
+    assert not np.allclose(e.quat[0], e.quat[-1])
 
 
 @pytest.mark.parametrize("section, table, message", [
