@@ -152,7 +152,7 @@ def test_bad_campaign_file(tmp_path, capsys, case, make, culprit):
 def test_missing_campaign_file(tmp_path, capsys):
     check(tmp_path, ["campaign", "missing.toml", "--out", "out"], ["missing.toml"], capsys)
     check(tmp_path, ["campaign", "not-a-campaign", "--out", "out"],
-          ["CAMPAIGN", "robustness"], capsys)
+          ["'not-a-campaign' is neither", "robustness"], capsys)
 
 
 OPTION_CASES = [

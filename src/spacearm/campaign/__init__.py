@@ -3,17 +3,20 @@
 >>> from spacearm.campaign import load_campaign, run_chunk
 >>> camp = load_campaign("robustness", samples=8)
 >>> table = run_chunk(camp, 0, 8)          # pyarrow.Table: one row per (sample, controller)
+>>> samples, summary = load("results/robustness")   # a finished campaign: DataFrame, dict
 
 ``spacearm campaign FILE --out DIR`` runs a whole campaign (see
 ``docs/campaigns.md``).  Modules: ``spec`` (the file, its validation),
 ``sampling`` (values of (seed, index)), ``runner`` (one chunk), ``backends``
 (local, Dask), ``store`` (chunk files, resume), ``stats`` (Wilson, quantiles,
-Spearman), ``report`` (report.html).
+Spearman), ``report`` (report.html), ``results`` (:func:`load`, pandas).
 """
 
+from spacearm.campaign.results import CampaignResults, load
 from spacearm.campaign.spec import CAMPAIGNS, Campaign, CampaignError, load_campaign
 
-__all__ = ["CAMPAIGNS", "Campaign", "CampaignError", "load_campaign", "run_chunk"]
+__all__ = ["CAMPAIGNS", "Campaign", "CampaignError", "CampaignResults", "load", "load_campaign",
+           "run_chunk"]
 
 
 def __getattr__(name: str):

@@ -5,6 +5,11 @@ the convergence of each estimate with the number of samples; the empirical
 CDFs of the main metrics per controller; each main metric against the
 varied parameter most rank-correlated with it, failures marked; the failure
 causes; the rank correlations; the campaign file itself.
+
+Every table and axis gives its units (:mod:`spacearm.campaign.units`).  In
+the scatter plots the vertical axis spans the runs that did not diverge:
+a diverged run (its metric often 1e7 N m or more) is drawn as a triangle on
+the top edge, clipped, and the panel's title counts them.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import pyarrow.parquet as pq  # noqa: E402
 
 from spacearm import report as html  # noqa: E402
 from spacearm.campaign.stats import driver, failure_table  # noqa: E402
+from spacearm.campaign.units import label, unit  # noqa: E402
 from spacearm.plots import colors_for, save  # noqa: E402
 
 MAX_POINTS = 5_000    # points per controller in a scatter (a random subset beyond)
@@ -105,8 +111,9 @@ def _ecdf_figure(data: dict, names: list[str], cols: list[str], path: Path) -> P
         if positive.any() and np.nanmax(data[col]) / np.nanmin(data[col][positive]) > 1e3:
             ax.set_xscale("log")
             _log(ax.xaxis)
-        ax.set_title(col, fontsize=9)
-        ax.set_ylabel("share of runs")
+        ax.set_title(label(col), fontsize=9)
+        ax.set_xlabel(label(col), fontsize=8)
+        ax.set_ylabel("share of runs [1]")
         ax.grid(alpha=0.3)
     for ax in axes.ravel()[len(cols):]:
         ax.axis("off")
@@ -116,6 +123,15 @@ def _ecdf_figure(data: dict, names: list[str], cols: list[str], path: Path) -> P
     return save(fig, path)
 
 
+def clip_range(values: np.ndarray, diverged: np.ndarray) -> tuple[float, float] | None:
+    """The vertical range of a scatter panel: the finite values of the runs that
+    did not diverge (None: there are none, the panel keeps every point)."""
+    v = values[~diverged & np.isfinite(values)]
+    if not v.size:
+        return None
+    return float(v.min()), float(v.max())
+
+
 def _scatter_figure(data: dict, names: list[str], pairs: list[tuple[str, str, float]],
                     path: Path) -> Path:
     colors = colors_for(names)
@@ -123,27 +139,51 @@ def _scatter_figure(data: dict, names: list[str], pairs: list[tuple[str, str, fl
     nrow = (len(pairs) + ncol - 1) // ncol
     fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
     rng = np.random.default_rng(0)
+    diverged_all = data["status"] == "diverged"
     for ax, (col, pcol, rho) in zip(axes.ravel(), pairs):
+        span = clip_range(data[col], diverged_all)
+        log = span is not None and span[0] > 0 and span[1] / span[0] > 1e3
+        if span is not None:
+            lo, hi = span
+            if log:
+                top = hi * 10 ** 0.15
+                ylim = (lo / 10 ** 0.1, hi * 10 ** 0.25)
+            else:
+                pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
+                top = hi + pad
+                ylim = (lo - pad, hi + 2 * pad)
+        clipped = 0
         for color, n in zip(colors, names):
             m = np.nonzero(data["controller"] == n)[0]
             if m.size > MAX_POINTS:
                 m = np.sort(rng.choice(m, MAX_POINTS, replace=False))
-            ok = data["success"][m]
-            ax.scatter(data[pcol][m][ok], data[col][m][ok], s=6, color=color, alpha=0.6,
+            x, y = data[pcol][m], data[col][m]
+            ok, div = data["success"][m], diverged_all[m]
+            beyond = div | (np.isfinite(y) & (y > top)) if span is not None else \
+                np.zeros(m.size, bool)
+            inside = ~beyond
+            ax.scatter(x[ok & inside], y[ok & inside], s=6, color=color, alpha=0.6,
                        label=n.upper())
-            ax.scatter(data[pcol][m][~ok], data[col][m][~ok], s=18, marker="x",
-                       color=color, alpha=0.9)
-        y = data[col][np.isfinite(data[col])]
-        if y.size and y.min() > 0 and y.max() / y.min() > 1e3:
-            ax.set_yscale("log")   # diverged runs would flatten the rest
+            ax.scatter(x[~ok & inside], y[~ok & inside], s=18, marker="x", color=color,
+                       alpha=0.9)
+            if beyond.any():
+                ax.scatter(x[beyond], np.full(int(beyond.sum()), top), s=22, marker="^",
+                           color=color, alpha=0.9, clip_on=False)
+                clipped += int(beyond.sum())
+        if log:
+            ax.set_yscale("log")
             _log(ax.yaxis)
-        ax.set_xlabel(pcol, fontsize=8)
-        ax.set_ylabel(col, fontsize=8)
-        ax.set_title(f"{col} vs {pcol} (Spearman {rho:+.2f})", fontsize=9)
+        if span is not None:
+            ax.set_ylim(*ylim)
+        ax.set_xlabel(label(pcol), fontsize=8)
+        ax.set_ylabel(label(col), fontsize=8)
+        note = f"; {clipped} diverged/beyond: ▲ at the top" if clipped else ""
+        ax.set_title(f"{col} vs {pcol} (Spearman {rho:+.2f}){note}", fontsize=8)
         ax.grid(alpha=0.3)
     for ax in axes.ravel()[len(pairs):]:
         ax.axis("off")
-    axes.ravel()[0].legend(fontsize=8, title="x: failed", title_fontsize=8)
+    axes.ravel()[0].legend(fontsize=8, title="x: failed, ▲: diverged (clipped)",
+                           title_fontsize=7)
     fig.tight_layout()
     return save(fig, path)
 
@@ -157,7 +197,8 @@ def write(out: Path, samples: Path, camp, summary: dict, work: Path) -> Path:
         pcol, rho = driver(summary, col)
         if pcol is not None:
             pairs.append((col, pcol, rho))
-    needed = ["controller", "success"] + sorted(set(cols) | {p for _, p, _ in pairs})
+    needed = ["controller", "success", "status"] + sorted(set(cols)
+                                                          | {p for _, p, _ in pairs})
     table = pq.read_table(samples, columns=needed)
     data = {c: table.column(c).to_numpy(zero_copy_only=False) for c in needed}
     data["success"] = data["success"].astype(bool)
@@ -167,7 +208,8 @@ def write(out: Path, samples: Path, camp, summary: dict, work: Path) -> Path:
                        "the estimate after the first n samples: flat and narrow when N "
                        "was enough")]
     sections = [("Success rates", "".join(figs) + html.table(
-        ["controller", "runs", "successes", "rate", "95 % Wilson low", "high"],
+        ["controller", "runs [count]", "successes [count]", "rate [1]",
+         "95 % Wilson low [1]", "high [1]"],
         [(n.upper(), c["runs"], c["successes"], c["success_rate"], *c["wilson_95"])
          for n, c in summary["controllers"].items()]))]
     if cols:
@@ -179,21 +221,26 @@ def write(out: Path, samples: Path, camp, summary: dict, work: Path) -> Path:
             _scatter_figure(data, names, pairs, work / "drivers.png"),
             "each metric against the varied parameter most rank-correlated with it")))
     fails = failure_table(summary)
-    sections.append(("Failure causes", html.table(["controller", "cause", "runs"], fails,
+    sections.append(("Failure causes", html.table(["controller", "cause", "runs [count]"],
+                                                  fails,
                                                   left=2) if fails else
                      "<p>No run failed.</p>"))
     corr_rows = []
     for pcol, per in summary["parameters"].items():
         for n, c in per.items():
-            corr_rows.append((pcol, n.upper(), c.get("success"),
+            corr_rows.append((pcol, unit(pcol), n.upper(), c.get("success"),
                               *[c.get(col) for col in cols]))
     if corr_rows:
-        sections.append(("Rank correlations (Spearman)", html.table(
-            ["parameter", "controller", "success", *cols], corr_rows, left=2)))
-    q_rows = [(n.upper(), col, *[c["quantiles"][col][k] for k in ("q05", "q50", "q95")])
+        sections.append(("Rank correlations (Spearman's ρ, dimensionless: -1 to 1)",
+                         html.table(["parameter", "its unit", "controller", "ρ success [1]",
+                                     *[f"ρ {col} [1]" for col in cols]], corr_rows,
+                                    left=3)))
+    q_rows = [(n.upper(), col, unit(col),
+               *[c["quantiles"][col][k] for k in ("q05", "q50", "q95")])
               for n, c in summary["controllers"].items() for col in cols]
-    sections.append(("Quantiles", html.table(["controller", "metric", "5 %", "50 %", "95 %"],
-                                             q_rows, left=2)))
+    sections.append(("Quantiles", html.table(
+        ["controller", "metric", "unit", "5 % [unit]", "50 % [unit]", "95 % [unit]"],
+        q_rows, left=3)))
     sections.append(("The campaign file", f"<pre>{html.esc(camp.text)}</pre>"))
     intro = (f"<p>{html.esc(camp.description)}</p><p class=\"note\">{camp.samples} samples "
              f"(seed {camp.seed}) of the scenario {html.esc(camp.scenario_source)}, "

@@ -39,7 +39,9 @@ def schema(camp: Campaign) -> pa.Schema:
     fields = [pa.field("sample", pa.int64()), pa.field("controller", pa.string()),
               pa.field("success", pa.bool_()), pa.field("status", pa.string()),
               pa.field("message", pa.string())]
-    fields += [pa.field(c, pa.float64()) for c in camp.parameter_columns]
+    # a whole-number key (sensor.delay, a seed) stays whole: int64, not float64
+    fields += [pa.field(c, pa.int64() if p.integer else pa.float64())
+               for p in camp.varied for c in p.columns]
     fields += [pa.field(c, pa.float64()) for c in camp.metrics]
     return pa.schema(fields)
 

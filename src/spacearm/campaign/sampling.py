@@ -84,13 +84,14 @@ def values(camp: Campaign, index: int) -> dict:
     return {p.key: draw(p, camp.seed, index) for p in camp.params}
 
 
-def row(camp: Campaign, vals: dict) -> dict[str, float]:
-    """The varied values as columns (per joint: ``key_1`` ...)."""
+def row(camp: Campaign, vals: dict) -> dict[str, float | int]:
+    """The varied values as columns (per joint: ``key_1`` ...); a whole-number
+    key's values stay ``int``."""
     out = {}
     for p in camp.varied:
         v = vals[p.key]
         for col, x in zip(p.columns, v if p.per_joint else [v]):
-            out[col] = float(x)
+            out[col] = int(x) if p.integer else float(x)
     return out
 
 

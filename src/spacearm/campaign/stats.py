@@ -23,22 +23,13 @@ QUANTILES = (0.05, 0.5, 0.95)
 
 
 def wilson(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (E. B. Wilson, 1927).
-
-    ``p +- z sqrt(p (1 - p) / n + z^2 / (4 n^2))``, centred on
-    ``(p + z^2 / (2 n)) / (1 + z^2 / n)`` and divided by ``1 + z^2 / n``;
-    (nan, nan) for n = 0.
-    """
+    """Wilson score interval of a binomial proportion (E. B. Wilson, 1927):
+    ``scipy.stats.binomtest(successes, n).proportion_ci(confidence, "wilson")``;
+    (nan, nan) for n = 0."""
     if n == 0:
         return math.nan, math.nan
-    z = stats.norm.ppf(0.5 + confidence / 2)
-    p = successes / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    lo = 0.0 if successes == 0 else max(0.0, centre - half)   # exact at the ends
-    hi = 1.0 if successes == n else min(1.0, centre + half)
-    return lo, hi
+    ci = stats.binomtest(int(successes), int(n)).proportion_ci(confidence, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def spearman(x: np.ndarray, y: np.ndarray) -> float | None:

@@ -243,7 +243,11 @@ def run(args) -> int:
     except SpacearmError as exc:
         from spacearm.cli import one_line
 
-        raise SpacearmError(f"CAMPAIGN: {one_line(exc)}") from None
+        # the campaign's errors name its file (or the name given) first; any
+        # other is prefixed with it
+        msg = one_line(exc)
+        named = msg.startswith((args.campaign, repr(args.campaign), str(Path(args.campaign))))
+        raise SpacearmError(msg if named else f"{args.campaign}: {msg}") from None
     _check_nominal(args, camp)
     if args.resume:
         store.check_resume(out, camp)

@@ -82,6 +82,103 @@ class SimResult:
         """The controller's sliding variable (N, n_joints)."""
         return np.column_stack([self.internals[f"s{i + 1}"] for i in range(self.n_joints)])
 
+    def joint_units(self) -> list[tuple[str, str, str]]:
+        """(position, rate, effort) units of each joint: ``("rad", "rad/s", "N m")``
+        for a revolute joint, ``("m", "m/s", "N")`` for a prismatic one."""
+        tree = getattr(self.plant, "tree", None)
+        types = tree.joint_types if tree is not None else ("revolute",) * self.n_joints
+        return [("m", "m/s", "N") if jt == "prismatic" else ("rad", "rad/s", "N m")
+                for jt in types]
+
+    def to_dataframe(self):
+        """The logged run as a :class:`pandas.DataFrame` indexed by ``t`` [s].
+
+        The columns are those of ``spacearm simulate``'s ``timeseries.csv``
+        (``q1 .. qn``, ``q1_ref ..``, ``qd1 ..``, ``qd1_ref ..``, ``tau1 ..``,
+        ``e1 ..``), then every quantity the controller logs (``s1 ..`` and the
+        others of its ``LOG``) and, on a floating base, the base's coordinates
+        and rates by their state names (planar: ``x0, y0, th0, xd0, yd0, thd0``;
+        free: ``x0 .. z0``, the quaternion ``qx0 .. qw0``, ``vx0 .. wz0``).
+        SI units per joint type (rad, rad/s, N m; m, m/s, N for a prismatic
+        joint), given per column in ``df.attrs["units"]``; the run's ``status``,
+        ``message`` and ``success`` in ``df.attrs`` too.  Needs pandas
+        (``pip install spacearm[pandas]``).
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise SpacearmError("to_dataframe: needs pandas (pip install "
+                                "'spacearm[pandas]')") from None
+        cols: dict[str, np.ndarray] = {}
+        units: dict[str, str] = {}
+        ju = self.joint_units()
+        e = self.e
+        for field_, arr, k in (("q", self.q, 0), ("q{}_ref", self.q_ref, 0),
+                               ("qd", self.qd, 1), ("qd{}_ref", self.qd_ref, 1),
+                               ("tau", self.tau, 2), ("e", e, 0)):
+            for j in range(self.n_joints):
+                name = field_.format(j + 1) if "{}" in field_ else f"{field_}{j + 1}"
+                cols[name] = arr[:, j]
+                units[name] = ju[j][k]
+        for name, v in self.internals.items():
+            if name not in cols:
+                cols[name] = v
+                units[name] = ""
+        plant = self.plant
+        n_base = getattr(plant, "n_base", 0) if plant is not None else 0
+        if n_base and self.x.ndim == 2 and self.x.shape[1] == plant.state_size:
+            b = plant.base_type
+            quaternion = b.nq > b.nv   # the free base's attitude (x, y, z, w)
+            for i, name in enumerate(b.coordinates):
+                cols[name] = self.x[:, i]
+                units[name] = ("m" if i < b.n_position else "1" if quaternion else "rad")
+            for i, name in enumerate(b.rates):
+                cols[name] = self.x[:, plant.nq + i]
+                units[name] = "m/s" if i < b.n_position else "rad/s"
+        df = pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
+        df.attrs.update(units=units, status=st.name(self.status), message=self.message,
+                        success=bool(self.success))
+        return df
+
+    def plot(self, *, deg: bool = True, label: str | None = None):
+        """One figure of the run: per joint (one row each) the position against
+        the reference, the tracking error and the applied torque; the time of
+        a failure marked.  Revolute joints in degrees (``deg=False``: radians),
+        prismatic joints in metres and newtons.  Returns the
+        :class:`matplotlib.figure.Figure` (never shown: ``fig.savefig`` it, or
+        display it in a notebook).
+        """
+        from matplotlib.figure import Figure
+
+        from spacearm import plots
+
+        n = self.n_joints
+        lab = label or plots._default_label(self)
+        color = plots.colors_for([lab])[0]
+        fig = Figure(figsize=(11.0, 2.4 * n + 0.6), layout="constrained")
+        axes = fig.subplots(n, 3, sharex=True, squeeze=False)
+        for j, (pu, _, fu) in enumerate(self.joint_units()):
+            k, unit = ((180.0 / math.pi, "deg") if deg and pu == "rad" else (1.0, pu))
+            a_q, a_e, a_t = axes[j]
+            a_q.plot(self.t, plots.finite(k * self.q_ref[:, j]), **plots.REFERENCE, zorder=3)
+            a_q.plot(self.t, plots.finite(k * self.q[:, j]), color=color, lw=plots.LINEWIDTH,
+                     label=lab)
+            a_e.plot(self.t, plots.finite(k * self.e[:, j]), color=color, lw=plots.LINEWIDTH)
+            a_e.axhline(0.0, **{**plots.REFERENCE, "label": None, "linewidth": 0.8})
+            a_t.plot(self.t, plots.finite(self.tau[:, j]), color=color, lw=plots.LINEWIDTH)
+            for a, what, u in ((a_q, "q", unit), (a_e, "e", unit), (a_t, "τ", fu)):
+                a.set_ylabel(f"{what}{j + 1} [{u}]")
+                a.grid(True, alpha=0.3)
+                if not self.success and self.t.size:
+                    a.axvline(self.t[-1], color=color, lw=0.8, ls=":")
+        for a, title in zip(axes[0], ("position", "tracking error", "torque")):
+            a.set_title(title)
+        for a in axes[-1]:
+            a.set_xlabel("time t [s]")
+        axes[0][0].legend(loc="best", fontsize="small", framealpha=0.8)
+        fig.suptitle(f"{lab}: {'completed' if self.success else self.message}", fontsize=10)
+        return fig
+
 
 def _check_reference(reference) -> Trajectory:
     if not isinstance(reference, Trajectory):
@@ -118,6 +215,23 @@ def _message(status: int, t_fail: float, joint: int, limits: JointLimits, bound:
         lo, hi = limits.bounds(n)
         return st.message(status, t_fail, joint=joint, lo=lo[joint], hi=hi[joint])
     return st.message(status, t_fail, bound=bound)
+
+
+START = ("rest", "reference")
+DEFAULT_START = "reference"
+
+
+def _start(start, x0) -> str:
+    """Where a run starts without ``x0``: "rest" (every joint at q = 0, at
+    rest; a floating base at the origin, zero momentum) or "reference" (the
+    joints on the reference at ``t0``, at its rate)."""
+    if start is None:
+        return DEFAULT_START
+    if start not in START:
+        raise SpacearmError(f"start: expected one of {', '.join(START)}, got {start!r}")
+    if x0 is not None:
+        raise SpacearmError("start: not with x0 (x0 is the start state)")
+    return start
 
 
 def _reference(reference: Trajectory, t: np.ndarray, n: int):
@@ -167,7 +281,8 @@ class _Batch:
     def __init__(self, plants, controllers, reference: Trajectory, t_final: float,
                  dt: float | None = None, *, x0=None, disturbance=None, sensor=None,
                  actuator=None, limits=None, bound: float = 1e6, log_every: int = 1,
-                 t0: float = 0.0, controller_state=None, parallel: bool | None = None):
+                 t0: float = 0.0, controller_state=None, parallel: bool | None = None,
+                 start: str | None = None):
         _check_reference(reference)
         n = len(plants) if isinstance(plants, (list, tuple)) else (
             len(controllers) if isinstance(controllers, (list, tuple)) else 1)
@@ -209,11 +324,14 @@ class _Batch:
         if n_steps < 1:
             raise SpacearmError(f"t_final: expected at least one sample period ({ts:g} s)")
         nx = plant0.state_size
-        if x0 is None:
+        start = _start(start, x0)
+        if x0 is not None:
+            x0s = _per_run_vectors("x0", x0, n)
+        elif start == "reference":
             qr, qdr, _ = _reference(reference, np.array([t0 + ts * 0]), nj)
             x0s = [p.start_state(qr[0], qdr[0]) for p in plants]
         else:
-            x0s = _per_run_vectors("x0", x0, n)
+            x0s = [p.start_state(np.zeros(nj)) for p in plants]
         X0 = np.zeros((n, nx))
         for b, x in enumerate(x0s):
             a = np.asarray(x, dtype=float)
@@ -239,7 +357,8 @@ class _Batch:
             for j in range(nj):
                 if not lo[j] <= q[j] <= hi[j]:
                     run = f" (run {b})" if n > 1 else ""
-                    where = "" if x0 is not None else ", on the reference"
+                    where = ("" if x0 is not None else ", on the reference"
+                             if start == "reference" else ", at rest at q = 0")
                     raise SpacearmError(
                         f"x0{run}: joint {j + 1} starts outside its safe region "
                         f"[{lo[j]:.4g}, {hi[j]:.4g}] rad (q{j + 1} = {q[j]:.4g} rad{where})")
@@ -337,7 +456,7 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
                    dt: float | None = None, *, x0=None, disturbance=None, sensor=None,
                    actuator=None, limits=None, bound: float = 1e6, log_every: int = 1,
                    t0: float = 0.0, controller_state=None,
-                   parallel: bool | None = None) -> list[SimResult]:
+                   parallel: bool | None = None, start: str | None = None) -> list[SimResult]:
     """Run many closed loops through the compiled kernel in one call.
 
     Every argument that may differ per run takes one value for all, or a list
@@ -355,8 +474,12 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     dt : float, optional
         RK4 step [s]; the controller's sample time must be a whole multiple
         of it.  Default: the sample time (one step per period).
-    x0 : initial plant states (default: the joints on the reference at ``t0``;
-        a floating base at zero momentum: ``plant.start_state``)
+    x0 : initial plant states (default: from ``start``)
+    start : "rest" or "reference", without ``x0``
+        "rest": every joint at q = 0 and at rest; "reference": the joints on
+        the reference at ``t0``, at its rate.  A floating base starts at the
+        origin, at zero momentum (``plant.start_state``).  Default: see
+        :data:`DEFAULT_START`.
     disturbance, sensor, actuator, limits : per-run hardware and disturbance
     bound : float
         A run whose |state| exceeds it stops as diverged.
@@ -374,7 +497,7 @@ def simulate_batch(plants, controllers, reference: Trajectory, t_final: float,
     batch = _Batch(plants, controllers, reference, t_final, dt, x0=x0,
                    disturbance=disturbance, sensor=sensor, actuator=actuator, limits=limits,
                    bound=bound, log_every=log_every, t0=t0, controller_state=controller_state,
-                   parallel=parallel)
+                   parallel=parallel, start=start)
     return batch.window(0, batch.n_steps + 1)
 
 
