@@ -107,17 +107,20 @@ def planar_3link() -> str:
                  "with base='planar').", body)
 
 
-# a 7-DOF spatial arm: shoulder yaw-pitch-roll, elbow pitch, wrist roll-pitch-roll
-# (an SRS arm, the layout of ERA and of most 7-DOF servicing arms)
+# a 7-DOF spatial arm: shoulder yaw-pitch-roll, elbow pitch, forearm roll, wrist
+# pitch-roll (an SRS arm, the layout of ERA and of most 7-DOF servicing arms).  A
+# joint is named by its axis at q = 0 in its link's frame (x along the link: roll,
+# y: pitch, z: yaw); the last two joints were "wrist_roll" and "wrist_yaw" before
+# 2026-12-24, although both roll about x (the axes, hence every result, are as before)
 ARM7 = (
     # (name, axis, offset from the previous joint, mass, length along x for inertia)
     ("shoulder_yaw", (0, 0, 1), (0.0, 0.0, 0.0), 3.0, 0.2),
     ("shoulder_pitch", (0, 1, 0), (0.0, 0.0, 0.2), 3.0, 0.2),
     ("shoulder_roll", (1, 0, 0), (0.0, 0.0, 0.0), 5.0, 1.0),
     ("elbow", (0, 1, 0), (1.0, 0.0, 0.0), 4.0, 1.0),
-    ("wrist_roll", (1, 0, 0), (0.0, 0.0, 0.0), 2.0, 0.2),
+    ("forearm_roll", (1, 0, 0), (0.0, 0.0, 0.0), 2.0, 0.2),
     ("wrist_pitch", (0, 1, 0), (1.0, 0.0, 0.0), 2.0, 0.2),
-    ("wrist_yaw", (1, 0, 0), (0.0, 0.0, 0.0), 1.0, 0.2),
+    ("wrist_roll", (1, 0, 0), (0.0, 0.0, 0.0), 1.0, 0.2),
 )
 ARM7_NOTE = ("link masses of a few kg and 1 m booms: the order of magnitude of "
              "lightweight servicing arms (chosen for spacearm); uniform cylinders of "

@@ -50,6 +50,7 @@ class Cost:
     memory: float = 0.0
     keys: str = ""
     remedy: str = "use a larger sample_time or a shorter run"
+    step_remedy: str = "use a larger dt or a shorter t_final"   # above --max-steps
 
     def __add__(self, other: Cost) -> Cost:
         """Both costs; the keys and remedy of the first that has keys."""
@@ -65,8 +66,10 @@ class Cost:
         return dataclasses.replace(self, steps=self.steps * n, samples=self.samples * n,
                                    logged=self.logged * kept, memory=self.memory * kept)
 
-    def named(self, keys: str, remedy: str | None = None) -> Cost:
-        return dataclasses.replace(self, keys=keys, remedy=remedy or self.remedy)
+    def named(self, keys: str, remedy: str | None = None,
+              step_remedy: str | None = None) -> Cost:
+        return dataclasses.replace(self, keys=keys, remedy=remedy or self.remedy,
+                                   step_remedy=step_remedy or self.step_remedy)
 
 
 def run_cost(t_final: float, dt: float, sample_time: float, log_every: int = 1,
@@ -170,8 +173,7 @@ def check(cost: Cost, source: str, max_steps: int = DEFAULT_MAX_STEPS,
     if cost.steps > max_steps:
         raise SpacearmError(
             f"{source}: {cost.keys}: {cost.steps:.3g} RK4 steps, above the limit of "
-            f"{max_steps:.3g}; use a larger dt or a shorter t_final, or raise the limit "
-            "with --max-steps")
+            f"{max_steps:.3g}; {cost.step_remedy}, or raise the limit with --max-steps")
     if cost.memory > max_memory:
         raise SpacearmError(
             f"{source}: {cost.keys}: about {fmt_bytes(cost.memory)} of logs and figures"

@@ -422,7 +422,7 @@ def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
             raise CampaignError(f"{_where(src, 'campaign', k)}: expected a string, got "
                                 f"{show(head[k])}")
 
-    from spacearm.controllers import CONTROLLERS
+    from spacearm.controllers import CONTROLLERS, canonical
     from spacearm.scenarios import SCENARIOS
 
     ctrls = head["controllers"]
@@ -431,6 +431,7 @@ def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
     if not isinstance(ctrls, list) or not ctrls or not all(isinstance(c, str) for c in ctrls):
         raise CampaignError(f"{_where(src, 'campaign', 'controllers')}: expected a list of "
                             f"controller names ({', '.join(CONTROLLERS)})")
+    ctrls = [canonical(c) for c in ctrls]   # "CTC" as the summaries print it
     for c in ctrls:
         if c not in CONTROLLERS:
             raise CampaignError(f"{_where(src, 'campaign', 'controllers')}: expected names "

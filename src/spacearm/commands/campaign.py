@@ -204,8 +204,12 @@ def _chunk_size(args, camp, one) -> int:
 
 def _check_budget(args, camp, one, keys: str, remaining: int, chunk: int) -> None:
     src = camp.source
+    per_sample = max(one.steps * len(camp.controllers), 1.0)
+    fit = int(args.max_steps // per_sample) + (camp.samples - remaining)
     runs = one.times(remaining * len(camp.controllers), 0).named(
-        keys, "use fewer samples, a shorter run or a larger sample_time")
+        keys, "use fewer samples, a shorter run or a larger sample_time",
+        f"use fewer samples (--samples N: at most {fit} fit the limit), a larger dt or "
+        "a shorter t_final")
     budget.check(runs, src, args.max_steps, args.max_memory)
     held = 1 if camp.kind == "capture" else IN_FLIGHT * chunk    # runs in memory at a time
     mem = one.times(held).named(

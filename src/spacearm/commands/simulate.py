@@ -64,7 +64,7 @@ import sys
 from pathlib import Path
 
 from spacearm import budget, disk
-from spacearm.controllers import CONTROLLERS, SWITCHING
+from spacearm.controllers import CONTROLLERS, SWITCHING, canonical
 from spacearm.output import add_out_argument
 from spacearm.simulation import sample_time
 from spacearm.trajectories import TRAJECTORIES
@@ -130,7 +130,7 @@ def frame_number(text: str) -> int:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--controller", choices=tuple(CONTROLLERS), default="ctc",
+        "--controller", choices=tuple(CONTROLLERS), default="ctc", type=canonical,
         help="control law: pd, ctc (computed torque), smc (sliding mode), nsmctc "
              "(the paper's neural sliding-mode computed torque); default: %(default)s")
     parser.add_argument(

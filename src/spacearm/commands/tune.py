@@ -57,7 +57,7 @@ def _positive_int(text: str) -> int:
 def add_arguments(parser) -> None:
     parser.add_argument("scenario", metavar="SCENARIO",
                         help="packaged scenario name or TOML path (e.g. paper-uncertain)")
-    parser.add_argument("--controller", choices=["nsmctc"], default="nsmctc",
+    parser.add_argument("--controller", choices=["nsmctc"], default="nsmctc", type=str.lower,
                         help="the controller to tune (only nsmctc has a network)")
     parser.add_argument("--train", choices=tuple(TRAJECTORIES), default="sine",
                         help="training trajectory (default: sine)")

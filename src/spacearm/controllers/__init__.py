@@ -8,7 +8,7 @@ from spacearm.controllers.base import SWITCHING, Controller, ControllerArrays, l
 from spacearm.controllers.ctc import CTC
 from spacearm.controllers.nsmctc import NSMCTC
 from spacearm.controllers.pd import PD
-from spacearm.controllers.registry import CONTROLLERS, register
+from spacearm.controllers.registry import CONTROLLERS, canonical, register
 from spacearm.controllers.smc import SMC
 
 register("pd", PD)
@@ -17,4 +17,4 @@ register("smc", SMC)
 register("nsmctc", NSMCTC)
 
 __all__ = ["CONTROLLERS", "CTC", "NSMCTC", "PD", "SMC", "SWITCHING", "Controller",
-           "ControllerArrays", "logged", "register"]
+           "ControllerArrays", "canonical", "logged", "register"]

@@ -48,6 +48,17 @@ def register(name: str, cls: type) -> int:
     return _CODES[cls]
 
 
+def canonical(name):
+    """A controller's registered name for ``name`` in any case ("CTC", as the
+    summaries print it, is "ctc"); anything else is returned unchanged, for
+    the caller to refuse with its own message."""
+    if isinstance(name, str) and name not in CONTROLLERS:
+        low = name.lower()
+        if low in CONTROLLERS:
+            return low
+    return name
+
+
 def code_of(cls: type) -> int:
     try:
         return _CODES[cls]

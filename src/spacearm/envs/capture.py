@@ -47,7 +47,7 @@ import numpy as np
 from gymnasium import spaces
 
 from spacearm._jit import jit
-from spacearm.controllers import CONTROLLERS, PD
+from spacearm.controllers import CONTROLLERS, PD, canonical
 from spacearm.disturbances import SineDisturbance
 from spacearm.envs._batch import Batch, clip_row
 from spacearm.envs.tracking import (
@@ -67,6 +67,8 @@ from spacearm.simulation import kernel
 from spacearm.simulation import status as st
 from spacearm.simulation.simulate import _reference
 from spacearm.trajectories import SetPoint
+
+_NAMES = [st.name(c) for c in sorted(st.STATUSES)]   # by status code
 
 # one environment's debris (a row per environment: the spin is drawn at reset)
 DEBRIS = Layout("debris", head=(("centre", 2), ("velocity", 2), ("radius", 1), ("spin", 1),
@@ -141,6 +143,16 @@ def _segment_distance(px, py, ax, ay, bx, by):
     s = min(max(s, 0.0), 1.0)
     dx, dy = px - (ax + s * abx), py - (ay + s * aby)
     return math.sqrt(dx * dx + dy * dy)
+
+
+def episode_status(names, status, collision, success):
+    """The ``status`` of a capture episode: "collision" when it ended on one,
+    "captured" on a capture, else the kernel's status name ("completed"
+    while it runs, "diverged", "joint limit"...).  Arrays or scalars."""
+    name = np.asarray(names, dtype=object)[np.asarray(status)]
+    name = np.where(np.asarray(success), "captured", name)
+    out = np.where(np.asarray(collision), "collision", name)
+    return out.item() if out.ndim == 0 else out.astype(object)
 
 
 @jit
@@ -278,6 +290,7 @@ class CaptureTask:
             raise ValueError(f"scenario: expected a chaser on a floating base, "
                              f"got {self.plant!r}")
         self.n_joints = n = self.plant.n_joints
+        base_controller = canonical(base_controller)   # "CTC" as the summaries print it
         if base_controller is not None and (not isinstance(base_controller, str)
                                             or base_controller not in CONTROLLERS):
             raise ValueError(f"base_controller: expected None or one of "
@@ -525,7 +538,8 @@ class CaptureEnv(gym.Env):
 
     def _info(self) -> dict:
         info = {k: v.item() for k, v in self._cb.episode(0).items()}
-        info["status"] = st.name(self._status)
+        info["status"] = episode_status(_NAMES, self._status, info["collision"],
+                                        info["is_success"])
         info["mass_scale"] = self._sample.mass_scale.copy()
         info["spin"] = self._sample.debris.spin
         return info

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spacearm.controllers import CONTROLLERS, PD, Controller
+from spacearm.controllers import CONTROLLERS, PD, Controller, canonical
 from spacearm.disturbances import SineDisturbance
 from spacearm.envs._batch import WEIGHTS, Batch, clip_observation
 from spacearm.models import Robot
@@ -167,6 +167,7 @@ class TrackingTask:
                                 reference, trajectory, sample_time, dt, t_final)
         n = self.plant.n_joints
         self.n_joints = n
+        base_controller = canonical(base_controller)   # "CTC" as the summaries print it
         if base_controller is not None and (not isinstance(base_controller, str)
                                             or base_controller not in CONTROLLERS):
             raise ValueError(f"base_controller: expected None or one of "
@@ -236,6 +237,16 @@ class TrackingTask:
         if isinstance(scenario, Scenario):
             sc = scenario
         elif isinstance(scenario, (str, Path)):
+            from spacearm.scenarios import load_document
+            from spacearm.scenarios.schema import require_scenario_table
+
+            path, raw = load_document(scenario)
+            kind = require_scenario_table(raw, str(path)).get("kind", "tracking")
+            if kind == "capture":
+                raise ValueError(
+                    f"scenario: {str(scenario)!r} is a capture scenario; Tracking-v0 takes "
+                    f"a tracking scenario: use gymnasium.make(\"spacearm/Capture-v0\", "
+                    f"scenario={str(scenario)!r})")
             sc = load_scenario(scenario)
         else:
             raise ValueError(f"scenario: expected a packaged name, a .toml path or a Scenario, "

@@ -227,7 +227,11 @@ class CaptureVectorEnv(BatchVectorEnv):
         return cb.obs.copy(), cb.reward.copy(), running & cb.done
 
     def _info(self) -> dict:
-        info = {**self._cb.episode(slice(None)), "status": self._names[self._status],
+        from spacearm.envs.capture import episode_status
+
+        ep = self._cb.episode(slice(None))
+        info = {**ep, "status": episode_status(self._names, self._status, ep["collision"],
+                                               ep["is_success"]),
                 "mass_scale": self._mass_scale.copy(), "spin": self._spin.copy()}
         return self._with_masks(info)
 

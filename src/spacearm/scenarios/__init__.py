@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from spacearm.controllers import CONTROLLERS, SWITCHING, Controller
+from spacearm.controllers import CONTROLLERS, SWITCHING, Controller, canonical
 from spacearm.controllers.nsmctc import VARIANTS
 from spacearm.disturbances import SineDisturbance
 from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm, Robot
@@ -122,6 +122,7 @@ def make_controller(doc: dict, source: str, name: str, default_model, sample_tim
     """Controller ``name`` built from a scenario's ``[controllers.NAME]`` table
     (any override, ``model`` included, taking precedence); a bad value names
     the file and the table."""
+    name = canonical(name)
     if name not in CONTROLLERS:
         raise SpacearmError(
             f"controller: expected one of {', '.join(CONTROLLERS)}, got {name!r}")

@@ -85,6 +85,10 @@ def _value(value: Any, f: Field, where: str, n: int = 2) -> Any:
         if not isinstance(value, str):
             raise ScenarioError(f"{where}: expected a string, got {show(value)}")
         if f.choices and value not in f.choices:
+            # a name in other case ("CTC", as the summaries print it) is the name
+            same = [c for c in f.choices if c.lower() == value.lower()]
+            if len(same) == 1:
+                return same[0]
             raise ScenarioError(
                 f"{where}: expected one of {', '.join(f.choices)}, got {show(value)}")
         return value

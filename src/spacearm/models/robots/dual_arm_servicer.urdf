@@ -68,16 +68,16 @@
     <axis xyz="0 1 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
   </joint>
-  <link name="left_wrist_roll_link">
+  <link name="left_forearm_roll_link">
     <inertial>
       <origin xyz="0.1 0 0" rpy="0 0 0"/>
       <mass value="2"/>
       <inertia ixx="0.0025" ixy="0" ixz="0" iyy="0.00791666666667" iyz="0" izz="0.00791666666667"/>
     </inertial>
   </link>
-  <joint name="left_wrist_roll" type="revolute">
+  <joint name="left_forearm_roll" type="revolute">
     <parent link="left_elbow_link"/>
-    <child link="left_wrist_roll_link"/>
+    <child link="left_forearm_roll_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
@@ -90,29 +90,29 @@
     </inertial>
   </link>
   <joint name="left_wrist_pitch" type="revolute">
-    <parent link="left_wrist_roll_link"/>
+    <parent link="left_forearm_roll_link"/>
     <child link="left_wrist_pitch_link"/>
     <origin xyz="1 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
   </joint>
-  <link name="left_wrist_yaw_link">
+  <link name="left_wrist_roll_link">
     <inertial>
       <origin xyz="0.1 0 0" rpy="0 0 0"/>
       <mass value="1"/>
       <inertia ixx="0.00125" ixy="0" ixz="0" iyy="0.00395833333333" iyz="0" izz="0.00395833333333"/>
     </inertial>
   </link>
-  <joint name="left_wrist_yaw" type="revolute">
+  <joint name="left_wrist_roll" type="revolute">
     <parent link="left_wrist_pitch_link"/>
-    <child link="left_wrist_yaw_link"/>
+    <child link="left_wrist_roll_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
   </joint>
   <link name="left_end_effector"/>
   <joint name="left_tool" type="fixed">
-    <parent link="left_wrist_yaw_link"/>
+    <parent link="left_wrist_roll_link"/>
     <child link="left_end_effector"/>
     <origin xyz="0.2 0 0" rpy="0 0 0"/>
   </joint>
@@ -174,16 +174,16 @@
     <axis xyz="0 1 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
   </joint>
-  <link name="right_wrist_roll_link">
+  <link name="right_forearm_roll_link">
     <inertial>
       <origin xyz="0.1 0 0" rpy="0 0 0"/>
       <mass value="2"/>
       <inertia ixx="0.0025" ixy="0" ixz="0" iyy="0.00791666666667" iyz="0" izz="0.00791666666667"/>
     </inertial>
   </link>
-  <joint name="right_wrist_roll" type="revolute">
+  <joint name="right_forearm_roll" type="revolute">
     <parent link="right_elbow_link"/>
-    <child link="right_wrist_roll_link"/>
+    <child link="right_forearm_roll_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
@@ -196,29 +196,29 @@
     </inertial>
   </link>
   <joint name="right_wrist_pitch" type="revolute">
-    <parent link="right_wrist_roll_link"/>
+    <parent link="right_forearm_roll_link"/>
     <child link="right_wrist_pitch_link"/>
     <origin xyz="1 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
   </joint>
-  <link name="right_wrist_yaw_link">
+  <link name="right_wrist_roll_link">
     <inertial>
       <origin xyz="0.1 0 0" rpy="0 0 0"/>
       <mass value="1"/>
       <inertia ixx="0.00125" ixy="0" ixz="0" iyy="0.00395833333333" iyz="0" izz="0.00395833333333"/>
     </inertial>
   </link>
-  <joint name="right_wrist_yaw" type="revolute">
+  <joint name="right_wrist_roll" type="revolute">
     <parent link="right_wrist_pitch_link"/>
-    <child link="right_wrist_yaw_link"/>
+    <child link="right_wrist_roll_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
   </joint>
   <link name="right_end_effector"/>
   <joint name="right_tool" type="fixed">
-    <parent link="right_wrist_yaw_link"/>
+    <parent link="right_wrist_roll_link"/>
     <child link="right_end_effector"/>
     <origin xyz="0.2 0 0" rpy="0 0 0"/>
   </joint>

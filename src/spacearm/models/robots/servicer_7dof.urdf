@@ -68,16 +68,16 @@
     <axis xyz="0 1 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
   </joint>
-  <link name="wrist_roll_link">
+  <link name="forearm_roll_link">
     <inertial>
       <origin xyz="0.1 0 0" rpy="0 0 0"/>
       <mass value="2"/>
       <inertia ixx="0.0025" ixy="0" ixz="0" iyy="0.00791666666667" iyz="0" izz="0.00791666666667"/>
     </inertial>
   </link>
-  <joint name="wrist_roll" type="revolute">
+  <joint name="forearm_roll" type="revolute">
     <parent link="elbow_link"/>
-    <child link="wrist_roll_link"/>
+    <child link="forearm_roll_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
@@ -90,29 +90,29 @@
     </inertial>
   </link>
   <joint name="wrist_pitch" type="revolute">
-    <parent link="wrist_roll_link"/>
+    <parent link="forearm_roll_link"/>
     <child link="wrist_pitch_link"/>
     <origin xyz="1 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
   </joint>
-  <link name="wrist_yaw_link">
+  <link name="wrist_roll_link">
     <inertial>
       <origin xyz="0.1 0 0" rpy="0 0 0"/>
       <mass value="1"/>
       <inertia ixx="0.00125" ixy="0" ixz="0" iyy="0.00395833333333" iyz="0" izz="0.00395833333333"/>
     </inertial>
   </link>
-  <joint name="wrist_yaw" type="revolute">
+  <joint name="wrist_roll" type="revolute">
     <parent link="wrist_pitch_link"/>
-    <child link="wrist_yaw_link"/>
+    <child link="wrist_roll_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
     <limit lower="-4.71238898038" upper="4.71238898038" effort="100" velocity="0.5"/>
   </joint>
   <link name="end_effector"/>
   <joint name="tool" type="fixed">
-    <parent link="wrist_yaw_link"/>
+    <parent link="wrist_roll_link"/>
     <child link="end_effector"/>
     <origin xyz="0.2 0 0" rpy="0 0 0"/>
   </joint>
