@@ -48,7 +48,7 @@ def test_mass_and_inertia_scales_act_on_the_bodies_of_the_joints():
     parameter of the arm by s, so M(q) and G(q) scale by s (both are linear in
     the inertial parameters); a scale on joint 2 alone equals the URDF with
     link 2's mass and inertia edited by hand."""
-    base = Robot.packaged("planar_3link", gravity=(0.0, -9.81, 0.0))
+    base = Robot.packaged("planar_3link", base="fixed", gravity=(0.0, -9.81, 0.0))
     q = np.array([0.3, -0.7, 1.1])
     s = 1.7
     heavy = base.scaled(s)

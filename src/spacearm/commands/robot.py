@@ -1,11 +1,16 @@
 """Inspect a robot description.
 
   spacearm robot info FILE.urdf [--base fixed|planar|free]
+  spacearm robot info                  (the packaged robots)
 
 prints the kinematic tree (each link under its parent, with the joint that
 carries it, its type and axis, and the link's mass), the degrees of freedom,
-the total mass and the base.  FILE may also be the name of a packaged robot
-(paper_2link, planar_3link, servicer_7dof, dual_arm_servicer).
+the total mass and the base, then each joint's limits, effort and velocity
+limit (rad, N m, rad/s; m, N, m/s for a prismatic joint).  FILE may also be
+the name of a packaged robot (paper_2link, planar_3link, servicer_7dof,
+dual_arm_servicer): it is shown on the base it is meant for unless --base
+says otherwise.  Without FILE, the packaged robots are listed; an unknown
+name is an error that lists them and suggests the closest.
 """
 
 from __future__ import annotations
@@ -21,9 +26,12 @@ def add_arguments(parser) -> None:
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True,
                                 parser_class=type(parser))
     info = sub.add_parser("info", help="print the tree, joints, masses and DOF")
-    info.add_argument("urdf", metavar="FILE", help="a URDF file or a packaged robot's name")
-    info.add_argument("--base", choices=["fixed", "planar", "free"], default="fixed",
-                      help="how the root link is held (default: fixed)")
+    info.add_argument("urdf", metavar="FILE", nargs="?", default=None,
+                      help="a URDF file or a packaged robot's name; without it, the "
+                           "packaged robots are listed")
+    info.add_argument("--base", choices=["fixed", "planar", "free"], default=None,
+                      help="how the root link is held (default: a packaged robot's "
+                           "intended base; fixed for a URDF file)")
 
 
 def load(name: str, base: str):
@@ -45,12 +53,20 @@ def load(name: str, base: str):
     if size > MAX_FILE_BYTES:
         raise SpacearmError(f"{name}: larger than {MAX_FILE_BYTES // 1024 ** 2} MiB; "
                             "not a robot description")
+    if not exists and name not in packaged_robots() and path.suffix.lower() not in (
+            ".urdf", ".xml") and len(path.parts) == 1:   # a name, not a path: a typo?
+        from spacearm.models.robot import closest_robot
+
+        guess = closest_robot(name)
+        raise SpacearmError(f"FILE: {show(name)} is neither a URDF file nor a packaged robot "
+                            f"({', '.join(packaged_robots())})"
+                            + (f"; did you mean {guess!r}?" if guess else ""))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         if not exists and name in packaged_robots():
             robot = Robot.packaged(name, base=base)
         else:
-            robot = Robot.from_urdf(name, base=base)
+            robot = Robot.from_urdf(name, base=base or "fixed")
     for w in caught:
         sys.stderr.write(f"spacearm: warning: {w.message}\n")
     return robot
@@ -88,8 +104,53 @@ def describe(robot) -> str:
     return "\n".join(lines)
 
 
+def packaged_list() -> str:
+    """The packaged robots, one a line: joints, the bases each is meant for."""
+    from spacearm.models.robot import Robot, intended_bases, packaged_robots
+
+    lines = ["packaged robots (spacearm robot info NAME; spacearm simulate --robot NAME):"]
+    for name in packaged_robots():
+        r = Robot.packaged(name)
+        lines.append(f"  {name}: {r.n_joints} joints, {r.total_mass:.6g} kg; meant for base "
+                     f"{' or '.join(intended_bases(name))}")
+    return "\n".join(lines)
+
+
+def limits(robot) -> str:
+    """Each joint's limits, effort and velocity limit, in its type's units."""
+    import math
+
+    tree = robot.tree
+    rows = [("joint", "type", "lower", "upper", "effort", "velocity")]
+    for j, (name, kind) in enumerate(zip(tree.joint_names, tree.joint_types)):
+        pos, rate, force = ("m", "m/s", "N") if kind == "prismatic" else ("rad", "rad/s", "N m")
+
+        def v(x: float, unit: str, deg: bool = False) -> str:
+            if not math.isfinite(x):
+                return "none"
+            text = f"{x:.6g} {unit}"
+            return text + (f" ({math.degrees(x):.4g} deg)" if deg else "")
+        rows.append((name, kind, v(tree.lower[j], pos, pos == "rad"),
+                     v(tree.upper[j], pos, pos == "rad"), v(tree.effort[j], force),
+                     v(tree.velocity[j], rate)))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    out = ["limits (the URDF's; 'none': not given):"]
+    out += ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
+    return "\n".join(out)
+
+
 def run(args) -> int:
+    if args.urdf is None:
+        print(packaged_list())
+        return 0
     robot = load(args.urdf, args.base)
     print(describe(robot))
+    print(limits(robot))
+    from spacearm.models.robot import intended_bases, packaged_robots
+
+    if not Path(args.urdf).exists() and args.urdf in packaged_robots():
+        bases = intended_bases(args.urdf)
+        print(f"meant for base: {' or '.join(bases)} (the default of simulate --robot "
+              f"{args.urdf} and of a scenario's [robot] packaged = {args.urdf!r})")
     return 0
 

@@ -48,6 +48,12 @@ the reference is a set-point (--setpoint-deg) or a sine (--offset-deg,
 --amplitude-deg, --period), one value per joint or one for all.  A scenario
 file with a [robot] table sets everything else.
 
+One start state: a run starts at rest at q = 0 (a floating base at the
+origin, at zero momentum), as spacearm.simulate does in Python, unless
+--start reference puts the joints on the reference at t = 0 (at its rate).  A
+scenario file says where its runs start ([scenario] start, default reference,
+where the paper's runs start; or initial_q_deg); --start overrides it.
+
 Examples:
   spacearm simulate --controller nsmctc --out out/nsmctc
   spacearm simulate --controller smc --switching sign --t-final 5
@@ -141,6 +147,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--t-final", type=positive_seconds, default=None, metavar="SECONDS",
         help="duration of the run [s], > 0 and <= 3600; default: the scenario's")
     parser.add_argument(
+        "--start", choices=("rest", "reference"), default=None, type=str.lower,
+        help="where the run starts: rest (every joint at q = 0, at rest; a floating base "
+             "at the origin, at zero momentum) or reference (on the reference at t = 0, "
+             "at its rate); default: rest with --robot (as spacearm.simulate), a "
+             "scenario's [scenario] start (reference, where the paper's runs start) or "
+             "initial_q_deg")
+    parser.add_argument(
         "--scenario", default=None, metavar="NAME_OR_PATH",
         help="packaged scenario name (paper, paper-uncertain) or path of a TOML scenario "
              "file; default: paper")
@@ -148,10 +161,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     robot.add_argument(
         "--robot", default=None, metavar="URDF_OR_NAME",
         help="a URDF file or a packaged robot; the run uses the controllers' default "
-             f"gains, dt = sample time = {ROBOT_DT:g} s, a start at rest at q = 0 and a "
-             "set-point reference")
-    robot.add_argument("--base", choices=("fixed", "planar", "free"), default="fixed",
-                       help="the robot's base (with --robot); default: %(default)s")
+             f"gains, dt = sample time = {ROBOT_DT:g} s, a start at rest at q = 0 (--start) "
+             "and a set-point reference")
+    robot.add_argument("--base", choices=("fixed", "planar", "free"), default=None,
+                       type=str.lower,
+                       help="the robot's base (with --robot); default: the base a packaged "
+                            "robot is meant for (spacearm robot info NAME: free for the "
+                            "servicers, planar for planar_3link), fixed for a URDF file")
     robot.add_argument("--gravity", type=joint_values, default=None, metavar="GX,GY,GZ",
                        help="[m/s^2] world frame (with --robot); default: 0,0,0 (space)")
     ref = parser.add_argument_group("the reference, per joint (one value: every joint)")
@@ -194,19 +210,25 @@ def _document(args) -> tuple[dict, str]:
         if args.gravity is not None and len(args.gravity) != 3:
             raise SpacearmError(f"--gravity: expected three numbers gx,gy,gz, got "
                                 f"{len(args.gravity)}")
-        robot = {"base": args.base, "gravity": args.gravity or [0.0, 0.0, 0.0]}
+        robot = {"gravity": args.gravity or [0.0, 0.0, 0.0]}
+        if args.base is not None:   # else a packaged robot's intended base, or fixed
+            robot["base"] = args.base
         if args.robot in packaged_robots():
             robot["packaged"] = args.robot
         elif Path(args.robot).is_file():
             robot["urdf"] = str(Path(args.robot).absolute())
         else:
+            from spacearm.models.robot import closest_robot
+
+            guess = closest_robot(args.robot)
             raise SpacearmError(f"--robot: {args.robot!r} is neither a packaged robot "
-                                f"({', '.join(packaged_robots())}) nor a URDF file")
+                                f"({', '.join(packaged_robots())}) nor a URDF file"
+                                + (f"; did you mean {guess!r}?" if guess else ""))
         source = f"--robot {args.robot}"
         name = Path(args.robot).stem
         return {"scenario": {"name": name, "t_final": ROBOT_T_FINAL, "dt": ROBOT_DT,
                              "sample_time": ROBOT_DT, "trajectory": "setpoint",
-                             "initial_q_deg": 0.0},  # at rest at q = 0
+                             "start": args.start or "rest"},  # spacearm.simulate's default
                 "robot": robot}, source
     for opt in ("base", "gravity"):
         if getattr(args, opt) not in (None, "fixed"):
@@ -252,6 +274,13 @@ def _load(args):
 
     raw, source = _document(args)
     _override_reference(raw, args)
+    if args.start is not None and args.robot is None:
+        table = raw.get("scenario")
+        if isinstance(table, dict):
+            if "initial_q_deg" in table:
+                raise SpacearmError(f"--start: {source} sets [scenario] initial_q_deg, its "
+                                    "start; edit the file")
+            table["start"] = args.start
     opt = "--robot" if args.robot is not None else "--scenario"
     try:
         sc = build_scenario(raw, source)
@@ -275,6 +304,12 @@ def _load(args):
         check_timing(sc.source, sc.dt, sc.sample_time, {"--t-final": t_final})
         check_reference(sc.reference(trajectory), t_final, sc.source,
                         f"--t-final with [trajectory.{trajectory}]")
+    given = [f"--{opt.replace('_', '-')}" for opt, table in (
+        ("setpoint_deg", "setpoint"), ("offset_deg", "sine"), ("amplitude_deg", "sine"),
+        ("period", "sine")) if table == trajectory and getattr(args, opt) is not None]
+    # the reference inside the joint limits, the velocity limits and the efforts
+    sc.check_limits(trajectory, t_final, ", ".join(given) if given
+                    else f"[trajectory.{trajectory}]")
     keys = ("--t-final, [scenario] " if args.t_final is not None
             else "[scenario] t_final, ") + "dt, sample_time, log_every"
     budget.check(budget.streamed_cost(t_final, sc.dt, sc.sample_time, sc.log_every,
@@ -356,7 +391,24 @@ class Decimated:
         return dataclasses.replace(w, internals=internals, **joined)
 
 
+def _warn_velocity(sc, peak_rate) -> None:
+    """The URDF's velocity limits are not enforced in the run (the reference is
+    checked against them before it): a warning line per joint that went beyond."""
+    tree = sc.plant.tree
+    for j, (name, kind) in enumerate(zip(tree.joint_names, tree.joint_types)):
+        vmax = float(tree.velocity[j])
+        if peak_rate[j] > vmax:
+            unit = "m/s" if kind == "prismatic" else "rad/s"
+            sys.stderr.write(
+                f"spacearm simulate: warning: joint {j + 1} ({name}) reached "
+                f"{peak_rate[j]:.4g} {unit}, beyond its velocity limit {vmax:g} {unit} (the "
+                "URDF's <limit velocity>: checked on the reference before the run, not "
+                "enforced in it)\n")
+
+
 def run(args) -> int:
+    import numpy as np
+
     from spacearm.output import check_out_dir
 
     files = FILES + (("animation.gif",) if args.animate else ())
@@ -405,7 +457,10 @@ def run(args) -> int:
                     open(stage / "timeseries.csv", "w", encoding="utf-8") as fh:
                 fh.write(",".join(csv_header(first.q.shape[1])) + "\n")
                 w = first
+                peak_rate = np.zeros(first.q.shape[1])
                 while w is not None:
+                    if w.t.size:
+                        np.maximum(peak_rate, np.abs(w.qd).max(axis=0), out=peak_rate)
                     acc.add(w)
                     kept.add(w)
                     write_rows(fh, w)
@@ -430,6 +485,7 @@ def run(args) -> int:
 
                 animate_run(result, stage / "animation.gif", frames=args.frames, label=label)
 
+    _warn_velocity(sc, peak_rate)
     rmse = metrics.get("rmse") or [math.nan] * result.q.shape[1]
     print(f"{sc.name}: {label} on the {trajectory} reference, {result.t[-1] - result.t[0]:g} s "
           f"({'completed' if result.success else 'FAILED'})")

@@ -264,7 +264,7 @@ class TrackingTask:
                                                                   lo_open=True, hi=3600.0)
         self.disturbance, self.sensor = sc.disturbance, sc.sensor
         self.actuator, self.limits, self.bound = sc.actuator, sc.limits, sc.bound
-        if sc.initial_q is not None:
+        if sc.initial_q is not None or sc.start == "rest":   # else: on the reference
             x0 = sc.initial_state(self.reference)
             self.q0, self.qd0 = (np.asarray(v, float) for v in self.plant.joint_state(x0))
         else:

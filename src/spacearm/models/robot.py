@@ -57,6 +57,38 @@ def packaged_robots() -> dict[str, Path]:
     return {p.stem: p for p in sorted(PACKAGED_DIR.glob("*.urdf"))}
 
 
+# the bases each packaged robot is meant for, the first its default (scripts/make_robots.py)
+PACKAGED_BASES = {
+    "paper_2link": ("fixed", "planar"),   # FixedBaseArm (with gravity), FreeFloatingArm
+    "planar_3link": ("planar",),          # a free-floating base in the x-y plane
+    "servicer_7dof": ("free",),           # a free-flying servicer
+    "dual_arm_servicer": ("free",),
+}
+
+
+def intended_bases(name: str) -> tuple[str, ...]:
+    """The bases a packaged robot is meant for, its default first (a robot not
+    listed in :data:`PACKAGED_BASES`: fixed)."""
+    return PACKAGED_BASES.get(name, ("fixed",))
+
+
+def closest_robot(name: str) -> str | None:
+    """The packaged robot's name closest to ``name`` (difflib), or None."""
+    import difflib
+
+    names = list(packaged_robots())
+    by_case = {n.lower(): n for n in names}
+    match = difflib.get_close_matches(str(name).lower(), list(by_case), n=1, cutoff=0.6)
+    return by_case[match[0]] if match else None
+
+
+def unknown_robot(name: str) -> str:
+    """``"expected one of a, b, c, got 'x' (did you mean 'y'?)"``."""
+    guess = closest_robot(name)
+    hint = f" (did you mean {guess!r}?)" if guess else ""
+    return f"expected one of {', '.join(packaged_robots())}, got {name!r}{hint}"
+
+
 def _vector(name: str, value, n: int) -> np.ndarray:
     """``as_vector``, contiguous (one compiled specialisation)."""
     return np.ascontiguousarray(as_vector(name, value, n))
@@ -140,12 +172,14 @@ class Robot:
         return cls.from_urdf_string(text, base, gravity, source=str(path))
 
     @classmethod
-    def packaged(cls, name: str, base: str = "fixed", gravity=(0.0, 0.0, 0.0)) -> Robot:
+    def packaged(cls, name: str, base: str | None = None, gravity=(0.0, 0.0, 0.0)) -> Robot:
+        """A robot shipped with spacearm, on ``base`` (default: the base it is
+        meant for, :func:`intended_bases`: free for the servicers)."""
         robots = packaged_robots()
         if name not in robots:
-            raise SpacearmError(
-                f"robot: expected one of {', '.join(robots)}, got {name!r}")
-        return cls.from_urdf(robots[name], base, gravity)
+            raise SpacearmError(f"robot: {unknown_robot(name)}")
+        return cls.from_urdf(robots[name], intended_bases(name)[0] if base is None else base,
+                             gravity)
 
     @classmethod
     def from_arm(cls, arm, base=None) -> Robot:

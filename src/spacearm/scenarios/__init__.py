@@ -93,7 +93,12 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
         "dt": Field("float", 1e-3, **POS, hi=1.0, doc="RK4 step [s]"),
         "sample_time": Field("float", 1e-3, **POS, hi=1.0, doc="control period [s]"),
         "trajectory": Field("str", "sine", choices=tuple(TRAJECTORIES)),
-        "initial_q_deg": Field("joints", doc="initial joint angles; default: on the reference"),
+        "initial_q_deg": Field("joints", doc="initial joint angles (at the reference's "
+                                             "rate); default: as start says"),
+        "start": Field("str", choices=("reference", "rest"),
+                       doc="without initial_q_deg: 'reference' (the joints on the reference "
+                           "at t = 0, at its rate; the default of a scenario file) or 'rest' "
+                           "(every joint at q = 0, at rest: simulate's default)"),
         "log_every": Field("int", 1, lo=1, hi=100000),
     },
     "robot": ROBOT,  # any arm from a URDF, instead of [arm] (and [base])
@@ -155,6 +160,7 @@ class Scenario:
     log_every: int
     initial_q: tuple[float, ...] | None
     metrics: dict = field(default_factory=dict)
+    start: str = "reference"    # without initial_q: "reference" or "rest"
 
     def reference(self, name: str | None = None) -> Trajectory:
         """The scenario's reference, or another of its trajectory tables (a
@@ -175,12 +181,19 @@ class Scenario:
         return make_controller(self.doc, self.source, name, self.model, self.sample_time,
                                **overrides)
 
-    def initial_state(self, reference: Trajectory):
-        if self.initial_q is None:
-            return None
-        q0 = np.radians(self.initial_q)
-        _, qd0, _ = reference.evaluate([0.0])
-        return self.plant.start_state(q0, qd0[0])
+    def initial_state(self, reference: Trajectory) -> np.ndarray:
+        """The plant's state at t = 0: ``[scenario] initial_q_deg`` at the
+        reference's rate; else, as ``[scenario] start`` says, on the reference
+        (its position and rate at t = 0) or at rest at q = 0.  A floating base
+        at the origin, at zero momentum."""
+        n = self.plant.n_joints
+        q, qd, _ = reference.evaluate([0.0])
+        q, qd = (np.broadcast_to(a[0], (n,)) if a.shape[1] == 1 else a[0] for a in (q, qd))
+        if self.initial_q is not None:
+            return self.plant.start_state(np.radians(self.initial_q), qd)
+        if self.start == "rest":
+            return self.plant.start_state(np.zeros(n))
+        return self.plant.start_state(q, qd)
 
     def to_toml(self, header: str = "") -> str:
         return dump_toml(self.doc, header)
@@ -190,6 +203,16 @@ class Scenario:
         reference's start must lie inside the safe region (else ScenarioError
         naming the file and the keys, before any run)."""
         if self.initial_q is not None:
+            return
+        if self.start == "rest":
+            for j in range(self.plant.n_joints):
+                lo, hi = self.limits.lower[j], self.limits.upper[j]
+                if not lo <= 0.0 <= hi:
+                    raise ScenarioError(
+                        f"{self.source}: [scenario] start = 'rest' puts joint {j + 1} at "
+                        f"q = 0, outside its safe region ([limits] lower_deg, upper_deg: "
+                        f"{np.degrees(lo):g} to {np.degrees(hi):g} deg); set [scenario] "
+                        "initial_q_deg or start = 'reference'")
             return
         name = trajectory or self.trajectory
         q0 = self.reference(name).evaluate([0.0])[0][0]
@@ -201,6 +224,73 @@ class Scenario:
                     f"{np.degrees(q0[j]):.6g} deg, outside the safe region of joint {j + 1} "
                     f"([limits] lower_deg, upper_deg: {np.degrees(lo):g} to "
                     f"{np.degrees(hi):g} deg); set [scenario] initial_q_deg or the limits")
+
+
+    def check_limits(self, trajectory: str | None = None, t_final: float | None = None,
+                     keys: str | None = None, points: int = 2001) -> None:
+        """Before any run: the reference stays inside every joint's safe region,
+        under the URDF's velocity limits, and the torque the controllers' model
+        needs along it (M qdd + C qd + G; H*, C* on a floating base) under the
+        actuator's ``tau_max``; else a ScenarioError naming the joint, the time
+        and the keys (``keys``: what set the reference; default its table).
+        Checked at ``points`` times over [0, t_final] and at the end (the
+        model's torque at 201 of them)."""
+        name = trajectory or self.trajectory
+        keys = keys or f"[trajectory.{name}]"
+        T = self.t_final if t_final is None else t_final
+        t = np.linspace(0.0, T, points)
+        q, qd, qdd = self.reference(name).evaluate(t)
+        n = self.plant.n_joints
+        if q.shape[1] == 1 and n > 1:
+            q, qd, qdd = (np.repeat(a, n, axis=1) for a in (q, qd, qdd))
+        tree = self.plant.tree
+        names = tree.joint_names
+        prismatic = [k == "prismatic" for k in tree.joint_types]
+
+        def pos(j: int, v: float) -> str:
+            return f"{v:.4g} m" if prismatic[j] else f"{np.degrees(v):.4g} deg"
+
+        def where(j: int) -> str:
+            return f"joint {j + 1} ({names[j]})"
+
+        lo, hi = self.limits.bounds(n)
+        lim_keys = ("[limits] lower_deg, upper_deg" + (" (default: the URDF's <limit lower "
+                                                       "upper>)" if self.doc.get("robot")
+                                                       else ""))
+        for j in range(n):
+            bad = np.nonzero((q[:, j] < lo[j]) | (q[:, j] > hi[j]))[0]
+            if bad.size:
+                k = bad[0]
+                raise ScenarioError(
+                    f"{self.source}: {keys}: the reference of {where(j)} reaches "
+                    f"{pos(j, q[k, j])} at t = {t[k]:.4g} s, outside its safe region "
+                    f"[{pos(j, lo[j])}, {pos(j, hi[j])}] ({lim_keys})")
+        vmax = np.asarray(tree.velocity, float)
+        for j in range(n):
+            bad = np.nonzero(np.abs(qd[:, j]) > vmax[j] * (1 + 1e-9))[0]
+            if bad.size:
+                k = bad[0]
+                unit = "m/s" if prismatic[j] else "rad/s"
+                raise ScenarioError(
+                    f"{self.source}: {keys}: the reference of {where(j)} moves at "
+                    f"{abs(qd[k, j]):.4g} {unit} at t = {t[k]:.4g} s, beyond its velocity "
+                    f"limit {vmax[j]:g} {unit} (the URDF's <limit velocity>)")
+        tmax = np.array([self.actuator.limit(j, n) for j in range(n)])
+        if not np.all(np.isinf(tmax)):
+            rows = np.unique(np.linspace(0, points - 1, min(points, 201)).astype(int))
+            for k in rows:
+                tau = self.model.model_torque(q[k], qd[k], qdd[k])
+                over = np.nonzero(np.abs(tau) > tmax * (1 + 1e-9))[0]
+                if over.size:
+                    j = int(over[0])
+                    unit = "N" if prismatic[j] else "N m"
+                    raise ScenarioError(
+                        f"{self.source}: {keys}: the reference of {where(j)} needs "
+                        f"{abs(tau[j]):.4g} {unit} at t = {t[k]:.4g} s (the controllers' "
+                        f"model), beyond its effort limit {tmax[j]:g} {unit} ([actuator] "
+                        f"tau_max{' (default: the URDF effort)' if self.doc.get('robot') else ''}"
+                        "); "
+                        "change the reference or raise the limit")
 
 
 def _resolve(name_or_path: str | Path) -> Path:
@@ -252,8 +342,9 @@ def _robot(raw: dict, source: str, schema: dict | None = None) -> Robot | None:
         raise ScenarioError(f"{source}: [robot]: expected exactly one of urdf (a file) and "
                             "packaged (a name)")
     try:
-        if "packaged" in rob:
-            return Robot.packaged(rob["packaged"], rob["base"], rob["gravity"])
+        if "packaged" in rob:   # without [robot] base: the base it is meant for
+            given = rob["base"] if "base" in raw["robot"] else None
+            return Robot.packaged(rob["packaged"], given, rob["gravity"])
         path = Path(rob["urdf"]).expanduser()
         if not path.is_absolute():
             path = Path(source).parent / path
@@ -332,6 +423,9 @@ def build_scenario(raw: dict, source: str) -> Scenario:
     limits = built("[limits] lower_deg, upper_deg:", lambda: JointLimits(
         lower=tuple(np.radians(lim["lower_deg"])), upper=tuple(np.radians(lim["upper_deg"]))))
     q0 = sc.get("initial_q_deg")
+    if q0 is not None and "start" in sc:
+        raise ScenarioError(f"{source}: [scenario] start: not with initial_q_deg (which is "
+                            "the start)")
     for j in range(n if q0 is not None else 0):
         lo, hi = lim["lower_deg"][j], lim["upper_deg"][j]
         if not lo <= q0[j] <= hi:
@@ -344,7 +438,8 @@ def build_scenario(raw: dict, source: str) -> Scenario:
         t_final=sc["t_final"], dt=sc["dt"], sample_time=sc["sample_time"],
         trajectory=sc["trajectory"], disturbance=dist, sensor=sensor, actuator=actuator,
         limits=limits, bound=lim["bound"], log_every=sc["log_every"],
-        initial_q=sc.get("initial_q_deg"), metrics=doc["metrics"])
+        initial_q=sc.get("initial_q_deg"), metrics=doc["metrics"],
+        start=sc.get("start", "reference"))
     # build every controller and reference once, so that a bad value fails at load
     for name in CONTROLLERS:
         scenario.controller(name)
@@ -375,6 +470,13 @@ def check_reference(reference: Trajectory, t_final: float, source: str, keys: st
 def _prepared(scenario, controller, trajectory, t_final, options):
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     ctrl = sc.controller(controller) if isinstance(controller, str) else controller
+    start = options.pop("start", None)
+    if start is not None:   # the caller's start, over the scenario's
+        if start not in ("reference", "rest"):
+            raise SpacearmError(f"start: expected reference or rest, got {start!r}")
+        if options.get("x0") is not None:
+            raise SpacearmError("start: not with x0 (x0 is the start state)")
+        sc = dataclasses.replace(sc, start=start, initial_q=None)
     if options.get("x0") is None:
         sc.check_start(trajectory)
     ref = sc.reference(trajectory)

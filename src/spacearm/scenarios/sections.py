@@ -88,7 +88,9 @@ def true_arm(nominal: ArmParams, plant: dict) -> ArmParams:
 ROBOT: dict[str, Field] = {
     "urdf": Field("str", doc="URDF file, relative to the scenario file"),
     "packaged": Field("str", doc="a packaged robot's name"),
-    "base": Field("str", "fixed", choices=tuple(BASES)),
+    "base": Field("str", "fixed", choices=tuple(BASES),
+                  doc="default: fixed for a URDF file; a packaged robot's intended base "
+                      "(free for the servicers)"),
     "gravity": Field("floats", (0.0, 0.0, 0.0), size=3, lo=-MAX_GRAVITY, hi=MAX_GRAVITY),
 }
 

@@ -218,7 +218,7 @@ def _message(status: int, t_fail: float, joint: int, limits: JointLimits, bound:
 
 
 START = ("rest", "reference")
-DEFAULT_START = "reference"
+DEFAULT_START = "rest"   # the command line's too (spacearm simulate --robot, --start)
 
 
 def _start(start, x0) -> str:
