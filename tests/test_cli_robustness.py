@@ -404,8 +404,11 @@ def test_initial_state_outside_the_limits_is_refused(arm_and_ctc):
 def test_reference_starting_outside_the_limits_is_refused(arm_and_ctc):
     arm, ctc = arm_and_ctc
     with pytest.raises(SpacearmError, match="x0: joint 1 starts outside .* on the reference"):
-        simulate(arm, ctc, SetPoint(q=(2.0, 0.0)), 0.1,
+        simulate(arm, ctc, SetPoint(q=(2.0, 0.0)), 0.1, start="reference",
                  limits=JointLimits(lower=(-1.0, -1.0), upper=(1.0, 1.0)))
+    with pytest.raises(SpacearmError, match="x0: joint 2 starts outside .* at rest at q = 0"):
+        simulate(arm, ctc, SetPoint(q=(0.5, 0.5)), 0.1,
+                 limits=JointLimits(lower=(-1.0, 0.1), upper=(1.0, 1.0)))
 
 
 def test_scenario_initial_q_outside_the_limits_names_file_and_key(tmp_path):

@@ -73,7 +73,7 @@ def test_seven_dof_ctc_with_the_exact_model_converges_with_the_sample_time(servi
     errors = []
     for ts in (1e-3, 5e-4):
         r = sa.simulate(servicer, sa.CTC(model=servicer, kp=25.0, kd=10.0, sample_time=ts),
-                        _sine7(), 10.0, dt=ts)
+                        _sine7(), 10.0, dt=ts, start="reference")
         assert r.success, r.message
         assert r.q.shape == (round(10.0 / ts) + 1, 7) and r.tau.shape == r.q.shape
         errors.append(np.max(np.abs(r.e)))
@@ -97,7 +97,8 @@ def test_seven_dof_sliding_laws_track_under_a_disturbance(servicer, name):
     ctrl = (sa.SMC(model=servicer, lam=20.0, A=A, alpha=alpha) if name == "smc" else
             sa.NSMCTC(model=servicer, slope_max=20.0, A=A, alpha=alpha, w_max=0.01))
     dist = sa.SineDisturbance(amplitude=0.002, omega=1.0, phase=0.0, bias=0.0)
-    r = sa.simulate(servicer, ctrl, _sine7(), 10.0, dt=1e-3, disturbance=dist)
+    r = sa.simulate(servicer, ctrl, _sine7(), 10.0, dt=1e-3, disturbance=dist,
+                    start="reference")
     assert r.success, r.message
     assert np.max(np.abs(r.e)) < 3e-3
     assert set(r.internals) >= ({"s7", "lam1_7", "tau_sw7"} if name == "nsmctc" else

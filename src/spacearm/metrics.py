@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import math
 import tempfile
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from spacearm.bandpower import _Sum
-from spacearm.simulation.simulate import SimResult
+
+if TYPE_CHECKING:   # annotations only: simulate's SimResult.plot draws through plots
+    from spacearm.simulation.simulate import SimResult
 
 # evaluate()'s per-joint metrics and its Lyapunov summary
 PER_JOINT = ("rmse", "max_abs_error", "iae", "ise", "itae", "convergence_time", "effort",
