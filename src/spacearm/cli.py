@@ -29,7 +29,7 @@ import warnings
 
 from spacearm.validation import SpacearmError
 
-COMMANDS = ("simulate", "reproduce", "tune", "mission", "campaign", "robot")
+COMMANDS = ("simulate", "reproduce", "tune", "mission", "campaign", "robot", "warmup")
 USAGE = f"usage: spacearm [--version] [--help] {{{','.join(COMMANDS)}}} ..."
 
 

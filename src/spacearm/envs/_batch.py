@@ -20,7 +20,7 @@ import numpy as np
 from spacearm._jit import jit
 from spacearm.disturbances import DISTURBANCE
 from spacearm.layout import Layout
-from spacearm.simulation import kernel
+from spacearm.simulation import compiling, kernel
 from spacearm.simulation.hardware import ACTUATOR, LIMITS, SENSOR
 from spacearm.simulation.status import STATUS_OK
 
@@ -93,6 +93,8 @@ class Batch:
         self._k = int(self.off[kernel.O_K])
         self._kernel = kernel.step_kernel(plant.backend.code, controller.code,
                                           model.backend.code, parallel)
+        self._announce = (f"environments' step for {plant.name} / {type(controller).__name__}",
+                          f"{plant.backend.name}, step", type(controller).__name__)
         self._memo: dict = {}
 
     def _packed(self, part: str, key: tuple, pack):
@@ -170,7 +172,12 @@ class Batch:
         """Advance every active environment (``active``) by ``periods``
         control periods under the torques ``extra`` added to the controller's;
         fills ``obs``, ``tau`` and ``out`` = (status, joint, periods run)."""
-        self._kernel(self.envs, self.sizes, self.clock, self.ref, self.periods, self.result)
+        if self._announce is None:
+            self._kernel(self.envs, self.sizes, self.clock, self.ref, self.periods, self.result)
+            return
+        with compiling.announced(*self._announce):   # the first step may compile
+            self._kernel(self.envs, self.sizes, self.clock, self.ref, self.periods, self.result)
+        self._announce = None
 
 
 # the episode so far, per environment (a row of Batch.metrics)

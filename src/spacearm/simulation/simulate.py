@@ -18,7 +18,7 @@ import numpy as np
 from spacearm.controllers.base import Controller
 from spacearm.disturbances import SineDisturbance
 from spacearm.models.robot import check_plant
-from spacearm.simulation import kernel
+from spacearm.simulation import compiling, kernel
 from spacearm.simulation import status as st
 from spacearm.simulation.hardware import Actuator, JointLimits, Sensor
 from spacearm.trajectories import Trajectory
@@ -423,8 +423,10 @@ class _Batch:
         out = np.zeros((n, kernel.OUT_SIZE), dtype=np.int64)
         window = kernel.Window(t0=float(t0), k0=int(a), final=bool(final),
                                stride=int(log_every))
-        _run_sliced(self.run, self.batch, self.sizes, self.clock, window, ref, logs, out,
-                    self.threads)
+        with compiling.announced(f"simulator for {self.plant0.name} / {type(self.ctrl0).__name__}",
+                                 self.plant0.backend.name, type(self.ctrl0).__name__):
+            _run_sliced(self.run, self.batch, self.sizes, self.clock, window, ref, logs, out,
+                        self.threads)
         results = []
         idx_all = np.arange(0, b - a, log_every)
         for r in range(n):
