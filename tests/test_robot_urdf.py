@@ -107,13 +107,14 @@ def test_meshes_are_not_loaded(tmp_path):
 BAD = [
     (arm().replace('<mass value="2"/>', '<mass value="-2"/>'), "link 'a': expected a mass >= 0"),
     (arm().replace('<mass value="2"/>', '<mass value="abc"/>'), "not a valid URDF"),
-    (arm().replace('ixx="0.01" ixy="0" ixz="0" iyy="0.2"', 'ixx="5" ixy="0" ixz="0" iyy="0.2"'),
-     "link 'a': inertia is not physical"),
     (arm().replace('<child link="b"/>', '<child link="zz"/>'), "joint 'j2': child link 'zz'"),
     (arm().replace('<child link="b"/>', '<child link="a"/>'), "link 'a': has two parent joints"),
     (arm().replace('<axis xyz="0 0 1"/><limit lower="-2"', '<axis xyz="0 0 0"/><limit lower="-2"'),
      "joint 'j1': axis"),
-    (arm("floating"), "joint 'j2': type 'floating' is not supported"),
+    (arm("floating"), "joint 'j2': a floating joint is supported only as the one joint "
+     "from the root link"),
+    (arm("planar"), "joint 'j2': a planar joint is supported only"),
+    (arm("ball"), "Invalid joint type: ball"),
     (arm().replace('lower="-2" upper="2"', 'lower="2" upper="-2"'), "joint 'j1': limit"),
     (arm().replace('xyz="1 0 0" rpy="0 0 0.3"', 'xyz="nan 0 0" rpy="0 0 0.3"'),
      "joint 'j2': origin"),

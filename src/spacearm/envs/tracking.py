@@ -283,7 +283,7 @@ class TrackingTask:
                                                             hi=3600.0)
         self.disturbance = SineDisturbance.none()
         self.sensor = Sensor()
-        effort = np.asarray(robot.tree.effort, float)
+        effort = np.asarray(robot.effort, float)
         self.actuator = Actuator(tau_max=tuple(np.where(effort > 0, effort, math.inf)))
         self.limits = JointLimits(lower=tuple(lower), upper=tuple(upper)) if n else JointLimits()
         self.bound = 1e6

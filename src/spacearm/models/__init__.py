@@ -7,20 +7,23 @@
 
 How a Robot's dynamics run in the compiled loop is its backend
 (:mod:`spacearm.models.backends`), chosen by the robot itself: the two-link
-closed form (sympy), the planar or the spatial tree algorithms.
+closed form (sympy), the planar or the spatial tree algorithms, or the tree
+with coupled mimic joints.
 """
 
 from spacearm.models import backends
 from spacearm.models.arms import FixedBaseArm, FreeFloatingArm
-from spacearm.models.backends import closed_form, tree
+from spacearm.models.backends import closed_form, coupled, tree
 from spacearm.models.params import ArmParams, BaseParams, Payload
 from spacearm.models.robot import Robot, check_plant, packaged_robots
 
-# the backends, most specialised first (a Robot takes the first that accepts it)
+# the backends, most specialised first (a Robot takes the first that accepts it);
+# coupled mimic joints run on the coupled tree only (the others refuse them)
 backends.register(closed_form.FIXED)
 backends.register(closed_form.FREE)
 backends.register(tree.PLANAR)
 backends.register(tree.SPATIAL)
+backends.register(coupled.COUPLED)
 
 __all__ = ["ArmParams", "BaseParams", "FixedBaseArm", "FreeFloatingArm", "Payload", "Robot",
            "check_plant", "packaged_robots"]

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from functools import cached_property
 from pathlib import Path
 
@@ -46,7 +47,14 @@ from spacearm.models.backends.closed_form import (
 from spacearm.models.bases import BASES, BaseType, base_type
 from spacearm.models.params import Payload
 from spacearm.models.two_link import two_link_urdf
-from spacearm.models.urdf import Tree, _combine, build_tree, parse, spatial_inertia
+from spacearm.models.urdf import (
+    Tree,
+    URDFWarning,
+    _combine,
+    build_tree,
+    parse,
+    spatial_inertia,
+)
 from spacearm.validation import SpacearmError
 
 PACKAGED_DIR = Path(__file__).resolve().parent / "robots"
@@ -108,8 +116,10 @@ class Robot:
     """
 
     def __init__(self, tree: Tree, gravity=(0.0, 0.0, 0.0), source: str = "<robot>",
-                 urdf: str | None = None, two_link: TwoLink | None = None) -> None:
+                 urdf: str | None = None, two_link: TwoLink | None = None,
+                 options: dict | None = None) -> None:
         self.tree = tree
+        self._options = dict(options or {})   # strict, mimic of from_urdf (fixed_base_model)
         self.gravity = _gravity(gravity)
         self.source = source
         self.urdf = urdf
@@ -123,24 +133,73 @@ class Robot:
 
     # ------------------------------------------------------------------ loading
     @classmethod
-    def from_urdf_string(cls, text: str, base: str = "fixed", gravity=(0.0, 0.0, 0.0),
-                         source: str = "<string>", two_link: TwoLink | None = None) -> Robot:
-        base_type(base)
-        tree = build_tree(parse(text, source), source, base)
-        return cls(tree, gravity, source, text, two_link)
+    def from_urdf_string(cls, text: str, base: str | None = None, gravity=(0.0, 0.0, 0.0),
+                         source: str = "<string>", two_link: TwoLink | None = None,
+                         strict: bool = False, mimic: str = "independent") -> Robot:
+        """A Robot from URDF text (see :meth:`from_urdf`)."""
+        if base is not None:
+            base_type(base)
+        notes: list[str] = []
+        tree = build_tree(parse(text, source, notes), source, base, strict=bool(strict),
+                          mimic=mimic, notes=notes)
+        return cls(tree, gravity, source, text, two_link,
+                   {"strict": bool(strict), "mimic": mimic})
 
     @classmethod
-    def from_urdf(cls, path, base: str = "fixed", gravity=(0.0, 0.0, 0.0)) -> Robot:
+    def from_urdf(cls, path, base: str | None = None, gravity=(0.0, 0.0, 0.0),
+                  strict: bool = False, mimic: str = "independent") -> Robot:
+        """A Robot from a URDF file.
+
+        Parameters
+        ----------
+        path : str or Path
+        base : {"fixed", "planar", "free"} or None
+            How the root link is held; None: as the file says (a ``floating``
+            or ``planar`` joint from the root link), else fixed.
+        gravity : (3,) [m/s^2], world frame.
+        strict : bool
+            Refuse inertias that are not physical (else: a warning).
+        mimic : {"independent", "couple"}
+            Mimic joints as joints of their own (with a warning), or coupled
+            to the joint they mimic (q = multiplier * q_parent + offset): they
+            then leave ``nq``, ``nv``, ``n_joints`` and the actuated joints.
+
+        Warnings (:class:`~spacearm.models.urdf.URDFWarning`) are also kept
+        in ``robot.warnings``.
+        """
         path = Path(path)
         try:
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeError) as exc:
             reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
             raise SpacearmError(f"{path}: cannot read: {reason}") from None
-        return cls.from_urdf_string(text, base, gravity, source=str(path))
+        return cls.from_urdf_string(text, base, gravity, source=str(path), strict=strict,
+                                    mimic=mimic)
 
     @classmethod
-    def packaged(cls, name: str, base: str = "fixed", gravity=(0.0, 0.0, 0.0)) -> Robot:
+    def from_mjcf(cls, path, base: str | None = None, gravity=None) -> Robot:
+        """A Robot from an MJCF file, compiled by MuJoCo (the ``mjcf`` extra):
+        see :mod:`spacearm.models.mjcf`.  ``gravity`` None: the model's
+        ``<option gravity>``."""
+        from spacearm.models.mjcf import load_mjcf
+
+        tree, g = load_mjcf(path, base)
+        return cls(tree, g if gravity is None else gravity, str(path), None, None,
+                   {"mjcf": str(path)})
+
+    @classmethod
+    def load(cls, path, base: str | None = None, gravity=None, **options) -> Robot:
+        """A Robot from a URDF or (``.xml``, ``.mjcf``) an MJCF file."""
+        if Path(path).suffix.lower() in (".xml", ".mjcf"):
+            if options:
+                raise SpacearmError(f"{path}: {', '.join(options)}: URDF options, not for "
+                                    "MJCF")
+            return cls.from_mjcf(path, base, gravity)
+        return cls.from_urdf(path, base, (0.0, 0.0, 0.0) if gravity is None else gravity,
+                             **options)
+
+    @classmethod
+    def packaged(cls, name: str, base: str | None = None, gravity=(0.0, 0.0, 0.0)) -> Robot:
         robots = packaged_robots()
         if name not in robots:
             raise SpacearmError(
@@ -174,15 +233,66 @@ class Robot:
 
     @property
     def nq(self) -> int:
-        return self.tree.nq
+        return self.tree.nq - self._n_mimic
 
     @property
     def nv(self) -> int:
-        return self.tree.nv
+        return self.tree.nv - self._n_mimic
 
     @property
     def n_joints(self) -> int:
-        return len(self.tree.joint_names)
+        """Actuated joints: the independent ones when mimic joints are coupled."""
+        return len(self.joint_names)
+
+    @property
+    def _n_mimic(self) -> int:
+        m = self.tree.mimic
+        return 0 if m is None else m.G.shape[0] - m.G.shape[1]
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """The warnings given while loading (mimic, inertia, skipped tags)."""
+        return self.tree.notes
+
+    @property
+    def coupled(self) -> bool:
+        """Whether mimic joints are coupled (``mimic="couple"``)."""
+        return self.tree.mimic is not None
+
+    @cached_property
+    def coupling(self) -> np.ndarray | None:
+        """G (tree.nv, nv): the full tree's velocity ``G @ v`` (None: uncoupled)."""
+        m = self.tree.mimic
+        if m is None:
+            return None
+        nb = self.n_base
+        G = np.zeros((self.tree.nv, self.nv))
+        G[:nb, :nb] = np.eye(nb)
+        G[nb:, nb:] = m.G
+        return G
+
+    def full_q(self, q) -> np.ndarray:
+        """The full tree's configuration (mimic joints included)."""
+        q = self._q(q)
+        m = self.tree.mimic
+        if m is None:
+            return q
+        nqb = self.base_type.nq
+        return np.concatenate([q[:nqb], m.G @ q[nqb:] + m.offset])
+
+    def _full_v(self, name: str, v) -> np.ndarray:
+        v = _vector(name, v, self.nv)
+        G = self.coupling
+        return v if G is None else np.ascontiguousarray(G @ v)
+
+    def _reduce(self, f: np.ndarray) -> np.ndarray:
+        G = self.coupling
+        return f if G is None else G.T @ f
+
+    def _select(self, values: np.ndarray) -> np.ndarray:
+        """Per-joint values of the full tree -> of the actuated joints."""
+        m = self.tree.mimic
+        return values.copy() if m is None else values[m.independent]
 
     @property
     def base_type(self) -> BaseType:
@@ -196,7 +306,9 @@ class Robot:
 
     @property
     def joint_names(self) -> tuple[str, ...]:
-        return self.tree.joint_names
+        m = self.tree.mimic
+        names = self.tree.joint_names
+        return names if m is None else tuple(names[i] for i in m.independent)
 
     @property
     def link_names(self) -> tuple[str, ...]:
@@ -212,7 +324,14 @@ class Robot:
 
     @property
     def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.tree.lower.copy(), self.tree.upper.copy()
+        """(lower, upper) of the actuated joints (a coupled mimic joint's own
+        limits are not enforced)."""
+        return self._select(self.tree.lower), self._select(self.tree.upper)
+
+    @property
+    def effort(self) -> np.ndarray:
+        """Effort limits of the actuated joints [N m or N] (inf: none)."""
+        return self._select(self.tree.effort)
 
     @cached_property
     def is_planar(self) -> bool:
@@ -221,7 +340,7 @@ class Robot:
         if not self.base_type.in_plane:
             return False
         W = self._W
-        sp.forward_kinematics(self.tree.topo, self.tree.body, self.neutral(), W)
+        sp.forward_kinematics(self.tree.topo, self.tree.body, self.full_q(self.neutral()), W)
         for b, jt in zip(self.tree.joint_body, self.tree.joint_types):
             R = W[b, sp.W_OR:sp.W_OR + 9].reshape(3, 3)
             a = R @ self.tree.body[b, sp.B_AXIS:sp.B_AXIS + 3]
@@ -300,7 +419,8 @@ class Robot:
                                 f"got {backend!r}")
         if not b.accepts(self):
             raise SpacearmError(f"backend: {backend!r} does not run {self.name!r}")
-        out = Robot(self.tree, self.gravity, self.source, self.urdf, self._two_link)
+        out = Robot(self.tree, self.gravity, self.source, self.urdf, self._two_link,
+                    self._options)
         out._scaled_from = self._scaled_from
         out._backend = backend
         return out
@@ -414,7 +534,7 @@ class Robot:
             Iz = float((R @ Ic @ R.T)[2, 2])
             two_link = dataclasses.replace(self._two_link, arm=arm.with_payload(
                 Payload(m=m, I=Iz, offset=(float(cb[0] - arm.l[1]), float(cb[1])))))
-        return Robot(tree, self.gravity, self.source, None, two_link)
+        return Robot(tree, self.gravity, self.source, None, two_link, self._options)
 
     def scaled(self, mass_scale=1.0, inertia_scale=1.0) -> Robot:
         """The same tree with the body of joint j ``mass_scale[j]`` times as
@@ -428,6 +548,9 @@ class Robot:
         if np.any(ms <= 0) or np.any(js <= 0):
             raise SpacearmError("mass_scale, inertia_scale: expected numbers > 0")
         body = self.tree.body.copy()
+        if self.tree.mimic is not None:   # a mimic joint's body scales as its parent's
+            cols = np.argmax(np.abs(self.tree.mimic.G), axis=1)
+            ms, js = ms[cols], js[cols]
         for j, b in enumerate(self.tree.joint_body):
             m = body[b, sp.B_MASS] * ms[j]
             c = body[b, sp.B_COM:sp.B_COM + 3]
@@ -445,8 +568,11 @@ class Robot:
             two_link = dataclasses.replace(self._two_link, arm=dataclasses.replace(
                 arm, m=tuple(float(m * f) for m, f in zip(arm.m, ms)),
                 I=tuple(float(i * (f * g)) for i, f, g in zip(arm.I, ms, js))))
-        out = Robot(tree, self.gravity, self.source, None, two_link)
-        out._scaled_from = (self, ms, js)
+        out = Robot(tree, self.gravity, self.source, None, two_link, self._options)
+        out._scaled_from = (self, ms[:n] if self.tree.mimic is None else _vector(
+            "mass_scale", np.broadcast_to(np.asarray(mass_scale, float), (n,)), n),
+            js if self.tree.mimic is None else _vector(
+                "inertia_scale", np.broadcast_to(np.asarray(inertia_scale, float), (n,)), n))
         return out
 
     def fixed_base_model(self) -> Robot:
@@ -459,23 +585,32 @@ class Robot:
             if self._scaled_from is not None:  # a scaled copy: scale the nominal's
                 nominal, ms, js = self._scaled_from
                 return nominal.fixed_base_model().scaled(ms, js)
+            if "mjcf" in self._options:
+                return Robot.from_mjcf(self._options["mjcf"], "fixed", self.gravity)
             raise SpacearmError("fixed_base_model: this Robot was not built from a URDF")
-        return Robot.from_urdf_string(self.urdf, "fixed", self.gravity, self.source)
+        with warnings.catch_warnings():   # given once, when this robot was loaded
+            warnings.simplefilter("ignore", URDFWarning)
+            return Robot.from_urdf_string(
+                self.urdf, "fixed", self.gravity, self.source,
+                strict=self._options.get("strict", False),
+                mimic=self._options.get("mimic", "independent"))
 
     # ---------------------------------------------------------------- dynamics
     def inverse_dynamics(self, q, v, a) -> np.ndarray:
         """tau = M(q) a + C(q, v) v + g(q) (RNEA); a free base's part is the
         wrench on it in its own frame."""
-        out = np.zeros(self.nv)
-        sp.rnea(self.tree.topo, self.tree.body, self.gravity, self._q(q),
-                _vector("v", v, self.nv), _vector("a", a, self.nv), self._W, out)
-        return out
+        out = np.zeros(self.tree.nv)
+        sp.rnea(self.tree.topo, self.tree.body, self.gravity, self.full_q(q),
+                self._full_v("v", v), self._full_v("a", a), self._W, out)
+        return self._reduce(out)
 
     def mass_matrix(self, q) -> np.ndarray:
-        """M(q) (nv, nv) by the composite-rigid-body algorithm."""
-        H = np.zeros((self.nv, self.nv))
-        sp.crba(self.tree.topo, self.tree.body, self._q(q), self._W, H)
-        return H
+        """M(q) (nv, nv) by the composite-rigid-body algorithm (coupled mimic
+        joints: G^T M G)."""
+        H = np.zeros((self.tree.nv, self.tree.nv))
+        sp.crba(self.tree.topo, self.tree.body, self.full_q(q), self._W, H)
+        G = self.coupling
+        return H if G is None else G.T @ H @ G
 
     def bias_forces(self, q, v) -> np.ndarray:
         """C(q, v) v + g(q)."""
@@ -486,18 +621,21 @@ class Robot:
         ``C(q, v) w`` is the symmetric bilinear form of the velocity product
         c(u) = C(q, u) u, recovered column by column by polarisation,
         ``C e_k = (c(v + e_k) - c(v - e_k)) / 4`` (2 nv RNEA passes without gravity)."""
-        q = self._q(q)
+        q = self.full_q(q)
         v = _vector("v", v, self.nv)
-        zero = np.zeros(self.nv)
+        nf = self.tree.nv
+        zero = np.zeros(nf)
         C = np.zeros((self.nv, self.nv))
-        plus, minus = np.zeros(self.nv), np.zeros(self.nv)
+        plus, minus = np.zeros(nf), np.zeros(nf)
         g0 = np.zeros(3)
         for k in range(self.nv):
             e = np.zeros(self.nv)
             e[k] = 1.0
-            sp.rnea(self.tree.topo, self.tree.body, g0, q, v + e, zero, self._W, plus)
-            sp.rnea(self.tree.topo, self.tree.body, g0, q, v - e, zero, self._W, minus)
-            C[:, k] = 0.25 * (plus - minus)
+            sp.rnea(self.tree.topo, self.tree.body, g0, q, self._full_v("v", v + e), zero,
+                    self._W, plus)
+            sp.rnea(self.tree.topo, self.tree.body, g0, q, self._full_v("v", v - e), zero,
+                    self._W, minus)
+            C[:, k] = 0.25 * self._reduce(plus - minus)
         return C
 
     def gravity_forces(self, q) -> np.ndarray:
@@ -511,6 +649,9 @@ class Robot:
         tau = np.asarray(tau, dtype=float)
         if tau.shape == (self.n_joints,) and self.n_base:
             tau = np.concatenate([np.zeros(self.n_base), tau])
+        if self.coupled:   # M_c a = tau - b_c, M_c = G^T M G, b_c = G^T b (G constant)
+            tau = _vector("tau", tau, self.nv)
+            return np.linalg.solve(self.mass_matrix(q), tau - self.bias_forces(q, v))
         out = np.zeros(self.nv)
         sp.aba(self.tree.topo, self.tree.body, self.gravity, self._q(q),
                _vector("v", v, self.nv), _vector("tau", tau, self.nv), self._W, out)
@@ -518,15 +659,15 @@ class Robot:
 
     def energy(self, q, v) -> tuple[float, float]:
         """(kinetic, potential) energy [J]."""
-        ke, pe = sp.energy(self.tree.topo, self.tree.body, self.gravity, self._q(q),
-                           _vector("v", v, self.nv), self._W)
+        ke, pe = sp.energy(self.tree.topo, self.tree.body, self.gravity, self.full_q(q),
+                           self._full_v("v", v), self._W)
         return float(ke), float(pe)
 
     def momentum(self, q, v) -> tuple[np.ndarray, np.ndarray]:
         """Linear [kg m/s] and angular [kg m^2/s] momentum, world frame, about
         the world origin."""
         out = np.zeros(6)
-        sp.momentum(self.tree.topo, self.tree.body, self._q(q), _vector("v", v, self.nv),
+        sp.momentum(self.tree.topo, self.tree.body, self.full_q(q), self._full_v("v", v),
                     self._W, out)
         return out[:3], out[3:]
 
@@ -534,7 +675,7 @@ class Robot:
         """Centre of mass of the moving bodies in the world [m] (a fixed base's
         root link does not move and is left out)."""
         topo, body, W = self.tree.topo, self.tree.body, self._W
-        sp.forward_kinematics(topo, body, self._q(q), W)
+        sp.forward_kinematics(topo, body, self.full_q(q), W)
         total = np.zeros(3)
         for i in range(topo.shape[0]):
             R = W[i, sp.W_OR:sp.W_OR + 9].reshape(3, 3)
@@ -547,7 +688,7 @@ class Robot:
     def frame_pose(self, q, link) -> np.ndarray:
         """World pose (4x4) of a link's frame."""
         bi, pose = self._link(link)
-        sp.forward_kinematics(self.tree.topo, self.tree.body, self._q(q), self._W)
+        sp.forward_kinematics(self.tree.topo, self.tree.body, self.full_q(q), self._W)
         T = np.eye(4)
         if bi >= 0:
             T[:3, :3] = self._W[bi, sp.W_OR:sp.W_OR + 9].reshape(3, 3)
@@ -560,9 +701,10 @@ class Robot:
         bi, pose = self._link(link)
         p = np.zeros(3) if point is None else _vector("point", point, 3)
         pb = pose[:3, :3] @ p + pose[:3, 3]
-        J = np.zeros((6, self.nv))
-        sp.point_jacobian(self.tree.topo, self.tree.body, self._q(q), self._W, bi, pb, J)
-        return J
+        J = np.zeros((6, self.tree.nv))
+        sp.point_jacobian(self.tree.topo, self.tree.body, self.full_q(q), self._W, bi, pb, J)
+        G = self.coupling
+        return J if G is None else J @ G
 
     # ---------------------------------------------------- floating-base (GIM, J*)
     def _floating(self, what: str) -> int:
@@ -650,11 +792,16 @@ class Robot:
         vr = qd if vr is None else _vector("vr", vr, n)
         qfull = self.neutral()
         qfull[self.nq - n:] = qj
-        out = np.zeros(n)
-        scratch = np.zeros(sp.model_scratch_size(self.nv))
+        m = self.tree.mimic
+        if m is not None:   # G_j^T tau(G_j q + b, G_j qd, G_j a, G_j vr): G_j constant
+            qfull = self.full_q(qfull)
+            qd, a, vr = (np.ascontiguousarray(m.G @ x) for x in (qd, a, vr))
+        nf = self.tree.nv - self.n_base
+        out = np.zeros(nf)
+        scratch = np.zeros(sp.model_scratch_size(self.tree.nv))
         sp.model_torque(self.tree.topo, self.tree.body, self.gravity, self.n_base, qfull, qd,
                         a, vr, self._W, scratch, out)
-        return out
+        return out if m is None else m.G.T @ out
 
     # -------------------------------------------------------------- integration
     def step(self, q, v, tau, dt: float, n: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -666,6 +813,10 @@ class Robot:
         if tau.shape == (self.n_joints,) and self.n_base:
             tau = np.concatenate([np.zeros(self.n_base), tau])
         tau = _vector("tau", tau, self.nv)
+        if self.coupled:
+            from spacearm.models.backends import coupled
+
+            return coupled.step_robot(self, q, v, tau, float(dt), int(n))
         scratch = np.zeros(sp.rk4_scratch_size(self.nq, self.nv))
         for _ in range(int(n)):
             sp.rk4_step(self.tree.topo, self.tree.body, self.gravity, q, v, tau, tau, tau,

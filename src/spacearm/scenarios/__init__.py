@@ -271,7 +271,7 @@ def _robot_defaults(raw: dict, doc: dict, robot: Robot) -> None:
     if "upper_deg" not in given["limits"]:
         doc["limits"]["upper_deg"] = tuple(float(v) for v in np.degrees(upper))
     if "tau_max" not in given["actuator"]:
-        doc["actuator"]["tau_max"] = tuple(float(v) for v in robot.tree.effort)
+        doc["actuator"]["tau_max"] = tuple(float(v) for v in robot.effort)
 
 
 def build_scenario(raw: dict, source: str) -> Scenario:

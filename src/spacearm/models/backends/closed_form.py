@@ -394,7 +394,8 @@ def _scratch_size(robot) -> int:
 FIXED = Backend(
     name="two-link closed form, fixed base", plant=ClosedFixedPlant, model=ClosedFixedModel,
     step=fixed_step, torque=fixed_torque,
-    accepts=lambda robot: robot.base == "fixed" and robot.two_link is not None,
+    accepts=lambda robot: robot.base == "fixed" and not robot.coupled
+    and robot.two_link is not None,
     plant_params=lambda robot: robot.two_link.vector, plant_work=lambda robot: 0,
     model_params=lambda robot: robot.two_link.vector,
     model_work=lambda robot: MW_END, topology=lambda robot: NO_TOPOLOGY)
@@ -402,7 +403,8 @@ FIXED = Backend(
 FREE = Backend(
     name="two-link closed form, planar floating base", plant=ClosedFreePlant, model=GimModel,
     step=free_step, torque=gim_torque,
-    accepts=lambda robot: robot.base == "planar" and robot.two_link is not None,
+    accepts=lambda robot: robot.base == "planar" and not robot.coupled
+    and robot.two_link is not None,
     plant_params=lambda robot: robot.two_link.vector, plant_work=lambda robot: W_END,
     model_params=lambda robot: robot.two_link.vector,
     model_work=lambda robot: MW_END, topology=lambda robot: NO_TOPOLOGY)
