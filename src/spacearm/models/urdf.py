@@ -407,24 +407,27 @@ def build_tree(robot, source: str, base: str | None = None, strict: bool = False
         base = file_base or "fixed"
     base_joint = base_type(base)
 
-    # mimic joints
-    mimic_joints = []
+    # mimic joints (a mimic tag on a fixed joint is meaningless: ignored)
+    mimic_joints, ignored = [], []
     for joint in robot.joints:
         if joint.mimic is None:
             continue
         what = f"joint {joint.name!r}"
-        parent = joints_by_name.get(joint.mimic.joint)
         if joint.type not in MOVABLE:
-            raise SpacearmError(f"{source}: {what}: a mimic joint must be revolute, continuous "
-                                f"or prismatic, is {joint.type}")
-        if parent is None or parent.type not in MOVABLE:
-            raise SpacearmError(
-                f"{source}: {what}: mimics {joint.mimic.joint!r}, which is not a revolute, "
-                "continuous or prismatic joint of this file")
+            ignored.append(joint.name)
+            continue
+        parent = joints_by_name.get(joint.mimic.joint)
         k = 1.0 if joint.mimic.multiplier is None else float(joint.mimic.multiplier)
         b = 0.0 if joint.mimic.offset is None else float(joint.mimic.offset)
-        _check_finite(source, f"{what}: mimic multiplier and offset", [k, b])
-        mimic_joints.append((joint.name, parent.name, k, b))
+        if mimic == "couple":
+            if parent is None or parent.type not in MOVABLE:
+                raise SpacearmError(
+                    f"{source}: {what}: mimics {joint.mimic.joint!r}, which is not a "
+                    "revolute, continuous or prismatic joint of this file")
+            _check_finite(source, f"{what}: mimic multiplier and offset", [k, b])
+        mimic_joints.append((joint.name, str(joint.mimic.joint), k, b))
+    if ignored:
+        warn(source, "mimic tags of fixed joints ignored: " + ", ".join(ignored), notes)
     if mimic_joints and mimic == "independent":
         warn(source, f"{len(mimic_joints)} mimic joint(s) loaded as independent joints: "
              + ", ".join(f"{j} (mimics {p})" for j, p, _, _ in mimic_joints)
