@@ -22,8 +22,8 @@ from spacearm.models.robot import Robot, check_plant, packaged_robots
 backends.register(closed_form.FIXED)
 backends.register(closed_form.FREE)
 backends.register(tree.PLANAR)
-backends.register(tree.SPATIAL)
 backends.register(coupled.COUPLED)
+backends.register(tree.SPATIAL)
 
 __all__ = ["ArmParams", "BaseParams", "FixedBaseArm", "FreeFloatingArm", "Payload", "Robot",
            "check_plant", "packaged_robots"]
