@@ -207,3 +207,26 @@ def test_fixed_base_model_of_an_mjcf_free_flyer(rng):
     assert robot.base == "free" and robot.n_joints == 8
     fixed = robot.fixed_base_model()
     assert fixed.base == "fixed" and fixed.n_joints == 8
+
+
+def test_robot_info_and_simulate_take_mjcf(tmp_path, capsys):
+    import json
+
+    from hostile import cli
+
+    arm = tmp_path / "arm.xml"
+    arm.write_text(ARM)
+    assert cli(["robot", "info", str(arm)]) == 0
+    out, err = capsys.readouterr()
+    assert "base: fixed; 5 joints" in out and "<- yaw (revolute" in out
+    assert "pitch (revolute" in out and "armature of 5 joint(s)" in err
+    assert cli(["robot", "info", str(arm), "--base", "free", "--json"]) == 0
+    doc = json.loads(capsys.readouterr()[0])
+    assert doc["base"] == "free" and doc["nv"] == 11 and doc["links"][0]["name"] == "base"
+    out_dir = tmp_path / "run"
+    assert cli(["simulate", "--robot", str(arm), "--controller", "ctc", "--setpoint-deg", "5",
+                "--t-final", "0.5", "--out", str(out_dir)]) == 0
+    metrics = json.loads((out_dir / "metrics.json").read_text())
+    assert metrics["success"] is True
+    assert cli(["robot", "info", str(arm), "--mimic", "couple"]) == 2
+    assert "apply to URDF files only" in capsys.readouterr()[1]

@@ -312,3 +312,41 @@ def test_mimic_chains_and_bad_targets():
     with pytest.raises(SpacearmError, match="joint 'finger_r': mimics 'nothing'"):
         Robot.from_urdf_string(bad, mimic="couple")
     assert _quiet(bad).n_joints == 4   # independent: the tag is only reported
+
+
+# ------------------------------------------------------------------------- CLI
+
+def test_robot_info_prints_the_warnings_and_writes_json(tmp_path, capsys):
+    import json
+
+    from hostile import cli
+
+    cam = ('<link name="camera"><inertial><mass value="0.05"/><inertia ixx="8.7e-06" ixy="0" '
+           'ixz="0" iyy="6.7e-04" iyz="0" izz="1.37e-03"/></inertial></link>'
+           '<gazebo reference="camera"><sensor name="c" type="camera"/></gazebo>')
+    mount = ('<joint name="cam_mount" type="fixed"><parent link="fore"/><child link="camera"/>'
+             '</joint>')
+    path = tmp_path / "gripper.urdf"
+    path.write_text(_on_a_joint("floating").replace("</robot>", f"{cam}{mount}</robot>"))
+    assert cli(["robot", "info", str(path)]) == 0
+    out, err = capsys.readouterr()
+    assert "base: free (the file's root joint 'root_joint'); 4 joints" in out
+    assert "finger_r (revolute, axis 0.707 0 0.707) mimics finger_l (x -1.5 + 0.01, " \
+           "loaded independent)" in out
+    warned = err.strip().splitlines()
+    assert len(warned) == 3 and all(w.startswith("spacearm: warning: ") for w in warned)
+    assert any("skipped 1 <gazebo>" in w for w in warned)
+    assert any("link 'camera': inertia is not physical" in w for w in warned)
+    assert any("mimic joint(s) loaded as independent joints: finger_r" in w for w in warned)
+    assert cli(["robot", "info", str(path), "--mimic", "couple", "--json"]) == 0
+    out, err = capsys.readouterr()
+    doc = json.loads(out)
+    assert doc["base"] == "free" and doc["base_from_file"] == "root_joint"
+    assert doc["n_joints"] == 3 and doc["joint_names"] == ["shoulder", "elbow", "finger_l"]
+    finger = next(j for j in doc["joints"] if j["name"] == "finger_r")
+    assert finger["mimic"] == {"joint": "finger_l", "multiplier": -1.5, "offset": 0.01,
+                               "coupled": True} and finger["actuated"] is False
+    assert len(doc["warnings"]) == 2   # the inertia and the skipped tags
+    assert cli(["robot", "info", str(path), "--strict"]) == 2
+    out, err = capsys.readouterr()
+    assert "link 'camera': inertia is not physical" in err.strip().splitlines()[-1]

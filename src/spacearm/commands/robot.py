@@ -1,34 +1,48 @@
 """Inspect a robot description.
 
-  spacearm robot info FILE.urdf [--base fixed|planar|free]
+  spacearm robot info FILE [--base fixed|planar|free] [--mimic couple] [--strict] [--json]
 
 prints the kinematic tree (each link under its parent, with the joint that
 carries it, its type and axis, and the link's mass), the degrees of freedom,
-the total mass and the base.  FILE may also be the name of a packaged robot
-(paper_2link, planar_3link, servicer_7dof, dual_arm_servicer).
+the total mass and the base.  FILE is a URDF, an MJCF (.xml, compiled by
+MuJoCo: the ``mjcf`` extra) or the name of a packaged robot (paper_2link,
+planar_3link, servicer_7dof, dual_arm_servicer).  The warnings of the load
+(mimic joints, inertias that are not physical, skipped tags) go to stderr,
+one a line.  ``--json`` prints the tree as JSON instead (for scripts).
 """
 
 from __future__ import annotations
 
+import json
+import math
 import sys
 import warnings
 from pathlib import Path
 
-HELP = "inspect a URDF robot: its tree, joints, masses and degrees of freedom"
+HELP = "inspect a robot (URDF, MJCF): its tree, joints, masses and degrees of freedom"
 
 
 def add_arguments(parser) -> None:
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True,
                                 parser_class=type(parser))
     info = sub.add_parser("info", help="print the tree, joints, masses and DOF")
-    info.add_argument("urdf", metavar="FILE", help="a URDF file or a packaged robot's name")
-    info.add_argument("--base", choices=["fixed", "planar", "free"], default="fixed",
-                      help="how the root link is held (default: fixed)")
+    info.add_argument("urdf", metavar="FILE",
+                      help="a URDF or MJCF (.xml) file, or a packaged robot's name")
+    info.add_argument("--base", choices=["fixed", "planar", "free"], default=None,
+                      help="how the root link is held (default: as the file says, a "
+                           "floating or planar root joint or an MJCF free joint; else fixed)")
+    info.add_argument("--mimic", choices=["independent", "couple"], default="independent",
+                      help="URDF mimic joints: independent joints (default) or coupled to "
+                           "the joint they mimic")
+    info.add_argument("--strict", action="store_true",
+                      help="refuse inertias that are not physical (default: a warning)")
+    info.add_argument("--json", action="store_true", help="print the tree as JSON")
 
 
-def load(name: str, base: str):
-    """A Robot from a URDF path or a packaged robot's name; warnings from the
-    file (a joint without limits) are printed one per line on stderr."""
+def load(name: str, base: str | None, mimic: str = "independent", strict: bool = False):
+    """A Robot from a URDF or MJCF path or a packaged robot's name; warnings
+    from the file (a joint without limits, mimic joints, inertias) are printed
+    one per line on stderr."""
     from spacearm.models.robot import Robot, packaged_robots
     from spacearm.scenarios.schema import MAX_FILE_BYTES, show
     from spacearm.validation import SpacearmError
@@ -49,8 +63,12 @@ def load(name: str, base: str):
         warnings.simplefilter("always")
         if not exists and name in packaged_robots():
             robot = Robot.packaged(name, base=base)
+        elif path.suffix.lower() in (".xml", ".mjcf"):
+            if mimic != "independent" or strict:
+                raise SpacearmError("--mimic, --strict: apply to URDF files only")
+            robot = Robot.from_mjcf(name, base=base, gravity=(0.0, 0.0, 0.0))
         else:
-            robot = Robot.from_urdf(name, base=base)
+            robot = Robot.from_urdf(name, base=base, mimic=mimic, strict=strict)
     for w in caught:
         sys.stderr.write(f"spacearm: warning: {w.message}\n")
     return robot
@@ -61,21 +79,35 @@ def describe(robot) -> str:
     from spacearm.models import spatial as sp
 
     tree = robot.tree
-    carried = {link: (name, kind, tree.body[b, sp.B_AXIS:sp.B_AXIS + 3])
-               for name, kind, b, link in zip(tree.joint_names, tree.joint_types,
-                                              tree.joint_body, tree.joint_link)}
+    carried: dict = {}   # link -> its joints (an MJCF body may have several)
+    for name, kind, b, link in zip(tree.joint_names, tree.joint_types, tree.joint_body,
+                                   tree.joint_link):
+        carried.setdefault(link, []).append((name, kind, tree.body[b, sp.B_AXIS:sp.B_AXIS + 3]))
     children: dict = {}
     for link, parent in zip(tree.link_names, tree.link_parent):
         children.setdefault(parent, []).append(link)
+    base = robot.base
+    if tree.root_joint is not None and tree.from_file_base == robot.base:
+        base += f" (the file's root joint {tree.root_joint!r})"
     lines = [f"robot {robot.name!r} ({robot.source})",
-             f"base: {robot.base}; {robot.n_joints} joints; nq = {robot.nq}, nv = {robot.nv}; "
+             f"base: {base}; {robot.n_joints} joints; nq = {robot.nq}, nv = {robot.nv}; "
              f"total mass {robot.total_mass:.6g} kg"]
+    mimics = {j: (p, k, b) for j, p, k, b in tree.mimic_joints}
+    if robot.coupled:
+        lines.append(f"coupled mimic joints: {len(tree.mimic.names)} (not actuated)")
 
     def walk(link, depth):
         mass = tree.link_mass[tree.link_names.index(link)]
         if link in carried:
-            j, kind, axis = carried[link]
-            how = f"  <- {j} ({kind}, axis {' '.join(f'{a:.3g}' for a in axis)})"
+            parts = []
+            for j, kind, axis in carried[link]:
+                part = f"{j} ({kind}, axis {' '.join(f'{a:.3g}' for a in axis)})"
+                if j in mimics:
+                    p, k, b = mimics[j]
+                    part += (f" mimics {p} (x {k:g} + {b:g}"
+                             + (", coupled)" if robot.coupled else ", loaded independent)"))
+                parts.append(part)
+            how = "  <- " + ", ".join(parts)
         elif tree.link_parent[tree.link_names.index(link)] is None:
             how = f"  (root, {robot.base} base)"
         else:
@@ -88,8 +120,47 @@ def describe(robot) -> str:
     return "\n".join(lines)
 
 
+def _number(x: float):
+    return float(x) if math.isfinite(x) else None   # JSON has no inf: null
+
+
+def as_json(robot) -> dict:
+    """The tree as plain data: the robot, its joints and links, the warnings."""
+    from spacearm.models import spatial as sp
+
+    tree = robot.tree
+    mimics = {j: (p, k, b) for j, p, k, b in tree.mimic_joints}
+    actuated = set(robot.joint_names)
+    joints = []
+    for i, (name, kind, b, link) in enumerate(zip(tree.joint_names, tree.joint_types,
+                                                   tree.joint_body, tree.joint_link)):
+        parent = tree.link_parent[tree.link_names.index(link)]
+        entry = {"name": name, "type": kind, "parent_link": parent, "child_link": link,
+                 "axis": [float(a) for a in tree.body[b, sp.B_AXIS:sp.B_AXIS + 3]],
+                 "lower": _number(tree.lower[i]), "upper": _number(tree.upper[i]),
+                 "effort": _number(tree.effort[i]), "velocity": _number(tree.velocity[i]),
+                 "actuated": name in actuated, "mimic": None}
+        if name in mimics:
+            p, k, off = mimics[name]
+            entry["mimic"] = {"joint": p, "multiplier": k, "offset": off,
+                              "coupled": robot.coupled}
+        joints.append(entry)
+    carried = dict(zip(tree.joint_link, tree.joint_names))
+    links = [{"name": n, "parent": p, "mass": float(m), "joint": carried.get(n)}
+             for n, p, m in zip(tree.link_names, tree.link_parent, tree.link_mass)]
+    return {"name": robot.name, "source": robot.source, "base": robot.base,
+            "base_from_file": tree.root_joint if tree.from_file_base == robot.base else None,
+            "nq": robot.nq, "nv": robot.nv, "n_joints": robot.n_joints,
+            "joint_names": list(robot.joint_names), "total_mass": robot.total_mass,
+            "gravity": [float(g) for g in robot.gravity], "joints": joints, "links": links,
+            "warnings": list(robot.warnings)}
+
+
 def run(args) -> int:
-    robot = load(args.urdf, args.base)
-    print(describe(robot))
+    robot = load(args.urdf, args.base, args.mimic, args.strict)
+    if args.json:
+        print(json.dumps(as_json(robot), indent=1))
+    else:
+        print(describe(robot))
     return 0
 

@@ -147,11 +147,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     robot = parser.add_argument_group("any robot (instead of --scenario)")
     robot.add_argument(
         "--robot", default=None, metavar="URDF_OR_NAME",
-        help="a URDF file or a packaged robot; the run uses the controllers' default "
+        help="a URDF or MJCF (.xml) file or a packaged robot; the run uses the controllers' default "
              f"gains, dt = sample time = {ROBOT_DT:g} s, a start at rest at q = 0 and a "
              "set-point reference")
-    robot.add_argument("--base", choices=("fixed", "planar", "free"), default="fixed",
-                       help="the robot's base (with --robot); default: %(default)s")
+    robot.add_argument("--base", choices=("file", "fixed", "planar", "free"), default=None,
+                       help="the robot's base (with --robot); default: file (as the "
+                            "description says: a floating or planar root joint, an MJCF "
+                            "free joint; else fixed)")
+    robot.add_argument("--mimic", choices=("independent", "couple"), default=None,
+                       help="URDF mimic joints (with --robot): independent joints (default) "
+                            "or coupled to the joint they mimic")
     robot.add_argument("--gravity", type=joint_values, default=None, metavar="GX,GY,GZ",
                        help="[m/s^2] world frame (with --robot); default: 0,0,0 (space)")
     ref = parser.add_argument_group("the reference, per joint (one value: every joint)")
@@ -194,21 +199,23 @@ def _document(args) -> tuple[dict, str]:
         if args.gravity is not None and len(args.gravity) != 3:
             raise SpacearmError(f"--gravity: expected three numbers gx,gy,gz, got "
                                 f"{len(args.gravity)}")
-        robot = {"base": args.base, "gravity": args.gravity or [0.0, 0.0, 0.0]}
+        robot = {"base": args.base or "file", "gravity": args.gravity or [0.0, 0.0, 0.0]}
+        if args.mimic is not None:
+            robot["mimic"] = args.mimic
         if args.robot in packaged_robots():
             robot["packaged"] = args.robot
         elif Path(args.robot).is_file():
             robot["urdf"] = str(Path(args.robot).absolute())
         else:
             raise SpacearmError(f"--robot: {args.robot!r} is neither a packaged robot "
-                                f"({', '.join(packaged_robots())}) nor a URDF file")
+                                f"({', '.join(packaged_robots())}) nor a URDF or MJCF file")
         source = f"--robot {args.robot}"
         name = Path(args.robot).stem
         return {"scenario": {"name": name, "t_final": ROBOT_T_FINAL, "dt": ROBOT_DT,
                              "sample_time": ROBOT_DT, "trajectory": "setpoint",
                              "initial_q_deg": 0.0},  # at rest at q = 0
                 "robot": robot}, source
-    for opt in ("base", "gravity"):
+    for opt in ("base", "gravity", "mimic"):
         if getattr(args, opt) not in (None, "fixed"):
             raise SpacearmError(f"--{opt}: applies to --robot only")
     try:

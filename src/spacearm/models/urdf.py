@@ -431,7 +431,7 @@ def build_tree(robot, source: str, base: str | None = None, strict: bool = False
     if mimic_joints and mimic == "independent":
         warn(source, f"{len(mimic_joints)} mimic joint(s) loaded as independent joints: "
              + ", ".join(f"{j} (mimics {p})" for j, p, _, _ in mimic_joints)
-             + '; Robot.from_urdf(..., mimic="couple") couples them', notes)
+             + '; mimic="couple" (the CLI: --mimic couple) couples them', notes)
 
     inertia_of = {name: _link_inertia(source, links[name], strict, notes) for name in links}
 

@@ -250,13 +250,18 @@ def _robot(raw: dict, source: str, schema: dict | None = None) -> Robot | None:
     if ("urdf" in rob) == ("packaged" in rob):
         raise ScenarioError(f"{source}: [robot]: expected exactly one of urdf (a file) and "
                             "packaged (a name)")
+    base = None if rob["base"] == "file" else rob["base"]
     try:
         if "packaged" in rob:
-            return Robot.packaged(rob["packaged"], rob["base"], rob["gravity"])
+            return Robot.packaged(rob["packaged"], base, rob["gravity"])
         path = Path(rob["urdf"]).expanduser()
         if not path.is_absolute():
             path = Path(source).parent / path
-        return Robot.from_urdf(path, rob["base"], rob["gravity"])
+        if path.suffix.lower() in (".xml", ".mjcf"):
+            if rob["mimic"] != "independent":
+                raise SpacearmError("mimic: applies to URDF files only")
+            return Robot.from_mjcf(path, base, rob["gravity"])
+        return Robot.from_urdf(path, base, rob["gravity"], mimic=rob["mimic"])
     except SpacearmError as exc:
         key = "packaged" if "packaged" in rob else "urdf"
         raise ScenarioError(f"{source}: [robot] {key}: {exc}") from None

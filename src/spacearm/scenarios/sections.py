@@ -86,9 +86,13 @@ def true_arm(nominal: ArmParams, plant: dict) -> ArmParams:
 # any arm from a URDF (instead of [arm]): a file relative to the scenario, or
 # a packaged robot (spacearm.models.robots)
 ROBOT: dict[str, Field] = {
-    "urdf": Field("str", doc="URDF file, relative to the scenario file"),
+    "urdf": Field("str", doc="URDF or MJCF (.xml) file, relative to the scenario file"),
     "packaged": Field("str", doc="a packaged robot's name"),
-    "base": Field("str", "fixed", choices=tuple(BASES)),
+    # "file": as the description says (a floating or planar root joint, an MJCF
+    # free joint), else fixed
+    "base": Field("str", "file", choices=("file", *BASES)),
+    "mimic": Field("str", "independent", choices=("independent", "couple"),
+                   doc="URDF mimic joints: independent joints, or coupled to their parent"),
     "gravity": Field("floats", (0.0, 0.0, 0.0), size=3, lo=-MAX_GRAVITY, hi=MAX_GRAVITY),
 }
 
