@@ -141,7 +141,7 @@ class Robot:
             base_type(base)
         notes: list[str] = []
         tree = build_tree(parse(text, source, notes), source, base, strict=bool(strict),
-                          mimic=mimic, notes=notes)
+                          mimic=mimic, notes=notes, check_singular=two_link is None)
         return cls(tree, gravity, source, text, two_link,
                    {"strict": bool(strict), "mimic": mimic})
 

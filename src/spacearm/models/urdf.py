@@ -342,11 +342,14 @@ def _root_joint(source, joint, kind):
 
 
 def build_tree(robot, source: str, base: str | None = None, strict: bool = False,
-               mimic: str = "independent", notes: list | None = None) -> Tree:
+               mimic: str = "independent", notes: list | None = None,
+               check_singular: bool = True) -> Tree:
     """Validate the parsed robot and lay it out for the compiled algorithms.
 
     ``base`` None: the base the file gives (a floating or planar root joint),
-    else fixed.  ``notes`` collects the warnings given."""
+    else fixed.  ``notes`` collects the warnings given.  ``check_singular``
+    False skips the test of the mass matrix (the paper's arm from its
+    parameters, which its closed form runs whatever they are)."""
     if mimic not in MIMIC_MODES:
         raise SpacearmError(f"mimic: expected one of {', '.join(MIMIC_MODES)}, got {mimic!r}")
     notes = [] if notes is None else notes
@@ -508,7 +511,8 @@ def build_tree(robot, source: str, base: str | None = None, strict: bool = False
     coupling = None
     if mimic == "couple" and mimic_joints:
         coupling = _coupling(source, joint_names, mimic_joints)
-    bad = singular_joint(topo, body, nq, nv, base_joint.nv, joint_names, coupling)
+    bad = (singular_joint(topo, body, nq, nv, base_joint.nv, joint_names, coupling)
+           if check_singular else None)
     if bad == "":
         raise SpacearmError(
             f"{source}: link {root!r}: a {base} base needs a rotational inertia "
