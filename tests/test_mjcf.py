@@ -78,9 +78,9 @@ ARM = """<mujoco model="arm written here">
 
 def _disable(m):
     f = mujoco.mjtDisableBit
-    m.opt.disableflags |= (f.mjDSBL_CONTACT | f.mjDSBL_CONSTRAINT | f.mjDSBL_DAMPER | f.mjDSBL_SPRING
-                           | f.mjDSBL_ACTUATION | f.mjDSBL_LIMIT | f.mjDSBL_EQUALITY
-                           | f.mjDSBL_FRICTIONLOSS)
+    m.opt.disableflags |= (f.mjDSBL_CONTACT | f.mjDSBL_CONSTRAINT | f.mjDSBL_DAMPER
+                           | f.mjDSBL_SPRING | f.mjDSBL_ACTUATION | f.mjDSBL_LIMIT
+                           | f.mjDSBL_EQUALITY | f.mjDSBL_FRICTIONLOSS)
     m.dof_armature[:] = 0.0
 
 

@@ -350,3 +350,14 @@ def test_robot_info_prints_the_warnings_and_writes_json(tmp_path, capsys):
     assert cli(["robot", "info", str(path), "--strict"]) == 2
     out, err = capsys.readouterr()
     assert "link 'camera': inertia is not physical" in err.strip().splitlines()[-1]
+
+
+def test_a_coupled_robot_scales_and_welds_as_its_independent_joints():
+    r = Robot.from_urdf_string(gripper(), base="free", mimic="couple")
+    heavy = r.scaled(mass_scale=(1.0, 1.0, 2.0))   # the finger pair (finger_l's factor)
+    moving = r.total_mass - r.tree.link_mass[0]
+    assert heavy.total_mass == pytest.approx(r.total_mass + 0.2)
+    assert moving == pytest.approx(3.2)
+    assert heavy.coupled and heavy.n_joints == 3
+    fixed = heavy.fixed_base_model()
+    assert fixed.base == "fixed" and fixed.coupled and fixed.total_mass == heavy.total_mass

@@ -147,8 +147,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     robot = parser.add_argument_group("any robot (instead of --scenario)")
     robot.add_argument(
         "--robot", default=None, metavar="URDF_OR_NAME",
-        help="a URDF or MJCF (.xml) file or a packaged robot; the run uses the controllers' default "
-             f"gains, dt = sample time = {ROBOT_DT:g} s, a start at rest at q = 0 and a "
+        help="a URDF or MJCF (.xml) file or a packaged robot; the run uses the controllers' "
+             f"default gains, dt = sample time = {ROBOT_DT:g} s, a start at rest at q = 0 and a "
              "set-point reference")
     robot.add_argument("--base", choices=("file", "fixed", "planar", "free"), default=None,
                        help="the robot's base (with --robot); default: file (as the "

@@ -534,7 +534,9 @@ class Robot:
             Iz = float((R @ Ic @ R.T)[2, 2])
             two_link = dataclasses.replace(self._two_link, arm=arm.with_payload(
                 Payload(m=m, I=Iz, offset=(float(cb[0] - arm.l[1]), float(cb[1])))))
-        return Robot(tree, self.gravity, self.source, None, two_link, self._options)
+        # (not "mjcf": fixed_base_model would reload the file without the payload)
+        options = {k: v for k, v in self._options.items() if k != "mjcf"}
+        return Robot(tree, self.gravity, self.source, None, two_link, options)
 
     def scaled(self, mass_scale=1.0, inertia_scale=1.0) -> Robot:
         """The same tree with the body of joint j ``mass_scale[j]`` times as
@@ -548,19 +550,22 @@ class Robot:
         if np.any(ms <= 0) or np.any(js <= 0):
             raise SpacearmError("mass_scale, inertia_scale: expected numbers > 0")
         body = self.tree.body.copy()
+        mf, jf = ms, js   # per joint of the full tree
         if self.tree.mimic is not None:   # a mimic joint's body scales as its parent's
             cols = np.argmax(np.abs(self.tree.mimic.G), axis=1)
-            ms, js = ms[cols], js[cols]
+            mf, jf = ms[cols], js[cols]
         for j, b in enumerate(self.tree.joint_body):
-            m = body[b, sp.B_MASS] * ms[j]
+            m = body[b, sp.B_MASS] * mf[j]
             c = body[b, sp.B_COM:sp.B_COM + 3]
-            Ic = body[b, sp.B_ICOM:sp.B_ICOM + 9].reshape(3, 3) * (ms[j] * js[j])
+            Ic = body[b, sp.B_ICOM:sp.B_ICOM + 9].reshape(3, 3) * (mf[j] * jf[j])
             body[b, sp.B_MASS] = m
             body[b, sp.B_ICOM:sp.B_ICOM + 9] = Ic.ravel()
             body[b, sp.B_I6:sp.B_I6 + 36] = spatial_inertia(m, c, Ic).ravel()
         link_mass = self.tree.link_mass.copy()
-        for j, link in enumerate(self.tree.joint_link):
-            link_mass[self.tree.link_names.index(link)] *= ms[j]
+        # a link's mass scales once, by the last joint that carries it (an MJCF
+        # body with several joints)
+        for link, j in {link: j for j, link in enumerate(self.tree.joint_link)}.items():
+            link_mass[self.tree.link_names.index(link)] *= mf[j]
         tree = dataclasses.replace(self.tree, body=body, link_mass=link_mass)
         two_link = None
         if self._two_link is not None:   # the same scaling of the closed form's parameters
@@ -569,10 +574,7 @@ class Robot:
                 arm, m=tuple(float(m * f) for m, f in zip(arm.m, ms)),
                 I=tuple(float(i * (f * g)) for i, f, g in zip(arm.I, ms, js))))
         out = Robot(tree, self.gravity, self.source, None, two_link, self._options)
-        out._scaled_from = (self, ms[:n] if self.tree.mimic is None else _vector(
-            "mass_scale", np.broadcast_to(np.asarray(mass_scale, float), (n,)), n),
-            js if self.tree.mimic is None else _vector(
-                "inertia_scale", np.broadcast_to(np.asarray(inertia_scale, float), (n,)), n))
+        out._scaled_from = (self, ms, js)
         return out
 
     def fixed_base_model(self) -> Robot:

@@ -50,7 +50,7 @@ import warnings
 import xml.etree.ElementTree as ET
 from collections import Counter
 from contextlib import redirect_stderr
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

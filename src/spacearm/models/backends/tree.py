@@ -167,7 +167,8 @@ def _topology(robot) -> np.ndarray:
 
 PLANAR = Backend(
     name="planar tree", plant=PlanarPlant, model=PlanarModel, step=planar_step,
-    torque=planar_torque, accepts=lambda robot: not robot.coupled and robot.moves_in_plane, plant_params=pack,
+    torque=planar_torque, accepts=lambda robot: not robot.coupled and robot.moves_in_plane,
+    plant_params=pack,
     plant_work=plant_work, model_params=pack, model_work=model_work, topology=_topology)
 
 SPATIAL = Backend(
