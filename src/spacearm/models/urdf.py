@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import io
 import math
+import sys
 import warnings
 import xml.etree.ElementTree as ET
 from collections import Counter
@@ -89,7 +90,11 @@ def warn(source: str, message: str, notes: list | None = None) -> None:
     text = f"{source}: {message}"
     if notes is not None:
         notes.append(text)
-    warnings.warn(text, URDFWarning, stacklevel=3)
+    # attributed to the first caller outside spacearm (the user's load call)
+    frame, level = sys._getframe(0), 1
+    while frame is not None and frame.f_globals.get("__name__", "").startswith("spacearm"):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(text, URDFWarning, stacklevel=level)
 
 
 @dataclass(frozen=True)
@@ -304,15 +309,14 @@ def _joint_axis(source, joint) -> np.ndarray:
     return axis / norm
 
 
-def _joint_limits(source, joint) -> tuple[float, float, float, float]:
+def _joint_limits(source, joint, notes=None) -> tuple[float, float, float, float]:
     """(lower, upper, effort, velocity); inf where the URDF gives none."""
     what = f"joint {joint.name!r}"
     lo, hi, eff, vel = -np.inf, np.inf, np.inf, np.inf
     lim = joint.limit
     if joint.type != "continuous":
         if lim is None:
-            warnings.warn(f"{source}: {what}: no <limit>; loaded as unlimited",
-                          URDFWarning, stacklevel=4)
+            warn(source, f"{what}: no <limit>; loaded as unlimited", notes)
         elif (lim.lower or 0.0) != 0.0 or (lim.upper or 0.0) != 0.0:
             lo, hi = float(lim.lower or 0.0), float(lim.upper or 0.0)
             if not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
@@ -480,7 +484,7 @@ def build_tree(robot, source: str, base: str | None = None, strict: bool = False
                 joint_body.append(bi)
                 joint_link.append(name)
                 for out, value in zip((lower, upper, effort, velocity),
-                                      _joint_limits(source, joint)):
+                                      _joint_limits(source, joint, notes)):
                     out.append(value)
         link_names.append(name)
         link_body.append(bi)
