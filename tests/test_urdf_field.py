@@ -294,6 +294,15 @@ def test_a_coupled_gripper_on_a_free_flyer_runs_in_the_compiled_loop():
     P, L = r.momentum(res.x[-1, :r.nq], res.x[-1, r.nq:])
     assert np.max(np.abs(np.concatenate([P, L]))) < 1e-9
     assert np.max(np.abs(res.x[:, :3])) > 1e-5   # the base recoiled
+    # on a fixed base under gravity (the same compiled kernel: the bundles' types)
+    r = Robot.from_urdf_string(gripper(), base="fixed", mimic="couple", gravity=(0, 0, -9.81))
+    res = sa.simulate(r, sa.CTC(model=r, kp=25.0, kd=10.0), traj, 1.0, dt=1e-3)
+    assert res.success and np.max(np.abs(res.e)) < 1e-3
+    # (a model torque off by gravity would leave kp e = 20 N m: errors of ~1 rad)
+    q = res.q[500]
+    assert np.max(np.abs(r.gravity_forces(q))) > 10.0
+    assert np.allclose(r.model_torque(q, np.zeros(3), np.zeros(3)), r.gravity_forces(q),
+                       rtol=1e-12, atol=1e-12)
 
 
 def test_mimic_chains_and_bad_targets():
