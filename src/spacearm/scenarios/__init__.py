@@ -341,14 +341,18 @@ def _robot(raw: dict, source: str, schema: dict | None = None) -> Robot | None:
     if ("urdf" in rob) == ("packaged" in rob):
         raise ScenarioError(f"{source}: [robot]: expected exactly one of urdf (a file) and "
                             "packaged (a name)")
+    base = None if rob["base"] == "file" else rob["base"]
     try:
-        if "packaged" in rob:   # without [robot] base: the base it is meant for
-            given = rob["base"] if "base" in raw["robot"] else None
-            return Robot.packaged(rob["packaged"], given, rob["gravity"])
+        if "packaged" in rob:
+            return Robot.packaged(rob["packaged"], base, rob["gravity"])
         path = Path(rob["urdf"]).expanduser()
         if not path.is_absolute():
             path = Path(source).parent / path
-        return Robot.from_urdf(path, rob["base"], rob["gravity"])
+        if path.suffix.lower() in (".xml", ".mjcf"):
+            if rob["mimic"] != "independent":
+                raise SpacearmError("mimic: applies to URDF files only")
+            return Robot.from_mjcf(path, base, rob["gravity"])
+        return Robot.from_urdf(path, base, rob["gravity"], mimic=rob["mimic"])
     except SpacearmError as exc:
         key = "packaged" if "packaged" in rob else "urdf"
         raise ScenarioError(f"{source}: [robot] {key}: {exc}") from None
@@ -363,7 +367,7 @@ def _robot_defaults(raw: dict, doc: dict, robot: Robot) -> None:
     if "upper_deg" not in given["limits"]:
         doc["limits"]["upper_deg"] = tuple(float(v) for v in np.degrees(upper))
     if "tau_max" not in given["actuator"]:
-        doc["actuator"]["tau_max"] = tuple(float(v) for v in robot.tree.effort)
+        doc["actuator"]["tau_max"] = tuple(float(v) for v in robot.effort)
 
 
 def build_scenario(raw: dict, source: str) -> Scenario:

@@ -74,7 +74,8 @@ def estimate(backend: str, controller: str) -> float:
     last = _records().get(key)
     if isinstance(last, (int, float)) and last > 0:
         return float(last)
-    return TYPICAL_S.get(backend.removesuffix(", step"), 40.0) * CONTROLLER_FACTOR.get(controller, 1.0)
+    typical = TYPICAL_S.get(backend.removesuffix(", step"), 40.0)
+    return typical * CONTROLLER_FACTOR.get(controller, 1.0)
 
 
 def _rounded(seconds: float) -> str:
