@@ -2,8 +2,16 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+
+# The one-line compile notice (spacearm.simulation.compiling) would add a line
+# to the stderr that many tests read exactly; test_compile_notice.py turns it
+# back on for its own processes.  Set before spacearm is imported, inherited
+# by the commands the tests start.
+os.environ["SPACEARM_COMPILE_NOTICE"] = "0"
 
 from spacearm.models import ArmParams, BaseParams
 

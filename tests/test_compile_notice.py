@@ -11,7 +11,7 @@ NOTICE = "spacearm: compiling the simulator for two_link / PD (first run only, a
 
 
 def _spacearm(args, cache, cwd):
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "SPACEARM_COMPILE_NOTICE": "1"}
     return subprocess.run([sys.executable, "-m", "spacearm", *args], env=env, cwd=cwd,
                           capture_output=True, text=True, timeout=600)
 

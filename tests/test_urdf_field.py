@@ -287,7 +287,8 @@ def test_a_coupled_gripper_on_a_free_flyer_runs_in_the_compiled_loop():
     r = Robot.from_urdf_string(gripper(), base="free", mimic="couple")
     traj = sa.Sine(offset=(0.2, -0.3, 0.01), amplitude=(0.2, 0.3, 0.005), period=2.0,
                    phase=0.0)
-    res = sa.simulate(r, sa.CTC(model=r, kp=25.0, kd=10.0), traj, 1.0, dt=1e-3)
+    res = sa.simulate(r, sa.CTC(model=r, kp=25.0, kd=10.0), traj, 1.0, dt=1e-3,
+                      start="reference")
     assert res.success, res.message
     assert res.q.shape[1] == 3
     assert np.max(np.abs(res.e)) < 1e-3
@@ -296,7 +297,8 @@ def test_a_coupled_gripper_on_a_free_flyer_runs_in_the_compiled_loop():
     assert np.max(np.abs(res.x[:, :3])) > 1e-5   # the base recoiled
     # on a fixed base under gravity (the same compiled kernel: the bundles' types)
     r = Robot.from_urdf_string(gripper(), base="fixed", mimic="couple", gravity=(0, 0, -9.81))
-    res = sa.simulate(r, sa.CTC(model=r, kp=25.0, kd=10.0), traj, 1.0, dt=1e-3)
+    res = sa.simulate(r, sa.CTC(model=r, kp=25.0, kd=10.0), traj, 1.0, dt=1e-3,
+                      start="reference")
     assert res.success and np.max(np.abs(res.e)) < 1e-3
     # (a model torque off by gravity would leave kp e = 20 N m: errors of ~1 rad)
     q = res.q[500]

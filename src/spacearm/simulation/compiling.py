@@ -13,6 +13,8 @@ and, when the compile is over, records how long it took, so that the next
 estimate of the same combination (after an upgrade, a cleared cache) is that
 figure.  The first estimate comes from :data:`TYPICAL_S`, measured by
 ``benchmarks/bench_compile.py``.  ``spacearm warmup`` compiles ahead.
+``SPACEARM_COMPILE_NOTICE=0`` in the environment silences the line (the
+durations are still recorded).
 """
 
 from __future__ import annotations
@@ -90,6 +92,8 @@ class _FirstCompile(event.Listener):
     def on_start(self, ev):
         if self.started is None:
             self.started = time.perf_counter()
+            if os.environ.get("SPACEARM_COMPILE_NOTICE", "1") == "0":
+                return
             with _lock:
                 sys.stderr.write(self.line + "\n")
                 sys.stderr.flush()
