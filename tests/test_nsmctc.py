@@ -3,6 +3,8 @@ equations of docs/paper-notes.md (coherent reading), against the kernel."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -80,3 +82,60 @@ def test_chained_runs_equal_one_run():
                          controller_state=first.controller_state)
     np.testing.assert_allclose(second.tau, whole.tau[1000:], rtol=0, atol=1e-12)
     np.testing.assert_allclose(second.controller_state, whole.controller_state, atol=1e-14)
+
+
+def _hand_step_additive(arm, c, q, qd, q_ref):
+    """The additive reading of eq. (45)-(46) with the paper's network (Fig. 3):
+    tau_CTC (eq. 23) + U_SMC (-Lambda_N s - A s - alpha sin s) + tau_NN, the
+    network one n-10-n map from every joint's s + K_i0 to every joint's torque."""
+    from spacearm.controllers.nsmctc import paper_hidden
+
+    e, ed = q - q_ref, qd.copy()
+    kp, kd = c.joint_values("kp"), c.joint_values("kd")
+    l1, l2 = c.joint_values("lam1"), c.joint_values("lam2")
+    A, al = c.joint_values("A"), c.joint_values("alpha")
+    k0, k1, k2 = c.joint_values("k0"), c.joint_values("k1"), c.joint_values("k2")
+    W = c.w0_values().reshape(2, N_HIDDEN)                 # output neuron i: row i
+    V = paper_hidden(2) * c.hidden_scale                   # input i -> hidden j
+    b = _default_hidden()[N_HIDDEN * 4:]
+    s = np.tanh(l1 * e + l2 * ed)                          # eq. (27)-(28)
+    phi = np.tanh((s + k0) @ V + b)                        # one hidden layer (Fig. 3)
+    tau_nn = W @ phi                                       # eq. (41), (44)
+    lam_n = l1 / l2                                        # eq. (61)
+    u_smc = -lam_n * s - A * s - al * np.sin(s)            # eq. (30)-(32)
+    M = arm.mass_matrix(q)
+    tau_ctc = (M @ (-kd * ed - kp * e) + arm.coriolis_matrix(q, qd) @ qd
+               + arm.gravity_forces(q))                    # eq. (23), qdd_d = 0
+    tau = tau_ctc + u_smc + tau_nn                         # eq. (45)-(46)
+    W1 = np.clip(W - c.sample_time * c.eta_w * np.outer(k1 * e + k2 * ed, phi),
+                 -c.w_max, c.w_max)                        # eq. (42)
+    step = c.sample_time if c.eta_unit == "per second" else 1.0
+    kp1 = np.clip(kp + step * c.eta_kp * e * e, *c.kp_box)
+    g = (lam_n + A + al * np.cos(s)) * (1 - s * s)
+    l11 = np.clip(l1 + step * c.eta_lam1 * e * e * g, *c.lam1_box)
+    return tau, kp1, l11, W1
+
+
+@pytest.mark.parametrize("seed, unit", [(0, "per second"), (3, "per sample")])
+def test_additive_reading_with_the_papers_network_by_hand(seed, unit):
+    rng = np.random.default_rng(seed)
+    arm = sa.FixedBaseArm(sa.ArmParams(m=(1.2, 0.8), lc=(0.5, 0.6), I=(0.1, 0.05)))
+    eta = 5e4 if unit == "per second" else 5.0
+    c = sa.NSMCTC(model=arm, variant="additive", eta_kp=eta, eta_kd=eta, eta_lam1=eta,
+                  eta_lam2=eta, eta_unit=unit, w0=tuple(rng.normal(0, 0.5, 2 * N_HIDDEN)))
+    assert c.net == "paper"   # the additive reading's default network
+    q_ref = rng.uniform(-1, 1, 2)
+    q = q_ref + rng.uniform(-0.005, 0.005, 2)
+    qd = rng.uniform(-0.03, 0.03, 2)
+    r = sa.simulate(arm, c, sa.SetPoint(tuple(q_ref)), c.sample_time,
+                    x0=np.concatenate([q, qd]))
+    tau, kp1, l11, W1 = _hand_step_additive(arm, c, q, qd, q_ref)
+    np.testing.assert_allclose(r.tau[0], tau, rtol=1e-12, atol=1e-10)
+    cs = r.controller_state
+    np.testing.assert_allclose(STATE.get(cs, "kp", 2), kp1, rtol=1e-13)
+    np.testing.assert_allclose(STATE.get(cs, "lam1", 2), l11, rtol=1e-13)
+    np.testing.assert_allclose(STATE.get(cs, "w", 2), W1.ravel(), rtol=1e-12, atol=1e-15)
+    # the per-joint network stays available as a named variant, and differs
+    pj = sa.simulate(arm, dataclasses.replace(c, net="per-joint"), sa.SetPoint(tuple(q_ref)),
+                     c.sample_time, x0=np.concatenate([q, qd]))
+    assert not np.allclose(pj.tau[0], r.tau[0])

@@ -75,12 +75,16 @@ PARAMS = Layout(
           ("ts", 1),       # sample time
           ("lnmax", 1),    # bound on the equivalent slope Lambda_N in the reference (0: none)
           ("v", N_HIDDEN * N_INPUT),   # hidden input weights (10 x 4, INPUTS per neuron)
-          ("bias", N_HIDDEN)),         # hidden biases
-    joint=("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0"))
+          ("bias", N_HIDDEN),          # hidden biases
+          ("additive", 1),  # flag: the additive reading of eq. (45)-(46)
+          ("paper_net", 1),  # flag: one n-10-n network over every joint's s (Fig. 3)
+          ("eta_step", 1)),  # what one sample multiplies a learning rate by: Ts or 1
+    joint=("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0"),
+    arrays=(("vj", N_HIDDEN),))   # the paper's network: input i -> hidden j weights
 (P_HEAD, P_ETA_KP, P_ETA_KD, P_ETA_L1, P_ETA_L2, P_ETA_W, P_KP_MIN, P_KP_MAX, P_KD_MIN,
  P_KD_MAX, P_L1_MIN, P_L1_MAX, P_L2_MIN, P_L2_MAX, P_W_MAX, P_ADAPT_GAINS, P_ADAPT_SLOPE,
- P_NETWORK, P_LITERAL, P_TS, P_LNMAX, P_V, P_BIAS,
- P_KP, P_KD, P_L1, P_L2, P_A, P_ALPHA, P_K1, P_K2, P_K0) = PARAMS.constants()
+ P_NETWORK, P_LITERAL, P_TS, P_LNMAX, P_V, P_BIAS, P_ADDITIVE, P_PAPER_NET, P_ETA_STEP,
+ P_KP, P_KD, P_L1, P_L2, P_A, P_ALPHA, P_K1, P_K2, P_K0, P_VJ) = PARAMS.constants()
 
 STATE = Layout("nsmctc state", head=(("started", 1),),
                joint=("kp", "kd", "lam1", "lam2", "ed_prev", "edd"),
@@ -104,7 +108,20 @@ WORK = Layout("nsmctc work", head=(("phi", N_HIDDEN),),
               joint=("v", "ar", "vr", "e", "ed", "s", "yv", "extra", "tmp"))
 W_HEAD, W_PHI, W_V, W_AR, W_VR, W_E, W_ED, W_S, W_YV, W_EXTRA, W_TMP = WORK.constants()
 
-VARIANTS = ("coherent", "literal")
+VARIANTS = ("coherent", "literal", "additive")
+# the network: "per-joint" (one 4-10-1 network per joint over [s, sin s, q, q'],
+# ours before issue 21) or "paper" (one n-10-n network, Fig. 3: 2-10-2 on two joints)
+NETWORKS = ("per-joint", "paper")
+# a learning rate's unit: per second (one sample moves by Ts * eta * gradient)
+# or per sample (eq. 47-60 written t -> t+1: one sample moves by eta * gradient)
+ETA_UNITS = ("per second", "per sample")
+
+
+def paper_hidden(n: int) -> np.ndarray:
+    """The input weights of the paper's network, (n inputs, N_HIDDEN hidden),
+    input-major: a deterministic seeded spread, as :func:`_default_hidden`."""
+    rng = np.random.default_rng(20240102)
+    return rng.normal(0.0, 1.0, size=(n, N_HIDDEN))
 
 
 def _default_hidden() -> np.ndarray:
@@ -140,6 +157,9 @@ def nsmctc_step(c, model, t, y, r, tau):
     adapt_slope = cp[P_ADAPT_SLOPE] > 0.5
     use_net = cp[P_NETWORK] > 0.5
     literal = cp[P_LITERAL] > 0.5
+    additive = cp[P_ADDITIVE] > 0.5
+    paper_net = cp[P_PAPER_NET] > 0.5
+    es = cp[P_ETA_STEP]          # Ts (rates per second) or 1 (per sample)
     started = cs[S_INIT] > 0.5
     v = _block(cw, W_V, n)
     ar = _block(cw, W_AR, n)
@@ -151,6 +171,18 @@ def nsmctc_step(c, model, t, y, r, tau):
     extra = _block(cw, W_EXTRA, n)
     tmp = _block(cw, W_TMP, n)
     phi = cw[W_PHI:W_PHI + N_HIDDEN]
+    if use_net and paper_net and not literal:
+        # the paper's network (Fig. 3): one hidden layer of 10 tanh neurons over
+        # every joint's sliding variable plus its offset K_i0 (eq. 28-31)
+        for i in range(n):
+            s[i] = math.tanh(cs[S_HEAD + S_L1 * n + i] * (y[i] - r[i])
+                             + cs[S_HEAD + S_L2 * n + i] * (y[n + i] - r[n + i]))
+        for j in range(N_HIDDEN):
+            act = cp[P_BIAS + j]
+            for i in range(n):
+                act += (cp[P_HEAD + P_VJ * n + i * N_HIDDEN + j]
+                        * (s[i] + cp[P_HEAD + P_K0 * n + i]))
+            phi[j] = math.tanh(act)
     for i in range(n):
         e[i] = y[i] - r[i]                                   # eq. (4)
         ed[i] = y[n + i] - r[n + i]                          # eq. (5)
@@ -175,6 +207,9 @@ def nsmctc_step(c, model, t, y, r, tau):
             v[i] = r[2 * n + i] - kd * ed[i] - kp * e[i]     # eq. (22)-(23)
             vr[i] = r[n + i] - lam_eq * e[i]                 # eq. (8)
             ar[i] = r[2 * n + i] - lam_eq * ed[i]            # eq. (9)
+        elif additive:
+            # tau_CTC of eq. (23): the model feed-forward once, CTC's PD inside it
+            v[i] = r[2 * n + i] - kd * ed[i] - kp * e[i]     # eq. (22)-(23)
         else:
             # one model feed-forward for CTC and SMC: the sliding reference of
             # eq. (8)-(9) with the (bounded) equivalent slope, plus CTC's PD (eq. 22)
@@ -182,6 +217,11 @@ def nsmctc_step(c, model, t, y, r, tau):
             vr[i] = r[n + i] - lam_c * e[i]                  # eq. (8)
             v[i] = r[2 * n + i] - lam_c * ed[i] - kd * ed[i] - kp * e[i]  # eq. (9) + (22)
         sw = -a_i * s[i] - alpha_i * math.sin(s[i])          # eq. (17)
+        lam_s = 0.0
+        if additive:
+            # U_SMC: -Lambda_N s of eq. (30)-(32), (61) beside -A s - alpha sin s
+            lam_s = lam_eq if cp[P_LNMAX] <= 0.0 else min(lam_eq, cp[P_LNMAX])
+            sw = sw - lam_s * s[i]
         # network
         tau_nn = 0.0
         w0 = S_HEAD + S_W * n + i * N_HIDDEN
@@ -193,6 +233,9 @@ def nsmctc_step(c, model, t, y, r, tau):
                 u2 = -lam_eq * math.sin(s[i]) - lam_eq * k0_i
                 u_ctc = cs[w0] * (e[i] + ed[i] + cs[k_edd])
                 tau_nn = (u1 + u2) * u_ctc * 0.5 * e[i] * e[i]
+            elif paper_net:
+                for j in range(N_HIDDEN):                    # output neuron i (eq. 41, 44)
+                    tau_nn += cs[w0 + j] * phi[j]
             else:
                 z0 = s[i]            # the inputs: s, sin s, q [rad], qd [rad/s]
                 z1 = math.sin(s[i])
@@ -226,12 +269,12 @@ def nsmctc_step(c, model, t, y, r, tau):
         sech2 = 1.0 - s[i] * s[i]  # f'(y) = 1 - tanh(y)^2 = 4e^{-2y}/(1+e^{-2y})^2
         if adapt_gains:
             if literal:
-                kp_new = kp + ts * cp[P_ETA_KP] * e[i] * s[i]            # eq. (51)
-                kd_new = kd + ts * cp[P_ETA_KD] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
+                kp_new = kp + es * cp[P_ETA_KP] * e[i] * s[i]            # eq. (51)
+                kd_new = kd + es * cp[P_ETA_KD] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
             else:
                 # dW/dKp = e * 1 * dtau/dKp = -e^2 ; dW/dKd = -e e'; rates per second
-                kp_new = kp + ts * cp[P_ETA_KP] * e[i] * e[i]            # eq. (47), (49)
-                kd_new = kd + ts * cp[P_ETA_KD] * e[i] * ed[i]       # eq. (48), (50)
+                kp_new = kp + es * cp[P_ETA_KP] * e[i] * e[i]            # eq. (47), (49)
+                kd_new = kd + es * cp[P_ETA_KD] * e[i] * ed[i]       # eq. (48), (50)
             cs[S_HEAD + S_KP * n + i] = _clip(kp_new, cp[P_KP_MIN], cp[P_KP_MAX])
             cs[S_HEAD + S_KD * n + i] = _clip(kd_new, cp[P_KD_MIN], cp[P_KD_MAX])
         if adapt_slope:
@@ -239,9 +282,10 @@ def nsmctc_step(c, model, t, y, r, tau):
                 g = kp + kd * (1.0 - math.tanh(s[i]) ** 2)  # eq. (56): 4e^{-2s}/(1+e^{-2s})^2
             else:
                 # dtau/ds = -(A + alpha cos s); ds/dy = f'(y)
-                g = (a_i + alpha_i * math.cos(s[i])) * sech2
-            l1_new = l1 + ts * cp[P_ETA_L1] * e[i] * e[i] * g        # eq. (59)
-            l2_new = l2 + ts * cp[P_ETA_L2] * e[i] * ed[i] * g       # eq. (60)
+                # dtau/ds = -(Lambda_N + A + alpha cos s) (additive: Lambda_N held)
+                g = (a_i + alpha_i * math.cos(s[i]) + lam_s) * sech2
+            l1_new = l1 + es * cp[P_ETA_L1] * e[i] * e[i] * g        # eq. (59)
+            l2_new = l2 + es * cp[P_ETA_L2] * e[i] * ed[i] * g       # eq. (60)
             cs[S_HEAD + S_L1 * n + i] = _clip(l1_new, cp[P_L1_MIN], cp[P_L1_MAX])
             cs[S_HEAD + S_L2 * n + i] = _clip(l2_new, cp[P_L2_MIN], cp[P_L2_MAX])
     cs[S_INIT] = 1.0
@@ -253,6 +297,8 @@ def nsmctc_step(c, model, t, y, r, tau):
         model_torque(model, q, qd, ar, vr, tmp)
         for i in range(n):
             tau[i] = tau[i] + tmp[i]
+    elif additive:
+        model_torque(model, q, qd, v, qd, tau)                      # tau_CTC, eq. (23)
     else:
         model_torque(model, q, qd, v, vr, tau)
     for i in range(n):
@@ -295,7 +341,21 @@ class NSMCTC(Controller):
     adapt_gains, adapt_slope, network : bool
         Switch off each adaptive part (ablation).
     variant : str
-        ``"coherent"`` (default) or ``"literal"`` (the printed equations).
+        ``"coherent"`` (default), ``"literal"`` (the printed equations) or
+        ``"additive"`` (eq. 45-46 as three added parts: tau_CTC of eq. 23 with
+        the model feed-forward once, U_SMC = -Lambda_N s - A s - alpha sin s,
+        tau_NN).
+    net : str, optional
+        The network: ``"paper"`` (one n-10-n network, Fig. 3: its inputs are
+        the joints' sliding variables s_i + K_i0, its outputs the joints'
+        tau_NN) or ``"per-joint"`` (one network per joint over
+        [s, sin s, q, q']); default ``"paper"`` for the additive reading,
+        ``"per-joint"`` for the others (the literal reading has its own
+        eq. 44 product and ignores it).
+    eta_unit : str
+        ``"per second"`` (default: one sample moves a gain or slope by
+        ``Ts * eta * gradient``) or ``"per sample"`` (eq. 47-60 written
+        t -> t+1 read literally: ``eta * gradient``); eta_w stays per second.
     w0 : float, or 10 floats per joint
         Initial output weights (joint-major); tuned by Levenberg-Marquardt.
     hidden_scale : float
@@ -330,6 +390,8 @@ class NSMCTC(Controller):
     adapt_slope: bool = True
     network: bool = True
     variant: str = "coherent"
+    net: str | None = None
+    eta_unit: str = "per second"
     w0: float | tuple[float, ...] = 0.0
     hidden_scale: float = 1.0
     state_inputs: bool = True
@@ -367,6 +429,14 @@ class NSMCTC(Controller):
         if self.variant not in VARIANTS:
             raise SpacearmError(
                 f"variant: expected one of {', '.join(VARIANTS)}, got {self.variant!r}")
+        if self.net is None:
+            object.__setattr__(self, "net",
+                               "paper" if self.variant == "additive" else "per-joint")
+        if self.net not in NETWORKS:
+            raise SpacearmError(f"net: expected one of {', '.join(NETWORKS)}, got {self.net!r}")
+        if self.eta_unit not in ETA_UNITS:
+            raise SpacearmError(
+                f"eta_unit: expected one of {', '.join(ETA_UNITS)}, got {self.eta_unit!r}")
         w0 = np.atleast_1d(np.asarray(check_joints("w0", self.w0), dtype=float))
         n = self.n_joints
         if w0.size not in (1, n * N_HIDDEN) or not np.all(np.isfinite(w0)):
@@ -394,6 +464,9 @@ class NSMCTC(Controller):
             lam2_min=self.lam2_box[0], lam2_max=self.lam2_box[1], w_max=self.w_max,
             adapt_gains=self.adapt_gains, adapt_slope=self.adapt_slope, network=self.network,
             literal=self.variant == "literal",
+            additive=self.variant == "additive", paper_net=self.net == "paper",
+            eta_step=self.sample_time if self.eta_unit == "per second" else 1.0,
+            vj=(paper_hidden(self.n_joints) * self.hidden_scale).ravel(),
             ts=self.sample_time,
             lnmax=self.slope_max if self.slope_max is not None else 0.0,   # 0: none
             v=v.ravel(), bias=hidden[N_HIDDEN * N_INPUT:],

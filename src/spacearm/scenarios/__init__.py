@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from spacearm.controllers import CONTROLLERS, SWITCHING, Controller
-from spacearm.controllers.nsmctc import VARIANTS
+from spacearm.controllers.nsmctc import ETA_UNITS, NETWORKS, VARIANTS
 from spacearm.disturbances import SineDisturbance
 from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm, Robot
 from spacearm.scenarios.schema import (
@@ -54,6 +54,11 @@ DATA = Path(__file__).parent / "data"
 SCENARIOS = {p.stem: p for p in sorted(DATA.glob("*.toml"))}
 
 
+# the string fields of the controllers that take one of a few names
+_STR_CHOICES = {"switching": SWITCHING, "variant": VARIANTS, "net": NETWORKS,
+                "eta_unit": ETA_UNITS}
+
+
 def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
     """Schema of a controller's table, read off its dataclass fields."""
     out = {}
@@ -69,14 +74,14 @@ def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
             out[f.name] = Field("floats", per_joint=arrays[f.name])
             continue
         d = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        if d is None:  # an optional number (e.g. NSMCTC's slope_max)
+        if f.name in _STR_CHOICES:    # a named choice (switching function, reading...)
+            out[f.name] = Field("str", choices=tuple(_STR_CHOICES[f.name]))
+        elif d is None:  # an optional number (e.g. NSMCTC's slope_max)
             out[f.name] = Field("float", lo=0.0, lo_open=True)
         elif isinstance(d, bool):
             out[f.name] = Field("bool")
         elif isinstance(d, str):
-            choices = tuple(SWITCHING) if f.name == "switching" else (
-                VARIANTS if f.name == "variant" else ())
-            out[f.name] = Field("str", choices=choices)
+            out[f.name] = Field("str")
         elif isinstance(d, (int, float)):
             out[f.name] = Field("float")
         elif isinstance(d, tuple) and len(d) == 2:
