@@ -16,8 +16,8 @@ from spacearm.experiments.runs import SWEEP_RUNS, SWEEP_TS, Experiment, Spec, at
 from spacearm.metrics import evaluate
 from spacearm.scenarios import load_scenario, run
 
-FIGURES = ["fig04_smc_torque.png", "fig05_ctc_error.png", "fig06_nsmctc_before_lm.png",
-           "fig07_nsmctc_after_lm.png", "fig08_position.png", "fig09_velocity.png",
+FIGURES = ["fig04_smc_torque.png", "fig05_ctc_error.png", "fig06_nsmctc_untuned.png",
+           "fig07_nsmctc_paper_numbers.png", "lm_tuned.png", "fig08_position.png", "fig09_velocity.png",
            "fig10_error.png", "fig11_poly_tracking.png", "fig12_poly_error.png",
            "fig13_cmp_torque.png", "fig14_cmp_position.png", "fig15_cmp_velocity.png",
            "fig16_cmp_error.png", "fig17_cmp_error_rate.png", "adapted_gains.png",
@@ -88,11 +88,13 @@ def test_every_claim_has_a_rule_and_a_computed_verdict(reproduced):
                            "overshoot", "cost", "lm", "noise", "asymptotic", "ctc_converges",
                            "ctc_converges_nsmctc", "poly_error_larger"}
     for c in claims.values():
-        assert c["verdict"] in ("agrees", "differs", "partly", "undetermined")
+        assert c["verdict"] in cl.VERDICTS
         assert c["rule"] and ":" in c["rule"], c["key"]
-    # verdicts that follow from the numbers asserted elsewhere in this file
-    assert claims["beats_ctc"]["verdict"] == "agrees"
-    assert claims["lm"]["verdict"] == "agrees"
+    # verdicts that follow from the numbers asserted elsewhere in this file: NSMCTC
+    # beats the paper's CTC (<= 0.2), not the CTC of its own linear gains
+    assert claims["beats_ctc"]["verdict"] in ("agrees", "partly")
+    assert max(claims["beats_ctc"]["numbers"]["ratio"]) <= 0.2
+    assert claims["lm"]["verdict"] in ("agrees", "partly")
     # plain CTC with Kp = Kd = 12.5 keeps a 0.05 rad error under the 0.2 N m disturbance
     assert claims["ctc_converges"]["verdict"] == "differs"
 
@@ -210,12 +212,17 @@ def test_a_verdict_follows_its_threshold():
                  _fake("paper-uncertain", "CTC, stiff gains"),
                  _fake("paper-uncertain", "NSMCTC, nothing adapted"),
                  _fake("paper-uncertain", "NSMCTC, eta_w = 5 (ours)")])
+    runs.update(dict([_fake("paper-uncertain", "CTC, matched bandwidth", rmse=[0.02, 0.02]),
+                      _fake("paper-uncertain", "NSMCTC, no network")]))
     claim = next(c for c in cl.CLAIMS if c.key == "beats_ctc")
     ctx = cl.Context(runs)
-    assert claim.judge(ctx, {"ratio": 0.2})[2] == "agrees"
-    assert claim.judge(ctx, {"ratio": 0.05})[2] == "differs"
-    row = next(r for r in cl.judge_all(ctx, (claim,)))
+    assert claim.judge(ctx, {"ratio": 0.2, "matched": 1.0})[2] == "agrees"
+    assert claim.judge(ctx, {"ratio": 0.2, "matched": 0.1})[2] == "partly"
+    assert claim.judge(ctx, {"ratio": 0.05, "matched": 1.0})[2] == "differs"
+    row = next(r for r in cl.judge_all(ctx, (claim,), with_controls=False))
     assert "0.2" in row["rule"] and row["verdict"] == "agrees"
+    # without its control runs the rule is not proven: no verdict
+    assert cl.judge_all(ctx, (claim,))[0]["verdict"] == "rule not valid"
 
 
 def test_a_ctc_run_with_zero_error_is_undetermined_not_a_division_by_zero():
@@ -231,12 +238,13 @@ def test_a_ctc_run_with_zero_error_is_undetermined_not_a_division_by_zero():
 
     runs = {("paper-uncertain", "sine", label): ex(0.0 if label == "CTC" else 0.1)
             for label in ("CTC", "NSMCTC", "CTC, stiff gains", "NSMCTC, nothing adapted",
-                          "NSMCTC, eta_w = 5 (ours)")}
+                          "NSMCTC, eta_w = 5 (ours)", "CTC, matched bandwidth",
+                          "NSMCTC, no network")}
     for label in NOISE_RUNS:
         runs[("paper", "sine", label)] = ex(0.0 if label == "CTC" else 0.1)
         runs[("paper", "sine", label + ", sensor noise")] = ex(0.1)
     claims = tuple(c for c in cl.CLAIMS if c.key in ("beats_ctc", "noise"))
-    rows = cl.judge_all(cl.Context(runs), claims)
+    rows = cl.judge_all(cl.Context(runs), claims, with_controls=False)
     assert [r["key"] for r in rows] == ["beats_ctc", "noise"]
     for r in rows:
         assert r["verdict"] == "undetermined" and "zero" in r["ours"], r
@@ -244,11 +252,16 @@ def test_a_ctc_run_with_zero_error_is_undetermined_not_a_division_by_zero():
 
 def test_gas_rule_reads_the_exact_model_table():
     claim = next(c for c in cl.CLAIMS if c.key == "asymptotic")
+    # relative decay: the tail over the initial error (0.01 ... 0.3 rad) <= 1e-2
     good = cl.Context({}, gas={"NSMCTC": [1e-8] * 5, "CTC": [1e-8] * 5})
     some = cl.Context({}, gas={"NSMCTC": [1e-8, 1e-8, 1e-3, None, 1e-2]})
     assert claim.judge(good, claim.rule.threshold)[2] == "agrees"
     assert claim.judge(some, claim.rule.threshold)[2] == "partly"
-    assert cl.judge_all(cl.Context({}), (claim,))[0]["verdict"] == "undetermined"
+    # textbook CTC's own 0.1 ms floor (2.5e-5 rad from 0.01 rad) passes the relative rule
+    ctc = cl.Context({}, gas={"NSMCTC": [2.5e-5] * 5})
+    assert claim.judge(ctc, claim.rule.threshold)[2] == "agrees"
+    assert cl.judge_all(cl.Context({}), (claim,), with_controls=False)[0]["verdict"] == (
+        "undetermined")
 
 
 def test_convergence_search_finds_a_planted_match():
@@ -261,9 +274,13 @@ def test_convergence_search_finds_a_planted_match():
     assert all(abs(t - 5.0) < 0.01 for t in peak["times"])
     claim = next(c for c in cl.CLAIMS if c.key == "convergence_position")
     ours, _, verdict = claim.judge(cl.Context({}, search=search), claim.rule.threshold)
-    assert verdict in ("partly", "agrees")
-    none = claim.judge(cl.Context({}, search=[]), claim.rule.threshold)
-    assert none[2] == "undetermined" and "none found" in none[0]
+    # NSMCTC starts on the reference: only the reference's own peak matches
+    assert verdict == "undetermined" and "own shape" in ours
+    bands = [c for c in search if c["kind"] == "band"]
+    none = claim.judge(cl.Context({}, search=bands), claim.rule.threshold)
+    assert none[2] == "differs" and "none matches" in none[0]
+    with pytest.raises(cl.NoData):
+        claim.judge(cl.Context({}, search=[]), claim.rule.threshold)
 
 
 def test_each_adaptive_part_is_switchable():
@@ -323,3 +340,59 @@ def test_sensitivity_covers_every_value_the_paper_leaves_open_and_each_edit_buil
                        or sc.controller("nsmctc").params_vector().tolist()
                        != base.controller("nsmctc").params_vector().tolist())
             assert changed, (value, setting)
+
+
+# --- issue 21: readings, controls, Figs. 6-7 ----------------------------------------------
+
+def test_every_rule_passes_its_controls_under_every_reading(reproduced):
+    """Each rule's positive control (a run with the property) passes and its
+    negative control (a run without it) fails, on the reproduction's own runs;
+    every claim has a verdict under every reading."""
+    from spacearm.experiments.runs import READINGS
+
+    out, doc = reproduced
+    for c in doc["claims"]:
+        if c["rule"].startswith("untestable"):
+            assert c["controls"] == {"positive": None, "negative": None}
+            assert c["verdict"] == "undetermined"
+            continue
+        assert c["controls"] == {"positive": True, "negative": True}, c["key"]
+        assert c["verdict"] != "rule not valid"
+        assert set(c["readings"]) == set(READINGS), c["key"]
+        assert all(v in cl.VERDICTS for v in c["readings"].values())
+    assert {"accurate", "uub", "faster_than_ctc", "ctc_degraded", "smc_reaching", "rate_100",
+            "cost_absolute", "cost_relative"} <= {c["key"] for c in doc["claims"]}
+    html = (out / "report.html").read_text()
+    first = html[html.index("<h1>"):html.index("<h2>")]
+    assert "hold under the additive reading" in first and "controls" in first
+
+
+def test_a_rule_whose_controls_fail_gives_no_verdict():
+    runs = dict([_fake("paper-uncertain", lab) for lab in (
+        "CTC", "NSMCTC", "CTC, stiff gains", "NSMCTC, nothing adapted",
+        "CTC, matched bandwidth", "NSMCTC, no network")])
+    claim = next(c for c in cl.CLAIMS if c.key == "beats_ctc")
+    # a positive control that lacks the property: the rule cannot tell, no verdict
+    bad = cl.Claim(claim.key, claim.claim, claim.figure, claim.paper,
+                   cl.Rule("rmse-ratio", "x", claim.rule.threshold, positive=lambda ctx: ctx,
+                           negative=lambda ctx: ctx), claim.judge)
+    row = cl.judge_all(cl.Context(runs), (bad,))[0]
+    assert row["controls"] == {"positive": False, "negative": True}
+    assert row["verdict"] == "rule not valid" and row["measured_verdict"] == "differs"
+
+
+def test_figs_6_and_7_are_named_and_fig_7_shows_the_papers_numbers(reproduced):
+    _, doc = reproduced
+    f7 = doc["figures"]["fig07_nsmctc_paper_numbers.png"]
+    assert f7["paper_figure"] == "Fig. 7" and f7["scenario"] == "paper-uncertain"
+    p = f7["parameters"]
+    assert p["kp"] == p["kd"] == [12.5, 12.5] and p["lam1"] == [100.0, 100.0]
+    assert p["lam2"] == [0.05, 0.05] and p["A"] == [12.5, 15.0] and p["k1"] == [100.0, 100.0]
+    assert p["sensor_noise"] == {"noise_q": 1e-4, "noise_qd": 1e-3}
+    f6 = doc["figures"]["fig06_nsmctc_untuned.png"]
+    assert f6["parameters"]["sensor_noise"] == p["sensor_noise"]
+    assert f6["parameters"]["kp"] != p["kp"]
+    lm = doc["levenberg_marquardt"]
+    assert lm["start"]["kp"] == f6["parameters"]["kp"]   # LM runs from Fig. 6's start
+    assert len(lm["rmse_test_stiff"]) == 2
+    assert doc["sensor_noise"]["paper-uncertain"] == p["sensor_noise"]

@@ -44,18 +44,18 @@ def _step_loop(CTRL: int, MODEL: int, VERSION: int):
 J1 = 0   # the first joint (the loop's checksum: its use keeps the steps alive)
 
 
-# the controllers whose cost ``spacearm reproduce``'s second process measures
-# (it compiles their kernels); the main process measures the others, whose
-# kernels it compiles for its own runs.  A cold start so spends about as
-# long compiling in either process.
-SECOND_PROCESS = ("nsmctc",)
+# the controllers whose cost ``spacearm reproduce``'s second process measures:
+# all of them, interleaved in that one process
+SECOND_PROCESS = tuple(CONTROLLERS)
 
 
 def cost_per_step(sc: Scenario, *, t_final: float = 2.0, repeats: int = 5,
                   names=None) -> dict:
     """ns per control step of the controllers ``names`` (default: every one
-    in ``CONTROLLERS``)."""
-    ns = {}
+    in ``CONTROLLERS``), timed interleaved: each of the ``repeats`` rounds
+    times every controller once, in turn, in this one process, so that a
+    change of the machine's load between two moments falls on all of them."""
+    prepared = {}
     for name in (CONTROLLERS if names is None else names):
         ctrl = sc.controller(name)
         r = run(sc, ctrl, trajectory="sine", t_final=t_final)
@@ -72,19 +72,23 @@ def cost_per_step(sc: Scenario, *, t_final: float = 2.0, repeats: int = 5,
                                     np.zeros(len(ctrl.log_names())))
 
         loop(arrays(ctrl.initial_state()), bundle, Y, R, 1)  # compile / warm
-        best = float("inf")
-        for _ in range(repeats):
+        prepared[name] = (ctrl, loop, bundle, Y, R, arrays)
+    best = dict.fromkeys(prepared, float("inf"))
+    for _ in range(repeats):
+        for name, (ctrl, loop, bundle, Y, R, arrays) in prepared.items():
             c = arrays(ctrl.initial_state())
             t0 = time.perf_counter()
             loop(c, bundle, Y, R, 1)
-            best = min(best, time.perf_counter() - t0)
-        ns[name] = best / Y.shape[0] * 1e9
+            best[name] = min(best[name], time.perf_counter() - t0)
+    ns = {name: best[name] / prepared[name][3].shape[0] * 1e9 for name in prepared}
     return {
         "ns_per_step": ns,
         "samples": int(round(t_final / sc.sample_time)) + 1,
+        "sample_time": sc.sample_time,
         "method": (f"the compiled step of each controller called over the measured states and "
-                   f"references of a {t_final:g} s run (best of {repeats}), as the simulator "
-                   f"calls it, without the plant; {platform.machine()}, "
+                   f"references of a {t_final:g} s run (best of {repeats} rounds, the "
+                   f"controllers timed in turn within each round, in one process), as the "
+                   f"simulator calls it, without the plant; {platform.machine()}, "
                    f"Python {platform.python_version()}"),
     }
 

@@ -10,7 +10,9 @@ missing or drawn from a failed run, and the claims not evaluated;
 the top of the report and exits with 1.
 
 The runs of the deliberate sample-time sweep are exempt: their failures are
-the sweep's result.  :func:`annotate_sweep` adds, to each of its rows, what
+the sweep's result; so are the runs repeated under another reading of NSMCTC
+than the base one (listed apart, ``runs_under_other_readings``: a reading
+that diverges is that reading's finding).  :func:`annotate_sweep` adds, to each of its rows, what
 the sample-time check (:mod:`spacearm.simulation.sample_time`) predicts.
 """
 
@@ -55,19 +57,23 @@ def collect(scs: dict, runs: dict, claims: list[dict], missing: list[tuple[str, 
     if untuned is not None:
         missing = [(name, why) for name, why in missing if name != untuned]
         claims = [c for c in claims if TUNED_LABEL not in str(c.get("ours", ""))]
-    failed = []
+    failed, under_readings = [], []
     for ex in runs.values():
         s = ex.spec
         if s.measure == "sweep" or ex.metrics.get("success", True):
             continue
         why = st.predicted(ex.metrics.get("message", "failed"), check_spec(scs, s))
-        failed.append(f"{s.role} {s.trajectory} {ex.label}: {why}")
+        # a run repeated under another reading of NSMCTC that fails is that
+        # reading's result (its verdicts say so), as the sweep's failures are
+        (under_readings if getattr(s, "reading", "") else failed).append(
+            f"{s.role} {s.trajectory} {ex.label}: {why}")
     figures = [f"{name} (not made: {why})" for name, why in missing]
     figures += [f"{name} (drawn from the failed run{'s' if len(r) > 1 else ''} "
                 f"{', '.join(r)})" for name, r in sorted(from_failed.items())]
     not_made = [f"{c['key']} ({c['ours'][len('not evaluated: '):]})" for c in claims
                 if str(c.get("ours", "")).startswith("not evaluated")]
-    return {"runs": failed, "figures": figures, "claims": not_made}
+    return {"runs": failed, "figures": figures, "claims": not_made,
+            "runs_under_other_readings": under_readings}
 
 
 def lines(found: dict[str, list[str]]) -> list[str]:

@@ -22,20 +22,27 @@ from collections.abc import Callable
 from pathlib import Path
 
 from spacearm import plots
-from spacearm.controllers import CONTROLLERS
 from spacearm.experiments import claims as cl
 from spacearm.experiments import failures
 from spacearm.experiments.claims import tuned_spec
-from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
 from spacearm.experiments.runs import (
+    BASE_READING,
+    READINGS,
     SWEEP_RUNS,
+    SWEEP_T_FINAL,
     SWEEP_TS,
+    UNTUNED,
+    UNTUNED_LABEL,
     Experiment,
+    _controller,
     execute,
     gas_specs,
-    gas_table,
+    gas_tables,
     listed,
+    noisy_sensor,
     paper_specs,
+    reading_specs,
+    reading_view,
     run_line,
     sweep_specs,
     sweep_table,
@@ -47,8 +54,12 @@ from spacearm.scenarios import Scenario, load_scenario
 # the figures drawn from the second process's results (the rest can be written
 # while it still works)
 SWEEP_FIGURE = "ts_sweep.png"   # drawn by the second process when it runs the sweep
-TUNED_FIGURE = "fig07_nsmctc_after_lm.png"   # and this one when it makes the tuned run
+TUNED_FIGURE = "lm_tuned.png"   # and this one when it makes the tuned run
 LATE_FIGURES = (TUNED_FIGURE, SWEEP_FIGURE)
+# file -> the runs (role, trajectory, label) a figure is drawn from (filled by _figures)
+FIGURE_USES: dict[str, tuple] = {}
+FIG6 = "fig06_nsmctc_untuned.png"
+FIG7 = "fig07_nsmctc_paper_numbers.png"
 
 
 def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
@@ -63,9 +74,10 @@ def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
     figs: list[tuple[int, str, str, str]] = []
     place = 0
 
-    def add(draw, name, caption, paper_fig="", made=True):
+    def add(draw, name, caption, paper_fig="", made=True, uses=()):
         nonlocal place
         place += 1
+        FIGURE_USES[name] = tuple(uses)
         if made and (late is None or (name in LATE_FIGURES) == late):
             if name not in drawn and len(figs) % share[1] == share[0]:
                 plots.save(draw(), out / name)
@@ -75,68 +87,80 @@ def _figures(runs: dict[tuple, Experiment], sweep: list[dict] | None, out: Path,
         return runs[(scn, traj, label)].result
 
     p, u, tr = "paper", "paper-uncertain", cl.TUNE_ROLE
+    f6, f7 = UNTUNED_LABEL + ", sensor noise", "NSMCTC, sensor noise"
     add(lambda: plots.plot_torque([R(p, "SMC (sin)"), R(p, "SMC, slope 2000/s")],
                                   ["SMC (sin), slope 100/s", "SMC, slope 2000/s"]),
         "fig04_smc_torque.png", "SMC output torque, paper scenario: the paper's sin switching "
-        "with Lambda = 100 and with the equivalent slope 2000 1/s", "Fig. 4")
+        "with Lambda = 100 and with the equivalent slope 2000 1/s", "Fig. 4",
+        uses=[(p, "sine", "SMC (sin)"), (p, "sine", "SMC, slope 2000/s")])
     add(lambda: plots.plot_error([R(p, "CTC"), R(p, "NSMCTC")], ["CTC", "NSMCTC"]),
         "fig05_ctc_error.png", "Tracking error of CTC (Kp = Kd = 12.5) and of NSMCTC (\"the "
-        "proposed CTC\"), paper scenario", "Fig. 5")
-    add(lambda: plots.plot_torque([R(tr, "NSMCTC")], ["NSMCTC before LM"]),
-        "fig06_nsmctc_before_lm.png", f"NSMCTC with the paper's numbers before the "
-        f"Levenberg-Marquardt tuning, {tr}: torque", "Fig. 6")
+        "proposed CTC\"), paper scenario", "Fig. 5",
+        uses=[(p, "sine", "CTC"), (p, "sine", "NSMCTC")])
+    add(lambda: plots.plot_torque([R(tr, f6)], ["NSMCTC, untuned start"]),
+        FIG6, f"NSMCTC from our untuned start (Kp = Kd = 5, Lambda1/Lambda2 = 10/0.1) with "
+        f"sensor noise, {tr}: torque", "Fig. 6", uses=[(tr, "sine", f6)])
+    add(lambda: plots.plot_torque([R(tr, f7)], ["NSMCTC, the paper's numbers"]),
+        FIG7, f"NSMCTC with the paper's section-4 numbers (the tuned ones) with sensor noise, "
+        f"{tr}: torque", "Fig. 7", uses=[(tr, "sine", f7)])
     add(lambda: plots.plot_torque([R(tr, cl.TUNED_LABEL)], ["NSMCTC after LM"]),
-        TUNED_FIGURE, f"NSMCTC after the Levenberg-Marquardt tuning of its "
-        f"initial gains and network, {tr}: torque", "Fig. 7",
-        made=(tr, "sine", cl.TUNED_LABEL) in runs)
+        TUNED_FIGURE, f"NSMCTC after the Levenberg-Marquardt tuning from Fig. 6's start "
+        f"(initial gains and network), {tr}: torque", "",
+        made=(tr, "sine", cl.TUNED_LABEL) in runs, uses=[(tr, "sine", cl.TUNED_LABEL)])
     add(lambda: plots.plot_tracking([R(p, "NSMCTC")], ["NSMCTC"], joint=None),
-        "fig08_position.png", "Position q against q_d, NSMCTC", "Fig. 8")
+        "fig08_position.png", "Position q against q_d, NSMCTC", "Fig. 8",
+        uses=[(p, "sine", "NSMCTC")])
     add(lambda: plots.plot_velocity([R(p, "NSMCTC")], ["NSMCTC"]), "fig09_velocity.png",
-        "Velocity q' against q'_d, NSMCTC", "Fig. 9")
+        "Velocity q' against q'_d, NSMCTC", "Fig. 9", uses=[(p, "sine", "NSMCTC")])
     add(lambda: plots.plot_error([R(p, "NSMCTC")], ["NSMCTC"]), "fig10_error.png",
-        "Tracking error e = q - q_d, NSMCTC, sinusoid", "Fig. 10")
+        "Tracking error e = q - q_d, NSMCTC, sinusoid", "Fig. 10", uses=[(p, "sine", "NSMCTC")])
     add(lambda: plots.plot_tracking([R(p, "NSMCTC", "poly")], ["NSMCTC"]),
         "fig11_poly_tracking.png", "NSMCTC tracking of the quintic polynomial reference",
-        "Fig. 11")
+        "Fig. 11", uses=[(p, "poly", "NSMCTC")])
     add(lambda: plots.plot_error([R(p, "NSMCTC", "poly")], ["NSMCTC"]), "fig12_poly_error.png",
-        "Tracking error on the polynomial reference", "Fig. 12")
+        "Tracking error on the polynomial reference", "Fig. 12", uses=[(p, "poly", "NSMCTC")])
     def cmp_runs():
         return [R(u, "CTC"), R(u, "NSMCTC")]
 
     cmp_labels = ["CTC", "NSMCTC"]
+    cmp_uses = [(u, "sine", "CTC"), (u, "sine", "NSMCTC")]
     add(lambda: plots.plot_torque(cmp_runs(), cmp_labels), "fig13_cmp_torque.png",
         "Torque under uncertainty (link-2 mass +30 %, sine disturbance): CTC vs NSMCTC",
-        "Fig. 13")
+        "Fig. 13", uses=cmp_uses)
     add(lambda: plots.plot_tracking(cmp_runs(), cmp_labels), "fig14_cmp_position.png",
-        "Position under uncertainty: CTC vs NSMCTC", "Fig. 14")
+        "Position under uncertainty: CTC vs NSMCTC", "Fig. 14", uses=cmp_uses)
     add(lambda: plots.plot_velocity(cmp_runs(), cmp_labels), "fig15_cmp_velocity.png",
-        "Velocity under uncertainty: CTC vs NSMCTC", "Fig. 15")
+        "Velocity under uncertainty: CTC vs NSMCTC", "Fig. 15", uses=cmp_uses)
     add(lambda: plots.plot_error(cmp_runs(), cmp_labels), "fig16_cmp_error.png",
-        "Tracking error under uncertainty: CTC vs NSMCTC", "Fig. 16")
+        "Tracking error under uncertainty: CTC vs NSMCTC", "Fig. 16", uses=cmp_uses)
     add(lambda: plots.plot_error_rate(cmp_runs(), cmp_labels), "fig17_cmp_error_rate.png",
-        "Rate of the tracking error under uncertainty: CTC vs NSMCTC", "Fig. 17")
+        "Rate of the tracking error under uncertainty: CTC vs NSMCTC", "Fig. 17",
+        uses=cmp_uses)
     add(lambda: plots.plot_internals([R(u, "NSMCTC")], ["kp1", "kp2", "kd1", "kd2"],
                                      ["NSMCTC"]),
-        "adapted_gains.png", "NSMCTC adapted gains Kp, Kd (eq. 47-52), paper-uncertain", "")
+        "adapted_gains.png", "NSMCTC adapted gains Kp, Kd (eq. 47-52), paper-uncertain", "",
+        uses=[(u, "sine", "NSMCTC")])
     add(lambda: plots.plot_internals([R(u, "NSMCTC"), R(u, "NSMCTC, eta_w = 5 (ours)")],
                                      ["tau_nn1", "tau_nn2"],
                                      ["eta_w = 0.05 (paper)", "eta_w = 5"]),
-        "network_torque.png", "NSMCTC network torque tau_NN, learning the residual delta", "")
+        "network_torque.png", "NSMCTC network torque tau_NN, learning the residual delta", "",
+        uses=[(u, "sine", "NSMCTC"), (u, "sine", "NSMCTC, eta_w = 5 (ours)")])
     add(lambda: plots.plot_lyapunov([R(p, "NSMCTC, initial error")], ["NSMCTC"], log=True),
-        "lyapunov_paper.png", "V = 1/2 s^T M s and V' from an initial error of 0.1 rad, "
-        "paper scenario (eq. 62-63)", "sec. 3.6")
+        "lyapunov_paper.png", "V = 1/2 s^T M s (the logged s = tanh(y)) and V' from an "
+        "initial error of 0.1 rad, paper scenario (eq. 62-63)", "sec. 3.6",
+        uses=[(p, "sine", "NSMCTC, initial error")])
     add(lambda: plots.plot_lyapunov([R(u, "NSMCTC")], ["NSMCTC"]), "lyapunov_uncertain.png",
-        "V and V' under uncertainty, starting on the reference", "sec. 3.6")
-    add(lambda: plots.plot_error([R(u, lab) for lab in ("NSMCTC", "NSMCTC, eta_w = 5 (ours)",
-                                                        "NSMCTC, no network",
-                                                        "NSMCTC, nothing adapted")],
+        "V and V' under uncertainty, starting on the reference", "sec. 3.6",
+        uses=[(u, "sine", "NSMCTC")])
+    abl = ("NSMCTC", "NSMCTC, eta_w = 5 (ours)", "NSMCTC, no network", "NSMCTC, nothing adapted")
+    add(lambda: plots.plot_error([R(u, lab) for lab in abl],
                                  ["NSMCTC (paper)", "eta_w = 5 (ours)", "no network",
                                   "nothing adapted"]),
         "ablation_error.png", "Ablation under uncertainty: what each adaptive part contributes",
-        "")
+        "", uses=[(u, "sine", lab) for lab in abl])
     add(lambda: plots.plot_tracking([R(u, "NSMCTC literal")], ["NSMCTC literal"]),
         "literal_tracking.png", "The printed equations taken literally (model feed-forward "
-        "twice, eq. 44's product), paper-uncertain", "")
+        "twice, eq. 44's product), paper-uncertain", "", uses=[(u, "sine", "NSMCTC literal")])
     add(lambda: _sweep_figure(sweep), SWEEP_FIGURE, "Sample-time sweep: worst-joint RMSE and "
         "chattering (RMS of the torque residual above the cut-off) against Ts; a missing "
         "point is a run that diverged", "")
@@ -277,8 +301,6 @@ def _finish_sidecar(job) -> tuple:
         if proc.returncode != 0:
             raise RuntimeError(err.decode(errors="replace").strip().splitlines()[-1:])
         doc = json.loads(path.read_text())
-        doc["cost"]["method"] += ("; measured in the two processes of the run, "
-                                  f"{', '.join(SECOND_PROCESS)} in the second")
         return doc["cost"], doc["tune"], doc["sweep"], doc["gas"], doc.get("tuned")
     except (OSError, ValueError, KeyError, RuntimeError) as exc:  # the report says so
         print(f"cost per step, tuning and sample-time sweep not measured: {exc}",
@@ -293,8 +315,9 @@ def run_experiments(scs: dict[str, Scenario], progress: Callable[[str], None], *
     """The run matrix, the re-tests and (``sweep``) the sample-time sweep (which
     otherwise runs in the second process)."""
     specs = paper_specs(scs)
+    specs += reading_specs(specs)
     if sweep:
-        specs += sweep_specs(scs) + gas_specs()
+        specs += sweep_specs(scs) + gas_specs(readings=True)
     return execute(scs, specs, progress, parallel=parallel)
 
 
@@ -317,22 +340,15 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     # second process, on the other core, while this one runs the experiments
     job = (_start_sidecar(scs["paper"].source, scs["paper-uncertain"].source, out, sidecar)
            if measure_cost else None)
-    here = None
-    if job is not None:  # the cost of the controllers whose kernels this process compiles
-        here = cost_per_step(scs["paper"],
-                             names=[c for c in CONTROLLERS if c not in SECOND_PROCESS])
     runs = run_experiments(scs, progress, sweep=job is None)
     # the figures of this process's runs, while the second process still works
     early = _figures_in_two(runs, None, out, late=False) if job else []
     cost, tune, sweep, gas, tuned = _finish_sidecar(job) if job else (None,) * 5
-    if cost is not None and here is not None:   # in the order of the registry
-        both = {**here["ns_per_step"], **cost["ns_per_step"]}
-        cost["ns_per_step"] = {c: both[c] for c in CONTROLLERS if c in both}
     sweep_by_sidecar = sweep is not None and (out / SWEEP_FIGURE).is_file()
     if sweep is None:  # no second process, or it failed: run them here
         if job is not None:
-            runs.update(execute(scs, sweep_specs(scs) + gas_specs(), progress))
-        sweep, gas = sweep_table(runs), gas_table(runs)
+            runs.update(execute(scs, sweep_specs(scs) + gas_specs(readings=True), progress))
+        sweep, gas = sweep_table(runs), gas_tables(runs)
     progress(f"sample-time sweep: {len(sweep)} runs")
     failures.annotate_sweep(scs, sweep)   # what the sample-time check predicts per point
     spec = tuned_spec(tune)
@@ -349,8 +365,9 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     if tune and "error" not in tune:
         progress(f"Levenberg-Marquardt on {tune['scenario']}: held-out RMSE "
                  f"{fmt(tune['rmse_test_before'])} -> {fmt(tune['rmse_test_after'])} rad")
-    search = cl.convergence_search({k: v for k, v in runs.items() if not v.spec.tag})
-    claims = cl.judge_all(cl.Context(runs, cost, tune, search, gas))
+    contexts = reading_contexts(runs, cost, tune, gas)
+    search = contexts[BASE_READING].search
+    claims = cl.judge_readings(contexts)
     sens = None
     if sensitivity:
         from spacearm.experiments.sensitivity import run_sensitivity
@@ -365,6 +382,7 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     progress(f"figures: {len(figs)} written")
     failed = failures.collect(scs, runs, claims, *_figure_failures(runs, sweep),
                               untuned=None if measure_cost else TUNED_FIGURE)
+    figures_doc = _figures_doc(scs, runs, figs)
     doc = {
         "scenarios": {role: sc.source for role, sc in scs.items()},
         "sample_time": {role: sc.sample_time for role, sc in scs.items()},
@@ -372,6 +390,12 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
                   "controller": e.label, **e.metrics} for e in runs.values()
                  if listed(e)],
         "claims": claims,
+        "readings": {rd: {"overrides": over, "agrees": sum(
+            c["readings"].get(rd) == "agrees" for c in claims)} for rd, over in READINGS.items()},
+        "figures": figures_doc,
+        "sensor_noise": {role: {"noise_q": noisy_sensor(sc).noise_q[0],
+                                "noise_qd": noisy_sensor(sc).noise_qd[0]}
+                         for role, sc in scs.items()},
         "sample_time_sweep": sweep,
         "exact_model_tail_error": gas,
         "convergence_search": search,
@@ -384,9 +408,55 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         doc["sensitivity"] = sens
     write_json(out / "metrics.json", doc)
     elapsed = time.perf_counter() - t_start
-    _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elapsed, failed)
+    _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elapsed, failed,
+                  tune)
     progress(f"report written ({elapsed:.1f} s)")
     return doc
+
+
+def reading_contexts(runs: dict, cost, tune, gas) -> dict[str, cl.Context]:
+    """reading -> the claims' context under it (Levenberg-Marquardt tunes under
+    the base reading only)."""
+    out = {}
+    for rd in READINGS:
+        view = reading_view(runs, rd)
+        search = cl.convergence_search({k: v for k, v in view.items() if not v.spec.tag})
+        t = tune
+        if rd != BASE_READING and tune:
+            t = {"error": f"Levenberg-Marquardt tunes under the {BASE_READING} reading only"}
+        out[rd] = cl.Context(view, cost, t, search, (gas or {}).get(rd))
+    return out
+
+
+FIG_FIELDS = ("variant", "net", "eta_unit", "kp", "kd", "lam1", "lam2", "slope_max", "lam",
+              "A", "alpha", "switching", "k1", "k2", "k0", "eta_kp", "eta_w", "w0")
+
+
+def _figures_doc(scs, runs, figs) -> dict:
+    """file -> what the figure shows: its scenario, controller, reading and
+    parameters (of its first run), and every run it is drawn from."""
+    out = {}
+    for name, caption, paper_fig in figs:
+        entries = []
+        for key in FIGURE_USES.get(name, ()):
+            ex = runs.get(key)
+            if ex is None:
+                continue
+            spec = ex.spec
+            ctrl = _controller(scs[spec.role], spec)
+            params = {f: getattr(ctrl, f) for f in FIG_FIELDS if hasattr(ctrl, f)}
+            if spec.noise:
+                sen = noisy_sensor(scs[spec.role])
+                params["sensor_noise"] = {"noise_q": sen.noise_q[0], "noise_qd": sen.noise_qd[0]}
+            entries.append({"scenario": spec.role, "trajectory": spec.trajectory,
+                            "controller": ex.label, "reading": params.get("variant"),
+                            "parameters": params})
+        first = entries[0] if entries else {}
+        out[name] = {"paper_figure": paper_fig, "caption": caption,
+                     "scenario": first.get("scenario"), "controller": first.get("controller"),
+                     "reading": first.get("reading"), "parameters": first.get("parameters"),
+                     "runs": entries}
+    return out
 
 
 # --- rendering --------------------------------------------------------------
@@ -417,7 +487,8 @@ def _sweep_html(sweep: list[dict]) -> str:
     return (table(["scenario", "controller", "Ts [ms]", "status", "sample-time check",
                    "RMSE [rad]", "chattering [N m]", "residual TV [N m/s]"], rows, left=5)
             + "<p class=note>Each controller at " + ", ".join(f"{t * 1e3:g}" for t in SWEEP_TS)
-            + " ms, one RK4 step per period, 10 s (one period of the reference). Chattering: RMS "
+            + f" ms, one RK4 step per period, {SWEEP_T_FINAL:g} s (half a period of the reference, "
+            "through its peak). Chattering: RMS "
             "of the torque minus the model torque of the reference, above the cut-off. A law "
             "has reached its continuous-time behaviour where its row stops changing as Ts "
             "falls; it breaks where the run diverges.</p>")
@@ -457,6 +528,30 @@ def _sensitivity_html(sens: list[dict], claims: list[dict]) -> str:
     return body
 
 
+def _controls_text(ctl: dict | None) -> str:
+    if not ctl:
+        return "–"
+    word = {True: "ok", False: "FAILED", None: "none"}
+    return f"{word[ctl.get('positive')]}, {word[ctl.get('negative')]}"
+
+
+def _figs67_html(tune: dict | None, noise) -> str:
+    rows = [["Fig. 6: our untuned start"] + [fmt(list(UNTUNED[k])) for k in cl.PAPER_NUMBERS],
+            ["Fig. 7: the paper's numbers"] + [fmt(list(v)) for v in cl.PAPER_NUMBERS.values()]]
+    if tune and "tuned" in tune:
+        rows.append(["Levenberg-Marquardt from Fig. 6's start"]
+                    + [fmt(tune["tuned"][k]) for k in cl.PAPER_NUMBERS])
+    else:
+        rows.append(["Levenberg-Marquardt from Fig. 6's start"]
+                    + ["not tuned"] * len(cl.PAPER_NUMBERS))
+    return (table(["run", "Kp", "Kd", "Lambda1", "Lambda2"], rows, left=1)
+            + f"<p class=note>Both figures on paper-uncertain with sensor noise (std "
+              f"{noise.noise_q[0]:g} rad, {noise.noise_qd[0]:g} rad/s); the network starts at "
+              "zero in both. LM tunes the initial Kp, Kd, Lambda1, Lambda2 and the network's "
+              "output weights from Fig. 6's start on a noise-free training run; where it lands "
+              "is compared with the paper's list above (the paper's Fig. 7 values).</p>")
+
+
 def _failures_html(failed: dict | None) -> str:
     """The report's top line: what could not be judged (nothing when all ran)."""
     found = failures.lines(failed or {})
@@ -467,25 +562,56 @@ def _failures_html(failed: dict | None) -> str:
             + "<br>".join(esc(line) for line in found) + "</p>")
 
 
+def readings_paragraph(claims: list[dict]) -> str:
+    """The report's opening: under which reading the paper's claims hold, and
+    how many (of the claims with a valid rule that can be tested)."""
+    judged = [c for c in claims if c["verdict"] != "rule not valid"
+              and c["rule"].split(":")[0] != "untestable"]
+    n = len(judged)
+    counts = {rd: (sum(c["readings"].get(rd) == "agrees" for c in judged),
+                   sum(c["readings"].get(rd) == "partly" for c in judged)) for rd in READINGS}
+    best = max(counts, key=lambda rd: counts[rd])
+    invalid = [c["key"] for c in claims if c["verdict"] == "rule not valid"]
+    untestable = [c["key"] for c in claims if c["rule"].split(":")[0] == "untestable"]
+    return ("Of the paper's claims that a valid rule tests (" + str(n) + "), "
+            + "; ".join(f"{counts[rd][0]} hold under the {rd} reading ({counts[rd][1]} partly)"
+                        for rd in READINGS)
+            + f": the claims hold best under the {best} reading, and under none do they all "
+              "hold." * (counts[best][0] < n)
+            + (f" All {n} hold under the {best} reading." if counts[best][0] == n else "")
+            + (f" Rules whose controls failed (no verdict): {', '.join(invalid)}." if invalid
+               else " Every rule passed its positive and its negative control.")
+            + (f" Not testable: {', '.join(untestable)}." if untestable else ""))
+
+
 def _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elapsed,
-                  failed=None) -> None:
+                  failed=None, tune=None) -> None:
+    noise = noisy_sensor(scs["paper-uncertain"])
     intro = _failures_html(failed) + (
+        "<p class=note><b>" + esc(readings_paragraph(claims)) + "</b></p>"
         "<p class=note>Reproduction of section 4 of <i>Intelligent and Robust Control of Space "
         "Manipulator for Sustainable Removal of Space Debris</i> with spacearm, at a sample time "
         f"of {scs['paper'].sample_time * 1e3:g} ms (the paper's Simulink model was most likely "
-        "continuous) with the paper's numbers as given: Lambda = [100, 0.05] (2000 1/s, no "
-        "bound), A, alpha, K_i0, Kp = Kd = 12.5, k1 = k2 = 100, eta = 0.7 per second, and "
-        "alpha = 0.05 as the network's rate in eq. (42). Our own choices (eta_w = 5, the "
-        "projection boxes, the hidden layer, the arm, the disturbance frequency, the polynomial, "
-        "the initial state) are named and shown beside. Every verdict is computed by the rule "
-        "in its row; where our numbers disagree with the paper's, the verdict says so. Readings "
-        "of the equations: <code>docs/paper-notes.md</code>.</p>")
+        "continuous). Used as given: Lambda = [100, 0.05] (2000 1/s, no bound), A, alpha, K_i0, "
+        "Kp = Kd = 12.5, k1 = k2 = 100. Reinterpreted: eta = 0.7 read per second (the paper "
+        "writes its laws per sample, t -> t+1; the sensitivity study runs per sample too), and "
+        "alpha = 0.05 also as the network's rate in eq. (42). Fig. 7 runs the paper's numbers "
+        "(section 4 calls them the fine-tuned ones), Fig. 6 our untuned start, both on the "
+        f"uncertain plant with sensor noise of std {noise.noise_q[0]:g} rad and "
+        f"{noise.noise_qd[0]:g} rad/s ([metrics] noise_q, noise_qd). Our own choices (eta_w = "
+        "5, the projection boxes, the hidden layer, the arm, the disturbance frequency, the "
+        "polynomial, the initial state) are named and shown beside. Every verdict is computed by "
+        "the rule in its row, under each reading of eq. (45)-(46) (literal, coherent, additive); "
+        "each rule is proven on a positive and a negative control run first. Readings of the "
+        "equations: <code>docs/paper-notes.md</code>.</p>")
     tally = {w: [c["claim"] for c in claims if c["verdict"] == w]
-             for w in ("agrees", "partly", "differs", "undetermined")}
-    intro += ("<p class=note><b>Where we disagree with the paper</b> (verdict differs): "
+             for w in ("agrees", "partly", "differs", "undetermined", "rule not valid")}
+    intro += (f"<p class=note><b>Where we disagree with the paper</b> under the {BASE_READING} "
+              "reading (verdict differs): "
               + esc("; ".join(tally["differs"]) or "nowhere") + ". Partly: "
               + esc("; ".join(tally["partly"]) or "none") + ". Agrees: "
-              + esc("; ".join(tally["agrees"]) or "none") + ".</p>")
+              + esc("; ".join(tally["agrees"]) or "none") + ". Rule not valid: "
+              + esc("; ".join(tally["rule not valid"]) or "none") + ".</p>")
     sc_rows = []
     for role, sc in scs.items():
         d = sc.doc
@@ -499,10 +625,17 @@ def _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elaps
         ("Scenarios", table(["role", "file", "description", "nominal arm", "true plant",
                              "disturbance", "sample time"], sc_rows, left=7)),
         ("Claims of sections 4 and 5", table(
-            ["claim", "paper's figure", "paper", "rule", "ours", "verdict"],
+            ["claim", "paper's figure", "paper", "rule", "controls (+, -)", "ours",
+             f"verdict ({BASE_READING})", *READINGS],
             [[esc(c["claim"]), esc(c["paper_figure"]), esc(c["paper"]), esc(c["rule"]),
-              esc(c["ours"]), verdict(c["verdict"])] for c in claims],
-            left=5, raw=True)),
+              esc(_controls_text(c.get("controls"))), esc(c["ours"]), verdict(c["verdict"]),
+              *[verdict(c["readings"].get(rd, "–")) for rd in READINGS]] for c in claims],
+            left=6, raw=True)
+         + "<p class=note>controls: the rule judged on a run known to have the property "
+           "(+) and on one known to lack it (-); ok when they come out so. A rule whose "
+           "controls fail gives <i>rule not valid</i>. The last columns: the verdict under "
+           "each reading of NSMCTC.</p>"),
+        ("Figs. 6 and 7, and the Levenberg-Marquardt tuning", _figs67_html(tune, noise)),
         ("Sample-time sweep", _sweep_html(sweep)),
         ("Convergence-time search", _search_html(search)),
     ]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -30,14 +31,16 @@ from spacearm.scenarios import Scenario
 from spacearm.simulation import Sensor, SimResult, simulate_batch
 from spacearm.trajectories import Trajectory
 
-# sensor noise (Fig. 7: "reducing the impact of noise"): encoder noise std
-NOISE = {"noise_q": (1e-4, 1e-4), "noise_qd": (1e-3, 1e-3)}  # [rad], [rad/s]
+# sensor noise of the noisy runs (Figs. 6-7, the noise claim): the scenario's
+# [metrics] noise_q, noise_qd (std, both joints; default these)
+NOISE = {"noise_q": 1e-4, "noise_qd": 1e-3}  # [rad], [rad/s]
 # runs per batch: a 20 s run at 0.1 ms logs ~35 MB; bounded so memory stays small
 CHUNK = 4
 # figures need no more than 1 kHz
 FIGURE_RATE = 500.0  # [Hz]
 
 # the paper's numbers, our variants beside them: (label, controller, overrides)
+DETUNED = "CTC, detuned (control)"
 PAPER_RUNS: tuple[tuple[str, str, dict], ...] = (
     ("CTC", "ctc", {}),
     ("SMC (sin)", "smc", {}),
@@ -56,21 +59,56 @@ PAPER_RUNS: tuple[tuple[str, str, dict], ...] = (
     ("CTC, stiff gains", "ctc", {"kp": (2500.0, 2500.0), "kd": (100.0, 100.0)}),
     # "adaptation to the system's dynamic model without prior knowledge" (sec. 5)
     ("NSMCTC, no model", "nsmctc", {"model": "massless"}),
+    # a CTC with NSMCTC's own linear gains per unit inertia (matched bandwidth,
+    # :func:`matched_ctc_gains` for the reading judged): what the rest adds
+    ("CTC, matched bandwidth", "ctc", {"matched": True}),
+    # the controls' detuned CTC: lightly damped and slow (0.25 1/s decay)
+    (DETUNED, "ctc", {"kp": (0.5, 0.5), "kd": (0.5, 0.5)}),
 )
 POLY_RUNS = ("CTC", "SMC (sin)", "NSMCTC")
 NOISE_RUNS = ("CTC", "SMC (sin)", "NSMCTC")
 # the re-test of global asymptotic stability: no disturbance, exact model
-GAS_RUNS = ("CTC", "SMC (sin)", "NSMCTC")
+GAS_RUNS = ("CTC", "SMC (sin)", "NSMCTC", DETUNED)
 GAS_ERRORS = (0.01, 0.05, 0.1, 0.2, 0.3)  # [rad], on both joints
 GAS_T_FINAL = 10.0  # [s]
 GAS_TAIL = 1.0  # [s]: the end of the run where |e| must have fallen below the band
 # V' from an initial error (the paper gives no initial state)
 INITIAL_ERROR = 0.1  # [rad]
-OFFSET_RUNS = ("CTC", "NSMCTC")
+OFFSET_RUNS = ("CTC", "NSMCTC", "SMC (sin)", "SMC (sign)", "CTC, stiff gains", DETUNED)
+# the readings of eq. (45)-(46) every claim is judged under (docs/paper-notes.md);
+# BASE_READING drives the figures and the claims' own verdict
+READINGS: dict[str, dict] = {"coherent": {}, "literal": {"variant": "literal"},
+                             "additive": {"variant": "additive"}}
+BASE_READING = "coherent"
+# Fig. 6: the untuned start (ours: the paper prints none): Kp = Kd = 5, the
+# slope Lambda1/Lambda2 = 100 1/s of the SMC's Lambda, the network at zero;
+# the Levenberg-Marquardt tuning starts here, and Fig. 7 is the paper's numbers
+UNTUNED = {"kp": (5.0, 5.0), "kd": (5.0, 5.0), "lam1": (10.0, 10.0), "lam2": (0.1, 0.1)}
+UNTUNED_LABEL = "NSMCTC, untuned start (Fig. 6)"
 # the sample-time sweep
 SWEEP_TS = (1e-3, 5e-4, 2e-4, 1e-4, 5e-5)  # [s]
 SWEEP_RUNS = ("CTC", "SMC (sin)", "SMC, slope 2000/s", "NSMCTC", "NSMCTC, eta_w = 5 (ours)")
 SWEEP_T_FINAL = 5.0  # [s]: half a period of the reference, through its peak
+
+
+def matched_ctc_gains(c) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(Kp, Kd) of the CTC whose error dynamics e'' + Kd e' + Kp e per unit
+    inertia (M = I) are NSMCTC ``c``'s linearised feedback at its initial
+    values, under its reading: coherent M (Kd + Lambda_N) e' + M Kp e + A
+    (Lambda1 e + Lambda2 e'); additive M (Kd e' + Kp e) + (Lambda_N + A +
+    alpha) (Lambda1 e + Lambda2 e'); literal both model terms (M (Kd +
+    Lambda_N) e' + M Kp e) and A."""
+    kp, kd = c.joint_values("kp"), c.joint_values("kd")
+    l1, l2 = c.joint_values("lam1"), c.joint_values("lam2")
+    a, al = c.joint_values("A"), c.joint_values("alpha")
+    ln = l1 / l2 if c.slope_max is None else np.minimum(l1 / l2, c.slope_max)
+    if c.variant == "additive":
+        g = ln + a + al
+        KP, KD = kp + g * l1, kd + g * l2
+    else:   # coherent; literal: its tau_SMC's slope acts on e' likewise
+        g = a + al
+        KP, KD = kp + g * l1, kd + ln + g * l2
+    return tuple(float(v) for v in KP), tuple(float(v) for v in KD)
 
 
 @dataclass(frozen=True)
@@ -83,6 +121,7 @@ class Spec:
     controller: str               # registry name
     overrides: dict = field(default_factory=dict, hash=False, compare=False)
     tag: str = ""                 # "", "sensor noise", "initial error", "exact model"...
+    reading: str = ""             # "": the base reading; else a key of READINGS
     error0: float = 0.0           # initial error on both joints [rad]
     noise: bool = False
     exact: bool = False           # plant = the controllers' model, no disturbance
@@ -96,7 +135,7 @@ class Spec:
     @property
     def key(self) -> tuple:
         name = self.label + (f", {self.tag}" if self.tag else "")
-        return (self.role, self.trajectory, name)
+        return (self.role, self.trajectory, name + (f" [{self.reading}]" if self.reading else ""))
 
 
 @dataclass
@@ -121,6 +160,11 @@ def at_sample_time(sc: Scenario, ts: float) -> Scenario:
 
 def _controller(sc: Scenario, spec: Spec):
     over = dict(spec.overrides)
+    if spec.controller == "nsmctc" and spec.reading:
+        over.update(READINGS[spec.reading])
+    if over.pop("matched", False):   # NSMCTC's linear gains under the reading
+        ns = sc.controller("nsmctc", **READINGS[spec.reading or BASE_READING])
+        over["kp"], over["kd"] = matched_ctc_gains(ns)
     if over.get("model") == "massless":
         params = dataclasses.replace(sc.model.two_link.arm, m=(1e-3, 1e-3), I=(0.0, 0.0))
         over["model"] = (FixedBaseArm(params) if sc.model.base == "fixed"
@@ -164,7 +208,8 @@ class _Tabled(Trajectory):
 
 
 def _group_key(spec: Spec) -> tuple:
-    return (spec.role, spec.trajectory, spec.controller, spec.t_final, spec.sample_time)
+    return (spec.role, spec.trajectory, spec.controller, spec.t_final, spec.sample_time,
+            spec.reading)
 
 
 def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
@@ -181,7 +226,7 @@ def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
     out: dict[tuple, Experiment] = {}
     ref_tau: dict[tuple, tuple] = {}
     refs: dict[tuple, _Tabled] = {}
-    for (role, traj, _, t_final, ts), members in groups.items():
+    for (role, traj, _, t_final, ts, _), members in groups.items():
         sc = scenarios[role]
         if ts is not None:
             sc = at_sample_time(sc, ts)
@@ -202,7 +247,7 @@ def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
                 x0=[sc.plant.start_state(q0[0] + s.error0, qd0[0]) for s in chunk],
                 disturbance=[SineDisturbance.none() if s.exact else sc.disturbance
                              for s in chunk],
-                sensor=[Sensor(**NOISE, seed=1) if s.noise else sc.sensor for s in chunk],
+                sensor=[noisy_sensor(sc) if s.noise else sc.sensor for s in chunk],
                 actuator=sc.actuator, limits=sc.limits, bound=sc.bound,
                 parallel=parallel and len(chunk) > 1)
             dt_run = (time.perf_counter() - t0) / len(chunk)
@@ -212,6 +257,15 @@ def execute(scenarios: dict[str, Scenario], specs: Iterable[Spec],
                 out[s.key] = Experiment(s, _decimate(r, every), m)
                 progress(run_line(s, m, dt_run))
     return out
+
+
+def noisy_sensor(sc: Scenario) -> Sensor:
+    """The encoder noise of the noisy runs: the scenario's [metrics] noise_q,
+    noise_qd (std on every joint)."""
+    nq = sc.metrics.get("noise_q", NOISE["noise_q"])
+    nqd = sc.metrics.get("noise_qd", NOISE["noise_qd"])
+    n = sc.model.n_joints
+    return Sensor(noise_q=(nq,) * n, noise_qd=(nqd,) * n, seed=1)
 
 
 def run_line(spec: Spec, metrics: dict, seconds: float) -> str:
@@ -261,17 +315,78 @@ def paper_specs(roles: Iterable[str] = ("paper", "paper-uncertain")) -> list[Spe
             if label in OFFSET_RUNS:
                 specs.append(Spec(role, "sine", label, name, over, tag="initial error",
                                   error0=INITIAL_ERROR))
-    return specs
+    # Figs. 6-7: the untuned start and the paper's numbers, both with sensor noise
+    # on the uncertain plant (the paper's numbers' noisy run is NOISE_RUNS' NSMCTC)
+    specs.append(Spec("paper-uncertain", "sine", UNTUNED_LABEL, "nsmctc", UNTUNED,
+                      tag="sensor noise", noise=True))
+    return specs + control_specs()
 
 
-def gas_specs() -> list[Spec]:
+def converging_gains(t_conv: float = 4.995, e0: float = INITIAL_ERROR,
+                     band: float = 1e-3) -> tuple[float, float]:
+    """(Kp, Kd) of a critically damped CTC whose error e0 (1 + w t) e^{-w t}
+    (exact model, no disturbance) enters ``band`` at ``t_conv`` (4.995 s: the
+    sampled loop and the figures' 2 ms grid put it at ~5.000 s, inside 0.01 s
+    of each of the paper's 4.994, 4.999 and 5.002 s)."""
+    from scipy.optimize import brentq
+
+    x = brentq(lambda x: (1.0 + x) * math.exp(-x) - band / e0, 1e-6, 100.0)
+    w = x / t_conv
+    return w * w, 2.0 * w
+
+
+CONVERGING = "CTC, converging at 5 s (control)"
+SIGN_FAST = "SMC (sign), alpha = 20 (control)"
+
+
+def control_specs() -> list[Spec]:
+    """The control runs of the rules (claims.Rule) besides the run matrix: a CTC
+    built to converge at the paper's 4.999 s (exact model, from an initial
+    error), and an SMC whose sign switching dominates (finite-time reaching)."""
+    kp, kd = converging_gains()
+    return [Spec("paper", "sine", CONVERGING, "ctc", {"kp": (kp, kp), "kd": (kd, kd)},
+                 error0=INITIAL_ERROR, exact=True),
+            Spec("paper", "sine", SIGN_FAST, "smc", {"switching": "sign", "alpha": (20.0, 20.0)},
+                 tag="initial error", error0=INITIAL_ERROR)]
+
+
+def reading_specs(specs: Iterable[Spec]) -> list[Spec]:
+    """The runs every other reading than the base one repeats: each NSMCTC run
+    (and the matched-bandwidth CTC) of ``specs``, under each reading."""
+    out = []
+    for reading in READINGS:
+        if reading == BASE_READING:
+            continue
+        for sp in specs:
+            if sp.label == "NSMCTC literal" or sp.measure == "sweep":
+                continue
+            if sp.controller == "nsmctc" or sp.overrides.get("matched"):
+                out.append(dataclasses.replace(sp, reading=reading))
+    return out
+
+
+def reading_view(runs: dict[tuple, Experiment], reading: str) -> dict[tuple, Experiment]:
+    """The runs as the claims read them under ``reading``: the base runs, with
+    each run repeated under the reading in place of its base twin."""
+    if reading == BASE_READING:
+        return {k: v for k, v in runs.items() if not v.spec.reading}
+    view = {k: v for k, v in runs.items() if not v.spec.reading}
+    suffix = f" [{reading}]"
+    for (role, traj, name), ex in runs.items():
+        if ex.spec.reading == reading:
+            view[(role, traj, name[:-len(suffix)])] = ex
+    return view
+
+
+def gas_specs(readings: bool = False) -> list[Spec]:
     """The re-test of global asymptotic stability: exact model, no disturbance,
     every initial error of ``GAS_ERRORS``."""
     runs = {label: (name, over) for label, name, over in PAPER_RUNS}
-    return [Spec("paper", "sine", label, runs[label][0], runs[label][1],
-                 tag=f"exact model, {err:g} rad", error0=err, exact=True, t_final=GAS_T_FINAL,
-                 measure="tail")
-            for label in GAS_RUNS for err in GAS_ERRORS]
+    specs = [Spec("paper", "sine", label, runs[label][0], runs[label][1],
+                  tag=f"exact model, {err:g} rad", error0=err, exact=True,
+                  t_final=GAS_T_FINAL, measure="tail")
+             for label in GAS_RUNS for err in GAS_ERRORS]
+    return specs + reading_specs(specs) if readings else specs
 
 
 def gas_table(runs: dict[tuple, Experiment]) -> dict[str, list]:
@@ -288,6 +403,11 @@ def gas_table(runs: dict[tuple, Experiment]) -> dict[str, list]:
             vals.append(ex.metrics["tail_error"])
         out[label] = vals
     return out
+
+
+def gas_tables(runs: dict[tuple, Experiment]) -> dict[str, dict[str, list]]:
+    """:func:`gas_table` under every reading: reading -> table."""
+    return {rd: gas_table(reading_view(runs, rd)) for rd in READINGS}
 
 
 def sweep_specs(roles: Iterable[str] = ("paper", "paper-uncertain")) -> list[Spec]:

@@ -21,7 +21,14 @@ import time
 from pathlib import Path
 
 from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
-from spacearm.experiments.runs import execute, gas_specs, gas_table, sweep_specs, sweep_table
+from spacearm.experiments.runs import (
+    UNTUNED,
+    gas_tables,
+    execute,
+    gas_specs,
+    sweep_specs,
+    sweep_table,
+)
 from spacearm.experiments.tuning import tune_nsmctc
 from spacearm.output import exit_with_parent
 from spacearm.scenarios import load_scenario, run
@@ -45,13 +52,15 @@ def main(argv: list[str] | None = None) -> int:
     cost = cost_per_step(sc, names=SECOND_PROCESS)
     su = load_scenario(uncertain)  # claims.TUNE_ROLE
     try:
-        res = tune_nsmctc(su, **TUNE)
+        res = tune_nsmctc(su, **TUNE, start=UNTUNED)   # from Fig. 6's start
         tune = {"scenario": su.name, **{k: TUNE[k] for k in ("train", "test", "max_nfev")},
                 "t_final": TUNE["t_final"], "cost_before": res.cost_before,
                 "cost_after": res.cost_after, "rmse_train_before": res.rmse_train_before,
                 "rmse_train_after": res.rmse_train_after,
                 "rmse_test_before": res.rmse_test_before,
-                "rmse_test_after": res.rmse_test_after, "nfev": res.nfev,
+                "rmse_test_after": res.rmse_test_after,
+                "rmse_test_stiff": res.rmse_test_stiff, "start": {
+                    k: list(v) for k, v in UNTUNED.items()}, "nfev": res.nfev,
                 "failures": getattr(res, "failures", None),
                 "tuned": {k: list(getattr(res.controller, k))
                           for k in ("kp", "kd", "lam1", "lam2", "w0")}}
@@ -71,11 +80,11 @@ def main(argv: list[str] | None = None) -> int:
         seconds = time.perf_counter() - t0
         _figures(made, None, Path(out).parent, late=True, drawn=(SWEEP_FIGURE,))
         tuned = {"metrics": made[spec.key].metrics, "seconds": seconds}
-    runs = execute(scs, sweep_specs(scs) + gas_specs(), progress=lambda line: None)
+    runs = execute(scs, sweep_specs(scs) + gas_specs(readings=True), progress=lambda line: None)
     sweep = sweep_table(runs)
     plots.save(_sweep_figure(sweep), Path(out).parent / SWEEP_FIGURE)
     with open(out, "w") as fh:
-        json.dump({"cost": cost, "tune": tune, "sweep": sweep, "gas": gas_table(runs),
+        json.dump({"cost": cost, "tune": tune, "sweep": sweep, "gas": gas_tables(runs),
                    "tuned": tuned}, fh)
     return 0
 

@@ -3,8 +3,9 @@
 The paper trains its network offline with Levenberg-Marquardt "to minimise
 the error between the network's predictions and the desired position".  Here
 the decision vector is NSMCTC's *initial* state: the gains Kp, Kd, the
-sliding-layer weights Lambda1, Lambda2 (in log scale, so they stay positive)
-and the 20 output weights of the network; the residuals are the tracking
+sliding-layer weights Lambda1, Lambda2 (each mapped into its projection box
+by a logistic map, since MINPACK's LM takes no bounds) and the 20 output
+weights of the network (a tanh map into |w| <= w_max); the residuals are the tracking
 errors e = q - q_d of a closed-loop run on a training trajectory, every
 ``stride``-th sample, both joints.  SciPy's ``least_squares(method="lm")``
 (MINPACK) minimises their sum of squares; its Jacobian is computed by forward
@@ -73,6 +74,9 @@ class TuneResult:
     nfev: int
     message: str
     failures: dict[str, str] = field(default_factory=dict)
+    # the held-out RMSE of an equally stiff untuned controller: the start with
+    # LM's gains and slopes but its own (untuned) network weights
+    rmse_test_stiff: list[float] | None = None
 
 
 FAILED_RESIDUAL = 10.0  # [rad]: what a failed run counts as, for the optimiser only
@@ -105,7 +109,8 @@ def _errors(sc: Scenario, ctrls: list[NSMCTC], trajectory: str, t_final: float,
 
 def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
                 t_final: float | None = None, stride: int = 10, max_nfev: int = 40,
-                diff_step: float = 1e-3, parallel: bool | None = None) -> TuneResult:
+                diff_step: float = 1e-3, parallel: bool | None = None,
+                start: dict | None = None) -> TuneResult:
     """Fit NSMCTC's initial gains and network weights by Levenberg-Marquardt.
 
     Parameters
@@ -122,11 +127,14 @@ def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
         Budget of residual evaluations (each Jacobian counts once).
     parallel : bool, optional
         Evaluate the Jacobian's columns on all cores (default) or on one.
+    start : dict, optional
+        Overrides of the scenario's NSMCTC table where LM starts (``spacearm
+        reproduce``: Fig. 6's untuned start).
     """
     if train == test:
         raise SpacearmError("--test: expected a trajectory other than the training one")
     t_final = min(sc.t_final, 10.0) if t_final is None else t_final
-    c0 = sc.controller("nsmctc")
+    c0 = sc.controller("nsmctc", **(start or {}))
     z0 = _pack(c0)
     h = diff_step
 
@@ -164,6 +172,8 @@ def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
         rmse_test_before=rmse(c0, test, "test_before"),
         rmse_test_after=rmse(tuned, test, "test_after"),
         nfev=int(sol.nfev), message=str(sol.message), failures=failures)
+    stiff = dataclasses.replace(c0, kp=tuned.kp, kd=tuned.kd, lam1=tuned.lam1, lam2=tuned.lam2)
+    res.rmse_test_stiff = rmse(stiff, test, "test_stiff")
     if "train_after" in failures:  # its cost is made of FAILED_RESIDUAL
         res.cost_after = None
     return res

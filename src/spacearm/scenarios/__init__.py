@@ -118,6 +118,11 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
     "metrics": {
         "band": Field("float", 1e-3, **POS, doc="convergence band [rad]"),
         "hf_cutoff": Field("float", 50.0, **POS, doc="chattering cut-off [Hz]"),
+        "noise_q": Field("float", 1e-4, lo=0.0, hi=1.0,
+                         doc="encoder noise std of spacearm reproduce's noisy runs "
+                             "(Figs. 6-7, the noise claim) [rad]"),
+        "noise_qd": Field("float", 1e-3, lo=0.0, hi=100.0,
+                          doc="rate noise std of those runs [rad/s]"),
     },
 }
 
