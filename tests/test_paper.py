@@ -85,7 +85,8 @@ def test_every_claim_has_a_rule_and_a_computed_verdict(reproduced):
     claims = {c["key"]: c for c in doc["claims"]}
     assert set(claims) >= {"convergence_position", "convergence_error_sine",
                            "convergence_error_poly", "lyapunov", "chattering", "beats_ctc",
-                           "overshoot", "cost", "lm", "noise", "asymptotic", "ctc_converges",
+                           "overshoot", "cost_absolute", "cost_relative", "lm", "noise", "asymptotic",
+                           "ctc_converges",
                            "ctc_converges_nsmctc", "poly_error_larger"}
     for c in claims.values():
         assert c["verdict"] in cl.VERDICTS
@@ -364,7 +365,7 @@ def test_every_rule_passes_its_controls_under_every_reading(reproduced):
             "cost_absolute", "cost_relative"} <= {c["key"] for c in doc["claims"]}
     html = (out / "report.html").read_text()
     first = html[html.index("<h1>"):html.index("<h2>")]
-    assert "hold under the additive reading" in first and "controls" in first
+    assert "hold under the additive reading" in first and "control" in first
 
 
 def test_a_rule_whose_controls_fail_gives_no_verdict():

@@ -562,11 +562,15 @@ def _failures_html(failed: dict | None) -> str:
             + "<br>".join(esc(line) for line in found) + "</p>")
 
 
+# the claims judged under the base reading only (Levenberg-Marquardt tunes there)
+BASE_ONLY = ("lm",)
+
+
 def readings_paragraph(claims: list[dict]) -> str:
     """The report's opening: under which reading the paper's claims hold, and
     how many (of the claims with a valid rule that can be tested)."""
     judged = [c for c in claims if c["verdict"] != "rule not valid"
-              and c["rule"].split(":")[0] != "untestable"]
+              and c["rule"].split(":")[0] != "untestable" and c["key"] not in BASE_ONLY]
     n = len(judged)
     counts = {rd: (sum(c["readings"].get(rd) == "agrees" for c in judged),
                    sum(c["readings"].get(rd) == "partly" for c in judged)) for rd in READINGS}
@@ -581,7 +585,9 @@ def readings_paragraph(claims: list[dict]) -> str:
             + (f" All {n} hold under the {best} reading." if counts[best][0] == n else "")
             + (f" Rules whose controls failed (no verdict): {', '.join(invalid)}." if invalid
                else " Every rule passed its positive and its negative control.")
-            + (f" Not testable: {', '.join(untestable)}." if untestable else ""))
+            + (f" Not testable: {', '.join(untestable)}." if untestable else "")
+            + f" Not counted: {', '.join(BASE_ONLY)} (tuned under the {BASE_READING} reading "
+              "only).")
 
 
 def _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elapsed,
