@@ -327,11 +327,14 @@ def test_sensitivity_covers_every_value_the_paper_leaves_open_and_each_edit_buil
 
     assert {v for v, _ in VALUES} == {"arm parameters", "sample time", "disturbance frequency",
                                       "polynomial waypoints", "eta_w", "projection boxes",
-                                      "hidden layer", "initial state"}
+                                      "hidden layer", "initial state", "reading", "Lambda",
+                                      "eta unit", "noise level", "uncertainty level",
+                                      "convergence band"}
     path, raw = load_document("paper-uncertain")
     base = build_scenario(copy.deepcopy(raw), str(path))
     for value, alts in VALUES:
-        assert [a for a, _, _ in alts] == ["low", "high"]
+        assert [a for a, _, _ in alts] in (["low", "high"], ["literal", "additive"],
+                                           ["per joint"], ["per sample"])
         for _, setting, edit in alts:
             doc = copy.deepcopy(raw)
             edit(doc)

@@ -68,7 +68,13 @@ def planned_runs(scs: dict, measure_cost: bool = True,
     ``sensitivity`` (one group per alternative, two at a time)."""
     from spacearm.experiments import claims as cl
     from spacearm.experiments import sensitivity as sn
-    from spacearm.experiments.runs import Spec, gas_specs, paper_specs, sweep_specs
+    from spacearm.experiments.runs import (
+        Spec,
+        gas_specs,
+        paper_specs,
+        reading_specs,
+        sweep_specs,
+    )
     from spacearm.scenarios import load_document
     from spacearm.validation import SpacearmError
 
@@ -77,9 +83,11 @@ def planned_runs(scs: dict, measure_cost: bool = True,
 
     # the tuned values are known only after the tuning: count the run as if it fits
     tuned = Spec(cl.TUNE_ROLE, "sine", cl.TUNED_LABEL, "nsmctc")
+    matrix = paper_specs(scs)
+    matrix += reading_specs(matrix)   # the NSMCTC runs again under the other readings
     plan: dict[str, list[list[tuple]]] = {
-        "main": [pairs(scs, paper_specs(scs))],
-        "second": [pairs(scs, [tuned] + sweep_specs(scs) + gas_specs())],
+        "main": [pairs(scs, matrix)],
+        "second": [pairs(scs, [tuned] + sweep_specs(scs) + gas_specs(readings=True))],
         "sensitivity": [],
     }
     if measure_cost:
@@ -93,7 +101,7 @@ def planned_runs(scs: dict, measure_cost: bool = True,
                  ] * (len(_pack(su.controller("nsmctc"))) + 1)
         plan["tuning"] = [pairs(scs, batch)] * (TUNE["max_nfev"] + 5)
     else:  # no second process: the sweep and the re-tests run here, and no tuning
-        plan["main"] = [pairs(scs, paper_specs(scs) + sweep_specs(scs) + gas_specs())]
+        plan["main"] = [pairs(scs, matrix + sweep_specs(scs) + gas_specs(readings=True))]
         del plan["second"]
     if sensitivity:
         docs = {role: load_document(sc.source) for role, sc in scs.items()}

@@ -405,7 +405,10 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         "failures": failed,
     }
     if sens is not None:
-        doc["sensitivity"] = sens
+        from spacearm.experiments.sensitivity import depends_by_claim
+
+        doc["sensitivity"] = {"values": sens, "depends": {
+            c["key"]: depends_by_claim(sens).get(c["key"], []) for c in claims}}
     write_json(out / "metrics.json", doc)
     elapsed = time.perf_counter() - t_start
     _write_report(out, scs, runs, figs, claims, sweep, search, cost, sens, elapsed, failed,

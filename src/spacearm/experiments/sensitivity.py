@@ -1,7 +1,10 @@
-"""Which verdicts depend on the values the paper does not give.
+"""Which verdicts depend on the values the paper does not give, and on our readings.
 
-Each value the paper leaves open gets a low and a high alternative
-(``VALUES``).  For each alternative both scenario documents are edited, the
+Each value the paper leaves open gets a low and a high alternative, and each
+reading we chose its alternatives: the reading of eq. (45)-(46) (literal,
+additive), Lambda per joint instead of a slope, eta per sample instead of
+per second; besides, the noise level, the uncertainty level and the
+convergence band (``VALUES``).  For each alternative both scenario documents are edited, the
 run matrix and the exact-model re-test are run again (batches through
 ``simulate_batch``, two worker processes on this 2-core machine) and every
 claim is judged again by its rule.  The cost per step and the
@@ -17,7 +20,16 @@ import time
 from collections.abc import Callable
 
 from spacearm.experiments import claims as cl
-from spacearm.experiments.runs import Spec, execute, gas_specs, gas_table, paper_specs
+from spacearm.experiments.runs import (
+    CONVERGING,
+    DETUNED,
+    SIGN_FAST,
+    Spec,
+    execute,
+    gas_specs,
+    gas_table,
+    paper_specs,
+)
 from spacearm.scenarios import Scenario, build_scenario, load_document
 from spacearm.validation import SpacearmError
 
@@ -42,6 +54,24 @@ def _traj(**values):
 
 def _ts(ts: float):
     return _set("scenario", dt=ts, sample_time=ts)
+
+
+def _per_joint_lambda(doc: dict) -> None:
+    """Lambda_i = [100, 0.05] read per joint, Lambda = diag(100, 0.05): the SMC's
+    slope and NSMCTC's weight on e per joint, NSMCTC's weight on e' 1 (eq. 7)."""
+    ctrls = doc["controllers"]
+    ctrls.setdefault("smc", {})["lam"] = [100.0, 0.05]
+    ctrls.setdefault("nsmctc", {}).update(lam1=[100.0, 0.05], lam2=[1.0, 1.0],
+                                          lam1_box=[0.01, 400.0], lam2_box=[0.01, 1.0])
+
+
+def _uncertainty(scale: float):
+    """The uncertain plant's link-2 mass scale (the nominal plant is left alone)."""
+    def edit(doc: dict) -> None:
+        plant = doc.setdefault("plant", {})
+        if list(plant.get("mass_scale", [1.0, 1.0])) != [1.0, 1.0]:
+            plant["mass_scale"] = [1.0, scale]
+    return edit
 
 
 # (value, [(alternative, setting, edit of both documents)])
@@ -80,11 +110,35 @@ VALUES: tuple[tuple[str, tuple[tuple[str, str, Callable], ...]], ...] = (
          _set("scenario", initial_q_deg=[0.5729578, 0.5729578])),
         ("high", "0.1 rad off the reference, at rest",
          _set("scenario", initial_q_deg=[5.729578, 5.729578])))),
+    # the readings (issue 21): the baseline is the coherent reading, Lambda as a
+    # slope Lambda1/Lambda2, eta per second
+    ("reading", (
+        ("literal", "the printed equations (model feed-forward twice, eq. 44's product)",
+         _ctrl(variant="literal")),
+        ("additive", "tau_CTC + U_SMC + tau_NN (eq. 45-46), the paper's 2-10-2 network",
+         _ctrl(variant="additive")))),
+    ("Lambda", (
+        ("per joint", "Lambda = diag(100, 0.05) (per joint, not a slope)", _per_joint_lambda),)),
+    ("eta unit", (
+        ("per sample", "eta = 0.7 per sample (eq. 47-60 written t -> t+1)",
+         _ctrl(eta_unit="per sample")),)),
+    ("noise level", (
+        ("low", "noise_q = 1e-5 rad, noise_qd = 1e-4 rad/s",
+         _set("metrics", noise_q=1e-5, noise_qd=1e-4)),
+        ("high", "noise_q = 1e-3 rad, noise_qd = 1e-2 rad/s",
+         _set("metrics", noise_q=1e-3, noise_qd=1e-2)))),
+    ("uncertainty level", (
+        ("low", "link-2 mass +10 %", _uncertainty(1.1)),
+        ("high", "link-2 mass +60 %", _uncertainty(1.6)))),
+    ("convergence band", (
+        ("low", "band = 1e-4 rad", _set("metrics", band=1e-4)),
+        ("high", "band = 1e-2 rad", _set("metrics", band=1e-2)))),
 )
 
-# runs no claim reads (they are in the report's tables and figures only), and the
-# exact-model runs of CTC and SMC (the GAS rule judges NSMCTC's): not repeated
-UNJUDGED = ("SMC (tanh)", "NSMCTC, no network", "NSMCTC literal")
+# runs no claim's verdict reads (they are in the report's tables and figures,
+# or only the rules' controls, which the baseline proves), and the exact-model
+# runs of CTC and SMC (the GAS rule judges NSMCTC's): not repeated
+UNJUDGED = ("SMC (tanh)", "NSMCTC literal", DETUNED, CONVERGING, SIGN_FAST)
 _BASE: dict = {}
 
 
@@ -105,7 +159,8 @@ def variant_specs(scs: dict[str, Scenario], tuned: Spec | None) -> list[Spec]:
     """The runs of one alternative: the judged runs of the run matrix, NSMCTC's
     exact-model re-test, and NSMCTC with the baseline's tuned values if they fit."""
     specs = [sp for sp in paper_specs(scs) + gas_specs()
-             if sp.label not in UNJUDGED and not (sp.exact and sp.label != "NSMCTC")]
+             if sp.label not in UNJUDGED and not (sp.exact and sp.label != "NSMCTC")
+             and not (sp.tag == "initial error" and sp.label in ("SMC (sign)", "CTC, stiff gains"))]
     if tuned is not None:
         try:  # the baseline's tuned values may lie outside this variant's boxes
             scs[tuned.role].controller(tuned.controller, **tuned.overrides)
@@ -126,7 +181,7 @@ def _variant(job: tuple[str, str, str, int, int]) -> dict:
         search = cl.convergence_search({key: ex for key, ex in runs.items()
                                         if not ex.spec.tag})
         rows = cl.judge_all(cl.Context(runs, _BASE["cost"], _BASE["tune"], search,
-                                       gas_table(runs)))
+                                       gas_table(runs)), with_controls=False)
         out["verdicts"] = {r["key"]: r["verdict"] for r in rows}
     except SpacearmError as exc:  # an alternative the scenario cannot take: say so
         out["verdicts"], out["error"] = {}, str(exc)
@@ -145,7 +200,8 @@ def run_sensitivity(names: dict[str, str], baseline: list[dict], cost: dict | No
                  cost=cost, tune=tune, tuned=cl.tuned_spec(tune))
     jobs = [(value, alt, setting, i, k) for i, (value, alts) in enumerate(VALUES)
             for k, (alt, setting, _) in enumerate(alts)]
-    base = {r["key"]: r["verdict"] for r in baseline}
+    # the baseline's measured verdict (a rule whose controls failed still measured one)
+    base = {r["key"]: r.get("measured_verdict", r["verdict"]) for r in baseline}
     ctx = multiprocessing.get_context("fork")
     by_value: dict[str, dict] = {}
     with ctx.Pool(processes) as pool:
@@ -160,3 +216,12 @@ def run_sensitivity(names: dict[str, str], baseline: list[dict], cost: dict | No
     for entry in by_value.values():
         entry["baseline"] = base
     return list(by_value.values())
+
+
+def depends_by_claim(sens: list[dict]) -> dict[str, list[str]]:
+    """claim -> the choices (values of ``VALUES``) its verdict depends on."""
+    out: dict[str, list[str]] = {}
+    for entry in sens:
+        for key in entry["depends"]:
+            out.setdefault(key, []).append(entry["value"])
+    return out
