@@ -430,3 +430,41 @@ def test_capture_campaign_uses_the_missions_criteria(tmp_path):
             assert row["success"], row["message"]
             assert row["capture_position_error"] < 0.03
             assert row["settling_time_overall"] <= 16.0
+
+
+# -- named variants of a controller (issue 21: the matched-bandwidth CTC) ------------------
+
+def test_a_variant_runs_beside_its_controller_with_its_own_gains(tmp_path):
+    from spacearm.campaign.spec import controller_of
+    from spacearm.experiments.runs import matched_ctc_gains
+    from spacearm.scenarios import load_scenario
+
+    text = TINY.replace('controllers = ["ctc", "smc"]', 'controllers = ["ctc", "ctc-stiff"]') + (
+        '\n[variants.ctc-stiff]\ncontroller = "ctc"\nkp = [2500.0, 2500.0]\nkd = [100.0, 100.0]\n')
+    camp = load_campaign(str(write(tmp_path / "v.toml", text)))
+    rows = run_chunk(camp, 0, 3)
+    ctrl = rows.column("controller").to_pylist()
+    assert ctrl == ["ctc", "ctc-stiff"] * 3
+    rm = rows.column("rmse_1").to_numpy()
+    assert np.all(rm[1::2] < 0.2 * rm[0::2])   # 200x stiffer: a much smaller error
+    sc = sampling.build(camp, 0)
+    assert controller_of(camp, sc, "ctc-stiff").kp == (2500.0, 2500.0)
+    # the packaged robustness campaign: the CTC of NSMCTC's own linear gains
+    rob = load_campaign("robustness")
+    kp, kd = matched_ctc_gains(load_scenario("paper-1khz").controller("nsmctc"))
+    assert rob.controllers == ("ctc", "ctc-matched", "smc", "nsmctc")
+    assert rob.variants["ctc-matched"] == ("ctc", {"kp": kp, "kd": kd})
+
+
+@pytest.mark.parametrize("table, culprit", [
+    ('[variants.fast]\ncontroller = "warp"\n', "[variants] fast"),
+    ('[variants.fast]\ncontroller = "ctc"\nkp = -1.0\n', "[variants] fast"),
+    ('[variants.ctc]\ncontroller = "ctc"\n', "[variants] ctc"),
+])
+def test_a_bad_variant_is_refused_naming_it(tmp_path, capsys, table, culprit):
+    text = TINY.replace('controllers = ["ctc", "smc"]', 'controllers = ["ctc", "fast"]') + (
+        "\n" + table)
+    path = write(tmp_path / "bad.toml", text)
+    assert cli(["campaign", str(path), "--out", "o"]) == 2
+    err = one_line(capsys.readouterr().err)
+    assert str(path) in err and "[variants]" in err and culprit.split()[1] in err, err

@@ -31,7 +31,7 @@ import numpy as np
 import pyarrow as pa
 
 from spacearm.campaign import sampling
-from spacearm.campaign.spec import PER_JOINT, SCALAR, Campaign
+from spacearm.campaign.spec import PER_JOINT, SCALAR, Campaign, controller_of
 
 
 def schema(camp: Campaign) -> pa.Schema:
@@ -158,12 +158,13 @@ class _Chunk:
     scs: list
     ref: object = None
     x0: list | None = None
+    camp: Campaign | None = None
 
 
 def _prepare(camp: Campaign, start: int, stop: int) -> _Chunk:
     vals = [sampling.values(camp, i) for i in range(start, stop)]
     scs = [sampling.build(camp, i, v) for i, v in zip(range(start, stop), vals)]
-    chunk = _Chunk(start, stop, vals, scs)
+    chunk = _Chunk(start, stop, vals, scs, camp=camp)
     if camp.kind == "tracking":
         chunk.ref = scs[0].reference()
         for sc in scs:
@@ -209,7 +210,8 @@ def _simulate(chunk: _Chunk, name: str, threads: int | None) -> list:
     scs, base = chunk.scs, chunk.scs[0]
     with _numba_threads(threads), np.errstate(all="ignore"):
         return simulate_batch(
-            [sc.plant for sc in scs], [sc.controller(name) for sc in scs], chunk.ref,
+            [sc.plant for sc in scs], [controller_of(chunk.camp, sc, name) for sc in scs],
+            chunk.ref,
             base.t_final, base.dt, x0=chunk.x0, disturbance=[sc.disturbance for sc in scs],
             sensor=[sc.sensor for sc in scs], actuator=[sc.actuator for sc in scs],
             limits=[sc.limits for sc in scs], bound=base.bound, log_every=base.log_every)

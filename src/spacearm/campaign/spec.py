@@ -40,6 +40,7 @@ import numpy as np
 
 from spacearm.campaign.sampling import build, set_key
 from spacearm.scenarios.schema import Field, ScenarioError, read_toml, show
+from spacearm.validation import SpacearmError
 
 DATA = Path(__file__).parent / "data"
 CAMPAIGNS = {p.stem: p for p in sorted(DATA.glob("*.toml"))}
@@ -138,6 +139,8 @@ class Campaign:
     metrics: tuple[str, ...] = ()  # every metric column (per joint: ``rmse_1``...)
     n_joints: int = 2
     info: dict = field(default_factory=dict)
+    # named variants of a registered controller: name -> (controller, overrides)
+    variants: dict = field(default_factory=dict)
 
     @property
     def varied(self) -> tuple[Param, ...]:
@@ -391,6 +394,34 @@ def _schema_and_base(kind: str, raw: dict, source: str):
     return TRACKING_SCHEMA, sc.doc, n
 
 
+def _variants(table, src: str, registry) -> dict[str, tuple[str, dict]]:
+    """``[variants.NAME]`` tables: ``controller = "ctc"`` and the overrides of
+    that controller's scenario table (e.g. a CTC of other gains)."""
+    if not isinstance(table, dict):
+        raise CampaignError(f"{src}: [variants] must be a table of tables")
+    out = {}
+    for name, spec in table.items():
+        where = _where(src, "variants", name)
+        if name in registry:
+            raise CampaignError(f"{where}: a variant may not take a controller's own name")
+        if not isinstance(spec, dict) or spec.get("controller") not in registry:
+            raise CampaignError(f"{where}: expected a table with controller = one of "
+                                f"{', '.join(registry)}")
+        over = {k: (tuple(v) if isinstance(v, list) else v) for k, v in spec.items()
+                if k != "controller"}
+        out[name] = (spec["controller"], over)
+    return out
+
+
+def controller_of(camp: Campaign, sc, name: str):
+    """Controller ``name`` of the campaign (a registered one, or a variant) on
+    scenario ``sc``."""
+    if name in camp.variants:
+        base, over = camp.variants[name]
+        return sc.controller(base, **over)
+    return sc.controller(name)
+
+
 def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
                   seed: int | None = None) -> Campaign:
     """Load and validate a campaign (packaged name or TOML path); ``samples``
@@ -404,9 +435,9 @@ def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
     src = str(path)
     text = path.read_text(encoding="utf-8")
     for section in doc:
-        if section not in ("campaign", "vary", "success"):
+        if section not in ("campaign", "vary", "success", "variants"):
             raise CampaignError(f"{src}: unknown section [{show(section)[1:-1]}]; expected "
-                                "[campaign], [vary], [success]")
+                                "[campaign], [vary], [success], [variants]")
     head = doc.get("campaign")
     if not isinstance(head, dict):
         raise CampaignError(f"{src}: expected a [campaign] table")
@@ -425,6 +456,7 @@ def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
     from spacearm.controllers import CONTROLLERS
     from spacearm.scenarios import SCENARIOS
 
+    variants = _variants(doc.get("variants", {}), src, CONTROLLERS)
     ctrls = head["controllers"]
     if isinstance(ctrls, str):
         ctrls = [ctrls]
@@ -432,9 +464,9 @@ def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
         raise CampaignError(f"{_where(src, 'campaign', 'controllers')}: expected a list of "
                             f"controller names ({', '.join(CONTROLLERS)})")
     for c in ctrls:
-        if c not in CONTROLLERS:
+        if c not in CONTROLLERS and c not in variants:
             raise CampaignError(f"{_where(src, 'campaign', 'controllers')}: expected names "
-                                f"from {', '.join(CONTROLLERS)}, got {show(c)}")
+                                f"from {', '.join([*CONTROLLERS, *variants])}, got {show(c)}")
     if len(set(ctrls)) != len(ctrls):
         raise CampaignError(f"{_where(src, 'campaign', 'controllers')}: a name is repeated")
     n_samples = samples if samples is not None else _int(
@@ -489,13 +521,21 @@ def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
         name=head.get("name", path.stem), description=head.get("description", ""),
         source=src, text=text, digest=digest, kind=kind, scenario_source=str(spath),
         scenario_raw=raw, controllers=tuple(ctrls), samples=n_samples, seed=n_seed,
-        chunk=chunk, params=tuple(params), bounds=bounds, metrics=metrics, n_joints=n)
+        chunk=chunk, params=tuple(params), bounds=bounds, metrics=metrics, n_joints=n,
+        variants={k: v for k, v in variants.items() if k in ctrls})
+    if camp.variants and kind != "tracking":
+        raise CampaignError(f"{src}: [variants]: only a tracking campaign takes variants")
     # sample 0 through the scenario's own validation: a fixed value or a drawn
     # one the schema refuses fails here, before anything runs or is written
     try:
         built = build(camp, 0)
     except ScenarioError as exc:
         raise CampaignError(f"{src}: [vary] (sample 0): {exc}") from None
+    for name in camp.variants:   # a variant's overrides through the controller's checks
+        try:
+            controller_of(camp, built, name)
+        except SpacearmError as exc:
+            raise CampaignError(f"{_where(src, 'variants', name)}: {exc}") from None
     camp.info = _timing(camp, built)
     return camp
 

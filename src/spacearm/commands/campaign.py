@@ -343,7 +343,13 @@ def _check_nominal(args, camp) -> None:
 
         check_logged(nominal.t_final, nominal.sample_time, nominal.log_every,
                      f"{camp.scenario_source}: [scenario] t_final, sample_time, log_every")
-    sample_time.warn(nominal, camp.controllers, args.strict, "spacearm campaign")
+    from spacearm.campaign.spec import controller_of
+
+    sample_time.warn(nominal, [c for c in camp.controllers if c not in camp.variants],
+                     args.strict, "spacearm campaign")
+    for name, (base, _) in camp.variants.items():   # a variant: its base's criterion
+        sample_time.warn(nominal, [base], args.strict, f"spacearm campaign: {name}",
+                         ctrls={base: controller_of(camp, nominal, name)})
 
 
 def _finish(out: Path, camp) -> dict:
