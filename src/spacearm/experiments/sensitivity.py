@@ -25,6 +25,7 @@ from spacearm.experiments.runs import (
     DETUNED,
     SIGN_FAST,
     Spec,
+    _controller,
     execute,
     gas_specs,
     gas_table,
@@ -162,12 +163,16 @@ def variant_specs(scs: dict[str, Scenario], tuned: Spec | None) -> list[Spec]:
              if sp.label not in UNJUDGED and not (sp.exact and sp.label != "NSMCTC")
              and not (sp.tag == "initial error" and sp.label in ("SMC (sign)", "CTC, stiff gains"))]
     if tuned is not None:
-        try:  # the baseline's tuned values may lie outside this variant's boxes
-            scs[tuned.role].controller(tuned.controller, **tuned.overrides)
-            specs.append(tuned)
+        specs.append(tuned)
+
+    def builds(sp: Spec) -> bool:
+        try:  # the baseline's tuned values, or Fig. 6's untuned start, may lie
+            _controller(scs[sp.role], sp)   # outside this variant's boxes
+            return True
         except SpacearmError:
-            pass
-    return specs
+            return False
+
+    return [sp for sp in specs if builds(sp)]
 
 
 def _variant(job: tuple[str, str, str, int, int]) -> dict:
