@@ -63,22 +63,25 @@ def test_reproduce_counts_the_runs_it_makes():
     fixed number of alternatives the default limit admits (--max-steps bounds
     each alternative, not their sum) and a lower limit refuses."""
     from spacearm.commands import reproduce as rp
-    from spacearm.experiments.runs import gas_specs, paper_specs, sweep_specs
+    from spacearm.experiments.runs import gas_specs, paper_specs, reading_specs, sweep_specs
     from spacearm.experiments.sensitivity import VALUES
     from spacearm.validation import SpacearmError
 
     scs = {role: load_scenario(role) for role in rp.OPTIONS}
     plan = rp.planned_runs(scs)
-    assert [len(g) for g in plan["main"]] == [len(paper_specs(scs))]
-    assert [len(g) for g in plan["second"]] == [1 + len(sweep_specs(scs)) + len(gas_specs())]
+    # the run matrix with its NSMCTC runs again under the other readings (issue 21)
+    n_matrix = len(paper_specs(scs)) + len(reading_specs(paper_specs(scs)))
+    n_gas = len(gas_specs(readings=True))
+    assert n_matrix > len(paper_specs(scs)) and n_gas > len(gas_specs())
+    assert [len(g) for g in plan["main"]] == [n_matrix]
+    assert [len(g) for g in plan["second"]] == [1 + len(sweep_specs(scs)) + n_gas]
     cost = rp.check_budget(scs, plan, budget.DEFAULT_MAX_STEPS, budget.DEFAULT_MAX_MEMORY)
     matrix = sum(budget.run_cost(scs[s.role].t_final, scs[s.role].dt,
                                  scs[s.role].sample_time).steps for s in paper_specs(scs))
     assert cost.steps > matrix
     no_cost = rp.planned_runs(scs, measure_cost=False)
     assert "tuning" not in no_cost and "second" not in no_cost
-    assert [len(g) for g in no_cost["main"]] == [
-        len(paper_specs(scs)) + len(sweep_specs(scs)) + len(gas_specs())]
+    assert [len(g) for g in no_cost["main"]] == [n_matrix + len(sweep_specs(scs)) + n_gas]
 
     sens = rp.planned_runs(scs, sensitivity=True)
     assert len(sens["sensitivity"]) == sum(len(alts) for _, alts in VALUES)

@@ -74,7 +74,16 @@ GAS_T_FINAL = 10.0  # [s]
 GAS_TAIL = 1.0  # [s]: the end of the run where |e| must have fallen below the band
 # V' from an initial error (the paper gives no initial state)
 INITIAL_ERROR = 0.1  # [rad]
-OFFSET_RUNS = ("CTC", "NSMCTC", "SMC (sin)", "SMC (sign)", "CTC, stiff gains", DETUNED)
+OFFSET_RUNS = ("CTC", "NSMCTC", "SMC (sin)", "CTC, stiff gains", DETUNED)
+# the runs the claims read on one scenario only (made there only: the whole
+# reproduction stays within the default --max-steps)
+ONE_ROLE = {"CTC, matched bandwidth": "paper-uncertain"}
+OFFSET_ONE_ROLE = {"SMC (sin)": "paper", "CTC, stiff gains": "paper"}
+# the NSMCTC runs not repeated under the other readings: no claim reads them
+# there (figures only), or none reads them on the nominal plant
+READING_SKIP = ("NSMCTC literal", "NSMCTC, eta_w = 5 (ours)")
+READING_UNCERTAIN_ONLY = ("NSMCTC, no network", "NSMCTC, nothing adapted", "NSMCTC, no model",
+                          "CTC, matched bandwidth")
 # the readings of eq. (45)-(46) every claim is judged under (docs/paper-notes.md);
 # BASE_READING drives the figures and the claims' own verdict
 READINGS: dict[str, dict] = {"coherent": {}, "literal": {"variant": "literal"},
@@ -306,13 +315,15 @@ def paper_specs(roles: Iterable[str] = ("paper", "paper-uncertain")) -> list[Spe
     specs: list[Spec] = []
     for role in roles:
         for label, name, over in PAPER_RUNS:
+            if ONE_ROLE.get(label, role) != role:
+                continue
             specs.append(Spec(role, "sine", label, name, over))
             if label in POLY_RUNS:
                 specs.append(Spec(role, "poly", label, name, over))
             if label in NOISE_RUNS:
                 specs.append(Spec(role, "sine", label, name, over, tag="sensor noise",
                                   noise=True))
-            if label in OFFSET_RUNS:
+            if label in OFFSET_RUNS and OFFSET_ONE_ROLE.get(label, role) == role:
                 specs.append(Spec(role, "sine", label, name, over, tag="initial error",
                                   error0=INITIAL_ERROR))
     # Figs. 6-7: the untuned start and the paper's numbers, both with sensor noise
@@ -345,9 +356,9 @@ def control_specs() -> list[Spec]:
     error), and an SMC whose sign switching dominates (finite-time reaching)."""
     kp, kd = converging_gains()
     return [Spec("paper", "sine", CONVERGING, "ctc", {"kp": (kp, kp), "kd": (kd, kd)},
-                 error0=INITIAL_ERROR, exact=True),
+                 error0=INITIAL_ERROR, exact=True, t_final=8.0),
             Spec("paper", "sine", SIGN_FAST, "smc", {"switching": "sign", "alpha": (20.0, 20.0)},
-                 tag="initial error", error0=INITIAL_ERROR)]
+                 tag="initial error", error0=INITIAL_ERROR, t_final=5.0)]
 
 
 def reading_specs(specs: Iterable[Spec]) -> list[Spec]:
@@ -358,7 +369,9 @@ def reading_specs(specs: Iterable[Spec]) -> list[Spec]:
         if reading == BASE_READING:
             continue
         for sp in specs:
-            if sp.label == "NSMCTC literal" or sp.measure == "sweep":
+            if sp.label in READING_SKIP or sp.measure == "sweep":
+                continue
+            if sp.label in READING_UNCERTAIN_ONLY and sp.role != "paper-uncertain":
                 continue
             if sp.controller == "nsmctc" or sp.overrides.get("matched"):
                 out.append(dataclasses.replace(sp, reading=reading))
@@ -385,7 +398,8 @@ def gas_specs(readings: bool = False) -> list[Spec]:
     specs = [Spec("paper", "sine", label, runs[label][0], runs[label][1],
                   tag=f"exact model, {err:g} rad", error0=err, exact=True,
                   t_final=GAS_T_FINAL, measure="tail")
-             for label in GAS_RUNS for err in GAS_ERRORS]
+             for label in GAS_RUNS for err in GAS_ERRORS
+             if label != DETUNED or err == INITIAL_ERROR]   # the control: one error
     return specs + reading_specs(specs) if readings else specs
 
 
