@@ -577,15 +577,16 @@ def readings_paragraph(claims: list[dict]) -> str:
     n = len(judged)
     counts = {rd: (sum(c["readings"].get(rd) == "agrees" for c in judged),
                    sum(c["readings"].get(rd) == "partly" for c in judged)) for rd in READINGS}
-    best = max(counts, key=lambda rd: counts[rd])
+    top = max(a for a, _ in counts.values())
+    best = [rd for rd in READINGS if counts[rd][0] == top]
     invalid = [c["key"] for c in claims if c["verdict"] == "rule not valid"]
     untestable = [c["key"] for c in claims if c["rule"].split(":")[0] == "untestable"]
     return ("Of the paper's claims that a valid rule tests (" + str(n) + "), "
             + "; ".join(f"{counts[rd][0]} hold under the {rd} reading ({counts[rd][1]} partly)"
                         for rd in READINGS)
-            + f": the claims hold best under the {best} reading, and under none do they all "
-              "hold." * (counts[best][0] < n)
-            + (f" All {n} hold under the {best} reading." if counts[best][0] == n else "")
+            + f": the most ({top}) hold under the {' and the '.join(best)} reading"
+            + ("s" if len(best) > 1 else "")
+            + (f"; under none do all {n} hold." if top < n else f": all {n} hold there.")
             + (f" Rules whose controls failed (no verdict): {', '.join(invalid)}." if invalid
                else " Every rule passed its positive and its negative control.")
             + (f" Not testable: {', '.join(untestable)}." if untestable else "")
