@@ -17,7 +17,8 @@ from spacearm.metrics import evaluate
 from spacearm.scenarios import load_scenario, run
 
 FIGURES = ["fig04_smc_torque.png", "fig05_ctc_error.png", "fig06_nsmctc_untuned.png",
-           "fig07_nsmctc_paper_numbers.png", "lm_tuned.png", "fig08_position.png", "fig09_velocity.png",
+           "fig07_nsmctc_paper_numbers.png", "lm_tuned.png", "fig08_position.png",
+           "fig09_velocity.png",
            "fig10_error.png", "fig11_poly_tracking.png", "fig12_poly_error.png",
            "fig13_cmp_torque.png", "fig14_cmp_position.png", "fig15_cmp_velocity.png",
            "fig16_cmp_error.png", "fig17_cmp_error_rate.png", "adapted_gains.png",
@@ -85,9 +86,9 @@ def test_every_claim_has_a_rule_and_a_computed_verdict(reproduced):
     claims = {c["key"]: c for c in doc["claims"]}
     assert set(claims) >= {"convergence_position", "convergence_error_sine",
                            "convergence_error_poly", "lyapunov", "chattering", "beats_ctc",
-                           "overshoot", "cost_absolute", "cost_relative", "lm", "noise", "asymptotic",
-                           "ctc_converges",
-                           "ctc_converges_nsmctc", "poly_error_larger"}
+                           "overshoot", "cost_absolute", "cost_relative", "lm", "noise",
+                           "asymptotic", "ctc_converges", "ctc_converges_nsmctc",
+                           "poly_error_larger"}
     for c in claims.values():
         assert c["verdict"] in cl.VERDICTS
         assert c["rule"] and ":" in c["rule"], c["key"]

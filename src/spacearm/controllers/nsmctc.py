@@ -37,8 +37,16 @@ sample rate.
 ``variant="literal"`` follows the printed equations instead (model
 feed-forward in both tau_CTC and tau_SMC, eq. 44's product
 ``tau_NN = (U1 + U2) U_CTC W_i``, the printed update laws 51-52 and 59-60),
-keeping only the projection; the report shows both.  Every reading is listed
-in ``docs/paper-notes.md``.
+keeping only the projection.  ``variant="additive"`` adds the three parts of
+eq. (45)-(46): tau_CTC of eq. (23) (the model feed-forward once, CTC's PD
+inside it), ``U_SMC = -Lambda_N s - A s - alpha sin s`` (eq. 30-32, 61) and
+tau_NN, by default from the paper's network (``net="paper"``: ONE n-10-n
+network, Fig. 3, whose input i is joint i's s_i + K_i0 and whose output i is
+joint i's tau_NN; ``net="per-joint"`` is the network described above).  The
+coherent form above is in no equation of the paper: it is our construction.
+``eta_unit="per sample"`` reads the learning rates of eq. (47)-(60) per
+sample, as the laws are written (t -> t+1).  The report judges every claim
+under each reading; every reading is listed in ``docs/paper-notes.md``.
 """
 
 from __future__ import annotations

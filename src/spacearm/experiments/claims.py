@@ -22,9 +22,9 @@ on the reading.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,13 +32,13 @@ import numpy as np
 from spacearm.experiments.runs import (
     BASE_READING,
     CONVERGING,
-    SIGN_FAST,
     DETUNED,
     GAS_ERRORS,
     GAS_T_FINAL,
     GAS_TAIL,
     INITIAL_ERROR,
     NOISE_RUNS,
+    SIGN_FAST,
     UNTUNED,
     UNTUNED_LABEL,
     Spec,

@@ -9,6 +9,13 @@ sample rate (all of :func:`spacearm.metrics.evaluate`, or only what the
 sample-time sweep and the exact-model re-test read: ``Spec.measure``) and
 keeps a decimated copy for the figures.
 
+The run matrix holds the rules' control runs (a detuned and a stiff CTC from
+an initial error, a CTC built to converge at 5 s, an SMC with dominant sign
+switching: :func:`control_specs`), Figs. 6-7 (the untuned start and the
+paper's numbers, both with the scenario's sensor noise), and, through
+:func:`reading_specs`, NSMCTC's runs again under every other reading of
+``READINGS``; :func:`reading_view` gives the claims the runs of one reading.
+
 Nothing here judges a claim or draws anything (``claims.py``, ``paper.py``).
 """
 

@@ -23,9 +23,9 @@ from pathlib import Path
 from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
 from spacearm.experiments.runs import (
     UNTUNED,
-    gas_tables,
     execute,
     gas_specs,
+    gas_tables,
     sweep_specs,
     sweep_table,
 )
