@@ -115,7 +115,19 @@ def test_every_packaged_tracking_scenario_reproduces_or_is_refused(tmp_path, cap
     doc = json.loads((out / "metrics.json").read_text())
     lines = [ln for ln in err.strip().splitlines() if ln]
     head = (out / "report.html").read_text().split("<table", 1)[0]
-    failed = [r for r in doc["runs"] if r["success"] is False]
+    # a run repeated under another reading of NSMCTC that fails is that reading's
+    # result (issue 21): listed apart, not a failure of the reproduction
+    from spacearm.experiments.runs import BASE_READING
+
+    def other_reading(r):
+        return r.get("reading") not in (None, BASE_READING)
+
+    failed = [r for r in doc["runs"] if r["success"] is False and not other_reading(r)]
+    for r in doc["runs"]:
+        if r["success"] is False and other_reading(r):
+            assert any(r["controller"] in ln
+                       for ln in doc["failures"]["runs_under_other_readings"]), r
+            assert r["controller"] in head
     assert (code == 1) == bool(failed) == ("Not everything could be judged" in head)
     assert len(lines) == sum(1 for k in ("runs", "figures", "claims") if doc["failures"][k])
     assert all(ln.startswith("spacearm reproduce: ") for ln in lines)

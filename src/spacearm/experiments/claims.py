@@ -60,7 +60,8 @@ TUNED_FIELDS = ("kp", "kd", "lam1", "lam2", "w0")
 
 
 def tuned_spec(tune: dict | None) -> Spec | None:
-    """NSMCTC with the initial values Levenberg-Marquardt found (Fig. 7)."""
+    """NSMCTC with the initial values Levenberg-Marquardt found from Fig. 6's start
+    (lm_tuned.png)."""
     if not tune or "tuned" not in tune:
         return None
     over = {k: tuple(v) for k, v in tune["tuned"].items() if k in TUNED_FIELDS}
@@ -137,6 +138,15 @@ def _m(ctx: Context, role: str, label: str, traj: str = "sine") -> dict:
     if m.get("rmse") is None or None in m["rmse"]:
         raise NoData(f"the {role} {traj} run of {label} failed at once ({m['message']})")
     return m
+
+
+def _vals(m: dict, key: str, what: str) -> list:
+    """``m[key]``, every joint's number: a run that failed part way has none for
+    some metrics, and the claim is then undetermined."""
+    v = m.get(key)
+    if v is None or None in v:
+        raise NoData(f"the {what} run has no {key} ({m.get('message', '')})")
+    return v
 
 
 def _divisor(m: dict, key: str, what: str) -> list:
@@ -311,7 +321,8 @@ def _judge_lyapunov(ctx: Context, th: dict):
 def _judge_chattering(ctx: Context, th: dict):
     before = _m(ctx, TUNE_ROLE, UNTUNED_LABEL + NZ)
     after = _m(ctx, TUNE_ROLE, "NSMCTC" + NZ)
-    b, a = before["chattering_rms"], after["chattering_rms"]
+    b = _vals(before, "chattering_rms", "Fig. 6")
+    a = _vals(after, "chattering_rms", "Fig. 7")
     chatters = [v > th["floor"] for v in b]
     removed = [a[j] <= th["ratio"] * b[j] for j in range(2) if chatters[j]]
     text = (f"{TUNE_ROLE} with sensor noise: torque above the cut-off after removing the model "
@@ -360,7 +371,8 @@ def _judge_noise(ctx: Context, th: dict):
     for label in NOISE_RUNS:
         c, n = _m(ctx, P, label), _m(ctx, P, label + NZ)
         what = f"paper {label}"
-        noisy[label] = {"rmse": n["rmse"], "torque_variation": n["chattering_tv"]}
+        noisy[label] = {"rmse": n["rmse"],
+                        "torque_variation": _vals(n, "chattering_tv", what + " noisy")}
         deg[label] = {"rmse": [b / a for a, b in zip(_divisor(c, "rmse", what), n["rmse"])],
                       "torque_variation": [b / a for a, b in zip(
                           _divisor(c, "chattering_tv", what), n["chattering_tv"])]}
@@ -726,6 +738,8 @@ def _judge(c: Claim, ctx: Context):
         return c.judge(ctx, c.rule.threshold)
     except NoData as exc:
         return f"not evaluated: {exc}", {}, "undetermined"
+    except (TypeError, KeyError) as exc:   # a number a failed run does not have
+        return f"not evaluated: a number is missing ({exc!r})", {}, "undetermined"
 
 
 def controls(c: Claim, ctx: Context) -> dict:

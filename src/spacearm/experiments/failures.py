@@ -49,7 +49,7 @@ def collect(scs: dict, runs: dict, claims: list[dict], missing: list[tuple[str, 
     check's prediction; ``figures``: ``missing`` (file, why) and the figures
     drawn from a failed run (``from_failed``: file -> runs); ``claims``: the
     claims not evaluated, with why.  ``untuned``: without the tuning
-    (``--no-cost``: no second process), the name of the tuned figure (Fig. 7),
+    (``--no-cost``: no second process), the name of the tuned figure (lm_tuned.png),
     which, like what reads the tuned run, is then not asked for, so not
     missing."""
     from spacearm.experiments.claims import TUNED_LABEL

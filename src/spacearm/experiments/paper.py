@@ -374,7 +374,7 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
 
         sens = run_sensitivity(names, claims, cost, tune, progress)
     # the second process drew the sweep's figure when it ran the sweep, and
-    # Fig. 7 when it made the tuned run
+    # the LM-tuned figure when it made the tuned run
     drawn = tuple(name for name, there in ((SWEEP_FIGURE, sweep_by_sidecar),
                                            (TUNED_FIGURE, tuned_by_sidecar)) if there)
     rest = _figures(runs, sweep, out, late=None if job is None else True, drawn=drawn)
@@ -387,8 +387,9 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
         "scenarios": {role: sc.source for role, sc in scs.items()},
         "sample_time": {role: sc.sample_time for role, sc in scs.items()},
         "runs": [{"scenario": e.spec.role, "trajectory": e.spec.trajectory,
-                  "controller": e.label, **e.metrics} for e in runs.values()
-                 if listed(e)],
+                  "controller": e.label, "reading": e.spec.reading or BASE_READING
+                  if e.spec.controller == "nsmctc" or e.spec.reading else None,
+                  **e.metrics} for e in runs.values() if listed(e)],
         "claims": claims,
         "readings": {rd: {"overrides": over, "agrees": sum(
             c["readings"].get(rd) == "agrees" for c in claims)} for rd, over in READINGS.items()},
@@ -526,7 +527,7 @@ def _sensitivity_html(sens: list[dict], claims: list[dict]) -> str:
     body += (f"<p class=note>* the verdict differs from the baseline's. <b>Verdicts that hold "
              f"whatever we chose:</b> {esc(', '.join(robust)) or 'none'}. <b>Verdicts that "
              f"depend on our choices:</b> {esc(why) or 'none'}. The cost per step and the "
-             "Levenberg-Marquardt tuning are not repeated (their verdicts, and Fig. 7's tuned "
+             "Levenberg-Marquardt tuning are not repeated (their verdicts, and LM's tuned "
              "initial values, are the baseline's).</p>")
     return body
 
@@ -558,11 +559,15 @@ def _figs67_html(tune: dict | None, noise) -> str:
 def _failures_html(failed: dict | None) -> str:
     """The report's top line: what could not be judged (nothing when all ran)."""
     found = failures.lines(failed or {})
+    other = (failed or {}).get("runs_under_other_readings") or []
+    note = ("<p class=note><b>Runs that failed under another reading of NSMCTC</b> (that "
+            "reading's result; its verdicts say so): " + esc("; ".join(other)) + "</p>"
+            if other else "")
     if not found:
-        return ""
+        return note
     return ("<p class=note style='border:2px solid #b00;padding:0.5em'><b>Not everything "
             "could be judged</b> (<code>spacearm reproduce</code> exited with 1):<br>"
-            + "<br>".join(esc(line) for line in found) + "</p>")
+            + "<br>".join(esc(line) for line in found) + "</p>" + note)
 
 
 # the claims judged under the base reading only (Levenberg-Marquardt tunes there)

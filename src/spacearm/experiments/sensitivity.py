@@ -9,7 +9,7 @@ run matrix and the exact-model re-test are run again (batches through
 ``simulate_batch``, two worker processes on this 2-core machine) and every
 claim is judged again by its rule.  The cost per step and the
 Levenberg-Marquardt tuning are not repeated: their verdicts and the tuned
-initial values (Fig. 7) are the baseline's.
+initial values (lm_tuned.png) are the baseline's.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ the NSMCTC kernel (which the main process then loads from numba's cache),
 measures the cost per control step of the controllers of
 ``cost.SECOND_PROCESS`` (:mod:`spacearm.experiments.cost`), runs a short Levenberg-Marquardt tuning
 (:mod:`spacearm.experiments.tuning`) on the uncertain scenario, makes the
-tuned run and draws it (Fig. 7), runs the sample-time sweep and the
+tuned run and draws it (lm_tuned.png), runs the sample-time sweep and the
 exact-model re-test of global asymptotic stability
 (:mod:`spacearm.experiments.runs`), and writes them as JSON.  Running it
 beside the experiments uses the machine's second core.
@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     cost = cost_per_step(sc, names=SECOND_PROCESS)
     su = load_scenario(uncertain)  # claims.TUNE_ROLE
     try:
-        res = tune_nsmctc(su, **TUNE, start=UNTUNED)   # from Fig. 6's start
+        res = tune_nsmctc(su, **TUNE, start=UNTUNED, stiff=True)   # from Fig. 6's start
         tune = {"scenario": su.name, **{k: TUNE[k] for k in ("train", "test", "max_nfev")},
                 "t_final": TUNE["t_final"], "cost_before": res.cost_before,
                 "cost_after": res.cost_after, "rmse_train_before": res.rmse_train_before,
@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
 
     tuned = None
     spec = tuned_spec(tune)
-    if spec is not None:   # Fig. 7: NSMCTC from what LM found, run and drawn here
+    if spec is not None:   # NSMCTC from what LM found, run and drawn here
         t0 = time.perf_counter()
         made = execute(scs, [spec], progress=lambda line: None)
         seconds = time.perf_counter() - t0

@@ -110,7 +110,7 @@ def _errors(sc: Scenario, ctrls: list[NSMCTC], trajectory: str, t_final: float,
 def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
                 t_final: float | None = None, stride: int = 10, max_nfev: int = 40,
                 diff_step: float = 1e-3, parallel: bool | None = None,
-                start: dict | None = None) -> TuneResult:
+                start: dict | None = None, stiff: bool = False) -> TuneResult:
     """Fit NSMCTC's initial gains and network weights by Levenberg-Marquardt.
 
     Parameters
@@ -130,6 +130,10 @@ def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
     start : dict, optional
         Overrides of the scenario's NSMCTC table where LM starts (``spacearm
         reproduce``: Fig. 6's untuned start).
+    stiff : bool
+        Also run, on the held-out trajectory, an equally stiff untuned
+        controller (the start with LM's gains and slopes, its own network
+        weights): ``rmse_test_stiff``.
     """
     if train == test:
         raise SpacearmError("--test: expected a trajectory other than the training one")
@@ -172,8 +176,10 @@ def tune_nsmctc(sc: Scenario, *, train: str = "sine", test: str = "poly",
         rmse_test_before=rmse(c0, test, "test_before"),
         rmse_test_after=rmse(tuned, test, "test_after"),
         nfev=int(sol.nfev), message=str(sol.message), failures=failures)
-    stiff = dataclasses.replace(c0, kp=tuned.kp, kd=tuned.kd, lam1=tuned.lam1, lam2=tuned.lam2)
-    res.rmse_test_stiff = rmse(stiff, test, "test_stiff")
+    if stiff:
+        twin = dataclasses.replace(c0, kp=tuned.kp, kd=tuned.kd, lam1=tuned.lam1,
+                                   lam2=tuned.lam2)
+        res.rmse_test_stiff = rmse(twin, test, "test_stiff")
     if "train_after" in failures:  # its cost is made of FAILED_RESIDUAL
         res.cost_after = None
     return res
