@@ -139,3 +139,22 @@ def test_additive_reading_with_the_papers_network_by_hand(seed, unit):
     pj = sa.simulate(arm, dataclasses.replace(c, net="per-joint"), sa.SetPoint(tuple(q_ref)),
                      c.sample_time, x0=np.concatenate([q, qd]))
     assert not np.allclose(pj.tau[0], r.tau[0])
+
+
+def test_the_readings_are_scenario_keys_and_a_bad_one_names_its_key():
+    import copy
+
+    from spacearm.scenarios import build_scenario, load_document
+    from spacearm.validation import SpacearmError
+
+    path, raw = load_document("paper-uncertain")
+    doc = copy.deepcopy(raw)
+    doc["controllers"]["nsmctc"].update(variant="additive", eta_unit="per sample")
+    c = build_scenario(doc, str(path)).controller("nsmctc")
+    assert (c.variant, c.net, c.eta_unit) == ("additive", "paper", "per sample")
+    for key, bad in (("net", "two"), ("eta_unit", "per hour"), ("variant", "mixed")):
+        doc = copy.deepcopy(raw)
+        doc["controllers"]["nsmctc"][key] = bad
+        with pytest.raises(SpacearmError) as err:
+            build_scenario(doc, str(path)).controller("nsmctc")
+        assert str(path) in str(err.value) and key in str(err.value)

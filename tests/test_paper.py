@@ -401,3 +401,16 @@ def test_figs_6_and_7_are_named_and_fig_7_shows_the_papers_numbers(reproduced):
     assert lm["start"]["kp"] == f6["parameters"]["kp"]   # LM runs from Fig. 6's start
     assert len(lm["rmse_test_stiff"]) == 2
     assert doc["sensor_noise"]["paper-uncertain"] == p["sensor_noise"]
+
+
+def test_sensitivity_names_the_choices_each_verdict_depends_on():
+    from spacearm.experiments.sensitivity import VALUES, depends_by_claim
+
+    names = [v for v, _ in VALUES]
+    for choice in ("reading", "Lambda", "eta unit", "noise level", "uncertainty level",
+                   "convergence band"):
+        assert choice in names
+    sens = [{"value": "reading", "depends": ["uub", "lyapunov"]},
+            {"value": "eta unit", "depends": ["lyapunov"]}, {"value": "noise level",
+                                                             "depends": []}]
+    assert depends_by_claim(sens) == {"uub": ["reading"], "lyapunov": ["reading", "eta unit"]}
