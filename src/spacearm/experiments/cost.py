@@ -45,8 +45,27 @@ J1 = 0   # the first joint (the loop's checksum: its use keeps the steps alive)
 
 
 # the controllers whose cost ``spacearm reproduce``'s second process measures:
-# all of them, interleaved in that one process
+# all of them, interleaved in that one process (at the end of its work; the
+# main process compiles the loops of the others first, :func:`warm_loops`, so
+# that a cold start compiles them beside the second process's work)
 SECOND_PROCESS = tuple(CONTROLLERS)
+
+
+def warm_loops(sc: Scenario, names) -> None:
+    """Compile (into numba's disk cache) the timing loop of each controller of
+    ``names``, over a 10 ms run; nothing is timed."""
+    for name in names:
+        ctrl = sc.controller(name)
+        r = run(sc, ctrl, trajectory="sine", t_final=0.01)
+        Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))
+        R = np.ascontiguousarray(np.hstack([r.q_ref, r.qd_ref, r.qdd_ref]))
+        model = ctrl.model
+        loop = _step_loop(ctrl.code, model.backend.code, version())
+        bundle = model.backend.model(np.ascontiguousarray(model.topology), model.model_params,
+                                     np.zeros(model.model_work_size()))
+        loop(ControllerArrays(ctrl.params_vector(), ctrl.initial_state(),
+                              np.zeros(ctrl.work_size()), np.zeros(len(ctrl.log_names()))),
+             bundle, Y, R, 1)
 
 
 def cost_per_step(sc: Scenario, *, t_final: float = 2.0, repeats: int = 5,

@@ -340,6 +340,11 @@ def reproduce(out: Path, scenarios: dict[str, str] | None = None,
     # second process, on the other core, while this one runs the experiments
     job = (_start_sidecar(scs["paper"].source, scs["paper-uncertain"].source, out, sidecar)
            if measure_cost else None)
+    if job is not None:  # the timing loops the second process times last, compiled here
+        from spacearm.controllers import CONTROLLERS
+        from spacearm.experiments.cost import warm_loops
+
+        warm_loops(scs["paper"], [c for c in CONTROLLERS if c != "nsmctc"])
     runs = run_experiments(scs, progress, sweep=job is None)
     # the figures of this process's runs, while the second process still works
     early = _figures_in_two(runs, None, out, late=False) if job else []

@@ -3,12 +3,13 @@
 ``python -m spacearm.experiments.sidecar NOMINAL UNCERTAIN OUT.json [PARENT_PID]`` (``OUT.json``
 ``-``: read the path from the first line of stdin, after the imports) compiles
 the NSMCTC kernel (which the main process then loads from numba's cache),
-measures the cost per control step of the controllers of
-``cost.SECOND_PROCESS`` (:mod:`spacearm.experiments.cost`), runs a short Levenberg-Marquardt tuning
+runs a short Levenberg-Marquardt tuning
 (:mod:`spacearm.experiments.tuning`) on the uncertain scenario, makes the
 tuned run and draws it (lm_tuned.png), runs the sample-time sweep and the
 exact-model re-test of global asymptotic stability
-(:mod:`spacearm.experiments.runs`), and writes them as JSON.  Running it
+(:mod:`spacearm.experiments.runs`), measures the cost per control step of
+every controller of ``cost.SECOND_PROCESS``, interleaved
+(:mod:`spacearm.experiments.cost`), and writes them as JSON.  Running it
 beside the experiments uses the machine's second core.
 """
 
@@ -49,7 +50,6 @@ def main(argv: list[str] | None = None) -> int:
             return 0
     sc = load_scenario(nominal)
     run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
-    cost = cost_per_step(sc, names=SECOND_PROCESS)
     su = load_scenario(uncertain)  # claims.TUNE_ROLE
     try:
         res = tune_nsmctc(su, **TUNE, start=UNTUNED, stiff=True)   # from Fig. 6's start
@@ -83,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     runs = execute(scs, sweep_specs(scs) + gas_specs(readings=True), progress=lambda line: None)
     sweep = sweep_table(runs)
     plots.save(_sweep_figure(sweep), Path(out).parent / SWEEP_FIGURE)
+    # last: by now the main process has compiled the other controllers' loops
+    cost = cost_per_step(sc, names=SECOND_PROCESS)
     with open(out, "w") as fh:
         json.dump({"cost": cost, "tune": tune, "sweep": sweep, "gas": gas_tables(runs),
                    "tuned": tuned}, fh)
