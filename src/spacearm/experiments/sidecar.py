@@ -3,12 +3,13 @@
 ``python -m spacearm.experiments.sidecar NOMINAL UNCERTAIN OUT.json [PARENT_PID]`` (``OUT.json``
 ``-``: read the path from the first line of stdin, after the imports) compiles
 the NSMCTC kernel (which the main process then loads from numba's cache),
-measures the cost per control step of the controllers of
-``cost.SECOND_PROCESS`` (:mod:`spacearm.experiments.cost`), runs a short Levenberg-Marquardt tuning
+runs a short Levenberg-Marquardt tuning
 (:mod:`spacearm.experiments.tuning`) on the uncertain scenario, makes the
-tuned run and draws it (Fig. 7), runs the sample-time sweep and the
+tuned run and draws it (lm_tuned.png), runs the sample-time sweep and the
 exact-model re-test of global asymptotic stability
-(:mod:`spacearm.experiments.runs`), and writes them as JSON.  Running it
+(:mod:`spacearm.experiments.runs`), measures the cost per control step of
+every controller of ``cost.SECOND_PROCESS``, interleaved
+(:mod:`spacearm.experiments.cost`), and writes them as JSON.  Running it
 beside the experiments uses the machine's second core.
 """
 
@@ -21,7 +22,14 @@ import time
 from pathlib import Path
 
 from spacearm.experiments.cost import SECOND_PROCESS, cost_per_step
-from spacearm.experiments.runs import execute, gas_specs, gas_table, sweep_specs, sweep_table
+from spacearm.experiments.runs import (
+    UNTUNED,
+    execute,
+    gas_specs,
+    gas_tables,
+    sweep_specs,
+    sweep_table,
+)
 from spacearm.experiments.tuning import tune_nsmctc
 from spacearm.output import exit_with_parent
 from spacearm.scenarios import load_scenario, run
@@ -42,16 +50,17 @@ def main(argv: list[str] | None = None) -> int:
             return 0
     sc = load_scenario(nominal)
     run(sc, "nsmctc", t_final=0.01)  # compile the NSMCTC kernel for the main process
-    cost = cost_per_step(sc, names=SECOND_PROCESS)
     su = load_scenario(uncertain)  # claims.TUNE_ROLE
     try:
-        res = tune_nsmctc(su, **TUNE)
+        res = tune_nsmctc(su, **TUNE, start=UNTUNED, stiff=True)   # from Fig. 6's start
         tune = {"scenario": su.name, **{k: TUNE[k] for k in ("train", "test", "max_nfev")},
                 "t_final": TUNE["t_final"], "cost_before": res.cost_before,
                 "cost_after": res.cost_after, "rmse_train_before": res.rmse_train_before,
                 "rmse_train_after": res.rmse_train_after,
                 "rmse_test_before": res.rmse_test_before,
-                "rmse_test_after": res.rmse_test_after, "nfev": res.nfev,
+                "rmse_test_after": res.rmse_test_after,
+                "rmse_test_stiff": res.rmse_test_stiff, "start": {
+                    k: list(v) for k, v in UNTUNED.items()}, "nfev": res.nfev,
                 "failures": getattr(res, "failures", None),
                 "tuned": {k: list(getattr(res.controller, k))
                           for k in ("kp", "kd", "lam1", "lam2", "w0")}}
@@ -65,17 +74,19 @@ def main(argv: list[str] | None = None) -> int:
 
     tuned = None
     spec = tuned_spec(tune)
-    if spec is not None:   # Fig. 7: NSMCTC from what LM found, run and drawn here
+    if spec is not None:   # NSMCTC from what LM found, run and drawn here
         t0 = time.perf_counter()
         made = execute(scs, [spec], progress=lambda line: None)
         seconds = time.perf_counter() - t0
         _figures(made, None, Path(out).parent, late=True, drawn=(SWEEP_FIGURE,))
         tuned = {"metrics": made[spec.key].metrics, "seconds": seconds}
-    runs = execute(scs, sweep_specs(scs) + gas_specs(), progress=lambda line: None)
+    runs = execute(scs, sweep_specs(scs) + gas_specs(readings=True), progress=lambda line: None)
     sweep = sweep_table(runs)
     plots.save(_sweep_figure(sweep), Path(out).parent / SWEEP_FIGURE)
+    # last: by now the main process has compiled the other controllers' loops
+    cost = cost_per_step(sc, names=SECOND_PROCESS)
     with open(out, "w") as fh:
-        json.dump({"cost": cost, "tune": tune, "sweep": sweep, "gas": gas_table(runs),
+        json.dump({"cost": cost, "tune": tune, "sweep": sweep, "gas": gas_tables(runs),
                    "tuned": tuned}, fh)
     return 0
 

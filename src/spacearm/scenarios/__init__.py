@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from spacearm.controllers import CONTROLLERS, SWITCHING, Controller, canonical
-from spacearm.controllers.nsmctc import VARIANTS
+from spacearm.controllers.nsmctc import ETA_UNITS, NETWORKS, VARIANTS
 from spacearm.disturbances import SineDisturbance
 from spacearm.models import ArmParams, BaseParams, FixedBaseArm, FreeFloatingArm, Robot
 from spacearm.scenarios.schema import (
@@ -54,6 +54,11 @@ DATA = Path(__file__).parent / "data"
 SCENARIOS = {p.stem: p for p in sorted(DATA.glob("*.toml"))}
 
 
+# the string fields of the controllers that take one of a few names
+_STR_CHOICES = {"switching": SWITCHING, "variant": VARIANTS, "net": NETWORKS,
+                "eta_unit": ETA_UNITS}
+
+
 def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
     """Schema of a controller's table, read off its dataclass fields."""
     out = {}
@@ -69,14 +74,14 @@ def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
             out[f.name] = Field("floats", per_joint=arrays[f.name])
             continue
         d = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        if d is None:  # an optional number (e.g. NSMCTC's slope_max)
+        if f.name in _STR_CHOICES:    # a named choice (switching function, reading...)
+            out[f.name] = Field("str", choices=tuple(_STR_CHOICES[f.name]))
+        elif d is None:  # an optional number (e.g. NSMCTC's slope_max)
             out[f.name] = Field("float", lo=0.0, lo_open=True)
         elif isinstance(d, bool):
             out[f.name] = Field("bool")
         elif isinstance(d, str):
-            choices = tuple(SWITCHING) if f.name == "switching" else (
-                VARIANTS if f.name == "variant" else ())
-            out[f.name] = Field("str", choices=choices)
+            out[f.name] = Field("str")
         elif isinstance(d, (int, float)):
             out[f.name] = Field("float")
         elif isinstance(d, tuple) and len(d) == 2:
@@ -118,6 +123,11 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
     "metrics": {
         "band": Field("float", 1e-3, **POS, doc="convergence band [rad]"),
         "hf_cutoff": Field("float", 50.0, **POS, doc="chattering cut-off [Hz]"),
+        "noise_q": Field("float", 1e-4, lo=0.0, hi=1.0,
+                         doc="encoder noise std of spacearm reproduce's noisy runs "
+                             "(Figs. 6-7, the noise claim) [rad]"),
+        "noise_qd": Field("float", 1e-3, lo=0.0, hi=100.0,
+                          doc="rate noise std of those runs [rad/s]"),
     },
 }
 
