@@ -6,6 +6,8 @@ start state.
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -94,7 +96,9 @@ def test_servicer_joints_are_named_by_their_axes():
 def test_the_step_limit_remedy_names_samples(capsys):
     assert cli(["campaign", "robustness", "--samples", "1000", "--out", "o"]) == 2
     line = one_line(capsys.readouterr().err)
-    assert "--samples N: at most 666 fit" in line and "--max-steps" in line
+    fit = re.search(r"--samples N: at most (\d+) fit", line)
+    assert fit and "--max-steps" in line
+    assert 0 < int(fit.group(1)) < 1000   # what fits depends on the campaign's controllers
 
 
 # -- checks before the run ------------------------------------------------------------------

@@ -420,7 +420,7 @@ class Target:
 def _from_urdf_text(text: str, source: str, link: str | None, **state) -> Target:
     from spacearm.models import urdf as U
 
-    robot = U.parse(text, source)
+    robot = U.parse(text, source, collisions=True)
     links = {ln.name: ln for ln in robot.links}
     if link is None:
         roots = [n for n in links if n not in {j.child for j in robot.joints}]

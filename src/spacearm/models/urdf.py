@@ -175,10 +175,12 @@ def _local(tag) -> str:
     return tag.rsplit("}", 1)[-1] if isinstance(tag, str) else ""
 
 
-def prefilter(text: str, source: str, notes: list | None = None) -> str:
+def prefilter(text: str, source: str, notes: list | None = None,
+              collisions: bool = False) -> str:
     """The URDF reduced to what the dynamics read (see the module's notes),
     with one warning for the top-level elements skipped; a robot without a
-    name is named after ``source``."""
+    name is named after ``source``.  ``collisions``: the links' ``<collision>``
+    kept too (a target's grasp fixtures are shapes)."""
     try:
         root = ET.fromstring(text)
     except ET.ParseError as exc:
@@ -190,7 +192,8 @@ def prefilter(text: str, source: str, notes: list | None = None) -> str:
     skipped: Counter = Counter()
     for child in list(root):
         tag = _local(child.tag)
-        keep = {"link": _LINK_KEEP, "joint": _JOINT_KEEP}.get(tag)
+        keep = {"link": _LINK_KEEP | ({"collision"} if collisions else set()),
+                "joint": _JOINT_KEEP}.get(tag)
         if keep is None:
             root.remove(child)
             if tag and tag not in _SILENT:
@@ -211,12 +214,13 @@ def prefilter(text: str, source: str, notes: list | None = None) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def parse(text: str, source: str, notes: list | None = None):
-    """The parser's robot object, or a SpacearmError naming ``source``."""
+def parse(text: str, source: str, notes: list | None = None, collisions: bool = False):
+    """The parser's robot object, or a SpacearmError naming ``source``
+    (``collisions``: see :func:`prefilter`)."""
     from urdf_parser_py import urdf as urdf_mod
     from urdf_parser_py.xml_reflection import core
 
-    text = prefilter(text, source, notes)
+    text = prefilter(text, source, notes, collisions)
     messages: list[str] = []
     old = core.on_error
     core.on_error = messages.append   # the parser prints unknown tags to stderr
