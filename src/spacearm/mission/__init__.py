@@ -15,10 +15,19 @@ schema and loader), ``figures`` and ``report`` (GIF, plots, report.html).
 The 3-D capture's foundations (issue 19; not yet flown by the mission):
 ``target`` (a rigid body tumbling torque-free, its grasp fixtures),
 ``sensing`` (the servicer's pose sensor), ``estimation`` (the target's MEKF)
-and ``contact`` (compliant contact in physical units).
+``contact`` (compliant contact in physical units) and ``approach`` (the
+free-floating arm's gripper onto a fixture at t_c, in pose and twist, from
+the estimate, re-planned).
 See ``docs/mission.md``.
 """
 
+from spacearm.mission.approach import (
+    Approach3DPlan,
+    Approach3DSettings,
+    FixtureMotion,
+    approach_from_table,
+    plan_approach_3d,
+)
 from spacearm.mission.capture import Impact, grasp, system_momentum
 from spacearm.mission.contact import ContactLaw, contact_from_table
 from spacearm.mission.debris import Debris
@@ -36,10 +45,11 @@ from spacearm.mission.sensing import PoseSensor, pose_sensor_from_table
 from spacearm.mission.target import Fixture, Target, load_target, target_from_table
 
 __all__ = [
-    "CAPTURE_SCHEMA", "COMPARED", "ApproachPlan", "CaptureScenario", "ContactLaw",
-    "ControllerRun", "Debris", "Estimate", "Fixture", "Impact", "Mission", "PlanningError",
-    "PoseSensor", "Target", "TargetFilter", "build_capture", "contact_from_table",
+    "CAPTURE_SCHEMA", "COMPARED", "Approach3DPlan", "Approach3DSettings", "ApproachPlan",
+    "CaptureScenario", "ContactLaw", "ControllerRun", "Debris", "Estimate", "Fixture",
+    "FixtureMotion", "Impact", "Mission", "PlanningError", "PoseSensor", "Target",
+    "TargetFilter", "approach_from_table", "build_capture", "contact_from_table",
     "estimator_from_table", "fly", "fly_all", "grasp", "load_capture", "load_target",
-    "mass_sweep", "plan_approach", "pose_sensor_from_table", "system_momentum",
-    "target_from_table",
+    "mass_sweep", "plan_approach", "plan_approach_3d", "pose_sensor_from_table",
+    "system_momentum", "target_from_table",
 ]
