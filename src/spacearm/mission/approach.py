@@ -225,6 +225,7 @@ class Approach3DSettings:
     clearance: float = 0.05           # [m] around the target's envelope
     gripper: str = "end_effector"
     fixture: str | None = None
+    hold_time: float = 0.0            # [s] the reference follows the goal after t_c
     tau_max: float | tuple = math.inf  # [N m], on top of the URDF's effort
     limits: JointLimits = field(default_factory=JointLimits)
 
@@ -248,6 +249,8 @@ APPROACH_FIELDS: dict[str, Field] = {
                            doc="final straight-in approach [s]"),
     "clearance": Field("float", 0.05, lo=0.0, hi=10.0,
                        doc="margin around the target's envelope [m]"),
+    "hold_time": Field("float", 0.0, lo=0.0, hi=1e3,
+                       doc="the reference keeps following the fixture after t_c [s]"),
     "gripper": Field("str", "end_effector", doc="the gripper link"),
     "fixture": Field("str", doc="the fixture to grasp (default: the first)"),
 }
@@ -264,7 +267,8 @@ def approach_from_table(table: dict, source: str = "<scenario>") -> Approach3DSe
 
 @dataclass
 class Approach3DPlan:
-    """A planned 3-D approach on the controller's grid ``t`` (0 .. t_c).
+    """A planned 3-D approach on the controller's grid ``t`` (0 .. t_c, then
+    ``hold_time`` following the fixture; ``i_capture`` indexes t_c in ``t``).
 
     ``q, qd, qdd`` (N, n) the joint references, ``base`` (N, 7) the free base's
     pose they imply at zero momentum; ``t_plan``, ``z``, ``zd`` the inverse
@@ -289,9 +293,10 @@ class Approach3DPlan:
     errors: dict
     sigma_min: float
     clearance: float
+    i_capture: int = -1
 
     def summary(self) -> dict:
-        return {"t_capture_s": float(self.t[-1]), "replans": len(self.replans),
+        return {"t_capture_s": float(self.t[self.i_capture]), "replans": len(self.replans),
                 **{k: float(v) for k, v in self.errors.items()},
                 "sigma_min": self.sigma_min, "target_clearance_m": self.clearance,
                 "peak_reference_torque_Nm": np.abs(self.tau).max(axis=0).tolist()}
@@ -347,7 +352,7 @@ def plan_approach_3d(model, q0, target: Target, settings: Approach3DSettings, st
                             f"of {step:g} s, got {tc:g} s", cause="t_capture")
     fixture = target.fixture(st.fixture)
     if predict is None:
-        truth = FixtureMotion.truth(target, fixture, tc + 1.0)
+        truth = FixtureMotion.truth(target, fixture, tc + st.hold_time + 1.0)
 
         def predict(t_k: float, _m=truth) -> FixtureMotion:
             return _m
@@ -409,9 +414,10 @@ def plan_approach_3d(model, q0, target: Target, settings: Approach3DSettings, st
             qd += st.posture_gain * (q_rest - z[nqb:] - Jp @ (Js @ (q_rest - z[nqb:])))
         return kin.rates(z, qd, X)
 
-    m = max(1, math.ceil(tc / st.plan_step - 1e-9))
-    tp = np.linspace(0.0, tc, m + 1)
-    h = tp[1] - tp[0]
+    mc = max(1, math.ceil(tc / st.plan_step - 1e-9))     # a node at t_c
+    h = tc / mc
+    m = mc + math.ceil(st.hold_time / h - 1e-9)          # then following the goal
+    tp = h * np.arange(m + 1)
     Z = np.empty((m + 1, nq))
     Zd = np.empty((m + 1, nq))
     Z[0] = z = z0.copy()
@@ -435,8 +441,8 @@ def plan_approach_3d(model, q0, target: Target, settings: Approach3DSettings, st
 
     # -- how the reference meets its goal at t_c, and follows its path --
     goal = ref(tc)
-    p, R, Js, _ = kin.eval(Z[-1])
-    tw = Js @ Zd[-1, nqb:]
+    p, R, Js, _ = kin.eval(Z[mc])
+    tw = Js @ Zd[mc, nqb:]
     errors = {"position_error_m": float(np.linalg.norm(p - goal[0])),
               "axis_error_rad": float(math.atan2(np.linalg.norm(np.cross(R[:, 0], goal[1][:, 0])),
                                                  float(R[:, 0] @ goal[1][:, 0]))),
@@ -513,17 +519,18 @@ def plan_approach_3d(model, q0, target: Target, settings: Approach3DSettings, st
             f"it at t = {near[1]:.3f} s (clearance = {st.clearance:g} m); change q0, the "
             "fixture or t_capture", cause="clearance")
 
-    t = step * np.arange(n + 1)
+    t = step * np.arange(n + int(round(st.hold_time / step)) + 1)
+    t = t[t <= tp[-1] + 1e-12]
     Zf = spline(t)
-    Zf[-1] = Z[-1]
+    Zf[n] = Z[mc]
     Zf[:, 3:7] /= np.linalg.norm(Zf[:, 3:7], axis=1, keepdims=True)
     Zdf = spline(t, 1)
-    Zdf[-1] = Zd[-1]
+    Zdf[n] = Zd[mc]
     qdd = spline(t, 2)[:, nqb:]
     return Approach3DPlan(t=t, q=Zf[:, nqb:].copy(), qd=Zdf[:, nqb:].copy(), qdd=qdd,
                           base=Zf[:, :nqb].copy(), t_plan=tp, z=Z, zd=Zd, tau=tau, x0=x0,
                           goal=goal, replans=replans, errors=errors, sigma_min=float(sig[0]),
-                          clearance=float(clearance))
+                          clearance=float(clearance), i_capture=n)
 
 
 def predictor_from_track(target: Target, fixture: Fixture, filt, track, prior,
