@@ -157,3 +157,22 @@ def test_gripper_table_and_bad_input():
     with pytest.raises(Exception, match="free base"):
         fly_grasp(planar, planar.neutral(), np.zeros(planar.nv), TARGET, truth_state(), HANDLE,
                   LAW, Gripper(), lambda t, q, v: np.zeros(3), 0.0, 0.01)
+
+
+def test_gripper_wrench_on_the_aba_changes_the_momentum_by_the_wrench(setup):
+    """The contact enters the Robot as J^T w: the momentum rate that the ABA
+    then implies (Robot.momentum over a short RK4 step, from q, v alone) is
+    the wrench, moved to the world origin (the integrator carries the
+    momentum as a state, so this is what makes its conservation physical)."""
+    z, v, _ = setup
+    f, t = np.array([3.0, -2.0, 1.5]), np.array([0.2, 0.1, -0.3])
+    J = ROBOT.jacobian(z, "end_effector")
+    pg = ROBOT.frame_pose(z, "end_effector")[:3, 3]
+    gen = J.T @ np.concatenate([f, t])
+    dt = 1e-6
+    q1, v1 = ROBOT.step(z, v, gen, dt)
+    q0, v0 = ROBOT.step(z, v, gen, -dt)
+    rate = (np.concatenate(ROBOT.momentum(q1, v1)) - np.concatenate(ROBOT.momentum(q0, v0)))
+    rate /= 2 * dt
+    expected = np.concatenate([f, np.cross(pg, f) + t])
+    assert np.abs(rate - expected).max() < 1e-6 * np.abs(expected).max()
