@@ -245,3 +245,5 @@ def test_approach_table_errors_name_the_key():
     with pytest.raises(ScenarioError, match="replan_rate") as err:
         approach_from_table({"t_capture": 10.0, "replan_rate": -1.0})
     assert "\n" not in str(err.value)
+    with pytest.raises(ScenarioError, match="t_capture: required"):
+        approach_from_table({"replan_rate": 2.0})

@@ -259,9 +259,11 @@ APPROACH_FIELDS: dict[str, Field] = {
 def approach_from_table(table: dict, source: str = "<scenario>") -> Approach3DSettings:
     """:class:`Approach3DSettings` from an ``[approach]`` table (one-line
     errors naming the key)."""
-    from spacearm.scenarios.schema import validate
+    from spacearm.scenarios.schema import ScenarioError, validate
 
     t = validate({"approach": table}, {"approach": APPROACH_FIELDS}, source)["approach"]
+    if "t_capture" not in t:
+        raise ScenarioError(f"{source}: [approach] t_capture: required (the capture time [s])")
     return Approach3DSettings(**t)
 
 
