@@ -165,6 +165,13 @@ def test_simulated_approach_conserves_momentum_and_meets_the_fixture(plan):
     assert np.linalg.norm(J[:3] @ v - vg) < 1e-3        # 4e-5 m/s
 
 
+def test_replanning_an_unchanged_prediction_changes_nothing(plan):
+    again = plan_approach_3d(ROBOT, Q0, TARGET, Approach3DSettings(t_capture=TC, replan_rate=1.0),
+                             STEP)
+    assert len(again.replans) == 11
+    assert np.abs(again.z - plan.z).max() < 1e-12 and np.abs(again.q - plan.q).max() < 1e-12
+
+
 def test_replanning_from_the_estimate_beats_the_first_estimate():
     """A noisy sensor and the MEKF: re-planning at 1 Hz from the newest
     estimate ends nearer the true fixture than the plan from the first
