@@ -181,11 +181,22 @@ def _watchdog(fd: int, prefix: str) -> None:
                 except OSError:
                     pass
             for stage in list(_STAGES):
-                shutil.rmtree(stage, ignore_errors=True)
+                _remove_tree(stage)
             name = signal.Signals(signum).name if signum in signal.Signals._value2member_map_ \
                 else str(signum)
             os.write(2, f"{prefix}: interrupted ({name})\n".encode())
             os._exit(128 + signum)
+
+
+def _remove_tree(path: Path, attempts: int = 20) -> None:
+    """Remove ``path`` although the main thread may still be writing in it
+    (the watchdog runs beside it): a file created while the tree is removed
+    makes the last rmdir fail, so the removal is repeated until it is gone."""
+    for _ in range(attempts):
+        shutil.rmtree(path, ignore_errors=True)
+        if not os.path.lexists(path):
+            return
+        time.sleep(0.01)
 
 
 @contextmanager
@@ -465,12 +476,19 @@ def staged_output(out_dir: str | Path, files: Iterable[str] = (),
     out = check_out_dir(out_dir, files, option)
     existed = out.is_dir()
     anchor = out if existed else _existing_ancestor(out)
+    stage = None
     try:
-        stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=anchor))
-    except OSError as exc:
-        raise SpacearmError(f"{option}: cannot write in {anchor} ({exc.strerror})") from None
-    _STAGES.add(stage)
-    try:
+        # made and registered with signals held: a signal between the folder's
+        # creation and its registration left it behind (seen once in 3 runs
+        # of the interrupt tests under load); held, it is raised at the end of
+        # this block, where the ``finally`` below removes the folder
+        with deferred_signals():
+            try:
+                stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=anchor))
+            except OSError as exc:
+                raise SpacearmError(f"{option}: cannot write in {anchor} "
+                                    f"({exc.strerror})") from None
+            _STAGES.add(stage)
         try:
             yield stage
         except OSError as exc:
@@ -488,8 +506,9 @@ def staged_output(out_dir: str | Path, files: Iterable[str] = (),
     finally:
         with deferred_signals():
             end_children()
-            shutil.rmtree(stage, ignore_errors=True)
-            _STAGES.discard(stage)
+            if stage is not None:
+                shutil.rmtree(stage, ignore_errors=True)
+                _STAGES.discard(stage)
 
 
 BACKUP_PREFIX = ".spacearm-old-"
