@@ -6,6 +6,8 @@ start state.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -168,10 +170,16 @@ def test_servicers_default_to_their_base():
 
 
 def test_velocity_beyond_the_urdf_limit_is_a_warning_after_the_run(capsys):
-    assert cli(["simulate", "--robot", "planar_3link", "--setpoint-deg", "90", "--t-final",
-                "0.5", "--out", "o"]) == 0
+    Path("fast.toml").write_text(   # the paper's CTC gains, faster than the fitted ones
+        '[scenario]\nt_final = 0.5\ntrajectory = "setpoint"\nstart = "rest"\n'
+        '[robot]\npackaged = "planar_3link"\ngravity = [0.0, 0.0, 0.0]\n'
+        '[trajectory.setpoint]\nq_deg = 90.0\n[controllers.ctc]\nkp = 12.5\nkd = 12.5\n')
+    assert cli(["simulate", "--scenario", "fast.toml", "--out", "o"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "warning: joint 2 (joint2) reached" in err[0]
+    assert len(err) == 2 and "warning: joint 2 (joint2) reached" in err[0]
+    # the 90 deg step saturates the drives: the warning names the gains and their source
+    assert "saturated at [actuator] tau_max; CTC gains kp = 12.5, kd = 12.5: " \
+        "[controllers.ctc] of fast.toml" in err[1]
     import pandas as pd
 
     v = float(err[0].split("reached ")[1].split(" rad/s")[0])
@@ -192,7 +200,11 @@ def test_python_and_cli_start_from_the_same_state(tmp_path):
 
     robot = Robot.packaged("planar_3link")
     ref = sa.SetPoint(q=tuple(np.radians([20.0] * 3)))
-    r = sa.simulate(robot, sa.CTC(model=robot, sample_time=1e-3), ref, 0.2, 1e-3)
+    # the CLI's gains: fitted to the robot for this reference (controllers.defaults)
+    from spacearm.controllers import defaults
+
+    ctc = defaults.controller("ctc", robot, ref, 0.2)
+    r = sa.simulate(robot, ctc, ref, 0.2, 1e-3)
     assert np.array_equal(r.q[0], np.zeros(3)) and np.array_equal(r.qd[0], np.zeros(3))
     assert abs(r.e[0]).max() == pytest.approx(np.radians(20.0))
     assert cli(["simulate", "--robot", "planar_3link", "--setpoint-deg", "20", "--t-final",

@@ -141,16 +141,23 @@ def test_simulate_any_robot_from_the_command_line(tmp_path):
     urdf = tmp_path / "three.urdf"
     urdf.write_text(packaged_robots()["planar_3link"].read_text())
     p = _cli("simulate", "--robot", str(urdf), "--base", "planar", "--setpoint-deg",
-             "20,-10,15", "--t-final", "3", "--out", "out", cwd=tmp_path)
+             "20,-10,15", "--t-final", "1", "--out", "out", cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert len(m["rmse"]) == 3
     data = np.loadtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", skiprows=1)
     header = (tmp_path / "out" / "timeseries.csv").read_text().splitlines()[0].split(",")
-    assert header[:4] == ["t", "q1", "q2", "q3"] and header[-1] == "s3"
-    kp, kd = CTC.kp, CTC.kd
-    kp, kd = (kp[0], kd[0]) if isinstance(kp, tuple) else (kp, kd)
-    decay = expm(3.0 * np.array([[0.0, 1.0], [-kp, -kd]]))[0, 0]  # e(3) / e(0), e'(0) = 0
+    assert header[:4] == ["t", "q1", "q2", "q3"] and "s3" in header
+    assert header[-6:] == ["Px", "Py", "Pz", "Lx", "Ly", "Lz"]   # a planar base
+    # the gains a --robot run fits to the robot (controllers.defaults), the same in Python
+    from spacearm.controllers import defaults
+    from spacearm.trajectories import SetPoint
+
+    ctc = defaults.controller("ctc", Robot.from_urdf(urdf, "planar"),
+                              SetPoint(q=tuple(np.radians([20.0, -10.0, 15.0]))), 1.0)
+    assert isinstance(ctc, CTC)
+    kp, kd = ctc.kp[0], ctc.kd[0]
+    decay = expm(1.0 * np.array([[0.0, 1.0], [-kp, -kd]]))[0, 0]  # e(1) / e(0), e'(0) = 0
     target = np.array([20.0, -10.0, 15.0])
     e_final = np.degrees(data[-1, 1:4]) - target
     assert np.allclose(e_final, -target * decay, rtol=5e-3)

@@ -30,10 +30,12 @@ def add_argument(parser) -> None:
              "of the output's filesystem")
 
 
-def csv_bytes(rows: int, n_joints: int) -> int:
+def csv_bytes(rows: int, n_joints: int, extra: int = 0) -> int:
     """An upper bound of ``timeseries.csv``'s size: ``rows`` rows of 1 + 7n values
-    (t, q, q_ref, qd, qd_ref, tau, e, s), and the header."""
-    return int(rows) * (1 + 7 * n_joints) * CSV_VALUE_BYTES + 64 * (1 + 7 * n_joints)
+    (t, q, q_ref, qd, qd_ref, tau, e, s) and ``extra`` more (a floating base's
+    columns), and the header."""
+    k = 1 + 7 * n_joints + int(extra)
+    return int(rows) * k * CSV_VALUE_BYTES + 64 * k
 
 
 def free_bytes(path: Path) -> int:

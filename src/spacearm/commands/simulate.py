@@ -16,6 +16,13 @@ Files written into --out (all at once, when the run is finished):
   tracking.png     q against q_d per joint (degrees)
   error.png        tracking error e = q - q_d per joint (degrees)
   torque.png       applied torque per joint (N m)
+  base.png         on a floating base: its position, attitude and the change
+                   of the system's linear and angular momentum
+                   (spacearm.basemotion); timeseries.csv then ends with the
+                   base columns (position, attitude as quaternion and
+                   roll-pitch-yaw or the planar angle, rates, momentum
+                   Px..Lz) and metrics.json holds base_attitude_peak and the
+                   momentum drift
 
 The run is computed and written in windows of 50 000 control samples (bit
 for bit the run in one piece): each window's rows go to the CSV as it ends,
@@ -87,12 +94,15 @@ WINDOW = 50_000       # control samples per window of the run (memory: one windo
 PLOT_POINTS = 20_000  # at most about this many logged samples kept for the figures
 
 
-def csv_header(n: int) -> tuple[str, ...]:
-    """The time-series columns of an n-joint run."""
+def csv_header(n: int, plant=None) -> tuple[str, ...]:
+    """The time-series columns of an n-joint run; on a floating base (``plant``)
+    the base's and the momentum's after them (:func:`spacearm.basemotion.columns`)."""
+    from spacearm import basemotion
+
     j = range(1, n + 1)
     return ("t", *(f"q{i}" for i in j), *(f"q{i}_ref" for i in j), *(f"qd{i}" for i in j),
             *(f"qd{i}_ref" for i in j), *(f"tau{i}" for i in j), *(f"e{i}" for i in j),
-            *(f"s{i}" for i in j))
+            *(f"s{i}" for i in j), *basemotion.columns(plant))
 
 
 FILES = ("metrics.json", "timeseries.csv", "tracking.png", "error.png", "torque.png")
@@ -293,8 +303,8 @@ def _load(args):
             raise SpacearmError(
                 f"--switching: applies to --controller smc only, not {args.controller}")
         overrides["switching"] = args.switching
-    ctrl = sc.controller(args.controller, **overrides)
     trajectory = args.trajectory or sc.trajectory
+    ctrl = sc.controller(args.controller, trajectory=trajectory, **overrides)
     sc.check_start(trajectory)
     t_final = args.t_final if args.t_final is not None else sc.t_final
     if args.t_final is not None:
@@ -327,10 +337,14 @@ def _load(args):
 CSV_CHUNK = 20_000  # rows formatted at a time
 
 
-def write_rows(fh, result, progress=None) -> None:
+def write_rows(fh, result, progress=None, base=None) -> None:
     """``result``'s rows of the time series as CSV into ``fh``, ``CSV_CHUNK``
-    rows at a time; ``progress(rows)`` after each chunk."""
+    rows at a time; ``progress(rows)`` after each chunk.  On a floating base
+    the base columns too (``base``: a :class:`spacearm.basemotion.RunningBase`
+    that also takes them in)."""
     import numpy as np
+
+    from spacearm import basemotion
 
     columns = (result.t[:, None], result.q, result.q_ref, result.qd, result.qd_ref,
                result.tau)
@@ -339,7 +353,13 @@ def write_rows(fh, result, progress=None) -> None:
         rows = slice(a, a + CSV_CHUNK)
         e = result.q[rows] - result.q_ref[rows]
         s = np.column_stack([result.internals[f"s{j + 1}"][rows] for j in range(n)])
-        data = np.hstack([c[rows] for c in columns] + [e, s])
+        extra = []
+        if basemotion.floating(result.plant):
+            b = basemotion.rows(result.plant, result.x[rows])
+            if base is not None:
+                base.add(result.x[rows], b)
+            extra = [b]
+        data = np.hstack([c[rows] for c in columns] + [e, s] + extra)
         np.savetxt(fh, data, delimiter=",", fmt="%.10g")
         if progress is not None:
             progress(data.shape[0])
@@ -348,7 +368,7 @@ def write_rows(fh, result, progress=None) -> None:
 def write_timeseries(path: Path, result, progress=None) -> None:
     """The time series of ``result`` as CSV (header and :func:`write_rows`)."""
     with open(path, "w", encoding="utf-8") as fh:
-        fh.write(",".join(csv_header(result.q.shape[1])) + "\n")
+        fh.write(",".join(csv_header(result.q.shape[1], result.plant)) + "\n")
         write_rows(fh, result, progress)
 
 
@@ -414,6 +434,12 @@ def run(args) -> int:
     files = FILES + (("animation.gif",) if args.animate else ())
     out = check_out_dir(args.out, files)
     sc, ctrl, trajectory, t_final = _load(args)
+    from spacearm import basemotion
+
+    base = basemotion.RunningBase(sc.plant) if basemotion.floating(sc.plant) else None
+    if base is not None:   # the base's pose and the momentum
+        files = files + ("base.png",)
+        out = check_out_dir(args.out, files)
     metrics_keys = ("--t-final, [scenario] " if args.t_final is not None
                     else "[scenario] t_final, ") + "sample_time, log_every"
     from spacearm.metrics import check_logged
@@ -423,7 +449,8 @@ def run(args) -> int:
                                trajectory, t_final, {args.controller: ctrl})
     logged, n = int(budget.run_cost(t_final, sc.dt, sc.sample_time, sc.log_every).logged), \
         sc.plant.n_joints
-    disk.check_room(out, disk.csv_bytes(logged, n), "timeseries.csv", args.force,
+    disk.check_room(out, disk.csv_bytes(logged, n, len(basemotion.columns(sc.plant))),
+                    "timeseries.csv", args.force,
                     keys=("--t-final, " if args.t_final is not None else "[scenario] t_final, ")
                     + "[scenario] log_every", spill=8 * n * logged)
 
@@ -447,7 +474,8 @@ def run(args) -> int:
             why = sample_time.predicted(first.message, checked.get(args.controller))
             sys.stderr.write(f"spacearm simulate: {label} on {sc.source}: "
                              f"{why}, in the first control sample (nothing "
-                             f"written to {out})\n")
+                             f"written to {out}); "
+                             f"{sc.gains_note(args.controller, ctrl, trajectory)}\n")
             return 1
         kept = Decimated(math.ceil(cost.logged / PLOT_POINTS))
         with staged_output(out, files) as stage:
@@ -455,7 +483,7 @@ def run(args) -> int:
             with RunningMetrics(int(cost.logged), band=sc.metrics["band"],
                                 hf_cutoff=sc.metrics["hf_cutoff"], spill_dir=stage) as acc, \
                     open(stage / "timeseries.csv", "w", encoding="utf-8") as fh:
-                fh.write(",".join(csv_header(first.q.shape[1])) + "\n")
+                fh.write(",".join(csv_header(first.q.shape[1], sc.plant)) + "\n")
                 w = first
                 peak_rate = np.zeros(first.q.shape[1])
                 while w is not None:
@@ -463,7 +491,7 @@ def run(args) -> int:
                         np.maximum(peak_rate, np.abs(w.qd).max(axis=0), out=peak_rate)
                     acc.add(w)
                     kept.add(w)
-                    write_rows(fh, w)
+                    write_rows(fh, w, base=base)
                     progress.update(w.t.size * sc.log_every * n_sub)
                     w = next(windows, None)
                 metrics = {
@@ -471,6 +499,7 @@ def run(args) -> int:
                     "controller": args.controller, "trajectory": trajectory,
                     "t_final_requested": t_final, "sample_time": sc.sample_time, "dt": sc.dt,
                     **acc.metrics(),
+                    **(base.metrics() if base is not None else {}),
                 }
             result = kept.result()
             if args.controller == "smc":
@@ -480,12 +509,24 @@ def run(args) -> int:
                                ("torque", plots.plot_torque)):
                 plots.save(plot(result, [label]), stage / f"{name}.png")
                 progress.update(cost.logged / 3)
+            if base is not None:
+                plots.save(basemotion.plot_base(result, label), stage / "base.png")
             if args.animate:
                 from spacearm.animation import animate_run
 
                 animate_run(result, stage / "animation.gif", frames=args.frames, label=label)
 
     _warn_velocity(sc, peak_rate)
+    note = sc.gains_note(args.controller, ctrl, trajectory)
+    tmax = np.broadcast_to(np.asarray(sc.actuator.tau_max, float), (result.q.shape[1],))
+    peak = np.asarray([math.nan if v is None else v
+                       for v in metrics.get("peak_torque") or []], float)
+    saturated = [j for j in range(peak.size) if np.isfinite(tmax[j])
+                 and peak[j] >= tmax[j] * (1 - 1e-9)]
+    if saturated and result.success:
+        sys.stderr.write(f"spacearm simulate: warning: joint{'s' if len(saturated) > 1 else ''} "
+                         f"{', '.join(str(j + 1) for j in saturated)} saturated at "
+                         f"[actuator] tau_max; {note}\n")
     rmse = metrics.get("rmse") or [math.nan] * result.q.shape[1]
     print(f"{sc.name}: {label} on the {trajectory} reference, {result.t[-1] - result.t[0]:g} s "
           f"({'completed' if result.success else 'FAILED'})")
@@ -494,6 +535,7 @@ def run(args) -> int:
     print(f"wrote {', '.join(files)} to {out}")
     if not result.success:
         why = sample_time.predicted(result.message, checked.get(args.controller))
-        sys.stderr.write(f"spacearm simulate: {why} (outputs written to {out})\n")
+        sys.stderr.write(f"spacearm simulate: {why} (outputs written to {out}); "
+                         f"{note}\n")
         return 1
     return 0

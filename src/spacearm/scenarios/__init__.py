@@ -176,10 +176,64 @@ class Scenario:
         except SpacearmError as exc:
             raise ScenarioError(f"{self.source}: [trajectory.{name}] {exc}") from None
 
-    def controller(self, name: str, **overrides) -> Controller:
-        """The named controller with the scenario's gains (and any overrides)."""
+    def controller(self, name: str, *, trajectory: str | None = None,
+                   **overrides) -> Controller:
+        """The named controller with the scenario's gains (and any overrides).
+
+        On a ``[robot]`` scenario without a ``[controllers.NAME]`` table the
+        gains are fitted to the robot (:mod:`spacearm.controllers.defaults`,
+        along ``trajectory``: default the scenario's); with one, its keys and
+        the class defaults (the paper's numbers) for the rest, as on the
+        paper's arm.  ``overrides`` win over both."""
+        fitted = self.fitted(name, trajectory)
+        extra = {} if fitted is None else {k: v for k, v in fitted.gains.items()
+                                           if k not in overrides}
         return make_controller(self.doc, self.source, name, self.model, self.sample_time,
-                               **overrides)
+                               **extra, **overrides)
+
+    def fitted(self, name: str, trajectory: str | None = None):
+        """The gains :mod:`spacearm.controllers.defaults` fits to this
+        scenario's robot for controller ``name`` (a ``Fitted``), or None: the
+        paper's arm (no ``[robot]`` table), gains given in a
+        ``[controllers.NAME]`` table, or a law with no rule."""
+        from spacearm.controllers import defaults
+
+        name = canonical(name)
+        cls = CONTROLLERS.get(name)
+        if ("robot" not in self.doc or cls is None or not defaults.fits(cls)
+                or self.doc["controllers"].get(name)):
+            return None
+        return defaults.for_scenario(self, cls, trajectory)
+
+    def gains_note(self, name: str, ctrl: Controller, trajectory: str | None = None) -> str:
+        """Which gains ``ctrl`` ran with and where each came from: one line."""
+        from spacearm.controllers import defaults
+
+        name = canonical(name)
+        given = self.doc["controllers"].get(name, {})
+        fitted = self.fitted(name, trajectory)
+        keys = [k for k in (fitted.gains if fitted else {})] or list(defaults.PAPER_KEYS.get(
+            name, ()))
+        keys += [k for k in given if k not in keys]
+
+        def show(v):
+            v = np.atleast_1d(np.asarray(v, float)) if not isinstance(v, (str, bool)) else v
+            if isinstance(v, np.ndarray):
+                return f"{v[0]:.4g}" if np.all(v == v[0]) else "[" + ", ".join(
+                    f"{x:.4g}" for x in v) + "]"
+            return repr(v)
+
+        def origin(k):
+            return "given" if k in given else ("fitted" if fitted and k in fitted.gains
+                                               else "class")
+
+        where = {"given": f"[controllers.{name}] of {self.source}",
+                 "fitted": fitted.describe() if fitted else "",
+                 "class": "the class defaults (the paper's 2-link numbers, "
+                          f"spacearm.controllers.{type(ctrl).__name__})"}
+        parts = [", ".join(f"{k} = {show(getattr(ctrl, k))}" for k in keys if origin(k) == o)
+                 + f": {where[o]}" for o in where if any(origin(k) == o for k in keys)]
+        return f"{name.upper()} gains " + "; ".join(parts)
 
     def initial_state(self, reference: Trajectory) -> np.ndarray:
         """The plant's state at t = 0: ``[scenario] initial_q_deg`` at the
