@@ -2,9 +2,11 @@
 spatial ones (matplotlib's ``mplot3d``), written by matplotlib's GIF writer.
 
 The arm is drawn from the robot's own kinematics (``Robot.frame_pose``):
-one segment from each link frame to its parent's, a dot per joint, the root
-link as a square, and for spatial robots a small frame triad at the
-end effector.  The paper's two-link arm (``FixedBaseArm``, ``FreeFloatingArm``)
+one segment from each link frame to its parent's, a dot per joint, a
+floating base to scale (:func:`base_box`: the root link's URDF collision or
+visual box, else the uniform box of its mass and inertia) turning with the
+root link, a fixed root as a square, and for spatial robots a small frame
+triad at the end effector.  The paper's two-link arm (``FixedBaseArm``, ``FreeFloatingArm``)
 is drawn through its URDF twin (``Robot.from_arm``), whose configuration is
 the same vector.
 
@@ -44,6 +46,89 @@ def link_points(robot, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return origins, parents, poses[-1][:3, :3]
 
 
+def _urdf_box(robot) -> tuple[np.ndarray, np.ndarray] | None:
+    """(size (3,), pose (4x4) in the root link's frame) of the root link's
+    ``<collision>`` box, else its ``<visual>`` box, in the robot's URDF file;
+    None without one (or without a file)."""
+    import xml.etree.ElementTree as ET
+
+    src = Path(str(getattr(robot, "source", "")))
+    try:
+        root = ET.parse(src).getroot() if src.is_file() else None
+    except (OSError, ET.ParseError):
+        return None
+    if root is None:
+        return None
+    link = next((e for e in root.findall("link") if e.get("name") == robot.link_names[0]),
+                None)
+    for kind in ("collision", "visual"):
+        for el in ([] if link is None else link.findall(kind)):
+            box = el.find("geometry/box")
+            if box is None:
+                continue
+            try:
+                size = np.array([float(v) for v in box.get("size", "").split()])
+                origin = el.find("origin")
+                xyz = np.array([float(v) for v in (origin.get("xyz", "0 0 0") if origin
+                                                   is not None else "0 0 0").split()])
+                rpy = np.array([float(v) for v in (origin.get("rpy", "0 0 0") if origin
+                                                   is not None else "0 0 0").split()])
+            except ValueError:
+                continue
+            if size.shape != (3,) or xyz.shape != (3,) or rpy.shape != (3,):
+                continue
+            from scipy.spatial.transform import Rotation
+
+            T = np.eye(4)
+            T[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()  # URDF: fixed-axis rpy
+            T[:3, 3] = xyz
+            return np.abs(size), T
+    return None
+
+
+def base_box(robot) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """The floating base drawn to scale: (size (3,) [m], pose (4x4) in the root
+    link's frame, where it came from).  The root link's collision or visual
+    box where its URDF gives one; else the uniform box with the root body's
+    mass and inertia (principal axes of the inertia about its centre of mass,
+    ``a^2 = 6 (I_yy + I_zz - I_xx) / m`` and its permutations); None for a
+    fixed base or a body no box matches (a point mass)."""
+    from spacearm.models import spatial as sp
+
+    if not robot.base_type.floating:
+        return None
+    got = _urdf_box(robot)
+    if got is not None:
+        return got[0], got[1], "URDF box"
+    bi = int(robot.tree.link_body[0])
+    body = robot.tree.body[bi]
+    m = float(body[sp.B_MASS])
+    Ic = body[sp.B_ICOM:sp.B_ICOM + 9].reshape(3, 3)
+    if m <= 0:
+        return None
+    w, E = np.linalg.eigh(0.5 * (Ic + Ic.T))
+    sq = 6.0 * (w.sum() - 2.0 * w) / m
+    if np.any(sq <= 0) or not np.all(np.isfinite(sq)):
+        return None
+    T = np.linalg.inv(robot.tree.link_pose[0])   # body frame in the link frame
+    B = np.eye(4)
+    B[:3, :3] = E
+    B[:3, 3] = body[sp.B_COM:sp.B_COM + 3]
+    return np.sqrt(sq), T @ B, "inertia box"
+
+
+BOX_EDGES = ((0, 1), (1, 3), (3, 2), (2, 0), (4, 5), (5, 7), (7, 6), (6, 4),
+             (0, 4), (1, 5), (2, 6), (3, 7))
+
+
+def box_corners(size: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """(8, 3) corners of a box of ``size`` at ``pose`` (4x4), corner k at
+    the signs of the bits of k (x: bit 2, y: bit 1, z: bit 0)."""
+    signs = np.array([[(k >> 2) & 1, (k >> 1) & 1, k & 1] for k in range(8)]) * 2.0 - 1.0
+    local = 0.5 * signs * size
+    return local @ pose[:3, :3].T + pose[:3, 3]
+
+
 def _segments(origins: np.ndarray, parents: np.ndarray) -> np.ndarray:
     """(S, 2, 3) parent-to-child segments, with NaN rows between them."""
     segs = [(origins[p], origins[i]) for i, p in enumerate(parents) if p >= 0]
@@ -73,14 +158,18 @@ def animate_run(result, path: str | Path, *, frames: int = 100, fps: float = 20.
     nq = robot.nq
     x = result.x
     k = np.unique(np.linspace(0, result.t.size - 1, frame_count(result, frames)).astype(int))
-    scenes = []
+    scenes, boxes = [], []
+    box = base_box(robot)
     for i in k:
         q = np.array(plots.finite(x[i, :nq], 1e6), dtype=float)
         if robot.base == "free":
             nrm = np.linalg.norm(q[3:7])
             q[3:7] = q[3:7] / nrm if nrm > 0 else (0.0, 0.0, 0.0, 1.0)
         scenes.append(link_points(robot, q))
-    pts = np.vstack([s[0] for s in scenes])
+        if box is not None:   # the base to scale, turning with the root link
+            boxes.append(box_corners(box[0], robot.frame_pose(q, robot.link_names[0])
+                                     @ box[1]))
+    pts = np.vstack([s[0] for s in scenes] + boxes)
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     centre = 0.5 * (lo + hi)
@@ -99,7 +188,10 @@ def animate_run(result, path: str | Path, *, frames: int = 100, fps: float = 20.
         (arm,) = ax.plot([], [], color=color, lw=3, solid_capstyle="round", **aa)
         (dots,) = ax.plot([], [], "o", color="black", ms=4, **aa)
         (path_ee,) = ax.plot([], [], color="0.6", lw=1, ls="--", **aa)
-        (base,) = ax.plot([], [], "s", color="#34495e", mfc="#c9d6e3", ms=14, **aa)
+        if box is None:
+            (base,) = ax.plot([], [], "s", color="#34495e", mfc="#c9d6e3", ms=14, **aa)
+        else:
+            (base,) = ax.fill([], [], fc="#c9d6e3", ec="#34495e", lw=1.5, **aa)
     else:
         ax = fig.add_axes((0.0, 0.0, 1.0, 0.92), projection="3d")
         for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
@@ -111,7 +203,10 @@ def animate_run(result, path: str | Path, *, frames: int = 100, fps: float = 20.
         (arm,) = ax.plot([], [], [], color=color, lw=3)
         (dots,) = ax.plot([], [], [], "o", color="black", ms=3)
         (path_ee,) = ax.plot([], [], [], color="0.6", lw=1, ls="--")
-        (base,) = ax.plot([], [], [], "s", color="#34495e", mfc="#c9d6e3", ms=12)
+        if box is None:
+            (base,) = ax.plot([], [], [], "s", color="#34495e", mfc="#c9d6e3", ms=12)
+        else:
+            (base,) = ax.plot([], [], [], color="#34495e", lw=1.2)
         triad = [ax.plot([], [], [], color=c, lw=1.5)[0] for c in ("r", "g", "b")]
     title = fig.suptitle("", fontsize=9)
     ee_track = np.array([s[0][-1] for s in scenes])
@@ -124,13 +219,24 @@ def animate_run(result, path: str | Path, *, frames: int = 100, fps: float = 20.
             arm.set_data(line[:, 0], line[:, 1])
             dots.set_data(origins[:, 0], origins[:, 1])
             path_ee.set_data(ee_track[:j + 1, 0], ee_track[:j + 1, 1])
-            base.set_data(origins[:1, 0], origins[:1, 1])
+            if box is None:
+                base.set_data(origins[:1, 0], origins[:1, 1])
+            else:   # the box's outline in the plane: the hull of its corners
+                from scipy.spatial import ConvexHull
+
+                xy = boxes[j][:, :2]
+                base.set_xy(xy[ConvexHull(xy).vertices])
             artists = [arm, dots, path_ee, base]
         else:
             arm.set_data_3d(line[:, 0], line[:, 1], line[:, 2])
             dots.set_data_3d(origins[:, 0], origins[:, 1], origins[:, 2])
             path_ee.set_data_3d(ee_track[:j + 1, 0], ee_track[:j + 1, 1], ee_track[:j + 1, 2])
-            base.set_data_3d(origins[:1, 0], origins[:1, 1], origins[:1, 2])
+            if box is None:
+                base.set_data_3d(origins[:1, 0], origins[:1, 1], origins[:1, 2])
+            else:   # the box's 12 edges, one polyline broken by NaN rows
+                c = boxes[j]
+                edges = _polyline(np.array([(c[a], c[b]) for a, b in BOX_EDGES]))
+                base.set_data_3d(edges[:, 0], edges[:, 1], edges[:, 2])
             e = origins[-1]
             for a, ln in enumerate(triad):
                 tip = e + scale * R[:, a]
@@ -151,4 +257,5 @@ def gif_bytes(frames: int) -> float:
     return float(frames) * FRAME_PX[0] * FRAME_PX[1] * 4.0
 
 
-__all__ = ["animate_run", "frame_count", "gif_bytes", "link_points", "robot_of"]
+__all__ = ["animate_run", "base_box", "box_corners", "frame_count", "gif_bytes", "link_points",
+           "robot_of"]

@@ -96,9 +96,10 @@ class SimResult:
         The columns are those of ``spacearm simulate``'s ``timeseries.csv``
         (``q1 .. qn``, ``q1_ref ..``, ``qd1 ..``, ``qd1_ref ..``, ``tau1 ..``,
         ``e1 ..``), then every quantity the controller logs (``s1 ..`` and the
-        others of its ``LOG``) and, on a floating base, the base's coordinates
-        and rates by their state names (planar: ``x0, y0, th0, xd0, yd0, thd0``;
-        free: ``x0 .. z0``, the quaternion ``qx0 .. qw0``, ``vx0 .. wz0``).
+        others of its ``LOG``) and, on a floating base, the base columns of
+        :mod:`spacearm.basemotion` (planar: ``x0, y0, th0, xd0, yd0, thd0``;
+        free: ``x0 .. z0``, the quaternion ``qx0 .. qw0``, ``roll0, pitch0,
+        yaw0``, ``vx0 .. wz0``; both: the momentum ``Px .. Lz``).
         SI units per joint type (rad, rad/s, N m; m, m/s, N for a prismatic
         joint), given per column in ``df.attrs["units"]``; the run's ``status``,
         ``message`` and ``success`` in ``df.attrs`` too.  Needs pandas
@@ -127,14 +128,12 @@ class SimResult:
         plant = self.plant
         n_base = getattr(plant, "n_base", 0) if plant is not None else 0
         if n_base and self.x.ndim == 2 and self.x.shape[1] == plant.state_size:
-            b = plant.base_type
-            quaternion = b.nq > b.nv   # the free base's attitude (x, y, z, w)
-            for i, name in enumerate(b.coordinates):
-                cols[name] = self.x[:, i]
-                units[name] = ("m" if i < b.n_position else "1" if quaternion else "rad")
-            for i, name in enumerate(b.rates):
-                cols[name] = self.x[:, plant.nq + i]
-                units[name] = "m/s" if i < b.n_position else "rad/s"
+            from spacearm import basemotion  # the base columns of timeseries.csv
+
+            rows = basemotion.rows(plant, self.x)
+            for i, name in enumerate(basemotion.columns(plant)):
+                cols[name] = rows[:, i]
+                units[name] = basemotion.UNITS[name]
         df = pd.DataFrame(cols, index=pd.Index(self.t, name="t"))
         df.attrs.update(units=units, status=st.name(self.status), message=self.message,
                         success=bool(self.success))
