@@ -60,6 +60,10 @@ def test_every_law_runs_out_of_the_box(robot, base):
                     t = r.t[:, None]
                     exact = e0 * (1 + wn * t) * np.exp(-wn * t)
                     np.testing.assert_allclose(r.q - r.q_ref, exact, atol=1e-2 * np.abs(e0).max())
+                    # whose peak rate |e0| wn / e (at t = 1/wn) is inside the velocity limits
+                    vmax = np.asarray(sc.plant.tree.velocity)
+                    assert np.all(np.abs(r.qd).max(axis=0) <= 1.03 * np.minimum(
+                        defaults.VELOCITY_SHARE * vmax, np.abs(e0) * wn / np.e)), law
 
 
 def test_the_rule_by_hand():
@@ -75,6 +79,8 @@ def test_the_rule_by_hand():
     smc = defaults.fit(CONTROLLERS["smc"], M, [0.5], [np.inf], 1e-3)
     assert smc.wn == defaults.WN_TARGET and smc.bound_by == "the target bandwidth"
     assert smc.gains["A"][0] == pytest.approx(10.0) and smc.gains["lam"][0] == 5.0
+    v = defaults.fit(CONTROLLERS["ctc"], M, [0.5], [np.inf], 1e-3, velocity=[0.5])
+    assert v.wn == pytest.approx(np.e * 0.8 * 0.5 / 0.5) and "velocity limit" in v.bound_by
     slow = defaults.fit(CONTROLLERS["ctc"], M, [0.5], [np.inf], 0.1)   # a 10 Hz loop
     assert slow.wn == pytest.approx(max(defaults.WN_MIN, 0.05 / 0.1))
     # coupling: PD's fastest pole wn * lambda_max(M^-1 diag M) under 0.05 / Ts

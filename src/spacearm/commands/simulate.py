@@ -50,9 +50,12 @@ written (one line; nothing half-written in --out, the stage removed);
 
 Any robot: --robot takes a URDF file or a packaged robot (spacearm robot
 info lists them) on a --base (fixed, planar, free); its joint limits and
-efforts come from the URDF, the controllers' gains are their defaults, and
-the reference is a set-point (--setpoint-deg) or a sine (--offset-deg,
---amplitude-deg, --period), one value per joint or one for all.  A scenario
+efforts come from the URDF, the controllers' gains are fitted to the robot
+(spacearm.controllers.defaults: from its joint-space inertia at the start,
+its efforts and velocity limits and a 5 rad/s target bandwidth; a failed or
+saturated run names them and where they came from), and the reference is a
+set-point (--setpoint-deg) or a sine (--offset-deg, --amplitude-deg,
+--period), one value per joint or one for all.  A scenario
 file with a [robot] table sets everything else.
 
 One start state: a run starts at rest at q = 0 (a floating base at the
@@ -170,9 +173,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     robot = parser.add_argument_group("any robot (instead of --scenario)")
     robot.add_argument(
         "--robot", default=None, metavar="URDF_OR_NAME",
-        help="a URDF file or a packaged robot; the run uses the controllers' default "
-             f"gains, dt = sample time = {ROBOT_DT:g} s, a start at rest at q = 0 (--start) "
-             "and a set-point reference")
+        help="a URDF file or a packaged robot; the run uses gains fitted to the robot "
+             f"(docs/robots.md), dt = sample time = {ROBOT_DT:g} s, a start at rest at "
+             "q = 0 (--start) and a set-point reference")
     robot.add_argument("--base", choices=("fixed", "planar", "free"), default=None,
                        type=str.lower,
                        help="the robot's base (with --robot); default: the base a packaged "

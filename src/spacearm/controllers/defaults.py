@@ -17,7 +17,7 @@ gives some keys keeps the class defaults for the rest, as before; in Python,
    1 deg, or 1 cm for a prismatic joint): the largest error a joint starts
    with or is asked to make.
 2. **One bandwidth for every joint**, ``wn = min(WN_TARGET, wn_effort,
-   wn_sample)`` and at least ``WN_MIN``:
+   wn_velocity, wn_sample)``, within ``[WN_MIN, WN_MAX]``:
 
    * ``WN_TARGET = 5 rad/s`` (a critically damped step settles to 2 % in
      about 1.2 s);
@@ -26,6 +26,9 @@ gives some keys keeps the class defaults for the rest, as before; in Python,
      ``wn^2 m_i d_i`` with PD and SMC, and that torque is at most
      ``EFFORT_SHARE = 1/2`` of ``tau_max_i`` on every joint (the other half
      for the reference's own feed-forward and the coupling);
+   * ``wn_velocity``: the step's peak rate ``wn d_i / e`` (at t = 1/wn,
+     critically damped) at most ``VELOCITY_SHARE = 0.8`` of the joint's
+     velocity limit (the URDF's ``<limit velocity>``);
    * ``wn_sample``: the fastest closed-loop pole ``wn rho`` stays under
      ``SAMPLE_SHARE / Ts`` (``SAMPLE_SHARE = 0.05``), ``rho`` the largest
      eigenvalue of ``M^-1 diag(m)`` for the laws whose gains are per joint in
@@ -69,6 +72,7 @@ WN_TARGET = 5.0      # [rad/s] target bandwidth
 WN_MIN = 1.0         # [rad/s] floor (NSMCTC's kp_box starts at 1)
 WN_MAX = 20.0        # [rad/s] ceiling (NSMCTC's kd_box, kp_box: wn, wn^2 inside them)
 EFFORT_SHARE = 0.5   # share of tau_max a step of the design step may take at t = 0
+VELOCITY_SHARE = 0.8  # share of the velocity limit the step's peak rate may reach
 SAMPLE_SHARE = 0.05  # fastest pole times Ts
 STEP_MIN_REVOLUTE = math.radians(1.0)   # [rad] smallest design step
 STEP_MIN_PRISMATIC = 0.01               # [m]
@@ -112,11 +116,12 @@ def design_step(q_ref: np.ndarray, q0: np.ndarray, prismatic) -> np.ndarray:
 
 
 def fit(cls: type, M: np.ndarray, step: np.ndarray, tau_max, sample_time: float, *,
-        robot: str = "the robot", joint_names=None) -> Fitted:
+        velocity=np.inf, robot: str = "the robot", joint_names=None) -> Fitted:
     """The default gains of law ``cls`` (PD, CTC, SMC, NSMCTC or a subclass)
     for joint-space inertia ``M`` (n, n) at the start pose, design step
-    ``step`` (n,), efforts ``tau_max`` (n, or one number; inf: none) and
-    control period ``sample_time`` [s], by the module's rule."""
+    ``step`` (n,), efforts ``tau_max`` (n, or one number; inf: none),
+    control period ``sample_time`` [s] and velocity limits ``velocity`` (n,
+    or one number; inf: none), by the module's rule."""
     law = _law(cls)
     if law is None:
         raise SpacearmError(f"defaults: no rule for {cls.__name__} (one of "
@@ -139,6 +144,12 @@ def fit(cls: type, M: np.ndarray, step: np.ndarray, tau_max, sample_time: float,
     if np.isfinite(room[j]):
         candidates.append((math.sqrt(room[j]),
                            f"the efforts of joint {j + 1} ({names[j]}): {tmax[j]:g}"))
+    vmax = np.broadcast_to(np.asarray(velocity, float), (n,))
+    vroom = np.where(np.isfinite(vmax), math.e * VELOCITY_SHARE * vmax / step, np.inf)
+    j = int(np.argmin(vroom))
+    if np.isfinite(vroom[j]):
+        candidates.append((float(vroom[j]), f"the velocity limit of joint {j + 1} "
+                                            f"({names[j]}): {vmax[j]:g}"))
     rho = 1.0 if whole else float(np.max(np.linalg.eigvals(np.linalg.solve(M, np.diag(m))).real))
     candidates.append((SAMPLE_SHARE / (sample_time * max(rho, 1.0)),
                        f"the sample time {sample_time:g} s"))
@@ -177,8 +188,8 @@ def for_scenario(sc, cls: type, trajectory: str | None = None) -> Fitted:
     tree = sc.plant.tree
     step = design_step(q_ref, q0, [k == "prismatic" for k in tree.joint_types])
     tau_max = np.broadcast_to(np.asarray(sc.actuator.tau_max, float), (n,))
-    return fit(cls, M, step, tau_max, sc.sample_time, robot=sc.plant.name,
-               joint_names=list(tree.joint_names))
+    return fit(cls, M, step, tau_max, sc.sample_time, velocity=tree.velocity,
+               robot=sc.plant.name, joint_names=list(tree.joint_names))
 
 
 # the gains a failure message names for a law that is not fitted (the paper's arm)
@@ -207,5 +218,5 @@ def controller(name: str, robot, reference, t_final: float, *, sample_time: floa
     step = design_step(q_ref, q0, [k == "prismatic" for k in tree.joint_types])
     tmax = tree.effort if tau_max is None else tau_max
     fitted = fit(cls, robot.mass_matrices(q0[None, :])[0], step, tmax, sample_time,
-                 robot=robot.name, joint_names=list(tree.joint_names))
+                 velocity=tree.velocity, robot=robot.name, joint_names=list(tree.joint_names))
     return cls(model=robot, sample_time=sample_time, **{**fitted.gains, **overrides})
