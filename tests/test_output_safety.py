@@ -209,3 +209,29 @@ def test_a_signal_during_a_numba_compilation_is_held_until_it_ends(tmp_path):
                    for f in frames), frames
     assert len(fn.overloads) == 1   # compiled whole, then interrupted
     assert fn(2.0) == 5.0
+
+
+def test_an_interrupt_inside_c_code_is_still_an_interrupt(monkeypatch, capsys):
+    """A signal that lands in an extension module's initialisation comes out
+    as ImportError("initialization failed") with the interrupt as its cause
+    (seen in a loop of the interrupt tests): one line, exit 128 + signal."""
+    from spacearm import cli
+    from spacearm.commands import robot
+    from spacearm.output import Interrupted
+
+    def run(args):
+        try:
+            raise Interrupted(signal.SIGTERM)
+        except Interrupted as exc:
+            raise ImportError("initialization failed") from exc
+
+    monkeypatch.setattr(robot, "run", run)
+    assert cli.main(["robot", "info"]) == 128 + signal.SIGTERM
+    err = capsys.readouterr().err
+    assert err == "spacearm robot: interrupted (SIGTERM)\n"
+    # an error that no interrupt caused is not one
+    def broken(args):
+        raise ImportError("no module named x")
+    monkeypatch.setattr(robot, "run", broken)
+    with pytest.raises(ImportError):
+        cli.main(["robot", "info"])

@@ -97,6 +97,18 @@ def _ignore_file_size_signal() -> None:
             pass
 
 
+def _interrupt_of(exc: BaseException, kind: type) -> BaseException | None:
+    """The first exception of type ``kind`` in ``exc``'s chain of causes and
+    contexts (``exc`` itself included), or None."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, kind):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     from spacearm.output import (
         CommandFailed,
@@ -120,12 +132,21 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     prefix = f"spacearm {args.command}"
     try:
-        with signals(prefix), warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                return int(args._run(args) or 0)
-            finally:
-                end_children()
+        try:
+            with signals(prefix), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    return int(args._run(args) or 0)
+                finally:
+                    end_children()
+        except Exception as exc:
+            # a signal that lands inside C code becomes that code's error, the
+            # interrupt as its cause (ImportError "initialization failed" when
+            # it lands in an extension module's import): it is the interrupt
+            cause = _interrupt_of(exc, Interrupted)
+            if cause is not None and cause is not exc:
+                raise cause from None
+            raise
     except CommandFailed as exc:   # a cluster lost, files that could not be written
         sys.stderr.write(f"{prefix}: error: {one_line(exc)}\n")
         return 1
