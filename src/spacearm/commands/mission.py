@@ -46,6 +46,16 @@ Examples:
   spacearm mission capture --out results/capture --controller nsmctc
   spacearm mission capture-faults --controller ctc,nsmctc
   spacearm mission my-capture.toml
+  spacearm mission capture-3d --out results/capture-3d
+
+A scenario of [scenario] kind = "capture-3d" (the packaged capture-3d and
+capture-3d-flip) is the 3-D capture (docs/mission.md section 10.7): the
+pose sensor and the MEKF, the approach re-planned from the estimate, the
+grasp through contact, the hold and the arm's detumbling; it writes
+metrics.json (success and its reason, peak contact force and impulse, the
+servicer's attitude excursion, joint-limit margins, final relative rates,
+energy, momentum, the grasp point predicted beside the truth) and
+contact.png rates.png base.png torques.png momentum.png.
 """
 
 from __future__ import annotations
@@ -67,6 +77,8 @@ HELP = "fly the debris-capture mission (approach, grasp, stow); compare controll
 
 DEFAULT_CONTROLLERS = ("ctc", "smc", "nsmctc")
 DEFAULT_OUT = "results-mission"
+FILES_3D = ("metrics.json", "contact.png", "rates.png", "base.png", "torques.png",
+            "momentum.png")
 FILES = ("metrics.json", "report.html", "capture.gif", "scenario.toml", "joints.png",
          "errors.png", "capture.png", "torques.png", "base.png", "sweep.png")
 MAX_GIF_SIDE = 2 ** 15  # pixels per side of the animation (Agg draws below 2**16)
@@ -75,8 +87,8 @@ MAX_GIF_SIDE = 2 ** 15  # pixels per side of the animation (Agg draws below 2**1
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "scenario", nargs="?", default="capture", metavar="SCENARIO",
-        help="packaged capture scenario (capture, capture-faults) or path of a capture TOML "
-             "file; default: %(default)s")
+        help="packaged capture scenario (capture, capture-faults, capture-3d, "
+             "capture-3d-flip) or path of a capture TOML file; default: %(default)s")
     parser.add_argument(
         "--controller", action="append", default=None, metavar="NAME[,NAME...]",
         help="controller(s) to fly, repeatable or comma-separated: pd, ctc, smc, nsmctc; "
@@ -154,15 +166,23 @@ def run(args) -> int:
 
     from spacearm.output import check_out_dir
 
-    out = check_out_dir(args.out, FILES)
+    out = check_out_dir(args.out, FILES + FILES_3D)
 
     from spacearm.cli import scenario_error
     from spacearm.mission import load_capture
+    from spacearm.mission.capture3d import build_capture_3d, is_capture_3d
+    from spacearm.scenarios import load_document
 
     try:
-        sc = load_capture(args.scenario)
+        path, raw = load_document(args.scenario)
+        if is_capture_3d(raw):
+            sc3 = build_capture_3d(raw, str(path))
+        else:
+            sc = load_capture(args.scenario)
     except SpacearmError as exc:
         raise SpacearmError(f"SCENARIO: {scenario_error(exc)}") from None
+    if is_capture_3d(raw):
+        return _fly_3d(sc3, out, t_start)
     check_budget(sc, len(names), args.max_steps, args.max_memory)
     checked = sample_time.warn(sc, names, args.strict, "spacearm mission")
     from spacearm.progress import bar
@@ -215,3 +235,30 @@ def _fly(args, sc, names, out, t_start, progress, checked=None) -> int:
         why = sample_time.predicted(r.message, (checked or {}).get(r.name))
         sys.stderr.write(f"spacearm mission: {r.name}: {why}\n")
     return 1 if failed else 0
+
+
+def _fly_3d(sc, out, t_start) -> int:
+    """A 3-D capture (``[scenario] kind = "capture-3d"``): sensor, MEKF,
+    re-planned approach, grasp through contact, hold and detumble; writes
+    metrics.json and the plots.  Exit 0 when held, 1 otherwise (the reason
+    on stderr)."""
+    from spacearm.mission.capture3d import fly_capture_3d, save_plots_3d
+    from spacearm.mission.planning import PlanningError
+    from spacearm.output import staged_output, write_json
+
+    def say(line):
+        sys.stderr.write(f"spacearm mission: {line}\n")
+
+    try:
+        run = fly_capture_3d(sc, progress=say)
+    except PlanningError as exc:
+        raise SpacearmError(f"{sc.source}: [approach] {exc}") from None
+    metrics = run.metrics()
+    with staged_output(out, FILES_3D) as stage:
+        save_plots_3d(run, stage)
+        metrics["runtime_s"]["total"] = time.perf_counter() - t_start
+        write_json(stage / "metrics.json", metrics)
+        files = sorted(p.name for p in stage.iterdir())
+    say(f"{metrics['reason']}; wrote {', '.join(files)} to {out} "
+        f"({time.perf_counter() - t_start:.1f} s)")
+    return 0 if metrics["success"] else 1

@@ -204,13 +204,17 @@ def system_momentum(robot, q, v, target: Target, st) -> np.ndarray:
 
 def fly_grasp(robot, q, v, target: Target, st, fixture: Fixture, law: ContactLaw,
               gripper: Gripper, control: Callable, t0: float, duration: float,
-              h: float = 5e-4, stop_on_outcome: bool = False) -> GraspRun:
+              h: float = 5e-4, stop_on_outcome: bool = False,
+              after_closure: Callable | None = None) -> GraspRun:
     """Integrate the robot and the target through contact and hold.
 
     ``q, v``: the robot's state at ``t0``; ``st``: the target's
     (:func:`target_state`); ``control(t, q, v) -> tau`` (n_joints,) the joint
     torques, held over a step.  Runs ``duration`` [s] with step ``h``; with
-    ``stop_on_outcome`` it stops at a failure.
+    ``stop_on_outcome`` it stops at a failure.  ``after_closure(t, q, v, t_c, s)``,
+    if given, replaces ``control`` from the step after the jaws close
+    (``t_c`` the closure time, ``s`` the target's state, its centre of mass
+    and quaternion as in ``st``): the hold's, e.g. the detumbling controller.
     """
     if robot.base != "free":
         raise SpacearmError(f"robot: a 3-D grasp needs a free base, this robot's is "
@@ -311,7 +315,10 @@ def fly_grasp(robot, q, v, target: Target, st, fixture: Fixture, law: ContactLaw
     touched = False
     last = n
     for k in range(n):
-        tau = np.asarray(control(ts[k], q, v), float)
+        if hold["on"] and after_closure is not None:
+            tau = np.asarray(after_closure(ts[k], q, v, t_close, s), float)
+        else:
+            tau = np.asarray(control(ts[k], q, v), float)
         dq1, a1, d1, fn, fh = rates(q, y, s, tau)
         FN[k], FH[k] = fn, fh
         dq2, a2, d2, _, _ = rates(_unit(q + 0.5 * h * dq1), y + 0.5 * h * a1, s + 0.5 * h * d1,

@@ -1,0 +1,547 @@
+"""The 3-D capture, end to end: sensor -> MEKF -> approach re-planned from the
+estimate -> grasp through contact -> hold and detumble.
+
+>>> sc = load_capture_3d("capture-3d")     # packaged, or a .toml path
+>>> run = fly_capture_3d(sc)
+>>> run.metrics()["success"]
+
+A scenario of ``[scenario] kind = "capture-3d"`` holds the tables of the
+models (``[target]`` with its ``[[target.fixture]]``, ``[pose_sensor]``,
+``[estimator]``, ``[contact]``, ``[approach]``, ``[gripper]``, each read by its
+own loader) plus ``[scenario]`` (the steps and the phases' lengths),
+``[robot]`` (a packaged robot or URDF on a free base, the initial posture) and
+``[detumble]`` (the arm's controller after closure).  See docs/mission.md
+section 10.7.
+
+The phases, one continuous run in time:
+
+1. **Sensing and estimation** over [0, t_c]: the pose sensor's samples, the
+   MEKF's track (the servicer's own pose known exactly to it: its navigation
+   is idealised, and the sensor is modelled on a servicer at rest).
+2. **Approach**: :func:`plan_approach_3d` re-planned at ``[approach]
+   replan_rate`` from the newest estimate (the first plan from the estimate at
+   ``[scenario] first_plan``); flown on the Robot's forward dynamics (its
+   compiled RK4, ``approach_step``) under the plan's torque plus a joint PD
+   ``H (kp e + kd e')`` until ``grasp_lead`` seconds before t_c; the target
+   meanwhile moves torque-free (its exact propagation).
+3. **Grasp and hold**: :func:`fly_grasp` from there (step ``dt``), the same
+   torques until the jaws close; then the ``[detumble]`` controller, a joint
+   damping ``tau = -kd H*(q_c) qd`` (``H*`` the servicer's generalized
+   inertia matrix at closure; scaled by the target's instead, the damping on
+   the light wrist outruns the explicit step): internal torques that take the relative
+   motion of arm, servicer and target to rest, after which the three turn as
+   one body with the momentum the target brought.  The system is *rigid* once
+   the joint speeds stay below ``[detumble] rigid_rate``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from spacearm.fields import Field
+from spacearm.mission.approach import (
+    Approach3DPlan,
+    Approach3DSettings,
+    approach_from_table,
+    plan_approach_3d,
+    predictor_from_track,
+)
+from spacearm.mission.contact import S_C, S_H, S_P, S_Q, ContactLaw, contact_from_table
+from spacearm.mission.estimation import TargetFilter, Track, estimator_from_table
+from spacearm.mission.grasp import (
+    GraspRun,
+    Gripper,
+    fly_grasp,
+    gripper_from_table,
+    target_state,
+)
+from spacearm.mission.sensing import Measurements, PoseSensor, pose_sensor_from_table
+from spacearm.mission.target import Fixture, Target, target_from_table
+from spacearm.scenarios.schema import ScenarioError, require_scenario_table, validate
+from spacearm.scenarios.sections import header
+
+KIND = "capture-3d"
+
+SCENARIO_FIELDS: dict[str, Field] = {
+    **header(KIND),
+    "dt": Field("float", 1e-3, lo=1e-5, hi=1e-2, doc="grasp and hold RK4 step [s]"),
+    "approach_step": Field("float", 4e-3, lo=1e-4, hi=0.05, doc="approach RK4 step [s]"),
+    "grasp_lead": Field("float", 1.0, lo=0.0, lo_open=True, hi=100.0,
+                        doc="the contact integration starts this long before t_c [s]"),
+    "hold": Field("float", 10.0, lo=0.0, lo_open=True, hi=3600.0,
+                  doc="simulated after t_c [s]"),
+    "first_plan": Field("float", 1.0, lo=0.0, hi=3600.0,
+                        doc="the first plan, from the estimate at this time [s]"),
+    "kp": Field("float", 40.0, lo=0.0, hi=1e4, doc="approach joint PD [1/s^2]"),
+    "kd": Field("float", 12.0, lo=0.0, hi=1e3, doc="approach joint PD [1/s]"),
+    "filter_seed": Field("int", 0, lo=0, hi=2 ** 31,
+                         doc="seed of the estimator's first guess (drawn from P0)"),
+}
+ROBOT_FIELDS: dict[str, Field] = {
+    "name": Field("str", "servicer_7dof", doc="a packaged robot"),
+    "urdf": Field("str", doc="or a URDF file (relative to the scenario)"),
+    "q0_deg": Field("floats", doc="initial joint positions [deg]"),
+}
+DETUMBLE_FIELDS: dict[str, Field] = {
+    "kd": Field("float", 2.0, lo=0.0, hi=1e3, doc="joint damping gain [1/s]"),
+    "rigid_rate": Field("float", 1e-3, lo=0.0, lo_open=True, hi=1.0,
+                        doc="rigid once every joint speed stays below [rad/s]"),
+    "attitude_bound_deg": Field("float", 30.0, lo=0.0, lo_open=True, hi=180.0,
+                                doc="the servicer's attitude excursion allowed [deg]"),
+}
+TABLES = ("scenario", "robot", "target", "pose_sensor", "estimator", "contact", "approach",
+          "gripper", "detumble")
+
+
+@dataclass
+class Capture3DScenario:
+    """A validated 3-D capture scenario (see the module's docstring)."""
+
+    name: str
+    source: str
+    description: str
+    robot: Any
+    q0: np.ndarray
+    target: Target
+    fixture: Fixture
+    sensor: PoseSensor
+    filter: TargetFilter
+    sigma0: np.ndarray
+    law: ContactLaw
+    approach: Approach3DSettings
+    gripper: Gripper
+    settings: dict
+    detumble: dict
+    doc: dict = field(default_factory=dict)
+
+    @property
+    def t_capture(self) -> float:
+        return self.approach.t_capture
+
+
+def is_capture_3d(raw: dict) -> bool:
+    sc = raw.get("scenario")
+    return isinstance(sc, dict) and sc.get("kind") == KIND
+
+
+def build_capture_3d(raw: dict, source: str) -> Capture3DScenario:
+    """A :class:`Capture3DScenario` from a parsed document (one-line errors
+    naming the file, the table and the key)."""
+    from spacearm.models.robot import Robot
+    from spacearm.validation import SpacearmError
+
+    require_scenario_table(raw, source)
+    for name in raw:
+        if name not in TABLES:
+            raise ScenarioError(f"{source}: unknown section [{name}]; expected one of "
+                                f"{', '.join('[' + t + ']' for t in TABLES)}")
+    for name in TABLES[1:]:
+        if name != "robot" and name not in raw:
+            raise ScenarioError(f"{source}: [{name}]: required in a {KIND} scenario")
+    plain = validate({k: raw.get(k, {}) for k in ("scenario", "robot", "detumble")},
+                     {"scenario": SCENARIO_FIELDS, "robot": ROBOT_FIELDS,
+                      "detumble": DETUMBLE_FIELDS}, source)
+    s, rb = plain["scenario"], plain["robot"]
+    base_dir = Path(source).parent
+    try:
+        if "urdf" in rb:
+            robot = Robot.from_urdf(base_dir / rb["urdf"], base="free")
+        else:
+            robot = Robot.packaged(rb["name"], base="free")
+    except SpacearmError as exc:
+        key = "urdf" if "urdf" in rb else "name"
+        raise ScenarioError(f"{source}: [robot] {key}: {exc}") from None
+    if "q0_deg" in rb:
+        if len(rb["q0_deg"]) != robot.n_joints:
+            raise ScenarioError(f"{source}: [robot] q0_deg: expected {robot.n_joints} values "
+                                f"(one per joint of {robot.name}), got {len(rb['q0_deg'])}")
+        q0 = np.radians(rb["q0_deg"])
+    else:
+        q0 = np.zeros(robot.n_joints)
+    target = target_from_table(raw["target"], source, base_dir)
+    if not target.fixtures:
+        raise ScenarioError(f"{source}: [target] fixture: a capture needs at least one "
+                            "[[target.fixture]]")
+    sensor = pose_sensor_from_table(raw["pose_sensor"], source)
+    flt, sigma0 = estimator_from_table(raw["estimator"], target, sensor, source)
+    law = contact_from_table(raw["contact"], source)
+    approach = approach_from_table(raw["approach"], source)
+    gripper = gripper_from_table(raw["gripper"], source)
+    names = [f.name for f in target.fixtures]
+    if approach.fixture is None:
+        fixture = target.fixtures[0]
+    elif approach.fixture in names:
+        fixture = target.fixtures[names.index(approach.fixture)]
+    else:
+        raise ScenarioError(f"{source}: [approach] fixture: {approach.fixture!r} is not one "
+                            f"of the target's fixtures ({', '.join(names)})")
+    if fixture.shape != "bar":
+        raise ScenarioError(f"{source}: [approach] fixture: the gripper closes on a bar; "
+                            f"{fixture.name!r} is a {fixture.shape}")
+    for link in (approach.gripper, gripper.link):
+        if link not in robot.link_names:
+            raise ScenarioError(f"{source}: [gripper] link: {link!r} is not a link of "
+                                f"{robot.name}")
+    tc = approach.t_capture
+    if not s["first_plan"] < tc - approach.replan_stop:
+        raise ScenarioError(f"{source}: [scenario] first_plan: {s['first_plan']:g} s must "
+                            f"come before t_capture - replan_stop = "
+                            f"{tc - approach.replan_stop:g} s")
+    if not s["grasp_lead"] < tc - s["first_plan"]:
+        raise ScenarioError(f"{source}: [scenario] grasp_lead: {s['grasp_lead']:g} s leaves "
+                            "no approach before the grasp; lower it or raise t_capture")
+    if s["first_plan"] < sensor.latency + sensor.period:
+        raise ScenarioError(f"{source}: [scenario] first_plan: no sample has arrived by "
+                            f"{s['first_plan']:g} s (sensor period + latency)")
+    approach.hold_time = max(approach.hold_time, s["grasp_lead"])
+    return Capture3DScenario(
+        name=s.get("name") or Path(source).stem, source=source,
+        description=s["description"], robot=robot, q0=q0, target=target, fixture=fixture,
+        sensor=sensor, filter=flt, sigma0=np.asarray(sigma0, float), law=law,
+        approach=approach, gripper=gripper, settings=s, detumble=plain["detumble"], doc=raw)
+
+
+def load_capture_3d(name_or_path) -> Capture3DScenario:
+    from spacearm.scenarios import load_document
+
+    path, raw = load_document(name_or_path)
+    if not is_capture_3d(raw):
+        kind = require_scenario_table(raw, str(path)).get("kind")
+        raise ScenarioError(f"{path}: [scenario] kind is {kind!r}; expected {KIND!r}")
+    return build_capture_3d(raw, str(path))
+
+
+# ---------------------------------------------------------------------- run
+@dataclass
+class Capture3DRun:
+    """Everything a 3-D capture produced (see :meth:`metrics`)."""
+
+    scenario: Capture3DScenario
+    samples: Measurements
+    track: Track
+    plan: Approach3DPlan
+    t_approach: np.ndarray          # the approach flight's times
+    q_approach: np.ndarray
+    v_approach: np.ndarray
+    momentum_approach: np.ndarray   # (n, 6) robot + target
+    tau_approach: np.ndarray
+    grasp: GraspRun
+    tau_grasp: np.ndarray
+    prediction: dict
+    runtime: dict
+
+    # -- histories over the whole run --
+    @property
+    def t(self) -> np.ndarray:
+        return np.concatenate([self.t_approach[:-1], self.grasp.t])
+
+    @property
+    def q(self) -> np.ndarray:
+        return np.concatenate([self.q_approach[:-1], self.grasp.q])
+
+    @property
+    def v(self) -> np.ndarray:
+        return np.concatenate([self.v_approach[:-1], self.grasp.v])
+
+    @property
+    def momentum(self) -> np.ndarray:
+        return np.concatenate([self.momentum_approach[:-1], self.grasp.momentum])
+
+    @property
+    def tau(self) -> np.ndarray:
+        return np.concatenate([self.tau_approach[:-1], self.tau_grasp])
+
+    def momentum_drift(self) -> tuple[float, float]:
+        """Largest change of the linear and angular momentum over the whole
+        run, relative to their norms at t = 0."""
+        P = self.momentum
+        lin = np.abs(P[:, :3] - P[0, :3]).max() / np.linalg.norm(P[0, :3])
+        ang = np.abs(P[:, 3:] - P[0, 3:]).max() / np.linalg.norm(P[0, 3:])
+        return float(lin), float(ang)
+
+    def base_attitude_deg(self) -> np.ndarray:
+        """The servicer's rotation from its attitude at t = 0 [deg], (n,)."""
+        q = self.q
+        R0 = Rotation.from_quat(q[0, 3:7])
+        return np.degrees((R0.inv() * Rotation.from_quat(q[:, 3:7])).magnitude())
+
+    def relative_rates(self, k: int = -1) -> dict:
+        """The gripper's twist relative to the fixture's at sample ``k`` of the
+        grasp run, and the servicer's angular velocity minus the target's."""
+        sc, g = self.scenario, self.grasp
+        robot, tgt = sc.robot, sc.target
+        q, v, s = g.q[k], g.v[k], g.target[k]
+        R = Rotation.from_quat(s[S_Q:S_Q + 4]).as_matrix()
+        w_t = R @ (tgt.inertia_inv @ (R.T @ s[S_H:S_H + 3]))
+        T = robot.frame_pose(q, sc.gripper.link)
+        tw = robot.jacobian(q, sc.gripper.link) @ v
+        v_pt = s[S_P:S_P + 3] / tgt.mass + np.cross(w_t, T[:3, 3] - s[S_C:S_C + 3])
+        w_base = Rotation.from_quat(q[3:7]).apply(v[3:6])
+        return {"gripper_linear_m_s": float(np.linalg.norm(tw[:3] - v_pt)),
+                "gripper_angular_deg_s": float(np.degrees(np.linalg.norm(tw[3:] - w_t))),
+                "base_vs_target_deg_s": float(np.degrees(np.linalg.norm(w_base - w_t))),
+                "joint_speed_max_deg_s": float(np.degrees(np.abs(v[6:]).max())),
+                "target_rate_deg_s": float(np.degrees(np.linalg.norm(w_t))),
+                "base_rate_deg_s": float(np.degrees(np.linalg.norm(w_base)))}
+
+    def time_to_rigidise(self) -> float:
+        """From closure to the last time a joint speed exceeded ``[detumble]
+        rigid_rate`` [s] (nan: not held, or still not rigid at the end)."""
+        g = self.grasp
+        if not g.success:
+            return math.nan
+        fast = np.abs(g.v[:, 6:]).max(axis=1) > self.scenario.detumble["rigid_rate"]
+        after = g.t >= g.t_closure
+        idx = np.nonzero(fast & after)[0]
+        if len(idx) and idx[-1] == len(g.t) - 1:
+            return math.nan
+        t_last = g.t[idx[-1] + 1] if len(idx) else g.t_closure
+        return float(t_last - g.t_closure)
+
+    def kinetic_energy(self, k: int = -1) -> float:
+        g, tgt = self.grasp, self.scenario.target
+        s = g.target[k]
+        R = Rotation.from_quat(s[S_Q:S_Q + 4]).as_matrix()
+        w_body = tgt.inertia_inv @ (R.T @ s[S_H:S_H + 3])
+        ke_t = 0.5 * s[S_P:S_P + 3] @ s[S_P:S_P + 3] / tgt.mass \
+            + 0.5 * w_body @ tgt.inertia @ w_body
+        return self.scenario.robot.energy(g.q[k], g.v[k])[0] + float(ke_t)
+
+    def success_reason(self) -> tuple[bool, str]:
+        g, sc = self.grasp, self.scenario
+        if not g.success:
+            return False, g.outcome
+        if self.base_attitude_deg().max() > sc.detumble["attitude_bound_deg"]:
+            return False, "attitude bound"
+        return True, "held"
+
+    def metrics(self) -> dict:
+        sc, g, robot = self.scenario, self.grasp, self.scenario.robot
+        ok, reason = self.success_reason()
+        lo, hi = robot.tree.lower, robot.tree.upper
+        qj = self.q[:, 7:]
+        margin = np.minimum(qj - lo, hi - qj).min(axis=0)
+        h = float(sc.settings["dt"])
+        impulse = float(np.sum(g.contact_force[:-1]) * h)
+        ke0, ke1 = self.kinetic_energy(0), self.kinetic_energy(-1)
+        work = float(np.sum(np.einsum("ij,ij->i", self.tau_grasp[:-1], g.v[:-1, 6:])) * h)
+        lin, ang = self.momentum_drift()
+        P = self.momentum[-1]
+        return {
+            "scenario": sc.name,
+            "success": ok,
+            "reason": reason,
+            "outcome": g.outcome,
+            "t_outcome_s": g.t_outcome,
+            "t_capture_s": sc.t_capture,
+            "t_closure_s": g.t_closure,
+            "time_to_rigidise_s": self.time_to_rigidise(),
+            "peak_contact_force_N": float(g.contact_force.max()),
+            "contact_impulse_N_s": impulse,
+            "peak_hold_force_N": float(g.hold_force.max()),
+            "base_attitude_excursion_deg": float(self.base_attitude_deg().max()),
+            "joint_limit_margin_deg": dict(zip(robot.joint_names,
+                                               np.degrees(margin).tolist())),
+            "final_relative_rates": self.relative_rates(-1),
+            "energy": {"kinetic_at_grasp_start_J": ke0, "kinetic_final_J": ke1,
+                       "actuator_work_J": work,
+                       "dissipated_J": ke0 + work - ke1},
+            "momentum": {"linear_kg_m_s": P[:3].tolist(), "angular_kg_m2_s": P[3:].tolist(),
+                         "linear_drift_rel": lin, "angular_drift_rel": ang},
+            "grasp_point": self.prediction,
+            "approach": self.plan.summary(),
+            "runtime_s": self.runtime,
+        }
+
+
+def _draw_initial(sc: Capture3DScenario):
+    """The filter's first guess: the truth plus a draw from P0 (seeded)."""
+    tgt = sc.target
+    rng = np.random.default_rng(sc.settings["filter_seed"])
+    s = np.repeat(sc.sigma0, 3) * rng.standard_normal(12)
+    quat = (Rotation.from_quat(tgt.attitude) * Rotation.from_rotvec(s[6:9])).as_quat()
+    return sc.filter.initial(tgt.position + s[:3], tgt.velocity + s[3:6], quat,
+                             tgt.rate + s[9:12], sc.sigma0)
+
+
+def target_momentum(tgt: Target, t: float) -> np.ndarray:
+    """The free target's momentum at t (linear, angular about the origin)."""
+    com, quat, rate = tgt.state_at(t)
+    p = tgt.mass * np.asarray(tgt.velocity, float)
+    return np.concatenate([p, np.cross(com, p)
+                           + Rotation.from_quat(quat).apply(tgt.inertia @ rate)])
+
+
+def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
+                   progress=None) -> Capture3DRun:
+    """Fly the scenario (``hold`` overrides ``[scenario] hold``)."""
+    say = progress or (lambda line: None)
+    s = sc.settings
+    robot, tgt, fx = sc.robot, sc.target, sc.fixture
+    tc = sc.t_capture
+    hold = s["hold"] if hold is None else hold
+    t0 = tc - s["grasp_lead"]
+    runtime: dict[str, float] = {}
+
+    clock = time.perf_counter()
+    samples = sc.sensor.measure(tgt, tc)
+    track = sc.filter.run(_draw_initial(sc), samples)
+    runtime["estimation"] = time.perf_counter() - clock
+    say(f"estimation: {len(samples.stamp)} samples to t_c = {tc:g} s")
+
+    clock = time.perf_counter()
+    first = s["first_plan"]
+    predict = predictor_from_track(tgt, fx, sc.filter, track, None, tc + sc.approach.hold_time
+                                   + 1.0)
+    plan = plan_approach_3d(robot, sc.q0, tgt, sc.approach, s["approach_step"],
+                            predict=lambda t: predict(max(t, first)))
+    runtime["planning"] = time.perf_counter() - clock
+    say(f"approach: {len(plan.replans)} plans from the estimate")
+    # the grasp point predicted at t_c by the last re-plan's estimate, beside the truth
+    t_last = float(plan.replans[-1]) if len(plan.replans) else first
+    pred = sc.filter.predict_fixture(track.at(max(t_last, first)), fx, tc)
+    com, quat, rate = tgt.state_at(tc)
+    p_true, v_true, _ = tgt.fixture_motion(com, quat, rate)
+    prediction = {"from_estimate_at_s": max(t_last, first), **pred.beside(p_true, v_true)}
+
+    nj = robot.n_joints
+    Hs = robot.generalized_inertia(plan.x0[:robot.nq])
+    kp, kd = s["kp"], s["kd"]
+
+    def control(t, q, v):   # the plan's torque and a joint PD (internal torques)
+        qr = np.array([np.interp(t, plan.t, plan.q[:, j]) for j in range(nj)])
+        qdr = np.array([np.interp(t, plan.t, plan.qd[:, j]) for j in range(nj)])
+        ff = np.array([np.interp(t, plan.t_plan, plan.tau[:, j]) for j in range(nj)])
+        return ff + Hs @ (kp * (qr - q[7:]) + kd * (qdr - v[6:]))
+
+    clock = time.perf_counter()
+    h = s["approach_step"]
+    n = max(1, int(round(t0 / h)))
+    h = t0 / n
+    x = plan.x0
+    q, v = x[:robot.nq].copy(), x[robot.nq:].copy()
+    TA = h * np.arange(n + 1)
+    QA, VA = np.empty((n + 1, robot.nq)), np.empty((n + 1, robot.nv))
+    PA, UA = np.empty((n + 1, 6)), np.zeros((n + 1, nj))
+    for k in range(n + 1):
+        QA[k], VA[k] = q, v
+        lin, ang = robot.momentum(q, v)
+        PA[k] = np.concatenate([lin, ang]) + target_momentum(tgt, TA[k])
+        if k == n:
+            break
+        UA[k] = control(TA[k], q, v)
+        q, v = robot.step(q, v, UA[k], h)
+    runtime["approach"] = time.perf_counter() - clock
+    say(f"approach flown to t = {t0:g} s")
+
+    clock = time.perf_counter()
+    com, quat, rate = tgt.state_at(t0)
+    st = target_state(tgt, com, tgt.velocity, quat, rate)
+    taus: list[np.ndarray] = []
+    det = sc.detumble
+    damp: dict = {}
+
+    def logged(t, q, v):
+        tau = control(t, q, v)
+        taus.append(tau)
+        return tau
+
+    def detumble(t, q, v, t_close, st_now):
+        if "D" not in damp:
+            damp["D"] = det["kd"] * robot.generalized_inertia(q)
+        tau = -damp["D"] @ v[6:]
+        taus.append(tau)
+        return tau
+
+    grasp = fly_grasp(robot, q, v, tgt, st, fx, sc.law, sc.gripper, logged, t0,
+                      s["grasp_lead"] + hold, h=s["dt"], stop_on_outcome=True,
+                      after_closure=detumble)
+    tau_g = np.array(taus + [taus[-1]])[:len(grasp.t)]
+    runtime["grasp"] = time.perf_counter() - clock
+    say(f"grasp: {grasp.outcome} at t = {grasp.t_outcome:g} s")
+    # the target's momentum in the grasp run starts from its exact state at t0,
+    # the approach's from the same propagation: one history
+    return Capture3DRun(sc, samples, track, plan, TA, QA, VA, PA, UA, grasp, tau_g,
+                        prediction, runtime)
+
+
+
+PLOTS = ("contact.png", "rates.png", "base.png", "torques.png", "momentum.png")
+
+
+def save_plots_3d(run: Capture3DRun, out: Path) -> list[str]:
+    """The plots of a 3-D capture into ``out``: contact and hold force, true
+    and estimated target body rates with 3-sigma bands, the servicer's
+    attitude excursion, joint torques, the momentum's change."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    g, sc = run.grasp, run.scenario
+    files = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=90)
+        plt.close(fig)
+        files.append(name)
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(g.t, g.contact_force, label="contact (normal) [N]")
+    ax.plot(g.t, g.hold_force, label="hold [N]")
+    if math.isfinite(g.t_closure):
+        ax.axvline(g.t_closure, color="k", lw=0.8, ls="--", label="closure")
+    ax.set_xlabel("t [s]")
+    ax.legend()
+    save(fig, "contact.png")
+
+    est = run.track.estimates
+    te = np.array([e.t for e in est])
+    we = np.degrees(np.array([e.rate for e in est]))
+    se = np.degrees(np.array([e.sigma()[9:12] for e in est]))
+    order = np.argsort(run.samples.arrival, kind="stable")
+    wt = np.degrees(run.samples.rate_true[order])
+    fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
+    for i, ax in enumerate(axes):
+        ax.fill_between(te, we[:, i] - 3 * se[:, i], we[:, i] + 3 * se[:, i], alpha=0.3,
+                        label="estimate +- 3 sigma")
+        ax.plot(te, we[:, i], lw=0.8, label="estimate")
+        ax.plot(te, wt[:, i], "k", lw=0.8, label="truth")
+        ax.set_ylabel(f"w_{'xyz'[i]} [deg/s]")
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("t [s] (body frame)")
+    save(fig, "rates.png")
+
+    t = run.t
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(t, run.base_attitude_deg())
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("servicer attitude excursion [deg]")
+    save(fig, "base.png")
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(t, run.tau)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("joint torque [N m]")
+    ax.legend(sc.robot.joint_names, fontsize=6, ncol=4)
+    save(fig, "torques.png")
+
+    P = run.momentum
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.semilogy(t, np.abs(P[:, :3] - P[0, :3]).max(axis=1) / np.linalg.norm(P[0, :3])
+                + 1e-18, label="linear")
+    ax.semilogy(t, np.abs(P[:, 3:] - P[0, 3:]).max(axis=1) / np.linalg.norm(P[0, 3:])
+                + 1e-18, label="angular")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("momentum change (relative)")
+    ax.legend()
+    save(fig, "momentum.png")
+    return files
