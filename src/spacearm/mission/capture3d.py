@@ -28,10 +28,18 @@ The phases, one continuous run in time:
    torques until the jaws close; then the ``[detumble]`` controller, a joint
    damping ``tau = -kd H*(q_c) qd`` (``H*`` the servicer's generalized
    inertia matrix at closure; scaled by the target's instead, the damping on
-   the light wrist outruns the explicit step): internal torques that take the relative
-   motion of arm, servicer and target to rest, after which the three turn as
-   one body with the momentum the target brought.  The system is *rigid* once
-   the joint speeds stay below ``[detumble] rigid_rate``.
+   the light wrist outruns the explicit step): internal torques that start
+   taking the relative motion of arm, servicer and target to rest.
+4. **Lock and detumble**: ``[detumble] lock_after`` seconds after t_c the
+   jaws lock, a rigid join (the target merged into the gripper link,
+   :meth:`Robot.with_payload`; plastic: the generalized momentum is kept, so
+   the total momentum, and the hold's small relative motion is lost), and
+   the damping goes on with the generalized inertia of the robot carrying
+   the target (stable now that the wrist carries it), on the Robot's compiled
+   RK4 at ``[detumble] step``.  The system is *rigid* once the joint speeds
+   stay below ``[detumble] rigid_rate``.  Compliant until the lock, because a
+   joint damping through the compliant hold is limited by the light gripper
+   link's inertia at the explicit step (tried: a time constant of minutes).
 """
 
 from __future__ import annotations
@@ -90,7 +98,10 @@ ROBOT_FIELDS: dict[str, Field] = {
     "q0_deg": Field("floats", doc="initial joint positions [deg]"),
 }
 DETUMBLE_FIELDS: dict[str, Field] = {
+    "lock_after": Field("float", 0.5, lo=0.0, lo_open=True, hi=100.0,
+                        doc="the jaws lock (rigid join) this long after t_c [s]"),
     "kd": Field("float", 2.0, lo=0.0, hi=1e3, doc="joint damping gain [1/s]"),
+    "step": Field("float", 4e-3, lo=1e-4, hi=0.05, doc="the locked phase's RK4 step [s]"),
     "rigid_rate": Field("float", 1e-3, lo=0.0, lo_open=True, hi=1.0,
                         doc="rigid once every joint speed stays below [rad/s]"),
     "attitude_bound_deg": Field("float", 30.0, lo=0.0, lo_open=True, hi=180.0,
@@ -236,27 +247,35 @@ class Capture3DRun:
     tau_grasp: np.ndarray
     prediction: dict
     runtime: dict
+    locked: Any = None              # the robot carrying the target, after the lock
+    t_lock: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    q_lock: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    v_lock: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    momentum_lock: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    tau_lock: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    lock_pose: Any = None           # the target's pose in the gripper frame (p, R)
 
     # -- histories over the whole run --
     @property
     def t(self) -> np.ndarray:
-        return np.concatenate([self.t_approach[:-1], self.grasp.t])
+        return np.concatenate([self.t_approach[:-1], self.grasp.t, self.t_lock[1:]])
 
     @property
     def q(self) -> np.ndarray:
-        return np.concatenate([self.q_approach[:-1], self.grasp.q])
+        return np.concatenate([self.q_approach[:-1], self.grasp.q, self.q_lock[1:]])
 
     @property
     def v(self) -> np.ndarray:
-        return np.concatenate([self.v_approach[:-1], self.grasp.v])
+        return np.concatenate([self.v_approach[:-1], self.grasp.v, self.v_lock[1:]])
 
     @property
     def momentum(self) -> np.ndarray:
-        return np.concatenate([self.momentum_approach[:-1], self.grasp.momentum])
+        return np.concatenate([self.momentum_approach[:-1], self.grasp.momentum,
+                               self.momentum_lock[1:]])
 
     @property
     def tau(self) -> np.ndarray:
-        return np.concatenate([self.tau_approach[:-1], self.tau_grasp])
+        return np.concatenate([self.tau_approach[:-1], self.tau_grasp, self.tau_lock[1:]])
 
     def momentum_drift(self) -> tuple[float, float]:
         """Largest change of the linear and angular momentum over the whole
@@ -297,13 +316,25 @@ class Capture3DRun:
         g = self.grasp
         if not g.success:
             return math.nan
-        fast = np.abs(g.v[:, 6:]).max(axis=1) > self.scenario.detumble["rigid_rate"]
-        after = g.t >= g.t_closure
-        idx = np.nonzero(fast & after)[0]
-        if len(idx) and idx[-1] == len(g.t) - 1:
+        t, v = self.t, self.v
+        fast = np.abs(v[:, 6:]).max(axis=1) > self.scenario.detumble["rigid_rate"]
+        idx = np.nonzero(fast & (t >= g.t_closure))[0]
+        if len(idx) and idx[-1] == len(t) - 1:
             return math.nan
-        t_last = g.t[idx[-1] + 1] if len(idx) else g.t_closure
+        t_last = t[idx[-1] + 1] if len(idx) else g.t_closure
         return float(t_last - g.t_closure)
+
+    def final_rates(self) -> dict:
+        """After the lock: the joint speeds, the servicer's angular velocity,
+        and the common one of the system turning as one body."""
+        if self.locked is None:
+            return self.relative_rates(-1)
+        q, v = self.q_lock[-1], self.v_lock[-1]
+        w_base = Rotation.from_quat(q[3:7]).apply(v[3:6])
+        return {"joint_speed_max_deg_s": float(np.degrees(np.abs(v[6:]).max())),
+                "base_rate_deg_s": float(np.degrees(np.linalg.norm(w_base))),
+                "base_rate_world_deg_s": np.degrees(w_base).tolist(),
+                "hold_at_lock": self.relative_rates(-1)}
 
     def kinetic_energy(self, k: int = -1) -> float:
         g, tgt = self.grasp, self.scenario.target
@@ -332,6 +363,14 @@ class Capture3DRun:
         impulse = float(np.sum(g.contact_force[:-1]) * h)
         ke0, ke1 = self.kinetic_energy(0), self.kinetic_energy(-1)
         work = float(np.sum(np.einsum("ij,ij->i", self.tau_grasp[:-1], g.v[:-1, 6:])) * h)
+        lock_loss = 0.0
+        if self.locked is not None:   # the lock's plastic join, then the damping
+            ke_l = self.locked.energy(self.q_lock[0], self.v_lock[0])[0]
+            lock_loss = ke1 - ke_l
+            ke1 = self.locked.energy(self.q_lock[-1], self.v_lock[-1])[0]
+            hl = float(np.diff(self.t_lock[:2])[0]) if len(self.t_lock) > 1 else 0.0
+            work += float(np.sum(np.einsum("ij,ij->i", self.tau_lock[:-1],
+                                           self.v_lock[:-1, 6:])) * hl)
         lin, ang = self.momentum_drift()
         P = self.momentum[-1]
         return {
@@ -349,9 +388,9 @@ class Capture3DRun:
             "base_attitude_excursion_deg": float(self.base_attitude_deg().max()),
             "joint_limit_margin_deg": dict(zip(robot.joint_names,
                                                np.degrees(margin).tolist())),
-            "final_relative_rates": self.relative_rates(-1),
+            "final_relative_rates": self.final_rates(),
             "energy": {"kinetic_at_grasp_start_J": ke0, "kinetic_final_J": ke1,
-                       "actuator_work_J": work,
+                       "actuator_work_J": work, "lost_at_lock_J": lock_loss,
                        "dissipated_J": ke0 + work - ke1},
             "momentum": {"linear_kg_m_s": P[:3].tolist(), "angular_kg_m2_s": P[3:].tolist(),
                          "linear_drift_rel": lin, "angular_drift_rel": ang},
@@ -461,15 +500,69 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
         return tau
 
     grasp = fly_grasp(robot, q, v, tgt, st, fx, sc.law, sc.gripper, logged, t0,
-                      s["grasp_lead"] + hold, h=s["dt"], stop_on_outcome=True,
+                      s["grasp_lead"] + min(hold, det["lock_after"]), h=s["dt"],
+                      stop_on_outcome=True,
                       after_closure=detumble)
     tau_g = np.array(taus + [taus[-1]])[:len(grasp.t)]
     runtime["grasp"] = time.perf_counter() - clock
     say(f"grasp: {grasp.outcome} at t = {grasp.t_outcome:g} s")
     # the target's momentum in the grasp run starts from its exact state at t0,
     # the approach's from the same propagation: one history
-    return Capture3DRun(sc, samples, track, plan, TA, QA, VA, PA, UA, grasp, tau_g,
-                        prediction, runtime)
+    run = Capture3DRun(sc, samples, track, plan, TA, QA, VA, PA, UA, grasp, tau_g,
+                       prediction, runtime)
+    if grasp.success and hold > det["lock_after"]:
+        clock = time.perf_counter()
+        _lock_and_detumble(run, hold - det["lock_after"])
+        runtime["detumble"] = time.perf_counter() - clock
+        say(f"locked at t = {run.t_lock[0]:g} s, detumbled to {run.t_lock[-1]:g} s")
+    return run
+
+
+def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
+    """The jaws lock: the target becomes part of the gripper link (a rigid
+    join, :meth:`Robot.with_payload`) in a plastic join that keeps the
+    generalized momentum (so the total momentum; the hold's small relative
+    motion is lost, reported); then the joint damping of
+    ``[detumble]`` on the robot carrying it, by the Robot's compiled RK4."""
+    sc, g = run.scenario, run.grasp
+    robot, tgt, det = sc.robot, sc.target, sc.detumble
+    q, v, s = g.q[-1].copy(), g.v[-1].copy(), g.target[-1]
+    T = robot.frame_pose(q, sc.gripper.link)
+    Rg, pg = T[:3, :3], T[:3, 3]
+    R = Rotation.from_quat(s[S_Q:S_Q + 4]).as_matrix()
+    c_local = Rg.T @ (s[S_C:S_C + 3] - pg)
+    R_local = Rg.T @ R
+    locked = robot.with_payload(sc.gripper.link, tgt.mass, c_local,
+                                R_local @ tgt.inertia @ R_local.T)
+    # the plastic join: the generalized momentum kept, M_l v_l = M v + J_c^T h_t
+    # (J_c the gripper Jacobian moved to the target's centre of mass, h_t its
+    # momentum there): the total momentum is kept, the energy can only drop
+    nb = robot.n_base
+    J = robot.jacobian(q, sc.gripper.link)
+    r = s[S_C:S_C + 3] - pg
+    Jc = J.copy()
+    Jc[:3] = J[:3] + np.cross(J[3:].T, r).T          # v_c = v_o + w x r
+    w_t = R @ (tgt.inertia_inv @ (R.T @ s[S_H:S_H + 3]))
+    h_t = np.concatenate([s[S_P:S_P + 3], R @ tgt.inertia @ R.T @ w_t])
+    v = np.linalg.solve(locked.mass_matrix(q), robot.mass_matrix(q) @ v + Jc.T @ h_t)
+    D = det["kd"] * locked.generalized_inertia(q)
+    h = det["step"]
+    n = max(1, int(round(duration / h)))
+    t0 = float(g.t[-1])
+    TL = t0 + h * np.arange(n + 1)
+    QL, VL = np.empty((n + 1, robot.nq)), np.empty((n + 1, robot.nv))
+    PL, UL = np.empty((n + 1, 6)), np.zeros((n + 1, robot.n_joints))
+    for k in range(n + 1):
+        QL[k], VL[k] = q, v
+        lin, ang = locked.momentum(q, v)
+        PL[k, :3], PL[k, 3:] = lin, ang
+        if k == n:
+            break
+        UL[k] = -D @ v[nb:]
+        q, v = locked.step(q, v, UL[k], h)
+    UL[n] = UL[n - 1]
+    run.locked, run.t_lock, run.q_lock, run.v_lock = locked, TL, QL, VL
+    run.momentum_lock, run.tau_lock, run.lock_pose = PL, UL, (c_local, R_local)
 
 
 
