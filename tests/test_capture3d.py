@@ -151,3 +151,11 @@ def test_detumbled_it_turns_as_one_body_with_the_targets_momentum(run):
     w_base = Rotation.from_quat(q[3:7]).apply(v[3:6])
     assert np.linalg.norm(w) > np.radians(0.05)            # it does turn (0.18 deg/s)
     assert np.linalg.norm(w_base - w) < 1e-2 * np.linalg.norm(w)
+
+
+def test_cli_refuses_controller_option_for_3d(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "spacearm", "mission", "capture-3d",
+                          "--controller", "ctc", "--out", str(tmp_path / "out")],
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and "--controller" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()

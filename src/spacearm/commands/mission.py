@@ -182,6 +182,10 @@ def run(args) -> int:
     except SpacearmError as exc:
         raise SpacearmError(f"SCENARIO: {scenario_error(exc)}") from None
     if is_capture_3d(raw):
+        if args.controller:
+            raise SpacearmError("--controller: a capture-3d scenario flies its own "
+                                "[detumble] joint damping; --controller is for planar "
+                                "capture scenarios")
         return _fly_3d(sc3, out, t_start)
     check_budget(sc, len(names), args.max_steps, args.max_memory)
     checked = sample_time.warn(sc, names, args.strict, "spacearm mission")
