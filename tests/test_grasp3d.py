@@ -1,4 +1,4 @@
-"""The 3-D grasp (mission/grasp.py): the 7-DOF servicer's gripper spheres
+"""The 3-D grasp (mission/gripper.py): the 7-DOF servicer's gripper spheres
 against the tumbling target's handle through the contact law, on the Robot's
 free-floating dynamics and the target's free-body motion, then the hold.
 
@@ -20,7 +20,7 @@ from test_approach3d import HANDLE, Q0, ROBOT, TARGET, TC, target
 
 from spacearm.mission.approach import Approach3DSettings, plan_approach_3d
 from spacearm.mission.contact import S_C, S_P, S_Q, ContactLaw
-from spacearm.mission.grasp import Gripper, fly_grasp, gripper_from_table, target_state
+from spacearm.mission.gripper import Gripper, fly_grasp, gripper_from_table, target_state
 from spacearm.mission.target import Fixture
 from spacearm.models.robot import Robot
 from spacearm.scenarios.schema import ScenarioError

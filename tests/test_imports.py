@@ -105,3 +105,29 @@ def test_the_cycle_finder_finds_a_cycle_through_a_function_local_import():
 def test_the_package_has_no_import_cycle():
     found = cycles(graph(modules()))
     assert not found, "import cycles: " + "; ".join(" <-> ".join(c) for c in found)
+
+
+def test_no_package_exports_a_name_of_one_of_its_modules():
+    """``from pkg.sub import f`` in a package's ``__init__`` while ``pkg`` also
+    has a module ``f``: the first import of ``pkg.f`` replaces the function by
+    the module (as happened with ``mission.grasp``), and code that called it
+    fails depending on what was imported before."""
+    found = []
+    for init in SRC.rglob("__init__.py"):
+        names = set()
+        for node in ast.walk(ast.parse(init.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                # ``from .simulate import simulate`` loads the module first, so the
+                # name stays the function; ``from pkg import backends`` is the module
+                last = (node.module or "").rsplit(".", 1)[-1]
+                names |= {a.asname or a.name for a in node.names
+                          if a.name != last and f"{node.module}.{a.name}" != (
+                              f"spacearm.{init.parent.relative_to(SRC).as_posix()}"
+                              .replace("/", ".") + f".{a.name}")}
+            elif isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+                names.add(node.name)
+        subs = {p.stem for p in init.parent.glob("*.py")} | {
+            p.name for p in init.parent.iterdir() if (p / "__init__.py").is_file()}
+        clash = (names & subs) - {"__init__"}
+        found += [f"{init.parent.relative_to(SRC.parent)}: {n}" for n in sorted(clash)]
+    assert not found, "names that are also modules: " + ", ".join(found)

@@ -17,7 +17,7 @@ The 3-D capture's foundations (issue 19; not yet flown by the mission):
 ``sensing`` (the servicer's pose sensor), ``estimation`` (the target's MEKF)
 ``contact`` (compliant contact in physical units) and ``approach`` (the
 free-floating arm's gripper onto a fixture at t_c, in pose and twist, from
-the estimate, re-planned) and ``grasp`` (the gripper's contact spheres on the
+the estimate, re-planned) and ``gripper`` (the gripper's contact spheres on the
 fixture and the hold, on the Robot's free-floating dynamics).
 See ``docs/mission.md``.
 """

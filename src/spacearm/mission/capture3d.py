@@ -63,7 +63,7 @@ from spacearm.mission.approach import (
 )
 from spacearm.mission.contact import S_C, S_H, S_P, S_Q, ContactLaw, contact_from_table
 from spacearm.mission.estimation import TargetFilter, Track, estimator_from_table
-from spacearm.mission.grasp import (
+from spacearm.mission.gripper import (
     GraspRun,
     Gripper,
     fly_grasp,
