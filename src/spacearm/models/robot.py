@@ -196,6 +196,8 @@ class Robot:
             to the joint they mimic (q = multiplier * q_parent + offset): they
             then leave ``nq``, ``nv``, ``n_joints`` and the actuated joints.
 
+        Notes
+        -----
         Warnings (:class:`~spacearm.models.urdf.URDFWarning`) are also kept
         in ``robot.warnings``.
         """
