@@ -55,3 +55,9 @@ plugins:
             filters: ["!^_"]
             show_if_no_docstring: false
             heading_level: 2
+# every broken link or anchor is a warning, so an error under --strict
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
