@@ -1,7 +1,7 @@
 """Faults survived: a Dask worker or the scheduler lost, a SIGKILL mid-chunk or
 during the final assembly, a full disk, not enough room, an output directory
-that became read-only.  Each promise of the README's "What every command
-promises" that names a fault is checked here.
+that became read-only.  Each promise of the command line's "What every command
+promises" (docs/cli.md) that names a fault is checked here.
 
 The campaigns are tiny (a few samples of 0.3 s at 1 kHz); the undisturbed
 reference run is made once for the module.  Files are compared byte for byte.

@@ -20,7 +20,8 @@ print(f"phase reached: {m['phase_reached']}; success: {run.success}")
 cap = m["capture"]
 print(f"grasp missed by {cap['position_error_m'] * 100:.2e} cm, "
       f"{cap['velocity_error_m_s'] * 100:.2e} cm/s")
-print(f"momentum through the impact, relative error: linear {cap['linear_momentum_rel_error']:.1e}, "
+print("momentum through the impact, relative error: "
+      f"linear {cap['linear_momentum_rel_error']:.1e}, "
       f"angular {cap['angular_momentum_rel_error']:.1e}")
 print("after the capture, momentum drift:", m["after_capture"]["momentum_drift"])
 assert run.success

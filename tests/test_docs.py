@@ -1,0 +1,183 @@
+"""The documentation site and its executable tutorials.
+
+* The site (``mkdocs.yml``, ``docs/``) builds with warnings as errors
+  (``mkdocs build --strict``: broken links and anchors, a tutorial's missing
+  snippet file, a docstring that does not parse are all errors).
+* Every tutorial is a script of ``examples/tutorials/`` that its page
+  includes verbatim (``--8<--``); each is run here as a user runs it, and what
+  it prints is checked against physics (momentum conservation on a free
+  base, through the grasp) or recomputed from its own raw output (the
+  campaign's verdicts from its per-sample metrics).
+* Every ``spacearm`` command quoted in the README and the site's own pages
+  parses with the command line's parser (no stale option or choice), and the
+  tutorial's ones run.
+
+The tutorials reuse kernels other test files compile (the paper's arm with
+CTC and NSMCTC, a spatial tree with CTC, the capture with CTC).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+TUTORIALS = ROOT / "examples" / "tutorials"
+# the site's own pages (the physics pages, docs/*.md beside them, hold their
+# own commands, some of them long runs)
+SITE_PAGES = [ROOT / "README.md", DOCS / "index.md", DOCS / "getting-started.md",
+              DOCS / "cli.md", DOCS / "api.md", *sorted((DOCS / "tutorials").glob("*.md"))]
+
+
+def _run(argv: list[str], cwd: Path = ROOT, timeout: float = 600) -> subprocess.CompletedProcess:
+    env = dict(os.environ, MPLBACKEND="Agg", NO_MKDOCS_2_WARNING="1")
+    proc = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+    assert proc.returncode == 0, f"{argv}: exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+def test_the_site_builds_with_warnings_as_errors(tmp_path):
+    _run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir",
+          str(tmp_path / "site")])
+    site = tmp_path / "site"
+    api = (site / "api" / "index.html").read_text(encoding="utf-8")
+    # the API reference is generated from the docstrings
+    for name in ("spacearm.Robot.from_urdf", "spacearm.simulate", "spacearm.scenarios.run",
+                 "spacearm.campaign.load"):
+        assert f'id="{name}"' in api, name
+    # the tutorials hold their scripts (the snippets were included)
+    page = (site / "tutorials" / "urdf-free-base" / "index.html").read_text(encoding="utf-8")
+    assert "my_arm.urdf" in page and "momentum" in page
+
+
+def test_every_tutorial_page_includes_its_script():
+    pages = {p.stem: p.read_text(encoding="utf-8") for p in (DOCS / "tutorials").glob("*.md")}
+    scripts = sorted(p.name for p in TUTORIALS.glob("*.py"))
+    included = {m for text in pages.values()
+                for m in re.findall(r'--8<-- "examples/tutorials/([^"]+)"', text)}
+    assert set(scripts) <= included, set(scripts) - included
+    assert set(pages) == {"urdf-free-base", "campaign", "rl-residual", "paper", "capture"}
+
+
+def _numbers(line: str) -> list[float]:
+    return [float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", line)]
+
+
+def test_tutorial_urdf_on_a_free_base():
+    out = _run([sys.executable, str(TUTORIALS / "urdf_free_base.py")]).stdout
+    assert "n_joints=3, nq=10, nv=9" in out       # 3 joints + a free base (7 + 6)
+    assert "completed" in out
+    line = next(x for x in out.splitlines() if x.startswith("base moved"))
+    moved_mm = float(re.search(r"moved ([\d.]+) mm", line).group(1))
+    lin, ang = map(float, re.search(r"([-+\d.e]+) kg m/s, ([-+\d.e]+) kg m\^2/s", line).groups())
+    # nothing pushes the system: its momentum stays zero, so the base recoils
+    assert moved_mm > 0.1
+    assert lin < 1e-9 and ang < 1e-9
+    # the total mass is the URDF's: 150 + 6 + 4 + 1 kg
+    assert "total mass 161.0 kg" in out
+
+
+def test_tutorial_urdf_from_the_command_line(tmp_path):
+    info = _run([sys.executable, "-m", "spacearm", "robot", "info",
+                 str(TUTORIALS / "my_arm.urdf"), "--base", "free"]).stdout
+    for joint in ("shoulder_yaw", "elbow_pitch", "wrist_pitch"):
+        assert joint in info
+    _run([sys.executable, "-m", "spacearm", "simulate", "--scenario",
+          str(TUTORIALS / "my_arm.toml"), "--controller", "ctc", "--out", str(tmp_path / "o")])
+    import json
+
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    text = json.dumps(metrics)
+    assert "completed" in text
+
+
+def test_tutorial_campaign_verdicts_follow_from_its_metrics(tmp_path):
+    pytest.importorskip("pandas")
+    import tomllib
+
+    out_dir = tmp_path / "camp"
+    out = _run([sys.executable, str(TUTORIALS / "campaign.py"), str(out_dir)]).stdout
+    assert "8 rows" in out
+    from spacearm.campaign import load
+
+    samples, summary = load(out_dir)
+    spec = tomllib.loads((TUTORIALS / "campaign.toml").read_text())
+    bound_rmse = spec["success"]["rmse"]["max"]
+    bound_tau = spec["success"]["peak_torque"]["max"]
+    rmse = samples[[c for c in samples.columns if re.fullmatch(r"rmse_\d+", c)]].to_numpy()
+    tau = samples[[c for c in samples.columns if re.fullmatch(r"peak_torque_\d+", c)]].to_numpy()
+    assert rmse.shape == (8, 2) and tau.shape == (8, 2)
+    ok = (samples["status"] == "completed").to_numpy() if "status" in samples else True
+    expected = ok & (rmse <= bound_rmse).all(axis=1) & (tau <= bound_tau).all(axis=1)
+    np.testing.assert_array_equal(samples["success"].to_numpy(), expected)
+    assert summary["controllers"]["ctc"]["success_rate"] == pytest.approx(expected.mean())
+    # the dispersed masses are within the file's bounds
+    m = samples[[c for c in samples.columns if c.startswith("plant.mass_scale")]].to_numpy()
+    assert m.shape == (8, 2) and (m >= 0.7).all() and (m <= 1.3).all()
+
+
+def test_tutorial_rl_residual():
+    pytest.importorskip("gymnasium")
+    out = _run([sys.executable, str(TUTORIALS / "rl_residual.py")]).stdout
+    lines = [x for x in out.splitlines() if "RMSE" in x]
+    assert len(lines) == 2 and all("completed" in x for x in lines)
+    alone, residual = (_numbers(x.split("RMSE [rad]")[1]) for x in lines)
+    # the residual acts: the error of the heavier link 2 changes
+    assert residual[1] < alone[1]
+
+
+def test_tutorial_paper():
+    out = _run([sys.executable, str(TUTORIALS / "paper.py")]).stdout
+    rows = {x.split()[0]: _numbers(x.split("RMSE [rad]")[1].split(",")[0])
+            for x in out.splitlines() if "RMSE" in x}
+    assert set(rows) == {"ctc", "nsmctc"}
+    # on the uncertain plant NSMCTC's adaptation beats CTC on both joints
+    assert all(n < c for n, c in zip(rows["nsmctc"], rows["ctc"]))
+
+
+def test_tutorial_capture():
+    out = _run([sys.executable, str(TUTORIALS / "capture.py")]).stdout
+    assert "phase reached: done; success: True" in out
+    line = next(x for x in out.splitlines() if x.startswith("momentum through the impact"))
+    lin, ang = _numbers(line.split(":", 1)[1])
+    assert lin < 1e-10 and ang < 1e-10
+
+
+def _commands(path: Path) -> list[list[str]]:
+    """The ``spacearm`` commands of a page's ``sh`` blocks, comments cut."""
+    text = path.read_text(encoding="utf-8")
+    found = []
+    for block in re.findall(r"```sh\n(.*?)```", text, flags=re.S):
+        for line in block.splitlines():
+            for part in line.split("&&"):
+                part = part.split(" #")[0].strip()
+                if part.startswith("spacearm "):
+                    found.append(shlex.split(part)[1:])
+    return found
+
+
+def test_every_quoted_command_parses():
+    from spacearm.cli import build_parser
+
+    parser = build_parser()
+    seen = 0
+    for page in SITE_PAGES:
+        for argv in _commands(page):
+            if argv in (["--help"], ["--version"]):
+                continue
+            try:
+                parser.parse_args(argv)
+            except SystemExit as exc:   # argparse's error: a stale option or choice
+                pytest.fail(f"{page.relative_to(ROOT)}: spacearm {shlex.join(argv)}: "
+                            f"does not parse (exit {exc.code})")
+            seen += 1
+    assert seen >= 15
