@@ -165,12 +165,15 @@ def _commands(path: Path) -> list[list[str]]:
     return found
 
 
+ALL_PAGES = [ROOT / "README.md", *sorted(DOCS.rglob("*.md"))]
+
+
 def test_every_quoted_command_parses():
     from spacearm.cli import build_parser
 
     parser = build_parser()
     seen = 0
-    for page in SITE_PAGES:
+    for page in ALL_PAGES:
         for argv in _commands(page):
             if argv in (["--help"], ["--version"]):
                 continue
@@ -180,4 +183,39 @@ def test_every_quoted_command_parses():
                 pytest.fail(f"{page.relative_to(ROOT)}: spacearm {shlex.join(argv)}: "
                             f"does not parse (exit {exc.code})")
             seen += 1
-    assert seen >= 15
+    assert seen >= 25
+
+
+def test_no_two_quoted_commands_write_to_the_same_folder():
+    """A reader who runs the pages' commands one after the other loses no
+    results: two different commands never share an ``--out`` (``--resume``
+    continues its own campaign's folder)."""
+    writers: dict[str, set[str]] = {}
+    for page in ALL_PAGES:
+        for argv in _commands(page):
+            if "--out" in argv and "--resume" not in argv:
+                out = argv[argv.index("--out") + 1]
+                writers.setdefault(out, set()).add(shlex.join(argv))
+    shared = {out: cmds for out, cmds in writers.items() if len(cmds) > 1}
+    assert not shared, shared
+
+
+def test_the_campaign_file_of_the_docs_is_within_the_limits(tmp_path):
+    """docs/campaigns.md's example campaign loads and is not refused for its
+    steps or memory under the default limits."""
+    from spacearm.campaign import load_campaign
+    from spacearm.cli import build_parser
+    from spacearm.commands import campaign as command
+
+    text = (DOCS / "campaigns.md").read_text(encoding="utf-8")
+    blocks = [b for b in re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+              if b.lstrip().startswith("[campaign]")]
+    assert blocks
+    for i, block in enumerate(blocks):
+        path = tmp_path / f"example{i}.toml"
+        path.write_text(block, encoding="utf-8")
+        camp = load_campaign(path)
+        args = build_parser().parse_args(["campaign", str(path), "--out", str(tmp_path / "o")])
+        one, keys = command._costs(camp)
+        chunk = command._chunk_size(args, camp, one)
+        command._check_budget(args, camp, one, keys, camp.samples, chunk)   # raises if refused
