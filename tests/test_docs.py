@@ -219,3 +219,22 @@ def test_the_campaign_file_of_the_docs_is_within_the_limits(tmp_path):
         one, keys = command._costs(camp)
         chunk = command._chunk_size(args, camp, one)
         command._check_budget(args, camp, one, keys, camp.samples, chunk)   # raises if refused
+
+
+def _python_blocks(path: Path) -> list[str]:
+    return [b for b in re.findall(r"```python\n(.*?)```", path.read_text(encoding="utf-8"),
+                                  flags=re.S) if not b.lstrip().startswith("--8<--")]
+
+
+def test_every_python_block_of_the_site_pages_runs(tmp_path):
+    """The README's and the site's own pages' code blocks (beside the
+    tutorials' scripts, which their pages include) run as written."""
+    blocks = [(page, b) for page in SITE_PAGES for b in _python_blocks(page)]
+    assert len(blocks) >= 3
+    for i, (page, block) in enumerate(blocks):
+        script = tmp_path / f"block{i}.py"
+        script.write_text(block, encoding="utf-8")
+        proc = subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True,
+                              text=True, timeout=600, env=dict(os.environ, MPLBACKEND="Agg"))
+        assert proc.returncode == 0, (f"{page.relative_to(ROOT)}, block {i}:\n{block}\n"
+                                      f"{proc.stderr[-2000:]}")
