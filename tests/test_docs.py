@@ -91,13 +91,21 @@ def test_tutorial_urdf_from_the_command_line(tmp_path):
                  str(TUTORIALS / "my_arm.urdf"), "--base", "free"]).stdout
     for joint in ("shoulder_yaw", "elbow_pitch", "wrist_pitch"):
         assert joint in info
-    _run([sys.executable, "-m", "spacearm", "simulate", "--scenario",
-          str(TUTORIALS / "my_arm.toml"), "--controller", "ctc", "--out", str(tmp_path / "o")])
     import json
 
-    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
-    text = json.dumps(metrics)
-    assert "completed" in text
+    for argv, out in (
+            (["--scenario", str(TUTORIALS / "my_arm.toml")], tmp_path / "scenario"),
+            (["--robot", str(TUTORIALS / "my_arm.urdf"), "--base", "free",
+              "--setpoint-deg", "15,20,-10", "--t-final", "1"], tmp_path / "robot")):
+        _run([sys.executable, "-m", "spacearm", "simulate", *argv, "--controller", "ctc",
+              "--out", str(out)])
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert "completed" in json.dumps(metrics)
+        # no external force on the free base: the momentum does not drift
+        assert metrics["momentum_drift_linear"] < 1e-9
+        assert metrics["momentum_drift_angular"] < 1e-9
+        assert 0 < metrics["base_attitude_peak"] < 0.5     # the base recoils, and turns
+        assert (out / "base.png").is_file()
 
 
 def test_tutorial_campaign_verdicts_follow_from_its_metrics(tmp_path):
