@@ -42,10 +42,10 @@ import numpy as np
 from spacearm.models import spatial as sp
 from spacearm.models.bases import base_type
 from spacearm.models.urdf import (
+    Bodies,
     Tree,
     _combine,
     singular_joint,
-    spatial_inertia,
     warn,
 )
 from spacearm.validation import SpacearmError
@@ -148,23 +148,8 @@ def load_mjcf(path, base: str | None = None) -> tuple[Tree, np.ndarray]:
         warn(source, "ignored (the rigid tree does not model them): " + ", ".join(ignored),
              notes)
 
-    topo_rows: list[list[int]] = []
-    placements: list[np.ndarray] = []
-    axes: list[np.ndarray] = []
-    inertias: list[tuple] = []
-    nq = nv = 0
-
-    def new_body(parent, jtype, axis, placement):
-        nonlocal nq, nv
-        topo_rows.append([parent, jtype, nq, nv])
-        placements.append(placement)
-        axes.append(axis)
-        inertias.append((0.0, np.zeros(3), np.zeros((3, 3))))
-        nq += 7 if jtype == sp.J_FREE else 1
-        nv += 6 if jtype == sp.J_FREE else 1
-        return len(topo_rows) - 1
-
-    root_body = base_joint.build(new_body)
+    bodies = Bodies()
+    root_body = base_joint.build(bodies.new)
 
     link_names, link_body, link_pose, link_parent, link_mass = [], [], [], [], []
     joint_names, joint_types, joint_body, joint_link = [], [], [], []
@@ -199,7 +184,7 @@ def load_mjcf(path, base: str | None = None) -> tuple[Tree, np.ndarray]:
             if norm < 1e-12:
                 raise SpacearmError(f"{source}: joint {joint_name[j]!r}: axis: expected a "
                                     "non-zero vector")
-            bi = new_body(bi, sp.J_REVOLUTE if jt == HINGE else sp.J_PRISMATIC, axis / norm,
+            bi = bodies.new(bi, sp.J_REVOLUTE if jt == HINGE else sp.J_PRISMATIC, axis / norm,
                           T @ _translation(p - anchor))
             T = np.eye(4)
             anchor = p
@@ -228,22 +213,12 @@ def load_mjcf(path, base: str | None = None) -> tuple[Tree, np.ndarray]:
         if bi >= 0 and mass > 0:
             Ri = quat_matrix(*m.body_iquat[b])
             Ic = Ri @ np.diag(np.asarray(m.body_inertia[b], float)) @ Ri.T
-            _combine(inertias, bi, mass, np.asarray(m.body_ipos[b], float), Ic, pose)
+            _combine(bodies.inertias, bi, mass, np.asarray(m.body_ipos[b], float), Ic, pose)
         for c in reversed(children[b]):
             order.append((c, bi, pose, body_name[b], False))
 
-    nb = len(topo_rows)
-    topo = np.array(topo_rows, dtype=np.int64).reshape(nb, sp.TOPO_SIZE)
-    body = np.zeros((nb, sp.BODY_SIZE))
-    for i in range(nb):
-        body[i, sp.B_AXIS:sp.B_AXIS + 3] = axes[i]
-        body[i, sp.B_ROT:sp.B_ROT + 9] = placements[i][:3, :3].ravel()
-        body[i, sp.B_POS:sp.B_POS + 3] = placements[i][:3, 3]
-        mi, c, Ic = inertias[i]
-        body[i, sp.B_MASS] = mi
-        body[i, sp.B_COM:sp.B_COM + 3] = c
-        body[i, sp.B_ICOM:sp.B_ICOM + 9] = Ic.ravel()
-        body[i, sp.B_I6:sp.B_I6 + 36] = spatial_inertia(mi, c, Ic).ravel()
+    topo, body = bodies.arrays()
+    nq, nv = bodies.nq, bodies.nv
     if base_joint.floating and body[root_body, sp.B_MASS] <= 0:
         raise SpacearmError(f"{source}: body {link_names[0]!r}: a {base} base needs a mass > 0")
     bad = singular_joint(topo, body, nq, nv, base_joint.nv, joint_names)

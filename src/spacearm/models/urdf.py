@@ -302,6 +302,46 @@ def spatial_inertia(m, c, Ic) -> np.ndarray:
     I6[3:, 3:] = Ic - m * C @ C
     return I6
 
+class Bodies:
+    """The moving bodies of a tree as a loader meets them, parent first: each
+    body's parent, joint type and offsets into q and v, its placement in its
+    parent, its joint's axis and its inertia (its fixed children merged into
+    it by :func:`_combine`); :meth:`arrays` packs them for :mod:`spatial`."""
+
+    def __init__(self) -> None:
+        self.topo_rows: list[list[int]] = []
+        self.placements: list[np.ndarray] = []
+        self.axes: list[np.ndarray] = []
+        self.inertias: list[tuple] = []
+        self.nq = self.nv = 0
+
+    def new(self, parent: int, jtype: int, axis, placement: np.ndarray) -> int:
+        """A body on ``parent``'s joint of type ``jtype``; its index."""
+        self.topo_rows.append([parent, jtype, self.nq, self.nv])
+        self.placements.append(placement)
+        self.axes.append(axis)
+        self.inertias.append((0.0, np.zeros(3), np.zeros((3, 3))))
+        self.nq += 7 if jtype == sp.J_FREE else 1
+        self.nv += 6 if jtype == sp.J_FREE else 1
+        return len(self.topo_rows) - 1
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(topo, body): the rows of :data:`spatial.TOPO` and :data:`spatial.BODY`."""
+        nb = len(self.topo_rows)
+        topo = np.array(self.topo_rows, dtype=np.int64).reshape(nb, sp.TOPO_SIZE)
+        body = np.zeros((nb, sp.BODY_SIZE))
+        for i in range(nb):
+            body[i, sp.B_AXIS:sp.B_AXIS + 3] = self.axes[i]
+            body[i, sp.B_ROT:sp.B_ROT + 9] = self.placements[i][:3, :3].ravel()
+            body[i, sp.B_POS:sp.B_POS + 3] = self.placements[i][:3, 3]
+            m, c, Ic = self.inertias[i]
+            body[i, sp.B_MASS] = m
+            body[i, sp.B_COM:sp.B_COM + 3] = c
+            body[i, sp.B_ICOM:sp.B_ICOM + 9] = Ic.ravel()
+            body[i, sp.B_I6:sp.B_I6 + 36] = spatial_inertia(m, c, Ic).ravel()
+        return topo, body
+
+
 
 def _joint_axis(source, joint) -> np.ndarray:
     what = f"joint {joint.name!r}"
@@ -447,23 +487,8 @@ def build_tree(robot, source: str, base: str | None = None, strict: bool = False
     inertia_of = {name: _link_inertia(source, links[name], strict, notes) for name in links}
 
     # bodies: (parent body, joint type, axis, placement 4x4, joint name)
-    topo_rows: list[list[int]] = []
-    placements: list[np.ndarray] = []
-    axes: list[np.ndarray] = []
-    inertias: list[tuple] = []
-    nq = nv = 0
-
-    def new_body(parent, jtype, axis, placement):
-        nonlocal nq, nv
-        topo_rows.append([parent, jtype, nq, nv])
-        placements.append(placement)
-        axes.append(axis)
-        inertias.append((0.0, np.zeros(3), np.zeros((3, 3))))
-        nq += 7 if jtype == sp.J_FREE else 1
-        nv += 6 if jtype == sp.J_FREE else 1
-        return len(topo_rows) - 1
-
-    root_body = base_joint.build(new_body)
+    bodies = Bodies()
+    root_body = base_joint.build(bodies.new)
 
     link_names, link_body, link_pose, link_parent = [], [], [], []
     joint_names, joint_types, joint_body, joint_link = [], [], [], []
@@ -481,7 +506,7 @@ def build_tree(robot, source: str, base: str | None = None, strict: bool = False
             if joint.type == "fixed":
                 bi, pose = pb, placement
             else:
-                bi, pose = new_body(pb, MOVABLE[joint.type], _joint_axis(source, joint),
+                bi, pose = bodies.new(pb, MOVABLE[joint.type], _joint_axis(source, joint),
                                     placement), np.eye(4)
                 joint_names.append(joint.name)
                 joint_types.append(joint.type)
@@ -496,22 +521,12 @@ def build_tree(robot, source: str, base: str | None = None, strict: bool = False
         link_parent.append(parent_link)
         m, c, Ic = inertia_of[name]
         if bi >= 0:
-            _combine(inertias, bi, m, c, Ic, pose)
+            _combine(bodies.inertias, bi, m, c, Ic, pose)
         for child in sorted(children[name], key=lambda j: j.name, reverse=True):
             order.append((child.child, child, bi, pose, name))
 
-    nb = len(topo_rows)
-    topo = np.array(topo_rows, dtype=np.int64).reshape(nb, sp.TOPO_SIZE)
-    body = np.zeros((nb, sp.BODY_SIZE))
-    for i in range(nb):
-        body[i, sp.B_AXIS:sp.B_AXIS + 3] = axes[i]
-        body[i, sp.B_ROT:sp.B_ROT + 9] = placements[i][:3, :3].ravel()
-        body[i, sp.B_POS:sp.B_POS + 3] = placements[i][:3, 3]
-        m, c, Ic = inertias[i]
-        body[i, sp.B_MASS] = m
-        body[i, sp.B_COM:sp.B_COM + 3] = c
-        body[i, sp.B_ICOM:sp.B_ICOM + 9] = Ic.ravel()
-        body[i, sp.B_I6:sp.B_I6 + 36] = spatial_inertia(m, c, Ic).ravel()
+    topo, body = bodies.arrays()
+    nq, nv = bodies.nq, bodies.nv
     masses = np.array([inertia_of[n][0] for n in link_names])
     if base_joint.floating and body[root_body, sp.B_MASS] <= 0:
         raise SpacearmError(
