@@ -58,8 +58,8 @@ def test_planar_algorithms_equal_the_spatial_ones(n, branched, base):
         qd, aj, vr = rng.normal(size=(3, nj))
         s1, s2 = np.zeros(sp.model_scratch_size(nv)), np.zeros(sp.model_scratch_size(nv))
         m1, m2 = np.zeros(nj), np.zeros(nj)
-        sp.model_torque(topo, body, g, nb, q, qd, aj, vr, W1, s1, m1)
-        pl.model_torque(topo, body, g, nb, q, qd, aj, vr, W2, s2, m2)
+        sp.model_torque(topo, body, g, nb, (q, qd), (aj, vr), (W1, s1), m1)
+        pl.model_torque(topo, body, g, nb, (q, qd), (aj, vr), (W2, s2), m2)
         assert rel(m2, m1) < 1e-10
 
 

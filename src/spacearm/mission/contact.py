@@ -378,9 +378,14 @@ def pair_step(c, body, spheres, shape, st, h, W, S):
 
 
 @jit(nrt=False)
-def _pair_run(c, body, spheres, shape, st, h, n, stride, out, force, W, S):
-    """n steps; X every ``stride`` steps into out (rows, 2, STATE), the normal
-    force at each step into force (n + 1,)."""
+def _pair_run(pair, st, steps, logs, W, S):
+    """n steps of h of the pair's state ``st``; ``pair`` = (c, body, spheres,
+    shape) as :func:`pair_step` takes them, ``steps`` = (h, n, stride),
+    ``logs`` = (out, force): the state every ``stride`` steps into out (rows,
+    2, STATE), the normal force at each step into force (n + 1,)."""
+    c, body, spheres, shape = pair
+    h, n, stride = steps
+    out, force = logs
     r = 0
     for b in range(2):
         for k in range(STATE_SIZE):
@@ -559,8 +564,8 @@ def collide(law: ContactLaw, a: FreeBody, spheres, b: FreeBody, fixture: Fixture
     force = np.empty(n + 1)
     W = np.zeros((2, WORK_SIZE))
     S = np.zeros((2, STATE_SIZE))
-    _pair_run(law.vector(), np.stack([a.row(), b.row()]), sph, shape_row(fixture), X, h, n,
-              stride, out, force, W, S)
+    _pair_run((law.vector(), np.stack([a.row(), b.row()]), sph, shape_row(fixture)), X,
+              (float(h), n, stride), (out, force), W, S)
     return PairRun(np.arange(rows) * stride * h, out, force, h)
 
 

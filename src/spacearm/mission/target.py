@@ -228,7 +228,7 @@ def advance(I, Iinv, quat, rate, h, n):
 
 
 @jit(nrt=False)
-def _trajectory(I, Iinv, quat, rate, h, n_steps, stride, Q, W):
+def _trajectory(I, Iinv, quat, rate, h, stride, Q, W):
     """Rows of (quat, rate) every ``stride`` steps, row 0 the initial state."""
     for r in range(Q.shape[0]):
         if r > 0:
@@ -374,7 +374,7 @@ class Target:
         Q = np.empty((t.size, 4))
         W = np.empty((t.size, 3))
         _trajectory(*self.compiled_inertia(), self.attitude.copy(), self.rate.copy(),
-                    h, stride, stride, Q, W)
+                    h, stride, Q, W)
         com = self.position + t[:, None] * self.velocity
         return Tumble(t, Q, W, com, self.velocity.copy())
 

@@ -82,7 +82,7 @@ from spacearm.models.spatial import (
     W_U,
     W_UU,
     W_V,
-    model_torque_with,
+    model_torque_on,
 )
 
 _TOL = 1e-12
@@ -166,9 +166,12 @@ def _to_child(c, s, px, py, x, y, w):
 
 
 @jit(inline="always")
-def _parent_motion(topo, W, i, col, c, s, px, py, gx, gy):
+def _parent_motion(topo, W, i, col, pose, world):
     """The motion vector at column ``col`` of body i's parent, in body i's
-    frame; the world's is (gx, gy, 0)."""
+    frame (``pose`` = (cos, sin, x, y) of body i in its parent); the world's
+    is (gx, gy, 0), ``world`` = (gx, gy)."""
+    c, s, px, py = pose
+    gx, gy = world
     p = topo[i, T_PARENT]
     if p < 0:
         return _to_child(c, s, px, py, gx, gy, 0.0)
@@ -188,10 +191,12 @@ def _force_to_parent_add(W, i, p, fx, fy, n, col):
 
 
 @jit(inline="always")
-def _inertia_to_parent_add(W, i, p, i00, i01, i02, i11, i12, i22):
-    """W[p, W_IA:] += X^T I X: the symmetric 3x3 inertia I of body i in its
+def _inertia_to_parent_add(W, i, p, inertia):
+    """W[p, W_IA:] += X^T I X: the symmetric 3x3 inertia I of body i, given
+    by its upper triangle ``inertia`` = (i00, i01, i02, i11, i12, i22), in its
     parent's frame, X = [[c, s, e], [-s, c, f], [0, 0, 1]] the parent-to-child
     motion transform (e = s px - c py, f = c px + s py)."""
+    i00, i01, i02, i11, i12, i22 = inertia
     c = W[i, W_R + COS]
     s = W[i, W_R + SIN]
     px = W[i, W_P + X]
@@ -233,7 +238,9 @@ def _body_inertia(body, i):
 
 
 @jit(inline="always")
-def _store_inertia(W, i, i00, i01, i02, i11, i12, i22):
+def _store_inertia(W, i, inertia):
+    """W[i, W_IA:] = the symmetric 3x3 inertia of upper triangle ``inertia``."""
+    i00, i01, i02, i11, i12, i22 = inertia
     W[i, W_IA + I_XX] = i00
     W[i, W_IA + I_XY] = i01
     W[i, W_IA + I_XTH] = i02
@@ -254,11 +261,13 @@ def _axis(topo, body, i):
 
 
 @jit(inline="always")
-def _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw, rate):
+def _body_velocity(topo, W, i, pose, axis, rate):
     """Body i's velocity v = X v_parent + S rate, stored in W_V, and the
     velocity product c = v x (S rate) (its angular part is zero):
-    (vx, vy, w, cx, cy)."""
-    vx, vy, w = _parent_motion(topo, W, i, W_V, c, s, px, py, 0.0, 0.0)
+    (vx, vy, w, cx, cy).  ``pose`` = (cos, sin, x, y) of body i in its
+    parent, ``axis`` = S = (sx, sy, sw)."""
+    sx, sy, sw = axis
+    vx, vy, w = _parent_motion(topo, W, i, W_V, pose, (0.0, 0.0))
     mx, my, mw = sx * rate, sy * rate, sw * rate
     # crm(v) m = (-w m_y + v_y m_w, w m_x - v_x m_w, 0)
     cx = -w * my + vy * mw
@@ -273,8 +282,11 @@ def _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw, rate):
 
 
 @jit(inline="always")
-def _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w):
-    """v x* (I v) for a planar v (Featherstone's crf)."""
+def _bias_force(inertia, v):
+    """v x* (I v) for a planar v = (vx, vy, w) and the inertia of upper
+    triangle ``inertia`` (Featherstone's crf)."""
+    i00, i01, i02, i11, i12, i22 = inertia
+    vx, vy, w = v
     hx = i00 * vx + i01 * vy + i02 * w
     hy = i01 * vx + i11 * vy + i12 * w
     return -w * hy, w * hx, vx * hy - vy * hx
@@ -288,11 +300,11 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
     """tau = M(q) a + C(q, v) v + g(q) of a planar tree (RNEA on 3-vectors)."""
     nb = topo.shape[0]
     for i in range(nb):
-        c, s, px, py = _placement(topo, body, q, 0, W, i)
+        pose = _placement(topo, body, q, 0, W, i)
         vi = topo[i, T_VI]
         sx, sy, sw = _axis(topo, body, i)
-        vx, vy, w, cx, cy = _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw, v[vi])
-        ax, ay, aw = _parent_motion(topo, W, i, W_A, c, s, px, py, -gravity[X], -gravity[Y])
+        vx, vy, w, cx, cy = _body_velocity(topo, W, i, pose, (sx, sy, sw), v[vi])
+        ax, ay, aw = _parent_motion(topo, W, i, W_A, pose, (-gravity[X], -gravity[Y]))
         # a = X a_p + S qdd + v x (S qd)
         ax += sx * a[vi] + cx
         ay += sy * a[vi] + cy
@@ -300,8 +312,9 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
         W[i, W_A + X] = ax
         W[i, W_A + Y] = ay
         W[i, W_A + TH] = aw
-        i00, i01, i02, i11, i12, i22 = _body_inertia(body, i)
-        bx, by, bw = _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w)
+        inertia = _body_inertia(body, i)
+        i00, i01, i02, i11, i12, i22 = inertia
+        bx, by, bw = _bias_force(inertia, (vx, vy, w))
         W[i, W_F + X] = i00 * ax + i01 * ay + i02 * aw + bx
         W[i, W_F + Y] = i01 * ax + i11 * ay + i12 * aw + by
         W[i, W_F + TH] = i02 * ax + i12 * ay + i22 * aw + bw
@@ -322,14 +335,13 @@ def crba(topo, body, q, W, H):
     nb = topo.shape[0]
     for i in range(nb):
         _placement(topo, body, q, 0, W, i)
-        i00, i01, i02, i11, i12, i22 = _body_inertia(body, i)
-        _store_inertia(W, i, i00, i01, i02, i11, i12, i22)
+        _store_inertia(W, i, _body_inertia(body, i))
     for i in range(nb - 1, -1, -1):
         p = topo[i, T_PARENT]
         if p >= 0:
-            _inertia_to_parent_add(W, i, p, W[i, W_IA + I_XX], W[i, W_IA + I_XY],
-                                   W[i, W_IA + I_XTH], W[i, W_IA + I_YY], W[i, W_IA + I_YTH],
-                                   W[i, W_IA + I_THTH])
+            _inertia_to_parent_add(W, i, p, (W[i, W_IA + I_XX], W[i, W_IA + I_XY],
+                                             W[i, W_IA + I_XTH], W[i, W_IA + I_YY],
+                                             W[i, W_IA + I_YTH], W[i, W_IA + I_THTH]))
     S = W[nb]   # scratch row: the force column carried to the root, at F
     F = S_M1
     for i in range(nb):
@@ -360,27 +372,30 @@ def crba(topo, body, q, W, H):
 @jit(nrt=False, forceinline=False)
 def aba(topo, body, gravity, q, v, tau, W, qdd):
     """Forward dynamics of a planar tree: qdd with M qdd + C v + g = tau, O(n)."""
-    _aba_at(topo, body, gravity, q, 0, v, 0, tau, W, qdd, 0)
+    _aba_at(topo, body, gravity, (q, 0), (v, 0), tau, W, (qdd, 0))
 
 
 @jit(inline="always")
-def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
+def _aba_at(topo, body, gravity, q_at, v_at, tau, W, qdd_at):
     """:func:`aba` reading q at ``q[qo:]``, v at ``v[vo:]`` and writing qdd at
-    ``qdd[do:]`` (inlined into the RK4 stages, which keep their stage points
-    in one scratch array)."""
+    ``qdd[do:]``, given as the addresses ``q_at`` = (q, qo), ``v_at`` = (v, vo),
+    ``qdd_at`` = (qdd, do) (inlined into the RK4 stages, which keep their
+    stage points in one scratch array)."""
+    q, qo = q_at
+    v, vo = v_at
+    qdd, do = qdd_at
     nb = topo.shape[0]
     # pass 1: velocities, velocity products c (W_A), I^A = I, p^A = v x* I v (W_F)
     for i in range(nb):
-        c, s, px, py = _placement(topo, body, q, qo, W, i)
-        sx, sy, sw = _axis(topo, body, i)
-        vx, vy, w, cx, cy = _body_velocity(topo, W, i, c, s, px, py, sx, sy, sw,
+        pose = _placement(topo, body, q, qo, W, i)
+        vx, vy, w, cx, cy = _body_velocity(topo, W, i, pose, _axis(topo, body, i),
                                            v[vo + topo[i, T_VI]])
         W[i, W_A + X] = cx
         W[i, W_A + Y] = cy
         W[i, W_A + TH] = 0.0
-        i00, i01, i02, i11, i12, i22 = _body_inertia(body, i)
-        _store_inertia(W, i, i00, i01, i02, i11, i12, i22)
-        bx, by, bw = _bias_force(i00, i01, i02, i11, i12, i22, vx, vy, w)
+        inertia = _body_inertia(body, i)
+        _store_inertia(W, i, inertia)
+        bx, by, bw = _bias_force(inertia, (vx, vy, w))
         W[i, W_F + X] = bx
         W[i, W_F + Y] = by
         W[i, W_F + TH] = bw
@@ -425,12 +440,12 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
             fx = W[i, W_F + X] + a00 * cx + a01 * cy + a02 * cw + d0 * u
             fy = W[i, W_F + Y] + a01 * cx + a11 * cy + a12 * cw + d1 * u
             n = W[i, W_F + TH] + a02 * cx + a12 * cy + a22 * cw + d2 * u
-            _inertia_to_parent_add(W, i, p, a00, a01, a02, a11, a12, a22)
+            _inertia_to_parent_add(W, i, p, (a00, a01, a02, a11, a12, a22))
             _force_to_parent_add(W, i, p, fx, fy, n, W_F)
     # pass 3: accelerations, root to leaves
     for i in range(nb):
-        c, s, px, py = W[i, W_R + COS], W[i, W_R + SIN], W[i, W_P + X], W[i, W_P + Y]
-        ax, ay, aw = _parent_motion(topo, W, i, W_A, c, s, px, py, -gravity[X], -gravity[Y])
+        pose = (W[i, W_R + COS], W[i, W_R + SIN], W[i, W_P + X], W[i, W_P + Y])
+        ax, ay, aw = _parent_motion(topo, W, i, W_A, pose, (-gravity[X], -gravity[Y]))
         ax += W[i, W_A + X]
         ay += W[i, W_A + Y]
         aw += W[i, W_A + TH]
@@ -450,11 +465,15 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
 # ----------------------------------------------------------------- integration
 
 @jit(nrt=False, forceinline=False)
-def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
-    """One classical RK4 step of (q, v) in place (``spatial.rk4_step``'s
-    contract and scratch; a planar tree has nq = nv, so no chart is needed,
-    and 5 nv floats of the scratch are used: the stage point (q, v), the
-    weighted sums of the stages' rates, and the stage's accelerations)."""
+def rk4_step(topo, body, gravity, state, taus, dt, work):
+    """One classical RK4 step of ``state`` = (q, v) in place (``spatial.rk4_step``'s
+    contract and scratch: ``taus`` = (tau0, tau_half, tau1), ``work`` = (W,
+    scratch); a planar tree has nq = nv, so no chart is needed, and 5 nv
+    floats of the scratch are used: the stage point (q, v), the weighted sums
+    of the stages' rates, and the stage's accelerations)."""
+    q, v = state
+    tau0, tau_half, tau1 = taus
+    W, scratch = work
     n = v.shape[0]
     for k in range(n):
         scratch[k] = q[k]            # stage point q
@@ -463,7 +482,7 @@ def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
         scratch[3 * n + k] = 0.0     # sum of w_s v'
     for s in range(4):
         tau = tau0 if s == 0 else (tau_half if s < 3 else tau1)
-        _aba_at(topo, body, gravity, scratch, 0, scratch, n, tau, W, scratch, 4 * n)
+        _aba_at(topo, body, gravity, (scratch, 0), (scratch, n), tau, W, (scratch, 4 * n))
         w = 1.0 if (s == 0 or s == 3) else 2.0
         h = 0.5 * dt if s < 2 else dt
         for k in range(n):
@@ -481,8 +500,12 @@ def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
 
 # ------------------------------------------- the controller's joint-space model
 
+_model_torque = model_torque_on(rnea, crba)
+
+
 @jit(nrt=False, forceinline=False)
-def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
-    """``spatial.model_torque`` (M a + C vr + G, or H*, C* for a planar base)
-    on the planar algorithms."""
-    model_torque_with(rnea, crba, topo, body, gravity, nb, q, qd, a, vr, W, scratch, out)
+def model_torque(topo, body, gravity, nb, state, motion, work, out):
+    """``spatial.model_torque`` (M a + C vr + G, or H*, C* for a planar base;
+    ``state`` = (q, qd), ``motion`` = (a, vr), ``work`` = (W, scratch)) on the
+    planar algorithms."""
+    _model_torque(topo, body, gravity, nb, state, motion, work, out)

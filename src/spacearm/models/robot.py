@@ -835,8 +835,8 @@ class Robot:
         nf = self.tree.nv - self.n_base
         out = np.zeros(nf)
         scratch = np.zeros(sp.model_scratch_size(self.tree.nv))
-        sp.model_torque(self.tree.topo, self.tree.body, self.gravity, self.n_base, qfull, qd,
-                        a, vr, self._W, scratch, out)
+        sp.model_torque(self.tree.topo, self.tree.body, self.gravity, self.n_base, (qfull, qd),
+                        (a, vr), (self._W, scratch), out)
         return out if m is None else m.G.T @ out
 
     # -------------------------------------------------------------- integration
@@ -855,8 +855,8 @@ class Robot:
             return coupled.step_robot(self, q, v, tau, float(dt), int(n))
         scratch = np.zeros(sp.rk4_scratch_size(self.nq, self.nv))
         for _ in range(int(n)):
-            sp.rk4_step(self.tree.topo, self.tree.body, self.gravity, q, v, tau, tau, tau,
-                        float(dt), self._W, scratch)
+            sp.rk4_step(self.tree.topo, self.tree.body, self.gravity, (q, v), (tau, tau, tau),
+                        float(dt), (self._W, scratch))
         return q, v
 
 

@@ -327,9 +327,12 @@ def _inertia_to_parent_add(W, i, sr, sc, dr, dc, tr, tc):
 
 
 @jit(inline="always")
-def _cross_motion_axis(W, vr, vc, jt, ax, ay, az, rate, dr, dc):
+def _cross_motion_axis(W, v_at, jt, axis, rate, dest):
     """W[dr, dc:dc+6] = v x (S qdot), v = W[vr, vc:vc+6], for a one-DOF joint
-    of axis (ax, ay, az)."""
+    of axis ``axis`` = (ax, ay, az); ``v_at`` = (vr, vc), ``dest`` = (dr, dc)."""
+    vr, vc = v_at
+    ax, ay, az = axis
+    dr, dc = dest
     v0, v1, v2 = W[vr, vc + LIN + X], W[vr, vc + LIN + Y], W[vr, vc + LIN + Z]
     v3, v4, v5 = W[vr, vc + ANG + X], W[vr, vc + ANG + Y], W[vr, vc + ANG + Z]
     mx, my, mz = ax * rate, ay * rate, az * rate
@@ -448,7 +451,7 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
                 W[i, W_A + k] += a[vi + k]
             # v x (S v) = v x v = 0
         else:
-            _cross_motion_axis(W, i, W_V, jt, ax, ay, az, v[vi], nb, TMP)
+            _cross_motion_axis(W, (i, W_V), jt, (ax, ay, az), v[vi], (nb, TMP))
             _add_axis(jt, ax, ay, az, v[vi], W, i, W_V)
             _add_axis(jt, ax, ay, az, a[vi], W, i, W_A)
             for k in range(6):
@@ -544,9 +547,15 @@ def crba(topo, body, q, W, H):
 # ------------------------------------------------------------------------- ABA
 
 @jit(inline="always")
-def _chol6_solve(W, ar, ac, br, bc, lr, lc, dr, dc):
+def _chol6_solve(W, a_at, b_at, l_at, x_at):
     """Solve the SPD 6x6 system A x = b (Cholesky), A = W[ar, ac:ac+36],
-    b = W[br, bc:bc+6], x into W[dr, dc:dc+6], the factor into W[lr, lc:lc+36]."""
+    b = W[br, bc:bc+6], x into W[dr, dc:dc+6], the factor into W[lr, lc:lc+36]
+    (the (row, column) addresses ``a_at`` = (ar, ac), ``b_at`` = (br, bc),
+    ``l_at`` = (lr, lc), ``x_at`` = (dr, dc))."""
+    ar, ac = a_at
+    br, bc = b_at
+    lr, lc = l_at
+    dr, dc = x_at
     for j in range(6):
         d = W[ar, ac + 6 * j + j]
         for k in range(j):
@@ -584,12 +593,17 @@ def aba(topo, body, gravity, q, v, tau, W, qdd):
     It needs the bodies' poses in their parents only: of the world poses
     (W_OR, W_OP) it sets the root's alone.
     """
-    _aba_at(topo, body, gravity, q, 0, v, 0, tau, W, qdd, 0)
+    _aba_at(topo, body, gravity, (q, 0), (v, 0), tau, W, (qdd, 0))
 
 
 @jit(nrt=False, forceinline=False)
-def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
-    """:func:`aba` on q = q[qo:], v = v[vo:], into qdd[do:] (offsets: no slices)."""
+def _aba_at(topo, body, gravity, q_at, v_at, tau, W, qdd_at):
+    """:func:`aba` on q = q[qo:], v = v[vo:], into qdd[do:] (offsets: no
+    slices), given as the addresses ``q_at`` = (q, qo), ``v_at`` = (v, vo),
+    ``qdd_at`` = (qdd, do)."""
+    q, qo = q_at
+    v, vo = v_at
+    qdd, do = qdd_at
     nb = topo.shape[0]
     TMP = S_VEC
     # pass 1: poses, velocities, velocity products c_i (in W_A), I^A = I,
@@ -612,7 +626,7 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
                 W[i, W_V + k] += v[vo + vi + k]
                 W[i, W_A + k] = 0.0
         else:
-            _cross_motion_axis(W, i, W_V, jt, ax, ay, az, v[vo + vi], i, W_A)
+            _cross_motion_axis(W, (i, W_V), jt, (ax, ay, az), v[vo + vi], (i, W_A))
             _add_axis(jt, ax, ay, az, v[vo + vi], W, i, W_V)
         for k in range(36):
             W[i, W_IA + k] = body[i, B_I6 + k]
@@ -675,7 +689,7 @@ def _aba_at(topo, body, gravity, q, qo, v, vo, tau, W, qdd, do):
             # I^A (a' + qdd) = tau - p^A, a' = X a_world  =>  a = I^A^-1 (tau - p^A)
             for k in range(6):
                 W[nb, M1 + k] = tau[vi + k] - W[i, W_F + k]
-            _chol6_solve(W, i, W_IA, nb, M1, nb, T, i, W_A)
+            _chol6_solve(W, (i, W_IA), (nb, M1), (nb, T), (i, W_A))
             for k in range(6):
                 qdd[do + vi + k] = W[i, W_A + k] - W[nb, PA + k]
         else:
@@ -904,10 +918,11 @@ def _chart_rates(free, body_W, sc, yo, vo, nv, oo):
 
 
 @jit(nrt=False, forceinline=False)
-def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
-    """One classical RK4 step of (q, v), in place, under the generalized
-    forces ``tau0``, ``tau_half``, ``tau1`` at the stage times t, t + dt/2 and
-    t + dt (a held torque plus a time-varying disturbance).
+def rk4_step(topo, body, gravity, state, taus, dt, work):
+    """One classical RK4 step of ``state`` = (q, v), in place, under the
+    generalized forces ``taus`` = (tau0, tau_half, tau1) at the stage times t,
+    t + dt/2 and t + dt (a held torque plus a time-varying disturbance);
+    ``work`` = (W, scratch), the workspace and :func:`rk4_scratch_size` floats.
 
     A free base is integrated on its manifold (Munthe-Kaas): RK4 runs on the
     chart q = q0 * exp(theta) around the step's start, with the rate of theta
@@ -915,6 +930,9 @@ def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
     construction and the method keeps order 4; the base position is a plain
     vector (p' = R v).
     """
+    q, v = state
+    tau0, tau_half, tau1 = taus
+    W, scratch = work
     nq = q.shape[0]
     nv = v.shape[0]
     free = topo[ROOT, T_JTYPE] == J_FREE
@@ -945,11 +963,11 @@ def rk4_step(topo, body, gravity, q, v, tau0, tau_half, tau1, dt, W, scratch):
                 sc[VK + k] = v[k]
         _chart_to_q(free, q, sc, YK, nq, nv, QK)
         if s == 0:
-            _aba_at(topo, body, gravity, sc, QK, sc, VK, tau0, W, sc, KV)
+            _aba_at(topo, body, gravity, (sc, QK), (sc, VK), tau0, W, (sc, KV))
         elif s < 3:
-            _aba_at(topo, body, gravity, sc, QK, sc, VK, tau_half, W, sc, KV + s * nv)
+            _aba_at(topo, body, gravity, (sc, QK), (sc, VK), tau_half, W, (sc, KV + s * nv))
         else:
-            _aba_at(topo, body, gravity, sc, QK, sc, VK, tau1, W, sc, KV + s * nv)
+            _aba_at(topo, body, gravity, (sc, QK), (sc, VK), tau1, W, (sc, KV + s * nv))
         _chart_rates(free, W, sc, YK, VK, nv, KY + s * nv)
     for k in range(nv):
         sc[YK + k] = sc[Y0 + k] + dt / 6.0 * (sc[KY + k] + 2.0 * sc[KY + nv + k]
@@ -969,9 +987,14 @@ def model_scratch_size(nv):
 
 
 @jit(inline="always")
-def _base_following_bias(rnea_fn, topo, body, zero_g, q, w, nb, X, W, vfull, zacc, b):
+def _base_following_bias(rnea_fn, tree, q, w, X, W, buffers):
     """b = the full velocity product (no gravity) of the motion with joint
-    rates w and the base at zero momentum (base velocity -X w, X = Hbb^-1 Hbm)."""
+    rates w and the base at zero momentum (base velocity -X w, X = Hbb^-1 Hbm,
+    (nb, n)); ``tree`` = (topo, body, zero gravity), ``buffers`` = (vfull,
+    zacc, b)."""
+    topo, body, zero_g = tree
+    vfull, zacc, b = buffers
+    nb = X.shape[0]
     nv = vfull.shape[0]
     n = nv - nb
     for k in range(nb):
@@ -986,105 +1009,121 @@ def _base_following_bias(rnea_fn, topo, body, zero_g, q, w, nb, X, W, vfull, zac
     rnea_fn(topo, body, zero_g, q, vfull, zacc, W, b)
 
 
-@jit(nrt=False, forceinline=False)
-def model_torque(topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
-    """out = M(q) a + C(q, qd) vr + G(q) (see :func:`model_torque_with`), by
-    this module's algorithms."""
-    model_torque_with(rnea, crba, topo, body, gravity, nb, q, qd, a, vr, W, scratch, out)
+def model_torque_on(rnea_fn, crba_fn):
+    """The joint-space model torque (:func:`model_torque`'s contract) on the
+    algorithms ``rnea_fn`` and ``crba_fn`` (this module's, or
+    :mod:`spacearm.models.planar`'s), inlined into its caller."""
 
+    @jit(inline="always")
+    def torque(topo, body, gravity, nb, state, motion, work, out):
+        """out = M(q) a + C(q, qd) vr + G(q): the torque a model-based law asks of
+        its joint-space model (CTC: vr = qd; SMC: a, vr the sliding reference),
+        with ``state`` = (q, qd), ``motion`` = (a, vr), ``work`` = (W, scratch)
+        (:func:`model_scratch_size` floats).
 
-@jit(inline="always")
-def model_torque_with(rnea_fn, crba_fn, topo, body, gravity, nb, q, qd, a, vr, W, scratch, out):
-    """out = M(q) a + C(q, qd) vr + G(q): the torque a model-based law asks of
-    its joint-space model (CTC: vr = qd; SMC: a, vr the sliding reference).
+        ``nb`` = 0: the tree's own joint space (fixed base), with gravity.
+        ``nb`` = 3 or 6: Umetani and Yoshida's generalized inertia H*(q) and its
+        Christoffel matrix C*, at zero momentum, no gravity.
 
-    ``nb`` = 0: the tree's own joint space (fixed base), with gravity.
-    ``nb`` = 3 or 6: Umetani and Yoshida's generalized inertia H*(q) and its
-    Christoffel matrix C*, at zero momentum, no gravity.
-
-    C is the Christoffel matrix, so C(q, qd) vr is the symmetric bilinear
-    form Gamma(vr, qd) of the velocity product c(w) = C(q, w) w, recovered
-    by polarisation: Gamma(u, w) = c((u + w) / 2) - c((u - w) / 2).  O(n)
-    for a fixed base (two RNEA passes); a floating base adds a CRBA.
-    ``q`` is the full configuration (its base part does not matter: H* and
-    C* are invariant to the base pose).  ``rnea_fn`` and ``crba_fn`` are the
-    algorithms (this module's, or :mod:`spacearm.models.planar`'s).
-    """
-    nv = q.shape[0] if nb == 0 else (q.shape[0] - 1 if nb == 6 else q.shape[0])
-    n = nv - nb
-    vfull = scratch[nv * nv:nv * nv + nv]
-    zacc = scratch[nv * nv + nv:nv * nv + 2 * nv]
-    b = scratch[nv * nv + 2 * nv:nv * nv + 3 * nv]
-    L = scratch[nv * nv + 4 * nv:nv * nv + 4 * nv + 36]
-    zero_g = L[0:VEC3]
-    if nb == 0:   # (the views of the floating case are made below only: a
-        #           reshape costs as much as a small RNEA pass)
-        for k in range(nv):
-            vfull[k] = 0.5 * (vr[k] + qd[k])
-        rnea_fn(topo, body, gravity, q, vfull, a, W, out)
-        same = True
-        for k in range(nv):
-            if vr[k] != qd[k]:
-                same = False
-        if not same:
-            for k in range(3):
-                zero_g[k] = 0.0
+        C is the Christoffel matrix, so C(q, qd) vr is the symmetric bilinear
+        form Gamma(vr, qd) of the velocity product c(w) = C(q, w) w, recovered
+        by polarisation: Gamma(u, w) = c((u + w) / 2) - c((u - w) / 2).  O(n)
+        for a fixed base (two RNEA passes); a floating base adds a CRBA.
+        ``q`` is the full configuration (its base part does not matter: H* and
+        C* are invariant to the base pose).
+        """
+        q, qd = state
+        a, vr = motion
+        W, scratch = work
+        nv = q.shape[0] if nb == 0 else (q.shape[0] - 1 if nb == 6 else q.shape[0])
+        n = nv - nb
+        vfull = scratch[nv * nv:nv * nv + nv]
+        zacc = scratch[nv * nv + nv:nv * nv + 2 * nv]
+        b = scratch[nv * nv + 2 * nv:nv * nv + 3 * nv]
+        L = scratch[nv * nv + 4 * nv:nv * nv + 4 * nv + 36]
+        zero_g = L[0:VEC3]
+        if nb == 0:   # (the views of the floating case are made below only: a
+            #           reshape costs as much as a small RNEA pass)
             for k in range(nv):
-                vfull[k] = 0.5 * (vr[k] - qd[k])
-                zacc[k] = 0.0
-            rnea_fn(topo, body, zero_g, q, vfull, zacc, W, b)
+                vfull[k] = 0.5 * (vr[k] + qd[k])
+            rnea_fn(topo, body, gravity, q, vfull, a, W, out)
+            same = True
             for k in range(nv):
-                out[k] -= b[k]
-        return
-    H = scratch[0:nv * nv].reshape((nv, nv))
-    u = scratch[nv * nv + 3 * nv:nv * nv + 4 * nv]
-    X = scratch[nv * nv + 4 * nv + 36:nv * nv + 4 * nv + 36 + 6 * nv][:nb * n].reshape((nb, n))
-    crba_fn(topo, body, q, W, H)
-    # X = Hbb^-1 Hbm, column by column (Cholesky of the base block)
-    for j in range(nb):
-        d = H[j, j]
-        for k in range(j):
-            d -= L[6 * j + k] * L[6 * j + k]
-        L[6 * j + j] = math.sqrt(d) if d > 0.0 else np.nan
-        for i in range(j + 1, nb):
-            s = H[i, j]
+                if vr[k] != qd[k]:
+                    same = False
+            if not same:
+                for k in range(3):
+                    zero_g[k] = 0.0
+                for k in range(nv):
+                    vfull[k] = 0.5 * (vr[k] - qd[k])
+                    zacc[k] = 0.0
+                rnea_fn(topo, body, zero_g, q, vfull, zacc, W, b)
+                for k in range(nv):
+                    out[k] -= b[k]
+            return
+        H = scratch[0:nv * nv].reshape((nv, nv))
+        u = scratch[nv * nv + 3 * nv:nv * nv + 4 * nv]
+        X = scratch[nv * nv + 4 * nv + 36:nv * nv + 4 * nv + 36 + 6 * nv][:nb * n].reshape(
+            (nb, n))
+        crba_fn(topo, body, q, W, H)
+        # X = Hbb^-1 Hbm, column by column (Cholesky of the base block)
+        for j in range(nb):
+            d = H[j, j]
             for k in range(j):
-                s -= L[6 * i + k] * L[6 * j + k]
-            L[6 * i + j] = s / L[6 * j + j]
-    for c in range(n):
-        for i in range(nb):
-            s = H[i, nb + c]
-            for k in range(i):
-                s -= L[6 * i + k] * X[k, c]
-            X[i, c] = s / L[6 * i + i]
-        for i in range(nb - 1, -1, -1):
-            s = X[i, c]
-            for k in range(i + 1, nb):
-                s -= L[6 * k + i] * X[k, c]
-            X[i, c] = s / L[6 * i + i]
-    # H* a = Hmm a - Hbm^T X a
-    for k in range(nb):
-        s = 0.0
-        for j in range(n):
-            s += X[k, j] * a[j]
-        u[k] = s
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += H[nb + i, nb + j] * a[j]
+                d -= L[6 * j + k] * L[6 * j + k]
+            L[6 * j + j] = math.sqrt(d) if d > 0.0 else np.nan
+            for i in range(j + 1, nb):
+                s = H[i, j]
+                for k in range(j):
+                    s -= L[6 * i + k] * L[6 * j + k]
+                L[6 * i + j] = s / L[6 * j + j]
+        for c in range(n):
+            for i in range(nb):
+                s = H[i, nb + c]
+                for k in range(i):
+                    s -= L[6 * i + k] * X[k, c]
+                X[i, c] = s / L[6 * i + i]
+            for i in range(nb - 1, -1, -1):
+                s = X[i, c]
+                for k in range(i + 1, nb):
+                    s -= L[6 * k + i] * X[k, c]
+                X[i, c] = s / L[6 * i + i]
+        # H* a = Hmm a - Hbm^T X a
         for k in range(nb):
-            s -= H[k, nb + i] * u[k]
-        out[i] = s
-    for k in range(3):
-        zero_g[k] = 0.0
-    # C* vr = c*((vr + qd) / 2) - c*((vr - qd) / 2), c* = b_m - X^T b_b
-    w = u   # reuse
-    for sign in (1.0, -1.0):
-        for j in range(n):
-            w[j] = 0.5 * (vr[j] + sign * qd[j])
-        _base_following_bias(rnea_fn, topo, body, zero_g, q, w, nb, X, W, vfull, zacc, b)
-        for j in range(n):
-            s = b[nb + j]
+            s = 0.0
+            for j in range(n):
+                s += X[k, j] * a[j]
+            u[k] = s
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += H[nb + i, nb + j] * a[j]
             for k in range(nb):
-                s -= X[k, j] * b[k]
-            out[j] += sign * s
+                s -= H[k, nb + i] * u[k]
+            out[i] = s
+        for k in range(3):
+            zero_g[k] = 0.0
+        # C* vr = c*((vr + qd) / 2) - c*((vr - qd) / 2), c* = b_m - X^T b_b
+        w = u   # reuse
+        for sign in (1.0, -1.0):
+            for j in range(n):
+                w[j] = 0.5 * (vr[j] + sign * qd[j])
+            _base_following_bias(rnea_fn, (topo, body, zero_g), q, w, X, W, (vfull, zacc, b))
+            for j in range(n):
+                s = b[nb + j]
+                for k in range(nb):
+                    s -= X[k, j] * b[k]
+                out[j] += sign * s
+
+    return torque
+
+
+_model_torque = model_torque_on(rnea, crba)
+
+
+@jit(nrt=False, forceinline=False)
+def model_torque(topo, body, gravity, nb, state, motion, work, out):
+    """out = M(q) a + C(q, qd) vr + G(q), or H* a + C* vr on a floating base
+    (``state`` = (q, qd), ``motion`` = (a, vr), ``work`` = (W, scratch); see
+    :func:`model_torque_on`), by this module's algorithms."""
+    _model_torque(topo, body, gravity, nb, state, motion, work, out)

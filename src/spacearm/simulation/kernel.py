@@ -59,7 +59,7 @@ from spacearm.simulation.status import (
 
 __all__ = ["OUT", "STATUS_BOUND", "STATUS_JOINT_LIMIT", "STATUS_NONFINITE", "STATUS_OK",
            "STATUS_TORQUE_LIMIT", "STEP", "Batch", "Clock", "EnvBatch", "EnvOutput",
-           "Hardware", "Logs", "Sizes", "Window", "control_period", "controller_step", "kernel",
+           "Hardware", "Logs", "Sample", "Sizes", "Window", "control_period", "controller_step", "kernel",
            "step_kernel", "step_offsets"]
 
 # the layouts the kernel reads (module-level ints: numba folds them)
@@ -123,6 +123,15 @@ class Window(NamedTuple):
     k0: int
     final: bool
     stride: int
+
+
+class Sample(NamedTuple):
+    """The sample a control period starts at: t_k [s], k, and whether it is
+    the run's last (its torque is logged, never applied)."""
+
+    t: float
+    k: int
+    last: bool
 
 
 class Logs(NamedTuple):
@@ -225,8 +234,9 @@ def _registered_step(code, c, model, t, y, r, tau):
 # ------------------------------------------------------------- one control period
 
 @jit(inline="always")
-def control_period(CTRL, run, clock, r, t, k, last, row, logs):
-    """One control period of ``run`` from t = t_k, in place on ``run.x`` and
+def control_period(CTRL, run, clock, r, sample, row, logs):
+    """One control period of ``run`` from ``sample`` (:class:`Sample`: t = t_k, k,
+    last), in place on ``run.x`` and
     the controller's state; returns (status, joint, before): ``before`` is
     True when the period failed before the plant moved (a non-finite or, with
     ``on_limit="fail"``, a too large torque command at t_k), False when it
@@ -240,6 +250,7 @@ def control_period(CTRL, run, clock, r, t, k, last, row, logs):
     does not move; row ``row`` of ``logs`` is written when ``row >= 0`` (not
     when the torque is not finite).
     """
+    t, k, last = sample
     c = run.ctrl
     sig = run.sig
     # 1. measurement (noise, then delay); the controller's log row cleared
@@ -415,9 +426,8 @@ def _sample_loop(PLANT: int, CTRL: int, MODEL: int, VERSION: int):
                     if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:
                         z[i] = np.random.standard_normal()
             row = k // stride if k % stride == 0 else -1
-            status, joint, before = control_period(
-                CTRL, run, clock, ref[k], t, window.k0 + k,
-                window.final and k == n_samples - 1, row, logs)
+            sample = Sample(t, window.k0 + k, window.final and k == n_samples - 1)
+            status, joint, before = control_period(CTRL, run, clock, ref[k], sample, row, logs)
             if row >= 0 and not (status == STATUS_NONFINITE and before):
                 n_logged = row + 1
             if status != STATUS_OK:
@@ -634,8 +644,8 @@ def _env_periods(PLANT: int, CTRL: int, MODEL: int, VERSION: int):
         for p in range(steps.n_periods):
             for i in range(z.shape[0]):   # this period's noise draws
                 z[i] = draws[p, i]
-            status, joint, before = control_period(CTRL, run, clock, ref[k], k * Ts, k, False,
-                                                   -1, logs)
+            status, joint, before = control_period(CTRL, run, clock, ref[k],
+                                                   Sample(k * Ts, k, False), -1, logs)
             if not before:  # the plant moved over this period
                 k += 1
                 done += 1

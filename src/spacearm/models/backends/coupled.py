@@ -59,9 +59,32 @@ class CoupledModel(NamedTuple):
     work: np.ndarray     # algorithm rows, model scratch, full q, qd, a, vr, torque
 
 
+class Coupling(NamedTuple):
+    """The coupling G of a coupled tree, as packed after the tree (:data:`COUPLING`)."""
+
+    nb: int              # the base's velocity DOF
+    nqb: int             # the base's configuration size
+    cols: np.ndarray     # (nvf,) the column in G of each full velocity coordinate
+    gains: np.ndarray    # (nvf,) its entry in G
+    offs: np.ndarray     # (nvf - nb,) the mimic offsets b of the tree's joints
+
+
+class AccelWork(NamedTuple):
+    """The buffers of :func:`coupled_accel` (floats of :func:`stage_size`, and
+    the full tree's workspace)."""
+
+    W: np.ndarray        # the full tree's workspace (kinematics at q_f afterwards)
+    qf: np.ndarray       # full configuration
+    vf: np.ndarray       # full velocity
+    zacc: np.ndarray     # zero acceleration
+    bf: np.ndarray       # full bias forces
+    H: np.ndarray        # (nvf, nvf) full mass matrix
+    Mr: np.ndarray       # (nv, nv) coupled mass matrix, then its Cholesky factor
+
+
 @jit(inline="always")
 def coupling_views(topo, p):
-    """(body, gravity, base DOF, base nq, nvf, columns, entries, offsets)."""
+    """(body, gravity, nvf, :class:`Coupling`) of the packed parameters ``p``."""
     nbod = topo.shape[0]
     nb = int(p[tr.TREE_NBASE])
     nqb = int(p[tr.TREE_NQBASE])
@@ -72,14 +95,18 @@ def coupling_views(topo, p):
     cols = p[c0 + COUPLING_HEAD:c0 + COUPLING_HEAD + nvf]
     gains = p[c0 + COUPLING_HEAD + nvf:c0 + COUPLING_HEAD + 2 * nvf]
     offs = p[c0 + COUPLING_HEAD + 2 * nvf:c0 + COUPLING_HEAD + 3 * nvf - nb]
-    return body, p[tr.TREE_GRAVITY:tr.TREE_NBASE], nb, nqb, nvf, cols, gains, offs
+    return body, p[tr.TREE_GRAVITY:tr.TREE_NBASE], nvf, Coupling(nb, nqb, cols, gains, offs)
 
 
 @jit(nrt=False, forceinline=False)
-def coupled_accel(topo, body, gravity, nb, nqb, cols, gains, offs, q, v, tau, W, qf, vf,
-                  zacc, bf, H, Mr, out):
-    """out = M_c^-1 (tau - b_c) at the robot's (q, v) (see the module's notes);
-    W holds the full tree's kinematics at q_f afterwards."""
+def coupled_accel(topo, body, gravity, coupling, state, tau, work, out):
+    """out = M_c^-1 (tau - b_c) at the robot's ``state`` = (q, v) (see the
+    module's notes), ``coupling`` a :class:`Coupling`, ``work`` an
+    :class:`AccelWork`; ``work.W`` holds the full tree's kinematics at q_f
+    afterwards."""
+    nb, nqb, cols, gains, offs = coupling
+    q, v = state
+    W, qf, vf, zacc, bf, H, Mr = work
     nvf = vf.shape[0]
     nvr = v.shape[0]
     for k in range(nqb):
@@ -131,10 +158,16 @@ def stage_size(nqf, nvf, nvr):
 
 
 @jit(nrt=False, forceinline=False)
-def coupled_rk4_step(topo, body, gravity, nb, nqb, cols, gains, offs, q, v, tau0, tauh,
-                     tau1, dt, W, scratch, stage):
-    """One RK4 step of the coupled robot's (q, v) in place, as
-    :func:`spacearm.models.spatial.rk4_step` (a free base on its chart)."""
+def coupled_rk4_step(topo, body, gravity, coupling, state, taus, dt, work):
+    """One RK4 step of the coupled robot's ``state`` = (q, v) in place, as
+    :func:`spacearm.models.spatial.rk4_step` (a free base on its chart):
+    ``coupling`` a :class:`Coupling`, ``taus`` = (tau0, tau_half, tau1),
+    ``work`` = (W, scratch, stage), ``stage`` the :func:`stage_size` floats of
+    :func:`coupled_accel`."""
+    nb, nqb, cols = coupling.nb, coupling.nqb, coupling.cols
+    q, v = state
+    tau0, tauh, tau1 = taus
+    W, scratch, stage = work
     nq = q.shape[0]
     nv = v.shape[0]
     nvf = cols.shape[0]
@@ -154,6 +187,7 @@ def coupled_rk4_step(topo, body, gravity, nb, nqb, cols, gains, offs, q, v, tau0
     H = stage[nqf + 3 * nvf:nqf + 3 * nvf + nvf * nvf].reshape((nvf, nvf))
     o = nqf + 3 * nvf + nvf * nvf
     Mr = stage[o:o + nv * nv].reshape((nv, nv))
+    buffers = AccelWork(W, qf, vf, zacc, bf, H, Mr)
     if free:
         for k in range(3):
             sc[Y0 + k] = q[k]
@@ -174,9 +208,8 @@ def coupled_rk4_step(topo, body, gravity, nb, nqb, cols, gains, offs, q, v, tau0
                 sc[VK + k] = v[k]
         sp._chart_to_q(free, q, sc, YK, nq, nv, QK)
         tau = tau0 if s == 0 else (tauh if s < 3 else tau1)
-        coupled_accel(topo, body, gravity, nb, nqb, cols, gains, offs, sc[QK:QK + nq],
-                      sc[VK:VK + nv], tau, W, qf, vf, zacc, bf, H, Mr,
-                      sc[KV + s * nv:KV + (s + 1) * nv])
+        coupled_accel(topo, body, gravity, coupling, (sc[QK:QK + nq], sc[VK:VK + nv]), tau,
+                      buffers, sc[KV + s * nv:KV + (s + 1) * nv])
         sp._chart_rates(free, W, sc, YK, VK, nv, KY + s * nv)
     for k in range(nv):
         sc[YK + k] = sc[Y0 + k] + dt / 6.0 * (sc[KY + k] + 2.0 * sc[KY + nv + k]
@@ -192,7 +225,8 @@ def coupled_rk4_step(topo, body, gravity, nb, nqb, cols, gains, offs, q, v, tau0
 def coupled_step(plant, x, t, dt, tau, dist):
     """The kernel's plant step: RK4 under the held joint torques net of the
     disturbance at the three stage times."""
-    body, gravity, nb, nqb, nvf, cols, gains, offs = coupling_views(plant.topo, plant.params)
+    body, gravity, nvf, coupling = coupling_views(plant.topo, plant.params)
+    nb, nqb = coupling.nb, coupling.nqb
     n = tau.shape[0]
     nv = n + nb
     nq = n + nqb
@@ -216,14 +250,15 @@ def coupled_step(plant, x, t, dt, tau, dist):
     disturbed(tau, dist, t, tau0, nb)
     disturbed(tau, dist, t + 0.5 * dt, tauh, nb)
     disturbed(tau, dist, t + dt, tau1, nb)
-    coupled_rk4_step(plant.topo, body, gravity, nb, nqb, cols, gains, offs, x[0:nq],
-                     x[nq:nq + nv], tau0, tauh, tau1, dt, W, scratch, stage)
+    coupled_rk4_step(plant.topo, body, gravity, coupling, (x[0:nq], x[nq:nq + nv]),
+                     (tau0, tauh, tau1), dt, (W, scratch, stage))
 
 
 @jit(inline="always")
 def coupled_torque(model, q, qd, a, vr, out):
     """G_j^T tau_f(G_j q + b, G_j qd, G_j a, G_j vr) (see the module's notes)."""
-    body, gravity, nb, nqb, nvf, cols, gains, offs = coupling_views(model.topo, model.params)
+    body, gravity, nvf, coupling = coupling_views(model.topo, model.params)
+    nb, nqb, cols, gains, offs = coupling
     nf = nvf - nb
     nqf = nf + nqb
     nbod = model.topo.shape[0]
@@ -249,7 +284,7 @@ def coupled_torque(model, q, qd, a, vr, out):
         qdf[j] = g * qd[c]
         af[j] = g * a[c]
         vrf[j] = g * vr[c]
-    sp.model_torque(model.topo, body, gravity, nb, qfull, qdf, af, vrf, W, scratch, outf)
+    sp.model_torque(model.topo, body, gravity, nb, (qfull, qdf), (af, vrf), (W, scratch), outf)
     for c in range(out.shape[0]):
         out[c] = 0.0
     for j in range(nf):
@@ -286,15 +321,15 @@ def step_robot(robot, q, v, tau, dt: float, n: int):
     """``n`` RK4 steps of a coupled robot under generalized forces ``tau``
     (:meth:`spacearm.models.Robot.step`)."""
     params = pack(robot)
-    body, gravity, nb, nqb, nvf, cols, gains, offs = coupling_views(robot.tree.topo, params)
+    body, gravity, nvf, coupling = coupling_views(robot.tree.topo, params)
     nbod = robot.tree.topo.shape[0]
     W = np.zeros((nbod + 1, sp.W_SIZE))
     scratch = np.zeros(sp.rk4_scratch_size(robot.nq, robot.nv))
     stage = np.zeros(stage_size(robot.tree.nq, nvf, robot.nv))
     tau = np.ascontiguousarray(tau, dtype=float)
     for _ in range(n):
-        coupled_rk4_step(robot.tree.topo, body, gravity, nb, nqb, cols, gains, offs, q, v, tau,
-                         tau, tau, dt, W, scratch, stage)
+        coupled_rk4_step(robot.tree.topo, body, gravity, coupling, (q, v), (tau, tau, tau), dt,
+                         (W, scratch, stage))
     return q, v
 
 

@@ -98,7 +98,8 @@ def _rk4(rk4_fn, plant, x, t, dt, tau, dist):
     disturbed(tau, dist, t, tau0, nb)
     disturbed(tau, dist, t + 0.5 * dt, tauh, nb)
     disturbed(tau, dist, t + dt, tau1, nb)
-    rk4_fn(plant.topo, body, gravity, x[0:nq], x[nq:nq + nv], tau0, tauh, tau1, dt, W, scratch)
+    rk4_fn(plant.topo, body, gravity, (x[0:nq], x[nq:nq + nv]), (tau0, tauh, tau1), dt,
+           (W, scratch))
 
 
 @jit(inline="always")
@@ -117,7 +118,7 @@ def _torque(torque_fn, model, q, qd, a, vr, out):
         qfull[k] = neutral[k]
     for k in range(n):
         qfull[nq - n + k] = q[k]
-    torque_fn(model.topo, body, gravity, nb, qfull, qd, a, vr, W, scratch, out)
+    torque_fn(model.topo, body, gravity, nb, (qfull, qd), (a, vr), (W, scratch), out)
 
 
 def _on(algorithms):
