@@ -127,7 +127,7 @@ def python_side(a, b, c, d, e, f, g, h, i, j, k):
 
 def test_no_compiled_function_takes_more_than_eight_parameters():
     over = {k: v for k, v in too_long().items() if k not in ALLOWED}
-    assert not over, "compiled functions with more than %d parameters: " % LIMIT + "; ".join(
+    assert not over, f"compiled functions with more than {LIMIT} parameters: " + "; ".join(
         f"{k} (line {line}): {n}" for k, (line, n) in sorted(over.items()))
 
 

@@ -59,8 +59,8 @@ from spacearm.simulation.status import (
 
 __all__ = ["OUT", "STATUS_BOUND", "STATUS_JOINT_LIMIT", "STATUS_NONFINITE", "STATUS_OK",
            "STATUS_TORQUE_LIMIT", "STEP", "Batch", "Clock", "EnvBatch", "EnvOutput",
-           "Hardware", "Logs", "Sample", "Sizes", "Window", "control_period", "controller_step", "kernel",
-           "step_kernel", "step_offsets"]
+           "Hardware", "Logs", "Sample", "Sizes", "Window", "control_period", "controller_step",
+           "kernel", "step_kernel", "step_offsets"]
 
 # the layouts the kernel reads (module-level ints: numba folds them)
 ACT_HEAD, A_FAIL, A_EFF, A_TAU_MAX = ACTUATOR.constants()
