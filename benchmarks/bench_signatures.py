@@ -13,7 +13,8 @@ Run::
 
     python benchmarks/bench_signatures.py --compare /path/to/before/src src
 
-(``--rounds`` rounds, default 3; each tree gets its own ``NUMBA_CACHE_DIR``).
+(``--rounds`` rounds, default 3; each tree gets its own ``NUMBA_CACHE_DIR``,
+``--caches`` to reuse two).
 ``python benchmarks/bench_signatures.py`` alone times the ``spacearm`` it
 imports and prints one JSON line.  Figures are only meaningful on a quiet
 machine.
@@ -115,8 +116,8 @@ def measure() -> dict[str, float]:
     return res
 
 
-def compare(a: str, b: str, rounds: int) -> None:
-    caches = {src: tempfile.mkdtemp(prefix="bench-sig-") for src in (a, b)}
+def compare(a: str, b: str, rounds: int, caches: list[str] | None = None) -> None:
+    caches = dict(zip((a, b), caches or [tempfile.mkdtemp(prefix="bench-sig-") for _ in "ab"]))
 
     def one(src):
         env = {**os.environ, "PYTHONPATH": str(Path(src).resolve()),
@@ -144,9 +145,11 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--compare", nargs=2, metavar=("A_SRC", "B_SRC"))
     p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--caches", nargs=2, metavar=("A_CACHE", "B_CACHE"),
+                   help="NUMBA_CACHE_DIR of each tree (default: two new ones)")
     args = p.parse_args()
     if args.compare:
-        compare(*args.compare, args.rounds)
+        compare(*args.compare, args.rounds, args.caches)
     else:
         print(json.dumps(measure()))
 
