@@ -937,30 +937,10 @@ def rk4_step(topo, body, gravity, state, taus, dt, work):
     nv = v.shape[0]
     free = topo[ROOT, T_JTYPE] == J_FREE
     sc = scratch
-    Y0 = 0             # the chart point at the step's start
-    YK = nv            # the stage's chart point and velocity
-    VK = 2 * nv
-    KY = 3 * nv        # 4 stages of dy/dt
-    KV = 7 * nv        # 4 stages of dv/dt
-    QK = 11 * nv       # the stage's configuration
-    if free:
-        for k in range(3):
-            sc[Y0 + k] = q[k]
-            sc[Y0 + 3 + k] = 0.0
-        for k in range(6, nv):
-            sc[Y0 + k] = q[k + 1]
-    else:
-        for k in range(nq):
-            sc[Y0 + k] = q[k]
+    YK, VK, KY, KV, QK = _rk4_offsets(nv)
+    _chart_start(free, q, sc, nq, nv)
     for s in range(4):
-        h = 0.0 if s == 0 else (0.5 * dt if s < 3 else dt)
-        for k in range(nv):
-            if s > 0:
-                sc[YK + k] = sc[Y0 + k] + h * sc[KY + (s - 1) * nv + k]
-                sc[VK + k] = v[k] + h * sc[KV + (s - 1) * nv + k]
-            else:
-                sc[YK + k] = sc[Y0 + k]
-                sc[VK + k] = v[k]
+        _stage_point(sc, v, s, dt, nv)
         _chart_to_q(free, q, sc, YK, nq, nv, QK)
         if s == 0:
             _aba_at(topo, body, gravity, (sc, QK), (sc, VK), tau0, W, (sc, KV))
@@ -969,9 +949,55 @@ def rk4_step(topo, body, gravity, state, taus, dt, work):
         else:
             _aba_at(topo, body, gravity, (sc, QK), (sc, VK), tau1, W, (sc, KV + s * nv))
         _chart_rates(free, W, sc, YK, VK, nv, KY + s * nv)
+    _rk4_finish(free, q, v, sc, dt, nq, nv)
+
+
+@jit(inline="always")
+def _rk4_offsets(nv):
+    """Where :func:`rk4_step`'s scratch keeps its parts: the chart point at the
+    step's start at 0, then (YK) the stage's chart point, (VK) its velocity,
+    (KY) 4 stages of dy/dt, (KV) 4 stages of dv/dt, (QK) the stage's
+    configuration."""
+    return nv, 2 * nv, 3 * nv, 7 * nv, 11 * nv
+
+
+@jit(inline="always")
+def _chart_start(free, q, sc, nq, nv):
+    """The chart point at the step's start (scratch 0..nv): a free base's
+    position and theta = 0, then the joints; else q itself."""
+    if free:
+        for k in range(3):
+            sc[k] = q[k]
+            sc[3 + k] = 0.0
+        for k in range(6, nv):
+            sc[k] = q[k + 1]
+    else:
+        for k in range(nq):
+            sc[k] = q[k]
+
+
+@jit(inline="always")
+def _stage_point(sc, v, s, dt, nv):
+    """RK4 stage ``s``'s chart point and velocity from the previous stage's rates."""
+    YK, VK, KY, KV, _ = _rk4_offsets(nv)
+    h = 0.0 if s == 0 else (0.5 * dt if s < 3 else dt)
     for k in range(nv):
-        sc[YK + k] = sc[Y0 + k] + dt / 6.0 * (sc[KY + k] + 2.0 * sc[KY + nv + k]
-                                              + 2.0 * sc[KY + 2 * nv + k] + sc[KY + 3 * nv + k])
+        if s > 0:
+            sc[YK + k] = sc[k] + h * sc[KY + (s - 1) * nv + k]
+            sc[VK + k] = v[k] + h * sc[KV + (s - 1) * nv + k]
+        else:
+            sc[YK + k] = sc[k]
+            sc[VK + k] = v[k]
+
+
+@jit(inline="always")
+def _rk4_finish(free, q, v, sc, dt, nq, nv):
+    """The four stages' weighted rates onto the chart point and the velocity,
+    and the chart point back to q, in place."""
+    YK, _, KY, KV, QK = _rk4_offsets(nv)
+    for k in range(nv):
+        sc[YK + k] = sc[k] + dt / 6.0 * (sc[KY + k] + 2.0 * sc[KY + nv + k]
+                                         + 2.0 * sc[KY + 2 * nv + k] + sc[KY + 3 * nv + k])
         v[k] += dt / 6.0 * (sc[KV + k] + 2.0 * sc[KV + nv + k] + 2.0 * sc[KV + 2 * nv + k]
                             + sc[KV + 3 * nv + k])
     _chart_to_q(free, q, sc, YK, nq, nv, QK)

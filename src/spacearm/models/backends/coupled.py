@@ -174,12 +174,7 @@ def coupled_rk4_step(topo, body, gravity, coupling, state, taus, dt, work):
     nqf = nvf + nqb - nb
     free = topo[sp.ROOT, sp.T_JTYPE] == sp.J_FREE
     sc = scratch
-    Y0 = 0
-    YK = nv
-    VK = 2 * nv
-    KY = 3 * nv
-    KV = 7 * nv
-    QK = 11 * nv
+    YK, VK, KY, KV, QK = sp._rk4_offsets(nv)
     qf = stage[0:nqf]
     vf = stage[nqf:nqf + nvf]
     zacc = stage[nqf + nvf:nqf + 2 * nvf]
@@ -188,37 +183,15 @@ def coupled_rk4_step(topo, body, gravity, coupling, state, taus, dt, work):
     o = nqf + 3 * nvf + nvf * nvf
     Mr = stage[o:o + nv * nv].reshape((nv, nv))
     buffers = AccelWork(W, qf, vf, zacc, bf, H, Mr)
-    if free:
-        for k in range(3):
-            sc[Y0 + k] = q[k]
-            sc[Y0 + 3 + k] = 0.0
-        for k in range(6, nv):
-            sc[Y0 + k] = q[k + 1]
-    else:
-        for k in range(nq):
-            sc[Y0 + k] = q[k]
+    sp._chart_start(free, q, sc, nq, nv)
     for s in range(4):
-        h = 0.0 if s == 0 else (0.5 * dt if s < 3 else dt)
-        for k in range(nv):
-            if s > 0:
-                sc[YK + k] = sc[Y0 + k] + h * sc[KY + (s - 1) * nv + k]
-                sc[VK + k] = v[k] + h * sc[KV + (s - 1) * nv + k]
-            else:
-                sc[YK + k] = sc[Y0 + k]
-                sc[VK + k] = v[k]
+        sp._stage_point(sc, v, s, dt, nv)
         sp._chart_to_q(free, q, sc, YK, nq, nv, QK)
         tau = tau0 if s == 0 else (tauh if s < 3 else tau1)
         coupled_accel(topo, body, gravity, coupling, (sc[QK:QK + nq], sc[VK:VK + nv]), tau,
                       buffers, sc[KV + s * nv:KV + (s + 1) * nv])
         sp._chart_rates(free, W, sc, YK, VK, nv, KY + s * nv)
-    for k in range(nv):
-        sc[YK + k] = sc[Y0 + k] + dt / 6.0 * (sc[KY + k] + 2.0 * sc[KY + nv + k]
-                                              + 2.0 * sc[KY + 2 * nv + k] + sc[KY + 3 * nv + k])
-        v[k] += dt / 6.0 * (sc[KV + k] + 2.0 * sc[KV + nv + k] + 2.0 * sc[KV + 2 * nv + k]
-                            + sc[KV + 3 * nv + k])
-    sp._chart_to_q(free, q, sc, YK, nq, nv, QK)
-    for k in range(nq):
-        q[k] = sc[QK + k]
+    sp._rk4_finish(free, q, v, sc, dt, nq, nv)
 
 
 @jit(inline="always")
