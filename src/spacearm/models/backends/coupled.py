@@ -37,7 +37,6 @@ from typing import NamedTuple
 import numpy as np
 
 from spacearm._jit import jit
-from spacearm.disturbances import disturbed
 from spacearm.layout import Layout
 from spacearm.models import spatial as sp
 from spacearm.models.backends import Backend
@@ -216,13 +215,7 @@ def coupled_step(plant, x, t, dt, tau, dist):
     tau0 = pw[o:o + nv]
     tauh = pw[o + nv:o + 2 * nv]
     tau1 = pw[o + 2 * nv:o + 3 * nv]
-    for k in range(nb):
-        tau0[k] = 0.0
-        tauh[k] = 0.0
-        tau1[k] = 0.0
-    disturbed(tau, dist, t, tau0, nb)
-    disturbed(tau, dist, t + 0.5 * dt, tauh, nb)
-    disturbed(tau, dist, t + dt, tau1, nb)
+    tr.stage_torques(tau, dist, t, dt, nb, (tau0, tauh, tau1))
     coupled_rk4_step(plant.topo, body, gravity, coupling, (x[0:nq], x[nq:nq + nv]),
                      (tau0, tauh, tau1), dt, (W, scratch, stage))
 

@@ -37,6 +37,21 @@ TREE = Layout("tree", head=(("gravity", 3), ("n_base", 1), ("nq_base", 1)))
 TREE_HEAD, TREE_GRAVITY, TREE_NBASE, TREE_NQBASE = TREE.constants()
 
 
+@jit(inline="always")
+def stage_torques(tau, dist, t, dt, nb, taus):
+    """``taus`` = (tau0, tau_half, tau1): the held joint torques ``tau`` net of
+    the disturbance ``dist`` at RK4's three stage times t, t + dt/2, t + dt,
+    with zeros on the ``nb`` base coordinates first."""
+    tau0, tauh, tau1 = taus
+    for k in range(nb):
+        tau0[k] = 0.0
+        tauh[k] = 0.0
+        tau1[k] = 0.0
+    disturbed(tau, dist, t, tau0, nb)
+    disturbed(tau, dist, t + 0.5 * dt, tauh, nb)
+    disturbed(tau, dist, t + dt, tau1, nb)
+
+
 class TreePlant(NamedTuple):
     topo: np.ndarray     # (nb, TOPO_SIZE) int, spatial's layout
     params: np.ndarray   # TREE
@@ -91,13 +106,7 @@ def _rk4(rk4_fn, plant, x, t, dt, tau, dist):
     tau0 = pw[ws + rs:ws + rs + nv]
     tauh = pw[ws + rs + nv:ws + rs + 2 * nv]
     tau1 = pw[ws + rs + 2 * nv:ws + rs + 3 * nv]
-    for k in range(nb):
-        tau0[k] = 0.0
-        tauh[k] = 0.0
-        tau1[k] = 0.0
-    disturbed(tau, dist, t, tau0, nb)
-    disturbed(tau, dist, t + 0.5 * dt, tauh, nb)
-    disturbed(tau, dist, t + dt, tau1, nb)
+    stage_torques(tau, dist, t, dt, nb, (tau0, tauh, tau1))
     rk4_fn(plant.topo, body, gravity, (x[0:nq], x[nq:nq + nv]), (tau0, tauh, tau1), dt,
            (W, scratch))
 
