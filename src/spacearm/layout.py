@@ -155,6 +155,7 @@ VEC3 = 3       # a 3-vector
 MAT3 = 9       # a 3x3 matrix, row major
 VEC6 = 6       # a spatial vector: linear part, then angular (Pinocchio's order)
 MAT6 = 36      # a 6x6 spatial matrix, row major
+SYM3 = 6       # a symmetric 3x3 matrix: its upper triangle, row by row
 
 # a 3-vector
 X, Y, Z = 0, 1, 2
@@ -164,6 +165,8 @@ LIN, ANG = 0, 3
 QX, QY, QZ, QW = range(4)
 # a 3x3 matrix, row major: XY is row x, column y
 XX, XY, XZ, YX, YY, YZ, ZX, ZY, ZZ = range(MAT3)
+# a symmetric 3x3 matrix (an inertia), upper triangle row by row
+SYM_XX, SYM_XY, SYM_XZ, SYM_YY, SYM_YZ, SYM_ZZ = range(SYM3)
 
 # a planar vector (x, y, theta): a motion (vx, vy, w) or a force (fx, fy, n),
 # linear x and y, then the rotation about z (TH = Z: its place in a 3-vector)

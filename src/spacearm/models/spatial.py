@@ -47,6 +47,13 @@ from spacearm.layout import (
     LIN,
     MAT3,
     MAT6,
+    SYM3,
+    SYM_XX,
+    SYM_XY,
+    SYM_XZ,
+    SYM_YY,
+    SYM_YZ,
+    SYM_ZZ,
     VEC3,
     VEC6,
     XX,
@@ -474,74 +481,200 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
 
 
 # ------------------------------------------------------------------------ CRBA
+# CRBA in world axes (Pinocchio's "world convention"): each body's inertia is
+# expressed once about the world origin, where a subtree's composite inertia
+# is a plain sum (no transform per level) and a joint's column of H is the
+# dot product of its world motion axis with the descendants' composite forces
+# (no force carried up the chain).  A rigid body's inertia about the world
+# origin is 10 numbers (:data:`WORLD_INERTIA`): m, h = m c and the rotational
+# inertia about the origin, Io = R Ic R^T + m (|c|^2 1 - c c^T).
+
+WORLD_INERTIA = Layout("world inertia", head=(("m", 1), ("h", VEC3), ("io", SYM3)))
+WI_SIZE, WI_M, WI_H, WI_IO = WORLD_INERTIA.constants()
+
+
+@jit(inline="always")
+def _world_inertia(body, W, i):
+    """W[i, W_IA:W_IA+WI_SIZE] = body i's inertia about the world origin, in
+    world axes (after forward_kinematics)."""
+    m = body[i, B_MASS]
+    cx = W[i, W_OP + X]
+    cy = W[i, W_OP + Y]
+    cz = W[i, W_OP + Z]
+    for k in range(3):
+        cx += W[i, W_OR + XX + k] * body[i, B_COM + k]
+        cy += W[i, W_OR + YX + k] * body[i, B_COM + k]
+        cz += W[i, W_OR + ZX + k] * body[i, B_COM + k]
+    c = (cx, cy, cz)
+    # T = R Ic (row a), then (T R^T)[a, b] for b >= a
+    for a in range(3):
+        t0 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XX]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YX]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZX])
+        t1 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XY]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YY]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZY])
+        t2 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XZ]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YZ]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZZ])
+        for b in range(a, 3):
+            v = (t0 * W[i, W_OR + 3 * b + X] + t1 * W[i, W_OR + 3 * b + Y]
+                 + t2 * W[i, W_OR + 3 * b + Z])
+            if a == b:
+                v += m * (cx * cx + cy * cy + cz * cz - c[a] * c[a])
+            else:
+                v -= m * c[a] * c[b]
+            W[i, W_IA + WI_IO + _sym_index(a, b)] = v
+    W[i, W_IA + WI_M] = m
+    W[i, W_IA + WI_H + X] = m * cx
+    W[i, W_IA + WI_H + Y] = m * cy
+    W[i, W_IA + WI_H + Z] = m * cz
+
+
+@jit(inline="always")
+def _sym_index(a, b):
+    """The place of entry (a, b), a <= b, of a symmetric 3x3 matrix (SYM3)."""
+    if a == X:
+        return SYM_XX + b
+    if a == Y:
+        return SYM_YY + b - Y
+    return SYM_ZZ
+
+
+@jit(inline="always")
+def _world_inertia_times(W, i, s_at, f_at):
+    """W[fr, fc:fc+6] = Y_i s: the world-origin inertia W[i, W_IA:] times the
+    world-origin motion s = W[sr, sc:sc+6]: (m s_lin - h x s_ang,
+    Io s_ang + h x s_lin)."""
+    sr, sc = s_at
+    fr, fc = f_at
+    o = W_IA
+    m = W[i, o + WI_M]
+    hx, hy, hz = W[i, o + WI_H + X], W[i, o + WI_H + Y], W[i, o + WI_H + Z]
+    lx, ly, lz = W[sr, sc + LIN + X], W[sr, sc + LIN + Y], W[sr, sc + LIN + Z]
+    wx, wy, wz = W[sr, sc + ANG + X], W[sr, sc + ANG + Y], W[sr, sc + ANG + Z]
+    ixx, ixy, ixz = W[i, o + WI_IO + SYM_XX], W[i, o + WI_IO + SYM_XY], W[i, o + WI_IO + SYM_XZ]
+    iyy, iyz, izz = W[i, o + WI_IO + SYM_YY], W[i, o + WI_IO + SYM_YZ], W[i, o + WI_IO + SYM_ZZ]
+    W[fr, fc + LIN + X] = m * lx - (hy * wz - hz * wy)
+    W[fr, fc + LIN + Y] = m * ly - (hz * wx - hx * wz)
+    W[fr, fc + LIN + Z] = m * lz - (hx * wy - hy * wx)
+    W[fr, fc + ANG + X] = ixx * wx + ixy * wy + ixz * wz + (hy * lz - hz * ly)
+    W[fr, fc + ANG + Y] = ixy * wx + iyy * wy + iyz * wz + (hz * lx - hx * lz)
+    W[fr, fc + ANG + Z] = ixz * wx + iyz * wy + izz * wz + (hx * ly - hy * lx)
+
+
+@jit(inline="always")
+def _dot6(W, a_at, b_at):
+    ar, ac = a_at
+    br, bc = b_at
+    s = 0.0
+    for k in range(6):
+        s += W[ar, ac + k] * W[br, bc + k]
+    return s
+
+
+@jit(inline="always")
+def _joint_world_axis(topo, body, W, i):
+    """W[i, W_U:W_U+6] = the world-origin motion of body i's one-DOF joint at
+    unit rate: (o x a, a) for a revolute joint, (a, 0) for a prismatic one
+    (a: the axis in world axes, o: the joint's origin, the body's)."""
+    ax = (W[i, W_OR + XX] * body[i, B_AXIS + X] + W[i, W_OR + XY] * body[i, B_AXIS + Y]
+          + W[i, W_OR + XZ] * body[i, B_AXIS + Z])
+    ay = (W[i, W_OR + YX] * body[i, B_AXIS + X] + W[i, W_OR + YY] * body[i, B_AXIS + Y]
+          + W[i, W_OR + YZ] * body[i, B_AXIS + Z])
+    az = (W[i, W_OR + ZX] * body[i, B_AXIS + X] + W[i, W_OR + ZY] * body[i, B_AXIS + Y]
+          + W[i, W_OR + ZZ] * body[i, B_AXIS + Z])
+    if topo[i, T_JTYPE] == J_REVOLUTE:
+        ox, oy, oz = W[i, W_OP + X], W[i, W_OP + Y], W[i, W_OP + Z]
+        W[i, W_U + LIN + X] = oy * az - oz * ay
+        W[i, W_U + LIN + Y] = oz * ax - ox * az
+        W[i, W_U + LIN + Z] = ox * ay - oy * ax
+        W[i, W_U + ANG + X] = ax
+        W[i, W_U + ANG + Y] = ay
+        W[i, W_U + ANG + Z] = az
+    else:
+        W[i, W_U + LIN + X] = ax
+        W[i, W_U + LIN + Y] = ay
+        W[i, W_U + LIN + Z] = az
+        W[i, W_U + ANG + X] = 0.0
+        W[i, W_U + ANG + Y] = 0.0
+        W[i, W_U + ANG + Z] = 0.0
+
+
+@jit(inline="always")
+def _free_world_axes(W, i, dr, dc):
+    """W[dr, dc + 6 c:dc + 6 c + 6], c = 0..5: the world-origin motions of a
+    free joint's six unit rates (its velocity is in the body frame): (R e_c, 0)
+    for the linear ones, (o x R e_c, R e_c) for the angular ones."""
+    ox, oy, oz = W[i, W_OP + X], W[i, W_OP + Y], W[i, W_OP + Z]
+    for c in range(3):
+        rx, ry, rz = W[i, W_OR + XX + c], W[i, W_OR + YX + c], W[i, W_OR + ZX + c]
+        lo = dc + 6 * (LIN + c)
+        ao = dc + 6 * (ANG + c)
+        W[dr, lo + LIN + X] = rx
+        W[dr, lo + LIN + Y] = ry
+        W[dr, lo + LIN + Z] = rz
+        W[dr, lo + ANG + X] = 0.0
+        W[dr, lo + ANG + Y] = 0.0
+        W[dr, lo + ANG + Z] = 0.0
+        W[dr, ao + LIN + X] = oy * rz - oz * ry
+        W[dr, ao + LIN + Y] = oz * rx - ox * rz
+        W[dr, ao + LIN + Z] = ox * ry - oy * rx
+        W[dr, ao + ANG + X] = rx
+        W[dr, ao + ANG + Y] = ry
+        W[dr, ao + ANG + Z] = rz
+
 
 @jit(nrt=False, forceinline=False)
 def crba(topo, body, q, W, H):
-    """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2)."""
+    """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2, in
+    world axes)."""
     forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
-    F = S_M1   # up to six force columns of the scratch row, 6 floats per column
-    T = S_M2
+    AXES = S_M1   # a free joint's six world axes (scratch row)
+    FORCES = S_M2  # ... and its six composite forces
+    F = S_VEC      # a one-DOF joint's composite force
     for i in range(nb):
-        for k in range(36):
-            W[i, W_IA + k] = body[i, B_I6 + k]
+        _world_inertia(body, W, i)
     for i in range(nb - 1, -1, -1):
         p = topo[i, T_PARENT]
         if p >= 0:
-            _inertia_to_parent_add(W, i, i, W_IA, p, W_IA, nb, T)
+            for k in range(WI_SIZE):
+                W[p, W_IA + k] += W[i, W_IA + k]
     H[:, :] = 0.0
+    free_at = -1   # the free joint whose axes the scratch row holds
     for i in range(nb):
-        jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
-        ncol = 6 if jt == J_FREE else 1
-        ax, ay, az = body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z]
-        for c in range(ncol):
-            col = F + 6 * c
-            if jt == J_FREE:
-                for a in range(6):
-                    W[nb, col + a] = W[i, W_IA + 6 * a + c]
-            elif jt == J_REVOLUTE:
-                for a in range(6):
-                    W[nb, col + a] = (W[i, W_IA + 6 * a + ANG + X] * ax
-                                      + W[i, W_IA + 6 * a + ANG + Y] * ay
-                                      + W[i, W_IA + 6 * a + ANG + Z] * az)
-            else:
-                for a in range(6):
-                    W[nb, col + a] = (W[i, W_IA + 6 * a + LIN + X] * ax
-                                      + W[i, W_IA + 6 * a + LIN + Y] * ay
-                                      + W[i, W_IA + 6 * a + LIN + Z] * az)
-        # diagonal block
-        for c in range(ncol):
-            col = F + 6 * c
-            if jt == J_FREE:
-                for r in range(6):
-                    H[vi + r, vi + c] = W[nb, col + r]
-            else:
-                H[vi, vi] = _axis_dot(jt, ax, ay, az, W, nb, col)
-        j = i
-        while topo[j, T_PARENT] >= 0:
-            pj = topo[j, T_PARENT]
-            for c in range(ncol):
-                col = F + 6 * c
-                for k in range(6):
-                    W[nb, T + k] = 0.0
-                _force_to_parent_add(W, j, nb, col, nb, T)
-                for k in range(6):
-                    W[nb, col + k] = W[nb, T + k]
-            j = pj
-            jtj = topo[j, T_JTYPE]
+        if topo[i, T_JTYPE] == J_FREE:
+            _free_world_axes(W, i, nb, AXES)
+            free_at = i
+            for c in range(6):
+                _world_inertia_times(W, i, (nb, AXES + 6 * c), (nb, FORCES + 6 * c))
+            for c in range(6):
+                for r in range(c, 6):
+                    h = _dot6(W, (nb, AXES + 6 * r), (nb, FORCES + 6 * c))
+                    H[vi + r, vi + c] = h
+                    H[vi + c, vi + r] = h
+            continue
+        _joint_world_axis(topo, body, W, i)
+        _world_inertia_times(W, i, (i, W_U), (nb, F))
+        H[vi, vi] = _dot6(W, (i, W_U), (nb, F))
+        j = topo[i, T_PARENT]
+        while j >= 0:
             vj = topo[j, T_VI]
-            bx, by, bz = body[j, B_AXIS + X], body[j, B_AXIS + Y], body[j, B_AXIS + Z]
-            for c in range(ncol):
-                col = F + 6 * c
-                if jtj == J_FREE:
-                    for r in range(6):
-                        H[vj + r, vi + c] = W[nb, col + r]
-                        H[vi + c, vj + r] = W[nb, col + r]
-                else:
-                    h = _axis_dot(jtj, bx, by, bz, W, nb, col)
-                    H[vj, vi + c] = h
-                    H[vi + c, vj] = h
+            if topo[j, T_JTYPE] == J_FREE:
+                if free_at != j:
+                    _free_world_axes(W, j, nb, AXES)
+                    free_at = j
+                for r in range(6):
+                    h = _dot6(W, (nb, AXES + 6 * r), (nb, F))
+                    H[vj + r, vi] = h
+                    H[vi, vj + r] = h
+            else:
+                h = _dot6(W, (j, W_U), (nb, F))
+                H[vj, vi] = h
+                H[vi, vj] = h
+            j = topo[j, T_PARENT]
 
 
 # ------------------------------------------------------------------------- ABA
