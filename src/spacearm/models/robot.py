@@ -32,10 +32,11 @@ import math
 import warnings
 from functools import cached_property
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-from spacearm.models import backends, planar
+from spacearm.models import backends, fastcall, planar
 from spacearm.models import spatial as sp
 from spacearm.models.backends.closed_form import (
     FixedArmForms,
@@ -123,6 +124,14 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      aw * by - ax * bz + ay * bw + az * bx,
                      aw * bz + ax * by - ay * bx + az * bw,
                      aw * bw - ax * bx - ay * by - az * bz])
+
+
+class _FastArgs(NamedTuple):
+    """What a Robot's checked compiled entries take besides the call's inputs."""
+    topo: np.ndarray
+    body: np.ndarray
+    W: np.ndarray
+    nv: int
 
 
 class Robot:
@@ -634,21 +643,39 @@ class Robot:
                 mimic=self._options.get("mimic", "independent"))
 
     # ---------------------------------------------------------------- dynamics
-    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+    def inverse_dynamics(self, q, v, a, out=None) -> np.ndarray:
         """tau = M(q) a + C(q, v) v + g(q) (RNEA); a free base's part is the
-        wrench on it in its own frame."""
-        out = np.zeros(self.tree.nv)
+        wrench on it in its own frame.  ``out``: an optional (nv,) float64
+        array to write into (C-contiguous inputs of the right size take the
+        fast path, :mod:`spacearm.models.fastcall`)."""
+        f = self._fast_rnea
+        if f is not None:
+            o = np.empty(f.nv) if out is None else out
+            try:
+                if fastcall.rnea(f.topo, f.body, self.gravity, q, v, a, f.W, o) == fastcall.OK:
+                    return o
+            except TypeError:
+                pass
+        res = np.zeros(self.tree.nv)
         sp.rnea(self.tree.topo, self.tree.body, self.gravity, self.full_q(q),
-                self._full_v("v", v), self._full_v("a", a), self._W, out)
-        return self._reduce(out)
+                self._full_v("v", v), self._full_v("a", a), self._W, res)
+        return self._into(out, self._reduce(res))
 
-    def mass_matrix(self, q) -> np.ndarray:
+    def mass_matrix(self, q, out=None) -> np.ndarray:
         """M(q) (nv, nv) by the composite-rigid-body algorithm (coupled mimic
-        joints: G^T M G)."""
+        joints: G^T M G).  ``out``: an optional (nv, nv) float64 array."""
+        f = self._fast_crba
+        if f is not None:
+            o = np.empty((f.nv, f.nv)) if out is None else out
+            try:
+                if fastcall.crba(f.topo, f.body, q, f.W, o) == fastcall.OK:
+                    return o
+            except TypeError:
+                pass
         H = np.zeros((self.tree.nv, self.tree.nv))
         sp.crba(self.tree.topo, self.tree.body, self.full_q(q), self._W, H)
         G = self.coupling
-        return H if G is None else G.T @ H @ G
+        return self._into(out, H if G is None else G.T @ H @ G)
 
     def bias_forces(self, q, v) -> np.ndarray:
         """C(q, v) v + g(q)."""
@@ -680,19 +707,69 @@ class Robot:
         """g(q)."""
         return self.inverse_dynamics(q, np.zeros(self.nv), np.zeros(self.nv))
 
-    def forward_dynamics(self, q, v, tau) -> np.ndarray:
+    def forward_dynamics(self, q, v, tau, out=None) -> np.ndarray:
         """Accelerations (nv,) under generalized forces ``tau`` (nv,) by the
         articulated-body algorithm.  For a floating base, ``tau`` may also be
-        the joint torques alone (n_joints,): the base is then unactuated."""
+        the joint torques alone (n_joints,): the base is then unactuated.
+        ``out``: an optional (nv,) float64 array to write into."""
+        f = self._fast_aba
+        if f is not None:
+            o = np.empty(f.nv) if out is None else out
+            try:
+                if fastcall.aba(f.topo, f.body, self.gravity, q, v, tau, f.W, o) == fastcall.OK:
+                    return o
+            except TypeError:
+                pass
         tau = np.asarray(tau, dtype=float)
         if tau.shape == (self.n_joints,) and self.n_base:
             tau = np.concatenate([np.zeros(self.n_base), tau])
         if self.coupled:   # M_c a = tau - b_c, M_c = G^T M G, b_c = G^T b (G constant)
             tau = _vector("tau", tau, self.nv)
-            return np.linalg.solve(self.mass_matrix(q), tau - self.bias_forces(q, v))
-        out = np.zeros(self.nv)
+            return self._into(out, np.linalg.solve(self.mass_matrix(q),
+                                                   tau - self.bias_forces(q, v)))
+        res = np.zeros(self.nv)
         sp.aba(self.tree.topo, self.tree.body, self.gravity, self._q(q),
-               _vector("v", v, self.nv), _vector("tau", tau, self.nv), self._W, out)
+               _vector("v", v, self.nv), _vector("tau", tau, self.nv), self._W, res)
+        return self._into(out, res)
+
+    def _fast_args(self, entry) -> _FastArgs | None:
+        """The arrays of a checked compiled entry of :mod:`~spacearm.models.fastcall`,
+        after compiling it (on this first use; None: no fast path, a robot
+        with coupled mimic joints)."""
+        if self.coupled or fastcall.tree_sizes_py(self.tree.topo) != (self.nq, self.nv):
+            return None
+        fastcall.ready(entry)
+        return _FastArgs(np.ascontiguousarray(self.tree.topo, dtype=np.int64),
+                         np.ascontiguousarray(self.tree.body, dtype=float), self._W, self.nv)
+
+    # one per entry, so that a first call compiles its own entry only
+    @cached_property
+    def _fast_aba(self) -> _FastArgs | None:
+        return self._fast_args(fastcall.aba)
+
+    @cached_property
+    def _fast_rnea(self) -> _FastArgs | None:
+        return self._fast_args(fastcall.rnea)
+
+    @cached_property
+    def _fast_crba(self) -> _FastArgs | None:
+        return self._fast_args(fastcall.crba)
+
+    @cached_property
+    def _fast_jacobian(self) -> _FastArgs | None:
+        return self._fast_args(fastcall.jacobian)
+
+    def _into(self, out, value: np.ndarray) -> np.ndarray:
+        """``value``, or written into ``out`` (checked) and ``out``."""
+        if out is None:
+            return value
+        if (not isinstance(out, np.ndarray) or out.dtype != np.float64
+                or out.shape != value.shape or not out.flags.writeable):
+            got = (f"{out.dtype} array of shape {out.shape}" if isinstance(out, np.ndarray)
+                   else type(out).__name__)
+            raise SpacearmError(f"out: expected a writeable float64 array of shape "
+                                f"{value.shape}, got {got}")
+        out[...] = value
         return out
 
     def energy(self, q, v) -> tuple[float, float]:
@@ -733,16 +810,35 @@ class Robot:
             T[:3, 3] = self._W[bi, sp.W_OP:sp.W_OP + 3]
         return T @ pose
 
-    def jacobian(self, q, link, point=None) -> np.ndarray:
+    def jacobian(self, q, link, point=None, out=None) -> np.ndarray:
         """(6, nv): the linear velocity of ``point`` (link frame, default its
-        origin) and the link's angular velocity, both in world axes."""
+        origin) and the link's angular velocity, both in world axes.
+        ``out``: an optional (6, nv) float64 array to write into."""
+        f = self._fast_jacobian
+        if f is not None and point is None:
+            at = self._link_origins.get(link) if isinstance(link, str) else None
+            if at is not None:
+                o = np.empty((6, f.nv)) if out is None else out
+                try:
+                    if fastcall.jacobian(f.topo, f.body, q, f.W, at[0], at[1],
+                                         o) == fastcall.OK:
+                        return o
+                except TypeError:
+                    pass
         bi, pose = self._link(link)
         p = np.zeros(3) if point is None else _vector("point", point, 3)
         pb = pose[:3, :3] @ p + pose[:3, 3]
         J = np.zeros((6, self.tree.nv))
         sp.point_jacobian(self.tree.topo, self.tree.body, self.full_q(q), self._W, bi, pb, J)
         G = self.coupling
-        return J if G is None else J @ G
+        return self._into(out, J if G is None else J @ G)
+
+    @cached_property
+    def _link_origins(self) -> dict:
+        """link name -> (body, the link origin in the body's frame)."""
+        return {name: (int(self.tree.link_body[k]),
+                       np.ascontiguousarray(self.tree.link_pose[k][:3, 3], dtype=float))
+                for k, name in enumerate(self.tree.link_names)}
 
     # ---------------------------------------------------- floating-base (GIM, J*)
     def _floating(self, what: str) -> int:

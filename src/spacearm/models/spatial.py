@@ -912,7 +912,7 @@ def point_motion(topo, body, q, v, W, bi, point, out):
         out[PM_VEL + a] = r0 * ux + r1 * uy + r2 * uz
 
 
-@jit
+@jit(nrt=False, forceinline=False)
 def point_jacobian(topo, body, q, W, bi, point, J):
     """Jacobian (6, nv) of a point fixed in body ``bi`` (body coordinates):
     rows are the point's linear velocity and the body's angular velocity, in
@@ -921,47 +921,46 @@ def point_jacobian(topo, body, q, W, bi, point, J):
     J[:, :] = 0.0
     if bi < 0:
         return
-    P = np.empty(3)
-    for a in range(3):
-        s = W[bi, W_OP + a]
-        for k in range(3):
-            s += W[bi, W_OR + 3 * a + k] * point[k]
-        P[a] = s
+    px, py, pz = W[bi, W_OP + X], W[bi, W_OP + Y], W[bi, W_OP + Z]
+    for k in range(3):
+        px += W[bi, W_OR + XX + k] * point[k]
+        py += W[bi, W_OR + YX + k] * point[k]
+        pz += W[bi, W_OR + ZX + k] * point[k]
     j = bi
     while j >= 0:
-        jt = topo[j, T_JTYPE]
         vj = topo[j, T_VI]
-        ncol = 6 if jt == J_FREE else 1
-        for c in range(ncol):
-            # the joint's motion column in body j's frame
-            ml = np.zeros(3)
-            ma = np.zeros(3)
-            if jt == J_FREE:
-                if c < ANG:
-                    ml[c - LIN] = 1.0
-                else:
-                    ma[c - ANG] = 1.0
-            elif jt == J_REVOLUTE:
-                for k in range(3):
-                    ma[k] = body[j, B_AXIS + k]
-            else:
-                for k in range(3):
-                    ml[k] = body[j, B_AXIS + k]
-            wl = np.zeros(3)
-            wa = np.zeros(3)
-            for a in range(3):
-                for k in range(3):
-                    wl[a] += W[j, W_OR + 3 * a + k] * ml[k]
-                    wa[a] += W[j, W_OR + 3 * a + k] * ma[k]
-            r0 = P[X] - W[j, W_OP + X]
-            r1 = P[Y] - W[j, W_OP + Y]
-            r2 = P[Z] - W[j, W_OP + Z]
-            J[LIN + X, vj + c] = wl[X] + wa[Y] * r2 - wa[Z] * r1
-            J[LIN + Y, vj + c] = wl[Y] + wa[Z] * r0 - wa[X] * r2
-            J[LIN + Z, vj + c] = wl[Z] + wa[X] * r1 - wa[Y] * r0
-            J[ANG + X, vj + c] = wa[X]
-            J[ANG + Y, vj + c] = wa[Y]
-            J[ANG + Z, vj + c] = wa[Z]
+        # the point's offset from body j's origin
+        rx, ry, rz = px - W[j, W_OP + X], py - W[j, W_OP + Y], pz - W[j, W_OP + Z]
+        if topo[j, T_JTYPE] == J_FREE:
+            for c in range(3):   # the body-frame unit rates: world axes R e_c
+                ux, uy, uz = W[j, W_OR + XX + c], W[j, W_OR + YX + c], W[j, W_OR + ZX + c]
+                J[LIN + X, vj + LIN + c] = ux
+                J[LIN + Y, vj + LIN + c] = uy
+                J[LIN + Z, vj + LIN + c] = uz
+                J[LIN + X, vj + ANG + c] = uy * rz - uz * ry
+                J[LIN + Y, vj + ANG + c] = uz * rx - ux * rz
+                J[LIN + Z, vj + ANG + c] = ux * ry - uy * rx
+                J[ANG + X, vj + ANG + c] = ux
+                J[ANG + Y, vj + ANG + c] = uy
+                J[ANG + Z, vj + ANG + c] = uz
+        else:
+            ax = (W[j, W_OR + XX] * body[j, B_AXIS + X] + W[j, W_OR + XY] * body[j, B_AXIS + Y]
+                  + W[j, W_OR + XZ] * body[j, B_AXIS + Z])
+            ay = (W[j, W_OR + YX] * body[j, B_AXIS + X] + W[j, W_OR + YY] * body[j, B_AXIS + Y]
+                  + W[j, W_OR + YZ] * body[j, B_AXIS + Z])
+            az = (W[j, W_OR + ZX] * body[j, B_AXIS + X] + W[j, W_OR + ZY] * body[j, B_AXIS + Y]
+                  + W[j, W_OR + ZZ] * body[j, B_AXIS + Z])
+            if topo[j, T_JTYPE] == J_REVOLUTE:   # (a x r, a)
+                J[LIN + X, vj] = ay * rz - az * ry
+                J[LIN + Y, vj] = az * rx - ax * rz
+                J[LIN + Z, vj] = ax * ry - ay * rx
+                J[ANG + X, vj] = ax
+                J[ANG + Y, vj] = ay
+                J[ANG + Z, vj] = az
+            else:                                # (a, 0)
+                J[LIN + X, vj] = ax
+                J[LIN + Y, vj] = ay
+                J[LIN + Z, vj] = az
         j = topo[j, T_PARENT]
 
 
