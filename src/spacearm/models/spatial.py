@@ -602,27 +602,84 @@ def _joint_world_axis(topo, body, W, i):
 
 
 @jit(inline="always")
-def _free_world_axes(W, i, dr, dc):
-    """W[dr, dc + 6 c:dc + 6 c + 6], c = 0..5: the world-origin motions of a
-    free joint's six unit rates (its velocity is in the body frame): (R e_c, 0)
-    for the linear ones, (o x R e_c, R e_c) for the angular ones."""
+def _free_block(W, i, vi, H):
+    """H's 6x6 block of body i's free joint: its composite inertia at its
+    origin o in its own axes, [[m 1, -[hb]x], [[hb]x, Ib]] with
+    hb = R^T (h - m o) and Ib = R^T Io' R, Io' the composite inertia about o:
+    Io' = Io + h o^T + o h^T - 2 (o.h) 1 + m (|o|^2 1 - o o^T)."""
+    o = W_IA
+    m = W[i, o + WI_M]
     ox, oy, oz = W[i, W_OP + X], W[i, W_OP + Y], W[i, W_OP + Z]
+    hx, hy, hz = W[i, o + WI_H + X], W[i, o + WI_H + Y], W[i, o + WI_H + Z]
+    oh = ox * hx + oy * hy + oz * hz
+    oo = ox * ox + oy * oy + oz * oz
+    op = (ox, oy, oz)
+    hp = (hx, hy, hz)
+    # Io' (world axes), upper triangle into the scratch row's first SYM3 entries
+    nb = W.shape[0] - 1
+    for a in range(3):
+        for b in range(a, 3):
+            v = (W[i, o + WI_IO + _sym_index(a, b)] + hp[a] * op[b] + op[a] * hp[b]
+                 - m * op[a] * op[b])
+            if a == b:
+                v += m * oo - 2.0 * oh
+            W[nb, S_VEC + _sym_index(a, b)] = v
+    # hb = R^T (h - m o)
+    gx, gy, gz = hx - m * ox, hy - m * oy, hz - m * oz
+    bx = W[i, W_OR + XX] * gx + W[i, W_OR + YX] * gy + W[i, W_OR + ZX] * gz
+    by = W[i, W_OR + XY] * gx + W[i, W_OR + YY] * gy + W[i, W_OR + ZY] * gz
+    bz = W[i, W_OR + XZ] * gx + W[i, W_OR + YZ] * gy + W[i, W_OR + ZZ] * gz
+    for a in range(3):
+        for b in range(3):
+            H[vi + LIN + a, vi + LIN + b] = m if a == b else 0.0
+    # -[hb]x (linear rows, angular columns) and its transpose
+    H[vi + LIN + X, vi + ANG + Y] = bz
+    H[vi + LIN + X, vi + ANG + Z] = -by
+    H[vi + LIN + Y, vi + ANG + X] = -bz
+    H[vi + LIN + Y, vi + ANG + Z] = bx
+    H[vi + LIN + Z, vi + ANG + X] = by
+    H[vi + LIN + Z, vi + ANG + Y] = -bx
+    for a in range(3):
+        H[vi + LIN + a, vi + ANG + a] = 0.0
+        for b in range(3):
+            H[vi + ANG + b, vi + LIN + a] = H[vi + LIN + a, vi + ANG + b]
+    # Ib = R^T Io' R: (R^T Io')[a, k] = sum_l R[l, a] Io'[l, k]
+    for a in range(3):
+        t0 = (W[i, W_OR + XX + a] * W[nb, S_VEC + _sym_index(X, X)]
+              + W[i, W_OR + YX + a] * W[nb, S_VEC + _sym_index(X, Y)]
+              + W[i, W_OR + ZX + a] * W[nb, S_VEC + _sym_index(X, Z)])
+        t1 = (W[i, W_OR + XX + a] * W[nb, S_VEC + _sym_index(X, Y)]
+              + W[i, W_OR + YX + a] * W[nb, S_VEC + _sym_index(Y, Y)]
+              + W[i, W_OR + ZX + a] * W[nb, S_VEC + _sym_index(Y, Z)])
+        t2 = (W[i, W_OR + XX + a] * W[nb, S_VEC + _sym_index(X, Z)]
+              + W[i, W_OR + YX + a] * W[nb, S_VEC + _sym_index(Y, Z)]
+              + W[i, W_OR + ZX + a] * W[nb, S_VEC + _sym_index(Z, Z)])
+        for b in range(a, 3):
+            v = t0 * W[i, W_OR + XX + b] + t1 * W[i, W_OR + YX + b] + t2 * W[i, W_OR + ZX + b]
+            H[vi + ANG + a, vi + ANG + b] = v
+            H[vi + ANG + b, vi + ANG + a] = v
+
+
+@jit(inline="always")
+def _free_rows(W, j, vj, f_at, vi, H):
+    """H[vj:vj+6, vi] (and its mirror) of a descendant's composite force
+    F = W[fr, fc:fc+6] (world, at the origin) on body j's free joint: its
+    linear axes R e_c give R^T F_lin, its angular ones (o x R e_c, R e_c)
+    give R^T (F_ang + F_lin x o)."""
+    fr, fc = f_at
+    fx, fy, fz = W[fr, fc + LIN + X], W[fr, fc + LIN + Y], W[fr, fc + LIN + Z]
+    ox, oy, oz = W[j, W_OP + X], W[j, W_OP + Y], W[j, W_OP + Z]
+    gx = W[fr, fc + ANG + X] + (fy * oz - fz * oy)
+    gy = W[fr, fc + ANG + Y] + (fz * ox - fx * oz)
+    gz = W[fr, fc + ANG + Z] + (fx * oy - fy * ox)
     for c in range(3):
-        rx, ry, rz = W[i, W_OR + XX + c], W[i, W_OR + YX + c], W[i, W_OR + ZX + c]
-        lo = dc + 6 * (LIN + c)
-        ao = dc + 6 * (ANG + c)
-        W[dr, lo + LIN + X] = rx
-        W[dr, lo + LIN + Y] = ry
-        W[dr, lo + LIN + Z] = rz
-        W[dr, lo + ANG + X] = 0.0
-        W[dr, lo + ANG + Y] = 0.0
-        W[dr, lo + ANG + Z] = 0.0
-        W[dr, ao + LIN + X] = oy * rz - oz * ry
-        W[dr, ao + LIN + Y] = oz * rx - ox * rz
-        W[dr, ao + LIN + Z] = ox * ry - oy * rx
-        W[dr, ao + ANG + X] = rx
-        W[dr, ao + ANG + Y] = ry
-        W[dr, ao + ANG + Z] = rz
+        rx, ry, rz = W[j, W_OR + XX + c], W[j, W_OR + YX + c], W[j, W_OR + ZX + c]
+        h = rx * fx + ry * fy + rz * fz
+        H[vj + LIN + c, vi] = h
+        H[vi, vj + LIN + c] = h
+        h = rx * gx + ry * gy + rz * gz
+        H[vj + ANG + c, vi] = h
+        H[vi, vj + ANG + c] = h
 
 
 @jit(nrt=False, forceinline=False)
@@ -631,9 +688,7 @@ def crba(topo, body, q, W, H):
     world axes)."""
     forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
-    AXES = S_M1   # a free joint's six world axes (scratch row)
-    FORCES = S_M2  # ... and its six composite forces
-    F = S_VEC      # a one-DOF joint's composite force
+    F = S_VEC2     # a one-DOF joint's composite force (scratch row)
     for i in range(nb):
         _world_inertia(body, W, i)
     for i in range(nb - 1, -1, -1):
@@ -642,19 +697,10 @@ def crba(topo, body, q, W, H):
             for k in range(WI_SIZE):
                 W[p, W_IA + k] += W[i, W_IA + k]
     H[:, :] = 0.0
-    free_at = -1   # the free joint whose axes the scratch row holds
     for i in range(nb):
         vi = topo[i, T_VI]
         if topo[i, T_JTYPE] == J_FREE:
-            _free_world_axes(W, i, nb, AXES)
-            free_at = i
-            for c in range(6):
-                _world_inertia_times(W, i, (nb, AXES + 6 * c), (nb, FORCES + 6 * c))
-            for c in range(6):
-                for r in range(c, 6):
-                    h = _dot6(W, (nb, AXES + 6 * r), (nb, FORCES + 6 * c))
-                    H[vi + r, vi + c] = h
-                    H[vi + c, vi + r] = h
+            _free_block(W, i, vi, H)
             continue
         _joint_world_axis(topo, body, W, i)
         _world_inertia_times(W, i, (i, W_U), (nb, F))
@@ -663,13 +709,7 @@ def crba(topo, body, q, W, H):
         while j >= 0:
             vj = topo[j, T_VI]
             if topo[j, T_JTYPE] == J_FREE:
-                if free_at != j:
-                    _free_world_axes(W, j, nb, AXES)
-                    free_at = j
-                for r in range(6):
-                    h = _dot6(W, (nb, AXES + 6 * r), (nb, F))
-                    H[vj + r, vi] = h
-                    H[vi, vj + r] = h
+                _free_rows(W, j, vj, (nb, F), vi, H)
             else:
                 h = _dot6(W, (j, W_U), (nb, F))
                 H[vj, vi] = h
