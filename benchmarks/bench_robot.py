@@ -36,8 +36,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -46,6 +48,8 @@ from numba import njit
 import spacearm as sa
 from spacearm.models import spatial as sp
 from spacearm.models.robot import Robot, packaged_robots
+
+HERE = Path(__file__).resolve().parent
 
 
 @njit(cache=True)
@@ -86,51 +90,181 @@ def chain_urdf(n: int) -> str:
                      '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/>'
                      "</inertial></link>")
         axis = ("0 0 1", "0 1 0", "1 0 0")[k % 3]
-        joints.append(f'<joint name="j{k}" type="continuous"><parent link="l{k - 1}"/>'
-                      f'<child link="l{k}"/><origin xyz="0.5 0 0"/><axis xyz="{axis}"/></joint>')
+        # revolute, not continuous: Pinocchio gives a continuous joint two
+        # coordinates (cos, sin), and the states are drawn in its coordinates
+        joints.append(f'<joint name="j{k}" type="revolute"><parent link="l{k - 1}"/>'
+                      f'<child link="l{k}"/><origin xyz="0.5 0 0"/><axis xyz="{axis}"/>'
+                      '<limit lower="-3.14" upper="3.14" effort="100" velocity="10"/></joint>')
     return f'<robot name="chain">{"".join(links)}{"".join(joints)}</robot>'
+
+
+K_STATES = 64   # random states cycled through, as the native harness does
+
+
+@njit(cache=True)
+def _aba_states(topo, body, g, Q, V, W, out, n):
+    for k in range(n):
+        sp.aba(topo, body, g, Q[k % K_STATES], V[k % K_STATES], V[(k + 1) % K_STATES], W, out)
+
+
+@njit(cache=True)
+def _rnea_states(topo, body, g, Q, V, W, out, n):
+    for k in range(n):
+        sp.rnea(topo, body, g, Q[k % K_STATES], V[k % K_STATES], V[(k + 1) % K_STATES], W, out)
+
+
+@njit(cache=True)
+def _crba_states(topo, body, Q, W, H, n):
+    for k in range(n):
+        sp.crba(topo, body, Q[k % K_STATES], W, H)
+
+
+def _cpu_best(fn, n, repeat) -> float:
+    """Best CPU time per call [s] of ``fn()`` doing n calls (CPU time: a
+    descheduled moment on a shared machine does not count)."""
+    fn()
+    b = float("inf")
+    for _ in range(repeat):
+        t = time.process_time()
+        fn()
+        b = min(b, (time.process_time() - t) / n)
+    return b
+
+
+def native(binary, urdf_path, base, repeat) -> tuple[float, float, float] | None:
+    """Pinocchio's own C++ (aba, rnea, crba) [s] from the harness of
+    ../shared/bench (best of ``repeat`` runs of its best-of-5)."""
+    if binary is None:
+        return None
+    best3 = [float("inf")] * 3
+    for _ in range(repeat):
+        out = subprocess.run([str(binary), str(urdf_path), base], capture_output=True,
+                             text=True, check=True).stdout.split()
+        best3 = [min(b, float(x) * 1e-6) for b, x in zip(best3, out)]
+    return tuple(best3)
+
+
+def algorithms(urdf_path, base, n, rounds, binary) -> dict:
+    """ABA, RNEA, CRBA per call: spacearm compiled, Pinocchio's C++, rounds
+    interleaved (ours, then the harness, in each round)."""
+    robot = Robot.from_urdf(urdf_path, base=base)
+    model = (pin.buildModelFromUrdf(str(urdf_path), pin.JointModelFreeFlyer()) if base == "free"
+             else pin.buildModelFromUrdf(str(urdf_path)))
+    model.gravity.linear = np.zeros(3)
+    data = model.createData()
+    assert (model.nq, model.nv) == (robot.nq, robot.nv), "the same coordinates in both"
+    np.random.seed(1)
+    Q = np.array([pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+                  for _ in range(K_STATES)])
+    V = np.random.default_rng(1).uniform(-1, 1, size=(K_STATES, model.nv))
+    topo, body, g = robot.tree.topo, robot.tree.body, np.zeros(3)
+    W = sp.make_workspace(topo.shape[0])
+    out = np.zeros(robot.nv)
+    H = np.zeros((robot.nv, robot.nv))
+    ours = dict.fromkeys(("aba", "rnea", "crba"), float("inf"))
+    theirs = [float("inf")] * 3
+    for _ in range(rounds):
+        ours["aba"] = min(ours["aba"], _cpu_best(
+            lambda: _aba_states(topo, body, g, Q, V, W, out, n), n, 3))
+        ours["rnea"] = min(ours["rnea"], _cpu_best(
+            lambda: _rnea_states(topo, body, g, Q, V, W, out, n), n, 3))
+        ours["crba"] = min(ours["crba"], _cpu_best(
+            lambda: _crba_states(topo, body, Q, W, H, n), n, 3))
+        nat = native(binary, urdf_path, base, 1)
+        if nat is not None:
+            theirs = [min(a, b) for a, b in zip(theirs, nat)]
+    sp.aba(topo, body, g, Q[0], V[0], V[1], W, out)
+    ref = pin.aba(model, data, Q[0], V[0], V[1])
+    err = float(np.max(np.abs(out - ref)) / np.max(np.abs(ref)))
+    return {"nv": robot.nv, "spacearm_s": ours,
+            "native_s": dict(zip(ours, theirs)) if binary else None, "aba_max_diff": err}
+
+
+def python_api(urdf_path, n, rounds) -> dict:
+    """Robot's methods against pin's Python calls, per call, interleaved."""
+    robot = Robot.from_urdf(urdf_path, base="free")
+    model = pin.buildModelFromUrdf(str(urdf_path), pin.JointModelFreeFlyer())
+    model.gravity.linear = np.zeros(3)
+    data = model.createData()
+    np.random.seed(2)
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    v, x = np.random.default_rng(2).normal(size=(2, model.nv))
+    link = robot.link_names[-1]
+    fid = model.getFrameId(link)
+    frame = pin.LOCAL_WORLD_ALIGNED
+    pairs = {
+        "forward_dynamics / pin.aba": (lambda: robot.forward_dynamics(q, v, x),
+                                       lambda: pin.aba(model, data, q, v, x)),
+        "inverse_dynamics / pin.rnea": (lambda: robot.inverse_dynamics(q, v, x),
+                                        lambda: pin.rnea(model, data, q, v, x)),
+        "mass_matrix / pin.crba": (lambda: robot.mass_matrix(q), lambda: pin.crba(model, data, q)),
+        "jacobian / pin.computeFrameJacobian": (
+            lambda: robot.jacobian(q, link),
+            lambda: pin.computeFrameJacobian(model, data, q, fid, frame)),
+    }
+    res = {}
+    for name, (ours, theirs) in pairs.items():
+        def loop(fn):
+            def run():
+                for _ in range(n):
+                    fn()
+            return run
+        a = b = float("inf")
+        for _ in range(rounds):
+            a = min(a, _cpu_best(loop(ours), n, 3))
+            b = min(b, _cpu_best(loop(theirs), n, 3))
+        res[name] = {"spacearm_s": a, "pin_s": b}
+    return res
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=20000, help="calls per round")
-    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--repeat", type=int, default=5, help="interleaved rounds")
+    ap.add_argument("--native", default=str(HERE / "results" / "pin_native"),
+                    help="the native Pinocchio harness (../shared/bench/build_pin_native.sh "
+                         "VENV OUT builds it; default: %(default)s; missing: skipped)")
+    ap.add_argument("--algorithms-only", action="store_true",
+                    help="only the algorithms and the Python API (no closed loops)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     n, rep = args.n, args.repeat
+    binary = Path(args.native) if Path(args.native).is_file() else None
+    if binary is None:
+        print(f"no native harness at {args.native}: Pinocchio's C++ column skipped")
 
     path = packaged_robots()["servicer_7dof"]
-    robot = Robot.from_urdf(path, base="free")
-    model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
-    model.gravity.linear = np.zeros(3)
-    data = model.createData()
-    rng = np.random.default_rng(0)
-    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
-    v, a, tau = (rng.normal(size=model.nv) for _ in range(3))
-    topo, body, g = robot.tree.topo, robot.tree.body, robot.gravity
-    W = sp.make_workspace(topo.shape[0])
-    out = np.zeros(robot.nv)
-    H = np.zeros((robot.nv, robot.nv))
+    with tempfile.TemporaryDirectory() as tmp:
+        chain = Path(tmp) / "chain30.urdf"
+        chain.write_text(chain_urdf(30))
+        cases = {"servicer_7dof, free base": (path, "free"),
+                 "servicer_7dof, fixed base": (path, "fixed"),
+                 "30-joint chain, free base": (chain, "free")}
+        algo = {name: algorithms(p, base, n, rep, binary) for name, (p, base) in cases.items()}
+    print(f"one call, compiled, best of {rep} interleaved rounds x {n} calls over "
+          f"{K_STATES} random states (CPU time)")
+    print(f"{'model':<28}{'':<6}{'spacearm [us]':>14}{'Pinocchio C++ [us]':>20}{'ratio':>8}")
+    for name, r in algo.items():
+        for alg in ("aba", "rnea", "crba"):
+            ours = r["spacearm_s"][alg]
+            theirs = r["native_s"][alg] if r["native_s"] else float("nan")
+            print(f"{name + ' (nv ' + str(r['nv']) + ')':<28}{alg:<6}{ours * 1e6:>14.3f}"
+                  f"{theirs * 1e6:>20.3f}{theirs / ours:>7.2f}x")
+        print(f"{'':<28}max |ABA - pin.aba| / max |pin.aba| {r['aba_max_diff']:.1e}")
+    api = python_api(path, n // 4, rep)
+    print("from Python, servicer_7dof free base, per call:")
+    for name, r in api.items():
+        print(f"  {name:<38}{r['spacearm_s'] * 1e6:>8.2f} us{r['pin_s'] * 1e6:>8.2f} us"
+              f"{r['pin_s'] / r['spacearm_s']:>7.2f}x")
+    doc = {"algorithms": algo, "python_api": api}
+    if not args.algorithms_only:
+        doc.update(_loops(path, rep))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(doc, f, indent=2)
 
-    rows = {}
-    rows["aba"] = (best(lambda: _aba_loop(topo, body, g, q, v, tau, W, out, n), n, rep),
-                   best(lambda: [pin.aba(model, data, q, v, tau) for _ in range(n)], n, rep))
-    err_aba = float(np.max(np.abs(out - pin.aba(model, data, q, v, tau))))
-    rows["rnea"] = (best(lambda: _rnea_loop(topo, body, g, q, v, a, W, out, n), n, rep),
-                    best(lambda: [pin.rnea(model, data, q, v, a) for _ in range(n)], n, rep))
-    rows["crba"] = (best(lambda: _crba_loop(topo, body, q, W, H, n), n, rep),
-                    best(lambda: [pin.crba(model, data, q) for _ in range(n)], n, rep))
-    py_fd = best(lambda: [robot.forward_dynamics(q, v, tau) for _ in range(n // 10)],
-                 n // 10, rep)
 
-    print(f"servicer_7dof, free base (nq = {robot.nq}, nv = {robot.nv}); best of {rep} x {n}")
-    print(f"{'algorithm':<10}{'spacearm, compiled [us]':>26}{'pin from Python [us]':>24}"
-          f"{'ratio':>9}")
-    for name, (ours, theirs) in rows.items():
-        print(f"{name:<10}{ours * 1e6:>26.3f}{theirs * 1e6:>24.3f}{theirs / ours:>8.2f}x")
-    print(f"Robot.forward_dynamics from Python: {py_fd * 1e6:.2f} us per call")
-    print(f"max |ABA difference| with pin.aba: {err_aba:.2e}")
-
+def _loops(path, rep) -> dict:
     mem = []
     for nj in (2, 4, 8, 16, 32, 64):
         r = Robot.from_urdf_string(chain_urdf(nj), base="free")
@@ -150,11 +284,7 @@ def main() -> None:
           f"{two['tree_s'] / two['closed_s']:.2f}x; tree on the 6-vector algorithms "
           f"{two['spatial_s'] * 1e3:.2f} ms: {two['spatial_s'] / two['closed_s']:.2f}x; max |q "
           f"difference| {two['max_dq']:.1e} rad")
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"per_call_s": rows, "python_forward_dynamics_s": py_fd,
-                       "aba_max_diff": err_aba, "memory_bytes": mem, "closed_loop": loop,
-                       "two_link": two}, f, indent=2)
+    return {"memory_bytes": mem, "closed_loop": loop, "two_link": two}
 
 
 def _best_call(fn, repeat, clock=time.perf_counter):

@@ -564,16 +564,6 @@ def _world_inertia_times(W, i, s_at, f_at):
 
 
 @jit(inline="always")
-def _dot6(W, a_at, b_at):
-    ar, ac = a_at
-    br, bc = b_at
-    s = 0.0
-    for k in range(6):
-        s += W[ar, ac + k] * W[br, bc + k]
-    return s
-
-
-@jit(inline="always")
 def _joint_world_axis(topo, body, W, i):
     """W[i, W_U:W_U+6] = the world-origin motion of body i's one-DOF joint at
     unit rate: (o x a, a) for a revolute joint, (a, 0) for a prismatic one
@@ -661,17 +651,25 @@ def _free_block(W, i, vi, H):
 
 
 @jit(inline="always")
-def _free_rows(W, j, vj, f_at, vi, H):
+def _axis_dot_force(W, j, f):
+    """S_j . f: body j's world joint axis W[j, W_U:] against the force f
+    (a 6-tuple, linear then angular)."""
+    return (W[j, W_U + LIN + X] * f[LIN + X] + W[j, W_U + LIN + Y] * f[LIN + Y]
+            + W[j, W_U + LIN + Z] * f[LIN + Z] + W[j, W_U + ANG + X] * f[ANG + X]
+            + W[j, W_U + ANG + Y] * f[ANG + Y] + W[j, W_U + ANG + Z] * f[ANG + Z])
+
+
+@jit(inline="always")
+def _free_rows(W, j, vj, f, vi, H):
     """H[vj:vj+6, vi] (and its mirror) of a descendant's composite force
-    F = W[fr, fc:fc+6] (world, at the origin) on body j's free joint: its
-    linear axes R e_c give R^T F_lin, its angular ones (o x R e_c, R e_c)
-    give R^T (F_ang + F_lin x o)."""
-    fr, fc = f_at
-    fx, fy, fz = W[fr, fc + LIN + X], W[fr, fc + LIN + Y], W[fr, fc + LIN + Z]
+    f (a 6-tuple, world, at the origin) on body j's free joint: its linear
+    axes R e_c give R^T f_lin, its angular ones (o x R e_c, R e_c) give
+    R^T (f_ang + f_lin x o)."""
+    fx, fy, fz = f[LIN + X], f[LIN + Y], f[LIN + Z]
     ox, oy, oz = W[j, W_OP + X], W[j, W_OP + Y], W[j, W_OP + Z]
-    gx = W[fr, fc + ANG + X] + (fy * oz - fz * oy)
-    gy = W[fr, fc + ANG + Y] + (fz * ox - fx * oz)
-    gz = W[fr, fc + ANG + Z] + (fx * oy - fy * ox)
+    gx = f[ANG + X] + (fy * oz - fz * oy)
+    gy = f[ANG + Y] + (fz * ox - fx * oz)
+    gz = f[ANG + Z] + (fx * oy - fy * ox)
     for c in range(3):
         rx, ry, rz = W[j, W_OR + XX + c], W[j, W_OR + YX + c], W[j, W_OR + ZX + c]
         h = rx * fx + ry * fy + rz * fz
@@ -704,14 +702,17 @@ def crba(topo, body, q, W, H):
             continue
         _joint_world_axis(topo, body, W, i)
         _world_inertia_times(W, i, (i, W_U), (nb, F))
-        H[vi, vi] = _dot6(W, (i, W_U), (nb, F))
+        # the force in registers: the stores into H below could alias W
+        f = (W[nb, F + LIN + X], W[nb, F + LIN + Y], W[nb, F + LIN + Z],
+             W[nb, F + ANG + X], W[nb, F + ANG + Y], W[nb, F + ANG + Z])
+        H[vi, vi] = _axis_dot_force(W, i, f)
         j = topo[i, T_PARENT]
         while j >= 0:
             vj = topo[j, T_VI]
             if topo[j, T_JTYPE] == J_FREE:
-                _free_rows(W, j, vj, (nb, F), vi, H)
+                _free_rows(W, j, vj, f, vi, H)
             else:
-                h = _dot6(W, (j, W_U), (nb, F))
+                h = _axis_dot_force(W, j, f)
                 H[vj, vi] = h
                 H[vi, vj] = h
             j = topo[j, T_PARENT]
