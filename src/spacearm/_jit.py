@@ -11,7 +11,11 @@ from functools import cache
 from pathlib import Path
 
 from numba import njit, types
+from numba.core import cgutils
 from numba.core.errors import TypingError
+from numba.core.imputils import impl_ret_borrowed
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array
 
 OPTIONS = {"cache": True, "error_model": "numpy"}
 
@@ -123,3 +127,33 @@ def _version(n_tracked: int) -> int:
 def version() -> int:
     """:func:`source_version`, computed once per set of tracked functions."""
     return _version(len(_TRACKED))
+
+
+@intrinsic
+def view(typingctx, a, shape):
+    """``a.reshape(shape)`` for a C-contiguous 1-D array whose size is the
+    shape's product, as a view made in place: numba's ``reshape`` calls a
+    helper of its runtime library that checks whether a copy is needed (about
+    12 ns, more than the arithmetic of a two-link model's terms), where the
+    strides of a contiguous array follow from the shape.  Compiled code only;
+    the size is the caller's to get right (it is by construction: a named
+    region of a packed work vector)."""
+    if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C"
+            and isinstance(shape, types.BaseTuple)
+            and all(isinstance(d, types.Integer) for d in shape)):
+        return None
+    out = a.copy(ndim=len(shape), layout="C")
+
+    def codegen(context, builder, signature, args):
+        src = make_array(signature.args[0])(context, builder, args[0])
+        dst = make_array(out)(context, builder)
+        dims = [context.cast(builder, d, t, types.intp)
+                for d, t in zip(cgutils.unpack_tuple(builder, args[1], len(shape)), shape)]
+        strides = [src.itemsize]
+        for d in reversed(dims[1:]):
+            strides.insert(0, builder.mul(strides[0], d))
+        context.populate_array(dst, data=src.data, shape=dims, strides=strides,
+                               itemsize=src.itemsize, meminfo=src.meminfo, parent=src.parent)
+        return impl_ret_borrowed(context, builder, out, dst._getvalue())
+
+    return out(a, shape), codegen

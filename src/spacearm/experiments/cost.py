@@ -26,11 +26,9 @@ from spacearm.simulation import kernel
 
 @cache
 def _step_loop(CTRL: int, MODEL: int, VERSION: int):
-    def loop(c, model, Y, R, reps):
+    def loop(c, model, Y, R, tau, reps):
         if VERSION < 0:  # never: ties the cache entry to the source version
             return 0.0
-        n = Y.shape[1] // 2
-        tau = np.zeros(n)
         acc = 0.0
         for _ in range(reps):
             for k in range(Y.shape[0]):
@@ -38,7 +36,9 @@ def _step_loop(CTRL: int, MODEL: int, VERSION: int):
                 acc += tau[J1]
         return acc
 
-    return jit(unique_cache_name(loop, CTRL, MODEL))
+    # without reference counting, as the simulator's kernels: a counted loop
+    # pays atomic updates of the row views Y[k], R[k] that it does not
+    return jit(unique_cache_name(loop, CTRL, MODEL), nrt=False)
 
 
 J1 = 0   # the first joint (the loop's checksum: its use keeps the steps alive)
@@ -65,7 +65,7 @@ def warm_loops(sc: Scenario, names) -> None:
                                      np.zeros(model.model_work_size()))
         loop(ControllerArrays(ctrl.params_vector(), ctrl.initial_state(),
                               np.zeros(ctrl.work_size()), np.zeros(len(ctrl.log_names()))),
-             bundle, Y, R, 1)
+             bundle, Y, R, np.zeros(Y.shape[1] // 2), 1)
 
 
 def cost_per_step(sc: Scenario, *, t_final: float = 2.0, repeats: int = 5,
@@ -90,14 +90,14 @@ def cost_per_step(sc: Scenario, *, t_final: float = 2.0, repeats: int = 5,
             return ControllerArrays(cp, cs, np.zeros(ctrl.work_size()),
                                     np.zeros(len(ctrl.log_names())))
 
-        loop(arrays(ctrl.initial_state()), bundle, Y, R, 1)  # compile / warm
+        loop(arrays(ctrl.initial_state()), bundle, Y, R, np.zeros(Y.shape[1] // 2), 1)  # warm
         prepared[name] = (ctrl, loop, bundle, Y, R, arrays)
     best = dict.fromkeys(prepared, float("inf"))
     for _ in range(repeats):
         for name, (ctrl, loop, bundle, Y, R, arrays) in prepared.items():
             c = arrays(ctrl.initial_state())
             t0 = time.perf_counter()
-            loop(c, bundle, Y, R, 1)
+            loop(c, bundle, Y, R, np.zeros(Y.shape[1] // 2), 1)
             best[name] = min(best[name], time.perf_counter() - t0)
     ns = {name: best[name] / prepared[name][3].shape[0] * 1e9 for name in prepared}
     return {

@@ -41,7 +41,7 @@ import math
 
 import numpy as np
 
-from spacearm._jit import jit
+from spacearm._jit import jit, view
 from spacearm.layout import (
     ANG,
     LIN,
@@ -1260,10 +1260,10 @@ def model_torque_on(rnea_fn, crba_fn):
                 for k in range(nv):
                     out[k] -= b[k]
             return
-        H = scratch[0:nv * nv].reshape((nv, nv))
+        H = view(scratch[0:nv * nv], (nv, nv))
         u = scratch[nv * nv + 3 * nv:nv * nv + 4 * nv]
-        X = scratch[nv * nv + 4 * nv + 36:nv * nv + 4 * nv + 36 + 6 * nv][:nb * n].reshape(
-            (nb, n))
+        X = view(scratch[nv * nv + 4 * nv + 36:nv * nv + 4 * nv + 36 + 6 * nv][:nb * n],
+                 (nb, n))
         crba_fn(topo, body, q, W, H)
         # X = Hbb^-1 Hbm, column by column (Cholesky of the base block)
         for j in range(nb):

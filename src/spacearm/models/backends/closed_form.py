@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from spacearm._jit import jit
+from spacearm._jit import jit, view
 from spacearm.disturbances import disturbed2
 from spacearm.layout import Layout
 from spacearm.models import _generated as gen
@@ -130,10 +130,10 @@ def solve_spd(A, b, n, L, out):
 @jit(inline="always")
 def _scratch(work):
     """(M5, C5, L5, D1, D2, v5, r5, dH, X) as views into a work vector."""
-    return (work[W_M5:W_C5].reshape((5, 5)), work[W_C5:W_L5].reshape((5, 5)),
-            work[W_L5:W_D1].reshape((5, 5)), work[W_D1:W_D2].reshape((5, 5)),
-            work[W_D2:W_V5].reshape((5, 5)), work[W_V5:W_R5], work[W_R5:W_DH],
-            work[W_DH:W_X].reshape((2, 2, 2)), work[W_X:W_ACC].reshape((3, 2)))
+    return (view(work[W_M5:W_C5], (5, 5)), view(work[W_C5:W_L5], (5, 5)),
+            view(work[W_L5:W_D1], (5, 5)), view(work[W_D1:W_D2], (5, 5)),
+            view(work[W_D2:W_V5], (5, 5)), work[W_V5:W_R5], work[W_R5:W_DH],
+            view(work[W_DH:W_X], (2, 2, 2)), view(work[W_X:W_ACC], (3, 2)))
 
 
 @jit
@@ -256,7 +256,7 @@ def free_step(plant, x, t, dt, tau, dist):
 
 @jit(inline="always")
 def _model_views(mw):
-    return (mw[MW_M:MW_C].reshape((2, 2)), mw[MW_C:MW_G].reshape((2, 2)), mw[MW_G:MW_END])
+    return (view(mw[MW_M:MW_C], (2, 2)), view(mw[MW_C:MW_G], (2, 2)), mw[MW_G:MW_END])
 
 
 @jit(inline="always")

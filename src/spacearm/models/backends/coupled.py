@@ -36,7 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from spacearm._jit import jit
+from spacearm._jit import jit, view
 from spacearm.layout import Layout
 from spacearm.models import spatial as sp
 from spacearm.models.backends import Backend
@@ -88,7 +88,7 @@ def coupling_views(topo, p):
     nb = int(p[tr.TREE_NBASE])
     nqb = int(p[tr.TREE_NQBASE])
     end = tr.TREE_HEAD + nbod * sp.BODY_SIZE
-    body = p[tr.TREE_HEAD:end].reshape((nbod, sp.BODY_SIZE))
+    body = view(p[tr.TREE_HEAD:end], (nbod, sp.BODY_SIZE))
     c0 = end + nqb
     nvf = int(p[c0 + C_NVF])
     cols = p[c0 + COUPLING_HEAD:c0 + COUPLING_HEAD + nvf]
@@ -178,9 +178,9 @@ def coupled_rk4_step(topo, body, gravity, coupling, state, taus, dt, work):
     vf = stage[nqf:nqf + nvf]
     zacc = stage[nqf + nvf:nqf + 2 * nvf]
     bf = stage[nqf + 2 * nvf:nqf + 3 * nvf]
-    H = stage[nqf + 3 * nvf:nqf + 3 * nvf + nvf * nvf].reshape((nvf, nvf))
+    H = view(stage[nqf + 3 * nvf:nqf + 3 * nvf + nvf * nvf], (nvf, nvf))
     o = nqf + 3 * nvf + nvf * nvf
-    Mr = stage[o:o + nv * nv].reshape((nv, nv))
+    Mr = view(stage[o:o + nv * nv], (nv, nv))
     buffers = AccelWork(W, qf, vf, zacc, bf, H, Mr)
     sp._chart_start(free, q, sc, nq, nv)
     for s in range(4):
@@ -206,7 +206,7 @@ def coupled_step(plant, x, t, dt, tau, dist):
     nbod = plant.topo.shape[0]
     pw = plant.work
     ws = (nbod + 1) * sp.W_SIZE
-    W = pw[0:ws].reshape((nbod + 1, sp.W_SIZE))
+    W = view(pw[0:ws], (nbod + 1, sp.W_SIZE))
     rs = sp.rk4_scratch_size(nq, nv)
     ss = stage_size(nqf, nvf, nv)
     scratch = pw[ws:ws + rs]
@@ -230,7 +230,7 @@ def coupled_torque(model, q, qd, a, vr, out):
     nbod = model.topo.shape[0]
     mw = model.work
     ws = (nbod + 1) * sp.W_SIZE
-    W = mw[0:ws].reshape((nbod + 1, sp.W_SIZE))
+    W = view(mw[0:ws], (nbod + 1, sp.W_SIZE))
     ms = sp.model_scratch_size(nvf)
     scratch = mw[ws:ws + ms]
     o = ws + ms

@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from spacearm._jit import jit
+from spacearm._jit import jit, view
 from spacearm.disturbances import disturbed
 from spacearm.layout import Layout
 from spacearm.models import planar as pl
@@ -87,9 +87,9 @@ def tree_views(topo, p, n, work):
     nv = n + nb
     nq = n + nqb
     end = TREE_HEAD + nbod * sp.BODY_SIZE
-    body = p[TREE_HEAD:end].reshape((nbod, sp.BODY_SIZE))
+    body = view(p[TREE_HEAD:end], (nbod, sp.BODY_SIZE))
     ws = (nbod + 1) * sp.W_SIZE
-    W = work[0:ws].reshape((nbod + 1, sp.W_SIZE))
+    W = view(work[0:ws], (nbod + 1, sp.W_SIZE))
     return body, p[TREE_GRAVITY:TREE_NBASE], nb, nv, nq, p[end:end + nqb], W, ws
 
 
