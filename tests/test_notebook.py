@@ -93,7 +93,7 @@ def test_plot_returns_a_figure_with_units_per_joint_type(tmp_path):
     fig = r.plot(label="CTC")
     assert len(fig.axes) == 6
     labels = [a.get_ylabel() for a in fig.axes]
-    assert labels == ["q1 [deg]", "e1 [deg]", "τ1 [N m]", "q2 [m]", "e2 [m]", "τ2 [N]"]
+    assert labels == ["q1 [deg]", "e1 [deg]", "τ1 [N m]", "q2 [m]", "e2 [m]", "F2 [N]"]
     # the drawn line is the logged position, in those units
     line = fig.axes[3].get_lines()[1]
     np.testing.assert_allclose(line.get_ydata(), r.q[:, 1])

@@ -16,7 +16,9 @@ Style (the same in every figure, so that a report reads consistently):
   :data:`PALETTE`; ``colors=`` overrides;
 * the reference is a black dashed line;
 * angles in degrees (``deg=False``: radians), SI otherwise, units in the axis
-  labels; one panel per joint, the joint number in the panel's title.
+  labels by joint type (:mod:`spacearm.units`: a prismatic joint in m, m/s
+  and N, never in degrees); one panel per joint, the joint number in the
+  panel's title.
 
 >>> fig = plot_tracking([r_ctc, r_nsmctc], ["CTC", "NSMCTC"])
 >>> save(fig, "tracking.png")
@@ -32,6 +34,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+
+from spacearm import units
 
 COLORS = {
     "pd": "#7f7f7f",      # grey
@@ -145,28 +149,41 @@ def _finish(axes: list[Axes], ylabel, tlim, legend: bool = True) -> None:
             axes[0].legend(loc="best", fontsize="small", framealpha=0.8)
 
 
-def _angle(deg: bool, rate: int = 0) -> tuple[float, str]:
-    unit = "deg" if deg else "rad"
-    suffix = ("", "/s", "/s²")[rate]
-    return (180.0 / math.pi if deg else 1.0), unit + suffix
+def _scale(result, joint: int, deg: bool, rate: int) -> tuple[float, str]:
+    """(scale, unit) of a position (``rate`` 1: a rate) of ``joint`` (1-based) of
+    ``result``: degrees for a revolute joint when ``deg``, metres for a prismatic
+    one (:func:`spacearm.units.shown`)."""
+    kinds = units.joint_kinds(result, result.q.shape[1] if hasattr(result, "q") else None)
+    return units.shown(kinds[joint - 1], deg, rate)
+
+
+def _effort(result, joint: int) -> tuple[float, str]:
+    """(1, unit) of the effort of ``joint``: τ [N m], or a prismatic joint's F [N]."""
+    kinds = units.joint_kinds(result, result.q.shape[1] if hasattr(result, "q") else None)
+    return 1.0, units.of_kind(kinds[joint - 1]).effort
 
 
 def _per_joint(results, labels, get, ref, *, joint, ax, ylabel, title, tlim, colors,
-               scale=1.0, mark_failure=True):
+               scale=None, mark_failure=True):
+    """One panel per joint; ``scale(result, joint) -> (factor, unit)`` of each
+    joint's panel (the unit goes into ``ylabel``'s ``{}``; by joint type)."""
     results, labels = _as_list(results, labels)
     joints = _joints(joint, get(results[0]).shape[1] if results else 2)
     fig, axes = _panels(len(joints), ax)
     cols = colors_for(labels, colors)
+    ylabels = []
     for a, j in zip(axes, joints, strict=True):
+        k, unit = scale(results[0], j) if scale is not None and results else (1.0, "")
+        ylabels.append(ylabel(j).format(unit) if callable(ylabel) else ylabel.format(unit))
         if ref is not None and results:
             r0 = results[0]
-            a.plot(r0.t, finite(scale * ref(r0)[:, j - 1]), **REFERENCE, zorder=3)
+            a.plot(r0.t, finite(k * ref(r0)[:, j - 1]), **REFERENCE, zorder=3)
         for r, lab, c in zip(results, labels, cols, strict=True):
-            a.plot(r.t, finite(scale * get(r)[:, j - 1]), color=c, lw=LINEWIDTH, label=lab)
+            a.plot(r.t, finite(k * get(r)[:, j - 1]), color=c, lw=LINEWIDTH, label=lab)
             if mark_failure and not getattr(r, "success", True) and r.t.size:
                 a.axvline(r.t[-1], color=c, lw=0.8, ls=":")
         a.set_title(f"{title}, joint {j}")
-    _finish(axes, ylabel, tlim)
+    _finish(axes, ylabels, tlim)
     return fig
 
 
@@ -178,28 +195,25 @@ def plot_tracking(results, labels=None, *, joint=None, ax=None, deg=True, tlim=N
 
     ``joint``: 1, 2 or None (both); ``ax``: one axis per plotted joint.
     """
-    k, unit = _angle(deg)
     return _per_joint(results, labels, lambda r: r.q, lambda r: r.q_ref, joint=joint, ax=ax,
-                      ylabel=f"q [{unit}]", title="Position", tlim=tlim, colors=colors,
-                      scale=k)
+                      ylabel="q [{}]", title="Position", tlim=tlim, colors=colors,
+                      scale=lambda r, j: _scale(r, j, deg, 0))
 
 
 def plot_velocity(results, labels=None, *, joint=None, ax=None, deg=True, tlim=None,
                   colors=None) -> Figure:
     """Joint rate qd against the reference rate qd_d."""
-    k, unit = _angle(deg, 1)
     return _per_joint(results, labels, lambda r: r.qd, lambda r: r.qd_ref, joint=joint, ax=ax,
-                      ylabel=f"q' [{unit}]", title="Velocity", tlim=tlim, colors=colors,
-                      scale=k)
+                      ylabel="q' [{}]", title="Velocity", tlim=tlim, colors=colors,
+                      scale=lambda r, j: _scale(r, j, deg, 1))
 
 
 def plot_error(results, labels=None, *, joint=None, ax=None, deg=True, tlim=None,
                colors=None) -> Figure:
     """Tracking error e = q - q_d (paper eq. 4)."""
-    k, unit = _angle(deg)
     fig = _per_joint(results, labels, lambda r: r.e, None, joint=joint, ax=ax,
-                     ylabel=f"e [{unit}]", title="Tracking error", tlim=tlim, colors=colors,
-                     scale=k)
+                     ylabel="e [{}]", title="Tracking error", tlim=tlim, colors=colors,
+                     scale=lambda r, j: _scale(r, j, deg, 0))
     for a in fig.axes:
         a.axhline(0.0, **{**REFERENCE, "label": None, "linewidth": 0.8})
     return fig
@@ -208,10 +222,9 @@ def plot_error(results, labels=None, *, joint=None, ax=None, deg=True, tlim=None
 def plot_error_rate(results, labels=None, *, joint=None, ax=None, deg=True, tlim=None,
                     colors=None) -> Figure:
     """Rate of the tracking error e' = qd - qd_d (paper eq. 5)."""
-    k, unit = _angle(deg, 1)
     fig = _per_joint(results, labels, lambda r: r.ed, None, joint=joint, ax=ax,
-                     ylabel=f"e' [{unit}]", title="Tracking error rate", tlim=tlim,
-                     colors=colors, scale=k)
+                     ylabel="e' [{}]", title="Tracking error rate", tlim=tlim,
+                     colors=colors, scale=lambda r, j: _scale(r, j, deg, 1))
     for a in fig.axes:
         a.axhline(0.0, **{**REFERENCE, "label": None, "linewidth": 0.8})
     return fig
@@ -219,9 +232,16 @@ def plot_error_rate(results, labels=None, *, joint=None, ax=None, deg=True, tlim
 
 def plot_torque(results, labels=None, *, joint=None, ax=None, tlim=None,
                 colors=None) -> Figure:
-    """Applied joint torque tau [N m] (after the actuator)."""
+    """Applied joint torque tau [N m] (after the actuator); a prismatic joint's
+    force F [N]."""
+    def ylabel(j):
+        r0 = results[0] if isinstance(results, (list, tuple)) else results
+        kinds = units.joint_kinds(r0, r0.q.shape[1])
+        return "F [{}]" if kinds[j - 1] == "prismatic" else "τ [{}]"
+
     return _per_joint(results, labels, lambda r: r.tau, None, joint=joint, ax=ax,
-                      ylabel="τ [N m]", title="Torque", tlim=tlim, colors=colors)
+                      ylabel=ylabel, title="Torque", tlim=tlim, colors=colors,
+                      scale=_effort)
 
 
 # -- internals and Lyapunov -----------------------------------------------------------

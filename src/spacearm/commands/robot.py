@@ -149,10 +149,13 @@ def packaged_list() -> str:
 
 def limits(robot) -> str:
     """Each joint's limits, effort and velocity limit, in its type's units."""
+    from spacearm import units
+
     tree = robot.tree
     rows = [("joint", "type", "lower", "upper", "effort", "velocity")]
     for j, (name, kind) in enumerate(zip(tree.joint_names, tree.joint_types)):
-        pos, rate, force = ("m", "m/s", "N") if kind == "prismatic" else ("rad", "rad/s", "N m")
+        u = units.of_kind(kind)
+        pos, rate, force = u.position, u.rate, u.effort
 
         def v(x: float, unit: str, deg: bool = False) -> str:
             if not math.isfinite(x):

@@ -11,11 +11,12 @@ Files written into --out (all at once, when the run is finished):
                    effort, chattering, Lyapunov summary; per joint, SI units),
                    with the scenario, controller, trajectory, success, message
   timeseries.csv   t, q1..qn, q1_ref..qn_ref, qd1..qdn, qd1_ref..qdn_ref,
-                   tau1..taun, e1..en, s1..sn  (radians, rad/s, N m, seconds;
-                   metres, m/s and N for prismatic joints)
-  tracking.png     q against q_d per joint (degrees)
-  error.png        tracking error e = q - q_d per joint (degrees)
-  torque.png       applied torque per joint (N m)
+                   tau1..taun, e1..en, s1..sn  (SI by joint type: radians, rad/s,
+                   N m, seconds; metres, m/s and N for prismatic joints; the
+                   unit of every column is in metrics.json, timeseries_units)
+  tracking.png     q against q_d per joint (degrees; metres for a prismatic joint)
+  error.png        tracking error e = q - q_d per joint (likewise)
+  torque.png       applied torque per joint (N m; a prismatic joint's force, N)
   base.png         on a floating base: its position, attitude and the change
                    of the system's linear and angular momentum
                    (spacearm.basemotion); timeseries.csv then ends with the
@@ -54,8 +55,12 @@ efforts come from the URDF, the controllers' gains are fitted to the robot
 (spacearm.controllers.defaults: from its joint-space inertia at the start,
 its efforts and velocity limits and a 5 rad/s target bandwidth; a failed or
 saturated run names them and where they came from), and the reference is a
-set-point (--setpoint-deg) or a sine (--offset-deg, --amplitude-deg,
---period), one value per joint or one for all.  A scenario
+set-point (--setpoint) or a sine (--offset, --amplitude, --period), one
+value per joint or one for all, in SI by joint type: radians for a revolute
+joint, metres for a prismatic one.  The -deg forms (--setpoint-deg,
+--offset-deg, --amplitude-deg) are degrees and apply to revolute joints
+only: on a robot with a prismatic joint they are an error naming the joint.
+Without a reference option a prismatic joint's reference is 0 m.  A scenario
 file with a [robot] table sets everything else.
 
 One start state: a run starts at rest at q = 0 (a floating base at the
@@ -70,6 +75,7 @@ Examples:
   spacearm simulate --scenario my-arm.toml --trajectory poly
   spacearm simulate --robot servicer_7dof --base free --setpoint-deg 20 --t-final 5
   spacearm simulate --robot arm.urdf --trajectory sine --amplitude-deg 10,20,30
+  spacearm simulate --robot slider.urdf --setpoint 0.35,0.52,0.05  # rad, rad, m
 """
 
 from __future__ import annotations
@@ -95,6 +101,24 @@ ROBOT_DT = 1e-3     # [s] RK4 step and control period of a --robot run
 ROBOT_T_FINAL = 10.0
 WINDOW = 50_000       # control samples per window of the run (memory: one window's logs)
 PLOT_POINTS = 20_000  # at most about this many logged samples kept for the figures
+
+
+def csv_units(n: int, plant=None) -> dict[str, str]:
+    """The unit of each column of :func:`csv_header` by joint type
+    (:mod:`spacearm.units`), as ``metrics.json`` gives them (``columns``)."""
+    from spacearm import basemotion, units
+
+    kinds = units.joint_kinds(plant, n)
+    out = {"t": "s"}
+    for name in csv_header(n, plant)[1:]:
+        if name in basemotion.UNITS:
+            out[name] = basemotion.UNITS[name]
+            continue
+        body = name.removesuffix("_ref")
+        stem, digits = body.rstrip("0123456789"), body[len(body.rstrip("0123456789")):]
+        stem += "_ref" if name.endswith("_ref") else ""
+        out[name] = units.column_unit(stem, kinds[int(digits) - 1]) if digits else ""
+    return out
 
 
 def csv_header(n: int, plant=None) -> tuple[str, ...]:
@@ -187,13 +211,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                             "or coupled to the joint they mimic")
     robot.add_argument("--gravity", type=joint_values, default=None, metavar="GX,GY,GZ",
                        help="[m/s^2] world frame (with --robot); default: 0,0,0 (space)")
-    ref = parser.add_argument_group("the reference, per joint (one value: every joint)")
+    ref = parser.add_argument_group(
+        "the reference, per joint (one value: every joint); SI (rad for a revolute joint, "
+        "m for a prismatic one) or, for revolute joints only, degrees")
+    ref.add_argument("--setpoint", type=joint_values, default=None, metavar="Q",
+                     help="set-point [rad or m per joint] ([trajectory.setpoint] q)")
     ref.add_argument("--setpoint-deg", type=joint_values, default=None, metavar="Q",
-                     help="set-point [deg] ([trajectory.setpoint] q_deg)")
+                     help="set-point [deg], revolute joints only ([trajectory.setpoint] q_deg)")
+    ref.add_argument("--offset", type=joint_values, default=None, metavar="Q",
+                     help="sine offset [rad or m per joint] ([trajectory.sine] offset)")
     ref.add_argument("--offset-deg", type=joint_values, default=None, metavar="Q",
-                     help="sine offset [deg] ([trajectory.sine] offset_deg)")
+                     help="sine offset [deg], revolute joints only ([trajectory.sine] "
+                          "offset_deg)")
+    ref.add_argument("--amplitude", type=joint_values, default=None, metavar="A",
+                     help="sine amplitude [rad or m per joint] ([trajectory.sine] amplitude)")
     ref.add_argument("--amplitude-deg", type=joint_values, default=None, metavar="A",
-                     help="sine amplitude [deg] ([trajectory.sine] amplitude_deg)")
+                     help="sine amplitude [deg], revolute joints only ([trajectory.sine] "
+                          "amplitude_deg)")
     ref.add_argument("--period", type=positive_seconds, default=None, metavar="SECONDS",
                      help="sine period [s] ([trajectory.sine] period)")
     parser.add_argument(
@@ -262,32 +296,49 @@ def _document(args) -> tuple[dict, str]:
     return raw, str(path)
 
 
+# the reference options: (option's dest, trajectory table, key); an SI key and
+# its _deg twin are one value (spacearm.scenarios.resolve_units)
+REFERENCE_OPTIONS = (("setpoint", "setpoint", "q"), ("setpoint_deg", "setpoint", "q_deg"),
+                     ("offset", "sine", "offset"), ("offset_deg", "sine", "offset_deg"),
+                     ("amplitude", "sine", "amplitude"),
+                     ("amplitude_deg", "sine", "amplitude_deg"), ("period", "sine", "period"))
+
+
+def _option(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
 def _override_reference(raw: dict, args) -> None:
-    """The reference options written into the document's trajectory tables."""
+    """The reference options written into the document's trajectory tables
+    (an option replaces the file's key and its twin in other units)."""
+    for dest in ("setpoint", "offset", "amplitude"):
+        if getattr(args, dest) is not None and getattr(args, f"{dest}_deg") is not None:
+            raise SpacearmError(f"{_option(dest)}: not with {_option(dest)}-deg (give the "
+                                "values in one unit)")
     tables = raw.setdefault("trajectory", {})
     if not isinstance(tables, dict):
         return  # the schema names the bad table
-    for opt, table, key in (("setpoint_deg", "setpoint", "q_deg"),
-                            ("offset_deg", "sine", "offset_deg"),
-                            ("amplitude_deg", "sine", "amplitude_deg"),
-                            ("period", "sine", "period")):
+    for opt, table, key in REFERENCE_OPTIONS:
         value = getattr(args, opt)
         if value is None:
             continue
         t = tables.setdefault(table, {})
         if isinstance(t, dict):
+            if key != "period":   # the file's value in the other unit goes
+                t.pop(key[:-4] if key.endswith("_deg") else f"{key}_deg", None)
             t[key] = value[0] if isinstance(value, list) and len(value) == 1 else value
     if args.trajectory is None:
-        if args.setpoint_deg is not None:
+        if args.setpoint_deg is not None or args.setpoint is not None:
             args.trajectory = "setpoint"
-        elif any(getattr(args, o) is not None for o in ("offset_deg", "amplitude_deg", "period")):
+        elif any(getattr(args, o) is not None for o, table, _ in REFERENCE_OPTIONS
+                 if table == "sine"):
             args.trajectory = "sine"
 
 
 def _load(args):
     """The scenario, controller and reference for ``args``; SpacearmError if bad."""
     from spacearm.cli import scenario_error
-    from spacearm.scenarios import build_scenario
+    from spacearm.scenarios import DegreesOnPrismatic, build_scenario
 
     raw, source = _document(args)
     _override_reference(raw, args)
@@ -301,6 +352,17 @@ def _load(args):
     opt = "--robot" if args.robot is not None else "--scenario"
     try:
         sc = build_scenario(raw, source)
+    except DegreesOnPrismatic as exc:
+        given = {(table, key): dest for dest, table, key in REFERENCE_OPTIONS
+                 if getattr(args, dest) is not None}
+        dest = given.get((exc.table.removeprefix("trajectory."), exc.key))
+        if dest is None:
+            raise SpacearmError(f"{opt}: {scenario_error(exc)}") from None
+        raise SpacearmError(
+            f"{_option(dest)}: joint {exc.joint + 1} ({exc.joint_name}) is prismatic and "
+            f"{_option(dest)} applies to revolute joints only; give every joint's value in "
+            f"SI with {_option(dest.removesuffix('_deg'))} (rad for revolute, m for "
+            "prismatic joints)") from None
     except SpacearmError as exc:
         msg = scenario_error(exc)
         raise SpacearmError(msg if msg.startswith("--") else f"{opt}: {msg}") from None
@@ -321,9 +383,8 @@ def _load(args):
         check_timing(sc.source, sc.dt, sc.sample_time, {"--t-final": t_final})
         check_reference(sc.reference(trajectory), t_final, sc.source,
                         f"--t-final with [trajectory.{trajectory}]")
-    given = [f"--{opt.replace('_', '-')}" for opt, table in (
-        ("setpoint_deg", "setpoint"), ("offset_deg", "sine"), ("amplitude_deg", "sine"),
-        ("period", "sine")) if table == trajectory and getattr(args, opt) is not None]
+    given = [_option(dest) for dest, table, _ in REFERENCE_OPTIONS
+             if table == trajectory and getattr(args, dest) is not None]
     # the reference inside the joint limits, the velocity limits and the efforts
     sc.check_limits(trajectory, t_final, ", ".join(given) if given
                     else f"[trajectory.{trajectory}]")
@@ -421,11 +482,14 @@ class Decimated:
 def _warn_velocity(sc, peak_rate) -> None:
     """The URDF's velocity limits are not enforced in the run (the reference is
     checked against them before it): a warning line per joint that went beyond."""
+    from spacearm import units
+
     tree = sc.plant.tree
-    for j, (name, kind) in enumerate(zip(tree.joint_names, tree.joint_types)):
+    ju = units.joint_units(sc.plant, sc.plant.n_joints)
+    for j, name in enumerate(sc.plant.joint_names):
         vmax = float(tree.velocity[j])
         if peak_rate[j] > vmax:
-            unit = "m/s" if kind == "prismatic" else "rad/s"
+            unit = ju[j].rate
             sys.stderr.write(
                 f"spacearm simulate: warning: joint {j + 1} ({name}) reached "
                 f"{peak_rate[j]:.4g} {unit}, beyond its velocity limit {vmax:g} {unit} (the "
@@ -441,7 +505,7 @@ def run(args) -> int:
     files = FILES + (("animation.gif",) if args.animate else ())
     out = check_out_dir(args.out, files)
     sc, ctrl, trajectory, t_final = _load(args)
-    from spacearm import basemotion
+    from spacearm import basemotion, units
 
     base = basemotion.RunningBase(sc.plant) if basemotion.floating(sc.plant) else None
     if base is not None:   # the base's pose and the momentum
@@ -507,6 +571,8 @@ def run(args) -> int:
                     "t_final_requested": t_final, "sample_time": sc.sample_time, "dt": sc.dt,
                     **acc.metrics(),
                     **(base.metrics() if base is not None else {}),
+                    # the unit of each column of timeseries.csv, by joint type
+                    "timeseries_units": csv_units(first.q.shape[1], sc.plant),
                 }
             result = kept.result()
             if args.controller == "smc":
@@ -537,8 +603,9 @@ def run(args) -> int:
     rmse = metrics.get("rmse") or [math.nan] * result.q.shape[1]
     print(f"{sc.name}: {label} on the {trajectory} reference, {result.t[-1] - result.t[0]:g} s "
           f"({'completed' if result.success else 'FAILED'})")
-    print("RMSE  " + "   ".join(
-        f"joint {j + 1}: {v:.4g} rad ({math.degrees(v):.4g} deg)" for j, v in enumerate(rmse)))
+    kinds = units.joint_kinds(sc.plant, result.q.shape[1])
+    print("RMSE  " + "   ".join(f"joint {j + 1}: {units.position(v, kinds[j], deg=False)}"
+                                for j, v in enumerate(rmse)))
     print(f"wrote {', '.join(files)} to {out}")
     if not result.success:
         why = sample_time.predicted(result.message, checked.get(args.controller))

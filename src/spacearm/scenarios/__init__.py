@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from spacearm import units
 from spacearm.controllers import CONTROLLERS, SWITCHING, Controller, canonical
 from spacearm.controllers.nsmctc import ETA_UNITS, NETWORKS, VARIANTS
 from spacearm.disturbances import SineDisturbance
@@ -48,6 +49,7 @@ from spacearm.scenarios.sections import (
 )
 from spacearm.simulation import Actuator, JointLimits, Sensor, SimResult, simulate
 from spacearm.trajectories import TRAJECTORIES, Trajectory
+from spacearm.trajectories.base import si as si_value
 from spacearm.validation import SpacearmError
 
 DATA = Path(__file__).parent / "data"
@@ -116,7 +118,13 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
     "disturbance": DISTURBANCE,
     "sensor": SENSOR,
     "actuator": ACTUATOR,
-    "limits": LIMITS,
+    "limits": {   # the shared section and, for prismatic joints, its SI twins
+        **LIMITS,
+        "lower": Field("joints", allow_inf=True,
+                       doc="[rad or m per joint type] (instead of lower_deg)"),
+        "upper": Field("joints", allow_inf=True,
+                       doc="[rad or m per joint type] (instead of upper_deg)"),
+    },
     # one table per registered trajectory type (spacearm.trajectories.TRAJECTORIES)
     "trajectory": {name: kind.table for name, kind in TRAJECTORIES.items()},
     "controllers": {name: _controller_fields(cls) for name, cls in CONTROLLERS.items()},
@@ -268,14 +276,16 @@ class Scenario:
         naming the file and the keys, before any run)."""
         if self.initial_q is not None:
             return
+        kinds = self.joint_kinds()
+        keys = self.limit_keys()
         if self.start == "rest":
             for j in range(self.plant.n_joints):
                 lo, hi = self.limits.lower[j], self.limits.upper[j]
                 if not lo <= 0.0 <= hi:
                     raise ScenarioError(
                         f"{self.source}: [scenario] start = 'rest' puts joint {j + 1} at "
-                        f"q = 0, outside its safe region ([limits] lower_deg, upper_deg: "
-                        f"{np.degrees(lo):g} to {np.degrees(hi):g} deg); set [scenario] "
+                        f"q = 0, outside its safe region ({keys}: "
+                        f"{units.interval(lo, hi, kinds[j])}); set [scenario] "
                         "initial_q_deg or start = 'reference'")
             return
         name = trajectory or self.trajectory
@@ -285,9 +295,19 @@ class Scenario:
             if not lo <= q0[j] <= hi:
                 raise ScenarioError(
                     f"{self.source}: [trajectory.{name}] starts at q{j + 1} = "
-                    f"{np.degrees(q0[j]):.6g} deg, outside the safe region of joint {j + 1} "
-                    f"([limits] lower_deg, upper_deg: {np.degrees(lo):g} to "
-                    f"{np.degrees(hi):g} deg); set [scenario] initial_q_deg or the limits")
+                    f"{units.position(q0[j], kinds[j], digits=6)}, outside the safe region of "
+                    f"joint {j + 1} ({keys}: {units.interval(lo, hi, kinds[j])}); set "
+                    "[scenario] initial_q_deg or the limits")
+
+    def joint_kinds(self) -> tuple[str, ...]:
+        """The type of each joint of the plant (``revolute``, ``prismatic``)."""
+        return units.joint_kinds(self.plant, self.plant.n_joints)
+
+    def limit_keys(self) -> str:
+        """The ``[limits]`` keys of the safe region (``lower_deg, upper_deg``, or
+        the SI ``lower, upper`` on a robot with a prismatic joint)."""
+        return ("[limits] lower, upper" if "lower" in self.doc["limits"]
+                else "[limits] lower_deg, upper_deg")
 
 
     def check_limits(self, trajectory: str | None = None, t_final: float | None = None,
@@ -308,19 +328,18 @@ class Scenario:
         if q.shape[1] == 1 and n > 1:
             q, qd, qdd = (np.repeat(a, n, axis=1) for a in (q, qd, qdd))
         tree = self.plant.tree
-        names = tree.joint_names
-        prismatic = [k == "prismatic" for k in tree.joint_types]
+        names = self.plant.joint_names
+        ju = units.joint_units(self.plant, n)
 
         def pos(j: int, v: float) -> str:
-            return f"{v:.4g} m" if prismatic[j] else f"{np.degrees(v):.4g} deg"
+            return units.position(v, ju[j].kind)
 
         def where(j: int) -> str:
             return f"joint {j + 1} ({names[j]})"
 
         lo, hi = self.limits.bounds(n)
-        lim_keys = ("[limits] lower_deg, upper_deg" + (" (default: the URDF's <limit lower "
-                                                       "upper>)" if self.doc.get("robot")
-                                                       else ""))
+        lim_keys = self.limit_keys() + (" (default: the URDF's <limit lower upper>)"
+                                        if self.doc.get("robot") else "")
         for j in range(n):
             bad = np.nonzero((q[:, j] < lo[j]) | (q[:, j] > hi[j]))[0]
             if bad.size:
@@ -334,7 +353,7 @@ class Scenario:
             bad = np.nonzero(np.abs(qd[:, j]) > vmax[j] * (1 + 1e-9))[0]
             if bad.size:
                 k = bad[0]
-                unit = "m/s" if prismatic[j] else "rad/s"
+                unit = ju[j].rate
                 raise ScenarioError(
                     f"{self.source}: {keys}: the reference of {where(j)} moves at "
                     f"{abs(qd[k, j]):.4g} {unit} at t = {t[k]:.4g} s, beyond its velocity "
@@ -347,7 +366,7 @@ class Scenario:
                 over = np.nonzero(np.abs(tau) > tmax * (1 + 1e-9))[0]
                 if over.size:
                     j = int(over[0])
-                    unit = "N" if prismatic[j] else "N m"
+                    unit = ju[j].effort
                     raise ScenarioError(
                         f"{self.source}: {keys}: the reference of {where(j)} needs "
                         f"{abs(tau[j]):.4g} {unit} at t = {t[k]:.4g} s (the controllers' "
@@ -422,14 +441,86 @@ def _robot(raw: dict, source: str, schema: dict | None = None) -> Robot | None:
         raise ScenarioError(f"{source}: [robot] {key}: {exc}") from None
 
 
+class DegreesOnPrismatic(ScenarioError):
+    """A ``KEY_deg`` value given for a prismatic joint (degrees apply to revolute
+    joints only); ``table``, ``key`` and ``joint`` (0-based) say where, so that
+    the command line can name its own option."""
+
+    def __init__(self, message: str, table: str, key: str, joint: int, name: str):
+        super().__init__(message)
+        self.table, self.key, self.joint, self.joint_name = table, key, joint, name
+
+
+def _twins(fields: dict) -> list[tuple[str, str]]:
+    """(``KEY_deg``, ``KEY``) of a table: a per-joint key in degrees and its SI
+    twin (rad or m per joint type)."""
+    return [(k, k[:-4]) for k in fields if k.endswith("_deg") and k[:-4] in fields]
+
+
+def resolve_units(raw: dict, doc: dict, robot: Robot | None, source: str) -> None:
+    """Each table's per-joint keys in the units of the joints' types.
+
+    A key in degrees (``[trajectory.setpoint] q_deg``, ``[limits] lower_deg``)
+    and its SI twin (``q``, ``lower``: rad or m per joint) are one value: a
+    file gives at most one.  Degrees apply to revolute joints only: on a
+    robot with a prismatic joint a ``_deg`` key is an error naming the joint
+    (:class:`DegreesOnPrismatic`), and the defaults of the ``_deg`` keys go
+    to its revolute joints (in radians) while a prismatic joint's reference
+    defaults to 0 m.  ``doc`` keeps exactly one of each pair: the SI key when
+    it was given or the robot has a prismatic joint, else the degrees."""
+    from spacearm import units
+
+    n = 2 if robot is None else robot.n_joints
+    kinds = units.joint_kinds(robot, n)
+    names = robot.joint_names if robot is not None else tuple(f"q{j + 1}" for j in range(n))
+    prismatic = [j for j, k in enumerate(kinds) if k == "prismatic"]
+    raw_traj = raw.get("trajectory") if isinstance(raw.get("trajectory"), dict) else {}
+    tables = [("limits", raw.get("limits"), doc["limits"], TRACKING_SCHEMA["limits"], False)]
+    tables += [(f"trajectory.{name}", raw_traj.get(name), doc["trajectory"][name],
+                kind.table, True) for name, kind in TRAJECTORIES.items()]
+    for where, given, table, fields, reference in tables:
+        given = given if isinstance(given, dict) else {}
+        for deg, si in _twins(fields):
+            if deg in given and si in given:
+                raise ScenarioError(f"{source}: [{where}] {deg}, {si}: give one (degrees, for "
+                                    f"revolute joints, or SI: rad or m per joint type)")
+            if si in given:
+                table.pop(deg, None)
+                continue
+            if deg in given:
+                if prismatic:
+                    j = prismatic[0]
+                    raise DegreesOnPrismatic(
+                        f"{source}: [{where}] {deg}: joint {j + 1} ({names[j]}) is prismatic "
+                        f"and degrees apply to revolute joints only; give [{where}] {si} "
+                        "(SI per joint: rad for revolute, m for prismatic joints)",
+                        where, deg, j, names[j])
+                continue
+            if not prismatic or deg not in table:
+                continue
+            value = np.radians(np.asarray(table.pop(deg), dtype=float))
+            if reference:   # a prismatic joint's reference: 0 m unless given
+                value[..., prismatic] = 0.0
+            table[si] = (tuple(float(v) for v in value) if value.ndim == 1
+                         else tuple(tuple(float(v) for v in row) for row in value))
+
+
 def _robot_defaults(raw: dict, doc: dict, robot: Robot) -> None:
-    """The URDF's joint limits (position, effort) where the scenario sets none."""
+    """The URDF's joint limits (position, effort) where the scenario sets none
+    (in degrees; in SI, ``lower``/``upper``, on a robot with a prismatic joint)."""
+    from spacearm import units
+
     lower, upper = robot.joint_limits
     given = {s: raw.get(s) if isinstance(raw.get(s), dict) else {} for s in ("limits", "actuator")}
-    if "lower_deg" not in given["limits"]:
-        doc["limits"]["lower_deg"] = tuple(float(v) for v in np.degrees(lower))
-    if "upper_deg" not in given["limits"]:
-        doc["limits"]["upper_deg"] = tuple(float(v) for v in np.degrees(upper))
+    si = units.any_prismatic(robot, robot.n_joints)
+    for key, value in (("lower", lower), ("upper", upper)):
+        if key in given["limits"] or f"{key}_deg" in given["limits"]:
+            continue
+        if si:
+            doc["limits"].pop(f"{key}_deg", None)
+            doc["limits"][key] = tuple(float(v) for v in value)
+        else:
+            doc["limits"][f"{key}_deg"] = tuple(float(v) for v in np.degrees(value))
     if "tau_max" not in given["actuator"]:
         doc["actuator"]["tau_max"] = tuple(float(v) for v in robot.effort)
 
@@ -479,6 +570,7 @@ def build_scenario(raw: dict, source: str) -> Scenario:
         del plant["model"]
         if "urdf" in doc["robot"]:  # absolute, so that the document travels
             doc["robot"]["urdf"] = str(Path(robot.source).resolve())
+        resolve_units(raw, doc, robot, source)
         _robot_defaults(raw, doc, robot)
         plant_model = built("[plant]", lambda: robot.scaled(plant["mass_scale"],
                                                             plant["inertia_scale"]))
@@ -487,15 +579,19 @@ def build_scenario(raw: dict, source: str) -> Scenario:
     dist = built("[disturbance]", lambda: SineDisturbance(**doc["disturbance"]))
     sensor = built("[sensor]", lambda: Sensor(**doc["sensor"]))
     actuator = built("[actuator]", lambda: Actuator(**doc["actuator"]))
+    if robot is None:
+        resolve_units(raw, doc, None, source)
     lim = doc["limits"]
-    limits = built("[limits] lower_deg, upper_deg:", lambda: JointLimits(
-        lower=tuple(np.radians(lim["lower_deg"])), upper=tuple(np.radians(lim["upper_deg"]))))
+    lim_keys = "[limits] lower, upper:" if "lower" in lim else "[limits] lower_deg, upper_deg:"
+    limits = built(lim_keys, lambda: JointLimits(lower=tuple(si_value(lim, "lower")),
+                                                 upper=tuple(si_value(lim, "upper"))))
     q0 = sc.get("initial_q_deg")
     if q0 is not None and "start" in sc:
         raise ScenarioError(f"{source}: [scenario] start: not with initial_q_deg (which is "
                             "the start)")
     for j in range(n if q0 is not None else 0):
-        lo, hi = lim["lower_deg"][j], lim["upper_deg"][j]
+        lo, hi = ((lim["lower_deg"][j], lim["upper_deg"][j]) if "lower_deg" in lim
+                  else (np.degrees(limits.lower[j]), np.degrees(limits.upper[j])))
         if not lo <= q0[j] <= hi:
             raise ScenarioError(
                 f"{source}: [scenario] initial_q_deg[{j}]: expected inside the safe region of "

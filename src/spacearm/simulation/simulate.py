@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from spacearm import units
 from spacearm.controllers.base import Controller
 from spacearm.disturbances import SineDisturbance
 from spacearm.models.robot import check_plant
@@ -85,10 +86,7 @@ class SimResult:
     def joint_units(self) -> list[tuple[str, str, str]]:
         """(position, rate, effort) units of each joint: ``("rad", "rad/s", "N m")``
         for a revolute joint, ``("m", "m/s", "N")`` for a prismatic one."""
-        tree = getattr(self.plant, "tree", None)
-        types = tree.joint_types if tree is not None else ("revolute",) * self.n_joints
-        return [("m", "m/s", "N") if jt == "prismatic" else ("rad", "rad/s", "N m")
-                for jt in types]
+        return [(u.position, u.rate, u.effort) for u in units.joint_units(self, self.n_joints)]
 
     def to_dataframe(self):
         """The logged run as a :class:`pandas.DataFrame` indexed by ``t`` [s].
@@ -156,8 +154,9 @@ class SimResult:
         color = plots.colors_for([lab])[0]
         fig = Figure(figsize=(11.0, 2.4 * n + 0.6), layout="constrained")
         axes = fig.subplots(n, 3, sharex=True, squeeze=False)
-        for j, (pu, _, fu) in enumerate(self.joint_units()):
-            k, unit = ((180.0 / math.pi, "deg") if deg and pu == "rad" else (1.0, pu))
+        for j, u in enumerate(units.joint_units(self, n)):
+            k, unit = units.shown(u.kind, deg)
+            fu = u.effort
             a_q, a_e, a_t = axes[j]
             a_q.plot(self.t, plots.finite(k * self.q_ref[:, j]), **plots.REFERENCE, zorder=3)
             a_q.plot(self.t, plots.finite(k * self.q[:, j]), color=color, lw=plots.LINEWIDTH,
@@ -165,8 +164,9 @@ class SimResult:
             a_e.plot(self.t, plots.finite(k * self.e[:, j]), color=color, lw=plots.LINEWIDTH)
             a_e.axhline(0.0, **{**plots.REFERENCE, "label": None, "linewidth": 0.8})
             a_t.plot(self.t, plots.finite(self.tau[:, j]), color=color, lw=plots.LINEWIDTH)
-            for a, what, u in ((a_q, "q", unit), (a_e, "e", unit), (a_t, "τ", fu)):
-                a.set_ylabel(f"{what}{j + 1} [{u}]")
+            for a, what, un in ((a_q, "q", unit), (a_e, "e", unit),
+                                (a_t, "F" if u.prismatic else "τ", fu)):
+                a.set_ylabel(f"{what}{j + 1} [{un}]")
                 a.grid(True, alpha=0.3)
                 if not self.success and self.t.size:
                     a.axvline(self.t[-1], color=color, lw=0.8, ls=":")
@@ -207,12 +207,14 @@ def _per_run_vectors(name: str, value, n: int) -> list:
 
 
 def _message(status: int, t_fail: float, joint: int, limits: JointLimits, bound: float,
-             actuator: Actuator, n: int) -> str:
+             actuator: Actuator, n: int, plant=None) -> str:
+    u = units.joint_units(plant, n)[joint] if 0 <= joint < n else units.REVOLUTE
     if status == st.STATUS_TORQUE_LIMIT:
-        return st.message(status, t_fail, joint=joint, tau_max=actuator.limit(joint, n))
+        return st.message(status, t_fail, joint=joint, tau_max=actuator.limit(joint, n),
+                          units=u)
     if status == st.STATUS_JOINT_LIMIT:
         lo, hi = limits.bounds(n)
-        return st.message(status, t_fail, joint=joint, lo=lo[joint], hi=hi[joint])
+        return st.message(status, t_fail, joint=joint, lo=lo[joint], hi=hi[joint], units=u)
     return st.message(status, t_fail, bound=bound)
 
 
@@ -353,14 +355,16 @@ class _Batch:
         for b in range(n):
             q = plants[b].joint_state(X0[b])[0]
             lo, hi = lims[b].bounds(nj)
+            ju = units.joint_units(plants[b], nj)
             for j in range(nj):
                 if not lo[j] <= q[j] <= hi[j]:
                     run = f" (run {b})" if n > 1 else ""
                     where = ("" if x0 is not None else ", on the reference"
                              if start == "reference" else ", at rest at q = 0")
+                    p = ju[j].position
                     raise SpacearmError(
                         f"x0{run}: joint {j + 1} starts outside its safe region "
-                        f"[{lo[j]:.4g}, {hi[j]:.4g}] rad (q{j + 1} = {q[j]:.4g} rad{where})")
+                        f"[{lo[j]:.4g}, {hi[j]:.4g}] {p} (q{j + 1} = {q[j]:.4g} {p}{where})")
 
         model0 = ctrl0.model
         self.batch = kernel.Batch(
@@ -443,7 +447,7 @@ class _Batch:
                            for i, name in enumerate(self.names)},
                 success=status == st.STATUS_OK,
                 message=_message(status, t_fail, joint, self.lims[r], self.bound, self.acts[r],
-                                 nj), status=status,
+                                 nj, self.plants[r]), status=status,
                 controller_state=self.CS[r] if final else self.CS[r].copy(),
                 plant=self.plants[r], controller=self.ctrls[r], sample_time=ts,
                 t_fail=t_fail, joint=joint,

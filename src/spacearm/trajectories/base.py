@@ -7,7 +7,9 @@ joint).  The simulator samples it once per control period.
 
 A trajectory that scenarios can name is a :class:`TrajectoryType`: its name,
 its ``[trajectory.NAME]`` table (keys with units, angles in degrees as in the
-file) and how the table builds it.
+file) and how the table builds it.  A per-joint key in degrees ``KEY_deg``
+may have an SI twin ``KEY`` (rad or m, by joint type): degrees apply to
+revolute joints only, so a robot with a prismatic joint takes the SI key.
 """
 
 from __future__ import annotations
@@ -43,6 +45,16 @@ def _joints(*named) -> None:
         if size != sizes[0][1]:
             raise SpacearmError(f"{name}: expected {sizes[0][1]} values (one per joint, as "
                                 f"{sizes[0][0]}), got {size}")
+
+
+def si(table: dict, key: str) -> np.ndarray:
+    """A per-joint value of a trajectory table in SI: the key itself (``q``:
+    rad or m per joint type) when the table holds it, else its ``KEY_deg``
+    twin in radians (the scenario keeps one of the two:
+    :func:`spacearm.scenarios.resolve_units`)."""
+    if table.get(key) is not None:
+        return np.asarray(table[key], dtype=float)
+    return np.radians(np.asarray(table[f"{key}_deg"], dtype=float))
 
 
 def _times(t) -> np.ndarray:

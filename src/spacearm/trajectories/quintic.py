@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spacearm.fields import Field
-from spacearm.trajectories.base import Trajectory, TrajectoryType, _joints, _times
+from spacearm.trajectories.base import Trajectory, TrajectoryType, _joints, _times, si
 from spacearm.validation import SpacearmError, check_joints, check_real
 
 
@@ -69,15 +69,18 @@ class Quintic(Trajectory):
 
 
 def _build(t: dict) -> Quintic:
-    if len(t["times"]) != len(t["waypoints_deg"]):
-        raise SpacearmError("times and waypoints_deg must have the same length")
-    return Quintic(times=t["times"],
-                   waypoints=tuple(tuple(np.radians(w)) for w in t["waypoints_deg"]))
+    key = "waypoints" if t.get("waypoints") is not None else "waypoints_deg"
+    if len(t["times"]) != len(t[key]):
+        raise SpacearmError(f"times and {key} must have the same length")
+    return Quintic(times=t["times"], waypoints=tuple(tuple(w) for w in si(t, "waypoints")))
 
 
 POLY = TrajectoryType(
     "poly", {
         "times": Field("floats", (0.0, 5.0, 10.0), doc="waypoint times [s]"),
         "waypoints_deg": Field("points", ((0.0, 0.0), (55.0, 85.0), (0.0, 0.0)),
-                               other_n=(0.0, 30.0, 0.0), doc="[deg], one per time"),
+                               other_n=(0.0, 30.0, 0.0),
+                               doc="[deg], one per time (revolute joints only)"),
+        "waypoints": Field("points", doc="[rad or m per joint type], one per time (instead "
+                                         "of waypoints_deg)"),
     }, _build, "rest-to-rest quintic segments through waypoints")

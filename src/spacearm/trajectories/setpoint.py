@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spacearm.fields import Field
-from spacearm.trajectories.base import Trajectory, TrajectoryType, _times
+from spacearm.trajectories.base import Trajectory, TrajectoryType, _times, si
 from spacearm.validation import check_joints
 
 
@@ -28,5 +28,7 @@ class SetPoint(Trajectory):
 
 
 SETPOINT = TrajectoryType(
-    "setpoint", {"q_deg": Field("joints", (45.0, 45.0), other_n=10.0, doc="[deg]")},
-    lambda t: SetPoint(q=tuple(np.radians(t["q_deg"]))), "a constant joint position")
+    "setpoint", {"q_deg": Field("joints", (45.0, 45.0), other_n=10.0,
+                                doc="[deg] (revolute joints only)"),
+                 "q": Field("joints", doc="[rad or m per joint type] (instead of q_deg)")},
+    lambda t: SetPoint(q=tuple(si(t, "q"))), "a constant joint position")

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spacearm.fields import Field
-from spacearm.trajectories.base import Trajectory, TrajectoryType, _joints, _times
+from spacearm.trajectories.base import Trajectory, TrajectoryType, _joints, _times, si
 from spacearm.validation import check_joints, check_positive, check_real
 
 
@@ -52,15 +52,20 @@ class Sine(Trajectory):
 
 
 def _build(t: dict) -> Sine:
-    return Sine(offset=tuple(np.radians(t["offset_deg"])),
-                amplitude=tuple(np.radians(t["amplitude_deg"])), period=t["period"],
+    return Sine(offset=tuple(si(t, "offset")), amplitude=tuple(si(t, "amplitude")),
+                period=t["period"],
                 phase=t["phase"])
 
 
 SINE = TrajectoryType(
     "sine", {
-        "offset_deg": Field("joints", (27.5, 42.5), other_n=0.0, doc="[deg]"),
-        "amplitude_deg": Field("joints", (27.5, 42.5), other_n=10.0, doc="[deg]"),
+        "offset_deg": Field("joints", (27.5, 42.5), other_n=0.0,
+                            doc="[deg] (revolute joints only)"),
+        "amplitude_deg": Field("joints", (27.5, 42.5), other_n=10.0,
+                               doc="[deg] (revolute joints only)"),
+        "offset": Field("joints", doc="[rad or m per joint type] (instead of offset_deg)"),
+        "amplitude": Field("joints", doc="[rad or m per joint type] (instead of "
+                                         "amplitude_deg)"),
         "period": Field("float", 10.0, lo=0.0, lo_open=True, doc="[s]"),
         "phase": Field("float", -math.pi / 2, doc="[rad]"),
     }, _build, "q_d = offset + amplitude sin(2 pi t / period + phase)")
