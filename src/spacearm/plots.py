@@ -26,7 +26,6 @@ Style (the same in every figure, so that a report reads consistently):
 
 from __future__ import annotations
 
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path

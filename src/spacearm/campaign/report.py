@@ -25,7 +25,7 @@ import pyarrow.parquet as pq  # noqa: E402
 
 from spacearm import report as html  # noqa: E402
 from spacearm.campaign.stats import driver, failure_table  # noqa: E402
-from spacearm.campaign.units import label, unit  # noqa: E402
+from spacearm.campaign.units import campaign_kinds, label, unit  # noqa: E402
 from spacearm.plots import colors_for, save  # noqa: E402
 
 MAX_POINTS = 5_000    # points per controller in a scatter (a random subset beyond)
@@ -92,7 +92,8 @@ def _convergence_figure(summary: dict, path: Path) -> Path:
     return save(fig, path)
 
 
-def _ecdf_figure(data: dict, names: list[str], cols: list[str], path: Path) -> Path:
+def _ecdf_figure(data: dict, names: list[str], cols: list[str], path: Path,
+                 kinds=None) -> Path:
     colors = colors_for(names)
     ncol = min(len(cols), 3)
     nrow = (len(cols) + ncol - 1) // ncol
@@ -111,8 +112,8 @@ def _ecdf_figure(data: dict, names: list[str], cols: list[str], path: Path) -> P
         if positive.any() and np.nanmax(data[col]) / np.nanmin(data[col][positive]) > 1e3:
             ax.set_xscale("log")
             _log(ax.xaxis)
-        ax.set_title(label(col), fontsize=9)
-        ax.set_xlabel(label(col), fontsize=8)
+        ax.set_title(label(col, kinds), fontsize=9)
+        ax.set_xlabel(label(col, kinds), fontsize=8)
         ax.set_ylabel("share of runs [1]")
         ax.grid(alpha=0.3)
     for ax in axes.ravel()[len(cols):]:
@@ -133,7 +134,7 @@ def clip_range(values: np.ndarray, diverged: np.ndarray) -> tuple[float, float] 
 
 
 def _scatter_figure(data: dict, names: list[str], pairs: list[tuple[str, str, float]],
-                    path: Path) -> Path:
+                    path: Path, kinds=None) -> Path:
     colors = colors_for(names)
     ncol = min(len(pairs), 3)
     nrow = (len(pairs) + ncol - 1) // ncol
@@ -175,8 +176,8 @@ def _scatter_figure(data: dict, names: list[str], pairs: list[tuple[str, str, fl
             _log(ax.yaxis)
         if span is not None:
             ax.set_ylim(*ylim)
-        ax.set_xlabel(label(pcol), fontsize=8)
-        ax.set_ylabel(label(col), fontsize=8)
+        ax.set_xlabel(label(pcol, kinds), fontsize=8)
+        ax.set_ylabel(label(col, kinds), fontsize=8)
         note = f"; {clipped} diverged/beyond: ▲ at the top" if clipped else ""
         ax.set_title(f"{col} vs {pcol} (Spearman {rho:+.2f}){note}", fontsize=8)
         ax.grid(alpha=0.3)
@@ -191,6 +192,7 @@ def _scatter_figure(data: dict, names: list[str], pairs: list[tuple[str, str, fl
 def write(out: Path, samples: Path, camp, summary: dict, work: Path) -> Path:
     """Figures into ``work`` (embedded), ``report.html`` into ``out``."""
     names = list(camp.controllers)
+    kinds = campaign_kinds(camp)   # per-joint columns in their joint type's units
     cols = main_metrics(camp)
     pairs = []
     for col in cols:
@@ -214,11 +216,11 @@ def write(out: Path, samples: Path, camp, summary: dict, work: Path) -> Path:
          for n, c in summary["controllers"].items()]))]
     if cols:
         sections.append(("Distributions of the metrics", html.image(
-            _ecdf_figure(data, names, cols, work / "ecdf.png"),
+            _ecdf_figure(data, names, cols, work / "ecdf.png", kinds),
             "empirical CDF per controller (failed runs included where defined)")))
     if pairs:
         sections.append(("What drives each metric", html.image(
-            _scatter_figure(data, names, pairs, work / "drivers.png"),
+            _scatter_figure(data, names, pairs, work / "drivers.png", kinds),
             "each metric against the varied parameter most rank-correlated with it")))
     fails = failure_table(summary)
     sections.append(("Failure causes", html.table(["controller", "cause", "runs [count]"],
@@ -228,14 +230,14 @@ def write(out: Path, samples: Path, camp, summary: dict, work: Path) -> Path:
     corr_rows = []
     for pcol, per in summary["parameters"].items():
         for n, c in per.items():
-            corr_rows.append((pcol, unit(pcol), n.upper(), c.get("success"),
+            corr_rows.append((pcol, unit(pcol, kinds), n.upper(), c.get("success"),
                               *[c.get(col) for col in cols]))
     if corr_rows:
         sections.append(("Rank correlations (Spearman's ρ, dimensionless: -1 to 1)",
                          html.table(["parameter", "its unit", "controller", "ρ success [1]",
                                      *[f"ρ {col} [1]" for col in cols]], corr_rows,
                                     left=3)))
-    q_rows = [(n.upper(), col, unit(col),
+    q_rows = [(n.upper(), col, unit(col, kinds),
                *[c["quantiles"][col][k] for k in ("q05", "q50", "q95")])
               for n, c in summary["controllers"].items() for col in cols]
     sections.append(("Quantiles", html.table(

@@ -2,14 +2,18 @@
 
 The report (``report.html``) gives them in every table and on every axis.
 Per-joint columns (``rmse_1``, ``plant.mass_scale_2``) take the unit of their
-key or metric.  The units are those of a revolute joint (rad, N m); a
-prismatic joint's are metres and newtons in place of radians and newton
-metres.  Keys ending in ``_deg`` are in degrees, ``_deg_s`` in deg/s.
+key or metric, in the units of that joint's type when the campaign's
+robot is given (``kinds``: :func:`spacearm.units.joint_kinds`): a
+revolute joint's rad and N m, a prismatic joint's m and N
+(:func:`spacearm.units.for_kind`).  Keys ending in ``_deg`` are in
+degrees, ``_deg_s`` in deg/s.
 """
 
 from __future__ import annotations
 
 import re
+
+from spacearm.units import for_kind, joint_kinds
 
 # [vary] keys: the scenario sections' units (scenarios/sections.py, mission/scenario.py)
 KEYS = {
@@ -60,11 +64,17 @@ def _strip_joint(column: str, table: dict) -> str:
     return m.group(1) if m and m.group(1) in table else column
 
 
-def unit(column: str) -> str:
-    """The unit of a metric or varied-key column ("1": a ratio or a share)."""
+def unit(column: str, kinds: tuple[str, ...] | None = None) -> str:
+    """The unit of a metric or varied-key column ("1": a ratio or a share); a
+    per-joint column (``rmse_3``) in its joint's units when ``kinds`` gives the
+    joints' types."""
     for table in (METRICS, KEYS):
         c = _strip_joint(column, table)
         if c in table:
+            m = _JOINT.fullmatch(column) if c != column else None
+            j = int(m.group(2)) - 1 if m else -1
+            if kinds is not None and 0 <= j < len(kinds):
+                return for_kind(table[c], kinds[j])
             return table[c]
     name = column.rsplit(".", 1)[-1]
     name = _JOINT.fullmatch(name).group(1) if _JOINT.fullmatch(name) else name
@@ -75,9 +85,25 @@ def unit(column: str) -> str:
     return UNKNOWN
 
 
-def label(column: str) -> str:
+def label(column: str, kinds: tuple[str, ...] | None = None) -> str:
     """``column [unit]``."""
-    return f"{column} [{unit(column)}]"
+    return f"{column} [{unit(column, kinds)}]"
 
 
-__all__ = ["KEYS", "METRICS", "label", "unit"]
+def campaign_kinds(camp) -> tuple[str, ...] | None:
+    """The joint types of a campaign's robot (its scenario's ``[robot]`` table),
+    or None: the paper's arm, whose joints turn."""
+    raw = getattr(camp, "scenario_raw", None) or {}
+    if "robot" not in raw or getattr(camp, "kind", "tracking") != "tracking":
+        return None
+    from spacearm.scenarios import _robot
+    from spacearm.validation import SpacearmError
+
+    try:
+        robot = _robot({"robot": raw["robot"]}, camp.scenario_source)
+    except SpacearmError:
+        return None
+    return joint_kinds(robot, robot.n_joints)
+
+
+__all__ = ["KEYS", "METRICS", "campaign_kinds", "label", "unit"]
