@@ -8,9 +8,13 @@
   it prints is checked against physics (momentum conservation on a free
   base, through the grasp) or recomputed from its own raw output (the
   campaign's verdicts from its per-sample metrics).
-* Every ``spacearm`` command quoted in the README and the site's own pages
-  parses with the command line's parser (no stale option or choice), and the
-  tutorial's ones run.
+* Every ``spacearm`` command quoted in the README and the docs parses with
+  the command line's parser (no stale option or choice), and every shell
+  block's commands and every ``python`` block run as written, in a reader's
+  directory, except the few marked ``<!-- not-run: REASON -->`` (a whole
+  block) or ``<!-- not-run "COMMAND": REASON -->`` right before their block,
+  each with its reason (a long run, a background process, the reader's own
+  file); a command quoted on several pages runs once.
 
 The tutorials reuse kernels other test files compile (the paper's arm with
 CTC and NSMCTC, a spatial tree with CTC, the capture with CTC).
@@ -21,9 +25,11 @@ from __future__ import annotations
 import os
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -31,10 +37,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 TUTORIALS = ROOT / "examples" / "tutorials"
-# the site's own pages (the physics pages, docs/*.md beside them, hold their
-# own commands, some of them long runs)
-SITE_PAGES = [ROOT / "README.md", DOCS / "index.md", DOCS / "getting-started.md",
-              DOCS / "cli.md", DOCS / "api.md", *sorted((DOCS / "tutorials").glob("*.md"))]
 
 
 def _run(argv: list[str], cwd: Path = ROOT, timeout: float = 600) -> subprocess.CompletedProcess:
@@ -229,20 +231,121 @@ def test_the_campaign_file_of_the_docs_is_within_the_limits(tmp_path):
         command._check_budget(args, camp, one, keys, camp.samples, chunk)   # raises if refused
 
 
-def _python_blocks(path: Path) -> list[str]:
-    return [b for b in re.findall(r"```python\n(.*?)```", path.read_text(encoding="utf-8"),
-                                  flags=re.S) if not b.lstrip().startswith("--8<--")]
+# -- every command and code block of the README and the docs runs as written ------------
+
+SHELL = ("sh", "bash", "shell", "console")
+MAX_NOT_RUN = 12   # the few blocks and commands that do not run here, each with its reason
+_MARKER = re.compile(r'not-run(?: "([^"]+)")?:\s*(.*)', re.S)
 
 
-def test_every_python_block_of_the_site_pages_runs(tmp_path):
-    """The README's and the site's own pages' code blocks (beside the
-    tutorials' scripts, which their pages include) run as written."""
-    blocks = [(page, b) for page in SITE_PAGES for b in _python_blocks(page)]
-    assert len(blocks) >= 3
-    for i, (page, block) in enumerate(blocks):
-        script = tmp_path / f"block{i}.py"
-        script.write_text(block, encoding="utf-8")
-        proc = subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True,
-                              text=True, timeout=600, env=dict(os.environ, MPLBACKEND="Agg"))
-        assert proc.returncode == 0, (f"{page.relative_to(ROOT)}, block {i}:\n{block}\n"
-                                      f"{proc.stderr[-2000:]}")
+def _blocks(path: Path) -> list[dict]:
+    """The fenced blocks of a page: language, body, line, and the ``not-run``
+    markers of the HTML comments right before it: ``<!-- not-run: REASON -->``
+    (the whole block) or ``<!-- not-run "COMMAND PREFIX": REASON -->`` (its
+    commands that start so)."""
+    text = path.read_text(encoding="utf-8")
+    out = []
+    for m in re.finditer(r"^```(\w*)\n(.*?)^```", text, flags=re.S | re.M):
+        before = text[:m.start()].rstrip()
+        markers = []
+        while before.endswith("-->"):
+            start = before.rfind("<!--")
+            note = _MARKER.fullmatch(before[start + 4:-3].strip())
+            if note:
+                markers.append((note.group(1), " ".join(note.group(2).split())))
+            before = before[:start].rstrip()
+        out.append({"page": path, "line": text[:m.start()].count("\n") + 1,
+                    "lang": m.group(1), "body": m.group(2), "not_run": markers})
+    return out
+
+
+def _spacearm_lines(body: str) -> list[str]:
+    """The ``spacearm`` commands of a shell block (``&&`` chains split)."""
+    return [part.strip() for ln in body.splitlines() for part in ln.split("&&")
+            if part.strip().startswith("spacearm ")]
+
+
+def _skipped(block: dict, line: str) -> bool:
+    return any(prefix is None or line.strip().startswith(prefix)
+               for prefix, _ in block["not_run"])
+
+
+ALL_BLOCKS = [b for page in ALL_PAGES for b in _blocks(page)]
+SHELL_BLOCKS = [b for b in ALL_BLOCKS if b["lang"] in SHELL and _spacearm_lines(b["body"])]
+PYTHON_BLOCKS = [b for b in ALL_BLOCKS if b["lang"] == "python"
+                 and not b["body"].lstrip().startswith("--8<--")]
+
+
+def _id(block: dict) -> str:
+    return f"{block['page'].relative_to(ROOT)}:{block['line']}"
+
+
+def test_the_blocks_that_do_not_run_say_why_and_are_few():
+    markers = [(b, prefix, why) for b in ALL_BLOCKS for prefix, why in b["not_run"]]
+    # few: counted once per command (a command quoted on three pages is marked on each)
+    distinct = {prefix or _id(b) for b, prefix, _ in markers}
+    assert 0 < len(distinct) <= MAX_NOT_RUN, sorted(distinct)
+    for b, prefix, why in markers:
+        assert len(why) >= 20, f"{_id(b)}: not-run needs a reason"
+        for name in re.findall(r"tests/test_\w+\.py", why):   # "runs in tests/test_x.py"
+            assert (ROOT / name).is_file(), f"{_id(b)}: not-run names a missing {name}"
+        assert b["lang"] in (*SHELL, "python"), _id(b)
+        if prefix is not None:   # no stale marker: it names a command of its block
+            assert any(ln.strip().startswith(prefix) for ln in _spacearm_lines(b["body"])), \
+                f"{_id(b)}: not-run {prefix!r} names no command of the block"
+    assert len(SHELL_BLOCKS) >= 10 and len(PYTHON_BLOCKS) >= 6
+
+
+@pytest.fixture(scope="module")
+def reader(tmp_path_factory):
+    """A reader's working directory: the repository's examples beside it, the
+    installed ``spacearm`` and ``python`` first on the PATH; every command
+    writes into it.  ``ran`` holds the commands already run (the pages quote
+    some of them more than once: each runs once)."""
+    home = tmp_path_factory.mktemp("reader")
+    (home / "examples").symlink_to(ROOT / "examples")
+    bindir = str(Path(sys.executable).parent)
+    env = dict(os.environ, MPLBACKEND="Agg", PATH=bindir + os.pathsep + os.environ["PATH"])
+    assert shutil.which("spacearm", path=env["PATH"]), "the spacearm command is not installed"
+    return SimpleNamespace(home=home, env=env, ran=set())
+
+
+@pytest.mark.parametrize("block", SHELL_BLOCKS, ids=_id)
+def test_every_shell_block_runs_as_written(block, reader):
+    """Each ``spacearm`` command of a page's shell blocks runs as written (with
+    the other lines of its block, such as the ``cp`` that makes its file), in
+    the reader's directory, and exits 0."""
+    if any(prefix is None for prefix, _ in block["not_run"]):
+        pytest.skip(block["not_run"][0][1])
+    lines = []
+    for line in block["body"].splitlines():
+        command = line.split(" #")[0].strip()
+        if not command or command.startswith("#") or _skipped(block, command):
+            continue
+        if command.startswith("spacearm "):
+            if command in reader.ran:
+                continue
+            reader.ran.add(command)
+        lines.append(command)
+    if not any(ln.startswith("spacearm ") for ln in lines):
+        pytest.skip("every command of the block ran already")
+    script = "set -e\n" + "\n".join(lines) + "\n"
+    proc = subprocess.run(["bash", "-c", script], cwd=reader.home, env=reader.env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, (f"{_id(block)}:\n{script}exit {proc.returncode}\n"
+                                  f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+
+
+@pytest.mark.parametrize("block", PYTHON_BLOCKS, ids=_id)
+def test_every_python_block_runs_as_written(block, reader):
+    """The README's and every docs page's ``python`` blocks (beside the
+    tutorials' scripts, which their pages include) run as written, from the
+    reader's directory."""
+    if block["not_run"]:
+        pytest.skip(block["not_run"][0][1])
+    script = reader.home / f"block_{block['page'].stem}_{block['line']}.py"
+    script.write_text(block["body"], encoding="utf-8")
+    proc = subprocess.run([sys.executable, str(script)], cwd=reader.home, env=reader.env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, (f"{_id(block)}:\n{block['body']}\n"
+                                  f"{proc.stderr[-2000:]}")
