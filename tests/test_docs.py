@@ -247,15 +247,19 @@ def _blocks(path: Path) -> list[dict]:
     out = []
     for m in re.finditer(r"^```(\w*)\n(.*?)^```", text, flags=re.S | re.M):
         before = text[:m.start()].rstrip()
-        markers = []
+        markers, run_in = [], None
         while before.endswith("-->"):
             start = before.rfind("<!--")
-            note = _MARKER.fullmatch(before[start + 4:-3].strip())
+            comment = before[start + 4:-3].strip()
+            note = _MARKER.fullmatch(comment)
             if note:
                 markers.append((note.group(1), " ".join(note.group(2).split())))
+            elif comment.startswith("run-in:"):
+                run_in = comment.split(":", 1)[1].split()[0]
             before = before[:start].rstrip()
         out.append({"page": path, "line": text[:m.start()].count("\n") + 1,
-                    "lang": m.group(1), "body": m.group(2), "not_run": markers})
+                    "lang": m.group(1), "body": m.group(2), "not_run": markers,
+                    "run_in": run_in})
     return out
 
 
@@ -340,12 +344,21 @@ def test_every_shell_block_runs_as_written(block, reader):
 def test_every_python_block_runs_as_written(block, reader):
     """The README's and every docs page's ``python`` blocks (beside the
     tutorials' scripts, which their pages include) run as written, from the
-    reader's directory."""
+    reader's directory (``<!-- run-in: example-robot-data -->``: from that
+    package's robots directory, where the block's paths start)."""
     if block["not_run"]:
         pytest.skip(block["not_run"][0][1])
+    cwd = reader.home
+    if block["run_in"] is not None:   # <!-- run-in: example-robot-data -->: its robots
+        assert block["run_in"] == "example-robot-data", _id(block)
+        from support.corpus import corpus_dir
+
+        cwd = corpus_dir()
+        if cwd is None:
+            pytest.skip("example-robot-data (a test extra) is not installed")
     script = reader.home / f"block_{block['page'].stem}_{block['line']}.py"
     script.write_text(block["body"], encoding="utf-8")
-    proc = subprocess.run([sys.executable, str(script)], cwd=reader.home, env=reader.env,
+    proc = subprocess.run([sys.executable, str(script)], cwd=cwd, env=reader.env,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, (f"{_id(block)}:\n{block['body']}\n"
                                   f"{proc.stderr[-2000:]}")

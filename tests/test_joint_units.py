@@ -263,3 +263,22 @@ def test_campaign_tables_give_per_joint_units_by_type(urdf):
     assert label("rmse_3", kinds) == "rmse_3 [m]"
     assert unit("rmse_3") == "rad"     # without the robot: a revolute joint's
     assert campaign_kinds(SimpleNamespace(kind="tracking", scenario_raw={})) is None
+
+
+def test_a_start_in_metres(urdf):
+    """``[scenario] initial_q`` (SI) starts the slide off zero; ``initial_q_deg``
+    on the robot with a slide is refused like every degree key."""
+    from spacearm.scenarios import DegreesOnPrismatic, ScenarioError, build_scenario
+    from spacearm.scenarios import run as run_scenario
+
+    doc = {"scenario": {"trajectory": "setpoint", "t_final": 0.01, "initial_q": [0, 0, 0.1]},
+           "robot": {"urdf": str(urdf)}, "trajectory": {"setpoint": {"q": [0, 0, 0.1]}},
+           "controllers": {"ctc": {"kp": 25.0, "kd": 10.0}}}
+    sc = build_scenario(doc, "f.toml")
+    r = run_scenario(sc, "ctc")
+    assert r.q[0, 2] == pytest.approx(0.1, abs=1e-12) and r.success
+    with pytest.raises(DegreesOnPrismatic, match=r"\[scenario\] initial_q_deg: joint 3"):
+        build_scenario({**doc, "scenario": {"initial_q_deg": [0, 0, 5]}}, "f.toml")
+    with pytest.raises(ScenarioError, match=r"initial_q\[2\]: expected inside the safe "
+                                            r"region of joint 3 \(\[limits\] \[0, 0.4\] m\)"):
+        build_scenario({**doc, "scenario": {"initial_q": [0, 0, 0.5]}}, "f.toml")

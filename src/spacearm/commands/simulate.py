@@ -345,9 +345,10 @@ def _load(args):
     if args.start is not None and args.robot is None:
         table = raw.get("scenario")
         if isinstance(table, dict):
-            if "initial_q_deg" in table:
-                raise SpacearmError(f"--start: {source} sets [scenario] initial_q_deg, its "
-                                    "start; edit the file")
+            for key in ("initial_q_deg", "initial_q"):
+                if key in table:
+                    raise SpacearmError(f"--start: {source} sets [scenario] {key}, its "
+                                        "start; edit the file")
             table["start"] = args.start
     opt = "--robot" if args.robot is not None else "--scenario"
     try:

@@ -100,6 +100,8 @@ TRACKING_SCHEMA: dict[str, dict[str, Any]] = {
         "dt": Field("float", 1e-3, **POS, hi=1.0, doc="RK4 step [s]"),
         "sample_time": Field("float", 1e-3, **POS, hi=1.0, doc="control period [s]"),
         "trajectory": Field("str", "sine", choices=tuple(TRAJECTORIES)),
+        "initial_q": Field("joints", doc="initial joint positions [rad or m per joint type] "
+                                         "(instead of initial_q_deg)"),
         "initial_q_deg": Field("joints", doc="initial joint angles (at the reference's "
                                              "rate); default: as start says"),
         "start": Field("str", choices=("reference", "rest"),
@@ -475,7 +477,9 @@ def resolve_units(raw: dict, doc: dict, robot: Robot | None, source: str) -> Non
     names = robot.joint_names if robot is not None else tuple(f"q{j + 1}" for j in range(n))
     prismatic = [j for j, k in enumerate(kinds) if k == "prismatic"]
     raw_traj = raw.get("trajectory") if isinstance(raw.get("trajectory"), dict) else {}
-    tables = [("limits", raw.get("limits"), doc["limits"], TRACKING_SCHEMA["limits"], False)]
+    tables = [("limits", raw.get("limits"), doc["limits"], TRACKING_SCHEMA["limits"], False),
+              ("scenario", raw.get("scenario"), doc["scenario"], TRACKING_SCHEMA["scenario"],
+               False)]
     tables += [(f"trajectory.{name}", raw_traj.get(name), doc["trajectory"][name],
                 kind.table, True) for name, kind in TRAJECTORIES.items()]
     for where, given, table, fields, reference in tables:
@@ -585,24 +589,33 @@ def build_scenario(raw: dict, source: str) -> Scenario:
     lim_keys = "[limits] lower, upper:" if "lower" in lim else "[limits] lower_deg, upper_deg:"
     limits = built(lim_keys, lambda: JointLimits(lower=tuple(si_value(lim, "lower")),
                                                  upper=tuple(si_value(lim, "upper"))))
-    q0 = sc.get("initial_q_deg")
+    key = "initial_q" if "initial_q" in sc else "initial_q_deg"
+    q0 = sc.get(key)
     if q0 is not None and "start" in sc:
-        raise ScenarioError(f"{source}: [scenario] start: not with initial_q_deg (which is "
+        raise ScenarioError(f"{source}: [scenario] start: not with {key} (which is "
                             "the start)")
+    kinds = units.joint_kinds(plant_model, n)
     for j in range(n if q0 is not None else 0):
-        lo, hi = ((lim["lower_deg"][j], lim["upper_deg"][j]) if "lower_deg" in lim
-                  else (np.degrees(limits.lower[j]), np.degrees(limits.upper[j])))
-        if not lo <= q0[j] <= hi:
+        if key == "initial_q":   # SI: rad or m
+            lo, hi, v = limits.lower[j], limits.upper[j], q0[j]
+            shown = units.interval(lo, hi, kinds[j], deg=False)
+        else:
+            lo, hi = ((lim["lower_deg"][j], lim["upper_deg"][j]) if "lower_deg" in lim
+                      else (np.degrees(limits.lower[j]), np.degrees(limits.upper[j])))
+            v, shown = q0[j], f"{lo:g} to {hi:g} deg"
+        if not lo <= v <= hi:
             raise ScenarioError(
-                f"{source}: [scenario] initial_q_deg[{j}]: expected inside the safe region of "
-                f"joint {j + 1} ([limits] {lo:g} to {hi:g} deg), got {q0[j]:g}")
+                f"{source}: [scenario] {key}[{j}]: expected inside the safe region of "
+                f"joint {j + 1} ([limits] {shown}), got {v:g}")
+    if key == "initial_q" and q0 is not None:   # the Scenario holds the start in degrees
+        q0 = tuple(float(v) for v in np.degrees(q0))
     check_timing(source, sc["dt"], sc["sample_time"], {"[scenario] t_final": sc["t_final"]})
     scenario = Scenario(
         name=sc["name"], source=source, doc=doc, plant=plant_model, model=model,
         t_final=sc["t_final"], dt=sc["dt"], sample_time=sc["sample_time"],
         trajectory=sc["trajectory"], disturbance=dist, sensor=sensor, actuator=actuator,
         limits=limits, bound=lim["bound"], log_every=sc["log_every"],
-        initial_q=sc.get("initial_q_deg"), metrics=doc["metrics"],
+        initial_q=q0, metrics=doc["metrics"],
         start=sc.get("start", "reference"))
     # build every controller and reference once, so that a bad value fails at load
     for name in CONTROLLERS:
