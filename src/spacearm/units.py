@@ -8,9 +8,11 @@ messages, the limits ``spacearm robot info`` prints, the headers of
 a figure or a message asks for it (:func:`shown`); a prismatic joint is
 never shown in degrees.
 
+Examples
+--------
 >>> kinds = joint_kinds(robot)            # ("revolute", "revolute", "prismatic")
->>> [u.position for u in joint_units(kinds)]
-['rad', 'rad', 'm']
+>>> tuple(u.position for u in joint_units(kinds))
+('rad', 'rad', 'm')
 >>> position(0.05, kinds[2])
 '0.05 m'
 """
