@@ -282,3 +282,21 @@ def test_a_start_in_metres(urdf):
     with pytest.raises(ScenarioError, match=r"initial_q\[2\]: expected inside the safe "
                                             r"region of joint 3 \(\[limits\] \[0, 0.4\] m\)"):
         build_scenario({**doc, "scenario": {"initial_q": [0, 0, 0.5]}}, "f.toml")
+
+
+def test_si_set_points_on_the_papers_arm_are_radians(tmp_path):
+    """On revolute joints --setpoint (rad) and --setpoint-deg are one reference:
+    0.5 rad is 180 / pi * 0.5 = 28.64788975654116 deg."""
+    refs = []
+    for argv, out in ((["--setpoint", "0.5,-0.25"], tmp_path / "si"),
+                      (["--setpoint-deg", "28.64788975654116,-14.32394487827058"],
+                       tmp_path / "deg")):
+        assert cli(["simulate", *argv, "--controller", "ctc", "--t-final", "0.05", "--out",
+                    str(out)]) == 0
+        with open(out / "timeseries.csv", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        refs.append([float(rows[-1]["q1_ref"]), float(rows[-1]["q2_ref"])])
+        tu = json.loads((out / "metrics.json").read_text())["timeseries_units"]
+        assert (tu["q1"], tu["tau2"]) == ("rad", "N m")
+    assert refs[0] == [0.5, -0.25]
+    assert np.allclose(refs[1], refs[0], rtol=0, atol=1e-15)

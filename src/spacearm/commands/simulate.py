@@ -212,8 +212,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     robot.add_argument("--gravity", type=joint_values, default=None, metavar="GX,GY,GZ",
                        help="[m/s^2] world frame (with --robot); default: 0,0,0 (space)")
     ref = parser.add_argument_group(
-        "the reference, per joint (one value: every joint); SI (rad for a revolute joint, "
-        "m for a prismatic one) or, for revolute joints only, degrees")
+        "the reference, per joint (one value: every joint), in rad or m by joint type")
     ref.add_argument("--setpoint", type=joint_values, default=None, metavar="Q",
                      help="set-point [rad or m per joint] ([trajectory.setpoint] q)")
     ref.add_argument("--setpoint-deg", type=joint_values, default=None, metavar="Q",
