@@ -308,9 +308,15 @@ def reader(tmp_path_factory):
     some of them more than once: each runs once)."""
     home = tmp_path_factory.mktemp("reader")
     (home / "examples").symlink_to(ROOT / "examples")
-    bindir = str(Path(sys.executable).parent)
-    env = dict(os.environ, MPLBACKEND="Agg", PATH=bindir + os.pathsep + os.environ["PATH"])
-    assert shutil.which("spacearm", path=env["PATH"]), "the spacearm command is not installed"
+    path = [str(Path(sys.executable).parent), os.environ["PATH"]]
+    if not shutil.which("spacearm", path=path[0]):   # not installed (PYTHONPATH=src): a shim
+        shim = home / ".bin"
+        shim.mkdir()
+        (shim / "spacearm").write_text(f'#!/bin/sh\nexec "{sys.executable}" -m spacearm "$@"\n')
+        (shim / "spacearm").chmod(0o755)
+        (shim / "python").symlink_to(sys.executable)
+        path.insert(0, str(shim))
+    env = dict(os.environ, MPLBACKEND="Agg", PATH=os.pathsep.join(path))
     return SimpleNamespace(home=home, env=env, ran=set())
 
 
