@@ -23,6 +23,7 @@ from spacearm.layout import Layout
 from spacearm.simulation import compiling, kernel
 from spacearm.simulation.hardware import ACTUATOR, LIMITS, SENSOR
 from spacearm.simulation.status import STATUS_OK
+from spacearm.simulation.threads import AdaptiveThreads
 
 
 class Batch:
@@ -39,7 +40,8 @@ class Batch:
     periods : control periods per call of :meth:`step`
     sel : indices of the plant state appended to the observation
     delay : the sensor's delay [samples]
-    parallel : run the environments on all cores
+    parallel : run the environments on all cores (or on one, when that is
+        measured faster: a shared machine, :mod:`spacearm.simulation.threads`)
     """
 
     def __init__(self, plant, controller, n_envs: int, ref: np.ndarray, n_sub: int, dt: float,
@@ -93,6 +95,7 @@ class Batch:
         self._k = int(self.off[kernel.O_K])
         self._kernel = kernel.step_kernel(plant.backend.code, controller.code,
                                           model.backend.code, parallel)
+        self._threads = AdaptiveThreads() if parallel else None
         self._announce = (f"environments' step for {plant.name} / {type(controller).__name__}",
                           f"{plant.backend.name}, step", type(controller).__name__)
         self._memo: dict = {}
@@ -173,11 +176,17 @@ class Batch:
         control periods under the torques ``extra`` added to the controller's;
         fills ``obs``, ``tau`` and ``out`` = (status, joint, periods run)."""
         if self._announce is None:
-            self._kernel(self.envs, self.sizes, self.clock, self.ref, self.periods, self.result)
+            if self._threads is None:
+                self._run()
+            else:
+                self._threads(self._run)
             return
         with compiling.announced(*self._announce):   # the first step may compile
-            self._kernel(self.envs, self.sizes, self.clock, self.ref, self.periods, self.result)
+            self._run()
         self._announce = None
+
+    def _run(self) -> None:
+        self._kernel(self.envs, self.sizes, self.clock, self.ref, self.periods, self.result)
 
 
 # the episode so far, per environment (a row of Batch.metrics)
