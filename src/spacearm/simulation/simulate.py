@@ -252,18 +252,24 @@ def _slice_batch(batch: kernel.Batch, a: int, b: int) -> kernel.Batch:
                            for name, v in zip(kernel.Batch._fields, batch)})
 
 
+SLICES_PER_THREAD = 8
+
+
 def _run_sliced(run, batch: kernel.Batch, sizes: kernel.Sizes, clock: kernel.Clock,
                 window: kernel.Window, ref: np.ndarray, logs: kernel.Logs, out: np.ndarray,
                 threads: int):
     """``run`` over the batch, split into contiguous slices run by ``threads``
     threads at once (the kernel releases the GIL; every run is independent,
-    so the result is the same whatever the split)."""
+    so the result is the same whatever the split).  There are
+    :data:`SLICES_PER_THREAD` slices per thread, taken by whichever thread is
+    free: on a machine that other processes share, a thread that gets less
+    of its core takes fewer slices instead of holding the batch up."""
     n = batch.x.shape[0]
     threads = max(1, min(threads, n))
     if threads == 1:
         run(batch, sizes, clock, window, ref, logs, out)
         return
-    bounds = np.linspace(0, n, threads + 1).astype(int)
+    bounds = np.linspace(0, n, min(n, threads * SLICES_PER_THREAD) + 1).astype(int)
 
     def part(a: int, b: int) -> None:
         run(_slice_batch(batch, a, b), sizes, clock, window, ref,
