@@ -52,19 +52,19 @@ from spacearm.models.robot import Robot, packaged_robots
 HERE = Path(__file__).resolve().parent
 
 
-@njit(cache=True)
+@njit
 def _aba_loop(topo, body, g, q, v, tau, W, out, n):
     for _ in range(n):
         sp.aba(topo, body, g, q, v, tau, W, out)
 
 
-@njit(cache=True)
+@njit
 def _rnea_loop(topo, body, g, q, v, a, W, out, n):
     for _ in range(n):
         sp.rnea(topo, body, g, q, v, a, W, out)
 
 
-@njit(cache=True)
+@njit
 def _crba_loop(topo, body, q, W, H, n):
     for _ in range(n):
         sp.crba(topo, body, q, W, H)
@@ -101,19 +101,19 @@ def chain_urdf(n: int) -> str:
 K_STATES = 64   # random states cycled through, as the native harness does
 
 
-@njit(cache=True)
+@njit
 def _aba_states(topo, body, g, Q, V, W, out, n):
     for k in range(n):
         sp.aba(topo, body, g, Q[k % K_STATES], V[k % K_STATES], V[(k + 1) % K_STATES], W, out)
 
 
-@njit(cache=True)
+@njit
 def _rnea_states(topo, body, g, Q, V, W, out, n):
     for k in range(n):
         sp.rnea(topo, body, g, Q[k % K_STATES], V[k % K_STATES], V[(k + 1) % K_STATES], W, out)
 
 
-@njit(cache=True)
+@njit
 def _crba_states(topo, body, Q, W, H, n):
     for k in range(n):
         sp.crba(topo, body, Q[k % K_STATES], W, H)

@@ -10,9 +10,8 @@ quaternion, and return :data:`OK` when the result is written, :data:`BAD`
 otherwise, without raising.  The Robot then takes its validating path,
 which raises the one-line error naming the argument.
 
-Each entry is compiled for one signature (C-contiguous float64 arrays,
-:data:`SIGNATURES`), on its first use (:func:`ready`), and compiles no
-other: any other
+Each entry is compiled for one signature (C-contiguous float64 arrays),
+on its first use (:func:`entry`), and compiles no other: any other
 input (a list, an int array, a strided view) raises TypeError at dispatch,
 which the Robot catches for the same validating path.  No input is copied or
 converted on the fast path, and nothing is allocated but the result.
@@ -21,10 +20,11 @@ converted on the fast path, and nothing is allocated but the result.
 from __future__ import annotations
 
 import math
+from functools import cache
 
 from numba import types
 
-from spacearm._jit import jit
+from spacearm._jit import jit, unique_cache_name
 from spacearm.layout import QW, QX, QY, QZ, VEC3, VEC6, Layout
 from spacearm.models import spatial as sp
 
@@ -40,6 +40,8 @@ FREE_NV = VEC6
 def tree_sizes(topo):
     """(nq, nv) of a tree whose coordinates follow its bodies' order."""
     last = topo.shape[0] - 1
+    if last < 0:
+        return 0, 0
     free = topo[last, sp.T_JTYPE] == sp.J_FREE
     return (topo[last, sp.T_QI] + (FREE_NQ if free else 1),
             topo[last, sp.T_VI] + (FREE_NV if free else 1))
@@ -48,6 +50,8 @@ def tree_sizes(topo):
 def tree_sizes_py(topo) -> tuple[int, int]:
     """:func:`tree_sizes` from Python."""
     last = topo.shape[0] - 1
+    if last < 0:
+        return 0, 0
     free = int(topo[last, sp.T_JTYPE]) == sp.J_FREE
     return (int(topo[last, sp.T_QI]) + (FREE_NQ if free else 1),
             int(topo[last, sp.T_VI]) + (FREE_NV if free else 1))
@@ -82,64 +86,66 @@ def _good_v(topo, v):
     return v.shape[0] == nv and _finite(v)
 
 
-@jit(nrt=False)
-def aba(topo, body, gravity, q, v, tau, W, out):
-    """out = ABA(q, v, tau), checked."""
-    _, nv = tree_sizes(topo)
-    if not (_good_q(topo, q) and _good_v(topo, v) and _good_v(topo, tau)
-            and out.shape[0] == nv):
-        return BAD
-    sp.aba(topo, body, gravity, q, v, tau, W, out)
-    return OK
+def _entries(VERSION: int) -> dict:
+    """The checked entries (Python functions, not compiled) and their one
+    signature each.  They capture the sources' version: numba's disk cache
+    checks only the file of a cached function, not the files of the
+    functions it calls and links in (``spatial``'s algorithms), and keys a
+    closure's entry on the constants it captures."""
+
+    def aba(topo, body, gravity, q, v, tau, W, out):
+        """out = ABA(q, v, tau), checked."""
+        _, nv = tree_sizes(topo)
+        if VERSION < 0 or not (_good_q(topo, q) and _good_v(topo, v) and _good_v(topo, tau)
+                               and out.shape[0] == nv):
+            return BAD
+        sp.aba(topo, body, gravity, q, v, tau, W, out)
+        return OK
+
+    def rnea(topo, body, gravity, q, v, a, W, out):
+        """out = RNEA(q, v, a), checked."""
+        _, nv = tree_sizes(topo)
+        if VERSION < 0 or not (_good_q(topo, q) and _good_v(topo, v) and _good_v(topo, a)
+                               and out.shape[0] == nv):
+            return BAD
+        sp.rnea(topo, body, gravity, q, v, a, W, out)
+        return OK
+
+    def crba(topo, body, q, W, H):
+        """H = CRBA(q), checked."""
+        _, nv = tree_sizes(topo)
+        if VERSION < 0 or not (_good_q(topo, q) and H.shape[0] == nv and H.shape[1] == nv):
+            return BAD
+        sp.crba(topo, body, q, W, H)
+        return OK
+
+    def jacobian(topo, body, q, W, bi, point, J):
+        """J = the point Jacobian (6, nv) of ``point`` in body ``bi``, checked."""
+        _, nv = tree_sizes(topo)
+        if VERSION < 0 or not (_good_q(topo, q) and J.shape[0] == VEC6 and J.shape[1] == nv):
+            return BAD
+        sp.point_jacobian(topo, body, q, W, bi, point, J)
+        return OK
+
+    vec, mat, topo = types.float64[::1], types.float64[:, ::1], types.int64[:, ::1]
+    return {
+        "aba": (aba, (topo, mat, vec, vec, vec, vec, mat, vec)),
+        "rnea": (rnea, (topo, mat, vec, vec, vec, vec, mat, vec)),
+        "crba": (crba, (topo, mat, vec, mat, mat)),
+        "jacobian": (jacobian, (topo, mat, vec, mat, types.int64, vec, mat)),
+    }
 
 
-@jit(nrt=False)
-def rnea(topo, body, gravity, q, v, a, W, out):
-    """out = RNEA(q, v, a), checked."""
-    _, nv = tree_sizes(topo)
-    if not (_good_q(topo, q) and _good_v(topo, v) and _good_v(topo, a)
-            and out.shape[0] == nv):
-        return BAD
-    sp.rnea(topo, body, gravity, q, v, a, W, out)
-    return OK
+ENTRIES = tuple(_entries(0))
 
 
-@jit(nrt=False)
-def crba(topo, body, q, W, H):
-    """H = CRBA(q), checked."""
-    _, nv = tree_sizes(topo)
-    if not (_good_q(topo, q) and H.shape[0] == nv and H.shape[1] == nv):
-        return BAD
-    sp.crba(topo, body, q, W, H)
-    return OK
-
-
-@jit(nrt=False)
-def jacobian(topo, body, q, W, bi, point, J):
-    """J = the point Jacobian (6, nv) of ``point`` in body ``bi``, checked."""
-    _, nv = tree_sizes(topo)
-    if not (_good_q(topo, q) and J.shape[0] == VEC6 and J.shape[1] == nv):
-        return BAD
-    sp.point_jacobian(topo, body, q, W, bi, point, J)
-    return OK
-
-
-_VEC = types.float64[::1]
-_MAT = types.float64[:, ::1]
-_TOPO = types.int64[:, ::1]
-SIGNATURES = {
-    aba: (_TOPO, _MAT, _VEC, _VEC, _VEC, _VEC, _MAT, _VEC),
-    rnea: (_TOPO, _MAT, _VEC, _VEC, _VEC, _VEC, _MAT, _VEC),
-    crba: (_TOPO, _MAT, _VEC, _MAT, _MAT),
-    jacobian: (_TOPO, _MAT, _VEC, _MAT, types.int64, _VEC, _MAT),
-}
-_READY: set = set()
-
-
-def ready(entry) -> None:
-    """Compile ``entry`` (or load it from numba's disk cache) for its one
-    signature, and close it to any other."""
-    if entry not in _READY:
-        entry.compile(SIGNATURES[entry])
-        entry.disable_compile()
-        _READY.add(entry)
+@cache
+def entry(name: str, VERSION: int):
+    """The checked entry ``name`` (one of :data:`ENTRIES`) compiled (or
+    loaded from numba's disk cache) for its one signature, and closed to any
+    other; ``VERSION``: :func:`spacearm._jit.version`."""
+    fn, signature = _entries(VERSION)[name]
+    compiled = jit(unique_cache_name(fn, "fastcall", name), nrt=False)
+    compiled.compile(signature)
+    compiled.disable_compile()
+    return compiled

@@ -36,6 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from spacearm._jit import version
 from spacearm.models import backends, fastcall, planar
 from spacearm.models import spatial as sp
 from spacearm.models.backends.closed_form import (
@@ -127,7 +128,9 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class _FastArgs(NamedTuple):
-    """What a Robot's checked compiled entries take besides the call's inputs."""
+    """A Robot's checked compiled entry and what it takes besides the call's
+    inputs."""
+    call: object
     topo: np.ndarray
     body: np.ndarray
     W: np.ndarray
@@ -652,7 +655,7 @@ class Robot:
         if f is not None:
             o = np.empty(f.nv) if out is None else out
             try:
-                if fastcall.rnea(f.topo, f.body, self.gravity, q, v, a, f.W, o) == fastcall.OK:
+                if f.call(f.topo, f.body, self.gravity, q, v, a, f.W, o) == fastcall.OK:
                     return o
             except TypeError:
                 pass
@@ -668,7 +671,7 @@ class Robot:
         if f is not None:
             o = np.empty((f.nv, f.nv)) if out is None else out
             try:
-                if fastcall.crba(f.topo, f.body, q, f.W, o) == fastcall.OK:
+                if f.call(f.topo, f.body, q, f.W, o) == fastcall.OK:
                     return o
             except TypeError:
                 pass
@@ -716,7 +719,7 @@ class Robot:
         if f is not None:
             o = np.empty(f.nv) if out is None else out
             try:
-                if fastcall.aba(f.topo, f.body, self.gravity, q, v, tau, f.W, o) == fastcall.OK:
+                if f.call(f.topo, f.body, self.gravity, q, v, tau, f.W, o) == fastcall.OK:
                     return o
             except TypeError:
                 pass
@@ -732,32 +735,32 @@ class Robot:
                _vector("v", v, self.nv), _vector("tau", tau, self.nv), self._W, res)
         return self._into(out, res)
 
-    def _fast_args(self, entry) -> _FastArgs | None:
+    def _fast_args(self, name: str) -> _FastArgs | None:
         """The arrays of a checked compiled entry of :mod:`~spacearm.models.fastcall`,
         after compiling it (on this first use; None: no fast path, a robot
         with coupled mimic joints)."""
         if self.coupled or fastcall.tree_sizes_py(self.tree.topo) != (self.nq, self.nv):
             return None
-        fastcall.ready(entry)
-        return _FastArgs(np.ascontiguousarray(self.tree.topo, dtype=np.int64),
+        return _FastArgs(fastcall.entry(name, version()),
+                         np.ascontiguousarray(self.tree.topo, dtype=np.int64),
                          np.ascontiguousarray(self.tree.body, dtype=float), self._W, self.nv)
 
     # one per entry, so that a first call compiles its own entry only
     @cached_property
     def _fast_aba(self) -> _FastArgs | None:
-        return self._fast_args(fastcall.aba)
+        return self._fast_args("aba")
 
     @cached_property
     def _fast_rnea(self) -> _FastArgs | None:
-        return self._fast_args(fastcall.rnea)
+        return self._fast_args("rnea")
 
     @cached_property
     def _fast_crba(self) -> _FastArgs | None:
-        return self._fast_args(fastcall.crba)
+        return self._fast_args("crba")
 
     @cached_property
     def _fast_jacobian(self) -> _FastArgs | None:
-        return self._fast_args(fastcall.jacobian)
+        return self._fast_args("jacobian")
 
     def _into(self, out, value: np.ndarray) -> np.ndarray:
         """``value``, or written into ``out`` (checked) and ``out``."""
@@ -820,8 +823,7 @@ class Robot:
             if at is not None:
                 o = np.empty((6, f.nv)) if out is None else out
                 try:
-                    if fastcall.jacobian(f.topo, f.body, q, f.W, at[0], at[1],
-                                         o) == fastcall.OK:
+                    if f.call(f.topo, f.body, q, f.W, at[0], at[1], o) == fastcall.OK:
                         return o
                 except TypeError:
                     pass

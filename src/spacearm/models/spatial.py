@@ -112,9 +112,10 @@ WORKSPACE = Layout("workspace", head=(
     ("u", VEC6),      # U = I^A S of a one-DOF joint
     ("d", 1),         # D = S^T U of a one-DOF joint (spatial.aba keeps 1 / D here)
     ("uu", 1),        # u = tau - S^T p^A
+    ("orel", VEC3),   # origin relative to its root's, world axes (CRBA)
 ))
 (W_SIZE, W_R, W_P, W_OR, W_OP, W_V, W_A, W_F, W_IA, W_U, W_D,
- W_UU) = WORKSPACE.constants()
+ W_UU, W_OREL) = WORKSPACE.constants()
 # the scratch row (the last): two 6x6 matrices and two 6-vectors
 SCRATCH = Layout("workspace scratch row", head=(
     ("m1", MAT6),
@@ -481,54 +482,20 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
 
 
 # ------------------------------------------------------------------------ CRBA
-# CRBA in world axes (Pinocchio's "world convention"): each body's inertia is
-# expressed once about the world origin, where a subtree's composite inertia
-# is a plain sum (no transform per level) and a joint's column of H is the
-# dot product of its world motion axis with the descendants' composite forces
-# (no force carried up the chain).  A rigid body's inertia about the world
-# origin is 10 numbers (:data:`WORLD_INERTIA`): m, h = m c and the rotational
-# inertia about the origin, Io = R Ic R^T + m (|c|^2 1 - c c^T).
+# CRBA in world axes: each subtree's composite inertia is held as its mass,
+# centre of mass c and rotational inertia about c, in world axes
+# (:data:`COMPOSITE`), so that a child's adds into its parent's without a
+# rotation (only the parallel-axis term of the two centres), and an entry of
+# H is a dot product of a joint's world axis with the composite momentum of a
+# descendant's unit rate, taken about the composite's centre.  Every lever arm
+# is a difference of nearby points (a joint and a subtree's centre): about
+# the world origin instead (Pinocchio's world convention), the inertia of a
+# small link far from the origin is the difference of large numbers, and
+# the mass matrix of a servicer 10 m from the origin lost 4 digits
+# (2.3e-11 relative against 6.8e-15).
 
-WORLD_INERTIA = Layout("world inertia", head=(("m", 1), ("h", VEC3), ("io", SYM3)))
-WI_SIZE, WI_M, WI_H, WI_IO = WORLD_INERTIA.constants()
-
-
-@jit(inline="always")
-def _world_inertia(body, W, i):
-    """W[i, W_IA:W_IA+WI_SIZE] = body i's inertia about the world origin, in
-    world axes (after forward_kinematics)."""
-    m = body[i, B_MASS]
-    cx = W[i, W_OP + X]
-    cy = W[i, W_OP + Y]
-    cz = W[i, W_OP + Z]
-    for k in range(3):
-        cx += W[i, W_OR + XX + k] * body[i, B_COM + k]
-        cy += W[i, W_OR + YX + k] * body[i, B_COM + k]
-        cz += W[i, W_OR + ZX + k] * body[i, B_COM + k]
-    c = (cx, cy, cz)
-    # T = R Ic (row a), then (T R^T)[a, b] for b >= a
-    for a in range(3):
-        t0 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XX]
-              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YX]
-              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZX])
-        t1 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XY]
-              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YY]
-              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZY])
-        t2 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XZ]
-              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YZ]
-              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZZ])
-        for b in range(a, 3):
-            v = (t0 * W[i, W_OR + 3 * b + X] + t1 * W[i, W_OR + 3 * b + Y]
-                 + t2 * W[i, W_OR + 3 * b + Z])
-            if a == b:
-                v += m * (cx * cx + cy * cy + cz * cz - c[a] * c[a])
-            else:
-                v -= m * c[a] * c[b]
-            W[i, W_IA + WI_IO + _sym_index(a, b)] = v
-    W[i, W_IA + WI_M] = m
-    W[i, W_IA + WI_H + X] = m * cx
-    W[i, W_IA + WI_H + Y] = m * cy
-    W[i, W_IA + WI_H + Z] = m * cz
+COMPOSITE = Layout("composite inertia", head=(("m", 1), ("c", VEC3), ("ic", SYM3)))
+CI_SIZE, CI_M, CI_C, CI_IC = COMPOSITE.constants()
 
 
 @jit(inline="always")
@@ -542,83 +509,150 @@ def _sym_index(a, b):
 
 
 @jit(inline="always")
-def _world_inertia_times(W, i, s_at, f_at):
-    """W[fr, fc:fc+6] = Y_i s: the world-origin inertia W[i, W_IA:] times the
-    world-origin motion s = W[sr, sc:sc+6]: (m s_lin - h x s_ang,
-    Io s_ang + h x s_lin)."""
-    sr, sc = s_at
-    fr, fc = f_at
-    o = W_IA
-    m = W[i, o + WI_M]
-    hx, hy, hz = W[i, o + WI_H + X], W[i, o + WI_H + Y], W[i, o + WI_H + Z]
-    lx, ly, lz = W[sr, sc + LIN + X], W[sr, sc + LIN + Y], W[sr, sc + LIN + Z]
-    wx, wy, wz = W[sr, sc + ANG + X], W[sr, sc + ANG + Y], W[sr, sc + ANG + Z]
-    ixx, ixy, ixz = W[i, o + WI_IO + SYM_XX], W[i, o + WI_IO + SYM_XY], W[i, o + WI_IO + SYM_XZ]
-    iyy, iyz, izz = W[i, o + WI_IO + SYM_YY], W[i, o + WI_IO + SYM_YZ], W[i, o + WI_IO + SYM_ZZ]
-    W[fr, fc + LIN + X] = m * lx - (hy * wz - hz * wy)
-    W[fr, fc + LIN + Y] = m * ly - (hz * wx - hx * wz)
-    W[fr, fc + LIN + Z] = m * lz - (hx * wy - hy * wx)
-    W[fr, fc + ANG + X] = ixx * wx + ixy * wy + ixz * wz + (hy * lz - hz * ly)
-    W[fr, fc + ANG + Y] = ixy * wx + iyy * wy + iyz * wz + (hz * lx - hx * lz)
-    W[fr, fc + ANG + Z] = ixz * wx + iyz * wy + izz * wz + (hx * ly - hy * lx)
+def _origin_from_root(topo, W, i):
+    """W[i, W_OREL:] = body i's origin relative to its root's, world axes,
+    summed from the root (after forward_kinematics): not the difference of
+    two world positions, which carries their rounding (a base 10 m from the
+    world origin: 2e-15 m, a tenth of a ppm of a wrist's lever arm)."""
+    p = topo[i, T_PARENT]
+    for a in range(3):
+        if p < 0:
+            W[i, W_OREL + a] = 0.0
+        else:
+            s = W[p, W_OREL + a]
+            for k in range(3):
+                s += W[p, W_OR + 3 * a + k] * W[i, W_P + k]
+            W[i, W_OREL + a] = s
 
 
 @jit(inline="always")
-def _joint_world_axis(topo, body, W, i):
-    """W[i, W_U:W_U+6] = the world-origin motion of body i's one-DOF joint at
-    unit rate: (o x a, a) for a revolute joint, (a, 0) for a prismatic one
-    (a: the axis in world axes, o: the joint's origin, the body's)."""
-    ax = (W[i, W_OR + XX] * body[i, B_AXIS + X] + W[i, W_OR + XY] * body[i, B_AXIS + Y]
-          + W[i, W_OR + XZ] * body[i, B_AXIS + Z])
-    ay = (W[i, W_OR + YX] * body[i, B_AXIS + X] + W[i, W_OR + YY] * body[i, B_AXIS + Y]
-          + W[i, W_OR + YZ] * body[i, B_AXIS + Z])
-    az = (W[i, W_OR + ZX] * body[i, B_AXIS + X] + W[i, W_OR + ZY] * body[i, B_AXIS + Y]
-          + W[i, W_OR + ZZ] * body[i, B_AXIS + Z])
-    if topo[i, T_JTYPE] == J_REVOLUTE:
-        ox, oy, oz = W[i, W_OP + X], W[i, W_OP + Y], W[i, W_OP + Z]
-        W[i, W_U + LIN + X] = oy * az - oz * ay
-        W[i, W_U + LIN + Y] = oz * ax - ox * az
-        W[i, W_U + LIN + Z] = ox * ay - oy * ax
-        W[i, W_U + ANG + X] = ax
-        W[i, W_U + ANG + Y] = ay
-        W[i, W_U + ANG + Z] = az
-    else:
-        W[i, W_U + LIN + X] = ax
-        W[i, W_U + LIN + Y] = ay
-        W[i, W_U + LIN + Z] = az
-        W[i, W_U + ANG + X] = 0.0
-        W[i, W_U + ANG + Y] = 0.0
-        W[i, W_U + ANG + Z] = 0.0
+def _body_composite(body, W, i):
+    """W[i, W_IA:W_IA+CI_SIZE] = body i alone: its mass, centre of mass and
+    rotational inertia about it, world axes, its centre relative to the
+    root's origin (after :func:`_origin_from_root`)."""
+    o = W_IA
+    W[i, o + CI_M] = body[i, B_MASS]
+    for a in range(3):
+        s = W[i, W_OREL + a]
+        for k in range(3):
+            s += W[i, W_OR + 3 * a + k] * body[i, B_COM + k]
+        W[i, o + CI_C + a] = s
+    # R Ic R^T: row a of T = R Ic, then (T R^T)[a, b] for b >= a
+    for a in range(3):
+        t0 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XX]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YX]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZX])
+        t1 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XY]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YY]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZY])
+        t2 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XZ]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YZ]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZZ])
+        for b in range(a, 3):
+            W[i, o + CI_IC + _sym_index(a, b)] = (t0 * W[i, W_OR + 3 * b + X]
+                                                  + t1 * W[i, W_OR + 3 * b + Y]
+                                                  + t2 * W[i, W_OR + 3 * b + Z])
+
+
+@jit(inline="always")
+def _composite_add(W, i, p):
+    """Parent p's composite += child i's: m = mp + mi, c moves by mi/m of
+    d = ci - cp, Ic gains the reduced mass mu = mp mi / m times
+    (|d|^2 1 - d d^T)."""
+    o = W_IA
+    mp = W[p, o + CI_M]
+    mi = W[i, o + CI_M]
+    m = mp + mi
+    if mi <= 0.0:   # a massless child adds its rotational inertia only
+        for k in range(SYM3):
+            W[p, o + CI_IC + k] += W[i, o + CI_IC + k]
+        return
+    dx = W[i, o + CI_C + X] - W[p, o + CI_C + X]
+    dy = W[i, o + CI_C + Y] - W[p, o + CI_C + Y]
+    dz = W[i, o + CI_C + Z] - W[p, o + CI_C + Z]
+    f = mi / m
+    mu = mp * f
+    d = (dx, dy, dz)
+    dd = dx * dx + dy * dy + dz * dz
+    for a in range(3):
+        for b in range(a, 3):
+            w = W[i, o + CI_IC + _sym_index(a, b)] - mu * d[a] * d[b]
+            if a == b:
+                w += mu * dd
+            W[p, o + CI_IC + _sym_index(a, b)] += w
+    W[p, o + CI_C + X] += f * dx
+    W[p, o + CI_C + Y] += f * dy
+    W[p, o + CI_C + Z] += f * dz
+    W[p, o + CI_M] = m
+
+
+@jit(inline="always")
+def _world_axis(body, W, i):
+    """W[i, W_U:W_U+3] = body i's joint axis in world axes."""
+    for a in range(3):
+        W[i, W_U + a] = (W[i, W_OR + 3 * a + X] * body[i, B_AXIS + X]
+                         + W[i, W_OR + 3 * a + Y] * body[i, B_AXIS + Y]
+                         + W[i, W_OR + 3 * a + Z] * body[i, B_AXIS + Z])
+
+
+@jit(inline="always")
+def _momentum_of_rate(topo, W, i):
+    """The composite momentum of subtree i at a unit rate of its one-DOF
+    joint, about the composite's centre c: (L, K) = (m a x (c - o), Ic a)
+    for a revolute joint (axis a through o), (m a, 0) for a prismatic one."""
+    o = W_IA
+    m = W[i, o + CI_M]
+    ax, ay, az = W[i, W_U + X], W[i, W_U + Y], W[i, W_U + Z]
+    if topo[i, T_JTYPE] != J_REVOLUTE:
+        return (m * ax, m * ay, m * az, 0.0, 0.0, 0.0)
+    rx = W[i, o + CI_C + X] - W[i, W_OREL + X]
+    ry = W[i, o + CI_C + Y] - W[i, W_OREL + Y]
+    rz = W[i, o + CI_C + Z] - W[i, W_OREL + Z]
+    ixx, ixy, ixz = W[i, o + CI_IC + SYM_XX], W[i, o + CI_IC + SYM_XY], W[i, o + CI_IC + SYM_XZ]
+    iyy, iyz, izz = W[i, o + CI_IC + SYM_YY], W[i, o + CI_IC + SYM_YZ], W[i, o + CI_IC + SYM_ZZ]
+    return (m * (ay * rz - az * ry), m * (az * rx - ax * rz), m * (ax * ry - ay * rx),
+            ixx * ax + ixy * ay + ixz * az, ixy * ax + iyy * ay + iyz * az,
+            ixz * ax + iyz * ay + izz * az)
+
+
+@jit(inline="always")
+def _axis_momentum(W, j, c, a, f):
+    """The component along the axis a through body j's origin of the
+    momentum f = (L, K) taken about the point c: a . K + L . (a x (c - o_j))
+    (a . ((c - o_j) x L) as a triple product with a x r first: for the
+    diagonal entry it is m |a x r|^2, without the cancellation of
+    |r|^2 - (a . r)^2 when r lies near the axis)."""
+    rx = c[X] - W[j, W_OREL + X]
+    ry = c[Y] - W[j, W_OREL + Y]
+    rz = c[Z] - W[j, W_OREL + Z]
+    ax, ay, az = a
+    return (ax * f[ANG + X] + ay * f[ANG + Y] + az * f[ANG + Z]
+            + f[LIN + X] * (ay * rz - az * ry) + f[LIN + Y] * (az * rx - ax * rz)
+            + f[LIN + Z] * (ax * ry - ay * rx))
 
 
 @jit(inline="always")
 def _free_block(W, i, vi, H):
-    """H's 6x6 block of body i's free joint: its composite inertia at its
-    origin o in its own axes, [[m 1, -[hb]x], [[hb]x, Ib]] with
-    hb = R^T (h - m o) and Ib = R^T Io' R, Io' the composite inertia about o:
-    Io' = Io + h o^T + o h^T - 2 (o.h) 1 + m (|o|^2 1 - o o^T)."""
+    """H's 6x6 block of body i's free joint: the whole subtree's inertia at
+    i's origin o in i's axes, [[m 1, -[hb]x], [[hb]x, Ib]], hb = m R^T d,
+    Ib = R^T (Ic + m (|d|^2 1 - d d^T)) R, d = c - o."""
     o = W_IA
-    m = W[i, o + WI_M]
-    ox, oy, oz = W[i, W_OP + X], W[i, W_OP + Y], W[i, W_OP + Z]
-    hx, hy, hz = W[i, o + WI_H + X], W[i, o + WI_H + Y], W[i, o + WI_H + Z]
-    oh = ox * hx + oy * hy + oz * hz
-    oo = ox * ox + oy * oy + oz * oz
-    op = (ox, oy, oz)
-    hp = (hx, hy, hz)
-    # Io' (world axes), upper triangle into the scratch row's first SYM3 entries
     nb = W.shape[0] - 1
-    for a in range(3):
+    m = W[i, o + CI_M]
+    dx = W[i, o + CI_C + X] - W[i, W_OREL + X]
+    dy = W[i, o + CI_C + Y] - W[i, W_OREL + Y]
+    dz = W[i, o + CI_C + Z] - W[i, W_OREL + Z]
+    d = (dx, dy, dz)
+    dd = dx * dx + dy * dy + dz * dz
+    for a in range(3):   # the inertia about o, world axes, into the scratch row
         for b in range(a, 3):
-            v = (W[i, o + WI_IO + _sym_index(a, b)] + hp[a] * op[b] + op[a] * hp[b]
-                 - m * op[a] * op[b])
+            v = W[i, o + CI_IC + _sym_index(a, b)] - m * d[a] * d[b]
             if a == b:
-                v += m * oo - 2.0 * oh
+                v += m * dd
             W[nb, S_VEC + _sym_index(a, b)] = v
-    # hb = R^T (h - m o)
-    gx, gy, gz = hx - m * ox, hy - m * oy, hz - m * oz
-    bx = W[i, W_OR + XX] * gx + W[i, W_OR + YX] * gy + W[i, W_OR + ZX] * gz
-    by = W[i, W_OR + XY] * gx + W[i, W_OR + YY] * gy + W[i, W_OR + ZY] * gz
-    bz = W[i, W_OR + XZ] * gx + W[i, W_OR + YZ] * gy + W[i, W_OR + ZZ] * gz
+    bx = m * (W[i, W_OR + XX] * dx + W[i, W_OR + YX] * dy + W[i, W_OR + ZX] * dz)
+    by = m * (W[i, W_OR + XY] * dx + W[i, W_OR + YY] * dy + W[i, W_OR + ZY] * dz)
+    bz = m * (W[i, W_OR + XZ] * dx + W[i, W_OR + YZ] * dy + W[i, W_OR + ZZ] * dz)
     for a in range(3):
         for b in range(3):
             H[vi + LIN + a, vi + LIN + b] = m if a == b else 0.0
@@ -633,7 +667,7 @@ def _free_block(W, i, vi, H):
         H[vi + LIN + a, vi + ANG + a] = 0.0
         for b in range(3):
             H[vi + ANG + b, vi + LIN + a] = H[vi + LIN + a, vi + ANG + b]
-    # Ib = R^T Io' R: (R^T Io')[a, k] = sum_l R[l, a] Io'[l, k]
+    # Ib = R^T Io R: (R^T Io)[a, k] = sum_l R[l, a] Io[l, k]
     for a in range(3):
         t0 = (W[i, W_OR + XX + a] * W[nb, S_VEC + _sym_index(X, X)]
               + W[i, W_OR + YX + a] * W[nb, S_VEC + _sym_index(X, Y)]
@@ -650,69 +684,48 @@ def _free_block(W, i, vi, H):
             H[vi + ANG + b, vi + ANG + a] = v
 
 
-@jit(inline="always")
-def _axis_dot_force(W, j, f):
-    """S_j . f: body j's world joint axis W[j, W_U:] against the force f
-    (a 6-tuple, linear then angular)."""
-    return (W[j, W_U + LIN + X] * f[LIN + X] + W[j, W_U + LIN + Y] * f[LIN + Y]
-            + W[j, W_U + LIN + Z] * f[LIN + Z] + W[j, W_U + ANG + X] * f[ANG + X]
-            + W[j, W_U + ANG + Y] * f[ANG + Y] + W[j, W_U + ANG + Z] * f[ANG + Z])
-
-
-@jit(inline="always")
-def _free_rows(W, j, vj, f, vi, H):
-    """H[vj:vj+6, vi] (and its mirror) of a descendant's composite force
-    f (a 6-tuple, world, at the origin) on body j's free joint: its linear
-    axes R e_c give R^T f_lin, its angular ones (o x R e_c, R e_c) give
-    R^T (f_ang + f_lin x o)."""
-    fx, fy, fz = f[LIN + X], f[LIN + Y], f[LIN + Z]
-    ox, oy, oz = W[j, W_OP + X], W[j, W_OP + Y], W[j, W_OP + Z]
-    gx = f[ANG + X] + (fy * oz - fz * oy)
-    gy = f[ANG + Y] + (fz * ox - fx * oz)
-    gz = f[ANG + Z] + (fx * oy - fy * ox)
-    for c in range(3):
-        rx, ry, rz = W[j, W_OR + XX + c], W[j, W_OR + YX + c], W[j, W_OR + ZX + c]
-        h = rx * fx + ry * fy + rz * fz
-        H[vj + LIN + c, vi] = h
-        H[vi, vj + LIN + c] = h
-        h = rx * gx + ry * gy + rz * gz
-        H[vj + ANG + c, vi] = h
-        H[vi, vj + ANG + c] = h
-
-
 @jit(nrt=False, forceinline=False)
 def crba(topo, body, q, W, H):
     """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2, in
-    world axes)."""
+    world axes about the composites' centres of mass)."""
     forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
-    F = S_VEC2     # a one-DOF joint's composite force (scratch row)
     for i in range(nb):
-        _world_inertia(body, W, i)
+        _origin_from_root(topo, W, i)
+        _body_composite(body, W, i)
     for i in range(nb - 1, -1, -1):
         p = topo[i, T_PARENT]
         if p >= 0:
-            for k in range(WI_SIZE):
-                W[p, W_IA + k] += W[i, W_IA + k]
+            _composite_add(W, i, p)
     H[:, :] = 0.0
     for i in range(nb):
         vi = topo[i, T_VI]
         if topo[i, T_JTYPE] == J_FREE:
             _free_block(W, i, vi, H)
             continue
-        _joint_world_axis(topo, body, W, i)
-        _world_inertia_times(W, i, (i, W_U), (nb, F))
-        # the force in registers: the stores into H below could alias W
-        f = (W[nb, F + LIN + X], W[nb, F + LIN + Y], W[nb, F + LIN + Z],
-             W[nb, F + ANG + X], W[nb, F + ANG + Y], W[nb, F + ANG + Z])
-        H[vi, vi] = _axis_dot_force(W, i, f)
-        j = topo[i, T_PARENT]
+        _world_axis(body, W, i)
+        f = _momentum_of_rate(topo, W, i)
+        c = (W[i, W_IA + CI_C + X], W[i, W_IA + CI_C + Y], W[i, W_IA + CI_C + Z])
+        j = i
         while j >= 0:
             vj = topo[j, T_VI]
-            if topo[j, T_JTYPE] == J_FREE:
-                _free_rows(W, j, vj, f, vi, H)
+            jt = topo[j, T_JTYPE]
+            if jt == J_FREE:
+                # linear unit rates (R e_k): R^T L; angular (R e_k about o_j)
+                for k in range(3):
+                    u = (W[j, W_OR + XX + k], W[j, W_OR + YX + k], W[j, W_OR + ZX + k])
+                    h = u[X] * f[LIN + X] + u[Y] * f[LIN + Y] + u[Z] * f[LIN + Z]
+                    H[vj + LIN + k, vi] = h
+                    H[vi, vj + LIN + k] = h
+                    h = _axis_momentum(W, j, c, u, f)
+                    H[vj + ANG + k, vi] = h
+                    H[vi, vj + ANG + k] = h
             else:
-                h = _axis_dot_force(W, j, f)
+                if jt == J_REVOLUTE:
+                    h = _axis_momentum(W, j, c, (W[j, W_U + X], W[j, W_U + Y], W[j, W_U + Z]), f)
+                else:                  # a_j . L
+                    h = (W[j, W_U + X] * f[LIN + X] + W[j, W_U + Y] * f[LIN + Y]
+                         + W[j, W_U + Z] * f[LIN + Z])
                 H[vj, vi] = h
                 H[vi, vj] = h
             j = topo[j, T_PARENT]
