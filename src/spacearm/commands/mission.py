@@ -54,8 +54,10 @@ pose sensor and the MEKF, the approach re-planned from the estimate, the
 grasp through contact, the hold and the arm's detumbling; it writes
 metrics.json (success and its reason, peak contact force and impulse, the
 servicer's attitude excursion, joint-limit margins, final relative rates,
-energy, momentum, the grasp point predicted beside the truth) and
-contact.png rates.png base.png torques.png momentum.png.
+energy, momentum, the grasp point predicted beside the truth),
+contact.png rates.png base.png torques.png momentum.png, and capture.gif
+(base, arm, target and fixture, the estimated pose as a ghost; [animation]
+frames, fps; frames = 0 writes none).
 """
 
 from __future__ import annotations
@@ -78,7 +80,7 @@ HELP = "fly the debris-capture mission (approach, grasp, stow); compare controll
 DEFAULT_CONTROLLERS = ("ctc", "smc", "nsmctc")
 DEFAULT_OUT = "results-mission"
 FILES_3D = ("metrics.json", "contact.png", "rates.png", "base.png", "torques.png",
-            "momentum.png")
+            "momentum.png", "capture.gif")
 FILES = ("metrics.json", "report.html", "capture.gif", "scenario.toml", "joints.png",
          "errors.png", "capture.png", "torques.png", "base.png", "sweep.png")
 MAX_GIF_SIDE = 2 ** 15  # pixels per side of the animation (Agg draws below 2**16)
@@ -142,6 +144,41 @@ def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> bud
     return budget.check(total, src, max_steps, max_memory)
 
 
+def check_budget_3d(sc, max_steps: int, max_memory: int) -> budget.Cost:
+    """A 3-D capture's steps and memory, before anything runs: the approach
+    (``[scenario] approach_step``), the contact and hold (``dt``, 4 stages
+    a step), the locked detumbling (``[detumble] step``), the filter's
+    estimates (a 12 x 12 covariance each) and the GIF; refused above the
+    limits naming the keys."""
+    import math
+
+    s, det, src = sc.settings, sc.detumble, sc.source
+    tc = sc.t_capture
+    t0 = tc - s["grasp_lead"]
+    grasp = s["grasp_lead"] + min(s["hold"], det["lock_after"])
+    locked = max(s["hold"] - det["lock_after"], 0.0)
+    phases = ((t0, s["approach_step"]), (grasp, s["dt"]), (locked, det["step"]))
+    steps = sum(math.ceil(d / h) for d, h in phases)
+    estimates = math.ceil(tc * sc.sensor.rate_hz) + 1
+    cost = budget.Cost(steps=float(steps), logged=float(steps),
+                       memory=float(steps * budget.BYTES_PER_LOGGED + estimates * 2048),
+                       keys="[approach] t_capture, [scenario] approach_step, dt, grasp_lead, "
+                            "hold, [detumble] step, lock_after",
+                       remedy="use larger steps or a shorter hold",
+                       step_remedy="use larger steps ([scenario] approach_step, dt, "
+                                   "[detumble] step) or a shorter hold")
+    runs = budget.check(cost, src, max_steps, max_memory)
+    if not sc.animation["frames"]:
+        return runs
+    from spacearm.mission.animation3d import FRAME_PX
+
+    gif = budget.check(budget.gif_cost(sc.animation["frames"], *FRAME_PX,
+                                       keys="[animation] frames"), src, max_steps, max_memory)
+    total = (runs + gif).named("the run and [animation] frames together",
+                               "use fewer frames, larger steps or a shorter hold")
+    return budget.check(total, src, max_steps, max_memory)
+
+
 def _controllers(values) -> list[str]:
     if not values:
         return list(DEFAULT_CONTROLLERS)
@@ -186,7 +223,7 @@ def run(args) -> int:
             raise SpacearmError("--controller: a capture-3d scenario flies its own "
                                 "[detumble] joint damping; --controller is for planar "
                                 "capture scenarios")
-        return _fly_3d(sc3, out, t_start)
+        return _fly_3d(sc3, out, t_start, args)
     check_budget(sc, len(names), args.max_steps, args.max_memory)
     checked = sample_time.warn(sc, names, args.strict, "spacearm mission")
     from spacearm.progress import bar
@@ -241,11 +278,12 @@ def _fly(args, sc, names, out, t_start, progress, checked=None) -> int:
     return 1 if failed else 0
 
 
-def _fly_3d(sc, out, t_start) -> int:
+def _fly_3d(sc, out, t_start, args=None) -> int:
     """A 3-D capture (``[scenario] kind = "capture-3d"``): sensor, MEKF,
     re-planned approach, grasp through contact, hold and detumble; writes
-    metrics.json and the plots.  Exit 0 when held, 1 otherwise (the reason
-    on stderr)."""
+    metrics.json, the plots and capture.gif (``[animation] frames``, 0: none).
+    Exit 0 when held, 1 otherwise (the reason on stderr)."""
+    from spacearm.mission.animation3d import animate_3d
     from spacearm.mission.capture3d import fly_capture_3d, save_plots_3d
     from spacearm.mission.planning import PlanningError
     from spacearm.output import staged_output, write_json
@@ -253,13 +291,20 @@ def _fly_3d(sc, out, t_start) -> int:
     def say(line):
         sys.stderr.write(f"spacearm mission: {line}\n")
 
+    if args is not None:
+        check_budget_3d(sc, args.max_steps, args.max_memory)
     try:
         run = fly_capture_3d(sc, progress=say)
     except PlanningError as exc:
         raise SpacearmError(f"{sc.source}: [approach] {exc}") from None
     metrics = run.metrics()
+    anim = sc.animation
     with staged_output(out, FILES_3D) as stage:
         save_plots_3d(run, stage)
+        if anim["frames"]:
+            t0 = time.perf_counter()
+            animate_3d(run, stage / "capture.gif", frames=anim["frames"], fps=anim["fps"])
+            metrics["runtime_s"]["gif"] = time.perf_counter() - t0
         metrics["runtime_s"]["total"] = time.perf_counter() - t_start
         write_json(stage / "metrics.json", metrics)
         files = sorted(p.name for p in stage.iterdir())

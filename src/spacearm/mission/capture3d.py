@@ -107,8 +107,14 @@ DETUMBLE_FIELDS: dict[str, Field] = {
     "attitude_bound_deg": Field("float", 30.0, lo=0.0, lo_open=True, hi=180.0,
                                 doc="the servicer's attitude excursion allowed [deg]"),
 }
+ANIMATION_FIELDS: dict[str, Field] = {
+    "frames": Field("int", 60, lo=0, hi=1000,
+                    doc="frames of capture.gif, evenly spaced in time (0: no GIF)"),
+    "fps": Field("float", 10.0, lo=1.0, hi=50.0, doc="frames per second of capture.gif"),
+}
 TABLES = ("scenario", "robot", "target", "pose_sensor", "estimator", "contact", "approach",
-          "gripper", "detumble")
+          "gripper", "detumble", "animation")
+OPTIONAL_TABLES = ("robot", "animation")
 
 
 @dataclass
@@ -131,6 +137,7 @@ class Capture3DScenario:
     settings: dict
     detumble: dict
     doc: dict = field(default_factory=dict)
+    animation: dict = field(default_factory=lambda: {"frames": 60, "fps": 10.0})
 
     @property
     def t_capture(self) -> float:
@@ -154,11 +161,11 @@ def build_capture_3d(raw: dict, source: str) -> Capture3DScenario:
             raise ScenarioError(f"{source}: unknown section [{name}]; expected one of "
                                 f"{', '.join('[' + t + ']' for t in TABLES)}")
     for name in TABLES[1:]:
-        if name != "robot" and name not in raw:
+        if name not in OPTIONAL_TABLES and name not in raw:
             raise ScenarioError(f"{source}: [{name}]: required in a {KIND} scenario")
-    plain = validate({k: raw.get(k, {}) for k in ("scenario", "robot", "detumble")},
+    plain = validate({k: raw.get(k, {}) for k in ("scenario", "robot", "detumble", "animation")},
                      {"scenario": SCENARIO_FIELDS, "robot": ROBOT_FIELDS,
-                      "detumble": DETUMBLE_FIELDS}, source)
+                      "detumble": DETUMBLE_FIELDS, "animation": ANIMATION_FIELDS}, source)
     s, rb = plain["scenario"], plain["robot"]
     base_dir = Path(source).parent
     try:
@@ -216,7 +223,8 @@ def build_capture_3d(raw: dict, source: str) -> Capture3DScenario:
         name=s.get("name") or Path(source).stem, source=source,
         description=s["description"], robot=robot, q0=q0, target=target, fixture=fixture,
         sensor=sensor, filter=flt, sigma0=np.asarray(sigma0, float), law=law,
-        approach=approach, gripper=gripper, settings=s, detumble=plain["detumble"], doc=raw)
+        approach=approach, gripper=gripper, settings=s, detumble=plain["detumble"], doc=raw,
+        animation=plain["animation"])
 
 
 def load_capture_3d(name_or_path) -> Capture3DScenario:
