@@ -63,6 +63,7 @@ from spacearm.mission.approach import (
 )
 from spacearm.mission.contact import S_C, S_H, S_P, S_Q, ContactLaw, contact_from_table
 from spacearm.mission.estimation import TargetFilter, Track, estimator_from_table
+from spacearm.mission.grasp_kernel import damped
 from spacearm.mission.gripper import (
     GraspRun,
     Gripper,
@@ -418,6 +419,29 @@ def _draw_initial(sc: Capture3DScenario):
                              tgt.rate + s[9:12], sc.sigma0)
 
 
+def interp_rows(t: float, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(t, xp, fp[:, j])`` for every column j at once (the same
+    arithmetic: the bracketing interval's slope times the offset)."""
+    if t <= xp[0]:
+        return fp[0].copy()
+    if t >= xp[-1]:
+        return fp[-1].copy()
+    j = int(np.searchsorted(xp, t, side="right")) - 1
+    if t == xp[j]:
+        return fp[j].copy()
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    return slope * (t - xp[j]) + fp[j]
+
+
+def _target_momenta(tgt: Target, times: np.ndarray) -> np.ndarray:
+    """The free target's momentum (n, 6) on an evenly spaced grid from 0,
+    from one propagation (:meth:`Target.propagate`)."""
+    tum = tgt.propagate(times)
+    p = tgt.mass * np.asarray(tgt.velocity, float)
+    spin = Rotation.from_quat(tum.quat).apply(tum.rate @ tgt.inertia.T)
+    return np.hstack([np.broadcast_to(p, (len(times), 3)), np.cross(tum.com, p) + spin])
+
+
 def target_momentum(tgt: Target, t: float) -> np.ndarray:
     """The free target's momentum at t (linear, angular about the origin)."""
     com, quat, rate = tgt.state_at(t)
@@ -463,9 +487,9 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     kp, kd = s["kp"], s["kd"]
 
     def control(t, q, v):   # the plan's torque and a joint PD (internal torques)
-        qr = np.array([np.interp(t, plan.t, plan.q[:, j]) for j in range(nj)])
-        qdr = np.array([np.interp(t, plan.t, plan.qd[:, j]) for j in range(nj)])
-        ff = np.array([np.interp(t, plan.t_plan, plan.tau[:, j]) for j in range(nj)])
+        qr = interp_rows(t, plan.t, plan.q)
+        qdr = interp_rows(t, plan.t, plan.qd)
+        ff = interp_rows(t, plan.t_plan, plan.tau)
         return ff + Hs @ (kp * (qr - q[7:]) + kd * (qdr - v[6:]))
 
     clock = time.perf_counter()
@@ -477,10 +501,12 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     TA = h * np.arange(n + 1)
     QA, VA = np.empty((n + 1, robot.nq)), np.empty((n + 1, robot.nv))
     PA, UA = np.empty((n + 1, 6)), np.zeros((n + 1, nj))
+    PA[:] = _target_momenta(tgt, TA)
     for k in range(n + 1):
         QA[k], VA[k] = q, v
         lin, ang = robot.momentum(q, v)
-        PA[k] = np.concatenate([lin, ang]) + target_momentum(tgt, TA[k])
+        PA[k, :3] += lin
+        PA[k, 3:] += ang
         if k == n:
             break
         UA[k] = control(TA[k], q, v)
@@ -545,7 +571,6 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
     # the plastic join: the generalized momentum kept, M_l v_l = M v + J_c^T h_t
     # (J_c the gripper Jacobian moved to the target's centre of mass, h_t its
     # momentum there): the total momentum is kept, the energy can only drop
-    nb = robot.n_base
     J = robot.jacobian(q, sc.gripper.link)
     r = s[S_C:S_C + 3] - pg
     Jc = J.copy()
@@ -558,17 +583,8 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
     n = max(1, int(round(duration / h)))
     t0 = float(g.t[-1])
     TL = t0 + h * np.arange(n + 1)
-    QL, VL = np.empty((n + 1, robot.nq)), np.empty((n + 1, robot.nv))
-    PL, UL = np.empty((n + 1, 6)), np.zeros((n + 1, robot.n_joints))
-    for k in range(n + 1):
-        QL[k], VL[k] = q, v
-        lin, ang = locked.momentum(q, v)
-        PL[k, :3], PL[k, 3:] = lin, ang
-        if k == n:
-            break
-        UL[k] = -D @ v[nb:]
-        q, v = locked.step(q, v, UL[k], h)
-    UL[n] = UL[n - 1]
+    # the compiled loop: the locked robot's RK4 under tau = -D qd
+    QL, VL, PL, UL = damped(locked, q, v, D, h, n)
     run.locked, run.t_lock, run.q_lock, run.v_lock = locked, TL, QL, VL
     run.momentum_lock, run.tau_lock, run.lock_pose = PL, UL, (c_local, R_local)
 

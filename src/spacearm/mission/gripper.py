@@ -61,21 +61,13 @@ from scipy.spatial.transform import Rotation
 
 from spacearm.fields import Field
 from spacearm.mission.contact import (
-    BODY,
-    BODY_SIZE,
     S_C,
     S_H,
     S_P,
     S_Q,
     SPHERE,
     STATE_SIZE,
-    TORQUE,
-    W_F,
-    W_R,
-    WORK_SIZE,
     ContactLaw,
-    contact_forces,
-    shape_row,
 )
 from spacearm.mission.target import Fixture, Target
 from spacearm.validation import SpacearmError
@@ -219,84 +211,14 @@ def fly_grasp(robot, q, v, target: Target, st, fixture: Fixture, law: ContactLaw
     if robot.base != "free":
         raise SpacearmError(f"robot: a 3-D grasp needs a free base, this robot's is "
                             f"{robot.base}")
+    from spacearm.mission import grasp_kernel as gk
+
     nq, nv = robot.nq, robot.nv
-    qdot = robot.base_type.qdot
-    nqb, nb = robot.base_type.nq, robot.n_base
-    spheres = gripper.spheres(fixture)
-    shape = shape_row(fixture, target.com)
-    c = law.vector()
-    body = np.zeros((2, BODY_SIZE))
-    body[0] = BODY.pack(0, mass=1.0, inertia_inv=np.eye(3).reshape(9))
-    body[1] = BODY.pack(0, mass=target.mass, inertia_inv=target.inertia_inv.reshape(9))
-    S = np.zeros((2, STATE_SIZE))
-    W = np.zeros((2, WORK_SIZE))
-    Iinv = target.inertia_inv
-    lo, hi = robot.tree.lower, robot.tree.upper
-    fix_pos = fixture.position - target.com
-    hold = {"on": False, "rel_p": None, "rel_R": None}
-
-    def spin(s):
-        """The target's spin about its com from its momentum about the origin."""
-        return s[S_H:S_H + 3] - np.cross(s[S_C:S_C + 3], s[S_P:S_P + 3])
-
-    def wrench(qq, vv, s):
-        """(the wrench on the gripper (force, torque about its origin, world),
-        its origin, force and torque on the target about its com, the normal
-        force, the hold's force norm)."""
-        T = robot.frame_pose(qq, gripper.link)
-        J = robot.jacobian(qq, gripper.link)
-        tw = J @ vv
-        Rt = Rotation.from_quat(s[S_Q:S_Q + 4]).as_matrix()
-        ct = s[S_C:S_C + 3]
-        wt = Rt @ (Iinv @ (Rt.T @ spin(s)))
-        if not hold["on"]:
-            S[0, S_C:S_C + 3] = T[:3, 3]
-            S[0, S_P:S_P + 3] = tw[:3]
-            S[0, S_H:S_H + 3] = tw[3:]
-            W[0, W_R:W_R + 9] = T[:3, :3].reshape(9)
-            S[1] = s
-            S[1, S_H:S_H + 3] = spin(s)
-            W[1, W_R:W_R + 9] = Rt.reshape(9)
-            fn, _ = contact_forces(c, body, spheres, shape, S, W, 0, 1)
-            fa = W[0, W_F:W_F + 6].copy()
-            ft = W[1, W_F:W_F + 3].copy()
-            tt = W[1, W_F + TORQUE:W_F + TORQUE + 3].copy()
-            return J, fa, T[:3, 3], ft, tt, fn, 0.0, wt
-        # the hold: a spring-damper from the gripper's frame to the frame it
-        # had on the fixture at closure, force at the gripper's origin
-        pg, Rg = T[:3, 3], T[:3, :3]
-        p_goal = ct + Rt @ hold["rel_p"]
-        R_goal = Rt @ hold["rel_R"]
-        v_goal = s[S_P:S_P + 3] / target.mass + np.cross(wt, pg - ct)
-        f = gripper.stiffness * (p_goal - pg) + gripper.damping * (v_goal - tw[:3])
-        rot = Rotation.from_matrix(R_goal @ Rg.T).as_rotvec()
-        m = gripper.rot_stiffness * rot + gripper.rot_damping * (wt - tw[3:])
-        fa = np.concatenate([f, m])
-        return (J, fa, pg, -f, -m - np.cross(pg - ct, f), 0.0, float(np.linalg.norm(f)), wt)
-
-    def velocity(qq, y):
-        return np.concatenate([robot.base_velocity(qq, y[6:], y[:6]), y[6:]])
-
-    def rates(qq, y, s, tau):
-        """The state's rates: the robot's q, its momentum (world, about the
-        origin) and joint rates y = (h_r, qd); the target's com, momentum,
-        angular momentum about the origin, quaternion."""
-        vv = velocity(qq, y)
-        J, fa, pg, ft, tt, fn, fh, wt = wrench(qq, vv, s)
-        acc = robot.forward_dynamics(qq, vv, np.concatenate([np.zeros(nb), tau]) + J.T @ fa)
-        dy = np.concatenate([fa[:3], np.cross(pg, fa[:3]) + fa[3:], acc[nb:]])
-        x, yq, z, w = s[S_Q:S_Q + 4]
-        dq = 0.5 * np.array([w * wt[0] + wt[1] * z - wt[2] * yq,     # q' = 1/2 (w, 0) q
-                             w * wt[1] + wt[2] * x - wt[0] * z,
-                             w * wt[2] + wt[0] * yq - wt[1] * x,
-                             -x * wt[0] - yq * wt[1] - z * wt[2]])
-        ds = np.zeros(STATE_SIZE)
-        ds[S_C:S_C + 3] = s[S_P:S_P + 3] / target.mass
-        ds[S_P:S_P + 3] = ft
-        ds[S_H:S_H + 3] = np.cross(s[S_C:S_C + 3], ft) + tt
-        ds[S_Q:S_Q + 4] = dq
-        return np.concatenate([qdot(qq[:nqb], vv[:nb]), vv[nb:]]), dy, ds, fn, fh
-
+    nb = robot.n_base
+    model, contact = gk.pack(robot, target, fixture, law, gripper)
+    work = gk.make_work(robot.tree.topo.shape[0], nq, nv)
+    hold = gk.HOLD.pack(0, armed=1.0)
+    report = np.zeros(gk.REPORT_SIZE)
     n = max(1, int(round(duration / h)))
     ts = t0 + h * np.arange(n + 1)
     Q = np.empty((n + 1, nq))
@@ -312,58 +234,27 @@ def fly_grasp(robot, q, v, target: Target, st, fixture: Fixture, law: ContactLaw
     Q[0], V[0], ST[0] = q, v, st
     P[0] = system_momentum(robot, q, v, target, st)
     outcome, t_out, t_close = "missed", math.nan, math.nan
-    touched = False
     last = n
+    state = (q, y, s, v)
     for k in range(n):
-        if hold["on"] and after_closure is not None:
-            tau = np.asarray(after_closure(ts[k], q, v, t_close, s), float)
+        if hold[gk.H_ON] and after_closure is not None:
+            tau = after_closure(ts[k], q.copy(), v.copy(), t_close, s.copy())
         else:
-            tau = np.asarray(control(ts[k], q, v), float)
-        dq1, a1, d1, fn, fh = rates(q, y, s, tau)
-        FN[k], FH[k] = fn, fh
-        dq2, a2, d2, _, _ = rates(_unit(q + 0.5 * h * dq1), y + 0.5 * h * a1, s + 0.5 * h * d1,
-                                  tau)
-        dq3, a3, d3, _, _ = rates(_unit(q + 0.5 * h * dq2), y + 0.5 * h * a2, s + 0.5 * h * d2,
-                                  tau)
-        dq4, a4, d4, _, _ = rates(_unit(q + h * dq3), y + h * a3, s + h * d3, tau)
-        q = _unit(q + (h / 6.0) * (dq1 + 2 * dq2 + 2 * dq3 + dq4))
-        y = y + (h / 6.0) * (a1 + 2 * a2 + 2 * a3 + a4)
-        s = s + (h / 6.0) * (d1 + 2 * d2 + 2 * d3 + d4)
-        s[S_Q:S_Q + 4] /= np.linalg.norm(s[S_Q:S_Q + 4])
-        v = velocity(q, y)
-        sc = s.copy()
-        sc[S_H:S_H + 3] = spin(s)
-        Q[k + 1], V[k + 1], ST[k + 1] = q, v, sc
-        P[k + 1] = system_momentum(robot, q, v, target, sc)
-        touched |= fn > 0.0
-        # -- closure, failures --
-        T = robot.frame_pose(q, gripper.link)
-        Rt = Rotation.from_quat(s[S_Q:S_Q + 4]).as_matrix()
-        ct = s[S_C:S_C + 3]
-        bar = ct + Rt @ fix_pos
-        local = T[:3, :3].T @ (bar - T[:3, 3])          # the bar's centre, gripper frame
-        failure = None
-        if max(fn, fh) > gripper.force_limit:
-            failure = "force limit"
-        elif np.any(Q[k + 1, nqb:] < lo) or np.any(Q[k + 1, nqb:] > hi):
-            failure = "joint limit"
-        elif not hold["on"] and touched and np.linalg.norm(local) > gripper.push_distance:
-            failure = "pushed away"
-        if failure is not None and outcome in ("missed", "held"):
-            outcome, t_out = failure, float(ts[k + 1])
+            tau = control(ts[k], q.copy(), v.copy())
+        tau = np.ascontiguousarray(tau, dtype=float)
+        gk.grasp_step(model, contact, hold, state, tau, h, work, report)
+        FN[k], FH[k] = report[gk.R_FN], report[gk.R_FH]
+        Q[k + 1], V[k + 1], ST[k + 1] = q, v, s
+        ST[k + 1, S_H:S_H + 3] = report[gk.R_SPIN:gk.R_SPIN + 3]
+        P[k + 1] = report[gk.R_MOM:gk.R_MOM + 6]
+        fail = int(report[gk.R_FAIL])
+        if fail and outcome in ("missed", "held"):
+            outcome, t_out = OUTCOMES[fail], float(ts[k + 1])
             if stop_on_outcome:
                 last = k + 1
                 break
-        if not hold["on"] and outcome == "missed" \
-                and math.hypot(local[0], local[1]) < gripper.capture_tolerance \
-                and abs(local[2]) < 0.5 * fixture.length:
-            J = robot.jacobian(q, gripper.link)
-            tw = J @ v
-            wt = Rt @ (Iinv @ (Rt.T @ spin(s)))
-            vrel = s[S_P:S_P + 3] / target.mass + np.cross(wt, T[:3, 3] - ct) - tw[:3]
-            if np.linalg.norm(vrel) < gripper.capture_speed:
-                hold.update(on=True, rel_p=Rt.T @ (T[:3, 3] - ct), rel_R=Rt.T @ T[:3, :3])
-                outcome, t_out, t_close = "held", float(ts[k + 1]), float(ts[k + 1])
+        if report[gk.R_CLOSED]:
+            outcome, t_out, t_close = "held", float(ts[k + 1]), float(ts[k + 1])
     sl = slice(0, last + 1)
     return GraspRun(ts[sl], Q[sl], V[sl], ST[sl], FN[sl], FH[sl], P[sl], outcome, t_out,
                     t_close)
