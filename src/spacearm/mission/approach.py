@@ -61,6 +61,86 @@ def smoothstep(t, a: float, b: float) -> tuple[float, float]:
     return u ** 3 * (10.0 + u * (-15.0 + 6.0 * u)), 30.0 * u * u * (1.0 - u) ** 2 / (b - a)
 
 
+def smoothsteps(t: np.ndarray, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`smoothstep` at many times (the same arithmetic)."""
+    t = np.asarray(t, float)
+    if b <= a:
+        return np.where(t >= b, 1.0, 0.0), np.zeros_like(t)
+    u = np.clip((t - a) / (b - a), 0.0, 1.0)
+    return u ** 3 * (10.0 + u * (-15.0 + 6.0 * u)), 30.0 * u * u * (1.0 - u) ** 2 / (b - a)
+
+
+def left_jacobians(x: np.ndarray) -> np.ndarray:
+    """:func:`left_jacobian` of many rotation vectors (n, 3) -> (n, 3, 3)."""
+    th = np.linalg.norm(x, axis=1)
+    X = np.zeros((len(x), 3, 3))
+    X[:, 0, 1], X[:, 0, 2], X[:, 1, 2] = -x[:, 2], x[:, 1], -x[:, 0]
+    X[:, 1, 0], X[:, 2, 0], X[:, 2, 1] = x[:, 2], -x[:, 1], x[:, 0]
+    XX = X @ X
+    small = th < 1e-6
+    ts = np.where(small, 1.0, th)
+    a = np.where(small, 0.5, (1.0 - np.cos(ts)) / ts ** 2)
+    b = np.where(small, 1.0 / 6.0, (ts - np.sin(ts)) / ts ** 3)
+    return np.eye(3) + a[:, None, None] * X + b[:, None, None] * XX
+
+
+def _cross(a, b) -> np.ndarray:
+    """a x b of two 3-vectors (np.cross's arithmetic, without its overhead)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def quat_matrix(q) -> np.ndarray:
+    """The rotation (3, 3) of a quaternion (x, y, z, w), normalised first
+    (scipy's ``Rotation.from_quat(q).as_matrix()``, for one rotation)."""
+    x, y, z, w = q
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array([[1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+                     [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+                     [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)]])
+
+
+def rotvec(R) -> np.ndarray:
+    """The rotation vector of a rotation matrix (scipy's
+    ``Rotation.from_matrix(R).as_rotvec()`` for one rotation: through the
+    quaternion, the largest of its four candidates first)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = R.tolist()
+    tr = m00 + m11 + m22
+    if tr >= m00 and tr >= m11 and tr >= m22:
+        w = 0.5 * math.sqrt(1.0 + tr)
+        x, y, z = (m21 - m12) / (4.0 * w), (m02 - m20) / (4.0 * w), (m10 - m01) / (4.0 * w)
+    elif m00 >= m11 and m00 >= m22:
+        x = 0.5 * math.sqrt(1.0 + m00 - m11 - m22)
+        w, y, z = (m21 - m12) / (4.0 * x), (m01 + m10) / (4.0 * x), (m02 + m20) / (4.0 * x)
+    elif m11 >= m22:
+        y = 0.5 * math.sqrt(1.0 - m00 + m11 - m22)
+        w, x, z = (m02 - m20) / (4.0 * y), (m01 + m10) / (4.0 * y), (m12 + m21) / (4.0 * y)
+    else:
+        z = 0.5 * math.sqrt(1.0 - m00 - m11 + m22)
+        w, x, y = (m10 - m01) / (4.0 * z), (m02 + m20) / (4.0 * z), (m12 + m21) / (4.0 * z)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    if w < 0.0:
+        x, y, z, w = -x, -y, -z, -w
+    s = math.sqrt(x * x + y * y + z * z)
+    if s == 0.0:
+        return np.zeros(3)
+    angle = 2.0 * math.atan2(s, w)
+    return np.array([x, y, z]) * (angle / s)
+
+
+def expmap(x) -> np.ndarray:
+    """Exp of a rotation vector (Rodrigues; scipy's
+    ``Rotation.from_rotvec(x).as_matrix()`` for one rotation)."""
+    th = math.sqrt(float(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]))
+    X = skew(x)
+    if th < 1e-8:
+        return np.eye(3) + X + 0.5 * X @ X
+    return np.eye(3) + (math.sin(th) / th) * X + ((1.0 - math.cos(th)) / th ** 2) * X @ X
+
+
 def left_jacobian(x: np.ndarray) -> np.ndarray:
     """J_l of SO(3): d/dt Exp(x) = [J_l(x) x']^ Exp(x)."""
     th = float(np.linalg.norm(x))
@@ -141,7 +221,39 @@ class FixtureMotion:
         if abs(dt) > 1e-15:
             m = max(1, math.ceil(abs(dt) / self.step * self.sub))
             advance(self.I9, self.Iinv9, q, w, dt / m, m)
-        return Rotation.from_quat(q).as_matrix(), w
+        return quat_matrix(q), w
+
+    def attitudes(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`attitude` at many times: (R (n, 3, 3), body rates (n, 3))."""
+        Q, W = np.empty((len(times), 4)), np.empty((len(times), 3))
+        for i, t in enumerate(np.asarray(times, float)):
+            x = (t - self.t0) / self.step
+            k = min(max(int(math.floor(x)), 0), self.Q.shape[0] - 1)
+            q, w = self.Q[k].copy(), self.W[k].copy()
+            dt = t - (self.t0 + k * self.step)
+            if abs(dt) > 1e-15:
+                m = max(1, math.ceil(abs(dt) / self.step * self.sub))
+                advance(self.I9, self.Iinv9, q, w, dt / m, m)
+            Q[i], W[i] = q, w
+        return Rotation.from_quat(Q).as_matrix(), W
+
+    def goals(self, times: np.ndarray, t_c: float, distance: float = 0.0,
+              duration: float = 0.0):
+        """:meth:`goal` at many times: (p (n, 3), R (n, 3, 3), v, w (n, 3))."""
+        t = np.asarray(times, float)
+        R, w = self.attitudes(t)
+        arm = R @ (self.fixture.position - self.target.com)
+        wv = np.einsum("nij,nj->ni", R, w)
+        p = self.com0 + (t - self.t0)[:, None] * self.velocity + arm
+        v = self.velocity + np.cross(wv, arm)
+        F = R @ self.fixture.rotation
+        if distance > 0.0:
+            s, ds = smoothsteps(t, t_c - duration, t_c)
+            n = F[:, :, 0]
+            lam = (distance * (1.0 - s))[:, None]
+            p = p + lam * n
+            v = v + lam * np.cross(wv, n) - (distance * ds)[:, None] * n
+        return p, F @ GRIP_IN_FIXTURE, v, wv
 
     def fixture_state(self, t: float):
         """World (position, velocity, frame (3, 3), angular velocity) of the
@@ -150,7 +262,7 @@ class FixtureMotion:
         arm = R @ (self.fixture.position - self.target.com)
         wv = R @ w
         pos = self.com0 + (t - self.t0) * self.velocity + arm
-        return pos, self.velocity + np.cross(wv, arm), R @ self.fixture.rotation, wv
+        return pos, self.velocity + _cross(wv, arm), R @ self.fixture.rotation, wv
 
     def goal(self, t: float, t_c: float, distance: float = 0.0, duration: float = 0.0):
         """The gripper's goal (p, R, v, w) at t: on the fixture, its approach
@@ -162,7 +274,7 @@ class FixtureMotion:
             n = F[:, 0]
             lam = distance * (1.0 - s)
             p = p + lam * n
-            v = v + lam * np.cross(w, n) - distance * ds * n
+            v = v + lam * _cross(w, n) - distance * ds * n
         return p, F @ GRIP_IN_FIXTURE, v, w
 
 
@@ -174,12 +286,84 @@ class PoseReference:
         self.p0, self.R0 = np.asarray(p0, float), np.asarray(R0, float)
         self.t_c = float(t_c)
         self.layers: list[tuple[float, Callable]] = []
+        self._memo: dict[float, tuple] = {}
 
-    def add(self, t_k: float, goal: Callable) -> None:
-        """From t_k on, blend into ``goal(t) -> (p, R, v, w)``."""
+    def add(self, t_k: float, goal: Callable, goals: Callable | None = None) -> None:
+        """From t_k on, blend into ``goal(t) -> (p, R, v, w)`` (``goals``, if
+        given, the same at many times, for :meth:`tabulate`)."""
         self.layers.append((float(t_k), goal))
+        self._batch = getattr(self, "_batch", []) + [goals]
+        # the reference after t_k changes; before (and at) t_k it does not
+        self._memo = {t: r for t, r in self._memo.items() if t <= t_k}
 
     def __call__(self, t: float):
+        """(p, R, v, w) at t (memoised: RK4's middle stages and a step's end,
+        the next step's start, ask for the same times; :meth:`tabulate`
+        fills the memo at once)."""
+        t = float(t)
+        got = self._memo.get(t)
+        if got is None:
+            got = self._memo[t] = self._evaluate(t)
+        if isinstance(got, PlanningError):
+            raise got
+        p, R, v, w = got
+        return p.copy(), R.copy(), v.copy(), w.copy()
+
+    def tabulate(self, times) -> None:
+        """Evaluate the reference at all ``times`` at once (vectorised over
+        time, the same arithmetic as :meth:`_evaluate` per time) into the
+        memo; needs every layer's ``goals``.  A time whose reference fails a
+        check keeps its error, raised when that time is asked for."""
+        batch = getattr(self, "_batch", [])
+        if len(batch) != len(self.layers) or any(g is None for g in batch):
+            return
+        T = np.unique(np.asarray(times, float))
+        n = len(T)
+        p, R = np.tile(self.p0, (n, 1)), np.tile(self.R0, (n, 1, 1))
+        v, w = np.zeros((n, 3)), np.zeros((n, 3))
+        bad = np.full(n, np.nan)
+        before = None
+        for (t_k, _), goals in zip(self.layers, batch):
+            on = T > t_k          # the layers' t_k increase: "on" only shrinks
+            if not on.any():
+                break
+            idx = np.nonzero(on)[0]
+            s, ds = smoothsteps(T[idx], t_k, self.t_c)
+            s3, ds3 = s[:, None], ds[:, None]
+            pg, Rg, vg, wg = goals(T[idx])
+            if before is None:
+                pa, Ra, va, wa = p[idx], R[idx], v[idx], w[idx]
+            else:
+                pa, Ra, va, wa = (a[idx] for a in before)
+            v[idx] = v[idx] + ds3 * (pg - pa) + s3 * (vg - va)
+            p[idx] = p[idx] + s3 * (pg - pa)
+            D = Rg @ np.transpose(Ra, (0, 2, 1))
+            psi = Rotation.from_matrix(D).as_rotvec()
+            turn = np.linalg.norm(psi, axis=1)
+            hit = (turn > math.pi - 1e-3) & np.isnan(bad[idx])
+            bad[idx[hit]] = turn[hit]
+            rhs = wg - np.einsum("nij,nj->ni", D, wa)
+            dpsi = np.linalg.solve(left_jacobians(psi), rhs[:, :, None])[:, :, 0]
+            x = s3 * psi
+            E = Rotation.from_rotvec(x).as_matrix()
+            w[idx] = np.einsum("nij,nj->ni", left_jacobians(x), ds3 * psi + s3 * dpsi) \
+                + np.einsum("nij,nj->ni", E, w[idx])
+            R[idx] = E @ R[idx]
+            full = [np.full((n, 3), np.nan), np.full((n, 3, 3), np.nan), np.full((n, 3), np.nan),
+                    np.full((n, 3), np.nan)]
+            for a, g in zip(full, (pg, Rg, vg, wg)):
+                a[idx] = g
+            before = full
+        for i, t in enumerate(T.tolist()):
+            if not np.isnan(bad[i]):
+                self._memo[t] = PlanningError(
+                    f"reach: the gripper must turn {math.degrees(bad[i]):.0f} deg at t = "
+                    f"{t:.3f} s, half a turn or more, to its goal; change q0 or t_capture",
+                    cause="reach")
+            else:
+                self._memo[t] = (p[i], R[i], v[i], w[i])
+
+    def _evaluate(self, t: float):
         p, R = self.p0.copy(), self.R0.copy()
         v, w = np.zeros(3), np.zeros(3)
         before = None    # the previous goal at t: a re-plan blends in the change
@@ -193,7 +377,7 @@ class PoseReference:
             v = v + ds * (pg - pa) + s * (vg - va)
             p = p + s * (pg - pa)
             D = Rg @ Ra.T
-            psi = Rotation.from_matrix(D).as_rotvec()
+            psi = rotvec(D)
             if float(np.linalg.norm(psi)) > math.pi - 1e-3:
                 raise PlanningError(
                     f"reach: the gripper must turn {math.degrees(np.linalg.norm(psi)):.0f} "
@@ -201,7 +385,7 @@ class PoseReference:
                     "t_capture", cause="reach")
             dpsi = np.linalg.solve(left_jacobian(psi), wg - D @ wa)
             x = s * psi
-            E = Rotation.from_rotvec(x).as_matrix()
+            E = expmap(x)
             w = left_jacobian(x) @ (ds * psi + s * dpsi) + E @ w
             R = E @ R
             before = g
@@ -369,6 +553,11 @@ def plan_approach_3d(model, q0, target: Target, settings: Approach3DSettings, st
     def goal_of(m):
         return lambda t: m.goal(t, tc, da, dt_a)
 
+    def goals_of(m):
+        if not hasattr(m, "goals"):
+            return None
+        return lambda times: m.goals(times, tc, da, dt_a)
+
     # -- reach: the goal at t_c from the shoulder at t = 0 --
     chain = chain_to(model, st.gripper)
     pts = np.array([model.frame_pose(z0, link)[:3, 3] for link in chain]
@@ -386,7 +575,7 @@ def plan_approach_3d(model, q0, target: Target, settings: Approach3DSettings, st
     kin = _Kinematics(model, st.gripper, reach)
     p0, R0, _, _ = kin.eval(z0)
     ref = PoseReference(p0, R0, tc)
-    ref.add(0.0, goal_of(motion))
+    ref.add(0.0, goal_of(motion), goals_of(motion))
     replans = [0.0]
     if st.replan_rate > 0:
         k = 1
@@ -408,7 +597,7 @@ def plan_approach_3d(model, q0, target: Target, settings: Approach3DSettings, st
                 "change q0 or t_capture", cause="singular")
         sig[0] = min(sig[0], s)
         pd, Rd, vd, wd = ref(t)
-        e_r = Rotation.from_matrix(Rd @ R.T).as_rotvec()
+        e_r = rotvec(Rd @ R.T)
         xi = np.concatenate([vd + K * (pd - p), wd + K * e_r])
         Jp = np.linalg.pinv(Js)
         qd = Jp @ xi
@@ -423,13 +612,18 @@ def plan_approach_3d(model, q0, target: Target, settings: Approach3DSettings, st
     Z = np.empty((m + 1, nq))
     Zd = np.empty((m + 1, nq))
     Z[0] = z = z0.copy()
+    # the re-plans: the newest estimate's prediction, blended in from the
+    # first node at or after its time (the predictions need nothing of the
+    # plan, so all of them come first, and the reference is tabulated at
+    # every stage time at once)
     nxt = 1
     for k in range(m):
         while nxt < len(replans) and replans[nxt] <= tp[k] + 1e-12:
-            # the newest estimate's prediction, blended in from here
             motion = predict(replans[nxt])
-            ref.add(tp[k], goal_of(motion))
+            ref.add(tp[k], goal_of(motion), goals_of(motion))
             nxt += 1
+    ref.tabulate(np.concatenate([tp, tp[:-1] + 0.5 * h]))
+    for k in range(m):
         k1 = f(tp[k], z)
         Zd[k] = k1
         k2 = f(tp[k] + 0.5 * h, z + 0.5 * h * k1)
