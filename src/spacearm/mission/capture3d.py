@@ -63,7 +63,7 @@ from spacearm.mission.approach import (
 )
 from spacearm.mission.contact import S_C, S_H, S_P, S_Q, ContactLaw, contact_from_table
 from spacearm.mission.estimation import TargetFilter, Track, estimator_from_table
-from spacearm.mission.grasp_kernel import damped
+from spacearm.mission.grasp_kernel import TrackingLaw, damped, tracked
 from spacearm.mission.gripper import (
     GraspRun,
     Gripper,
@@ -502,15 +502,10 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     QA, VA = np.empty((n + 1, robot.nq)), np.empty((n + 1, robot.nv))
     PA, UA = np.empty((n + 1, 6)), np.zeros((n + 1, nj))
     PA[:] = _target_momenta(tgt, TA)
-    for k in range(n + 1):
-        QA[k], VA[k] = q, v
-        lin, ang = robot.momentum(q, v)
-        PA[k, :3] += lin
-        PA[k, 3:] += ang
-        if k == n:
-            break
-        UA[k] = control(TA[k], q, v)
-        q, v = robot.step(q, v, UA[k], h)
+    # the compiled loop: the Robot's RK4 under control()'s torques
+    law = TrackingLaw(plan.t, plan.q, plan.qd, plan.t_plan, plan.tau, Hs, (kp, kd))
+    QA, VA, PA, UA = tracked(robot, q, v, law, TA, PA)
+    q, v = QA[-1].copy(), VA[-1].copy()
     runtime["approach"] = time.perf_counter() - clock
     say(f"approach flown to t = {t0:g} s")
 

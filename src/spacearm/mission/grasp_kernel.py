@@ -620,6 +620,89 @@ def damped_run(tree, state, D, h, logs, work):
             U[n, i] = U[n - 1, i]
 
 
+class TrackingLaw(NamedTuple):
+    """The approach's joint torques: the plan's torque ``ff`` on its grid
+    ``t_ff`` plus ``Hs (kp (q_r - q) + kd (qd_r - qd))``, the references
+    ``q_ref``, ``qd_ref`` on the grid ``t_ref``, linearly interpolated (as
+    ``np.interp``); ``gains`` = (kp, kd)."""
+
+    t_ref: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    t_ff: np.ndarray
+    ff: np.ndarray
+    Hs: np.ndarray
+    gains: tuple
+
+
+@jit(inline="always")
+def _bracket(t, xp):
+    """(j, u) for ``np.interp``'s arithmetic at t on the grid xp: j the left
+    node, u = t - xp[j] (-1, 0: before the grid; j the last node: after it)."""
+    n = xp.shape[0]
+    first = 0
+    if t <= xp[first]:
+        return first, 0.0
+    if t >= xp[n - 1]:
+        return n - 1, 0.0
+    j = np.searchsorted(xp, t, side="right") - 1
+    return j, t - xp[j]
+
+
+@jit(inline="always")
+def _lerp(fp, xp, j, u, c):
+    """np.interp of column c of fp at the bracket (j, u)."""
+    if u == 0.0:
+        return fp[j, c]
+    slope = (fp[j + 1, c] - fp[j, c]) / (xp[j + 1] - xp[j])
+    return slope * u + fp[j, c]
+
+
+@jit
+def tracked_run(tree, state, law, clock, logs, work):
+    """The approach: the Robot's RK4 (:func:`spacearm.models.spatial.rk4_step`)
+    under the :class:`TrackingLaw`'s torques, held over each step.
+    ``tree`` = (topo, body, gravity), ``state`` = (q, v) in place, ``clock``
+    = (t (n + 1,), h); ``logs`` = (Q, V, P, U): the configuration, velocity,
+    momentum (the robot's added to what P holds) and the joint torques at
+    every step (U[n] = 0); ``work`` = (W, scratch, tau, m6, e)."""
+    topo, body, gravity = tree
+    q, v = state
+    T, h = clock
+    Q, V, P, U = logs
+    W, scratch, tau, m6, e = work
+    kp, kd = law.gains
+    n = T.shape[0] - 1
+    nv = v.shape[0]
+    nj = nv - NB
+    for k in range(n + 1):
+        for r in range(q.shape[0]):
+            Q[k, r] = q[r]
+        for r in range(nv):
+            V[k, r] = v[r]
+        sp.momentum(topo, body, q, v, W, m6)
+        for r in range(6):
+            P[k, r] += m6[r]
+        if k == n:
+            break
+        t = T[k]
+        j, u = _bracket(t, law.t_ref)
+        for i in range(nj):
+            qr = _lerp(law.q_ref, law.t_ref, j, u, i)
+            qdr = _lerp(law.qd_ref, law.t_ref, j, u, i)
+            e[i] = kp * (qr - q[NQB + i]) + kd * (qdr - v[NB + i])
+        j, u = _bracket(t, law.t_ff)
+        for r in range(NB):
+            tau[r] = 0.0
+        for i in range(nj):
+            acc = 0.0
+            for m in range(nj):
+                acc += law.Hs[i, m] * e[m]
+            tau[NB + i] = _lerp(law.ff, law.t_ff, j, u, i) + acc
+            U[k, i] = tau[NB + i]
+        sp.rk4_step(topo, body, gravity, (q, v), (tau, tau, tau), h, (W, scratch))
+
+
 # ------------------------------------------------------------- Python side
 
 def pack(robot, target, fixture, law, gripper) -> tuple[GraspModel, GraspContact]:
@@ -665,5 +748,22 @@ def damped(robot, q, v, D, h: float, n: int):
     return Q, V, P, U
 
 
-__all__ = ["GRIP", "HOLD", "REPORT", "GraspContact", "GraspModel", "GraspWork", "damped",
-           "damped_run", "grasp_step", "make_work", "pack"]
+def tracked(robot, q, v, law: TrackingLaw, times: np.ndarray, P: np.ndarray):
+    """:func:`tracked_run` of ``robot`` (free base) from (q, v) on the grid
+    ``times`` (evenly spaced), the momentum added to ``P`` (n + 1, 6):
+    (Q, V, P, U)."""
+    nq, nv = robot.nq, robot.nv
+    tree = robot.tree
+    n = len(times) - 1
+    Q, V, U = np.empty((n + 1, nq)), np.empty((n + 1, nv)), np.zeros((n + 1, nv - NB))
+    h = float(times[1] - times[0]) if n else 0.0
+    work = (sp.make_workspace(tree.topo.shape[0]), np.zeros(sp.rk4_scratch_size(nq, nv)),
+            np.zeros(nv), np.zeros(6), np.zeros(nv - NB))
+    tracked_run((tree.topo, tree.body, np.asarray(robot.gravity, float)),
+                (np.array(q, float), np.array(v, float)), law,
+                (np.ascontiguousarray(times, float), h), (Q, V, P, U), work)
+    return Q, V, P, U
+
+
+__all__ = ["GRIP", "HOLD", "REPORT", "GraspContact", "GraspModel", "GraspWork", "TrackingLaw",
+           "damped", "damped_run", "grasp_step", "make_work", "pack", "tracked", "tracked_run"]

@@ -1,0 +1,72 @@
+"""Speed of one 3-D capture (issue 19, section 7: a 60 s capture in <= 2 s warm).
+
+The packaged ``capture-3d`` scenario run for 60 s: the pose sensor at its
+10 Hz and the MEKF over [0, t_c], the approach re-planned at 1 Hz, the grasp
+through contact, the hold, the lock and 47.5 s of detumbling.  By default
+every phase's step is 1 ms (control at 1 kHz: ``[scenario] approach_step``
+and ``[detumble] step`` set to ``dt`` = 1e-3; ``--packaged-steps`` keeps the
+scenario's 4 ms approach and locked phase).  Each run is timed warm (numba
+caches compiled; the first run, which may compile, is reported apart) and
+the best of ``--repeats`` is taken, with each phase's share
+(``Capture3DRun.runtime``).  The ratio printed against the budget is
+measured in the same run; so is the real-time factor (simulated over wall
+seconds).
+
+Run: ``python benchmarks/bench_capture3d.py [--repeats 5] [--packaged-steps]``
+on a quiet machine (nothing else running: the figures on a loaded machine
+say nothing), and record them in ``benchmarks/README.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from spacearm.mission.capture3d import fly_capture_3d, load_capture_3d
+
+BUDGET_S = 2.0        # issue 19, section 7
+DURATION_S = 60.0
+
+
+def scenario(packaged_steps: bool):
+    sc = load_capture_3d("capture-3d")
+    if not packaged_steps:
+        dt = sc.settings["dt"]
+        sc.settings["approach_step"] = dt
+        sc.detumble["step"] = dt
+    return sc
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--packaged-steps", action="store_true",
+                    help="keep the scenario's 4 ms approach and locked steps")
+    args = ap.parse_args()
+    sc = scenario(args.packaged_steps)
+    hold = DURATION_S - sc.t_capture
+    t = time.perf_counter()
+    run = fly_capture_3d(sc, hold=hold)
+    first = time.perf_counter() - t
+    m = run.metrics()
+    print(f"capture-3d for {DURATION_S:g} s (t_c = {sc.t_capture:g} s, hold {hold:g} s), "
+          f"steps: approach {sc.settings['approach_step'] * 1e3:g} ms, contact "
+          f"{sc.settings['dt'] * 1e3:g} ms, locked {sc.detumble['step'] * 1e3:g} ms; "
+          f"{m['reason']}, closure at {m['t_closure_s']:.3f} s")
+    print(f"first run (may compile): {first:.2f} s")
+    best, phases = float("inf"), {}
+    for _ in range(args.repeats):
+        t = time.perf_counter()
+        run = fly_capture_3d(sc, hold=hold)
+        wall = time.perf_counter() - t
+        if wall < best:
+            best, phases = wall, dict(run.runtime)
+    print(f"warm, best of {args.repeats}: {best:.3f} s  ({best / BUDGET_S:.2f} of the "
+          f"{BUDGET_S:g} s budget; {DURATION_S / best:.0f} x real time)")
+    for name, sec in phases.items():
+        print(f"  {name:<11} {sec:7.3f} s  ({100 * sec / best:4.1f} %)")
+    print("(figures from a loaded machine say nothing: measure on a quiet one)")
+
+
+if __name__ == "__main__":
+    main()
