@@ -29,7 +29,8 @@ def spacearm_ids() -> list[str]:
 
 
 def test_both_environments_are_registered_on_import():
-    assert spacearm_ids() == ["spacearm/Capture-v0", "spacearm/Tracking-v0"]
+    assert spacearm_ids() == ["spacearm/Capture-v0", "spacearm/Capture3D-v0",
+                              "spacearm/Tracking-v0"]
     assert gym.spec("spacearm/Tracking-v0").vector_entry_point is not None
 
 

@@ -1,4 +1,4 @@
-"""Gymnasium environments (the ``[gym]`` extra): tracking and capture.
+"""Gymnasium environments (the ``[gym]`` extra): tracking and capture (2-D, 3-D).
 
 ``import spacearm`` registers them when gymnasium is installed (without
 importing the environments themselves, nor gymnasium when it is absent):
@@ -7,7 +7,10 @@ importing the environments themselves, nor gymnasium when it is absent):
   vector environment :class:`spacearm.envs.vector.TrackingVectorEnv`
   (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``);
 * ``spacearm/Capture-v0``: :class:`spacearm.envs.capture.CaptureEnv`, and its
-  vector environment :class:`spacearm.envs.vector.CaptureVectorEnv`.
+  vector environment :class:`spacearm.envs.vector.CaptureVectorEnv`;
+* ``spacearm/Capture3D-v0``: :class:`spacearm.envs.capture3d.Capture3DEnv`
+  (the 3-D grasp through contact), and its vector environment
+  :class:`spacearm.envs.capture3d.Capture3DVectorEnv`.
 
 See ``docs/envs.md``.
 """
@@ -24,6 +27,10 @@ ENVS = {
     "spacearm/Capture-v0": {
         "entry_point": "spacearm.envs.capture:CaptureEnv",
         "vector_entry_point": "spacearm.envs.vector:CaptureVectorEnv",
+    },
+    "spacearm/Capture3D-v0": {
+        "entry_point": "spacearm.envs.capture3d:Capture3DEnv",
+        "vector_entry_point": "spacearm.envs.capture3d:Capture3DVectorEnv",
     },
 }
 

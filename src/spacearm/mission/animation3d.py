@@ -204,4 +204,40 @@ def animate_3d(run, path, *, frames: int = 80, fps: float = 10.0) -> Path:
     return path
 
 
-__all__ = ["animate_3d", "frame_indices", "ghost_poses", "gif_bytes", "target_poses"]
+def draw_scene(sc, q: np.ndarray, s: np.ndarray, t: float) -> Figure:
+    """One frame of a 3-D capture's scene (the Gymnasium environment's
+    ``render``): the robot at ``q``, the target of the free-body state ``s``
+    (``contact.STATE``), at time ``t``."""
+    robot, tgt, fx = sc.robot, sc.target, sc.fixture
+    half, V = envelope(tgt)
+    q = np.array(q, float)
+    q[3:7] /= np.linalg.norm(q[3:7])
+    origins, parents, _ = link_points(robot, q)
+    com, R = s[S_C:S_C + 3], Rotation.from_quat(s[S_Q:S_Q + 4]).as_matrix()
+    corners = _box(half, V, com, R)
+    pts = [origins, corners]
+    box = base_box(robot)
+    if box is not None:
+        pts.append(box_corners(box[0], robot.frame_pose(q, robot.link_names[0]) @ box[1]))
+    allp = np.vstack(pts)
+    centre = 0.5 * (allp.min(axis=0) + allp.max(axis=0))
+    span = 0.5 * float(np.max(allp.max(axis=0) - allp.min(axis=0))) * 1.05 + 0.05
+    fig = Figure(figsize=(FRAME_PX[0] / DPI, FRAME_PX[1] / DPI), dpi=DPI)
+    ax = fig.add_axes((0.0, 0.0, 1.0, 0.93), projection="3d")
+    for set_lim, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+        set_lim(c - span, c + span)
+    ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=22.0, azim=-60.0)
+    line = _polyline(_segments(origins, parents))
+    ax.plot(line[:, 0], line[:, 1], line[:, 2], color="#1f77b4", lw=3)
+    for c, color in zip(pts[1:][::-1] if box is not None else [corners],
+                        ("#34495e", "#8a5a00") if box is not None else ("#8a5a00",)):
+        e = _polyline(np.array([(c[a], c[b]) for a, b in BOX_EDGES]))
+        ax.plot(e[:, 0], e[:, 1], e[:, 2], color=color, lw=1.2)
+    b = _fixture_segment(tgt, fx, com, R)
+    ax.plot(b[:, 0], b[:, 1], b[:, 2], color="#c0392b", lw=4)
+    fig.suptitle(f"{sc.name}  t = {t:6.3f} s", fontsize=9)
+    return fig
+
+
+__all__ = ["animate_3d", "draw_scene", "frame_indices", "ghost_poses", "gif_bytes", "target_poses"]

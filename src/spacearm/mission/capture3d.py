@@ -503,7 +503,7 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     PA, UA = np.empty((n + 1, 6)), np.zeros((n + 1, nj))
     PA[:] = _target_momenta(tgt, TA)
     # the compiled loop: the Robot's RK4 under control()'s torques
-    law = TrackingLaw(plan.t, plan.q, plan.qd, plan.t_plan, plan.tau, Hs, (kp, kd))
+    law = TrackingLaw(plan.t, plan.q, plan.qd, plan.t_plan, plan.tau, Hs, np.array([kp, kd]))
     QA, VA, PA, UA = tracked(robot, q, v, law, TA, PA)
     q, v = QA[-1].copy(), VA[-1].copy()
     runtime["approach"] = time.perf_counter() - clock

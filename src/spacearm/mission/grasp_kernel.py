@@ -26,6 +26,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import prange
 
 from spacearm._jit import jit
 from spacearm.layout import (
@@ -90,9 +91,9 @@ FAIL_NONE, FAIL_FORCE, FAIL_JOINT, FAIL_PUSHED = 0, 3, 4, 2
 # what a step reports
 REPORT = Layout("grasp step report", head=(("fn", 1), ("fh", 1), ("local", 3), ("vrel", 1),
                                            ("closed", 1), ("failure", 1), ("momentum", 6),
-                                           ("spin", 3)))
-(REPORT_SIZE, R_FN, R_FH, R_LOCAL, R_VREL, R_CLOSED, R_FAIL, R_MOM,
- R_SPIN) = REPORT.constants()
+                                           ("spin", 3), ("vlocal", 3)))
+(REPORT_SIZE, R_FN, R_FH, R_LOCAL, R_VREL, R_CLOSED, R_FAIL, R_MOM, R_SPIN,
+ R_VLOCAL) = REPORT.constants()
 # a step's scratch of 3- and 6-vectors and 3x3 rotations
 STAGE = Layout("grasp stage scratch", head=(("tw", 6), ("fa", 6), ("ft", 3), ("tt", 3),
                                             ("wt", 3), ("pg", 3), ("rg", 9), ("rt", 9),
@@ -473,6 +474,50 @@ def _unit_base(q):
 
 
 @jit
+def observe(model, contact, state, work, report):
+    """From ``state`` = (q, y, s, v): v (out) the velocity, and into
+    ``report`` the bar's centre in the gripper's frame, the fixture point's
+    velocity relative to the gripper (its norm, and in the gripper's frame),
+    the momentum of robot and target and the target's spin (work.k keeps
+    the frames: k[K_RG], k[K_PG], k[K_RT])."""
+    q, y, s, v_out = state
+    nv = y.shape[0]
+    k = work.k
+    _frames(model, q, y, work)
+    _target_rate(contact.grip, s, k)
+    for r in range(nv):
+        v_out[r] = work.v[r]
+    grip = contact.grip
+    ct = (s[S_C + X], s[S_C + Y], s[S_C + Z])
+    fx, fy, fz = _mv(k, K_RT, grip[G_FIX + X], grip[G_FIX + Y], grip[G_FIX + Z])
+    pg = (k[K_PG + X], k[K_PG + Y], k[K_PG + Z])
+    lx, ly, lz = _mtv(k, K_RG, ct[X] + fx - pg[X], ct[Y] + fy - pg[Y], ct[Z] + fz - pg[Z])
+    wt = (k[K_WT + X], k[K_WT + Y], k[K_WT + Z])
+    rx, ry, rz = pg[X] - ct[X], pg[Y] - ct[Y], pg[Z] - ct[Z]
+    m_t = grip[G_MASS]
+    ux = s[S_P + X] / m_t + wt[Y] * rz - wt[Z] * ry - k[K_TW + LIN + X]
+    uy = s[S_P + Y] / m_t + wt[Z] * rx - wt[X] * rz - k[K_TW + LIN + Y]
+    uz = s[S_P + Z] / m_t + wt[X] * ry - wt[Y] * rx - k[K_TW + LIN + Z]
+    vrel = math.sqrt(ux * ux + uy * uy + uz * uz)
+    report[R_LOCAL + X], report[R_LOCAL + Y], report[R_LOCAL + Z] = lx, ly, lz
+    report[R_VREL] = vrel
+    a0, a1, a2 = _mtv(k, K_RG, ux, uy, uz)
+    report[R_VLOCAL + X], report[R_VLOCAL + Y], report[R_VLOCAL + Z] = a0, a1, a2
+    # the momentum of robot and target, the target's spin
+    M = report[R_MOM:R_MOM + VEC6]
+    sp.momentum(model.topo, model.body, q, v_out, work.W, M)
+    px, py, pz = s[S_P + X], s[S_P + Y], s[S_P + Z]
+    M[LIN + X] += px
+    M[LIN + Y] += py
+    M[LIN + Z] += pz
+    M[ANG + X] += ct[Y] * pz - ct[Z] * py + k[K_SPIN + X]
+    M[ANG + Y] += ct[Z] * px - ct[X] * pz + k[K_SPIN + Y]
+    M[ANG + Z] += ct[X] * py - ct[Y] * px + k[K_SPIN + Z]
+    for a in range(3):
+        report[R_SPIN + a] = k[K_SPIN + a]
+
+
+@jit
 def grasp_step(model, contact, hold, state, tau_j, h, work, report):
     """One RK4 step of ``h`` [s] of ``state`` = (q, y, s, v) in place under
     the joint torques ``tau_j`` (held), with the hold ``hold`` (:data:`HOLD`);
@@ -517,27 +562,15 @@ def grasp_step(model, contact, hold, state, tau_j, h, work, report):
     for m in range(4):
         s[S_Q + m] /= n
     # at the step's end: the velocity, the frames, the closure and failure checks
-    k = work.k
-    _frames(model, q, y, work)
-    _target_rate(contact.grip, s, k)
-    for r in range(nv):
-        v_out[r] = work.v[r]
-    grip = contact.grip
-    ct = (s[S_C + X], s[S_C + Y], s[S_C + Z])
-    fx, fy, fz = _mv(k, K_RT, grip[G_FIX + X], grip[G_FIX + Y], grip[G_FIX + Z])
-    pg = (k[K_PG + X], k[K_PG + Y], k[K_PG + Z])
-    lx, ly, lz = _mtv(k, K_RG, ct[X] + fx - pg[X], ct[Y] + fy - pg[Y], ct[Z] + fz - pg[Z])
-    wt = (k[K_WT + X], k[K_WT + Y], k[K_WT + Z])
-    rx, ry, rz = pg[X] - ct[X], pg[Y] - ct[Y], pg[Z] - ct[Z]
-    m_t = grip[G_MASS]
-    ux = s[S_P + X] / m_t + wt[Y] * rz - wt[Z] * ry - k[K_TW + LIN + X]
-    uy = s[S_P + Y] / m_t + wt[Z] * rx - wt[X] * rz - k[K_TW + LIN + Y]
-    uz = s[S_P + Z] / m_t + wt[X] * ry - wt[Y] * rx - k[K_TW + LIN + Z]
-    vrel = math.sqrt(ux * ux + uy * uy + uz * uz)
+    observe(model, contact, state, work, report)
+    k, grip = work.k, contact.grip
     report[R_FN] = fn
     report[R_FH] = fh
-    report[R_LOCAL + X], report[R_LOCAL + Y], report[R_LOCAL + Z] = lx, ly, lz
-    report[R_VREL] = vrel
+    lx, ly, lz = report[R_LOCAL + X], report[R_LOCAL + Y], report[R_LOCAL + Z]
+    vrel = report[R_VREL]
+    rx = k[K_PG + X] - s[S_C + X]
+    ry = k[K_PG + Y] - s[S_C + Y]
+    rz = k[K_PG + Z] - s[S_C + Z]
     report[R_CLOSED] = 0.0
     # the failures (the first of them names the outcome), then the closure
     if fn > 0.0:
@@ -570,18 +603,6 @@ def grasp_step(model, contact, hold, state, tau_j, h, work, report):
                 for m in range(3):
                     g += k[K_RT + 3 * m + a] * k[K_RG + 3 * m + b]
                 hold[H_R + 3 * a + b] = g
-    # the momentum of robot and target, the target's spin
-    M = report[R_MOM:R_MOM + VEC6]
-    sp.momentum(model.topo, model.body, q, v_out, work.W, M)
-    px, py, pz = s[S_P + X], s[S_P + Y], s[S_P + Z]
-    M[LIN + X] += px
-    M[LIN + Y] += py
-    M[LIN + Z] += pz
-    M[ANG + X] += ct[Y] * pz - ct[Z] * py + k[K_SPIN + X]
-    M[ANG + Y] += ct[Z] * px - ct[X] * pz + k[K_SPIN + Y]
-    M[ANG + Z] += ct[X] * py - ct[Y] * px + k[K_SPIN + Z]
-    for a in range(3):
-        report[R_SPIN + a] = k[K_SPIN + a]
 
 
 @jit
@@ -620,11 +641,15 @@ def damped_run(tree, state, D, h, logs, work):
             U[n, i] = U[n - 1, i]
 
 
+GAIN_KP, GAIN_KD = 0, 1   # TrackingLaw.gains
+
+
 class TrackingLaw(NamedTuple):
     """The approach's joint torques: the plan's torque ``ff`` on its grid
     ``t_ff`` plus ``Hs (kp (q_r - q) + kd (qd_r - qd))``, the references
     ``q_ref``, ``qd_ref`` on the grid ``t_ref``, linearly interpolated (as
-    ``np.interp``); ``gains`` = (kp, kd)."""
+    ``np.interp``); ``gains`` = [kp, kd] (an array: numba's parallel loops
+    take no tuples of floats)."""
 
     t_ref: np.ndarray
     q_ref: np.ndarray
@@ -632,7 +657,7 @@ class TrackingLaw(NamedTuple):
     t_ff: np.ndarray
     ff: np.ndarray
     Hs: np.ndarray
-    gains: tuple
+    gains: np.ndarray
 
 
 @jit(inline="always")
@@ -671,7 +696,7 @@ def tracked_run(tree, state, law, clock, logs, work):
     T, h = clock
     Q, V, P, U = logs
     W, scratch, tau, m6, e = work
-    kp, kd = law.gains
+    kp, kd = law.gains[GAIN_KP], law.gains[GAIN_KD]
     n = T.shape[0] - 1
     nv = v.shape[0]
     nj = nv - NB
@@ -701,6 +726,138 @@ def tracked_run(tree, state, law, clock, logs, work):
             tau[NB + i] = _lerp(law.ff, law.t_ff, j, u, i) + acc
             U[k, i] = tau[NB + i]
         sp.rk4_step(topo, body, gravity, (q, v), (tau, tau, tau), h, (W, scratch))
+
+
+# ----------------------------------------------- a batch (the environment)
+
+class EnvBatch(NamedTuple):
+    """N systems of one task (the Gymnasium environment): states q (N, nq),
+    y (N, nv), s (N, STATE), v (N, nv), the holds (N, HOLD), the reports
+    (N, REPORT), the residual torques (N, nj) [N m], the step counters
+    from t0 (N,) int, the outcome codes (N,) int (:data:`RUNNING`,
+    gripper.OUTCOMES' index, :data:`DIVERGED`), the active flags (N,), and
+    the peak contact or hold force of the current env step (N,)."""
+
+    q: np.ndarray
+    y: np.ndarray
+    s: np.ndarray
+    v: np.ndarray
+    hold: np.ndarray
+    report: np.ndarray
+    residual: np.ndarray
+    k: np.ndarray
+    outcome: np.ndarray
+    active: np.ndarray
+    peak: np.ndarray
+
+
+RUNNING, HELD, DIVERGED = -1, 0, 5
+
+
+class BatchWork(NamedTuple):
+    """:class:`GraspWork` for N systems (each array with a leading N axis),
+    and the joint torques (N, nj), PD errors (N, nj)."""
+
+    W: np.ndarray
+    H: np.ndarray
+    J: np.ndarray
+    L: np.ndarray
+    tau: np.ndarray
+    acc: np.ndarray
+    v: np.ndarray
+    S2: np.ndarray
+    W2: np.ndarray
+    k: np.ndarray
+    qs: np.ndarray
+    ys: np.ndarray
+    ss: np.ndarray
+    dq: np.ndarray
+    dy: np.ndarray
+    ds: np.ndarray
+    tj: np.ndarray
+    e: np.ndarray
+
+
+def make_batch_work(n_envs: int, nb: int, nq: int, nv: int) -> BatchWork:
+    one = make_work(nb, nq, nv)
+    nj = nv - NB
+    return BatchWork(*(np.zeros((n_envs, *a.shape)) for a in one),
+                     np.zeros((n_envs, nj)), np.zeros((n_envs, nj)))
+
+
+@jit(inline="always")
+def _tracking(law, t, q, v, tj, e):
+    """tj = the :class:`TrackingLaw`'s joint torques at t (as tracked_run)."""
+    kp, kd = law.gains[GAIN_KP], law.gains[GAIN_KD]
+    nj = tj.shape[0]
+    j, u = _bracket(t, law.t_ref)
+    for i in range(nj):
+        qr = _lerp(law.q_ref, law.t_ref, j, u, i)
+        qdr = _lerp(law.qd_ref, law.t_ref, j, u, i)
+        e[i] = kp * (qr - q[NQB + i]) + kd * (qdr - v[NB + i])
+    j, u = _bracket(t, law.t_ff)
+    for i in range(nj):
+        acc = 0.0
+        for m in range(nj):
+            acc += law.Hs[i, m] * e[m]
+        tj[i] = _lerp(law.ff, law.t_ff, j, u, i) + acc
+
+
+@jit
+def _advance(model, contact, law, envs, b, clock, work):
+    """System b of :func:`batch_run`."""
+    t0, h, n_sub = clock
+    wk = GraspWork(work.W[b], work.H[b], work.J[b], work.L[b], work.tau[b], work.acc[b],
+                   work.v[b], work.S2[b], work.W2[b], work.k[b], work.qs[b], work.ys[b],
+                   work.ss[b], work.dq[b], work.dy[b], work.ds[b])
+    q, y, s, v = envs.q[b], envs.y[b], envs.s[b], envs.v[b]
+    hold, report, tj, e = envs.hold[b], envs.report[b], work.tj[b], work.e[b]
+    peak = 0.0
+    steps = envs.k[b]
+    outcome = RUNNING
+    for _ in range(n_sub):
+        t = t0 + h * steps
+        if law.t_ref.shape[0] > 0:
+            _tracking(law, t, q, v, tj, e)
+        else:
+            for i in range(tj.shape[0]):
+                tj[i] = 0.0
+        for i in range(tj.shape[0]):
+            tj[i] += envs.residual[b, i]
+        grasp_step(model, contact, hold, (q, y, s, v), tj, h, wk, report)
+        steps += 1
+        peak = max(peak, report[R_FN], report[R_FH])
+        finite = True
+        for r in range(q.shape[0]):
+            if not math.isfinite(q[r]):
+                finite = False
+        for r in range(v.shape[0]):
+            if not math.isfinite(v[r]):
+                finite = False
+        if not finite:
+            outcome = DIVERGED
+            break
+        if report[R_FAIL] != FAIL_NONE:
+            outcome = int(report[R_FAIL])
+            break
+        if report[R_CLOSED] == 1.0:
+            outcome = HELD
+            break
+    envs.k[b] = steps
+    envs.outcome[b] = outcome
+    envs.peak[b] = peak
+
+
+@jit(parallel=True)
+def batch_run(model, contact, law, envs, clock, work):
+    """One environment step of every active system of ``envs``
+    (:class:`EnvBatch`): ``clock`` = (t0, h, n_sub): n_sub grasp steps of h,
+    each under the tracking law's torque at its time ``t0 + k h`` plus the
+    system's residual (an empty plan: the residual alone); a system stops at
+    its outcome (the jaws close, a failure, a non-finite state)."""
+    for b in prange(envs.q.shape[0]):
+        if envs.active[b] and envs.outcome[b] == RUNNING:
+            _advance(model, contact, law, envs, b, clock, work)
 
 
 # ------------------------------------------------------------- Python side
@@ -765,5 +922,7 @@ def tracked(robot, q, v, law: TrackingLaw, times: np.ndarray, P: np.ndarray):
     return Q, V, P, U
 
 
-__all__ = ["GRIP", "HOLD", "REPORT", "GraspContact", "GraspModel", "GraspWork", "TrackingLaw",
+__all__ = ["DIVERGED", "GRIP", "HELD", "HOLD", "REPORT", "RUNNING", "BatchWork", "EnvBatch",
+           "GraspContact", "GraspModel", "GraspWork", "TrackingLaw", "batch_run",
+           "make_batch_work", "observe",
            "damped", "damped_run", "grasp_step", "make_work", "pack", "tracked", "tracked_run"]
