@@ -40,7 +40,9 @@ zero at every stage, so RK4 keeps it to round-off (measured 4e-15 relative
 through contact and hold, by ``Robot.momentum`` from q, v); in q, v
 coordinates the same run drifted 1e-9 (a nonlinear invariant across the
 contact's stiff transients).  Quaternions are renormalised after each stage
-and step.
+and step.  The step is compiled (:func:`spacearm.mission.grasp_kernel.grasp_step`,
+shared with the Gymnasium environment ``spacearm/Capture3D-v0``); the
+controller ``control`` is called from Python once per step.
 
 Outcome (:class:`GraspRun`): ``"held"``, or the failure with its reason:
 ``"missed"`` (never closed), ``"pushed away"`` (the fixture moved off beyond
