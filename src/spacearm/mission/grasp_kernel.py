@@ -866,9 +866,12 @@ def pack(robot, target, fixture, law, gripper) -> tuple[GraspModel, GraspContact
     """The bundles of a robot (free base), a target, its fixture, the contact
     law and the gripper."""
     from spacearm.mission.contact import BODY, shape_row
+    from spacearm.validation import SpacearmError
 
     if robot.base != "free" or robot.coupled:
-        raise ValueError("the compiled grasp needs a free base without coupled joints")
+        raise SpacearmError(f"robot: the 3-D grasp needs a free base and no coupled mimic "
+                            f"joints; {robot.name} has a {robot.base} base"
+                            + (" and coupled mimic joints" if robot.coupled else ""))
     tree = robot.tree
     k = tree.link_names.index(gripper.link)
     model = GraspModel(tree.topo, tree.body, np.asarray(robot.gravity, float),
