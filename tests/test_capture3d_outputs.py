@@ -86,3 +86,21 @@ def test_cli_max_steps_exit_2(tmp_path):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "--max-steps" in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_cli_writes_the_gif_and_frames_zero_writes_none(tmp_path):
+    from spacearm.scenarios import SCENARIOS
+
+    text = SCENARIOS["capture-3d"].read_text().replace("hold = 8.0", "hold = 0.6")
+    for frames in (3, 0):
+        path = tmp_path / f"f{frames}.toml"
+        path.write_text(text + f"\n[animation]\nframes = {frames}\nfps = 5\n")
+        out = tmp_path / f"out{frames}"
+        res = subprocess.run([sys.executable, "-m", "spacearm", "mission", str(path),
+                              "--out", str(out)], capture_output=True, text=True)
+        assert res.returncode == 0, res.stderr
+        gif = out / "capture.gif"
+        if frames:
+            assert Image.open(gif).n_frames == 3
+        else:
+            assert not gif.exists() and (out / "metrics.json").exists()
