@@ -47,6 +47,13 @@ from spacearm.layout import (
     LIN,
     MAT3,
     MAT6,
+    SYM3,
+    SYM_XX,
+    SYM_XY,
+    SYM_XZ,
+    SYM_YY,
+    SYM_YZ,
+    SYM_ZZ,
     VEC3,
     VEC6,
     XX,
@@ -474,74 +481,241 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
 
 
 # ------------------------------------------------------------------------ CRBA
+# CRBA in world axes (Pinocchio's "world convention"): each body's inertia is
+# expressed once about the world origin, where a subtree's composite inertia
+# is a plain sum (no transform per level) and a joint's column of H is the
+# dot product of its world motion axis with the descendants' composite forces
+# (no force carried up the chain).  A rigid body's inertia about the world
+# origin is 10 numbers (:data:`WORLD_INERTIA`): m, h = m c and the rotational
+# inertia about the origin, Io = R Ic R^T + m (|c|^2 1 - c c^T).
+
+WORLD_INERTIA = Layout("world inertia", head=(("m", 1), ("h", VEC3), ("io", SYM3)))
+WI_SIZE, WI_M, WI_H, WI_IO = WORLD_INERTIA.constants()
+
+
+@jit(inline="always")
+def _world_inertia(body, W, i):
+    """W[i, W_IA:W_IA+WI_SIZE] = body i's inertia about the world origin, in
+    world axes (after forward_kinematics)."""
+    m = body[i, B_MASS]
+    cx = W[i, W_OP + X]
+    cy = W[i, W_OP + Y]
+    cz = W[i, W_OP + Z]
+    for k in range(3):
+        cx += W[i, W_OR + XX + k] * body[i, B_COM + k]
+        cy += W[i, W_OR + YX + k] * body[i, B_COM + k]
+        cz += W[i, W_OR + ZX + k] * body[i, B_COM + k]
+    c = (cx, cy, cz)
+    # T = R Ic (row a), then (T R^T)[a, b] for b >= a
+    for a in range(3):
+        t0 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XX]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YX]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZX])
+        t1 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XY]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YY]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZY])
+        t2 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XZ]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YZ]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZZ])
+        for b in range(a, 3):
+            v = (t0 * W[i, W_OR + 3 * b + X] + t1 * W[i, W_OR + 3 * b + Y]
+                 + t2 * W[i, W_OR + 3 * b + Z])
+            if a == b:
+                v += m * (cx * cx + cy * cy + cz * cz - c[a] * c[a])
+            else:
+                v -= m * c[a] * c[b]
+            W[i, W_IA + WI_IO + _sym_index(a, b)] = v
+    W[i, W_IA + WI_M] = m
+    W[i, W_IA + WI_H + X] = m * cx
+    W[i, W_IA + WI_H + Y] = m * cy
+    W[i, W_IA + WI_H + Z] = m * cz
+
+
+@jit(inline="always")
+def _sym_index(a, b):
+    """The place of entry (a, b), a <= b, of a symmetric 3x3 matrix (SYM3)."""
+    if a == X:
+        return SYM_XX + b
+    if a == Y:
+        return SYM_YY + b - Y
+    return SYM_ZZ
+
+
+@jit(inline="always")
+def _world_inertia_times(W, i, s_at, f_at):
+    """W[fr, fc:fc+6] = Y_i s: the world-origin inertia W[i, W_IA:] times the
+    world-origin motion s = W[sr, sc:sc+6]: (m s_lin - h x s_ang,
+    Io s_ang + h x s_lin)."""
+    sr, sc = s_at
+    fr, fc = f_at
+    o = W_IA
+    m = W[i, o + WI_M]
+    hx, hy, hz = W[i, o + WI_H + X], W[i, o + WI_H + Y], W[i, o + WI_H + Z]
+    lx, ly, lz = W[sr, sc + LIN + X], W[sr, sc + LIN + Y], W[sr, sc + LIN + Z]
+    wx, wy, wz = W[sr, sc + ANG + X], W[sr, sc + ANG + Y], W[sr, sc + ANG + Z]
+    ixx, ixy, ixz = W[i, o + WI_IO + SYM_XX], W[i, o + WI_IO + SYM_XY], W[i, o + WI_IO + SYM_XZ]
+    iyy, iyz, izz = W[i, o + WI_IO + SYM_YY], W[i, o + WI_IO + SYM_YZ], W[i, o + WI_IO + SYM_ZZ]
+    W[fr, fc + LIN + X] = m * lx - (hy * wz - hz * wy)
+    W[fr, fc + LIN + Y] = m * ly - (hz * wx - hx * wz)
+    W[fr, fc + LIN + Z] = m * lz - (hx * wy - hy * wx)
+    W[fr, fc + ANG + X] = ixx * wx + ixy * wy + ixz * wz + (hy * lz - hz * ly)
+    W[fr, fc + ANG + Y] = ixy * wx + iyy * wy + iyz * wz + (hz * lx - hx * lz)
+    W[fr, fc + ANG + Z] = ixz * wx + iyz * wy + izz * wz + (hx * ly - hy * lx)
+
+
+@jit(inline="always")
+def _joint_world_axis(topo, body, W, i):
+    """W[i, W_U:W_U+6] = the world-origin motion of body i's one-DOF joint at
+    unit rate: (o x a, a) for a revolute joint, (a, 0) for a prismatic one
+    (a: the axis in world axes, o: the joint's origin, the body's)."""
+    ax = (W[i, W_OR + XX] * body[i, B_AXIS + X] + W[i, W_OR + XY] * body[i, B_AXIS + Y]
+          + W[i, W_OR + XZ] * body[i, B_AXIS + Z])
+    ay = (W[i, W_OR + YX] * body[i, B_AXIS + X] + W[i, W_OR + YY] * body[i, B_AXIS + Y]
+          + W[i, W_OR + YZ] * body[i, B_AXIS + Z])
+    az = (W[i, W_OR + ZX] * body[i, B_AXIS + X] + W[i, W_OR + ZY] * body[i, B_AXIS + Y]
+          + W[i, W_OR + ZZ] * body[i, B_AXIS + Z])
+    if topo[i, T_JTYPE] == J_REVOLUTE:
+        ox, oy, oz = W[i, W_OP + X], W[i, W_OP + Y], W[i, W_OP + Z]
+        W[i, W_U + LIN + X] = oy * az - oz * ay
+        W[i, W_U + LIN + Y] = oz * ax - ox * az
+        W[i, W_U + LIN + Z] = ox * ay - oy * ax
+        W[i, W_U + ANG + X] = ax
+        W[i, W_U + ANG + Y] = ay
+        W[i, W_U + ANG + Z] = az
+    else:
+        W[i, W_U + LIN + X] = ax
+        W[i, W_U + LIN + Y] = ay
+        W[i, W_U + LIN + Z] = az
+        W[i, W_U + ANG + X] = 0.0
+        W[i, W_U + ANG + Y] = 0.0
+        W[i, W_U + ANG + Z] = 0.0
+
+
+@jit(inline="always")
+def _free_block(W, i, vi, H):
+    """H's 6x6 block of body i's free joint: its composite inertia at its
+    origin o in its own axes, [[m 1, -[hb]x], [[hb]x, Ib]] with
+    hb = R^T (h - m o) and Ib = R^T Io' R, Io' the composite inertia about o:
+    Io' = Io + h o^T + o h^T - 2 (o.h) 1 + m (|o|^2 1 - o o^T)."""
+    o = W_IA
+    m = W[i, o + WI_M]
+    ox, oy, oz = W[i, W_OP + X], W[i, W_OP + Y], W[i, W_OP + Z]
+    hx, hy, hz = W[i, o + WI_H + X], W[i, o + WI_H + Y], W[i, o + WI_H + Z]
+    oh = ox * hx + oy * hy + oz * hz
+    oo = ox * ox + oy * oy + oz * oz
+    op = (ox, oy, oz)
+    hp = (hx, hy, hz)
+    # Io' (world axes), upper triangle into the scratch row's first SYM3 entries
+    nb = W.shape[0] - 1
+    for a in range(3):
+        for b in range(a, 3):
+            v = (W[i, o + WI_IO + _sym_index(a, b)] + hp[a] * op[b] + op[a] * hp[b]
+                 - m * op[a] * op[b])
+            if a == b:
+                v += m * oo - 2.0 * oh
+            W[nb, S_VEC + _sym_index(a, b)] = v
+    # hb = R^T (h - m o)
+    gx, gy, gz = hx - m * ox, hy - m * oy, hz - m * oz
+    bx = W[i, W_OR + XX] * gx + W[i, W_OR + YX] * gy + W[i, W_OR + ZX] * gz
+    by = W[i, W_OR + XY] * gx + W[i, W_OR + YY] * gy + W[i, W_OR + ZY] * gz
+    bz = W[i, W_OR + XZ] * gx + W[i, W_OR + YZ] * gy + W[i, W_OR + ZZ] * gz
+    for a in range(3):
+        for b in range(3):
+            H[vi + LIN + a, vi + LIN + b] = m if a == b else 0.0
+    # -[hb]x (linear rows, angular columns) and its transpose
+    H[vi + LIN + X, vi + ANG + Y] = bz
+    H[vi + LIN + X, vi + ANG + Z] = -by
+    H[vi + LIN + Y, vi + ANG + X] = -bz
+    H[vi + LIN + Y, vi + ANG + Z] = bx
+    H[vi + LIN + Z, vi + ANG + X] = by
+    H[vi + LIN + Z, vi + ANG + Y] = -bx
+    for a in range(3):
+        H[vi + LIN + a, vi + ANG + a] = 0.0
+        for b in range(3):
+            H[vi + ANG + b, vi + LIN + a] = H[vi + LIN + a, vi + ANG + b]
+    # Ib = R^T Io' R: (R^T Io')[a, k] = sum_l R[l, a] Io'[l, k]
+    for a in range(3):
+        t0 = (W[i, W_OR + XX + a] * W[nb, S_VEC + _sym_index(X, X)]
+              + W[i, W_OR + YX + a] * W[nb, S_VEC + _sym_index(X, Y)]
+              + W[i, W_OR + ZX + a] * W[nb, S_VEC + _sym_index(X, Z)])
+        t1 = (W[i, W_OR + XX + a] * W[nb, S_VEC + _sym_index(X, Y)]
+              + W[i, W_OR + YX + a] * W[nb, S_VEC + _sym_index(Y, Y)]
+              + W[i, W_OR + ZX + a] * W[nb, S_VEC + _sym_index(Y, Z)])
+        t2 = (W[i, W_OR + XX + a] * W[nb, S_VEC + _sym_index(X, Z)]
+              + W[i, W_OR + YX + a] * W[nb, S_VEC + _sym_index(Y, Z)]
+              + W[i, W_OR + ZX + a] * W[nb, S_VEC + _sym_index(Z, Z)])
+        for b in range(a, 3):
+            v = t0 * W[i, W_OR + XX + b] + t1 * W[i, W_OR + YX + b] + t2 * W[i, W_OR + ZX + b]
+            H[vi + ANG + a, vi + ANG + b] = v
+            H[vi + ANG + b, vi + ANG + a] = v
+
+
+@jit(inline="always")
+def _axis_dot_force(W, j, f):
+    """S_j . f: body j's world joint axis W[j, W_U:] against the force f
+    (a 6-tuple, linear then angular)."""
+    return (W[j, W_U + LIN + X] * f[LIN + X] + W[j, W_U + LIN + Y] * f[LIN + Y]
+            + W[j, W_U + LIN + Z] * f[LIN + Z] + W[j, W_U + ANG + X] * f[ANG + X]
+            + W[j, W_U + ANG + Y] * f[ANG + Y] + W[j, W_U + ANG + Z] * f[ANG + Z])
+
+
+@jit(inline="always")
+def _free_rows(W, j, vj, f, vi, H):
+    """H[vj:vj+6, vi] (and its mirror) of a descendant's composite force
+    f (a 6-tuple, world, at the origin) on body j's free joint: its linear
+    axes R e_c give R^T f_lin, its angular ones (o x R e_c, R e_c) give
+    R^T (f_ang + f_lin x o)."""
+    fx, fy, fz = f[LIN + X], f[LIN + Y], f[LIN + Z]
+    ox, oy, oz = W[j, W_OP + X], W[j, W_OP + Y], W[j, W_OP + Z]
+    gx = f[ANG + X] + (fy * oz - fz * oy)
+    gy = f[ANG + Y] + (fz * ox - fx * oz)
+    gz = f[ANG + Z] + (fx * oy - fy * ox)
+    for c in range(3):
+        rx, ry, rz = W[j, W_OR + XX + c], W[j, W_OR + YX + c], W[j, W_OR + ZX + c]
+        h = rx * fx + ry * fy + rz * fz
+        H[vj + LIN + c, vi] = h
+        H[vi, vj + LIN + c] = h
+        h = rx * gx + ry * gy + rz * gz
+        H[vj + ANG + c, vi] = h
+        H[vi, vj + ANG + c] = h
+
 
 @jit(nrt=False, forceinline=False)
 def crba(topo, body, q, W, H):
-    """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2)."""
+    """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2, in
+    world axes)."""
     forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
-    F = S_M1   # up to six force columns of the scratch row, 6 floats per column
-    T = S_M2
+    F = S_VEC2     # a one-DOF joint's composite force (scratch row)
     for i in range(nb):
-        for k in range(36):
-            W[i, W_IA + k] = body[i, B_I6 + k]
+        _world_inertia(body, W, i)
     for i in range(nb - 1, -1, -1):
         p = topo[i, T_PARENT]
         if p >= 0:
-            _inertia_to_parent_add(W, i, i, W_IA, p, W_IA, nb, T)
+            for k in range(WI_SIZE):
+                W[p, W_IA + k] += W[i, W_IA + k]
     H[:, :] = 0.0
     for i in range(nb):
-        jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
-        ncol = 6 if jt == J_FREE else 1
-        ax, ay, az = body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z]
-        for c in range(ncol):
-            col = F + 6 * c
-            if jt == J_FREE:
-                for a in range(6):
-                    W[nb, col + a] = W[i, W_IA + 6 * a + c]
-            elif jt == J_REVOLUTE:
-                for a in range(6):
-                    W[nb, col + a] = (W[i, W_IA + 6 * a + ANG + X] * ax
-                                      + W[i, W_IA + 6 * a + ANG + Y] * ay
-                                      + W[i, W_IA + 6 * a + ANG + Z] * az)
-            else:
-                for a in range(6):
-                    W[nb, col + a] = (W[i, W_IA + 6 * a + LIN + X] * ax
-                                      + W[i, W_IA + 6 * a + LIN + Y] * ay
-                                      + W[i, W_IA + 6 * a + LIN + Z] * az)
-        # diagonal block
-        for c in range(ncol):
-            col = F + 6 * c
-            if jt == J_FREE:
-                for r in range(6):
-                    H[vi + r, vi + c] = W[nb, col + r]
-            else:
-                H[vi, vi] = _axis_dot(jt, ax, ay, az, W, nb, col)
-        j = i
-        while topo[j, T_PARENT] >= 0:
-            pj = topo[j, T_PARENT]
-            for c in range(ncol):
-                col = F + 6 * c
-                for k in range(6):
-                    W[nb, T + k] = 0.0
-                _force_to_parent_add(W, j, nb, col, nb, T)
-                for k in range(6):
-                    W[nb, col + k] = W[nb, T + k]
-            j = pj
-            jtj = topo[j, T_JTYPE]
+        if topo[i, T_JTYPE] == J_FREE:
+            _free_block(W, i, vi, H)
+            continue
+        _joint_world_axis(topo, body, W, i)
+        _world_inertia_times(W, i, (i, W_U), (nb, F))
+        # the force in registers: the stores into H below could alias W
+        f = (W[nb, F + LIN + X], W[nb, F + LIN + Y], W[nb, F + LIN + Z],
+             W[nb, F + ANG + X], W[nb, F + ANG + Y], W[nb, F + ANG + Z])
+        H[vi, vi] = _axis_dot_force(W, i, f)
+        j = topo[i, T_PARENT]
+        while j >= 0:
             vj = topo[j, T_VI]
-            bx, by, bz = body[j, B_AXIS + X], body[j, B_AXIS + Y], body[j, B_AXIS + Z]
-            for c in range(ncol):
-                col = F + 6 * c
-                if jtj == J_FREE:
-                    for r in range(6):
-                        H[vj + r, vi + c] = W[nb, col + r]
-                        H[vi + c, vj + r] = W[nb, col + r]
-                else:
-                    h = _axis_dot(jtj, bx, by, bz, W, nb, col)
-                    H[vj, vi + c] = h
-                    H[vi + c, vj] = h
+            if topo[j, T_JTYPE] == J_FREE:
+                _free_rows(W, j, vj, f, vi, H)
+            else:
+                h = _axis_dot_force(W, j, f)
+                H[vj, vi] = h
+                H[vi, vj] = h
+            j = topo[j, T_PARENT]
 
 
 # ------------------------------------------------------------------------- ABA
@@ -779,7 +953,7 @@ def point_motion(topo, body, q, v, W, bi, point, out):
         out[PM_VEL + a] = r0 * ux + r1 * uy + r2 * uz
 
 
-@jit
+@jit(nrt=False, forceinline=False)
 def point_jacobian(topo, body, q, W, bi, point, J):
     """Jacobian (6, nv) of a point fixed in body ``bi`` (body coordinates):
     rows are the point's linear velocity and the body's angular velocity, in
@@ -788,47 +962,46 @@ def point_jacobian(topo, body, q, W, bi, point, J):
     J[:, :] = 0.0
     if bi < 0:
         return
-    P = np.empty(3)
-    for a in range(3):
-        s = W[bi, W_OP + a]
-        for k in range(3):
-            s += W[bi, W_OR + 3 * a + k] * point[k]
-        P[a] = s
+    px, py, pz = W[bi, W_OP + X], W[bi, W_OP + Y], W[bi, W_OP + Z]
+    for k in range(3):
+        px += W[bi, W_OR + XX + k] * point[k]
+        py += W[bi, W_OR + YX + k] * point[k]
+        pz += W[bi, W_OR + ZX + k] * point[k]
     j = bi
     while j >= 0:
-        jt = topo[j, T_JTYPE]
         vj = topo[j, T_VI]
-        ncol = 6 if jt == J_FREE else 1
-        for c in range(ncol):
-            # the joint's motion column in body j's frame
-            ml = np.zeros(3)
-            ma = np.zeros(3)
-            if jt == J_FREE:
-                if c < ANG:
-                    ml[c - LIN] = 1.0
-                else:
-                    ma[c - ANG] = 1.0
-            elif jt == J_REVOLUTE:
-                for k in range(3):
-                    ma[k] = body[j, B_AXIS + k]
-            else:
-                for k in range(3):
-                    ml[k] = body[j, B_AXIS + k]
-            wl = np.zeros(3)
-            wa = np.zeros(3)
-            for a in range(3):
-                for k in range(3):
-                    wl[a] += W[j, W_OR + 3 * a + k] * ml[k]
-                    wa[a] += W[j, W_OR + 3 * a + k] * ma[k]
-            r0 = P[X] - W[j, W_OP + X]
-            r1 = P[Y] - W[j, W_OP + Y]
-            r2 = P[Z] - W[j, W_OP + Z]
-            J[LIN + X, vj + c] = wl[X] + wa[Y] * r2 - wa[Z] * r1
-            J[LIN + Y, vj + c] = wl[Y] + wa[Z] * r0 - wa[X] * r2
-            J[LIN + Z, vj + c] = wl[Z] + wa[X] * r1 - wa[Y] * r0
-            J[ANG + X, vj + c] = wa[X]
-            J[ANG + Y, vj + c] = wa[Y]
-            J[ANG + Z, vj + c] = wa[Z]
+        # the point's offset from body j's origin
+        rx, ry, rz = px - W[j, W_OP + X], py - W[j, W_OP + Y], pz - W[j, W_OP + Z]
+        if topo[j, T_JTYPE] == J_FREE:
+            for c in range(3):   # the body-frame unit rates: world axes R e_c
+                ux, uy, uz = W[j, W_OR + XX + c], W[j, W_OR + YX + c], W[j, W_OR + ZX + c]
+                J[LIN + X, vj + LIN + c] = ux
+                J[LIN + Y, vj + LIN + c] = uy
+                J[LIN + Z, vj + LIN + c] = uz
+                J[LIN + X, vj + ANG + c] = uy * rz - uz * ry
+                J[LIN + Y, vj + ANG + c] = uz * rx - ux * rz
+                J[LIN + Z, vj + ANG + c] = ux * ry - uy * rx
+                J[ANG + X, vj + ANG + c] = ux
+                J[ANG + Y, vj + ANG + c] = uy
+                J[ANG + Z, vj + ANG + c] = uz
+        else:
+            ax = (W[j, W_OR + XX] * body[j, B_AXIS + X] + W[j, W_OR + XY] * body[j, B_AXIS + Y]
+                  + W[j, W_OR + XZ] * body[j, B_AXIS + Z])
+            ay = (W[j, W_OR + YX] * body[j, B_AXIS + X] + W[j, W_OR + YY] * body[j, B_AXIS + Y]
+                  + W[j, W_OR + YZ] * body[j, B_AXIS + Z])
+            az = (W[j, W_OR + ZX] * body[j, B_AXIS + X] + W[j, W_OR + ZY] * body[j, B_AXIS + Y]
+                  + W[j, W_OR + ZZ] * body[j, B_AXIS + Z])
+            if topo[j, T_JTYPE] == J_REVOLUTE:   # (a x r, a)
+                J[LIN + X, vj] = ay * rz - az * ry
+                J[LIN + Y, vj] = az * rx - ax * rz
+                J[LIN + Z, vj] = ax * ry - ay * rx
+                J[ANG + X, vj] = ax
+                J[ANG + Y, vj] = ay
+                J[ANG + Z, vj] = az
+            else:                                # (a, 0)
+                J[LIN + X, vj] = ax
+                J[LIN + Y, vj] = ay
+                J[LIN + Z, vj] = az
         j = topo[j, T_PARENT]
 
 
