@@ -178,36 +178,39 @@ class Capture3DBatch:
         e.active[:] = running
         gk.batch_run(t.model, t.contact, t.law, e, (t.t0, t.h, t.steps_per_action), self.work)
 
-    def observation(self, b: int) -> np.ndarray:
+    def observations(self) -> np.ndarray:
+        """Every system's observation (N, 31), in one pass over the batch."""
         e, t = self.envs, self.task
-        rep = e.report[b]
-        o = np.concatenate([rep[gk.R_LOCAL:gk.R_LOCAL + 3], rep[gk.R_VLOCAL:gk.R_VLOCAL + 3],
-                            e.q[b, 7:], e.v[b, 6:], e.q[b, 3:7], e.v[b, :6],
-                            [t.scenario.t_capture - (t.t0 + t.h * e.k[b])]])
+        rep = e.report
+        left = t.scenario.t_capture - (t.t0 + t.h * e.k)
+        o = np.concatenate([rep[:, gk.R_LOCAL:gk.R_LOCAL + 3], rep[:, gk.R_VLOCAL:gk.R_VLOCAL + 3],
+                            e.q[:, 7:], e.v[:, 6:], e.q[:, 3:7], e.v[:, :6], left[:, None]],
+                           axis=1)
         return np.clip(np.nan_to_num(o, nan=0.0), t.obs_low, t.obs_high)
 
-    def reward(self, b: int, action: np.ndarray) -> float:
-        t, rep = self.task, self.envs.report[b]
+    def rewards(self, actions: np.ndarray) -> np.ndarray:
+        """Every system's reward of the step just taken (N,), ``actions``
+        the clipped actions (N, nj)."""
+        t, rep, out = self.task, self.envs.report, self.envs.outcome
         wp, wv, wu = t.weights
-        r = -(wp * float(np.linalg.norm(rep[gk.R_LOCAL:gk.R_LOCAL + 3]))
-              + wv * float(rep[gk.R_VREL]) + wu * float(np.sum(np.square(action)))) * t.step_time
-        out = int(self.envs.outcome[b])
-        if out == gk.HELD:
-            r += t.success_bonus
-        elif out != gk.RUNNING:
-            r -= t.failure_penalty
-        return float(r) if math.isfinite(r) else -t.failure_penalty
+        d = np.sqrt(np.sum(np.square(rep[:, gk.R_LOCAL:gk.R_LOCAL + 3]), axis=1))
+        r = -(wp * d + wv * rep[:, gk.R_VREL] + wu * np.sum(np.square(actions), axis=1)) \
+            * t.step_time
+        r = r + np.where(out == gk.HELD, t.success_bonus, 0.0) \
+            - np.where((out != gk.HELD) & (out != gk.RUNNING), t.failure_penalty, 0.0)
+        return np.where(np.isfinite(r), r, -t.failure_penalty)
 
-    def info(self, b: int, truncated: bool = False) -> dict:
+    def infos(self, truncated: np.ndarray) -> dict:
+        """Every system's info, as arrays (N, ...)."""
         e, t = self.envs, self.task
-        out = int(e.outcome[b])
-        failure = "" if out in (gk.RUNNING, gk.HELD) else (
-            "diverged" if out == gk.DIVERGED else OUTCOMES[out])
-        if truncated and out == gk.RUNNING:
-            failure = "missed"
+        out = e.outcome
+        names = np.array(["", *OUTCOMES[1:], "diverged"], dtype=object)
+        failure = names[np.where(out == gk.RUNNING, 0, out)]
+        failure = np.where(truncated & (out == gk.RUNNING), "missed", failure)
+        failure = np.where(out == gk.HELD, "", failure).astype(object)
         return {"is_success": out == gk.HELD, "failure": failure,
-                "t": t.t0 + t.h * int(e.k[b]), "peak_force": float(e.peak[b]),
-                "momentum": e.report[b, gk.R_MOM:gk.R_MOM + 6].copy()}
+                "t": t.t0 + t.h * e.k, "peak_force": e.peak.copy(),
+                "momentum": e.report[:, gk.R_MOM:gk.R_MOM + 6].copy()}
 
     def frame(self, b: int) -> np.ndarray:
         from spacearm.envs.render import _pixels
@@ -241,7 +244,12 @@ class Capture3DEnv(gym.Env):
         self.batch.load(0, self.task.draw(self.np_random))
         self._steps = 0
         self._ready = True
-        return self.batch.observation(0), self.batch.info(0)
+        return self.batch.observations()[0], self._info(False)
+
+    def _info(self, truncated: bool) -> dict:
+        info = self.batch.infos(np.array([truncated]))
+        return {k: (v[0].item() if v.ndim == 1 and hasattr(v[0], "item") else v[0])
+                for k, v in info.items()}
 
     def step(self, action):
         if not self._ready:
@@ -256,8 +264,8 @@ class Capture3DEnv(gym.Env):
         truncated = not terminated and self._steps >= self.task.max_steps
         if terminated or truncated:
             self._ready = False
-        return (b.observation(0), b.reward(0, np.clip(a, -1.0, 1.0)), terminated, truncated,
-                b.info(0, truncated))
+        reward = float(b.rewards(np.clip(a, -1.0, 1.0)[None, :])[0])
+        return b.observations()[0], reward, terminated, truncated, self._info(truncated)
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -298,15 +306,13 @@ class Capture3DVectorEnv(VectorEnv):
 
     def _infos(self, truncated=None) -> dict:
         N = self.num_envs
-        rows = [self.batch.info(b, bool(truncated[b]) if truncated is not None else False)
-                for b in range(N)]
-        info = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+        info = self.batch.infos(np.zeros(N, bool) if truncated is None else truncated)
         for k in list(info):
             info[f"_{k}"] = np.ones(N, dtype=bool)
         return info
 
     def _obs(self) -> np.ndarray:
-        return np.stack([self.batch.observation(b) for b in range(self.num_envs)])
+        return self.batch.observations()
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is None:
@@ -343,10 +349,7 @@ class Capture3DVectorEnv(VectorEnv):
         out = self.batch.envs.outcome
         terminated = running & (out != gk.RUNNING)
         truncated = running & ~terminated & (self._steps >= self.task.max_steps)
-        reward = np.zeros(N)
-        ac = np.clip(a, -1.0, 1.0)
-        for b in np.flatnonzero(running):
-            reward[b] = self.batch.reward(b, ac[b])
+        reward = np.where(running, self.batch.rewards(np.clip(a, -1.0, 1.0)), 0.0)
         self._autoreset = terminated | truncated
         return self._obs(), reward, terminated, truncated, self._infos(truncated)
 
