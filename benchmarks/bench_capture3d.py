@@ -8,9 +8,13 @@ and ``[detumble] step`` set to ``dt`` = 1e-3; ``--packaged-steps`` keeps the
 scenario's 4 ms approach and locked phase).  Each run is timed warm (numba
 caches compiled; the first run, which may compile, is reported apart) and
 the best of ``--repeats`` is taken, with each phase's share
-(``Capture3DRun.runtime``).  The ratio printed against the budget is
-measured in the same run; so is the real-time factor (simulated over wall
-seconds).
+(``Capture3DRun.runtime``).  Measured in the same run: the ratio to the
+budget, the real-time factor (simulated over wall seconds), and the ratio
+to a baseline, the bare compiled RK4 of the same servicer over the same
+60 s at the same 1 ms step with nothing else (no sensing, planning or
+contact; its state and momentum logged at every step, as the capture logs
+them: ``grasp_kernel.damped_run`` with zero damping), the floor any capture
+at that step pays.
 
 Run: ``python benchmarks/bench_capture3d.py [--repeats 5] [--packaged-steps]``
 on a quiet machine (nothing else running: the figures on a loaded machine
@@ -22,7 +26,10 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
 from spacearm.mission.capture3d import fly_capture_3d, load_capture_3d
+from spacearm.mission.grasp_kernel import damped
 
 BUDGET_S = 2.0        # issue 19, section 7
 DURATION_S = 60.0
@@ -65,6 +72,17 @@ def main() -> None:
           f"{BUDGET_S:g} s budget; {DURATION_S / best:.0f} x real time)")
     for name, sec in phases.items():
         print(f"  {name:<11} {sec:7.3f} s  ({100 * sec / best:4.1f} %)")
+    robot, h = sc.robot, sc.settings["dt"]
+    q, v = run.q[0], np.zeros(robot.nv)
+    n = int(round(DURATION_S / h))
+    damped(robot, q, v, np.zeros((robot.n_joints, robot.n_joints)), h, 10)    # compiled
+    bare = float("inf")
+    for _ in range(args.repeats):
+        t = time.perf_counter()
+        damped(robot, q, v, np.zeros((robot.n_joints, robot.n_joints)), h, n)
+        bare = min(bare, time.perf_counter() - t)
+    print(f"baseline, the bare RK4 of {robot.name} for {DURATION_S:g} s at {h * 1e3:g} ms: "
+          f"{bare:.3f} s; the capture costs {best / bare:.1f} x that")
     print("(figures from a loaded machine say nothing: measure on a quiet one)")
 
 
