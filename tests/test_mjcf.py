@@ -224,8 +224,13 @@ def test_robot_info_and_simulate_take_mjcf(tmp_path, capsys):
     doc = json.loads(capsys.readouterr()[0])
     assert doc["base"] == "free" and doc["nv"] == 11 and doc["links"][0]["name"] == "base"
     out_dir = tmp_path / "run"
+    # joint 4 is a slide: SI values per joint (rad, m), a -deg value is refused
     assert cli(["simulate", "--robot", str(arm), "--controller", "ctc", "--setpoint-deg", "5",
-                "--t-final", "0.5", "--out", str(out_dir)]) == 0
+                "--t-final", "0.5", "--out", str(out_dir)]) == 2
+    assert "joint 4 (extend) is prismatic" in capsys.readouterr()[1]
+    assert cli(["simulate", "--robot", str(arm), "--controller", "ctc", "--setpoint",
+                "0.0873,0.0873,0.0873,0.02,0.0873", "--t-final", "0.5",
+                "--out", str(out_dir)]) == 0
     metrics = json.loads((out_dir / "metrics.json").read_text())
     assert metrics["success"] is True
     assert cli(["robot", "info", str(arm), "--mimic", "couple"]) == 2

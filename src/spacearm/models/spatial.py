@@ -168,13 +168,31 @@ def _local_pose(topo, body, q, qo, W, i):
         for k in range(3):
             W[i, W_P + k] = q[qi + k]
     elif jt == J_REVOLUTE:
-        r = _axis_rotation(body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z], q[qi])
-        for a in range(3):
-            for b in range(3):
-                s = 0.0
-                for k in range(3):
-                    s += body[i, B_ROT + 3 * a + k] * r[3 * k + b]
-                W[i, W_R + 3 * a + b] = s
+        ax, ay, az = body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z]
+        if (ax == 0.0) + (ay == 0.0) + (az == 0.0) == 2:
+            # about a coordinate axis m (most URDF joints): R_t R_J turns
+            # R_t's other two columns k, l (k, l, m right-handed) into each
+            # other, k -> c k + s l, l -> c l - s k
+            th = q[qi] * (ax + ay + az)   # the axis is +-e_m
+            c = math.cos(th)
+            s = math.sin(th)
+            kk = Y if ax != 0.0 else (Z if ay != 0.0 else X)
+            ll = Z if ax != 0.0 else (X if ay != 0.0 else Y)
+            mm = X if ax != 0.0 else (Y if ay != 0.0 else Z)
+            for a in range(3):
+                rk = body[i, B_ROT + 3 * a + kk]
+                rl = body[i, B_ROT + 3 * a + ll]
+                W[i, W_R + 3 * a + kk] = c * rk + s * rl
+                W[i, W_R + 3 * a + ll] = c * rl - s * rk
+                W[i, W_R + 3 * a + mm] = body[i, B_ROT + 3 * a + mm]
+        else:
+            r = _axis_rotation(ax, ay, az, q[qi])
+            for a in range(3):
+                for b in range(3):
+                    s = 0.0
+                    for k in range(3):
+                        s += body[i, B_ROT + 3 * a + k] * r[3 * k + b]
+                    W[i, W_R + 3 * a + b] = s
         for a in range(3):
             W[i, W_P + a] = body[i, B_POS + a]
     else:  # prismatic: translation along the axis
