@@ -181,8 +181,10 @@ class Controller:
         return type(self).__name__.lower()
 
 
-PD_PARAMS = Layout("pd", joint=("kp", "kd"))
-PD_HEAD, PD_KP, PD_KD = PD_PARAMS.constants()
+# kp_kd: Kp/Kd (0 where Kd is 0), the logged sliding variable's slope,
+# divided once when packed rather than at every sample
+PD_PARAMS = Layout("pd", joint=("kp", "kd", "kp_kd"))
+PD_HEAD, PD_KP, PD_KD, PD_KP_KD = PD_PARAMS.constants()
 # what PD and CTC log: the error dynamics' sliding variable and their gains
 PD_LOG = logged("pd", s=("rad/s", "sliding variable e' + (Kp/Kd) e"),
                 kp=("1/s²", "proportional gain"), kd=("1/s", "derivative gain"))
@@ -197,7 +199,8 @@ def pd_errors(c, y, r, n, i):
     ed = y[n + i] - r[n + i]            # eq. (5)
     kp = c.params[PD_HEAD + PD_KP * n + i]
     kd = c.params[PD_HEAD + PD_KD * n + i]
-    c.log[PD_LOG_HEAD + PL_S * n + i] = ed + (kp / kd) * e if kd > 0.0 else ed
+    c.log[PD_LOG_HEAD + PL_S * n + i] = (ed + c.params[PD_HEAD + PD_KP_KD * n + i] * e
+                                         if kd > 0.0 else ed)
     c.log[PD_LOG_HEAD + PL_KP * n + i] = kp
     c.log[PD_LOG_HEAD + PL_KD * n + i] = kd
     return e, ed, kp, kd
@@ -220,4 +223,7 @@ class PDGains(Controller):
         super().__post_init__()
 
     def params_vector(self) -> np.ndarray:
-        return PD_PARAMS.pack(self.n_joints, kp=self.kp, kd=self.kd)
+        n = self.n_joints
+        kp, kd = per_joint("kp", self.kp, n), per_joint("kd", self.kd, n)
+        ratio = np.divide(kp, kd, out=np.zeros(n), where=kd > 0.0)
+        return PD_PARAMS.pack(n, kp=kp, kd=kd, kp_kd=ratio)
