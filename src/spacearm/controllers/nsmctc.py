@@ -57,6 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spacearm._jit import jit
+from spacearm._tanh import tanh as fast_tanh
 from spacearm.controllers.base import Controller, gains, logged
 from spacearm.layout import Layout
 from spacearm.models.backends import model_torque
@@ -86,13 +87,14 @@ PARAMS = Layout(
           ("bias", N_HIDDEN),          # hidden biases
           ("additive", 1),  # flag: the additive reading of eq. (45)-(46)
           ("paper_net", 1),  # flag: one n-10-n network over every joint's s (Fig. 3)
-          ("eta_step", 1)),  # what one sample multiplies a learning rate by: Ts or 1
+          ("eta_step", 1),  # what one sample multiplies a learning rate by: Ts or 1
+          ("libm_tanh", 1)),  # flag: glibc's math.tanh instead of spacearm._tanh.tanh
     joint=("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0"),
     arrays=(("vj", N_HIDDEN),))   # the paper's network: input i -> hidden j weights
 (P_HEAD, P_ETA_KP, P_ETA_KD, P_ETA_L1, P_ETA_L2, P_ETA_W, P_KP_MIN, P_KP_MAX, P_KD_MIN,
  P_KD_MAX, P_L1_MIN, P_L1_MAX, P_L2_MIN, P_L2_MAX, P_W_MAX, P_ADAPT_GAINS, P_ADAPT_SLOPE,
  P_NETWORK, P_LITERAL, P_TS, P_LNMAX, P_V, P_BIAS, P_ADDITIVE, P_PAPER_NET, P_ETA_STEP,
- P_KP, P_KD, P_L1, P_L2, P_A, P_ALPHA, P_K1, P_K2, P_K0, P_VJ) = PARAMS.constants()
+ P_LIBM_TANH, P_KP, P_KD, P_L1, P_L2, P_A, P_ALPHA, P_K1, P_K2, P_K0, P_VJ) = PARAMS.constants()
 
 STATE = Layout("nsmctc state", head=(("started", 1),),
                joint=("kp", "kd", "lam1", "lam2", "ed_prev", "edd"),
@@ -111,15 +113,21 @@ NSMCTC_LOG = logged(
 (L_HEAD, L_S, L_KP, L_KD, L_LAM1, L_LAM2, L_TAU_NN, L_W,
  L_TAU_SW) = NSMCTC_LOG.constants()
 
-# the controller's scratch: per-joint blocks, then the hidden layer
+# the controller's scratch: the paper network's hidden layer, per-joint blocks, then
+# the per-joint networks' hidden layers (joint-major, one tanh loop over all of them)
 WORK = Layout("nsmctc work", head=(("phi", N_HIDDEN),),
-              joint=("v", "ar", "vr", "e", "ed", "s", "yv", "extra", "tmp"))
-W_HEAD, W_PHI, W_V, W_AR, W_VR, W_E, W_ED, W_S, W_YV, W_EXTRA, W_TMP = WORK.constants()
+              joint=("v", "ar", "vr", "e", "ed", "s", "yv", "extra", "tmp", "sin_s"),
+              arrays=(("hid", N_HIDDEN),))
+(W_HEAD, W_PHI, W_V, W_AR, W_VR, W_E, W_ED, W_S, W_YV, W_EXTRA, W_TMP, W_SIN_S,
+ W_HID) = WORK.constants()
 
 VARIANTS = ("coherent", "literal", "additive")
 # the network: "per-joint" (one 4-10-1 network per joint over [s, sin s, q, q'],
 # ours before issue 21) or "paper" (one n-10-n network, Fig. 3: 2-10-2 on two joints)
 NETWORKS = ("per-joint", "paper")
+# the tanh of the sliding layer and the network: "fast" (spacearm._tanh.tanh, within
+# _tanh.MAX_ULP ulps of glibc's, vectorised) or "libm" (glibc's math.tanh)
+TANHS = ("fast", "libm")
 # a learning rate's unit: per second (one sample moves by Ts * eta * gradient)
 # or per sample (eq. 47-60 written t -> t+1: one sample moves by eta * gradient)
 ETA_UNITS = ("per second", "per sample")
@@ -157,6 +165,23 @@ def _block(a, k, n):
 
 
 @jit(inline="always")
+def _tanh(x, libm):
+    return math.tanh(x) if libm else fast_tanh(x)
+
+
+@jit(inline="always")
+def _tanh_all(a, libm):
+    """``a[m] = tanh(a[m])`` for every m: one loop per path, so that the fast one
+    vectorises (LLVM's SIMD code, no libm call)."""
+    if libm:
+        for m in range(a.shape[0]):
+            a[m] = math.tanh(a[m])
+    else:
+        for m in range(a.shape[0]):
+            a[m] = fast_tanh(a[m])
+
+
+@jit(inline="always")
 def nsmctc_step(c, model, t, y, r, tau):
     n = tau.shape[0]
     cp, cs, cw, log = c.params, c.state, c.work, c.log
@@ -178,22 +203,43 @@ def nsmctc_step(c, model, t, y, r, tau):
     yv = _block(cw, W_YV, n)
     extra = _block(cw, W_EXTRA, n)
     tmp = _block(cw, W_TMP, n)
+    sin_s = _block(cw, W_SIN_S, n)
     phi = cw[W_PHI:W_PHI + N_HIDDEN]
+    hid = cw[W_HEAD + W_HID * n:W_HEAD + (W_HID + N_HIDDEN) * n]
+    libm = cp[P_LIBM_TANH] > 0.5
+    # every tanh of the step first, each layer in one loop (vectorised by LLVM
+    # with the fast tanh): the sliding layer, then the network's hidden layer
+    for i in range(n):
+        e[i] = y[i] - r[i]                                   # eq. (4)
+        ed[i] = y[n + i] - r[n + i]                          # eq. (5)
+        yv[i] = (cs[S_HEAD + S_L1 * n + i] * e[i]
+                 + cs[S_HEAD + S_L2 * n + i] * ed[i])        # eq. (27)
+        s[i] = yv[i]
+    _tanh_all(s, libm)                                       # eq. (28)
+    for i in range(n):
+        sin_s[i] = math.sin(s[i])
     if use_net and paper_net and not literal:
         # the paper's network (Fig. 3): one hidden layer of 10 tanh neurons over
         # every joint's sliding variable plus its offset K_i0 (eq. 28-31)
-        for i in range(n):
-            s[i] = math.tanh(cs[S_HEAD + S_L1 * n + i] * (y[i] - r[i])
-                             + cs[S_HEAD + S_L2 * n + i] * (y[n + i] - r[n + i]))
         for j in range(N_HIDDEN):
             act = cp[P_BIAS + j]
             for i in range(n):
                 act += (cp[P_HEAD + P_VJ * n + i * N_HIDDEN + j]
                         * (s[i] + cp[P_HEAD + P_K0 * n + i]))
-            phi[j] = math.tanh(act)
+            phi[j] = act
+        _tanh_all(phi, libm)
+    elif use_net and not literal:
+        # one network per joint over z = [s, sin s, q [rad], qd [rad/s]] (eq. 29)
+        for i in range(n):
+            k0_i = cp[P_HEAD + P_K0 * n + i]
+            for j in range(N_HIDDEN):
+                base = P_V + j * N_INPUT
+                hid[i * N_HIDDEN + j] = (
+                    cp[base + Z_S] * s[i] + cp[base + Z_SIN_S] * sin_s[i]
+                    + cp[base + Z_Q] * y[i] + cp[base + Z_QD] * y[n + i]
+                    + cp[P_BIAS + j] + k0_i)
+        _tanh_all(hid, libm)                                 # eq. (29)-(32)
     for i in range(n):
-        e[i] = y[i] - r[i]                                   # eq. (4)
-        ed[i] = y[n + i] - r[n + i]                          # eq. (5)
         # e'' estimate (eq. 24-25): filtered backward difference of e'
         k_edd = S_HEAD + S_EDD * n + i
         k_edp = S_HEAD + S_EDPREV * n + i
@@ -208,8 +254,6 @@ def nsmctc_step(c, model, t, y, r, tau):
         a_i = cp[P_HEAD + P_A * n + i]
         alpha_i = cp[P_HEAD + P_ALPHA * n + i]
         k0_i = cp[P_HEAD + P_K0 * n + i]
-        yv[i] = l1 * e[i] + l2 * ed[i]                       # eq. (27)
-        s[i] = math.tanh(yv[i])                              # eq. (28)
         lam_eq = l1 / l2                                     # eq. (61)
         if literal:
             v[i] = r[2 * n + i] - kd * ed[i] - kp * e[i]     # eq. (22)-(23)
@@ -224,7 +268,7 @@ def nsmctc_step(c, model, t, y, r, tau):
             lam_c = lam_eq if cp[P_LNMAX] <= 0.0 else min(lam_eq, cp[P_LNMAX])  # slope_max
             vr[i] = r[n + i] - lam_c * e[i]                  # eq. (8)
             v[i] = r[2 * n + i] - lam_c * ed[i] - kd * ed[i] - kp * e[i]  # eq. (9) + (22)
-        sw = -a_i * s[i] - alpha_i * math.sin(s[i])          # eq. (17)
+        sw = -a_i * s[i] - alpha_i * sin_s[i]                # eq. (17)
         lam_s = 0.0
         if additive:
             # U_SMC: -Lambda_N s of eq. (30)-(32), (61) beside -A s - alpha sin s
@@ -238,23 +282,15 @@ def nsmctc_step(c, model, t, y, r, tau):
                 # eq. (30)-(31), (41)-(44): U1, U2, U_CTC = W-hat (e + e' + e''),
                 # tau_NN = (U1 + U2) U_CTC W_i, one scalar weight (the first)
                 u1 = -lam_eq * s[i] - lam_eq * k0_i
-                u2 = -lam_eq * math.sin(s[i]) - lam_eq * k0_i
+                u2 = -lam_eq * sin_s[i] - lam_eq * k0_i
                 u_ctc = cs[w0] * (e[i] + ed[i] + cs[k_edd])
                 tau_nn = (u1 + u2) * u_ctc * 0.5 * e[i] * e[i]
             elif paper_net:
                 for j in range(N_HIDDEN):                    # output neuron i (eq. 41, 44)
                     tau_nn += cs[w0 + j] * phi[j]
             else:
-                z0 = s[i]            # the inputs: s, sin s, q [rad], qd [rad/s]
-                z1 = math.sin(s[i])
-                z2 = y[i]
-                z3 = y[n + i]
                 for j in range(N_HIDDEN):
-                    base = P_V + j * N_INPUT
-                    act = (cp[base + Z_S] * z0 + cp[base + Z_SIN_S] * z1 + cp[base + Z_Q] * z2
-                           + cp[base + Z_QD] * z3 + cp[P_BIAS + j] + k0_i)
-                    phi[j] = math.tanh(act)                  # eq. (29)-(32)
-                    tau_nn += cs[w0 + j] * phi[j]            # eq. (41), (44)
+                    tau_nn += cs[w0 + j] * hid[i * N_HIDDEN + j]  # eq. (41), (44)
         extra[i] = sw + tau_nn
         log[L_HEAD + L_S * n + i] = s[i]
         log[L_HEAD + L_KP * n + i] = kp
@@ -270,6 +306,10 @@ def nsmctc_step(c, model, t, y, r, tau):
             wmax = cp[P_W_MAX]
             if literal:
                 cs[w0] = _clip(cs[w0] + ts * cp[P_ETA_W] * sig, -wmax, wmax)  # eq. (42)
+            elif not paper_net:
+                for j in range(N_HIDDEN):
+                    cs[w0 + j] = _clip(cs[w0 + j] - ts * cp[P_ETA_W] * hid[i * N_HIDDEN + j]
+                                       * sig, -wmax, wmax)    # eq. (42)
             else:
                 for j in range(N_HIDDEN):
                     cs[w0 + j] = _clip(cs[w0 + j] - ts * cp[P_ETA_W] * phi[j] * sig,
@@ -278,7 +318,7 @@ def nsmctc_step(c, model, t, y, r, tau):
         if adapt_gains:
             if literal:
                 kp_new = kp + es * cp[P_ETA_KP] * e[i] * s[i]            # eq. (51)
-                kd_new = kd + es * cp[P_ETA_KD] * e[i] * ed[i] * math.sin(s[i])  # eq. (52)
+                kd_new = kd + es * cp[P_ETA_KD] * e[i] * ed[i] * sin_s[i]  # eq. (52)
             else:
                 # dW/dKp = e * 1 * dtau/dKp = -e^2 ; dW/dKd = -e e'; rates per second
                 kp_new = kp + es * cp[P_ETA_KP] * e[i] * e[i]            # eq. (47), (49)
@@ -287,7 +327,7 @@ def nsmctc_step(c, model, t, y, r, tau):
             cs[S_HEAD + S_KD * n + i] = _clip(kd_new, cp[P_KD_MIN], cp[P_KD_MAX])
         if adapt_slope:
             if literal:
-                g = kp + kd * (1.0 - math.tanh(s[i]) ** 2)  # eq. (56): 4e^{-2s}/(1+e^{-2s})^2
+                g = kp + kd * (1.0 - _tanh(s[i], libm) ** 2)  # eq. (56): 4e^{-2s}/(1+e^{-2s})^2
             else:
                 # dtau/ds = -(A + alpha cos s); ds/dy = f'(y)
                 # dtau/ds = -(Lambda_N + A + alpha cos s) (additive: Lambda_N held)
@@ -364,6 +404,11 @@ class NSMCTC(Controller):
         ``"per second"`` (default: one sample moves a gain or slope by
         ``Ts * eta * gradient``) or ``"per sample"`` (eq. 47-60 written
         t -> t+1 read literally: ``eta * gradient``); eta_w stays per second.
+    tanh : str
+        ``"fast"`` (default: :func:`spacearm._tanh.tanh`, straight-line arithmetic
+        that LLVM vectorises, within ``_tanh.MAX_ULP`` ulps of glibc's; a 10 s
+        paper run agrees with ``"libm"`` within 1e-13) or ``"libm"`` (glibc's
+        ``math.tanh``, the results of spacearm before issue 22).
     w0 : float, or 10 floats per joint
         Initial output weights (joint-major); tuned by Levenberg-Marquardt.
     hidden_scale : float
@@ -400,6 +445,7 @@ class NSMCTC(Controller):
     variant: str = "coherent"
     net: str | None = None
     eta_unit: str = "per second"
+    tanh: str = "fast"
     w0: float | tuple[float, ...] = 0.0
     hidden_scale: float = 1.0
     state_inputs: bool = True
@@ -445,6 +491,8 @@ class NSMCTC(Controller):
         if self.eta_unit not in ETA_UNITS:
             raise SpacearmError(
                 f"eta_unit: expected one of {', '.join(ETA_UNITS)}, got {self.eta_unit!r}")
+        if self.tanh not in TANHS:
+            raise SpacearmError(f"tanh: expected one of {', '.join(TANHS)}, got {self.tanh!r}")
         w0 = np.atleast_1d(np.asarray(check_joints("w0", self.w0), dtype=float))
         n = self.n_joints
         if w0.size not in (1, n * N_HIDDEN) or not np.all(np.isfinite(w0)):
@@ -474,6 +522,7 @@ class NSMCTC(Controller):
             literal=self.variant == "literal",
             additive=self.variant == "additive", paper_net=self.net == "paper",
             eta_step=self.sample_time if self.eta_unit == "per second" else 1.0,
+            libm_tanh=self.tanh == "libm",
             vj=(paper_hidden(self.n_joints) * self.hidden_scale).ravel(),
             ts=self.sample_time,
             lnmax=self.slope_max if self.slope_max is not None else 0.0,   # 0: none
