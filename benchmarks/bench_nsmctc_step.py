@@ -28,7 +28,7 @@ CONFIGS = (
     ("ctc", "ctc", {}),
     ("smc", "smc", {}),
     ("nsmctc", "nsmctc", {}),
-    ("nsmctc tanh=libm", "nsmctc", {"tanh": "libm"}),
+    ("nsmctc libm=True", "nsmctc", {"libm": True}),
     ("nsmctc additive", "nsmctc", {"variant": "additive"}),
     ("nsmctc literal", "nsmctc", {"variant": "literal"}),
     ("nsmctc network=False", "nsmctc", {"network": False}),

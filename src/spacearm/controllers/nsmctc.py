@@ -56,8 +56,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from spacearm._fastmath import cos1, sin1
+from spacearm._fastmath import tanh as fast_tanh
 from spacearm._jit import jit
-from spacearm._tanh import tanh as fast_tanh
 from spacearm.controllers.base import Controller, gains, logged
 from spacearm.layout import Layout
 from spacearm.models.backends import model_torque
@@ -88,13 +89,13 @@ PARAMS = Layout(
           ("additive", 1),  # flag: the additive reading of eq. (45)-(46)
           ("paper_net", 1),  # flag: one n-10-n network over every joint's s (Fig. 3)
           ("eta_step", 1),  # what one sample multiplies a learning rate by: Ts or 1
-          ("libm_tanh", 1)),  # flag: glibc's math.tanh instead of spacearm._tanh.tanh
+          ("libm", 1)),  # flag: glibc's tanh, sin, cos instead of spacearm._fastmath's
     joint=("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0"),
     arrays=(("vj", N_HIDDEN),))   # the paper's network: input i -> hidden j weights
 (P_HEAD, P_ETA_KP, P_ETA_KD, P_ETA_L1, P_ETA_L2, P_ETA_W, P_KP_MIN, P_KP_MAX, P_KD_MIN,
  P_KD_MAX, P_L1_MIN, P_L1_MAX, P_L2_MIN, P_L2_MAX, P_W_MAX, P_ADAPT_GAINS, P_ADAPT_SLOPE,
  P_NETWORK, P_LITERAL, P_TS, P_LNMAX, P_V, P_BIAS, P_ADDITIVE, P_PAPER_NET, P_ETA_STEP,
- P_LIBM_TANH, P_KP, P_KD, P_L1, P_L2, P_A, P_ALPHA, P_K1, P_K2, P_K0, P_VJ) = PARAMS.constants()
+ P_LIBM, P_KP, P_KD, P_L1, P_L2, P_A, P_ALPHA, P_K1, P_K2, P_K0, P_VJ) = PARAMS.constants()
 
 STATE = Layout("nsmctc state", head=(("started", 1),),
                joint=("kp", "kd", "lam1", "lam2", "ed_prev", "edd"),
@@ -116,18 +117,16 @@ NSMCTC_LOG = logged(
 # the controller's scratch: the paper network's hidden layer, per-joint blocks, then
 # the per-joint networks' hidden layers (joint-major, one tanh loop over all of them)
 WORK = Layout("nsmctc work", head=(("phi", N_HIDDEN),),
-              joint=("v", "ar", "vr", "e", "ed", "s", "yv", "extra", "tmp", "sin_s"),
+              joint=("v", "ar", "vr", "e", "ed", "s", "yv", "extra", "tmp", "sin_s", "cos_s"),
               arrays=(("hid", N_HIDDEN),))
-(W_HEAD, W_PHI, W_V, W_AR, W_VR, W_E, W_ED, W_S, W_YV, W_EXTRA, W_TMP, W_SIN_S,
+(W_HEAD, W_PHI, W_V, W_AR, W_VR, W_E, W_ED, W_S, W_YV, W_EXTRA, W_TMP, W_SIN_S, W_COS_S,
  W_HID) = WORK.constants()
 
 VARIANTS = ("coherent", "literal", "additive")
 # the network: "per-joint" (one 4-10-1 network per joint over [s, sin s, q, q'],
 # ours before issue 21) or "paper" (one n-10-n network, Fig. 3: 2-10-2 on two joints)
 NETWORKS = ("per-joint", "paper")
-# the tanh of the sliding layer and the network: "fast" (spacearm._tanh.tanh, within
-# _tanh.MAX_ULP ulps of glibc's, vectorised) or "libm" (glibc's math.tanh)
-TANHS = ("fast", "libm")
+
 # a learning rate's unit: per second (one sample moves by Ts * eta * gradient)
 # or per sample (eq. 47-60 written t -> t+1: one sample moves by eta * gradient)
 ETA_UNITS = ("per second", "per sample")
@@ -182,6 +181,19 @@ def _tanh_all(a, libm):
 
 
 @jit(inline="always")
+def _sincos_all(s, sin_s, cos_s, libm):
+    """sin and cos of every s (|s| <= 1: s = tanh(y)), one loop per path."""
+    if libm:
+        for m in range(s.shape[0]):
+            sin_s[m] = math.sin(s[m])
+            cos_s[m] = math.cos(s[m])
+    else:
+        for m in range(s.shape[0]):
+            sin_s[m] = sin1(s[m])
+            cos_s[m] = cos1(s[m])
+
+
+@jit(inline="always")
 def nsmctc_step(c, model, t, y, r, tau):
     n = tau.shape[0]
     cp, cs, cw, log = c.params, c.state, c.work, c.log
@@ -204,9 +216,10 @@ def nsmctc_step(c, model, t, y, r, tau):
     extra = _block(cw, W_EXTRA, n)
     tmp = _block(cw, W_TMP, n)
     sin_s = _block(cw, W_SIN_S, n)
+    cos_s = _block(cw, W_COS_S, n)
     phi = cw[W_PHI:W_PHI + N_HIDDEN]
     hid = cw[W_HEAD + W_HID * n:W_HEAD + (W_HID + N_HIDDEN) * n]
-    libm = cp[P_LIBM_TANH] > 0.5
+    libm = cp[P_LIBM] > 0.5
     # every tanh of the step first, each layer in one loop (vectorised by LLVM
     # with the fast tanh): the sliding layer, then the network's hidden layer
     for i in range(n):
@@ -216,8 +229,7 @@ def nsmctc_step(c, model, t, y, r, tau):
                  + cs[S_HEAD + S_L2 * n + i] * ed[i])        # eq. (27)
         s[i] = yv[i]
     _tanh_all(s, libm)                                       # eq. (28)
-    for i in range(n):
-        sin_s[i] = math.sin(s[i])
+    _sincos_all(s, sin_s, cos_s, libm)
     if use_net and paper_net and not literal:
         # the paper's network (Fig. 3): one hidden layer of 10 tanh neurons over
         # every joint's sliding variable plus its offset K_i0 (eq. 28-31)
@@ -331,7 +343,7 @@ def nsmctc_step(c, model, t, y, r, tau):
             else:
                 # dtau/ds = -(A + alpha cos s); ds/dy = f'(y)
                 # dtau/ds = -(Lambda_N + A + alpha cos s) (additive: Lambda_N held)
-                g = (a_i + alpha_i * math.cos(s[i]) + lam_s) * sech2
+                g = (a_i + alpha_i * cos_s[i] + lam_s) * sech2
             l1_new = l1 + es * cp[P_ETA_L1] * e[i] * e[i] * g        # eq. (59)
             l2_new = l2 + es * cp[P_ETA_L2] * e[i] * ed[i] * g       # eq. (60)
             cs[S_HEAD + S_L1 * n + i] = _clip(l1_new, cp[P_L1_MIN], cp[P_L1_MAX])
@@ -404,11 +416,12 @@ class NSMCTC(Controller):
         ``"per second"`` (default: one sample moves a gain or slope by
         ``Ts * eta * gradient``) or ``"per sample"`` (eq. 47-60 written
         t -> t+1 read literally: ``eta * gradient``); eta_w stays per second.
-    tanh : str
-        ``"fast"`` (default: :func:`spacearm._tanh.tanh`, straight-line arithmetic
-        that LLVM vectorises, within ``_tanh.MAX_ULP`` ulps of glibc's; a 10 s
-        paper run agrees with ``"libm"`` within 1e-13) or ``"libm"`` (glibc's
-        ``math.tanh``, the results of spacearm before issue 22).
+    libm : bool
+        Compute tanh, sin and cos with glibc (``math.tanh``, ...: the results of
+        spacearm before issue 22) instead of :mod:`spacearm._fastmath`'s
+        straight-line arithmetic, which LLVM vectorises (default False: within
+        ``MAX_ULP`` and ``MAX_ULP_SINCOS`` ulps of glibc's; a 10 s paper run
+        agrees with the libm one within 1e-13).
     w0 : float, or 10 floats per joint
         Initial output weights (joint-major); tuned by Levenberg-Marquardt.
     hidden_scale : float
@@ -445,7 +458,7 @@ class NSMCTC(Controller):
     variant: str = "coherent"
     net: str | None = None
     eta_unit: str = "per second"
-    tanh: str = "fast"
+    libm: bool = False
     w0: float | tuple[float, ...] = 0.0
     hidden_scale: float = 1.0
     state_inputs: bool = True
@@ -491,8 +504,6 @@ class NSMCTC(Controller):
         if self.eta_unit not in ETA_UNITS:
             raise SpacearmError(
                 f"eta_unit: expected one of {', '.join(ETA_UNITS)}, got {self.eta_unit!r}")
-        if self.tanh not in TANHS:
-            raise SpacearmError(f"tanh: expected one of {', '.join(TANHS)}, got {self.tanh!r}")
         w0 = np.atleast_1d(np.asarray(check_joints("w0", self.w0), dtype=float))
         n = self.n_joints
         if w0.size not in (1, n * N_HIDDEN) or not np.all(np.isfinite(w0)):
@@ -522,7 +533,7 @@ class NSMCTC(Controller):
             literal=self.variant == "literal",
             additive=self.variant == "additive", paper_net=self.net == "paper",
             eta_step=self.sample_time if self.eta_unit == "per second" else 1.0,
-            libm_tanh=self.tanh == "libm",
+            libm=self.libm,
             vj=(paper_hidden(self.n_joints) * self.hidden_scale).ravel(),
             ts=self.sample_time,
             lnmax=self.slope_max if self.slope_max is not None else 0.0,   # 0: none

@@ -1,6 +1,6 @@
-"""spacearm._tanh.tanh against glibc's math.tanh (issue 22): its error bound over the
-whole range, its special values, that LLVM vectorises it, and that NSMCTC's default
-(fast) tanh leaves a 10 s paper run within 1e-13 of the libm one."""
+"""spacearm._fastmath against glibc (issue 22): tanh's error bound over the whole range
+and its special values, sin1 and cos1 on [-1, 1], that LLVM vectorises the tanh, and
+that NSMCTC's default (no libm) leaves a 10 s paper run within 1e-13 of the libm one."""
 
 from __future__ import annotations
 
@@ -10,7 +10,16 @@ import platform
 import numpy as np
 import pytest
 
-from spacearm._tanh import MAX_ULP, libm_tanh_array, tanh_array
+from spacearm._fastmath import (
+    MAX_ULP,
+    MAX_ULP_SINCOS,
+    cos1_array,
+    libm_cos_array,
+    libm_sin_array,
+    libm_tanh_array,
+    sin1_array,
+    tanh_array,
+)
 from spacearm.scenarios import load_scenario, run
 
 
@@ -54,6 +63,20 @@ def test_error_mostly_within_one_ulp():
     assert np.mean(u <= 1.0) > 0.99
 
 
+@pytest.mark.parametrize("fast, libm", [(sin1_array, libm_sin_array),
+                                        (cos1_array, libm_cos_array)])
+def test_sin_cos_on_the_unit_interval(fast, libm):
+    g = np.concatenate([np.linspace(-1.0, 1.0, 400_001), np.geomspace(5e-324, 1.0, 20_001)])
+    x = np.concatenate([g, -g, [0.0, -0.0]])
+    a, b = np.empty_like(x), np.empty_like(x)
+    fast(x, a)
+    libm(x, b)
+    u = np.abs(a - b) / np.spacing(np.abs(b))
+    assert u.max() <= MAX_ULP_SINCOS
+    assert np.mean(u == 0.0) > 0.85
+    assert np.array_equal(np.signbit(a), np.signbit(b))
+
+
 def test_special_values():
     x = np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, -5e-324, 1e-300, 19.5, 1e308])
     fast, _ = _both(x)
@@ -80,8 +103,8 @@ def test_vectorised():
 @pytest.mark.parametrize("over", [{}, {"variant": "additive"}, {"variant": "literal"}])
 def test_paper_run_within_1e13_of_libm(over):
     sc = load_scenario("paper")
-    fast, libm = (run(sc, sc.controller("nsmctc", tanh=t, **over), trajectory="sine",
-                      t_final=10.0) for t in ("fast", "libm"))
+    fast, libm = (run(sc, sc.controller("nsmctc", libm=t, **over), trajectory="sine",
+                      t_final=10.0) for t in (False, True))
     assert len(fast.t) == len(libm.t) > 10_000
     for key in ("q", "qd"):
         a, b = getattr(fast, key), getattr(libm, key)
