@@ -113,3 +113,11 @@ def test_paper_run_within_1e13_of_libm(over):
     # s reach it multiplied, so its bound is relative to its size (|tau| ~ 30 N m)
     da = np.max(np.abs(fast.tau - libm.tau))
     assert da <= 1e-13 * np.max(np.abs(libm.tau)), da
+
+
+def test_libm_flag_checked():
+    from spacearm.validation import SpacearmError
+
+    sc = load_scenario("paper")
+    with pytest.raises(SpacearmError, match="libm: expected true or false"):
+        sc.controller("nsmctc", libm="yes")

@@ -504,6 +504,8 @@ class NSMCTC(Controller):
         if self.eta_unit not in ETA_UNITS:
             raise SpacearmError(
                 f"eta_unit: expected one of {', '.join(ETA_UNITS)}, got {self.eta_unit!r}")
+        if not isinstance(self.libm, (bool, np.bool_)):
+            raise SpacearmError(f"libm: expected true or false, got {self.libm!r}")
         w0 = np.atleast_1d(np.asarray(check_joints("w0", self.w0), dtype=float))
         n = self.n_joints
         if w0.size not in (1, n * N_HIDDEN) or not np.all(np.isfinite(w0)):
