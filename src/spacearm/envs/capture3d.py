@@ -53,6 +53,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from spacearm.envs.tracking import _number, _whole, check_actions
+from spacearm.envs.vector import env_seeds
 from spacearm.mission import grasp_kernel as gk
 from spacearm.mission.contact import S_C, S_H, S_P, STATE_SIZE
 from spacearm.mission.gripper import OUTCOMES, target_state
@@ -315,15 +316,7 @@ class Capture3DVectorEnv(VectorEnv):
         return self.batch.observations()
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
-        for b, s in enumerate(seeds):
+        for b, s in enumerate(env_seeds(seed, self.num_envs)):
             if s is not None or not self._ready:
                 self._rngs[b] = seeding.np_random(s)[0]
             self.batch.load(b, self.task.draw(self._rngs[b]))

@@ -34,6 +34,19 @@ from spacearm.simulation import kernel
 from spacearm.simulation import status as st
 
 
+def env_seeds(seed, num_envs: int) -> list:
+    """One seed per environment: ``seed + i`` for an int, a list of N as
+    given, None for every one (Gymnasium's vector ``reset`` convention)."""
+    if seed is None:
+        return [None] * num_envs
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        return [int(seed) + i for i in range(num_envs)]
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(f"seed: expected {num_envs} seeds, got {len(seeds)}")
+    return seeds
+
+
 class BatchVectorEnv(VectorEnv):
     """What the vector environments share: N environments of one task
     (``TrackingTask`` or ``CaptureTask``), its batch ``self._batch`` (the
@@ -94,15 +107,7 @@ class BatchVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         """Reset every environment; ``seed`` an int (environment i gets
         ``seed + i``), a list of N seeds, or None."""
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
-        for b, s in enumerate(seeds):
+        for b, s in enumerate(env_seeds(seed, self.num_envs)):
             if s is not None or not self._ready:
                 self._rngs[b] = seeding.np_random(s)[0]
             self._reset_env(b, options)
