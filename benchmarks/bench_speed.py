@@ -27,8 +27,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-
 import spacearm as sa
 from spacearm.experiments.cost import cost_per_step
 from spacearm.scenarios import load_scenario

@@ -56,7 +56,8 @@ def test_fast_and_validating_paths_agree_bitwise(pair):
     robot, model, _ = pair
     q, v, x = _state(model, 7)
     link = robot.link_names[-1]
-    for fast, slow in ((robot.forward_dynamics(q, v, x), robot.forward_dynamics(list(q), list(v), list(x))),
+    for fast, slow in ((robot.forward_dynamics(q, v, x),
+                        robot.forward_dynamics(list(q), list(v), list(x))),
                        (robot.inverse_dynamics(q, v, x), robot.inverse_dynamics(list(q), v, x)),
                        (robot.mass_matrix(q), robot.mass_matrix(list(q))),
                        (robot.jacobian(q, link), robot.jacobian(list(q), link))):
