@@ -123,3 +123,99 @@ def _version(n_tracked: int) -> int:
 def version() -> int:
     """:func:`source_version`, computed once per set of tracked functions."""
     return _version(len(_TRACKED))
+
+
+# ------------------------------------------------------------ linked by a slot
+
+class Linked:
+    """A compiled function that other compiled functions call through a
+    pointer slot instead of linking its code.
+
+    numba links the machine code of every function a compiled function calls
+    into its own library, and LLVM optimises and generates code for all of it
+    again: a tree's RK4 (ABA at four stages) and its joint-space model (RNEA,
+    CRBA) were optimised and code-generated once per layer of every kernel
+    (the model, the controller step, the control period, the sample loop, the
+    kernel), most of a URDF robot's cold compile.  A :class:`Linked`
+    function is compiled once, for one signature (``argtypes``, numba
+    types), cached on disk like any other; its callers (:meth:`call`, an
+    ``@intrinsic``) load its address from a slot, a process-wide symbol that
+    numba's linker resolves in compiled and in cached code alike, and LLVM
+    sees a call, not a body.  The call itself costs what a call of a
+    function that is not inlined costs (these are).
+
+    :meth:`ready` compiles (or loads) the function and fills the slot; the
+    typing of a call does it, and so must anything that runs compiled code
+    loaded from the cache (the kernels' factories, the backends' packing).
+    Until then the slot holds numba's ``nrt_unresolved_abort``: a call
+    raises RuntimeError, it does not crash.
+    """
+
+    def __init__(self, fn, argtypes, name: str):
+        import ctypes
+
+        import llvmlite.binding as ll
+
+        self.fn = fn
+        self.argtypes = tuple(argtypes)
+        digest = hashlib.sha1(repr(self.argtypes).encode()).hexdigest()[:12]
+        self.symbol = f"spacearm.linked.{name}.{digest}"
+        self._slot = ctypes.c_void_p(0)
+        self._filled = False
+        ll.add_symbol(self.symbol, ctypes.addressof(self._slot))
+        self._default()
+
+    def _default(self):
+        from numba.core.registry import cpu_target
+        from numba.core.runtime import rtsys
+
+        rtsys.initialize(cpu_target.target_context)
+        self._slot.value = rtsys.library.get_pointer_to_function("nrt_unresolved_abort")
+
+    def ready(self):
+        """Compile or load the function; put its address in the slot."""
+        if self._filled:
+            return self
+        self.fn.compile(self.argtypes)
+        cres = self.fn.overloads[self.argtypes]
+        self._slot.value = cres.library.get_pointer_to_function(cres.fndesc.mangled_name)
+        self._filled = True
+        return self
+
+
+def linked_call(linked: Linked):
+    """An ``@intrinsic`` calling ``linked`` through its slot (compiled code
+    only; the arguments must have the types ``linked.argtypes``)."""
+    from llvmlite import ir
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
+    def typer(typingctx, args):
+        got = tuple(types.unliteral(a) for a in args)
+        if got != linked.argtypes:
+            raise TypingError(f"{linked.symbol}: compiled for {linked.argtypes}, called with {got}")
+        linked.ready()
+        return types.void(*linked.argtypes)
+
+    def codegen(context, builder, sig, args):
+        fnty = context.call_conv.get_function_type(types.void, linked.argtypes)
+        mod = builder.module
+        try:
+            slot = mod.get_global(linked.symbol)
+        except KeyError:
+            slot = ir.GlobalVariable(mod, ir.IntType(8).as_pointer(), name=linked.symbol)
+            slot.linkage = "external"
+        fn = builder.bitcast(builder.load(slot), fnty.as_pointer())
+        status, _ = context.call_conv.call_function(builder, fn, types.void, linked.argtypes,
+                                                    args)
+        with cgutils.if_unlikely(builder, status.is_error):
+            context.call_conv.return_status_propagate(builder, status)
+        return context.get_dummy_value()
+
+    n = len(linked.argtypes)
+    names = ", ".join(f"a{i}" for i in range(n))
+    ns = {}
+    exec(f"def call(typingctx, {names}):\n    return typer(typingctx, ({names},)), codegen\n",
+         {"typer": typer, "codegen": codegen}, ns)
+    # the typer returns (signature, codegen) as numba's intrinsic protocol wants
+    return intrinsic(ns["call"])

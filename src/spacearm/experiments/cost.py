@@ -24,8 +24,13 @@ from spacearm.scenarios import Scenario, run
 from spacearm.simulation import kernel
 
 
-@cache
 def _step_loop(CTRL: int, MODEL: int, VERSION: int):
+    kernel.prepare(MODEL, MODEL)   # what the model calls through slots
+    return _make_step_loop(CTRL, MODEL, VERSION)
+
+
+@cache
+def _make_step_loop(CTRL: int, MODEL: int, VERSION: int):
     def loop(c, model, Y, R, reps):
         if VERSION < 0:  # never: ties the cache entry to the source version
             return 0.0

@@ -511,9 +511,18 @@ def _kernel(plant: int, ctrl: int, model: int, version: int):
     return _make_kernel(plant, ctrl, model, version)
 
 
+def prepare(plant: int, model: int) -> None:
+    """Compile or load what the plant's and the model's backends call through
+    slots (:meth:`spacearm.models.backends.Backend.prepare`): before any
+    kernel of theirs runs, compiled now or loaded from the cache."""
+    backends.by_code(plant).prepare()
+    backends.by_code(model).prepare()
+
+
 def kernel(plant: int, ctrl: int, model: int):
     """The compiled run kernel of one combination of codes (the plant's
     backend, the controller, the model's backend), over a batch (GIL released)."""
+    prepare(plant, model)
     return _kernel(plant, ctrl, model, version())
 
 
@@ -722,4 +731,5 @@ def step_kernel(plant: int, ctrl: int, model: int, parallel: bool = True):
     advanced by whole control periods (:func:`_make_step_kernel`); ``parallel``
     over all cores (a vector environment), or on the calling thread (one
     environment: no thread-pool start per call)."""
+    prepare(plant, model)
     return _step_kernel(plant, ctrl, model, version(), bool(parallel))

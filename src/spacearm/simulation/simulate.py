@@ -383,7 +383,9 @@ class _Batch:
             joints=nj, nx=nx, jq=jq, jv=jv, plant_work=plant0.plant_work_size(),
             model_work=model0.model_work_size(), ctrl_work=ctrl0.work_size(), log=len(names))
         self.clock = kernel.Clock(dt=float(dt), n_sub=int(n_sub))
-        run = kernel.kernel(plant0.backend.code, ctrl0.code, model0.backend.code)
+        # the kernel is fetched where it runs (window): what it may compile
+        # first (kernel.prepare) is then announced with it
+        codes = (plant0.backend.code, ctrl0.code, model0.backend.code)
         threads = (os.cpu_count() or 1) if (n > 1 if parallel is None else parallel) else 1
         self.reference, self.n, self.nj, self.nx, self.ts, self.t0 = reference, n, nj, nx, ts, t0
         self.dt, self.n_sub, self.n_steps, self.bound, self.log_every = (dt, n_sub, n_steps,
@@ -391,7 +393,7 @@ class _Batch:
         self.plants, self.ctrls, self.plant0, self.ctrl0 = plants, ctrls, plant0, ctrl0
         self.dists, self.sensors, self.acts, self.lims = dists, sensors, acts, lims
         self.CS = self.batch.ctrl_state
-        self.names, self.run, self.threads = names, run, threads
+        self.names, self.codes, self.threads = names, codes, threads
 
     @staticmethod
     def _controller_states(ctrls, controller_state, n: int) -> np.ndarray:
@@ -424,8 +426,8 @@ class _Batch:
                                stride=int(log_every))
         with compiling.announced(f"simulator for {self.plant0.name} / {type(self.ctrl0).__name__}",
                                  self.plant0.backend.name, type(self.ctrl0).__name__):
-            _run_sliced(self.run, self.batch, self.sizes, self.clock, window, ref, logs, out,
-                        self.threads)
+            _run_sliced(kernel.kernel(*self.codes), self.batch, self.sizes, self.clock, window,
+                        ref, logs, out, self.threads)
         results = []
         idx_all = np.arange(0, b - a, log_every)
         for r in range(n):

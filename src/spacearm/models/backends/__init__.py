@@ -64,6 +64,9 @@ class Backend:
         Scratch floats of ``plant.work`` and ``model.work``.
     topology : Robot -> (B, 4) int array
         ``topo`` of both bundles.
+    linked : tuple of :class:`spacearm._jit.Linked`
+        The compiled functions its step and torque call through slots, not
+        linked into the kernels; :meth:`prepare` compiles or loads them.
     """
 
     name: str
@@ -77,6 +80,13 @@ class Backend:
     model_params: Callable
     model_work: Callable
     topology: Callable
+    linked: tuple = ()
+
+    def prepare(self) -> None:
+        """Compile or load :attr:`linked` (before compiled code that calls
+        them runs: the kernels' factories call it)."""
+        for fn in self.linked:
+            fn.ready()
 
     @property
     def code(self) -> int:

@@ -24,7 +24,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from spacearm._jit import jit
+from numba import typeof, types
+
+from spacearm._jit import Linked, jit, linked_call, unique_cache_name, version
 from spacearm.disturbances import disturbed
 from spacearm.layout import Layout
 from spacearm.models import planar as pl
@@ -130,24 +132,76 @@ def _torque(torque_fn, model, q, qd, a, vr, out):
     torque_fn(model.topo, body, gravity, nb, (qfull, qd), (a, vr), (W, scratch), out)
 
 
-def _on(algorithms):
-    """The plant step and the model torque of a backend on ``algorithms``
-    (:mod:`spacearm.models.spatial` or :mod:`spacearm.models.planar`)."""
-    rk4_fn, torque_fn = algorithms.rk4_step, algorithms.model_torque
+_I2 = np.zeros((1, 1), dtype=np.int64)
+_F1 = np.zeros(1)
+_F1T = types.Array(types.float64, 1, "C")
+
+
+def _bodies(VERSION: int):
+    """The plant steps and model torques of both algorithm sets, each a
+    function of its own (closures over the source version only, so that
+    their cache entries are checked against every file they inline)."""
+    def spatial_plant_step(plant, x, t, dt, tau, dist):
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return
+        _rk4(sp.rk4_step, plant, x, t, dt, tau, dist)
+
+    def spatial_model_torque(model, q, qd, a, vr, out):
+        if VERSION < 0:
+            return
+        _torque(sp.model_torque, model, q, qd, a, vr, out)
+
+    def planar_plant_step(plant, x, t, dt, tau, dist):
+        if VERSION < 0:
+            return
+        _rk4(pl.rk4_step, plant, x, t, dt, tau, dist)
+
+    def planar_model_torque(model, q, qd, a, vr, out):
+        if VERSION < 0:
+            return
+        _torque(pl.model_torque, model, q, qd, a, vr, out)
+
+    return {
+        "spatial": tuple(jit(unique_cache_name(fn, "linked"), nrt=False, forceinline=False)
+                         for fn in (spatial_plant_step, spatial_model_torque)),
+        "planar": tuple(jit(unique_cache_name(fn, "linked"), nrt=False, forceinline=False)
+                        for fn in (planar_plant_step, planar_model_torque))}
+
+
+_BODIES = _bodies(version())
+
+
+def _on(name, plant_cls, model_cls):
+    """The plant step and the model torque of a backend on the algorithms
+    ``name`` (:mod:`spacearm.models.spatial` or :mod:`spacearm.models.planar`).
+
+    Each is compiled once, as a function of its own, and the kernels call it
+    through a slot (:class:`spacearm._jit.Linked`): its code (RK4 of the ABA,
+    RNEA, CRBA) is never linked into theirs, so a tree's dynamics are
+    optimised and code-generated once for every kernel (every controller,
+    the run and the step kernels) instead of once per layer of each.  The
+    types are those the kernels' bundles have (contiguous views)."""
+    step_body, torque_body = _BODIES[name]
+    plant_t = typeof(plant_cls(_I2, _F1, _F1))
+    model_t = typeof(model_cls(_I2, _F1, _F1))
+    linked = (Linked(step_body, (plant_t, _F1T, types.float64, types.float64, _F1T, _F1T),
+                     f"{name}.plant_step"),
+              Linked(torque_body, (model_t,) + (_F1T,) * 5, f"{name}.model_torque"))
+    step_call, torque_call = linked_call(linked[0]), linked_call(linked[1])
 
     @jit(inline="always")
     def step(plant, x, t, dt, tau, dist):
-        _rk4(rk4_fn, plant, x, t, dt, tau, dist)
+        step_call(plant, x, t, dt, tau, dist)
 
     @jit(inline="always")
     def torque(model, q, qd, a, vr, out):
-        _torque(torque_fn, model, q, qd, a, vr, out)
+        torque_call(model, q, qd, a, vr, out)
 
-    return step, torque
+    return step, torque, linked
 
 
-spatial_step, spatial_torque = _on(sp)
-planar_step, planar_torque = _on(pl)
+spatial_step, spatial_torque, SPATIAL_LINKED = _on("spatial", TreePlant, TreeModel)
+planar_step, planar_torque, PLANAR_LINKED = _on("planar", PlanarPlant, PlanarModel)
 
 
 # ------------------------------------------------------------------ Python side
@@ -179,9 +233,11 @@ PLANAR = Backend(
     name="planar tree", plant=PlanarPlant, model=PlanarModel, step=planar_step,
     torque=planar_torque, accepts=lambda robot: not robot.coupled and robot.moves_in_plane,
     plant_params=pack,
-    plant_work=plant_work, model_params=pack, model_work=model_work, topology=_topology)
+    plant_work=plant_work, model_params=pack, model_work=model_work, topology=_topology,
+    linked=PLANAR_LINKED)
 
 SPATIAL = Backend(
     name="spatial tree", plant=TreePlant, model=TreeModel, step=spatial_step,
     torque=spatial_torque, accepts=lambda robot: not robot.coupled, plant_params=pack,
-    plant_work=plant_work, model_params=pack, model_work=model_work, topology=_topology)
+    plant_work=plant_work, model_params=pack, model_work=model_work, topology=_topology,
+    linked=SPATIAL_LINKED)
