@@ -219,3 +219,39 @@ def linked_call(linked: Linked):
          {"typer": typer, "codegen": codegen}, ns)
     # the typer returns (signature, codegen) as numba's intrinsic protocol wants
     return intrinsic(ns["call"])
+
+
+def chosen_call(choose, n_args: int, n_codes: int):
+    """An ``@intrinsic`` of ``n_args`` arguments that calls the compiled
+    function ``choose(*types)`` picks when the call is typed, with the
+    arguments after the first ``n_codes`` (compile-time codes, dropped).
+
+    What numba does for a call of a dispatcher, without the overload that
+    would otherwise pick it: numba compiles an ``@overload``'s implementation
+    as a function of its own (optimised and code-generated with everything
+    it calls) even when the call is inlined, so every such dispatch layer
+    was a second or more of every cold kernel compile.
+    """
+    from numba.extending import intrinsic
+
+    def typer(typingctx, args):
+        fn = choose(*args)
+        argtypes = tuple(types.unliteral(a) for a in args[n_codes:])
+        fn.compile(argtypes)
+        cres = fn.overloads[argtypes]
+        chosen[tuple(args)] = cres
+        return cres.signature.return_type(*args)
+
+    def codegen(context, builder, sig, args):
+        cres = chosen[tuple(sig.args)]
+        context.active_code_library.add_linking_library(cres.library)
+        vals = [context.cast(builder, v, fr, to) for v, fr, to in
+                zip(args[n_codes:], sig.args[n_codes:], cres.signature.args)]
+        return context.call_internal(builder, cres.fndesc, cres.signature, vals)
+
+    chosen = {}
+    names = ", ".join(f"a{i}" for i in range(n_args))
+    ns = {}
+    exec(f"def call(typingctx, {names}):\n    return typer(typingctx, ({names},)), codegen\n",
+         {"typer": typer, "codegen": codegen}, ns)
+    return intrinsic(ns["call"])

@@ -42,7 +42,7 @@ from numba import prange
 from numba.core.errors import TypingError
 from numba.extending import overload
 
-from spacearm._jit import jit, literal_code, shared, unique_cache_name, version
+from spacearm._jit import chosen_call, jit, literal_code, shared, unique_cache_name, version
 from spacearm.controllers import registry
 from spacearm.controllers.base import ControllerArrays
 from spacearm.layout import Layout
@@ -172,6 +172,7 @@ class Batch(NamedTuple):
     ctrl_state: np.ndarray
     model_params: np.ndarray
     ybuf: np.ndarray
+    work: np.ndarray      # every run's scratch row (work_size floats), zeroed by the kernel
 
 
 # the fields of a Batch that every run shares (the rest are sliced per run)
@@ -180,27 +181,21 @@ SHARED = ("plant_topo", "model_topo")
 
 # ------------------------------------------------------------- controller dispatch
 
-def controller_step(code, c, model, t, y, r, tau):
-    """One control step of the registered controller ``code`` with the
-    joint-space model bundle ``model`` (compiled code only).
-
-    ``code`` must be a compile-time constant (the kernels' closures hold it):
-    only that controller's step function is compiled, once per (controller,
-    model backend) as a function of its own (:func:`spacearm._jit.shared`)
-    that the kernel of every plant, the step kernel and the cost loop inline.
-    There is no catch-all: an unregistered code fails to compile, naming it.
-    """
-    raise NotImplementedError("controller_step runs in compiled code only")
-
-
-@overload(controller_step, inline="always")
-def _controller_step(code, c, model, t, y, r, tau):
+def _choose_controller(code, c, model, t, y, r, tau):
     model_code = backends._of_class(backends._bundle_class(model, "model"), "model").code
-    call = _controller_call(literal_code(code, "controller"), model_code, version())
+    return _controller_call(literal_code(code, "controller"), model_code, version())
 
-    def impl(code, c, model, t, y, r, tau):
-        call(c, model, t, y, r, tau)
-    return impl
+
+controller_step = chosen_call(_choose_controller, 7, 1)
+controller_step.__doc__ = """controller_step(code, c, model, t, y, r, tau): one control step of the
+registered controller ``code`` with the joint-space model bundle ``model``
+(compiled code only).
+
+``code`` must be a compile-time constant (the kernels' closures hold it):
+only that controller's step function is compiled, once per (controller,
+model backend) as a function of its own (:func:`spacearm._jit.shared`) that
+the kernel of every plant, the step kernel and the cost loop inline.  There
+is no catch-all: an unregistered code fails to compile, naming it."""
 
 
 @cache
@@ -384,11 +379,12 @@ _check = shared(_check_py, *_PERIOD)
 
 # ------------------------------------------------------------------ the run kernel
 
-@cache
-def _sample_loop(PLANT: int, CTRL: int, MODEL: int, VERSION: int):
+@jit(inline="always")
+def _samples(CTRL, run, clock, window, ref, logs):
     """The loop over the samples of one run's window, one control period each
-    (compiled code only): returns (status, n_logged, joint, k), ``k`` (local
-    to the window) the sample whose control period ended in a failure.
+    (compiled code only; ``CTRL`` a compile-time constant): returns (status,
+    n_logged, joint, k), ``k`` (local to the window) the sample whose control
+    period ended in a failure.
 
     The run's state is updated in place: the plant state, the controller
     state, the sensor's delay line and the sensor noise's generator (numba's,
@@ -396,50 +392,68 @@ def _sample_loop(PLANT: int, CTRL: int, MODEL: int, VERSION: int):
     reference at samples ``k0 .. k0 + K - 1``; the last one is the run's last
     (logged, not applied) when ``window.final``.  So consecutive windows on
     one thread, each starting where the last ended, are the whole run, bit
-    for bit.
+    for bit."""
+    meas = run.hw.sensor
+    n = run.sizes.joints
+    z = run.sig.z
+    noisy = False
+    for i in range(2 * n):
+        if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:   # noise_q then noise_qd blocks
+            noisy = True
+    if noisy and window.k0 == 0:
+        np.random.seed(int(meas[M_SEED]))
+    Ts = clock.n_sub * clock.dt
+    n_samples = ref.shape[0]
+    n_logged = 0
+    stride = window.stride
+    for k in range(n_samples):
+        t = window.t0 + (window.k0 + k) * Ts
+        if noisy:  # the draws of this sample, in the order of the joints' blocks
+            for i in range(2 * n):
+                if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:
+                    z[i] = np.random.standard_normal()
+        row = k // stride if k % stride == 0 else -1
+        sample = Sample(t, window.k0 + k, window.final and k == n_samples - 1)
+        status, joint, before = control_period(CTRL, run, clock, ref[k], sample, row, logs)
+        if row >= 0 and not (status == STATUS_NONFINITE and before):
+            n_logged = row + 1
+        if status != STATUS_OK:
+            return status, n_logged, joint, k - 1 if before else k
+    return STATUS_OK, n_logged, -1, n_samples - 1
 
-    Compiled once per combination as a function of its own and without
-    reference counting (``jit(nrt=False)``): it allocates nothing, and the
-    views and tuples of arrays it makes in every period (the reference row,
-    the controller's and the model's views) would otherwise cost two atomic
-    operations each, about a fifth of a paper-arm step."""
-    def loop(run, clock, window, ref, logs):
-        if VERSION < 0:  # never: ties the cache entry to the source version
-            return STATUS_OK, 0, -1, -1
-        meas = run.hw.sensor
-        n = run.sizes.joints
-        z = run.sig.z
-        noisy = False
-        for i in range(2 * n):
-            if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:   # noise_q then noise_qd blocks
-                noisy = True
-        if noisy and window.k0 == 0:
-            np.random.seed(int(meas[M_SEED]))
-        Ts = clock.n_sub * clock.dt
-        n_samples = ref.shape[0]
-        n_logged = 0
-        stride = window.stride
-        for k in range(n_samples):
-            t = window.t0 + (window.k0 + k) * Ts
-            if noisy:  # the draws of this sample, in the order of the joints' blocks
-                for i in range(2 * n):
-                    if meas[MEAS_HEAD + M_NOISE_Q * n + i] > 0.0:
-                        z[i] = np.random.standard_normal()
-            row = k // stride if k % stride == 0 else -1
-            sample = Sample(t, window.k0 + k, window.final and k == n_samples - 1)
-            status, joint, before = control_period(CTRL, run, clock, ref[k], sample, row, logs)
-            if row >= 0 and not (status == STATUS_NONFINITE and before):
-                n_logged = row + 1
-            if status != STATUS_OK:
-                return status, n_logged, joint, k - 1 if before else k
-        return STATUS_OK, n_logged, -1, n_samples - 1
 
-    return jit(unique_cache_name(loop, "samples", PLANT, CTRL, MODEL), nrt=False)
+@jit(inline="always")
+def _work_offsets(sizes, n_state):
+    """Where a run's scratch row (:data:`Batch.work`) keeps its parts: the
+    plant's, the model's and the controller's scratch, the controller's log
+    row, the signals y, z (2n each), tau, tau_app, extra (n each), the kept
+    controller state (``n_state``), the draws (2n); the last entry is the
+    row's size."""
+    n = sizes.joints
+    o_pw = 0
+    o_mw = o_pw + max(sizes.plant_work, 1)
+    o_cw = o_mw + max(sizes.model_work, 1)
+    o_log = o_cw + max(sizes.ctrl_work, 1)
+    o_y = o_log + sizes.log
+    o_z = o_y + 2 * n
+    o_tau = o_z + 2 * n
+    o_tau_app = o_tau + n
+    o_extra = o_tau_app + n
+    o_keep = o_extra + n
+    o_draws = o_keep + n_state
+    return (o_pw, o_mw, o_cw, o_log, o_y, o_z, o_tau, o_tau_app, o_extra, o_keep, o_draws,
+            o_draws + 2 * n)
+
+
+def work_size(sizes: Sizes, n_state: int) -> int:
+    """Floats of one run's scratch row (:data:`Batch.work`)."""
+    return int(_work_offsets.py_func(sizes, n_state)[-1])
 
 
 def _make_kernel(PLANT, CTRL, MODEL, VERSION):
     """Compile the run kernel of one (plant backend, controller, model
-    backend) combination: :func:`_sample_loop` over the runs of a batch.
+    backend) combination: the sample loop (:func:`_samples`) of every run of
+    a batch.
 
     The three codes are closure constants, so the compiler keeps only the
     code the combination runs (a runtime code costs about twice the time per
@@ -449,6 +463,15 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
     integers (a captured dispatcher or class would pickle differently in
     every process and never hit); the bundle classes come from the registry
     through :func:`_plant` and :func:`_model` at typing time.
+
+    One function without reference counting (``jit(nrt=False)``): it
+    allocates nothing (every run's scratch is a row of ``batch.work``, zeroed
+    here), and the views and tuples of arrays it makes in every period (the
+    reference row, the controller's and the model's views) would otherwise
+    cost two atomic operations each, about a fifth of a paper-arm step.  The
+    sample loop is written into it, not compiled as a function of its own:
+    each function a kernel calls is optimised and code-generated again with
+    everything it links, so every layer was seconds of a cold compile.
     """
     def make():
         def kernel(batch, sizes, clock, window, ref, logs, out):
@@ -458,21 +481,24 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
             if VERSION < 0:  # never: ties the cache entry to the source version
                 return
             n = sizes.joints
+            (o_pw, o_mw, o_cw, o_log, o_y, o_z, o_tau, o_tau_app, o_extra, o_keep, o_draws,
+             o_end) = _work_offsets(sizes, batch.ctrl_state.shape[1])
             for b in range(batch.x.shape[0]):
-                plant = _plant(PLANT, batch.plant_topo, batch.plant_params[b],
-                               np.zeros(max(sizes.plant_work, 1)))
-                model = _model(MODEL, batch.model_topo, batch.model_params[b],
-                               np.zeros(max(sizes.model_work, 1)))
+                w = batch.work[b]
+                for i in range(o_end):
+                    w[i] = 0.0
+                plant = _plant(PLANT, batch.plant_topo, batch.plant_params[b], w[o_pw:o_mw])
+                model = _model(MODEL, batch.model_topo, batch.model_params[b], w[o_mw:o_cw])
                 ctrl = ControllerArrays(batch.ctrl_params[b], batch.ctrl_state[b],
-                                        np.zeros(max(sizes.ctrl_work, 1)), np.zeros(sizes.log))
-                sig = Signals(np.zeros(2 * n), np.zeros(2 * n), batch.ybuf[b], np.zeros(n),
-                              np.zeros(n), np.zeros(n), np.empty_like(batch.ctrl_state[b]),
-                              np.zeros((1, 2 * n)))
+                                        w[o_cw:o_log], w[o_log:o_y])
+                sig = Signals(w[o_y:o_z], w[o_z:o_tau], batch.ybuf[b], w[o_tau:o_tau_app],
+                              w[o_tau_app:o_extra], w[o_extra:o_keep], w[o_keep:o_draws],
+                              w[o_draws:o_end].reshape((1, 2 * n)))
                 hw = Hardware(batch.disturbance[b], batch.actuator[b], batch.sensor[b],
                               batch.limits[b])
                 run = Run(plant, model, ctrl, hw, sig, sizes, batch.x[b], False)
-                st, nl, jt, kf = sample_loop(PLANT, CTRL, MODEL, run, clock, window, ref,
-                                             Logs(logs.x[b], logs.tau[b], logs.internals[b]))
+                st, nl, jt, kf = _samples(CTRL, run, clock, window, ref,
+                                          Logs(logs.x[b], logs.tau[b], logs.internals[b]))
                 out[b, OUT_STATUS] = st
                 out[b, OUT_LOGGED] = nl
                 out[b, OUT_JOINT] = jt
@@ -482,7 +508,7 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
     # one serial kernel per combination, released from the GIL: a batch runs
     # on all cores as slices in threads (simulate_batch), which compiles in
     # about 3/4 of the time of a numba parallel loop and gives the same bits
-    return jit(nogil=True)(unique_cache_name(make(), "batch", PLANT, CTRL, MODEL))
+    return jit(unique_cache_name(make(), "batch", PLANT, CTRL, MODEL), nrt=False, nogil=True)
 
 
 def _constructor(role: str):
@@ -588,25 +614,6 @@ class EnvOutput(NamedTuple):
     out: np.ndarray
 
 
-def sample_loop(PLANT, CTRL, MODEL, run, clock, window, ref, logs):
-    """:func:`_sample_loop` of the combination (compile-time codes), called from
-    the run kernel (compiled code only).  Reached through an overload, not
-    captured by the kernel's closure: a captured dispatcher pickles differently
-    in every process, so numba's cache key of the closure would change with
-    every process and every process would compile the kernel afresh."""
-    raise NotImplementedError("sample_loop runs in compiled code only")
-
-
-@overload(sample_loop)
-def _sample_loop_impl(PLANT, CTRL, MODEL, run, clock, window, ref, logs):
-    loop = _sample_loop(literal_code(PLANT, "plant"), literal_code(CTRL, "controller"),
-                        literal_code(MODEL, "model"), version())
-
-    def impl(PLANT, CTRL, MODEL, run, clock, window, ref, logs):
-        return loop(run, clock, window, ref, logs)
-    return impl
-
-
 class EnvSteps(NamedTuple):
     """An environment's step: ``n_periods`` control periods from sample ``k``."""
 
@@ -616,7 +623,8 @@ class EnvSteps(NamedTuple):
 
 def env_periods(PLANT, CTRL, MODEL, run, clock, ref, steps, logs):
     """:func:`_env_periods` of the combination, called from the step kernel
-    (compiled code only; reached through an overload like :func:`sample_loop`)."""
+    (compiled code only; reached through an overload: a captured dispatcher would
+    pickle differently in every process, and the closure's cache never hit)."""
     raise NotImplementedError("env_periods runs in compiled code only")
 
 

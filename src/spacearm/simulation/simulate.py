@@ -376,13 +376,16 @@ class _Batch:
             ctrl_state=self._controller_states(ctrls, controller_state, n),
             model_params=np.stack([c.model.model_params for c in ctrls]),
             # the sensors' delay lines
-            ybuf=np.zeros((n, (max(int(s.delay) for s in sensors) + 1) * 2 * nj)))
+            ybuf=np.zeros((n, (max(int(s.delay) for s in sensors) + 1) * 2 * nj)),
+            work=np.zeros((n, 0)))
         names = ctrl0.log_names()
         jq, jv = plant0.joint_index
         self.sizes = kernel.Sizes(
             joints=nj, nx=nx, jq=jq, jv=jv, plant_work=plant0.plant_work_size(),
             model_work=model0.model_work_size(), ctrl_work=ctrl0.work_size(), log=len(names))
         self.clock = kernel.Clock(dt=float(dt), n_sub=int(n_sub))
+        self.batch = self.batch._replace(work=np.zeros(
+            (n, kernel.work_size(self.sizes, self.batch.ctrl_state.shape[1]))))
         # the kernel is fetched where it runs (window): what it may compile
         # first (kernel.prepare) is then announced with it
         codes = (plant0.backend.code, ctrl0.code, model0.backend.code)

@@ -38,7 +38,7 @@ import numpy as np
 from numba.core.errors import TypingError
 from numba.extending import overload
 
-from spacearm._jit import literal_code, shared, version
+from spacearm._jit import chosen_call, literal_code, shared, version
 from spacearm.validation import SpacearmError
 
 
@@ -164,24 +164,18 @@ def _plant_step(plant, x, t, dt, tau, dist):
     return impl
 
 
-def model_torque(model, q, qd, a, vr, out):
-    """``out = M(q) a + C(q, qd) vr + G(q)`` of a controller's joint-space
-    model (a backend's model bundle; compiled code only).  ``q``, ``qd``: the
-    joints only.
-
-    Compiled once per backend as a function of its own
-    (:func:`spacearm._jit.shared`) that every controller using it inlines."""
-    raise NotImplementedError("model_torque runs in compiled code only")
-
-
-@overload(model_torque, inline="always")
-def _model_torque(model, q, qd, a, vr, out):
+def _choose_model(model, q, qd, a, vr, out):
     backend = _of_class(_bundle_class(model, "model"), "model")
-    call = _model_call(backend.code, version())
+    return _model_call(backend.code, version())
 
-    def impl(model, q, qd, a, vr, out):
-        call(model, q, qd, a, vr, out)
-    return impl
+
+model_torque = chosen_call(_choose_model, 6, 0)
+model_torque.__doc__ = """model_torque(model, q, qd, a, vr, out): ``out = M(q) a + C(q, qd) vr +
+G(q)`` of a controller's joint-space model (a backend's model bundle;
+compiled code only).  ``q``, ``qd``: the joints only.
+
+Compiled once per backend as a function of its own
+(:func:`spacearm._jit.shared`) that every controller using it inlines."""
 
 
 @cache

@@ -23,7 +23,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-
 from numba import typeof, types
 
 from spacearm._jit import Linked, jit, linked_call, unique_cache_name, version
