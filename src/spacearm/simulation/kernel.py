@@ -422,32 +422,53 @@ def _samples(CTRL, run, clock, window, ref, logs):
     return STATUS_OK, n_logged, -1, n_samples - 1
 
 
+# the parts of a run's scratch row start on cache lines (64 bytes), as the
+# arrays the kernel allocated for them did: slower loads across lines otherwise
+ALIGN = 8   # floats
+
+
 @jit(inline="always")
-def _work_offsets(sizes, n_state):
-    """Where a run's scratch row (:data:`Batch.work`) keeps its parts: the
-    plant's, the model's and the controller's scratch, the controller's log
-    row, the signals y, z (2n each), tau, tau_app, extra (n each), the kept
-    controller state (``n_state``), the draws (2n); the last entry is the
-    row's size."""
+def _aligned(o):
+    return (o + ALIGN - 1) // ALIGN * ALIGN
+
+
+def _work_offsets_py(sizes, n_state, _aligned):
+    """Where a run's scratch row (:data:`Batch.work`) keeps its parts, each on
+    a cache line: the plant's, the model's and the controller's scratch, the
+    controller's log row, the signals y, z (2n each), tau, tau_app, extra (n
+    each), the kept controller state (``n_state``), the draws (2n); the last
+    entry is the row's size (a whole number of cache lines)."""
     n = sizes.joints
     o_pw = 0
-    o_mw = o_pw + max(sizes.plant_work, 1)
-    o_cw = o_mw + max(sizes.model_work, 1)
-    o_log = o_cw + max(sizes.ctrl_work, 1)
-    o_y = o_log + sizes.log
-    o_z = o_y + 2 * n
-    o_tau = o_z + 2 * n
-    o_tau_app = o_tau + n
-    o_extra = o_tau_app + n
-    o_keep = o_extra + n
-    o_draws = o_keep + n_state
+    o_mw = _aligned(o_pw + max(sizes.plant_work, 1))
+    o_cw = _aligned(o_mw + max(sizes.model_work, 1))
+    o_log = _aligned(o_cw + max(sizes.ctrl_work, 1))
+    o_y = _aligned(o_log + sizes.log)
+    o_z = _aligned(o_y + 2 * n)
+    o_tau = _aligned(o_z + 2 * n)
+    o_tau_app = _aligned(o_tau + n)
+    o_extra = _aligned(o_tau_app + n)
+    o_keep = _aligned(o_extra + n)
+    o_draws = _aligned(o_keep + n_state)
     return (o_pw, o_mw, o_cw, o_log, o_y, o_z, o_tau, o_tau_app, o_extra, o_keep, o_draws,
-            o_draws + 2 * n)
+            _aligned(o_draws + 2 * n))
+
+
+_work_offsets = jit(inline="always")(_work_offsets_py)   # called with the compiled _aligned
 
 
 def work_size(sizes: Sizes, n_state: int) -> int:
     """Floats of one run's scratch row (:data:`Batch.work`)."""
-    return int(_work_offsets.py_func(sizes, n_state)[-1])
+    return int(_work_offsets_py(sizes, n_state, _aligned.py_func)[-1])
+
+
+def work_rows(n: int, sizes: Sizes, n_state: int) -> np.ndarray:
+    """:data:`Batch.work` for ``n`` runs: (n, :func:`work_size`) zeros whose
+    rows start on cache lines."""
+    size = work_size(sizes, n_state)
+    buf = np.zeros(n * size + ALIGN)
+    skip = (-buf.ctypes.data // buf.itemsize) % ALIGN
+    return buf[skip:skip + n * size].reshape((n, size))
 
 
 def _make_kernel(PLANT, CTRL, MODEL, VERSION):
@@ -481,19 +502,25 @@ def _make_kernel(PLANT, CTRL, MODEL, VERSION):
             if VERSION < 0:  # never: ties the cache entry to the source version
                 return
             n = sizes.joints
+            n_state = batch.ctrl_state.shape[1]
             (o_pw, o_mw, o_cw, o_log, o_y, o_z, o_tau, o_tau_app, o_extra, o_keep, o_draws,
-             o_end) = _work_offsets(sizes, batch.ctrl_state.shape[1])
+             o_end) = _work_offsets(sizes, n_state, _aligned)
             for b in range(batch.x.shape[0]):
                 w = batch.work[b]
                 for i in range(o_end):
                     w[i] = 0.0
-                plant = _plant(PLANT, batch.plant_topo, batch.plant_params[b], w[o_pw:o_mw])
-                model = _model(MODEL, batch.model_topo, batch.model_params[b], w[o_mw:o_cw])
+                # every part exactly its size (a row's parts are padded apart)
+                plant = _plant(PLANT, batch.plant_topo, batch.plant_params[b],
+                               w[o_pw:o_pw + max(sizes.plant_work, 1)])
+                model = _model(MODEL, batch.model_topo, batch.model_params[b],
+                               w[o_mw:o_mw + max(sizes.model_work, 1)])
                 ctrl = ControllerArrays(batch.ctrl_params[b], batch.ctrl_state[b],
-                                        w[o_cw:o_log], w[o_log:o_y])
-                sig = Signals(w[o_y:o_z], w[o_z:o_tau], batch.ybuf[b], w[o_tau:o_tau_app],
-                              w[o_tau_app:o_extra], w[o_extra:o_keep], w[o_keep:o_draws],
-                              w[o_draws:o_end].reshape((1, 2 * n)))
+                                        w[o_cw:o_cw + max(sizes.ctrl_work, 1)],
+                                        w[o_log:o_log + sizes.log])
+                sig = Signals(w[o_y:o_y + 2 * n], w[o_z:o_z + 2 * n], batch.ybuf[b],
+                              w[o_tau:o_tau + n], w[o_tau_app:o_tau_app + n],
+                              w[o_extra:o_extra + n], w[o_keep:o_keep + n_state],
+                              w[o_draws:o_draws + 2 * n].reshape((1, 2 * n)))
                 hw = Hardware(batch.disturbance[b], batch.actuator[b], batch.sensor[b],
                               batch.limits[b])
                 run = Run(plant, model, ctrl, hw, sig, sizes, batch.x[b], False)

@@ -384,8 +384,8 @@ class _Batch:
             joints=nj, nx=nx, jq=jq, jv=jv, plant_work=plant0.plant_work_size(),
             model_work=model0.model_work_size(), ctrl_work=ctrl0.work_size(), log=len(names))
         self.clock = kernel.Clock(dt=float(dt), n_sub=int(n_sub))
-        self.batch = self.batch._replace(work=np.zeros(
-            (n, kernel.work_size(self.sizes, self.batch.ctrl_state.shape[1]))))
+        self.batch = self.batch._replace(work=kernel.work_rows(
+            n, self.sizes, self.batch.ctrl_state.shape[1]))
         # the kernel is fetched where it runs (window): what it may compile
         # first (kernel.prepare) is then announced with it
         codes = (plant0.backend.code, ctrl0.code, model0.backend.code)
