@@ -63,6 +63,7 @@ from spacearm.mission.approach import (
 )
 from spacearm.mission.contact import S_C, S_H, S_P, S_Q, ContactLaw, contact_from_table
 from spacearm.mission.estimation import TargetFilter, Track, estimator_from_table
+from spacearm.mission.grasp_kernel import TrackingLaw, damped, tracked
 from spacearm.mission.gripper import (
     GraspRun,
     Gripper,
@@ -107,8 +108,14 @@ DETUMBLE_FIELDS: dict[str, Field] = {
     "attitude_bound_deg": Field("float", 30.0, lo=0.0, lo_open=True, hi=180.0,
                                 doc="the servicer's attitude excursion allowed [deg]"),
 }
+ANIMATION_FIELDS: dict[str, Field] = {
+    "frames": Field("int", 60, lo=0, hi=1000,
+                    doc="frames of capture.gif, evenly spaced in time (0: no GIF)"),
+    "fps": Field("float", 10.0, lo=1.0, hi=50.0, doc="frames per second of capture.gif"),
+}
 TABLES = ("scenario", "robot", "target", "pose_sensor", "estimator", "contact", "approach",
-          "gripper", "detumble")
+          "gripper", "detumble", "animation")
+OPTIONAL_TABLES = ("robot", "animation")
 
 
 @dataclass
@@ -131,6 +138,7 @@ class Capture3DScenario:
     settings: dict
     detumble: dict
     doc: dict = field(default_factory=dict)
+    animation: dict = field(default_factory=lambda: {"frames": 60, "fps": 10.0})
 
     @property
     def t_capture(self) -> float:
@@ -154,11 +162,11 @@ def build_capture_3d(raw: dict, source: str) -> Capture3DScenario:
             raise ScenarioError(f"{source}: unknown section [{name}]; expected one of "
                                 f"{', '.join('[' + t + ']' for t in TABLES)}")
     for name in TABLES[1:]:
-        if name != "robot" and name not in raw:
+        if name not in OPTIONAL_TABLES and name not in raw:
             raise ScenarioError(f"{source}: [{name}]: required in a {KIND} scenario")
-    plain = validate({k: raw.get(k, {}) for k in ("scenario", "robot", "detumble")},
+    plain = validate({k: raw.get(k, {}) for k in ("scenario", "robot", "detumble", "animation")},
                      {"scenario": SCENARIO_FIELDS, "robot": ROBOT_FIELDS,
-                      "detumble": DETUMBLE_FIELDS}, source)
+                      "detumble": DETUMBLE_FIELDS, "animation": ANIMATION_FIELDS}, source)
     s, rb = plain["scenario"], plain["robot"]
     base_dir = Path(source).parent
     try:
@@ -216,7 +224,8 @@ def build_capture_3d(raw: dict, source: str) -> Capture3DScenario:
         name=s.get("name") or Path(source).stem, source=source,
         description=s["description"], robot=robot, q0=q0, target=target, fixture=fixture,
         sensor=sensor, filter=flt, sigma0=np.asarray(sigma0, float), law=law,
-        approach=approach, gripper=gripper, settings=s, detumble=plain["detumble"], doc=raw)
+        approach=approach, gripper=gripper, settings=s, detumble=plain["detumble"], doc=raw,
+        animation=plain["animation"])
 
 
 def load_capture_3d(name_or_path) -> Capture3DScenario:
@@ -410,6 +419,29 @@ def _draw_initial(sc: Capture3DScenario):
                              tgt.rate + s[9:12], sc.sigma0)
 
 
+def interp_rows(t: float, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(t, xp, fp[:, j])`` for every column j at once (the same
+    arithmetic: the bracketing interval's slope times the offset)."""
+    if t <= xp[0]:
+        return fp[0].copy()
+    if t >= xp[-1]:
+        return fp[-1].copy()
+    j = int(np.searchsorted(xp, t, side="right")) - 1
+    if t == xp[j]:
+        return fp[j].copy()
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    return slope * (t - xp[j]) + fp[j]
+
+
+def _target_momenta(tgt: Target, times: np.ndarray) -> np.ndarray:
+    """The free target's momentum (n, 6) on an evenly spaced grid from 0,
+    from one propagation (:meth:`Target.propagate`)."""
+    tum = tgt.propagate(times)
+    p = tgt.mass * np.asarray(tgt.velocity, float)
+    spin = Rotation.from_quat(tum.quat).apply(tum.rate @ tgt.inertia.T)
+    return np.hstack([np.broadcast_to(p, (len(times), 3)), np.cross(tum.com, p) + spin])
+
+
 def target_momentum(tgt: Target, t: float) -> np.ndarray:
     """The free target's momentum at t (linear, angular about the origin)."""
     com, quat, rate = tgt.state_at(t)
@@ -455,9 +487,9 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     kp, kd = s["kp"], s["kd"]
 
     def control(t, q, v):   # the plan's torque and a joint PD (internal torques)
-        qr = np.array([np.interp(t, plan.t, plan.q[:, j]) for j in range(nj)])
-        qdr = np.array([np.interp(t, plan.t, plan.qd[:, j]) for j in range(nj)])
-        ff = np.array([np.interp(t, plan.t_plan, plan.tau[:, j]) for j in range(nj)])
+        qr = interp_rows(t, plan.t, plan.q)
+        qdr = interp_rows(t, plan.t, plan.qd)
+        ff = interp_rows(t, plan.t_plan, plan.tau)
         return ff + Hs @ (kp * (qr - q[7:]) + kd * (qdr - v[6:]))
 
     clock = time.perf_counter()
@@ -469,14 +501,11 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     TA = h * np.arange(n + 1)
     QA, VA = np.empty((n + 1, robot.nq)), np.empty((n + 1, robot.nv))
     PA, UA = np.empty((n + 1, 6)), np.zeros((n + 1, nj))
-    for k in range(n + 1):
-        QA[k], VA[k] = q, v
-        lin, ang = robot.momentum(q, v)
-        PA[k] = np.concatenate([lin, ang]) + target_momentum(tgt, TA[k])
-        if k == n:
-            break
-        UA[k] = control(TA[k], q, v)
-        q, v = robot.step(q, v, UA[k], h)
+    PA[:] = _target_momenta(tgt, TA)
+    # the compiled loop: the Robot's RK4 under control()'s torques
+    law = TrackingLaw(plan.t, plan.q, plan.qd, plan.t_plan, plan.tau, Hs, np.array([kp, kd]))
+    QA, VA, PA, UA = tracked(robot, q, v, law, TA, PA)
+    q, v = QA[-1].copy(), VA[-1].copy()
     runtime["approach"] = time.perf_counter() - clock
     say(f"approach flown to t = {t0:g} s")
 
@@ -537,7 +566,6 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
     # the plastic join: the generalized momentum kept, M_l v_l = M v + J_c^T h_t
     # (J_c the gripper Jacobian moved to the target's centre of mass, h_t its
     # momentum there): the total momentum is kept, the energy can only drop
-    nb = robot.n_base
     J = robot.jacobian(q, sc.gripper.link)
     r = s[S_C:S_C + 3] - pg
     Jc = J.copy()
@@ -550,17 +578,8 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
     n = max(1, int(round(duration / h)))
     t0 = float(g.t[-1])
     TL = t0 + h * np.arange(n + 1)
-    QL, VL = np.empty((n + 1, robot.nq)), np.empty((n + 1, robot.nv))
-    PL, UL = np.empty((n + 1, 6)), np.zeros((n + 1, robot.n_joints))
-    for k in range(n + 1):
-        QL[k], VL[k] = q, v
-        lin, ang = locked.momentum(q, v)
-        PL[k, :3], PL[k, 3:] = lin, ang
-        if k == n:
-            break
-        UL[k] = -D @ v[nb:]
-        q, v = locked.step(q, v, UL[k], h)
-    UL[n] = UL[n - 1]
+    # the compiled loop: the locked robot's RK4 under tau = -D qd
+    QL, VL, PL, UL = damped(locked, q, v, D, h, n)
     run.locked, run.t_lock, run.q_lock, run.v_lock = locked, TL, QL, VL
     run.momentum_lock, run.tau_lock, run.lock_pose = PL, UL, (c_local, R_local)
 

@@ -41,12 +41,19 @@ import math
 
 import numpy as np
 
-from spacearm._jit import jit
+from spacearm._jit import jit, view
 from spacearm.layout import (
     ANG,
     LIN,
     MAT3,
     MAT6,
+    SYM3,
+    SYM_XX,
+    SYM_XY,
+    SYM_XZ,
+    SYM_YY,
+    SYM_YZ,
+    SYM_ZZ,
     VEC3,
     VEC6,
     XX,
@@ -105,9 +112,10 @@ WORKSPACE = Layout("workspace", head=(
     ("u", VEC6),      # U = I^A S of a one-DOF joint
     ("d", 1),         # D = S^T U of a one-DOF joint (spatial.aba keeps 1 / D here)
     ("uu", 1),        # u = tau - S^T p^A
+    ("orel", VEC3),   # origin relative to its root's, world axes (CRBA)
 ))
 (W_SIZE, W_R, W_P, W_OR, W_OP, W_V, W_A, W_F, W_IA, W_U, W_D,
- W_UU) = WORKSPACE.constants()
+ W_UU, W_OREL) = WORKSPACE.constants()
 # the scratch row (the last): two 6x6 matrices and two 6-vectors
 SCRATCH = Layout("workspace scratch row", head=(
     ("m1", MAT6),
@@ -160,13 +168,31 @@ def _local_pose(topo, body, q, qo, W, i):
         for k in range(3):
             W[i, W_P + k] = q[qi + k]
     elif jt == J_REVOLUTE:
-        r = _axis_rotation(body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z], q[qi])
-        for a in range(3):
-            for b in range(3):
-                s = 0.0
-                for k in range(3):
-                    s += body[i, B_ROT + 3 * a + k] * r[3 * k + b]
-                W[i, W_R + 3 * a + b] = s
+        ax, ay, az = body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z]
+        if (ax == 0.0) + (ay == 0.0) + (az == 0.0) == 2:
+            # about a coordinate axis m (most URDF joints): R_t R_J turns
+            # R_t's other two columns k, l (k, l, m right-handed) into each
+            # other, k -> c k + s l, l -> c l - s k
+            th = q[qi] * (ax + ay + az)   # the axis is +-e_m
+            c = math.cos(th)
+            s = math.sin(th)
+            kk = Y if ax != 0.0 else (Z if ay != 0.0 else X)
+            ll = Z if ax != 0.0 else (X if ay != 0.0 else Y)
+            mm = X if ax != 0.0 else (Y if ay != 0.0 else Z)
+            for a in range(3):
+                rk = body[i, B_ROT + 3 * a + kk]
+                rl = body[i, B_ROT + 3 * a + ll]
+                W[i, W_R + 3 * a + kk] = c * rk + s * rl
+                W[i, W_R + 3 * a + ll] = c * rl - s * rk
+                W[i, W_R + 3 * a + mm] = body[i, B_ROT + 3 * a + mm]
+        else:
+            r = _axis_rotation(ax, ay, az, q[qi])
+            for a in range(3):
+                for b in range(3):
+                    s = 0.0
+                    for k in range(3):
+                        s += body[i, B_ROT + 3 * a + k] * r[3 * k + b]
+                    W[i, W_R + 3 * a + b] = s
         for a in range(3):
             W[i, W_P + a] = body[i, B_POS + a]
     else:  # prismatic: translation along the axis
@@ -474,74 +500,253 @@ def rnea(topo, body, gravity, q, v, a, W, tau):
 
 
 # ------------------------------------------------------------------------ CRBA
+# CRBA in world axes: each subtree's composite inertia is held as its mass,
+# centre of mass c and rotational inertia about c, in world axes
+# (:data:`COMPOSITE`), so that a child's adds into its parent's without a
+# rotation (only the parallel-axis term of the two centres), and an entry of
+# H is a dot product of a joint's world axis with the composite momentum of a
+# descendant's unit rate, taken about the composite's centre.  Every lever arm
+# is a difference of nearby points (a joint and a subtree's centre): about
+# the world origin instead (Pinocchio's world convention), the inertia of a
+# small link far from the origin is the difference of large numbers, and
+# the mass matrix of a servicer 10 m from the origin lost 4 digits
+# (2.3e-11 relative against 6.8e-15).
+
+COMPOSITE = Layout("composite inertia", head=(("m", 1), ("c", VEC3), ("ic", SYM3)))
+CI_SIZE, CI_M, CI_C, CI_IC = COMPOSITE.constants()
+
+
+@jit(inline="always")
+def _sym_index(a, b):
+    """The place of entry (a, b), a <= b, of a symmetric 3x3 matrix (SYM3)."""
+    if a == X:
+        return SYM_XX + b
+    if a == Y:
+        return SYM_YY + b - Y
+    return SYM_ZZ
+
+
+@jit(inline="always")
+def _origin_from_root(topo, W, i):
+    """W[i, W_OREL:] = body i's origin relative to its root's, world axes,
+    summed from the root (after forward_kinematics): not the difference of
+    two world positions, which carries their rounding (a base 10 m from the
+    world origin: 2e-15 m, a tenth of a ppm of a wrist's lever arm)."""
+    p = topo[i, T_PARENT]
+    for a in range(3):
+        if p < 0:
+            W[i, W_OREL + a] = 0.0
+        else:
+            s = W[p, W_OREL + a]
+            for k in range(3):
+                s += W[p, W_OR + 3 * a + k] * W[i, W_P + k]
+            W[i, W_OREL + a] = s
+
+
+@jit(inline="always")
+def _body_composite(body, W, i):
+    """W[i, W_IA:W_IA+CI_SIZE] = body i alone: its mass, centre of mass and
+    rotational inertia about it, world axes, its centre relative to the
+    root's origin (after :func:`_origin_from_root`)."""
+    o = W_IA
+    W[i, o + CI_M] = body[i, B_MASS]
+    for a in range(3):
+        s = W[i, W_OREL + a]
+        for k in range(3):
+            s += W[i, W_OR + 3 * a + k] * body[i, B_COM + k]
+        W[i, o + CI_C + a] = s
+    # R Ic R^T: row a of T = R Ic, then (T R^T)[a, b] for b >= a
+    for a in range(3):
+        t0 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XX]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YX]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZX])
+        t1 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XY]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YY]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZY])
+        t2 = (W[i, W_OR + 3 * a + X] * body[i, B_ICOM + XZ]
+              + W[i, W_OR + 3 * a + Y] * body[i, B_ICOM + YZ]
+              + W[i, W_OR + 3 * a + Z] * body[i, B_ICOM + ZZ])
+        for b in range(a, 3):
+            W[i, o + CI_IC + _sym_index(a, b)] = (t0 * W[i, W_OR + 3 * b + X]
+                                                  + t1 * W[i, W_OR + 3 * b + Y]
+                                                  + t2 * W[i, W_OR + 3 * b + Z])
+
+
+@jit(inline="always")
+def _composite_add(W, i, p):
+    """Parent p's composite += child i's: m = mp + mi, c moves by mi/m of
+    d = ci - cp, Ic gains the reduced mass mu = mp mi / m times
+    (|d|^2 1 - d d^T)."""
+    o = W_IA
+    mp = W[p, o + CI_M]
+    mi = W[i, o + CI_M]
+    m = mp + mi
+    if mi <= 0.0:   # a massless child adds its rotational inertia only
+        for k in range(SYM3):
+            W[p, o + CI_IC + k] += W[i, o + CI_IC + k]
+        return
+    dx = W[i, o + CI_C + X] - W[p, o + CI_C + X]
+    dy = W[i, o + CI_C + Y] - W[p, o + CI_C + Y]
+    dz = W[i, o + CI_C + Z] - W[p, o + CI_C + Z]
+    f = mi / m
+    mu = mp * f
+    d = (dx, dy, dz)
+    dd = dx * dx + dy * dy + dz * dz
+    for a in range(3):
+        for b in range(a, 3):
+            w = W[i, o + CI_IC + _sym_index(a, b)] - mu * d[a] * d[b]
+            if a == b:
+                w += mu * dd
+            W[p, o + CI_IC + _sym_index(a, b)] += w
+    W[p, o + CI_C + X] += f * dx
+    W[p, o + CI_C + Y] += f * dy
+    W[p, o + CI_C + Z] += f * dz
+    W[p, o + CI_M] = m
+
+
+@jit(inline="always")
+def _world_axis(body, W, i):
+    """W[i, W_U:W_U+3] = body i's joint axis in world axes."""
+    for a in range(3):
+        W[i, W_U + a] = (W[i, W_OR + 3 * a + X] * body[i, B_AXIS + X]
+                         + W[i, W_OR + 3 * a + Y] * body[i, B_AXIS + Y]
+                         + W[i, W_OR + 3 * a + Z] * body[i, B_AXIS + Z])
+
+
+@jit(inline="always")
+def _momentum_of_rate(topo, W, i):
+    """The composite momentum of subtree i at a unit rate of its one-DOF
+    joint, about the composite's centre c: (L, K) = (m a x (c - o), Ic a)
+    for a revolute joint (axis a through o), (m a, 0) for a prismatic one."""
+    o = W_IA
+    m = W[i, o + CI_M]
+    ax, ay, az = W[i, W_U + X], W[i, W_U + Y], W[i, W_U + Z]
+    if topo[i, T_JTYPE] != J_REVOLUTE:
+        return (m * ax, m * ay, m * az, 0.0, 0.0, 0.0)
+    rx = W[i, o + CI_C + X] - W[i, W_OREL + X]
+    ry = W[i, o + CI_C + Y] - W[i, W_OREL + Y]
+    rz = W[i, o + CI_C + Z] - W[i, W_OREL + Z]
+    ixx, ixy, ixz = W[i, o + CI_IC + SYM_XX], W[i, o + CI_IC + SYM_XY], W[i, o + CI_IC + SYM_XZ]
+    iyy, iyz, izz = W[i, o + CI_IC + SYM_YY], W[i, o + CI_IC + SYM_YZ], W[i, o + CI_IC + SYM_ZZ]
+    return (m * (ay * rz - az * ry), m * (az * rx - ax * rz), m * (ax * ry - ay * rx),
+            ixx * ax + ixy * ay + ixz * az, ixy * ax + iyy * ay + iyz * az,
+            ixz * ax + iyz * ay + izz * az)
+
+
+@jit(inline="always")
+def _axis_momentum(W, j, c, a, f):
+    """The component along the axis a through body j's origin of the
+    momentum f = (L, K) taken about the point c: a . K + L . (a x (c - o_j))
+    (a . ((c - o_j) x L) as a triple product with a x r first: for the
+    diagonal entry it is m |a x r|^2, without the cancellation of
+    |r|^2 - (a . r)^2 when r lies near the axis)."""
+    rx = c[X] - W[j, W_OREL + X]
+    ry = c[Y] - W[j, W_OREL + Y]
+    rz = c[Z] - W[j, W_OREL + Z]
+    ax, ay, az = a
+    return (ax * f[ANG + X] + ay * f[ANG + Y] + az * f[ANG + Z]
+            + f[LIN + X] * (ay * rz - az * ry) + f[LIN + Y] * (az * rx - ax * rz)
+            + f[LIN + Z] * (ax * ry - ay * rx))
+
+
+@jit(inline="always")
+def _free_block(W, i, vi, H):
+    """H's 6x6 block of body i's free joint: the whole subtree's inertia at
+    i's origin o in i's axes, [[m 1, -[hb]x], [[hb]x, Ib]], hb = m R^T d,
+    Ib = R^T (Ic + m (|d|^2 1 - d d^T)) R, d = c - o."""
+    o = W_IA
+    nb = W.shape[0] - 1
+    m = W[i, o + CI_M]
+    dx = W[i, o + CI_C + X] - W[i, W_OREL + X]
+    dy = W[i, o + CI_C + Y] - W[i, W_OREL + Y]
+    dz = W[i, o + CI_C + Z] - W[i, W_OREL + Z]
+    d = (dx, dy, dz)
+    dd = dx * dx + dy * dy + dz * dz
+    for a in range(3):   # the inertia about o, world axes, into the scratch row
+        for b in range(a, 3):
+            v = W[i, o + CI_IC + _sym_index(a, b)] - m * d[a] * d[b]
+            if a == b:
+                v += m * dd
+            W[nb, S_VEC + _sym_index(a, b)] = v
+    bx = m * (W[i, W_OR + XX] * dx + W[i, W_OR + YX] * dy + W[i, W_OR + ZX] * dz)
+    by = m * (W[i, W_OR + XY] * dx + W[i, W_OR + YY] * dy + W[i, W_OR + ZY] * dz)
+    bz = m * (W[i, W_OR + XZ] * dx + W[i, W_OR + YZ] * dy + W[i, W_OR + ZZ] * dz)
+    for a in range(3):
+        for b in range(3):
+            H[vi + LIN + a, vi + LIN + b] = m if a == b else 0.0
+    # -[hb]x (linear rows, angular columns) and its transpose
+    H[vi + LIN + X, vi + ANG + Y] = bz
+    H[vi + LIN + X, vi + ANG + Z] = -by
+    H[vi + LIN + Y, vi + ANG + X] = -bz
+    H[vi + LIN + Y, vi + ANG + Z] = bx
+    H[vi + LIN + Z, vi + ANG + X] = by
+    H[vi + LIN + Z, vi + ANG + Y] = -bx
+    for a in range(3):
+        H[vi + LIN + a, vi + ANG + a] = 0.0
+        for b in range(3):
+            H[vi + ANG + b, vi + LIN + a] = H[vi + LIN + a, vi + ANG + b]
+    # Ib = R^T Io R: (R^T Io)[a, k] = sum_l R[l, a] Io[l, k]
+    for a in range(3):
+        t0 = (W[i, W_OR + XX + a] * W[nb, S_VEC + _sym_index(X, X)]
+              + W[i, W_OR + YX + a] * W[nb, S_VEC + _sym_index(X, Y)]
+              + W[i, W_OR + ZX + a] * W[nb, S_VEC + _sym_index(X, Z)])
+        t1 = (W[i, W_OR + XX + a] * W[nb, S_VEC + _sym_index(X, Y)]
+              + W[i, W_OR + YX + a] * W[nb, S_VEC + _sym_index(Y, Y)]
+              + W[i, W_OR + ZX + a] * W[nb, S_VEC + _sym_index(Y, Z)])
+        t2 = (W[i, W_OR + XX + a] * W[nb, S_VEC + _sym_index(X, Z)]
+              + W[i, W_OR + YX + a] * W[nb, S_VEC + _sym_index(Y, Z)]
+              + W[i, W_OR + ZX + a] * W[nb, S_VEC + _sym_index(Z, Z)])
+        for b in range(a, 3):
+            v = t0 * W[i, W_OR + XX + b] + t1 * W[i, W_OR + YX + b] + t2 * W[i, W_OR + ZX + b]
+            H[vi + ANG + a, vi + ANG + b] = v
+            H[vi + ANG + b, vi + ANG + a] = v
+
 
 @jit(nrt=False, forceinline=False)
 def crba(topo, body, q, W, H):
-    """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2)."""
+    """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2, in
+    world axes about the composites' centres of mass)."""
     forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
-    F = S_M1   # up to six force columns of the scratch row, 6 floats per column
-    T = S_M2
     for i in range(nb):
-        for k in range(36):
-            W[i, W_IA + k] = body[i, B_I6 + k]
+        _origin_from_root(topo, W, i)
+        _body_composite(body, W, i)
     for i in range(nb - 1, -1, -1):
         p = topo[i, T_PARENT]
         if p >= 0:
-            _inertia_to_parent_add(W, i, i, W_IA, p, W_IA, nb, T)
+            _composite_add(W, i, p)
     H[:, :] = 0.0
     for i in range(nb):
-        jt = topo[i, T_JTYPE]
         vi = topo[i, T_VI]
-        ncol = 6 if jt == J_FREE else 1
-        ax, ay, az = body[i, B_AXIS + X], body[i, B_AXIS + Y], body[i, B_AXIS + Z]
-        for c in range(ncol):
-            col = F + 6 * c
-            if jt == J_FREE:
-                for a in range(6):
-                    W[nb, col + a] = W[i, W_IA + 6 * a + c]
-            elif jt == J_REVOLUTE:
-                for a in range(6):
-                    W[nb, col + a] = (W[i, W_IA + 6 * a + ANG + X] * ax
-                                      + W[i, W_IA + 6 * a + ANG + Y] * ay
-                                      + W[i, W_IA + 6 * a + ANG + Z] * az)
-            else:
-                for a in range(6):
-                    W[nb, col + a] = (W[i, W_IA + 6 * a + LIN + X] * ax
-                                      + W[i, W_IA + 6 * a + LIN + Y] * ay
-                                      + W[i, W_IA + 6 * a + LIN + Z] * az)
-        # diagonal block
-        for c in range(ncol):
-            col = F + 6 * c
-            if jt == J_FREE:
-                for r in range(6):
-                    H[vi + r, vi + c] = W[nb, col + r]
-            else:
-                H[vi, vi] = _axis_dot(jt, ax, ay, az, W, nb, col)
+        if topo[i, T_JTYPE] == J_FREE:
+            _free_block(W, i, vi, H)
+            continue
+        _world_axis(body, W, i)
+        f = _momentum_of_rate(topo, W, i)
+        c = (W[i, W_IA + CI_C + X], W[i, W_IA + CI_C + Y], W[i, W_IA + CI_C + Z])
         j = i
-        while topo[j, T_PARENT] >= 0:
-            pj = topo[j, T_PARENT]
-            for c in range(ncol):
-                col = F + 6 * c
-                for k in range(6):
-                    W[nb, T + k] = 0.0
-                _force_to_parent_add(W, j, nb, col, nb, T)
-                for k in range(6):
-                    W[nb, col + k] = W[nb, T + k]
-            j = pj
-            jtj = topo[j, T_JTYPE]
+        while j >= 0:
             vj = topo[j, T_VI]
-            bx, by, bz = body[j, B_AXIS + X], body[j, B_AXIS + Y], body[j, B_AXIS + Z]
-            for c in range(ncol):
-                col = F + 6 * c
-                if jtj == J_FREE:
-                    for r in range(6):
-                        H[vj + r, vi + c] = W[nb, col + r]
-                        H[vi + c, vj + r] = W[nb, col + r]
-                else:
-                    h = _axis_dot(jtj, bx, by, bz, W, nb, col)
-                    H[vj, vi + c] = h
-                    H[vi + c, vj] = h
+            jt = topo[j, T_JTYPE]
+            if jt == J_FREE:
+                # linear unit rates (R e_k): R^T L; angular (R e_k about o_j)
+                for k in range(3):
+                    u = (W[j, W_OR + XX + k], W[j, W_OR + YX + k], W[j, W_OR + ZX + k])
+                    h = u[X] * f[LIN + X] + u[Y] * f[LIN + Y] + u[Z] * f[LIN + Z]
+                    H[vj + LIN + k, vi] = h
+                    H[vi, vj + LIN + k] = h
+                    h = _axis_momentum(W, j, c, u, f)
+                    H[vj + ANG + k, vi] = h
+                    H[vi, vj + ANG + k] = h
+            else:
+                if jt == J_REVOLUTE:
+                    h = _axis_momentum(W, j, c, (W[j, W_U + X], W[j, W_U + Y], W[j, W_U + Z]), f)
+                else:                  # a_j . L
+                    h = (W[j, W_U + X] * f[LIN + X] + W[j, W_U + Y] * f[LIN + Y]
+                         + W[j, W_U + Z] * f[LIN + Z])
+                H[vj, vi] = h
+                H[vi, vj] = h
+            j = topo[j, T_PARENT]
 
 
 # ------------------------------------------------------------------------- ABA
@@ -779,7 +984,7 @@ def point_motion(topo, body, q, v, W, bi, point, out):
         out[PM_VEL + a] = r0 * ux + r1 * uy + r2 * uz
 
 
-@jit
+@jit(nrt=False, forceinline=False)
 def point_jacobian(topo, body, q, W, bi, point, J):
     """Jacobian (6, nv) of a point fixed in body ``bi`` (body coordinates):
     rows are the point's linear velocity and the body's angular velocity, in
@@ -788,47 +993,46 @@ def point_jacobian(topo, body, q, W, bi, point, J):
     J[:, :] = 0.0
     if bi < 0:
         return
-    P = np.empty(3)
-    for a in range(3):
-        s = W[bi, W_OP + a]
-        for k in range(3):
-            s += W[bi, W_OR + 3 * a + k] * point[k]
-        P[a] = s
+    px, py, pz = W[bi, W_OP + X], W[bi, W_OP + Y], W[bi, W_OP + Z]
+    for k in range(3):
+        px += W[bi, W_OR + XX + k] * point[k]
+        py += W[bi, W_OR + YX + k] * point[k]
+        pz += W[bi, W_OR + ZX + k] * point[k]
     j = bi
     while j >= 0:
-        jt = topo[j, T_JTYPE]
         vj = topo[j, T_VI]
-        ncol = 6 if jt == J_FREE else 1
-        for c in range(ncol):
-            # the joint's motion column in body j's frame
-            ml = np.zeros(3)
-            ma = np.zeros(3)
-            if jt == J_FREE:
-                if c < ANG:
-                    ml[c - LIN] = 1.0
-                else:
-                    ma[c - ANG] = 1.0
-            elif jt == J_REVOLUTE:
-                for k in range(3):
-                    ma[k] = body[j, B_AXIS + k]
-            else:
-                for k in range(3):
-                    ml[k] = body[j, B_AXIS + k]
-            wl = np.zeros(3)
-            wa = np.zeros(3)
-            for a in range(3):
-                for k in range(3):
-                    wl[a] += W[j, W_OR + 3 * a + k] * ml[k]
-                    wa[a] += W[j, W_OR + 3 * a + k] * ma[k]
-            r0 = P[X] - W[j, W_OP + X]
-            r1 = P[Y] - W[j, W_OP + Y]
-            r2 = P[Z] - W[j, W_OP + Z]
-            J[LIN + X, vj + c] = wl[X] + wa[Y] * r2 - wa[Z] * r1
-            J[LIN + Y, vj + c] = wl[Y] + wa[Z] * r0 - wa[X] * r2
-            J[LIN + Z, vj + c] = wl[Z] + wa[X] * r1 - wa[Y] * r0
-            J[ANG + X, vj + c] = wa[X]
-            J[ANG + Y, vj + c] = wa[Y]
-            J[ANG + Z, vj + c] = wa[Z]
+        # the point's offset from body j's origin
+        rx, ry, rz = px - W[j, W_OP + X], py - W[j, W_OP + Y], pz - W[j, W_OP + Z]
+        if topo[j, T_JTYPE] == J_FREE:
+            for c in range(3):   # the body-frame unit rates: world axes R e_c
+                ux, uy, uz = W[j, W_OR + XX + c], W[j, W_OR + YX + c], W[j, W_OR + ZX + c]
+                J[LIN + X, vj + LIN + c] = ux
+                J[LIN + Y, vj + LIN + c] = uy
+                J[LIN + Z, vj + LIN + c] = uz
+                J[LIN + X, vj + ANG + c] = uy * rz - uz * ry
+                J[LIN + Y, vj + ANG + c] = uz * rx - ux * rz
+                J[LIN + Z, vj + ANG + c] = ux * ry - uy * rx
+                J[ANG + X, vj + ANG + c] = ux
+                J[ANG + Y, vj + ANG + c] = uy
+                J[ANG + Z, vj + ANG + c] = uz
+        else:
+            ax = (W[j, W_OR + XX] * body[j, B_AXIS + X] + W[j, W_OR + XY] * body[j, B_AXIS + Y]
+                  + W[j, W_OR + XZ] * body[j, B_AXIS + Z])
+            ay = (W[j, W_OR + YX] * body[j, B_AXIS + X] + W[j, W_OR + YY] * body[j, B_AXIS + Y]
+                  + W[j, W_OR + YZ] * body[j, B_AXIS + Z])
+            az = (W[j, W_OR + ZX] * body[j, B_AXIS + X] + W[j, W_OR + ZY] * body[j, B_AXIS + Y]
+                  + W[j, W_OR + ZZ] * body[j, B_AXIS + Z])
+            if topo[j, T_JTYPE] == J_REVOLUTE:   # (a x r, a)
+                J[LIN + X, vj] = ay * rz - az * ry
+                J[LIN + Y, vj] = az * rx - ax * rz
+                J[LIN + Z, vj] = ax * ry - ay * rx
+                J[ANG + X, vj] = ax
+                J[ANG + Y, vj] = ay
+                J[ANG + Z, vj] = az
+            else:                                # (a, 0)
+                J[LIN + X, vj] = ax
+                J[LIN + Y, vj] = ay
+                J[LIN + Z, vj] = az
         j = topo[j, T_PARENT]
 
 
@@ -1087,10 +1291,10 @@ def model_torque_on(rnea_fn, crba_fn):
                 for k in range(nv):
                     out[k] -= b[k]
             return
-        H = scratch[0:nv * nv].reshape((nv, nv))
+        H = view(scratch[0:nv * nv], (nv, nv))
         u = scratch[nv * nv + 3 * nv:nv * nv + 4 * nv]
-        X = scratch[nv * nv + 4 * nv + 36:nv * nv + 4 * nv + 36 + 6 * nv][:nb * n].reshape(
-            (nb, n))
+        X = view(scratch[nv * nv + 4 * nv + 36:nv * nv + 4 * nv + 36 + 6 * nv][:nb * n],
+                 (nb, n))
         crba_fn(topo, body, q, W, H)
         # X = Hbb^-1 Hbm, column by column (Cholesky of the base block)
         for j in range(nb):
