@@ -38,7 +38,7 @@ import numpy as np
 from numba.core.errors import TypingError
 from numba.extending import overload
 
-from spacearm._jit import literal_code, shared, version
+from spacearm._jit import chosen_call, literal_code, shared, version
 from spacearm.validation import SpacearmError
 
 
@@ -64,6 +64,9 @@ class Backend:
         Scratch floats of ``plant.work`` and ``model.work``.
     topology : Robot -> (B, 4) int array
         ``topo`` of both bundles.
+    linked : tuple of :class:`spacearm._jit.Linked`
+        The compiled functions its step and torque call through slots, not
+        linked into the kernels; :meth:`prepare` compiles or loads them.
     """
 
     name: str
@@ -77,6 +80,13 @@ class Backend:
     model_params: Callable
     model_work: Callable
     topology: Callable
+    linked: tuple = ()
+
+    def prepare(self) -> None:
+        """Compile or load :attr:`linked` (before compiled code that calls
+        them runs: the kernels' factories call it)."""
+        for fn in self.linked:
+            fn.ready()
 
     @property
     def code(self) -> int:
@@ -154,24 +164,18 @@ def _plant_step(plant, x, t, dt, tau, dist):
     return impl
 
 
-def model_torque(model, q, qd, a, vr, out):
-    """``out = M(q) a + C(q, qd) vr + G(q)`` of a controller's joint-space
-    model (a backend's model bundle; compiled code only).  ``q``, ``qd``: the
-    joints only.
-
-    Compiled once per backend as a function of its own
-    (:func:`spacearm._jit.shared`) that every controller using it inlines."""
-    raise NotImplementedError("model_torque runs in compiled code only")
-
-
-@overload(model_torque, inline="always")
-def _model_torque(model, q, qd, a, vr, out):
+def _choose_model(model, q, qd, a, vr, out):
     backend = _of_class(_bundle_class(model, "model"), "model")
-    call = _model_call(backend.code, version())
+    return _model_call(backend.code, version())
 
-    def impl(model, q, qd, a, vr, out):
-        call(model, q, qd, a, vr, out)
-    return impl
+
+model_torque = chosen_call(_choose_model, 6, 0)
+model_torque.__doc__ = """model_torque(model, q, qd, a, vr, out): ``out = M(q) a + C(q, qd) vr +
+G(q)`` of a controller's joint-space model (a backend's model bundle;
+compiled code only).  ``q``, ``qd``: the joints only.
+
+Compiled once per backend as a function of its own
+(:func:`spacearm._jit.shared`) that every controller using it inlines."""
 
 
 @cache
