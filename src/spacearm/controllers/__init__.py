@@ -6,6 +6,7 @@ Adding one: a new file with the dataclass and its compiled step function
 
 from spacearm.controllers.base import SWITCHING, Controller, ControllerArrays, logged
 from spacearm.controllers.ctc import CTC
+from spacearm.controllers.impedance import Impedance
 from spacearm.controllers.nsmctc import NSMCTC
 from spacearm.controllers.pd import PD
 from spacearm.controllers.registry import CONTROLLERS, canonical, register
@@ -15,6 +16,7 @@ register("pd", PD)
 register("ctc", CTC)
 register("smc", SMC)
 register("nsmctc", NSMCTC)
+register("impedance", Impedance)
 
-__all__ = ["CONTROLLERS", "CTC", "NSMCTC", "PD", "SMC", "SWITCHING", "Controller",
+__all__ = ["CONTROLLERS", "CTC", "NSMCTC", "Impedance", "PD", "SMC", "SWITCHING", "Controller",
            "ControllerArrays", "canonical", "logged", "register"]

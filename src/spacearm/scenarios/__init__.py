@@ -88,6 +88,7 @@ def _controller_fields(cls: type[Controller]) -> dict[str, Field]:
             out[f.name] = Field("pair")
         elif isinstance(d, tuple):
             out[f.name] = Field("floats", size=len(d))
+    out.update(getattr(cls, "SCHEMA", {}))   # what the class declares itself
     return out
 
 
