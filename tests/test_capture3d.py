@@ -153,9 +153,9 @@ def test_detumbled_it_turns_as_one_body_with_the_targets_momentum(run):
     assert np.linalg.norm(w_base - w) < 1e-2 * np.linalg.norm(w)
 
 
-def test_cli_refuses_controller_option_for_3d(tmp_path):
+def test_cli_refuses_an_unknown_controller_for_3d(tmp_path):
     res = subprocess.run([sys.executable, "-m", "spacearm", "mission", "capture-3d",
-                          "--controller", "ctc", "--out", str(tmp_path / "out")],
+                          "--controller", "ctc,lqr", "--out", str(tmp_path / "out")],
                          capture_output=True, text=True)
-    assert res.returncode == 2 and "--controller" in res.stderr
+    assert res.returncode == 2 and "--controller" in res.stderr and "impedance" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()

@@ -54,8 +54,16 @@ pose sensor and the MEKF, the approach re-planned from the estimate, the
 grasp through contact, the hold and the arm's detumbling; it writes
 metrics.json (success and its reason, peak contact force and impulse, the
 servicer's attitude excursion, joint-limit margins, final relative rates,
-energy, momentum, the grasp point predicted beside the truth) and
-contact.png rates.png base.png torques.png momentum.png.
+energy, momentum, the grasp point predicted beside the truth),
+contact.png rates.png base.png torques.png momentum.png and report.html.
+Its --controller choices are damping (the scenario's [detumble] joint
+damping, the default), ctc, smc, nsmctc, pd (joint space, from the lock on)
+and impedance (Cartesian, the compliant capture from closure); with several,
+metrics.json holds {"controllers": {NAME: metrics}}, each controller's plots
+are NAME-contact.png ..., compare-rates.png and compare-base.png put them on
+one axis, and report.html compares them:
+
+  spacearm mission capture-3d --controller ctc,smc,nsmctc,impedance
 """
 
 from __future__ import annotations
@@ -78,7 +86,7 @@ HELP = "fly the debris-capture mission (approach, grasp, stow); compare controll
 DEFAULT_CONTROLLERS = ("ctc", "smc", "nsmctc")
 DEFAULT_OUT = "results-mission"
 FILES_3D = ("metrics.json", "contact.png", "rates.png", "base.png", "torques.png",
-            "momentum.png")
+            "momentum.png", "report.html", "compare-rates.png", "compare-base.png")
 FILES = ("metrics.json", "report.html", "capture.gif", "scenario.toml", "joints.png",
          "errors.png", "capture.png", "torques.png", "base.png", "sweep.png")
 MAX_GIF_SIDE = 2 ** 15  # pixels per side of the animation (Agg draws below 2**16)
@@ -92,7 +100,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--controller", action="append", default=None, metavar="NAME[,NAME...]",
         help="controller(s) to fly, repeatable or comma-separated: pd, ctc, smc, nsmctc; "
-             "default: ctc,smc,nsmctc")
+             "default: ctc,smc,nsmctc (a capture-3d scenario: damping, ctc, smc, nsmctc, pd, "
+             "impedance; default: damping)")
     add_out_argument(parser, DEFAULT_OUT)
     budget.add_arguments(parser)
     sample_time.add_argument(parser)
@@ -142,17 +151,18 @@ def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> bud
     return budget.check(total, src, max_steps, max_memory)
 
 
-def _controllers(values) -> list[str]:
+def _controllers(values, allowed=None, default=DEFAULT_CONTROLLERS) -> list[str]:
+    allowed = tuple(CONTROLLERS) if allowed is None else tuple(allowed)
     if not values:
-        return list(DEFAULT_CONTROLLERS)
+        return list(default)
     names: list[str] = []
     for v in values:
         for name in (s.strip().lower() for s in v.split(",")):
             if not name:
                 continue
-            if name not in tuple(CONTROLLERS):
+            if name not in allowed:
                 raise SpacearmError(f"--controller: expected one of "
-                                    f"{', '.join(tuple(CONTROLLERS))}, got {show(name)}")
+                                    f"{', '.join(allowed)}, got {show(name)}")
             if name not in names:
                 names.append(name)
     if not names:
@@ -162,7 +172,9 @@ def _controllers(values) -> list[str]:
 
 def run(args) -> int:
     t_start = time.perf_counter()
-    names = _controllers(args.controller)
+    from spacearm.mission import laws3d
+
+    names = _controllers(args.controller, allowed=(*CONTROLLERS, laws3d.DEFAULT))
 
     from spacearm.output import check_out_dir
 
@@ -182,11 +194,10 @@ def run(args) -> int:
     except SpacearmError as exc:
         raise SpacearmError(f"SCENARIO: {scenario_error(exc)}") from None
     if is_capture_3d(raw):
-        if args.controller:
-            raise SpacearmError("--controller: a capture-3d scenario flies its own "
-                                "[detumble] joint damping; --controller is for planar "
-                                "capture scenarios")
-        return _fly_3d(sc3, out, t_start)
+        names = _controllers(args.controller, (laws3d.DEFAULT, *laws3d.LAWS),
+                             (laws3d.DEFAULT,))
+        return _fly_3d(sc3, out, t_start, names)
+    names = _controllers(args.controller)
     check_budget(sc, len(names), args.max_steps, args.max_memory)
     checked = sample_time.warn(sc, names, args.strict, "spacearm mission")
     from spacearm.progress import bar
@@ -241,28 +252,44 @@ def _fly(args, sc, names, out, t_start, progress, checked=None) -> int:
     return 1 if failed else 0
 
 
-def _fly_3d(sc, out, t_start) -> int:
+def _fly_3d(sc, out, t_start, names=("damping",)) -> int:
     """A 3-D capture (``[scenario] kind = "capture-3d"``): sensor, MEKF,
-    re-planned approach, grasp through contact, hold and detumble; writes
-    metrics.json and the plots.  Exit 0 when held, 1 otherwise (the reason
-    on stderr)."""
-    from spacearm.mission.capture3d import fly_capture_3d, save_plots_3d
+    re-planned approach, grasp through contact, hold and detumble, once per
+    controller of ``names``; writes metrics.json, the plots and report.html.
+    Exit 0 when every controller held, 1 otherwise (the reasons on stderr)."""
+    from spacearm.mission.capture3d import save_plots_3d
+    from spacearm.mission.compare3d import fly_controllers
     from spacearm.mission.planning import PlanningError
+    from spacearm.mission.report3d import save_compare_plots, write_report_3d
     from spacearm.output import staged_output, write_json
 
     def say(line):
         sys.stderr.write(f"spacearm mission: {line}\n")
 
     try:
-        run = fly_capture_3d(sc, progress=say)
+        runs = fly_controllers(sc, list(names), progress=say)
     except PlanningError as exc:
         raise SpacearmError(f"{sc.source}: [approach] {exc}") from None
-    metrics = run.metrics()
+    several = len(runs) > 1
+    prefix = {name: f"{name}-" if several else "" for name in runs}
+    metrics = {name: run.metrics() for name, run in runs.items()}
     with staged_output(out, FILES_3D) as stage:
-        save_plots_3d(run, stage)
-        metrics["runtime_s"]["total"] = time.perf_counter() - t_start
-        write_json(stage / "metrics.json", metrics)
+        for i, (name, run) in enumerate(runs.items()):
+            save_plots_3d(run, stage, prefix[name], rates=i == 0)
+        if several:
+            save_compare_plots(runs, stage)
+        total = time.perf_counter() - t_start
+        for m in metrics.values():
+            m["runtime_s"]["total"] = total
+        doc = ({"scenario": sc.name, "controllers": metrics} if several
+               else next(iter(metrics.values())))
+        write_json(stage / "metrics.json", doc)
+        write_report_3d(runs, stage / "report.html", stage, prefix)
         files = sorted(p.name for p in stage.iterdir())
-    say(f"{metrics['reason']}; wrote {', '.join(files)} to {out} "
+    failed = [name for name, m in metrics.items() if not m["success"]]
+    outcome = ", ".join(f"{n}: {m['reason']}" for n, m in metrics.items())
+    say(f"{outcome}; wrote {', '.join(files)} to {out} "
         f"({time.perf_counter() - t_start:.1f} s)")
-    return 0 if metrics["success"] else 1
+    for name in failed:
+        sys.stderr.write(f"spacearm mission: {name}: {metrics[name]['reason']}\n")
+    return 1 if failed else 0

@@ -254,6 +254,8 @@ class Capture3DRun:
     momentum_lock: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     tau_lock: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     lock_pose: Any = None           # the target's pose in the gripper frame (p, R)
+    controller: str = "damping"     # the law after closure (mission.laws3d)
+    gains: dict = field(default_factory=dict)   # its gains (after the lock)
 
     # -- histories over the whole run --
     @property
@@ -351,6 +353,10 @@ class Capture3DRun:
             return False, g.outcome
         if self.base_attitude_deg().max() > sc.detumble["attitude_bound_deg"]:
             return False, "attitude bound"
+        qj = self.q[:, sc.robot.nq - sc.robot.n_joints:]
+        if not np.all(np.isfinite(qj)) or np.any(qj < sc.robot.tree.lower) \
+                or np.any(qj > sc.robot.tree.upper):
+            return False, "joint limit"
         return True, "held"
 
     def metrics(self) -> dict:
@@ -375,6 +381,8 @@ class Capture3DRun:
         P = self.momentum[-1]
         return {
             "scenario": sc.name,
+            "controller": self.controller,
+            "gains": self.gains,
             "success": ok,
             "reason": reason,
             "outcome": g.outcome,
@@ -419,8 +427,13 @@ def target_momentum(tgt: Target, t: float) -> np.ndarray:
 
 
 def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
-                   progress=None) -> Capture3DRun:
-    """Fly the scenario (``hold`` overrides ``[scenario] hold``)."""
+                   progress=None, controller: str | None = None) -> Capture3DRun:
+    """Fly the scenario (``hold`` overrides ``[scenario] hold``) with the
+    ``[detumble]`` damping after closure, or the registered ``controller``
+    (:mod:`spacearm.mission.laws3d`)."""
+    from spacearm.mission import laws3d
+
+    law_name = laws3d.DEFAULT if controller is None else laws3d.check_law(controller)
     say = progress or (lambda line: None)
     s = sc.settings
     robot, tgt, fx = sc.robot, sc.target, sc.fixture
@@ -493,6 +506,14 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
         return tau
 
     def detumble(t, q, v, t_close, st_now):
+        if law_name == "impedance":   # the compliant capture, about the pose at closure
+            if "law" not in damp:
+                damp["target"] = laws3d.gripper_target(sc, q)
+                damp["law"] = laws3d.impedance_law(sc, robot, q, damp["target"], s["dt"],
+                                                   laws3d.carrying(sc, q, st_now))
+            tau = damp["law"](t, q[7:], v[6:], q[7:])
+            taus.append(tau)
+            return tau
         if "D" not in damp:
             damp["D"] = det["kd"] * robot.generalized_inertia(q)
         tau = -damp["D"] @ v[6:]
@@ -509,7 +530,9 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     # the target's momentum in the grasp run starts from its exact state at t0,
     # the approach's from the same propagation: one history
     run = Capture3DRun(sc, samples, track, plan, TA, QA, VA, PA, UA, grasp, tau_g,
-                       prediction, runtime)
+                       prediction, runtime, controller=law_name)
+    if "target" in damp:
+        run.gains = {"target": list(damp["target"]), **laws3d.gains_of(damp["law"])}
     if grasp.success and hold > det["lock_after"]:
         clock = time.perf_counter()
         _lock_and_detumble(run, hold - det["lock_after"])
@@ -523,7 +546,10 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
     join, :meth:`Robot.with_payload`) in a plastic join that keeps the
     generalized momentum (so the total momentum; the hold's small relative
     motion is lost, reported); then the joint damping of
-    ``[detumble]`` on the robot carrying it, by the Robot's compiled RK4."""
+    ``[detumble]`` (or the run's registered law, :mod:`spacearm.mission.laws3d`)
+    on the robot carrying it, by the Robot's compiled RK4."""
+    from spacearm.mission import laws3d
+
     sc, g = run.scenario, run.grasp
     robot, tgt, det = sc.robot, sc.target, sc.detumble
     q, v, s = g.q[-1].copy(), g.v[-1].copy(), g.target[-1]
@@ -548,6 +574,15 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
     D = det["kd"] * locked.generalized_inertia(q)
     h = det["step"]
     n = max(1, int(round(duration / h)))
+    law = None
+    if run.controller == "impedance":
+        target = tuple(run.gains["target"])
+        law = laws3d.impedance_law(sc, locked, q, target, h)
+    elif run.controller != laws3d.DEFAULT:
+        law = laws3d.joint_law(run.controller, locked, q, duration, h)
+    if law is not None:
+        run.gains = {**run.gains, **laws3d.gains_of(law)}
+    qr = q[robot.nq - robot.n_joints:].copy()
     t0 = float(g.t[-1])
     TL = t0 + h * np.arange(n + 1)
     QL, VL = np.empty((n + 1, robot.nq)), np.empty((n + 1, robot.nv))
@@ -558,8 +593,12 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
         PL[k, :3], PL[k, 3:] = lin, ang
         if k == n:
             break
-        UL[k] = -D @ v[nb:]
-        q, v = locked.step(q, v, UL[k], h)
+        if law is None:
+            UL[k] = -D @ v[nb:]
+            q, v = locked.step(q, v, UL[k], h)
+        else:   # the law's torque held over its period h, the plant at h / SUBSTEPS
+            UL[k] = law(TL[k], q[7:], v[nb:], qr)
+            q, v = locked.step(q, v, UL[k], h / laws3d.SUBSTEPS, laws3d.SUBSTEPS)
     UL[n] = UL[n - 1]
     run.locked, run.t_lock, run.q_lock, run.v_lock = locked, TL, QL, VL
     run.momentum_lock, run.tau_lock, run.lock_pose = PL, UL, (c_local, R_local)
@@ -569,10 +608,12 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
 PLOTS = ("contact.png", "rates.png", "base.png", "torques.png", "momentum.png")
 
 
-def save_plots_3d(run: Capture3DRun, out: Path) -> list[str]:
+def save_plots_3d(run: Capture3DRun, out: Path, prefix: str = "",
+                  rates: bool = True) -> list[str]:
     """The plots of a 3-D capture into ``out``: contact and hold force, true
-    and estimated target body rates with 3-sigma bands, the servicer's
-    attitude excursion, joint torques, the momentum's change."""
+    and estimated target body rates with 3-sigma bands (unless not
+    ``rates``), the servicer's attitude excursion, joint torques, the
+    momentum's change; each file's name after ``prefix``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -583,6 +624,7 @@ def save_plots_3d(run: Capture3DRun, out: Path) -> list[str]:
 
     def save(fig, name):
         fig.tight_layout()
+        name = name if name == "rates.png" else prefix + name
         fig.savefig(out / name, dpi=90)
         plt.close(fig)
         files.append(name)
@@ -596,22 +638,23 @@ def save_plots_3d(run: Capture3DRun, out: Path) -> list[str]:
     ax.legend()
     save(fig, "contact.png")
 
-    est = run.track.estimates
-    te = np.array([e.t for e in est])
-    we = np.degrees(np.array([e.rate for e in est]))
-    se = np.degrees(np.array([e.sigma()[9:12] for e in est]))
-    order = np.argsort(run.samples.arrival, kind="stable")
-    wt = np.degrees(run.samples.rate_true[order])
-    fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
-    for i, ax in enumerate(axes):
-        ax.fill_between(te, we[:, i] - 3 * se[:, i], we[:, i] + 3 * se[:, i], alpha=0.3,
-                        label="estimate +- 3 sigma")
-        ax.plot(te, we[:, i], lw=0.8, label="estimate")
-        ax.plot(te, wt[:, i], "k", lw=0.8, label="truth")
-        ax.set_ylabel(f"w_{'xyz'[i]} [deg/s]")
-    axes[0].legend(fontsize=7)
-    axes[-1].set_xlabel("t [s] (body frame)")
-    save(fig, "rates.png")
+    if rates:
+        est = run.track.estimates
+        te = np.array([e.t for e in est])
+        we = np.degrees(np.array([e.rate for e in est]))
+        se = np.degrees(np.array([e.sigma()[9:12] for e in est]))
+        order = np.argsort(run.samples.arrival, kind="stable")
+        wt = np.degrees(run.samples.rate_true[order])
+        fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
+        for i, ax in enumerate(axes):
+            ax.fill_between(te, we[:, i] - 3 * se[:, i], we[:, i] + 3 * se[:, i], alpha=0.3,
+                            label="estimate +- 3 sigma")
+            ax.plot(te, we[:, i], lw=0.8, label="estimate")
+            ax.plot(te, wt[:, i], "k", lw=0.8, label="truth")
+            ax.set_ylabel(f"w_{'xyz'[i]} [deg/s]")
+        axes[0].legend(fontsize=7)
+        axes[-1].set_xlabel("t [s] (body frame)")
+        save(fig, "rates.png")
 
     t = run.t
     fig, ax = plt.subplots(figsize=(7, 3.5))

@@ -1,0 +1,147 @@
+"""The registered controllers in the 3-D capture (mission/laws3d.py,
+``spacearm mission capture-3d --controller ...``).
+
+For each of CTC, SMC, NSMCTC (joint space, from the lock) and the Cartesian
+impedance (the compliant capture, from closure), on the packaged
+``capture-3d`` as it ships, checked from physics:
+
+* the momentum of servicer, arm and target over the whole run, to 1e-10
+  relative (every torque is internal);
+* the system rigidised and turning as one body at the composite's angular
+  velocity: the target's momentum at t = 0 about the composite centre of
+  mass over the composite inertia (Pinocchio's centroidal composite inertia
+  of the robot, plus the target's placed where the gripper holds it), plus
+  the base velocity the joints' residual rates imply, to 1 %;
+* every metric of section 5 present, in its units; the energy dissipated
+  positive, the lock's loss not negative.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from spacearm.mission.capture3d import load_capture_3d, target_momentum
+from spacearm.mission.compare3d import fly_controllers
+
+LAWS = ("ctc", "smc", "nsmctc", "impedance")
+METRICS = ("success", "reason", "peak_contact_force_N", "contact_impulse_N_s",
+           "base_attitude_excursion_deg", "time_to_rigidise_s", "joint_limit_margin_deg",
+           "final_relative_rates", "energy", "momentum", "controller", "gains")
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return fly_controllers(load_capture_3d("capture-3d"), list(LAWS))
+
+
+def _composite_rate(run):
+    pin = pytest.importorskip("pinocchio")
+    sc = run.scenario
+    q = run.q_lock[-1]
+    model = pin.buildModelFromXML(sc.robot.urdf, pin.JointModelFreeFlyer())
+    data = model.createData()
+    pin.ccrba(model, data, q, np.zeros(model.nv))
+    m_r, c_r, I_r = data.Ig.mass, data.com[0].copy(), data.Ig.inertia.copy()
+    pin.updateFramePlacements(model, data)
+    T = data.oMf[model.getFrameId(sc.gripper.link)]
+    c_local, R_local = run.lock_pose
+    c_t = T.translation + T.rotation @ c_local
+    R_t = T.rotation @ R_local
+    m_all = m_r + sc.target.mass
+    cg = (m_r * c_r + sc.target.mass * c_t) / m_all
+
+    def shift(I, mass, c):
+        d = c - cg
+        return I + mass * (d @ d * np.eye(3) - np.outer(d, d))
+
+    J = shift(I_r, m_r, c_r) + shift(R_t @ sc.target.inertia @ R_t.T, sc.target.mass, c_t)
+    P = target_momentum(sc.target, 0.0)
+    return np.linalg.solve(J, P[3:] - np.cross(cg, P[:3]))
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_each_law_holds_keeps_the_momentum_and_rigidises(runs, law):
+    run = runs[law]
+    sc = run.scenario
+    m = run.metrics()
+    assert all(k in m for k in METRICS)
+    assert m["controller"] == law and m["success"], m["reason"]
+    lin, ang = run.momentum_drift()
+    assert lin < 1e-10 and ang < 1e-10
+    assert np.linalg.norm(run.momentum[0, 3:]) > 1.0          # the target brings momentum
+    assert 0.0 < m["time_to_rigidise_s"] < run.t[-1] - run.grasp.t_closure
+    assert np.abs(run.v_lock[-1, 6:]).max() < sc.detumble["rigid_rate"]
+    assert m["base_attitude_excursion_deg"] < sc.detumble["attitude_bound_deg"]
+    assert m["energy"]["dissipated_J"] > 0.0 and m["energy"]["lost_at_lock_J"] >= 0.0
+    assert min(m["joint_limit_margin_deg"].values()) > 0.0
+    # turning as one body with the momentum the target brought: the composite's
+    # rate, plus what the joints still moving (SMC's residual, ~1e-4 rad/s)
+    # take of the momentum, the base velocity -Hbb^-1 Hbm qd they imply
+    q, v = run.q_lock[-1], run.v_lock[-1]
+    w = _composite_rate(run)
+    H = run.locked.mass_matrix(q)
+    R_base = Rotation.from_quat(q[3:7])
+    w_pred = w + R_base.apply(-(np.linalg.solve(H[:6, :6], H[:6, 6:]) @ v[6:])[3:])
+    w_base = R_base.apply(v[3:6])
+    assert np.linalg.norm(w) > np.radians(0.05)
+    assert np.linalg.norm(w_base - w_pred) < 1e-2 * np.linalg.norm(w)
+
+
+def test_the_joint_laws_share_the_flight_to_the_lock(runs):
+    a, b = runs["ctc"], runs["nsmctc"]
+    np.testing.assert_array_equal(a.grasp.q, b.grasp.q)
+    assert not np.array_equal(a.q_lock[-1], b.q_lock[-1])
+    # the impedance acts from closure: its hold differs
+    c = runs["impedance"]
+    k = int(np.searchsorted(a.grasp.t, a.grasp.t_closure)) + 5
+    assert not np.array_equal(a.grasp.q[k], c.grasp.q[k])
+
+
+def test_the_impedance_brings_the_gripper_back_to_its_pose_at_closure(runs):
+    """The compliant capture's spring: at the end the gripper sits at its
+    pose relative to the base at closure (the set-point), to what the
+    spring-damper's decay leaves."""
+    from spacearm.controllers import Impedance
+
+    run = runs["impedance"]
+    sc = run.scenario
+    target = np.array(run.gains["target"])
+    R, p, _ = Impedance(sc.robot, link=sc.gripper.link).pose(run.q_lock[-1, 7:])
+    # the set-point is the gripper's pose at closure (Pinocchio's, base frame)
+    pin = pytest.importorskip("pinocchio")
+    model = pin.buildModelFromXML(sc.robot.urdf, pin.JointModelFreeFlyer())
+    data = model.createData()
+    k = int(np.searchsorted(run.grasp.t, run.grasp.t_closure))
+    qc = pin.neutral(model)
+    qc[7:] = run.grasp.q[k, 7:]
+    pin.framesForwardKinematics(model, data, qc)
+    oMf = data.oMf[model.getFrameId(sc.gripper.link)]
+    assert np.linalg.norm(oMf.translation - target[:3]) < 2e-3    # within a step of closure
+    assert np.linalg.norm(p - target[:3]) < 5e-3
+    err = (Rotation.from_rotvec(target[3:]).inv() * Rotation.from_matrix(R)).magnitude()
+    assert err < np.radians(1.0)
+
+
+def test_cli_compares_the_controllers_in_report_html(tmp_path):
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "spacearm", "mission", "capture-3d",
+                          "--controller", "ctc,smc", "--out", str(out)],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    doc = json.loads((out / "metrics.json").read_text())
+    assert set(doc["controllers"]) == {"ctc", "smc"}
+    for m in doc["controllers"].values():
+        assert m["success"] and m["momentum"]["angular_drift_rel"] < 1e-10
+    html = (out / "report.html").read_text()
+    for heading in ("time to rigidise [s]", "peak contact force [N]", "energy dissipated [J]",
+                    "base attitude excursion [deg]", "angular momentum drift (rel.)"):
+        assert heading in html
+    for f in ("compare-rates.png", "compare-base.png", "ctc-torques.png", "smc-base.png",
+              "rates.png"):
+        assert (out / f).stat().st_size > 1000
