@@ -43,8 +43,10 @@ def _log(axis) -> None:
 
 def main_metrics(camp) -> list[str]:
     """The metrics shown: those with a success bound, then the usual ones."""
-    usual = (["rmse", "peak_torque", "chattering_tv"] if camp.kind == "tracking" else
-             ["capture_position_error", "settling_time_overall", "peak_torque"])
+    usual = {"tracking": ["rmse", "peak_torque", "chattering_tv"],
+             "capture": ["capture_position_error", "settling_time_overall", "peak_torque"],
+             "capture-3d": ["time_to_rigidise", "base_attitude_excursion_deg",
+                            "peak_contact_force", "grasp_point_error"]}[camp.kind]
     names = [b.metric for b in camp.bounds] + [m for m in usual
                                                 if m not in [b.metric for b in camp.bounds]]
     cols = []

@@ -111,11 +111,12 @@ def run_chunks(camp: Campaign, chunks: Sequence[tuple[int, int]],
     """
     if not chunks:   # a --resume with every chunk on disk: nothing to run
         return
-    if camp.kind == "capture":
+    if camp.kind in ("capture", "capture-3d"):
+        fly = _capture_rows if camp.kind == "capture" else _capture3d_rows
         for a, b in chunks:
             with _numba_threads(threads), np.errstate(all="ignore"):
                 chunk = _prepare(camp, a, b)
-                rows = _capture_rows(camp, chunk.scs)
+                rows = fly(camp, chunk.scs)
             yield a, b, _table(camp, chunk, rows)
         return
     names = camp.controllers
@@ -315,6 +316,56 @@ def _capture_rows(camp: Campaign, scs: list) -> dict[str, list]:
             run = fly(sc, name, plan, sweep=False)
             out[name].append(_outcome(camp, run.success, _capture_status(run), run.message,
                                       _capture_metrics(run, n)))
+    return out
+
+
+# -- the 3-D capture ---------------------------------------------------------------------
+
+def _capture3d_metrics(m: dict, n: int) -> dict[str, float]:
+    """The campaign's columns of a 3-D capture's metrics (Capture3DRun.metrics)."""
+    out = {}
+    for j, v in enumerate(_per_joint(list(m["joint_limit_margin_deg"].values()), n)):
+        out[f"joint_limit_margin_deg_{j + 1}"] = v
+    rates = m["final_relative_rates"]
+    for col, v in (("time_to_rigidise", m["time_to_rigidise_s"]),
+                   ("t_closure", m["t_closure_s"]),
+                   ("peak_contact_force", m["peak_contact_force_N"]),
+                   ("contact_impulse", m["contact_impulse_N_s"]),
+                   ("peak_hold_force", m["peak_hold_force_N"]),
+                   ("base_attitude_excursion_deg", m["base_attitude_excursion_deg"]),
+                   ("final_joint_speed_deg_s", rates.get("joint_speed_max_deg_s")),
+                   ("energy_dissipated", m["energy"]["dissipated_J"]),
+                   ("momentum_drift_linear", m["momentum"]["linear_drift_rel"]),
+                   ("momentum_drift_angular", m["momentum"]["angular_drift_rel"]),
+                   ("grasp_point_error", m["grasp_point"].get("position_error_m"))):
+        out[col] = _scalar(v)
+    return out
+
+
+def _capture3d_rows(camp: Campaign, scs: list) -> dict[str, list]:
+    """Each sample's capture once per controller (:func:`spacearm.mission.compare3d.
+    fly_controllers`: the joint laws share the flight to the lock); success is
+    the run's own (held, within the attitude bound and the joint limits) and
+    the ``[success]`` bounds."""
+    from spacearm.mission.compare3d import fly_controllers
+    from spacearm.mission.planning import PlanningError
+
+    n = camp.n_joints
+    nan = {c: math.nan for c in camp.metrics}
+    out: dict[str, list] = {name: [] for name in camp.controllers}
+    for sc in scs:
+        try:
+            runs = fly_controllers(sc, list(camp.controllers))
+        except PlanningError as exc:   # the dispersed target cannot be reached safely
+            for name in camp.controllers:
+                out[name].append((False, f"planning: {exc.cause or 'refused'}", str(exc),
+                                  dict(nan)))
+            continue
+        for name in camp.controllers:
+            m = runs[name].metrics()
+            out[name].append(_outcome(camp, m["success"], m["reason"],
+                                      f"{m['reason']} at t = {m['t_outcome_s']:g} s",
+                                      _capture3d_metrics(m, n)))
     return out
 
 

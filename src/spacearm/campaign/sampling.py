@@ -102,7 +102,8 @@ def document(camp: Campaign, index: int, vals: dict | None = None) -> dict:
     doc = copy.deepcopy(camp.scenario_raw)
     for key, v in vals.items():
         set_key(doc, key, copy.deepcopy(v))
-    set_key(doc, "sensor.seed", sensor_seed(camp.seed, index))
+    seed_key = "pose_sensor.seed" if camp.kind == "capture-3d" else "sensor.seed"
+    set_key(doc, seed_key, sensor_seed(camp.seed, index))
     return doc
 
 
@@ -111,6 +112,10 @@ def build(camp: Campaign, index: int, vals: dict | None = None):
     ``CaptureScenario``); a value the schema refuses is a ScenarioError naming
     the scenario's key."""
     doc = document(camp, index, vals)
+    if camp.kind == "capture-3d":
+        from spacearm.mission.capture3d import build_capture_3d
+
+        return build_capture_3d(doc, camp.scenario_source)
     if camp.kind == "capture":
         from spacearm.mission.scenario import build_capture
 

@@ -63,9 +63,13 @@ SHARED = {
     "capture": {"scenario.dt", "scenario.sample_time", "approach.t_capture",
                 "stow.duration", "stow.hold", "limits.bound", "debris.mass_sweep",
                 "animation"},
+    # one capture per sample and controller, no batch: nothing shared but the
+    # phases' steps (the budget is counted from them)
+    "capture-3d": {"scenario.dt", "scenario.approach_step", "detumble.step"},
 }
 # keys the campaign itself sets per sample
-OWNED = {"sensor.seed": "the campaign draws each sample's sensor seed from (seed, sample)"}
+OWNED = {"sensor.seed": "the campaign draws each sample's sensor seed from (seed, sample)",
+         "pose_sensor.seed": "the campaign draws each sample's sensor seed from (seed, sample)"}
 
 CAMPAIGN_KEYS = ("name", "description", "scenario", "controllers", "samples", "seed", "chunk")
 
@@ -127,7 +131,7 @@ class Campaign:
     source: str                   # the campaign file
     text: str                     # its text (copied into the output directory)
     digest: str                   # sha256 of the campaign and scenario files
-    kind: str                     # "tracking" or "capture"
+    kind: str                     # "tracking", "capture" or "capture-3d"
     scenario_source: str
     scenario_raw: dict            # the scenario document as read
     controllers: tuple[str, ...]
@@ -366,11 +370,21 @@ CAPTURE_PER_JOINT = ("peak_torque", "approach_rmse_deg", "stow_rmse_deg", "settl
                      "joint_limit_margin_deg", "torque_limit_share")
 CAPTURE_SCALAR = ("capture_position_error", "capture_velocity_error",
                   "settling_time_overall", "base_attitude_excursion_deg")
-PER_JOINT = {"tracking": TRACKING_PER_JOINT, "capture": CAPTURE_PER_JOINT}
-SCALAR = {"tracking": TRACKING_SCALAR, "capture": CAPTURE_SCALAR}
+# the 3-D capture's metrics (spacearm.mission.capture3d, section 5 of issue 19)
+CAPTURE3D_PER_JOINT = ("joint_limit_margin_deg",)
+CAPTURE3D_SCALAR = ("time_to_rigidise", "t_closure", "peak_contact_force", "contact_impulse",
+                    "peak_hold_force", "base_attitude_excursion_deg", "final_joint_speed_deg_s",
+                    "energy_dissipated", "momentum_drift_linear", "momentum_drift_angular",
+                    "grasp_point_error")
+PER_JOINT = {"tracking": TRACKING_PER_JOINT, "capture": CAPTURE_PER_JOINT,
+             "capture-3d": CAPTURE3D_PER_JOINT}
+SCALAR = {"tracking": TRACKING_SCALAR, "capture": CAPTURE_SCALAR,
+          "capture-3d": CAPTURE3D_SCALAR}
 
 
 def _kind_of(metrics: tuple[str, ...]) -> str:
+    if "time_to_rigidise" in metrics:
+        return "capture-3d"
     return "capture" if "capture_position_error" in metrics else "tracking"
 
 
@@ -387,6 +401,11 @@ def _schema_and_base(kind: str, raw: dict, source: str):
 
         sc = build_capture(copy.deepcopy(raw), source)
         return CAPTURE_SCHEMA, sc.doc, len(sc.q0)
+    if kind == "capture-3d":
+        from spacearm.mission.capture3d import SCHEMA_3D, build_capture_3d
+
+        sc = build_capture_3d(copy.deepcopy(raw), source)
+        return SCHEMA_3D, raw, sc.robot.n_joints
     from spacearm.scenarios import TRACKING_SCHEMA, build_scenario
 
     sc = build_scenario(copy.deepcopy(raw), source)
@@ -465,7 +484,7 @@ def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
                             f"controller names ({', '.join(CONTROLLERS)})")
     ctrls = [canonical(c) for c in ctrls]   # "CTC" as the summaries print it
     for c in ctrls:
-        if c not in CONTROLLERS and c not in variants:
+        if c not in CONTROLLERS and c not in variants and c != "damping":
             raise CampaignError(f"{_where(src, 'campaign', 'controllers')}: expected names "
                                 f"from {', '.join([*CONTROLLERS, *variants])}, got {show(c)}")
     if len(set(ctrls)) != len(ctrls):
@@ -495,9 +514,21 @@ def load_campaign(name_or_path: str | Path, *, samples: int | None = None,
         raise CampaignError(f"{where}: {exc}") from None
     sc_table = raw.get("scenario")
     kind = sc_table.get("kind", "tracking") if isinstance(sc_table, dict) else "tracking"
-    if kind not in ("tracking", "capture"):
-        raise CampaignError(f"{where}: {spath}: [scenario] kind: expected tracking or "
-                            f"capture, got {show(kind)}")
+    if kind not in ("tracking", "capture", "capture-3d"):
+        raise CampaignError(f"{where}: {spath}: [scenario] kind: expected tracking, "
+                            f"capture or capture-3d, got {show(kind)}")
+    if kind == "capture-3d":   # its controllers: the 3-D capture's laws (mission.laws3d)
+        from spacearm.mission import laws3d
+
+        for c in ctrls:
+            if c not in (laws3d.DEFAULT, *laws3d.LAWS):
+                raise CampaignError(f"{_where(src, 'campaign', 'controllers')}: expected "
+                                    f"names from {', '.join((laws3d.DEFAULT, *laws3d.LAWS))} "
+                                    f"for a capture-3d scenario, got {show(c)}")
+    elif "damping" in ctrls:
+        raise CampaignError(f"{_where(src, 'campaign', 'controllers')}: damping is the "
+                            "capture-3d scenarios' own law; expected names from "
+                            f"{', '.join([*CONTROLLERS, *variants])}")
     try:
         schema, base, n = _schema_and_base(kind, raw, str(spath))
     except ScenarioError as exc:
@@ -546,6 +577,11 @@ def _timing(camp: Campaign, sc) -> dict:
     if camp.kind == "capture":
         return {"dt": sc.dt, "sample_time": sc.sample_time, "t_capture": sc.t_capture,
                 "t_stow": sc.stow_duration + sc.hold}
+    if camp.kind == "capture-3d":
+        s = sc.settings
+        return {"dt": s["dt"], "approach_step": s["approach_step"], "t_capture": sc.t_capture,
+                "grasp_lead": s["grasp_lead"], "hold": s["hold"],
+                "lock_after": sc.detumble["lock_after"], "step": sc.detumble["step"]}
     return {"dt": sc.dt, "sample_time": sc.sample_time, "t_final": sc.t_final,
             "log_every": sc.log_every}
 

@@ -183,6 +183,15 @@ def _costs(camp):
                + budget.run_cost(info["t_stow"], info["dt"], info["sample_time"]))
         keys = ("[campaign] samples, controllers and the scenario's [scenario] dt, "
                 "sample_time, [approach] t_capture, [stow] duration, hold")
+    elif camp.kind == "capture-3d":   # approach, grasp and hold, locked phase
+        t0 = info["t_capture"] - info["grasp_lead"]
+        one = (budget.run_cost(t0, info["approach_step"], info["approach_step"])
+               + budget.run_cost(info["grasp_lead"] + info["lock_after"], info["dt"],
+                                 info["dt"])
+               + budget.run_cost(max(info["hold"] - info["lock_after"], 0.0), info["step"],
+                                 info["step"]))
+        keys = ("[campaign] samples, controllers and the scenario's [scenario] dt, "
+                "approach_step, grasp_lead, hold, [approach] t_capture, [detumble] step")
     else:
         one = budget.run_cost(info["t_final"], info["dt"], info["sample_time"],
                               info["log_every"])
@@ -196,7 +205,7 @@ def _chunk_size(args, camp, one) -> int:
         return args.chunk
     if camp.chunk is not None:
         return camp.chunk
-    if camp.kind == "capture":
+    if camp.kind in ("capture", "capture-3d"):
         return min(camp.samples, 4)
     return int(max(1, min(MAX_CHUNK, camp.samples,
                            CHUNK_MEMORY // (IN_FLIGHT * max(one.memory, 1)))))
@@ -211,7 +220,7 @@ def _check_budget(args, camp, one, keys: str, remaining: int, chunk: int) -> Non
         f"use fewer samples (--samples N: at most {fit} fit the limit), a larger dt or "
         "a shorter t_final")
     budget.check(runs, src, args.max_steps, args.max_memory)
-    held = 1 if camp.kind == "capture" else IN_FLIGHT * chunk    # runs in memory at a time
+    held = 1 if camp.kind in ("capture", "capture-3d") else IN_FLIGHT * chunk  # in memory
     mem = one.times(held).named(
         "--chunk" if args.chunk is not None else
         ("[campaign] chunk" if camp.chunk is not None else keys),
@@ -345,6 +354,8 @@ def _check_nominal(args, camp) -> None:
     from spacearm.campaign import sampling
     from spacearm.simulation import sample_time
 
+    if camp.kind == "capture-3d":   # its laws' gains are fitted per run (mission.laws3d)
+        return
     nominal = sampling.build(camp, 0, {})   # no key set: the scenario as written
     if camp.kind == "tracking":
         from spacearm.metrics import check_logged

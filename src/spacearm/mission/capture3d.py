@@ -44,6 +44,7 @@ The phases, one continuous run in time:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -91,6 +92,12 @@ SCENARIO_FIELDS: dict[str, Field] = {
     "kd": Field("float", 12.0, lo=0.0, hi=1e3, doc="approach joint PD [1/s]"),
     "filter_seed": Field("int", 0, lo=0, hi=2 ** 31,
                          doc="seed of the estimator's first guess (drawn from P0)"),
+    "inertia_scale": Field("float", 1.0, lo=0.1, hi=10.0,
+                           doc="the target's inertia tensor times this (a dispersion of "
+                               "the whole tensor: its principal ratios kept)"),
+    "fixture_error": Field("floats", (0.0, 0.0, 0.0), size=3, lo=-0.5, hi=0.5,
+                           doc="the servicer's error on the fixture's position in the "
+                               "target's body frame [m]: it plans for the shifted fixture"),
 }
 ROBOT_FIELDS: dict[str, Field] = {
     "name": Field("str", "servicer_7dof", doc="a packaged robot"),
@@ -109,6 +116,24 @@ DETUMBLE_FIELDS: dict[str, Field] = {
 }
 TABLES = ("scenario", "robot", "target", "pose_sensor", "estimator", "contact", "approach",
           "gripper", "detumble")
+
+
+def _schema_3d() -> dict:
+    """Every table's keys (the campaigns' [vary] keys are looked up here)."""
+    from spacearm.mission.approach import APPROACH_FIELDS
+    from spacearm.mission.contact import CONTACT_FIELDS
+    from spacearm.mission.estimation import ESTIMATOR_FIELDS
+    from spacearm.mission.gripper import GRIPPER_FIELDS
+    from spacearm.mission.sensing import POSE_SENSOR_FIELDS
+    from spacearm.mission.target import TARGET_FIELDS
+
+    return {"scenario": SCENARIO_FIELDS, "robot": ROBOT_FIELDS, "target": TARGET_FIELDS,
+            "pose_sensor": POSE_SENSOR_FIELDS, "estimator": ESTIMATOR_FIELDS,
+            "contact": CONTACT_FIELDS, "approach": APPROACH_FIELDS, "gripper": GRIPPER_FIELDS,
+            "detumble": DETUMBLE_FIELDS}
+
+
+SCHEMA_3D = _schema_3d()
 
 
 @dataclass
@@ -177,6 +202,8 @@ def build_capture_3d(raw: dict, source: str) -> Capture3DScenario:
     else:
         q0 = np.zeros(robot.n_joints)
     target = target_from_table(raw["target"], source, base_dir)
+    if s["inertia_scale"] != 1.0:
+        target = dataclasses.replace(target, inertia=target.inertia * s["inertia_scale"])
     if not target.fixtures:
         raise ScenarioError(f"{source}: [target] fixture: a capture needs at least one "
                             "[[target.fixture]]")
@@ -450,7 +477,12 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
 
     clock = time.perf_counter()
     first = s["first_plan"]
-    predict = predictor_from_track(tgt, fx, sc.filter, track, None, tc + sc.approach.hold_time
+    fx_plan = fx   # the fixture the servicer plans for: off by [scenario] fixture_error
+    if any(s["fixture_error"]):
+        fx_plan = dataclasses.replace(fx, position=np.asarray(fx.position, float)
+                                      + np.asarray(s["fixture_error"], float))
+    predict = predictor_from_track(tgt, fx_plan, sc.filter, track, None,
+                                   tc + sc.approach.hold_time
                                    + 1.0)
     plan = plan_approach_3d(robot, sc.q0, tgt, sc.approach, s["approach_step"],
                             predict=lambda t: predict(max(t, first)))
@@ -458,7 +490,7 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     say(f"approach: {len(plan.replans)} plans from the estimate")
     # the grasp point predicted at t_c by the last re-plan's estimate, beside the truth
     t_last = float(plan.replans[-1]) if len(plan.replans) else first
-    pred = sc.filter.predict_fixture(track.at(max(t_last, first)), fx, tc)
+    pred = sc.filter.predict_fixture(track.at(max(t_last, first)), fx_plan, tc)
     com, quat, rate = tgt.state_at(tc)
     p_true, v_true, _ = tgt.fixture_motion(com, quat, rate)
     prediction = {"from_estimate_at_s": max(t_last, first), **pred.beside(p_true, v_true)}
