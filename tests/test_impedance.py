@@ -181,3 +181,30 @@ def test_simulate_command_runs_it_on_a_robot(tmp_path):
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert (out / "metrics.json").exists()
+
+
+def test_fitted_gains_obey_the_sample_time_rule_and_converge():
+    """defaults.fit_impedance on the servicer (fixed base): the sampled loop's
+    fastest poles, recomputed from Pinocchio's M and frame Jacobian, within
+    SAMPLE_SHARE of the sample rate; and a set-point run with those gains
+    closes most of the frame's error."""
+    from spacearm.controllers import defaults
+
+    robot = Robot.packaged("servicer_7dof", base="fixed")
+    model, data = _pin(robot)
+    ref = SetPoint(q=0.1745)
+    ctrl = defaults.controller("impedance", robot, ref, 6.0)
+    q = np.full(robot.n_joints, 0.1745)          # where the law settles: the design pose
+    M = pin.crba(model, data, _pin_q(robot, model, q))
+    M = np.triu(M) + np.triu(M, 1).T
+    _, _, J = _pin_frame(robot, model, data, q, "end_effector")
+    Minv = np.linalg.inv(M)
+    K, D = np.array(ctrl.stiffness), np.array(ctrl.damping)
+    Dq = np.array(ctrl.joint_damping)
+    Ts = ctrl.sample_time
+    stiff = np.sqrt(np.max(np.abs(np.linalg.eigvals(Minv @ (J.T * K) @ J)))) * Ts
+    damp = 0.5 * np.max(np.abs(np.linalg.eigvals(Minv @ ((J.T * D) @ J + np.diag(Dq))))) * Ts
+    assert max(stiff, damp) <= defaults.SAMPLE_SHARE * (1 + 1e-6)
+    r = simulate(robot, ctrl, ref, 6.0, start="rest")
+    assert r.success, r.message
+    assert r.internals["ep1"][-1] < 0.5 * r.internals["ep1"][0]

@@ -51,6 +51,18 @@ gives some keys keeps the class defaults for the rest, as before; in Python,
      ``alpha_i = 0.1 A_i``, and the network bounded by ``w_max =
      0.1 min_i A_i`` (at most ``N_HIDDEN w_max`` per joint).
 
+4. **The Cartesian impedance** (:class:`~spacearm.controllers.impedance.
+   Impedance`, :func:`fit_impedance`) by the same bandwidth on the frame's
+   apparent inertia ``Lambda = (J M^-1 J^T)^+`` at the reference's pose at
+   the run's end (where the law settles; the start pose is often a
+   stretched, singular arm), J its Jacobian in the base frame:
+   ``K_i = Lambda_ii wn^2``, ``D_i = 2 Lambda_ii wn`` per Cartesian axis,
+   ``D_q = 2 wn m_i`` per joint (the self-motion), with
+   ``wn = WN_TARGET`` lowered until the sampled loop's fastest poles obey the
+   sample-time rule: ``sqrt(max eig(M^-1 J^T K J)) Ts`` and ``max eig(M^-1
+   (J^T D J + D_q)) Ts / 2`` at most ``SAMPLE_SHARE`` (a light wrist under a
+   gripper's stiffness is what binds on the servicer).
+
 The result carries the bandwidth, what bound it and a sentence saying where
 the gains came from, which failure messages print.
 """
@@ -102,9 +114,51 @@ def _law(cls: type) -> str | None:
     return None
 
 
+def _is_impedance(cls: type) -> bool:
+    from spacearm.controllers.impedance import Impedance
+
+    return isinstance(cls, type) and issubclass(cls, Impedance)
+
+
 def fits(cls: type) -> bool:
-    """Whether :func:`fit` knows a rule for controller class ``cls``."""
-    return _law(cls) is not None
+    """Whether :func:`fit` (or :func:`fit_impedance`) knows a rule for
+    controller class ``cls``."""
+    return _law(cls) is not None or _is_impedance(cls)
+
+
+def fit_impedance(robot, q0, sample_time: float, link: str | None = None,
+                  point=(0.0, 0.0, 0.0)) -> Fitted:
+    """The impedance's gains for ``robot`` designed at joints ``q0`` (rule 4
+    of the module's docstring), for the frame ``link`` (default the last
+    link)."""
+    from spacearm.models.chain import frame_kinematics, pack_chain
+
+    n = robot.n_joints
+    q0 = np.broadcast_to(np.asarray(q0, float), (n,))
+    frame = link if link is not None else robot.link_names[-1]
+    _, _, J = frame_kinematics(pack_chain(robot, frame, point), q0)
+    M = robot.mass_matrices(q0[None, :])[0]
+    Minv = np.linalg.inv(M)
+    lam = np.clip(np.diag(np.linalg.pinv(J @ Minv @ J.T)), 0.0, None)
+    m = np.diag(M)
+    why = "the target bandwidth"
+    wn = WN_TARGET
+
+    def poles(w):
+        K, D = lam * w ** 2, 2 * lam * w
+        stiff = np.max(np.abs(np.linalg.eigvals(Minv @ (J.T * K) @ J)))
+        damp = np.max(np.abs(np.linalg.eigvals(Minv @ ((J.T * D) @ J + np.diag(2 * w * m)))))
+        return max(math.sqrt(stiff), 0.5 * damp) * sample_time
+
+    for _ in range(60):   # halve down to the sample-time rule
+        if poles(wn) <= SAMPLE_SHARE or wn <= 1e-3:
+            break
+        wn *= 0.5
+        why = f"the sample time {sample_time:g} s"
+    r = lambda v: tuple(float(f"{x:.6g}") for x in np.atleast_1d(v))  # noqa: E731
+    gains = {"stiffness": r(lam * wn ** 2), "damping": r(2 * lam * wn),
+             "joint_damping": r(2 * wn * m)}
+    return Fitted("impedance", gains, float(wn), why, robot.name)
 
 
 def design_step(q_ref: np.ndarray, q0: np.ndarray, prismatic) -> np.ndarray:
@@ -184,6 +238,10 @@ def for_scenario(sc, cls: type, trajectory: str | None = None) -> Fitted:
         q_ref = np.repeat(q_ref, n, axis=1)
     x0 = sc.initial_state(ref)
     q0 = sc.plant.joint_state(x0)[0]
+    if _is_impedance(cls):
+        table = sc.doc.get("controllers", {}).get("impedance", {})
+        return fit_impedance(sc.model, q_ref[-1], sc.sample_time, table.get("link"),
+                             table.get("point", (0.0, 0.0, 0.0)))
     M = sc.model.mass_matrices(q0[None, :])[0]
     tree = sc.plant.tree
     step = design_step(q_ref, q0, [k == "prismatic" for k in tree.joint_types])
@@ -211,6 +269,11 @@ def controller(name: str, robot, reference, t_final: float, *, sample_time: floa
     cls = CONTROLLERS[canonical(name)]
     n = robot.n_joints
     q0 = np.zeros(n) if q0 is None else np.broadcast_to(np.asarray(q0, float), (n,))
+    if _is_impedance(cls):
+        q_end = reference.evaluate(np.array([float(t_final)]))[0][-1]
+        fitted = fit_impedance(robot, np.broadcast_to(q_end, (n,)), sample_time,
+                               overrides.get("link"), overrides.get("point", (0.0, 0.0, 0.0)))
+        return cls(model=robot, sample_time=sample_time, **{**fitted.gains, **overrides})
     q_ref = reference.evaluate(np.linspace(0.0, t_final, 401))[0]
     if q_ref.shape[1] == 1 and n > 1:
         q_ref = np.repeat(q_ref, n, axis=1)
