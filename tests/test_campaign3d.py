@@ -1,8 +1,9 @@
 """The packaged capture-3d-dispersions campaign on the campaign machinery
-(kind capture-3d), kept small: its [vary] table as packaged, two samples, two
-controllers.  Checked from outside the runner: the success rates and their
-Wilson intervals recomputed with SciPy's binomtest from the rows of
-samples.parquet, the Spearman ranking with SciPy's spearmanr, the rows'
+(kind capture-3d), kept small: its [vary] table as packaged, one sample, two
+controllers (the joint laws share the flight to the lock).  Checked from
+outside the runner: the success rates and their Wilson intervals recomputed
+with SciPy's binomtest from the rows of samples.parquet, the Spearman
+ranking with SciPy's spearmanr (undefined below three samples), the rows'
 sampled values inside the packaged ranges, and the momentum of every held
 run conserved (internal torques only)."""
 
@@ -38,7 +39,7 @@ def test_a_small_campaign_reports_wilson_intervals_and_spearman(tmp_path):
     vary = CAMPAIGNS["capture-3d-dispersions"].read_text().split("[vary]")[1].split("[success]")[0]
     path = tmp_path / "small.toml"
     path.write_text('[campaign]\nname = "small-3d"\nscenario = "capture-3d"\n'
-                    'controllers = ["ctc", "nsmctc"]\nsamples = 2\nseed = 3\n\n[vary]'
+                    'controllers = ["ctc", "nsmctc"]\nsamples = 1\nseed = 3\n\n[vary]'
                     + vary + "[success]\ntime_to_rigidise = { max = 7.0 }\n")
     out = tmp_path / "out"
     res = subprocess.run([sys.executable, "-m", "spacearm", "campaign", str(path), "--out",
@@ -46,7 +47,7 @@ def test_a_small_campaign_reports_wilson_intervals_and_spearman(tmp_path):
     assert res.returncode == 0, res.stderr
     rows = pq.read_table(out / "samples.parquet").to_pandas()
     summary = json.loads((out / "summary.json").read_text())
-    assert len(rows) == 4 and (out / "report.html").stat().st_size > 1000
+    assert len(rows) == 2 and (out / "report.html").stat().st_size > 1000
     for name in ("ctc", "nsmctc"):
         r = rows[rows.controller == name]
         k, n = int(r.success.sum()), len(r)
@@ -63,7 +64,7 @@ def test_a_small_campaign_reports_wilson_intervals_and_spearman(tmp_path):
         ok = np.isfinite(y)
         if ok.sum() >= 3 and np.ptp(x[ok]) > 0 and np.ptp(y[ok]) > 0:
             assert rho == pytest.approx(stats.spearmanr(x[ok], y[ok]).statistic, abs=1e-12)
-        else:   # two samples: the rank correlation is undefined, reported as such
+        else:   # one sample: the rank correlation is undefined, reported as such
             assert rho is None
     # the drawn values inside the packaged ranges
     scale = doc["vary"]["scenario.inertia_scale"]

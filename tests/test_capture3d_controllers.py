@@ -128,20 +128,39 @@ def test_the_impedance_brings_the_gripper_back_to_its_pose_at_closure(runs):
     assert err < np.radians(1.0)
 
 
-def test_cli_compares_the_controllers_in_report_html(tmp_path):
+def test_the_command_writes_the_comparison(runs, tmp_path, monkeypatch):
+    """The command's 3-D path (``commands.mission._fly_3d``) on the fixture's
+    runs (the flights themselves are the fixture's): metrics.json per
+    controller, each controller's plots, the comparison figures and
+    report.html with its headings and units."""
+    from spacearm.commands import mission as command
+    from spacearm.mission import compare3d
+
+    names = ["ctc", "impedance"]
+    monkeypatch.setattr(compare3d, "fly_controllers",
+                        lambda sc, ns, progress=None: {n: runs[n] for n in ns})
     out = tmp_path / "out"
-    res = subprocess.run([sys.executable, "-m", "spacearm", "mission", "capture-3d",
-                          "--controller", "ctc,smc", "--out", str(out)],
-                         capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
+    sc = runs["ctc"].scenario
+    assert command._fly_3d(sc, out, 0.0, names) == 0
     doc = json.loads((out / "metrics.json").read_text())
-    assert set(doc["controllers"]) == {"ctc", "smc"}
+    assert set(doc["controllers"]) == set(names)
     for m in doc["controllers"].values():
         assert m["success"] and m["momentum"]["angular_drift_rel"] < 1e-10
     html = (out / "report.html").read_text()
     for heading in ("time to rigidise [s]", "peak contact force [N]", "energy dissipated [J]",
-                    "base attitude excursion [deg]", "angular momentum drift (rel.)"):
+                    "base attitude excursion [deg]", "angular momentum drift (rel.)",
+                    "stiffness"):
         assert heading in html
-    for f in ("compare-rates.png", "compare-base.png", "ctc-torques.png", "smc-base.png",
+    for f in ("compare-rates.png", "compare-base.png", "ctc-torques.png", "impedance-base.png",
               "rates.png"):
         assert (out / f).stat().st_size > 1000
+
+
+def test_a_planar_scenario_refuses_the_3d_damping(tmp_path):
+    """``damping`` names the 3-D scenarios' own law: a planar capture refuses
+    it, one line, exit 2, nothing written."""
+    res = subprocess.run([sys.executable, "-m", "spacearm", "mission", "capture",
+                          "--controller", "damping", "--out", str(tmp_path / "out2")],
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+    assert "--controller" in res.stderr and not (tmp_path / "out2").exists()
