@@ -40,6 +40,12 @@ The phases, one continuous run in time:
    stay below ``[detumble] rigid_rate``.  Compliant until the lock, because a
    joint damping through the compliant hold is limited by the light gripper
    link's inertia at the explicit step (tried: a time constant of minutes).
+
+``fly_capture_3d(sc, controller=NAME)`` replaces the damping by a registered
+law (:mod:`spacearm.mission.laws3d`: CTC, SMC, NSMCTC from the lock, the
+Cartesian impedance from closure); :func:`spacearm.mission.compare3d.
+fly_controllers` flies several, sharing what they share (docs/mission.md
+section 10.8).
 """
 
 from __future__ import annotations
