@@ -131,7 +131,7 @@ def test_the_impedance_brings_the_gripper_back_to_its_pose_at_closure(runs):
 def test_the_command_writes_the_comparison(runs, tmp_path, monkeypatch):
     """The command's 3-D path (``commands.mission._fly_3d``) on the fixture's
     runs (the flights themselves are the fixture's): metrics.json per
-    controller, each controller's plots, the comparison figures and
+    controller, each controller's plots and GIF, the comparison figures and
     report.html with its headings and units."""
     from spacearm.commands import mission as command
     from spacearm.mission import compare3d
@@ -141,6 +141,7 @@ def test_the_command_writes_the_comparison(runs, tmp_path, monkeypatch):
                         lambda sc, ns, progress=None: {n: runs[n] for n in ns})
     out = tmp_path / "out"
     sc = runs["ctc"].scenario
+    monkeypatch.setitem(sc.animation, "frames", 3)   # a GIF per controller, kept short
     assert command._fly_3d(sc, out, 0.0, names) == 0
     doc = json.loads((out / "metrics.json").read_text())
     assert set(doc["controllers"]) == set(names)
@@ -152,7 +153,7 @@ def test_the_command_writes_the_comparison(runs, tmp_path, monkeypatch):
                     "stiffness"):
         assert heading in html
     for f in ("compare-rates.png", "compare-base.png", "ctc-torques.png", "impedance-base.png",
-              "rates.png"):
+              "rates.png", "ctc-capture.gif", "impedance-capture.gif"):
         assert (out / f).stat().st_size > 1000
 
 

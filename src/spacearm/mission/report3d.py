@@ -134,6 +134,10 @@ def write_report_3d(runs: dict, path: Path, stage: Path, prefix: dict) -> None:
     for name in runs:
         figs = "".join(image(stage / (prefix[name] + f), c) for f, c in PER_CONTROLLER_PLOTS
                        if (stage / (prefix[name] + f)).exists())
+        gif = prefix[name] + "capture.gif"
+        if (stage / gif).exists():   # linked beside the report, not inlined (its size)
+            figs += (f'<p>The capture animated (the estimated pose as a ghost): '
+                     f'<a href="{esc(gif)}">{esc(gif)}</a>.</p>')
         gains = sums[name].get("gains") or {}
         gtab = table(["gain", "value"], [[k, fmt(v) if not isinstance(v, str) else v]
                                          for k, v in gains.items()]) if gains else \
