@@ -76,6 +76,13 @@ def test_budget_refuses_before_running():
         check_budget_3d(sc, 10 ** 9, int(cost.memory - 1.0))
     with pytest.raises(SpacearmError, match="approach_step"):
         check_budget_3d(sc, 1000, 2 ** 40)
+    # per controller (docs/mission.md 10.7): ctc and the damping share one flight,
+    # the impedance flies its own; a registered law's locked phase at 4 RK4 steps a period
+    cost = check_budget_3d(sc, 10 ** 9, 2 ** 40, ("ctc", "impedance"))
+    assert cost.steps == pytest.approx(2 * (2750 + 1500) + 2 * 4 * 1875, abs=6)
+    assert cost.logged == pytest.approx(2 * (2750 + 1500) + 2 * 1875, abs=6)
+    with pytest.raises(SpacearmError, match="--controller"):
+        check_budget_3d(sc, 20000, 2 ** 40, ("ctc", "impedance"))
 
 
 def test_cli_max_steps_exit_2(tmp_path):

@@ -181,14 +181,17 @@ def check_budget_3d(sc, max_steps: int, max_memory: int,
     logged = flown + len(names) * rows
     steps = flown + sum(rows * (1 if n == laws3d.DEFAULT else laws3d.SUBSTEPS) for n in names)
     estimates = math.ceil(tc * sc.sensor.rate_hz) + 1
+    several = ", --controller" if len(names) > 1 else ""
     cost = budget.Cost(steps=float(steps), logged=float(logged),
                        memory=float(logged * budget.BYTES_PER_LOGGED
                                     + flights * estimates * 2048),
                        keys="[approach] t_capture, [scenario] approach_step, dt, grasp_lead, "
-                            "hold, [detumble] step, lock_after",
-                       remedy="use larger steps or a shorter hold",
+                            "hold, [detumble] step, lock_after" + several,
+                       remedy="use larger steps or a shorter hold"
+                              + (" or fewer controllers" if several else ""),
                        step_remedy="use larger steps ([scenario] approach_step, dt, "
-                                   "[detumble] step) or a shorter hold")
+                                   "[detumble] step) or a shorter hold"
+                                   + (" or fewer controllers" if several else ""))
     runs = budget.check(cost, src, max_steps, max_memory)
     if not sc.animation["frames"]:
         return runs
