@@ -128,6 +128,29 @@ def test_the_impedance_brings_the_gripper_back_to_its_pose_at_closure(runs):
     assert err < np.radians(1.0)
 
 
+@pytest.mark.parametrize("name", ["nsmctc", "impedance"])
+def test_the_compiled_locked_loop_is_the_law_stepped_from_python(runs, name):
+    """The locked phase's compiled loop (``grasp_kernel.law_driven``) against
+    the law's compiled step called from Python (``ControllerSample``, fresh,
+    so NSMCTC's adaptation starts as the run's did) and ``Robot.step`` at a
+    quarter of the period, over the first 60 periods: bitwise."""
+    from spacearm.mission import laws3d
+
+    run = runs[name]
+    sc, locked = run.scenario, run.locked
+    h = sc.detumble["step"]
+    q, v = run.q_lock[0].copy(), run.v_lock[0].copy()
+    duration = (len(run.t_lock) - 1) * h
+    law = (laws3d.impedance_law(sc, locked, q, tuple(run.gains["target"]), h)
+           if name == "impedance" else laws3d.joint_law(name, locked, q, duration, h))
+    qr = q[7:].copy()
+    for k in range(60):
+        assert np.array_equal(q, run.q_lock[k]) and np.array_equal(v, run.v_lock[k])
+        tau = law(run.t_lock[k], q[7:], v[6:], qr)
+        assert np.array_equal(tau, run.tau_lock[k])
+        q, v = locked.step(q, v, tau, h / laws3d.SUBSTEPS, laws3d.SUBSTEPS)
+
+
 def test_the_command_writes_the_comparison(runs, tmp_path, monkeypatch):
     """The command's 3-D path (``commands.mission._fly_3d``) on the fixture's
     runs (the flights themselves are the fixture's): metrics.json per

@@ -70,7 +70,7 @@ from spacearm.mission.approach import (
 )
 from spacearm.mission.contact import S_C, S_H, S_P, S_Q, ContactLaw, contact_from_table
 from spacearm.mission.estimation import TargetFilter, Track, estimator_from_table
-from spacearm.mission.grasp_kernel import TrackingLaw, damped, tracked
+from spacearm.mission.grasp_kernel import TrackingLaw, damped, law_driven, tracked
 from spacearm.mission.gripper import (
     GraspRun,
     Gripper,
@@ -614,7 +614,8 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
     generalized momentum (so the total momentum; the hold's small relative
     motion is lost, reported); then the joint damping of
     ``[detumble]`` (or the run's registered law, :mod:`spacearm.mission.laws3d`)
-    on the robot carrying it, by the Robot's compiled RK4."""
+    on the robot carrying it, by the Robot's compiled RK4, in a compiled loop
+    (:func:`grasp_kernel.damped`, :func:`grasp_kernel.law_driven`)."""
     from spacearm.mission import laws3d
 
     sc, g = run.scenario, run.grasp
@@ -653,34 +654,10 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
     TL = t0 + h * np.arange(n + 1)
     if law is None:   # the compiled loop: the locked robot's RK4 under tau = -D qd
         QL, VL, PL, UL = damped(locked, q, v, D, h, n)
-    else:   # a registered law: its compiled step called from Python (ControllerSample)
-        QL, VL, PL, UL = _law_loop(locked, q, v, law, qr, TL, h, n)
+    else:   # the compiled loop under the law's step, held over h, the plant at h / SUBSTEPS
+        QL, VL, PL, UL = law_driven(locked, q, v, law, qr, TL, h, laws3d.SUBSTEPS)
     run.locked, run.t_lock, run.q_lock, run.v_lock = locked, TL, QL, VL
     run.momentum_lock, run.tau_lock, run.lock_pose = PL, UL, (c_local, R_local)
-
-
-def _law_loop(locked, q, v, law, qr, TL, h: float, n: int):
-    """The locked phase under a registered law (``law``, a
-    :class:`~spacearm.simulation.once.ControllerSample`): its torque held over
-    each control period ``h`` about the set-point ``qr``, the plant by the
-    locked Robot's compiled RK4 at ``h / laws3d.SUBSTEPS``; the loop itself is
-    Python (the default damping's is :func:`grasp_kernel.damped`):
-    (Q, V, P, U) as :func:`grasp_kernel.damped` gives them."""
-    from spacearm.mission import laws3d
-
-    nb = locked.n_base
-    QL, VL = np.empty((n + 1, locked.nq)), np.empty((n + 1, locked.nv))
-    PL, UL = np.empty((n + 1, 6)), np.zeros((n + 1, locked.n_joints))
-    for k in range(n + 1):
-        QL[k], VL[k] = q, v
-        lin, ang = locked.momentum(q, v)
-        PL[k, :3], PL[k, 3:] = lin, ang
-        if k == n:
-            break
-        UL[k] = law(TL[k], q[locked.nq - locked.n_joints:], v[nb:], qr)
-        q, v = locked.step(q, v, UL[k], h / laws3d.SUBSTEPS, laws3d.SUBSTEPS)
-    UL[n] = UL[n - 1]
-    return QL, VL, PL, UL
 
 
 PLOTS = ("contact.png", "rates.png", "base.png", "torques.png", "momentum.png")

@@ -23,12 +23,13 @@ most 8 parameters (bundles: :class:`GraspModel`, :class:`GraspContact`,
 from __future__ import annotations
 
 import math
+from functools import cache
 from typing import NamedTuple
 
 import numpy as np
 from numba import prange
 
-from spacearm._jit import jit
+from spacearm._jit import jit, unique_cache_name, version
 from spacearm.layout import (
     ANG,
     LIN,
@@ -641,6 +642,86 @@ def damped_run(tree, state, D, h, logs, work):
             U[n, i] = U[n - 1, i]
 
 
+@cache
+def _law_run(CTRL: int, MODEL: int, VERSION: int):
+    """The locked system under the registered controller ``CTRL`` (model
+    backend ``MODEL``): :func:`law_driven`'s compiled loop, one per pair
+    (the controller's step is the kernel's, :func:`kernel.controller_step`)."""
+    from spacearm.simulation.kernel import controller_step
+
+    def law_run(c, model, tree, state, qr, clock, logs, work):
+        """``c``, ``model``: the controller's arrays and model bundle
+        (:class:`~spacearm.simulation.once.ControllerSample`'s); ``tree`` =
+        (topo, body, gravity) of the locked robot, ``state`` = (q, v) in
+        place, ``qr`` the joint set-point (rates and accelerations zero);
+        ``clock`` = (t (n + 1,), h, substeps): the law's torque held over
+        each period, the plant by ``substeps`` RK4 steps of ``h``
+        (:func:`spacearm.models.spatial.rk4_step`, the Robot's own step);
+        ``logs`` = (Q, V, P, U) as :func:`damped_run` fills them; ``work`` =
+        (W, scratch, tau, y, r, tau_j)."""
+        if VERSION < 0:  # never: ties the cache entry to the source version
+            return
+        topo, body, gravity = tree
+        q, v = state
+        T, h, substeps = clock
+        Q, V, P, U = logs
+        W, scratch, tau, y, r, tj = work
+        n = Q.shape[0] - 1
+        nv = v.shape[0]
+        nj = nv - NB
+        for k in range(n + 1):
+            for i in range(q.shape[0]):
+                Q[k, i] = q[i]
+            for i in range(nv):
+                V[k, i] = v[i]
+            sp.momentum(topo, body, q, v, W, P[k])
+            if k == n:
+                break
+            for i in range(nj):
+                y[i] = q[NQB + i]
+                y[nj + i] = v[NB + i]
+                r[i] = qr[i]
+                r[nj + i] = 0.0
+                r[2 * nj + i] = 0.0
+            for i in range(c.log.shape[0]):
+                c.log[i] = np.nan
+            controller_step(CTRL, c, model, T[k], y, r, tj)
+            for i in range(NB):
+                tau[i] = 0.0
+            for i in range(nj):
+                tau[NB + i] = tj[i]
+                U[k, i] = tj[i]
+            for _ in range(substeps):
+                sp.rk4_step(topo, body, gravity, (q, v), (tau, tau, tau), h, (W, scratch))
+        if n > 0:
+            for i in range(nj):
+                U[n, i] = U[n - 1, i]
+    return jit(unique_cache_name(law_run, "law_run", CTRL, MODEL))
+
+
+def law_driven(robot, q, v, law, qr, times: np.ndarray, period: float, substeps: int):
+    """The locked ``robot`` (free base) from (q, v) under the registered law
+    ``law`` (a :class:`~spacearm.simulation.once.ControllerSample`, its
+    state carried on) about the joint set-point ``qr``, on the grid ``times``
+    (evenly spaced by the control ``period``), the plant at ``substeps`` RK4
+    steps of ``period / substeps``: (Q, V, P, U), as :func:`damped` gives
+    them."""
+    nq, nv = robot.nq, robot.nv
+    tree = robot.tree
+    n = len(times) - 1
+    nj = nv - NB
+    Q, V = np.empty((n + 1, nq)), np.empty((n + 1, nv))
+    P, U = np.empty((n + 1, 6)), np.zeros((n + 1, nj))
+    h = float(period) / substeps
+    work = (sp.make_workspace(tree.topo.shape[0]), np.zeros(sp.rk4_scratch_size(nq, nv)),
+            np.zeros(nv), np.zeros(2 * nj), np.zeros(3 * nj), np.zeros(nj))
+    fn = _law_run(law.controller.code, law.controller.model.backend.code, version())
+    fn(law._c, law._model, (tree.topo, tree.body, np.asarray(robot.gravity, float)),
+       (np.array(q, float), np.array(v, float)), np.ascontiguousarray(qr, float),
+       (np.ascontiguousarray(times, float), h, int(substeps)), (Q, V, P, U), work)
+    return Q, V, P, U
+
+
 GAIN_KP, GAIN_KD = 0, 1   # TrackingLaw.gains
 
 
@@ -928,4 +1009,5 @@ def tracked(robot, q, v, law: TrackingLaw, times: np.ndarray, P: np.ndarray):
 __all__ = ["DIVERGED", "GRIP", "HELD", "HOLD", "REPORT", "RUNNING", "BatchWork", "EnvBatch",
            "GraspContact", "GraspModel", "GraspWork", "TrackingLaw", "batch_run",
            "make_batch_work", "observe",
-           "damped", "damped_run", "grasp_step", "make_work", "pack", "tracked", "tracked_run"]
+           "damped", "damped_run", "grasp_step", "law_driven", "make_work", "pack", "tracked",
+           "tracked_run"]
