@@ -159,3 +159,17 @@ def test_cli_refuses_an_unknown_controller_for_3d(tmp_path):
                          capture_output=True, text=True)
     assert res.returncode == 2 and "--controller" in res.stderr and "impedance" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+def test_a_failed_grasp_still_reports_its_metrics():
+    """A grasp that fails has no locked phase: the run's histories end with
+    the grasp and its metrics report the failure (here the servicer aims
+    8 cm off the handle along y and misses it, as a campaign's sample can);
+    the momentum is still kept (internal torques only)."""
+    raw = _raw()
+    raw["scenario"]["fixture_error"] = [0.0, 0.08, 0.0]
+    run = fly_capture_3d(build_capture_3d(raw, "x.toml"))
+    m = run.metrics()
+    assert not m["success"] and m["reason"] == "missed" and run.locked is None
+    assert len(run.q) == len(run.t) == len(run.q_approach) - 1 + len(run.grasp.t)
+    assert m["momentum"]["angular_drift_rel"] < 1e-10

@@ -299,27 +299,31 @@ class Capture3DRun:
     controller: str = "damping"     # the law after closure (mission.laws3d)
     gains: dict = field(default_factory=dict)   # its gains (after the lock)
 
-    # -- histories over the whole run --
+    # -- histories over the whole run (no locked phase after a failed grasp) --
+    @staticmethod
+    def _joined(approach, grasp, lock) -> np.ndarray:
+        parts = [approach[:-1], grasp] + ([lock[1:]] if len(lock) else [])
+        return np.concatenate(parts)
+
     @property
     def t(self) -> np.ndarray:
-        return np.concatenate([self.t_approach[:-1], self.grasp.t, self.t_lock[1:]])
+        return self._joined(self.t_approach, self.grasp.t, self.t_lock)
 
     @property
     def q(self) -> np.ndarray:
-        return np.concatenate([self.q_approach[:-1], self.grasp.q, self.q_lock[1:]])
+        return self._joined(self.q_approach, self.grasp.q, self.q_lock)
 
     @property
     def v(self) -> np.ndarray:
-        return np.concatenate([self.v_approach[:-1], self.grasp.v, self.v_lock[1:]])
+        return self._joined(self.v_approach, self.grasp.v, self.v_lock)
 
     @property
     def momentum(self) -> np.ndarray:
-        return np.concatenate([self.momentum_approach[:-1], self.grasp.momentum,
-                               self.momentum_lock[1:]])
+        return self._joined(self.momentum_approach, self.grasp.momentum, self.momentum_lock)
 
     @property
     def tau(self) -> np.ndarray:
-        return np.concatenate([self.tau_approach[:-1], self.tau_grasp, self.tau_lock[1:]])
+        return self._joined(self.tau_approach, self.tau_grasp, self.tau_lock)
 
     def momentum_drift(self) -> tuple[float, float]:
         """Largest change of the linear and angular momentum over the whole
