@@ -153,9 +153,23 @@ def test_detumbled_it_turns_as_one_body_with_the_targets_momentum(run):
     assert np.linalg.norm(w_base - w) < 1e-2 * np.linalg.norm(w)
 
 
-def test_cli_refuses_controller_option_for_3d(tmp_path):
+def test_cli_refuses_an_unknown_controller_for_3d(tmp_path):
     res = subprocess.run([sys.executable, "-m", "spacearm", "mission", "capture-3d",
-                          "--controller", "ctc", "--out", str(tmp_path / "out")],
+                          "--controller", "ctc,lqr", "--out", str(tmp_path / "out")],
                          capture_output=True, text=True)
-    assert res.returncode == 2 and "--controller" in res.stderr
+    assert res.returncode == 2 and "--controller" in res.stderr and "impedance" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+def test_a_failed_grasp_still_reports_its_metrics():
+    """A grasp that fails has no locked phase: the run's histories end with
+    the grasp and its metrics report the failure (here the servicer aims
+    8 cm off the handle along y and misses it, as a campaign's sample can);
+    the momentum is still kept (internal torques only)."""
+    raw = _raw()
+    raw["scenario"]["fixture_error"] = [0.0, 0.08, 0.0]
+    run = fly_capture_3d(build_capture_3d(raw, "x.toml"))
+    m = run.metrics()
+    assert not m["success"] and m["reason"] == "missed" and run.locked is None
+    assert len(run.q) == len(run.t) == len(run.q_approach) - 1 + len(run.grasp.t)
+    assert m["momentum"]["angular_drift_rel"] < 1e-10

@@ -55,9 +55,17 @@ grasp through contact, the hold and the arm's detumbling; it writes
 metrics.json (success and its reason, peak contact force and impulse, the
 servicer's attitude excursion, joint-limit margins, final relative rates,
 energy, momentum, the grasp point predicted beside the truth),
-contact.png rates.png base.png torques.png momentum.png, and capture.gif
+contact.png rates.png base.png torques.png momentum.png, capture.gif
 (base, arm, target and fixture, the estimated pose as a ghost; [animation]
-frames, fps; frames = 0 writes none).
+frames, fps; frames = 0 writes none) and report.html.
+Its --controller choices are damping (the scenario's [detumble] joint
+damping, the default), ctc, smc, nsmctc, pd (joint space, from the lock on)
+and impedance (Cartesian, the compliant capture from closure); with several,
+metrics.json holds {"controllers": {NAME: metrics}}, each controller's plots
+and GIF are NAME-contact.png ... NAME-capture.gif, compare-rates.png and
+compare-base.png put them on one axis, and report.html compares them:
+
+  spacearm mission capture-3d --controller ctc,smc,nsmctc,impedance
 """
 
 from __future__ import annotations
@@ -80,7 +88,8 @@ HELP = "fly the debris-capture mission (approach, grasp, stow); compare controll
 DEFAULT_CONTROLLERS = ("ctc", "smc", "nsmctc")
 DEFAULT_OUT = "results-mission"
 FILES_3D = ("metrics.json", "contact.png", "rates.png", "base.png", "torques.png",
-            "momentum.png", "capture.gif")
+            "momentum.png", "capture.gif", "report.html", "compare-rates.png",
+            "compare-base.png")
 FILES = ("metrics.json", "report.html", "capture.gif", "scenario.toml", "joints.png",
          "errors.png", "capture.png", "torques.png", "base.png", "sweep.png")
 MAX_GIF_SIDE = 2 ** 15  # pixels per side of the animation (Agg draws below 2**16)
@@ -94,7 +103,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--controller", action="append", default=None, metavar="NAME[,NAME...]",
         help="controller(s) to fly, repeatable or comma-separated: pd, ctc, smc, nsmctc; "
-             "default: ctc,smc,nsmctc")
+             "default: ctc,smc,nsmctc (a capture-3d scenario: damping, ctc, smc, nsmctc, pd, "
+             "impedance; default: damping)")
     add_out_argument(parser, DEFAULT_OUT)
     budget.add_arguments(parser)
     sample_time.add_argument(parser)
@@ -144,29 +154,44 @@ def check_budget(sc, n_controllers: int, max_steps: int, max_memory: int) -> bud
     return budget.check(total, src, max_steps, max_memory)
 
 
-def check_budget_3d(sc, max_steps: int, max_memory: int) -> budget.Cost:
-    """A 3-D capture's steps and memory, before anything runs: the approach
-    (``[scenario] approach_step``), the contact and hold (``dt``, 4 stages
-    a step), the locked detumbling (``[detumble] step``), the filter's
-    estimates (a 12 x 12 covariance each) and the GIF; refused above the
-    limits naming the keys."""
+def check_budget_3d(sc, max_steps: int, max_memory: int,
+                    names=("damping",)) -> budget.Cost:
+    """A 3-D capture's steps and memory, before anything runs, for the
+    controllers ``names`` (:func:`spacearm.mission.compare3d.fly_controllers`):
+    the approach (``[scenario] approach_step``) and the contact and hold
+    (``dt``, 4 stages a step) once per flight (the damping and the joint laws
+    share one, the impedance flies its own), the locked detumbling
+    (``[detumble] step``; a registered law's plant at ``laws3d.SUBSTEPS``
+    steps a period) once per controller, the filter's estimates (a 12 x 12
+    covariance each) and the GIF (one at a time); refused above the limits
+    naming the keys."""
     import math
+
+    from spacearm.mission import laws3d
 
     s, det, src = sc.settings, sc.detumble, sc.source
     tc = sc.t_capture
     t0 = tc - s["grasp_lead"]
     grasp = s["grasp_lead"] + min(s["hold"], det["lock_after"])
     locked = max(s["hold"] - det["lock_after"], 0.0)
-    phases = ((t0, s["approach_step"]), (grasp, s["dt"]), (locked, det["step"]))
-    steps = sum(math.ceil(d / h) for d, h in phases)
+    flights = int(any(n != "impedance" for n in names)) + int("impedance" in names)
+    flown = flights * sum(math.ceil(d / h) for d, h in ((t0, s["approach_step"]),
+                                                         (grasp, s["dt"])))
+    rows = math.ceil(locked / det["step"])
+    logged = flown + len(names) * rows
+    steps = flown + sum(rows * (1 if n == laws3d.DEFAULT else laws3d.SUBSTEPS) for n in names)
     estimates = math.ceil(tc * sc.sensor.rate_hz) + 1
-    cost = budget.Cost(steps=float(steps), logged=float(steps),
-                       memory=float(steps * budget.BYTES_PER_LOGGED + estimates * 2048),
+    several = ", --controller" if len(names) > 1 else ""
+    cost = budget.Cost(steps=float(steps), logged=float(logged),
+                       memory=float(logged * budget.BYTES_PER_LOGGED
+                                    + flights * estimates * 2048),
                        keys="[approach] t_capture, [scenario] approach_step, dt, grasp_lead, "
-                            "hold, [detumble] step, lock_after",
-                       remedy="use larger steps or a shorter hold",
+                            "hold, [detumble] step, lock_after" + several,
+                       remedy="use larger steps or a shorter hold"
+                              + (" or fewer controllers" if several else ""),
                        step_remedy="use larger steps ([scenario] approach_step, dt, "
-                                   "[detumble] step) or a shorter hold")
+                                   "[detumble] step) or a shorter hold"
+                                   + (" or fewer controllers" if several else ""))
     runs = budget.check(cost, src, max_steps, max_memory)
     if not sc.animation["frames"]:
         return runs
@@ -179,17 +204,18 @@ def check_budget_3d(sc, max_steps: int, max_memory: int) -> budget.Cost:
     return budget.check(total, src, max_steps, max_memory)
 
 
-def _controllers(values) -> list[str]:
+def _controllers(values, allowed=None, default=DEFAULT_CONTROLLERS) -> list[str]:
+    allowed = tuple(CONTROLLERS) if allowed is None else tuple(allowed)
     if not values:
-        return list(DEFAULT_CONTROLLERS)
+        return list(default)
     names: list[str] = []
     for v in values:
         for name in (s.strip().lower() for s in v.split(",")):
             if not name:
                 continue
-            if name not in tuple(CONTROLLERS):
+            if name not in allowed:
                 raise SpacearmError(f"--controller: expected one of "
-                                    f"{', '.join(tuple(CONTROLLERS))}, got {show(name)}")
+                                    f"{', '.join(allowed)}, got {show(name)}")
             if name not in names:
                 names.append(name)
     if not names:
@@ -199,7 +225,9 @@ def _controllers(values) -> list[str]:
 
 def run(args) -> int:
     t_start = time.perf_counter()
-    names = _controllers(args.controller)
+    from spacearm.mission import laws3d
+
+    names = _controllers(args.controller, allowed=(*CONTROLLERS, laws3d.DEFAULT))
 
     from spacearm.output import check_out_dir
 
@@ -219,11 +247,10 @@ def run(args) -> int:
     except SpacearmError as exc:
         raise SpacearmError(f"SCENARIO: {scenario_error(exc)}") from None
     if is_capture_3d(raw):
-        if args.controller:
-            raise SpacearmError("--controller: a capture-3d scenario flies its own "
-                                "[detumble] joint damping; --controller is for planar "
-                                "capture scenarios")
-        return _fly_3d(sc3, out, t_start, args)
+        names = _controllers(args.controller, (laws3d.DEFAULT, *laws3d.LAWS),
+                             (laws3d.DEFAULT,))
+        return _fly_3d(sc3, out, t_start, names, args)
+    names = _controllers(args.controller)
     check_budget(sc, len(names), args.max_steps, args.max_memory)
     checked = sample_time.warn(sc, names, args.strict, "spacearm mission")
     from spacearm.progress import bar
@@ -278,36 +305,55 @@ def _fly(args, sc, names, out, t_start, progress, checked=None) -> int:
     return 1 if failed else 0
 
 
-def _fly_3d(sc, out, t_start, args=None) -> int:
+def _fly_3d(sc, out, t_start, names=("damping",), args=None) -> int:
     """A 3-D capture (``[scenario] kind = "capture-3d"``): sensor, MEKF,
-    re-planned approach, grasp through contact, hold and detumble; writes
-    metrics.json, the plots and capture.gif (``[animation] frames``, 0: none).
-    Exit 0 when held, 1 otherwise (the reason on stderr)."""
+    re-planned approach, grasp through contact, hold and detumble, once per
+    controller of ``names``, after the budget check (``args.max_steps``,
+    ``args.max_memory``; none without ``args``); writes metrics.json, the
+    plots, capture.gif (``[animation] frames``, 0: none) and report.html.
+    Exit 0 when every controller held, 1 otherwise (the reasons on stderr)."""
     from spacearm.mission.animation3d import animate_3d
-    from spacearm.mission.capture3d import fly_capture_3d, save_plots_3d
+    from spacearm.mission.capture3d import save_plots_3d
+    from spacearm.mission.compare3d import fly_controllers
     from spacearm.mission.planning import PlanningError
+    from spacearm.mission.report3d import save_compare_plots, write_report_3d
     from spacearm.output import staged_output, write_json
 
     def say(line):
         sys.stderr.write(f"spacearm mission: {line}\n")
 
     if args is not None:
-        check_budget_3d(sc, args.max_steps, args.max_memory)
+        check_budget_3d(sc, args.max_steps, args.max_memory, tuple(names))
     try:
-        run = fly_capture_3d(sc, progress=say)
+        runs = fly_controllers(sc, list(names), progress=say)
     except PlanningError as exc:
         raise SpacearmError(f"{sc.source}: [approach] {exc}") from None
-    metrics = run.metrics()
+    several = len(runs) > 1
+    prefix = {name: f"{name}-" if several else "" for name in runs}
+    metrics = {name: run.metrics() for name, run in runs.items()}
     anim = sc.animation
     with staged_output(out, FILES_3D) as stage:
-        save_plots_3d(run, stage)
-        if anim["frames"]:
-            t0 = time.perf_counter()
-            animate_3d(run, stage / "capture.gif", frames=anim["frames"], fps=anim["fps"])
-            metrics["runtime_s"]["gif"] = time.perf_counter() - t0
-        metrics["runtime_s"]["total"] = time.perf_counter() - t_start
-        write_json(stage / "metrics.json", metrics)
+        for i, (name, run) in enumerate(runs.items()):
+            save_plots_3d(run, stage, prefix[name], rates=i == 0)
+            if anim["frames"]:
+                t0 = time.perf_counter()
+                animate_3d(run, stage / f"{prefix[name]}capture.gif", frames=anim["frames"],
+                           fps=anim["fps"])
+                metrics[name]["runtime_s"]["gif"] = time.perf_counter() - t0
+        if several:
+            save_compare_plots(runs, stage)
+        total = time.perf_counter() - t_start
+        for m in metrics.values():
+            m["runtime_s"]["total"] = total
+        doc = ({"scenario": sc.name, "controllers": metrics} if several
+               else next(iter(metrics.values())))
+        write_json(stage / "metrics.json", doc)
+        write_report_3d(runs, stage / "report.html", stage, prefix)
         files = sorted(p.name for p in stage.iterdir())
-    say(f"{metrics['reason']}; wrote {', '.join(files)} to {out} "
+    failed = [name for name, m in metrics.items() if not m["success"]]
+    outcome = ", ".join(f"{n}: {m['reason']}" for n, m in metrics.items())
+    say(f"{outcome}; wrote {', '.join(files)} to {out} "
         f"({time.perf_counter() - t_start:.1f} s)")
-    return 0 if metrics["success"] else 1
+    for name in failed:
+        sys.stderr.write(f"spacearm mission: {name}: {metrics[name]['reason']}\n")
+    return 1 if failed else 0

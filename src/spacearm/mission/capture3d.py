@@ -40,10 +40,17 @@ The phases, one continuous run in time:
    stay below ``[detumble] rigid_rate``.  Compliant until the lock, because a
    joint damping through the compliant hold is limited by the light gripper
    link's inertia at the explicit step (tried: a time constant of minutes).
+
+``fly_capture_3d(sc, controller=NAME)`` replaces the damping by a registered
+law (:mod:`spacearm.mission.laws3d`: CTC, SMC, NSMCTC from the lock, the
+Cartesian impedance from closure); :func:`spacearm.mission.compare3d.
+fly_controllers` flies several, sharing what they share (docs/mission.md
+section 10.8).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -63,7 +70,7 @@ from spacearm.mission.approach import (
 )
 from spacearm.mission.contact import S_C, S_H, S_P, S_Q, ContactLaw, contact_from_table
 from spacearm.mission.estimation import TargetFilter, Track, estimator_from_table
-from spacearm.mission.grasp_kernel import TrackingLaw, damped, tracked
+from spacearm.mission.grasp_kernel import TrackingLaw, damped, law_driven, tracked
 from spacearm.mission.gripper import (
     GraspRun,
     Gripper,
@@ -92,6 +99,12 @@ SCENARIO_FIELDS: dict[str, Field] = {
     "kd": Field("float", 12.0, lo=0.0, hi=1e3, doc="approach joint PD [1/s]"),
     "filter_seed": Field("int", 0, lo=0, hi=2 ** 31,
                          doc="seed of the estimator's first guess (drawn from P0)"),
+    "inertia_scale": Field("float", 1.0, lo=0.1, hi=10.0,
+                           doc="the target's inertia tensor times this (a dispersion of "
+                               "the whole tensor: its principal ratios kept)"),
+    "fixture_error": Field("floats", (0.0, 0.0, 0.0), size=3, lo=-0.5, hi=0.5,
+                           doc="the servicer's error on the fixture's position in the "
+                               "target's body frame [m]: it plans for the shifted fixture"),
 }
 ROBOT_FIELDS: dict[str, Field] = {
     "name": Field("str", "servicer_7dof", doc="a packaged robot"),
@@ -116,6 +129,24 @@ ANIMATION_FIELDS: dict[str, Field] = {
 TABLES = ("scenario", "robot", "target", "pose_sensor", "estimator", "contact", "approach",
           "gripper", "detumble", "animation")
 OPTIONAL_TABLES = ("robot", "animation")
+
+
+def _schema_3d() -> dict:
+    """Every table's keys (the campaigns' [vary] keys are looked up here)."""
+    from spacearm.mission.approach import APPROACH_FIELDS
+    from spacearm.mission.contact import CONTACT_FIELDS
+    from spacearm.mission.estimation import ESTIMATOR_FIELDS
+    from spacearm.mission.gripper import GRIPPER_FIELDS
+    from spacearm.mission.sensing import POSE_SENSOR_FIELDS
+    from spacearm.mission.target import TARGET_FIELDS
+
+    return {"scenario": SCENARIO_FIELDS, "robot": ROBOT_FIELDS, "target": TARGET_FIELDS,
+            "pose_sensor": POSE_SENSOR_FIELDS, "estimator": ESTIMATOR_FIELDS,
+            "contact": CONTACT_FIELDS, "approach": APPROACH_FIELDS, "gripper": GRIPPER_FIELDS,
+            "detumble": DETUMBLE_FIELDS, "animation": ANIMATION_FIELDS}
+
+
+SCHEMA_3D = _schema_3d()
 
 
 @dataclass
@@ -185,6 +216,8 @@ def build_capture_3d(raw: dict, source: str) -> Capture3DScenario:
     else:
         q0 = np.zeros(robot.n_joints)
     target = target_from_table(raw["target"], source, base_dir)
+    if s["inertia_scale"] != 1.0:
+        target = dataclasses.replace(target, inertia=target.inertia * s["inertia_scale"])
     if not target.fixtures:
         raise ScenarioError(f"{source}: [target] fixture: a capture needs at least one "
                             "[[target.fixture]]")
@@ -263,28 +296,34 @@ class Capture3DRun:
     momentum_lock: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     tau_lock: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     lock_pose: Any = None           # the target's pose in the gripper frame (p, R)
+    controller: str = "damping"     # the law after closure (mission.laws3d)
+    gains: dict = field(default_factory=dict)   # its gains (after the lock)
 
-    # -- histories over the whole run --
+    # -- histories over the whole run (no locked phase after a failed grasp) --
+    @staticmethod
+    def _joined(approach, grasp, lock) -> np.ndarray:
+        parts = [approach[:-1], grasp] + ([lock[1:]] if len(lock) else [])
+        return np.concatenate(parts)
+
     @property
     def t(self) -> np.ndarray:
-        return np.concatenate([self.t_approach[:-1], self.grasp.t, self.t_lock[1:]])
+        return self._joined(self.t_approach, self.grasp.t, self.t_lock)
 
     @property
     def q(self) -> np.ndarray:
-        return np.concatenate([self.q_approach[:-1], self.grasp.q, self.q_lock[1:]])
+        return self._joined(self.q_approach, self.grasp.q, self.q_lock)
 
     @property
     def v(self) -> np.ndarray:
-        return np.concatenate([self.v_approach[:-1], self.grasp.v, self.v_lock[1:]])
+        return self._joined(self.v_approach, self.grasp.v, self.v_lock)
 
     @property
     def momentum(self) -> np.ndarray:
-        return np.concatenate([self.momentum_approach[:-1], self.grasp.momentum,
-                               self.momentum_lock[1:]])
+        return self._joined(self.momentum_approach, self.grasp.momentum, self.momentum_lock)
 
     @property
     def tau(self) -> np.ndarray:
-        return np.concatenate([self.tau_approach[:-1], self.tau_grasp, self.tau_lock[1:]])
+        return self._joined(self.tau_approach, self.tau_grasp, self.tau_lock)
 
     def momentum_drift(self) -> tuple[float, float]:
         """Largest change of the linear and angular momentum over the whole
@@ -360,6 +399,10 @@ class Capture3DRun:
             return False, g.outcome
         if self.base_attitude_deg().max() > sc.detumble["attitude_bound_deg"]:
             return False, "attitude bound"
+        qj = self.q[:, sc.robot.nq - sc.robot.n_joints:]
+        if not np.all(np.isfinite(qj)) or np.any(qj < sc.robot.tree.lower) \
+                or np.any(qj > sc.robot.tree.upper):
+            return False, "joint limit"
         return True, "held"
 
     def metrics(self) -> dict:
@@ -384,6 +427,8 @@ class Capture3DRun:
         P = self.momentum[-1]
         return {
             "scenario": sc.name,
+            "controller": self.controller,
+            "gains": self.gains,
             "success": ok,
             "reason": reason,
             "outcome": g.outcome,
@@ -451,8 +496,13 @@ def target_momentum(tgt: Target, t: float) -> np.ndarray:
 
 
 def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
-                   progress=None) -> Capture3DRun:
-    """Fly the scenario (``hold`` overrides ``[scenario] hold``)."""
+                   progress=None, controller: str | None = None) -> Capture3DRun:
+    """Fly the scenario (``hold`` overrides ``[scenario] hold``) with the
+    ``[detumble]`` damping after closure, or the registered ``controller``
+    (:mod:`spacearm.mission.laws3d`)."""
+    from spacearm.mission import laws3d
+
+    law_name = laws3d.DEFAULT if controller is None else laws3d.check_law(controller)
     say = progress or (lambda line: None)
     s = sc.settings
     robot, tgt, fx = sc.robot, sc.target, sc.fixture
@@ -469,7 +519,12 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
 
     clock = time.perf_counter()
     first = s["first_plan"]
-    predict = predictor_from_track(tgt, fx, sc.filter, track, None, tc + sc.approach.hold_time
+    fx_plan = fx   # the fixture the servicer plans for: off by [scenario] fixture_error
+    if any(s["fixture_error"]):
+        fx_plan = dataclasses.replace(fx, position=np.asarray(fx.position, float)
+                                      + np.asarray(s["fixture_error"], float))
+    predict = predictor_from_track(tgt, fx_plan, sc.filter, track, None,
+                                   tc + sc.approach.hold_time
                                    + 1.0)
     plan = plan_approach_3d(robot, sc.q0, tgt, sc.approach, s["approach_step"],
                             predict=lambda t: predict(max(t, first)))
@@ -477,7 +532,7 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     say(f"approach: {len(plan.replans)} plans from the estimate")
     # the grasp point predicted at t_c by the last re-plan's estimate, beside the truth
     t_last = float(plan.replans[-1]) if len(plan.replans) else first
-    pred = sc.filter.predict_fixture(track.at(max(t_last, first)), fx, tc)
+    pred = sc.filter.predict_fixture(track.at(max(t_last, first)), fx_plan, tc)
     com, quat, rate = tgt.state_at(tc)
     p_true, v_true, _ = tgt.fixture_motion(com, quat, rate)
     prediction = {"from_estimate_at_s": max(t_last, first), **pred.beside(p_true, v_true)}
@@ -522,6 +577,14 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
         return tau
 
     def detumble(t, q, v, t_close, st_now):
+        if law_name == "impedance":   # the compliant capture, about the pose at closure
+            if "law" not in damp:
+                damp["target"] = laws3d.gripper_target(sc, q)
+                damp["law"] = laws3d.impedance_law(sc, robot, q, damp["target"], s["dt"],
+                                                   laws3d.carrying(sc, q, st_now))
+            tau = damp["law"](t, q[7:], v[6:], q[7:])
+            taus.append(tau)
+            return tau
         if "D" not in damp:
             damp["D"] = det["kd"] * robot.generalized_inertia(q)
         tau = -damp["D"] @ v[6:]
@@ -538,7 +601,9 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     # the target's momentum in the grasp run starts from its exact state at t0,
     # the approach's from the same propagation: one history
     run = Capture3DRun(sc, samples, track, plan, TA, QA, VA, PA, UA, grasp, tau_g,
-                       prediction, runtime)
+                       prediction, runtime, controller=law_name)
+    if "target" in damp:
+        run.gains = {"target": list(damp["target"]), **laws3d.gains_of(damp["law"])}
     if grasp.success and hold > det["lock_after"]:
         clock = time.perf_counter()
         _lock_and_detumble(run, hold - det["lock_after"])
@@ -552,7 +617,11 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
     join, :meth:`Robot.with_payload`) in a plastic join that keeps the
     generalized momentum (so the total momentum; the hold's small relative
     motion is lost, reported); then the joint damping of
-    ``[detumble]`` on the robot carrying it, by the Robot's compiled RK4."""
+    ``[detumble]`` (or the run's registered law, :mod:`spacearm.mission.laws3d`)
+    on the robot carrying it, by the Robot's compiled RK4, in a compiled loop
+    (:func:`grasp_kernel.damped`, :func:`grasp_kernel.law_driven`)."""
+    from spacearm.mission import laws3d
+
     sc, g = run.scenario, run.grasp
     robot, tgt, det = sc.robot, sc.target, sc.detumble
     q, v, s = g.q[-1].copy(), g.v[-1].copy(), g.target[-1]
@@ -576,22 +645,34 @@ def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:
     D = det["kd"] * locked.generalized_inertia(q)
     h = det["step"]
     n = max(1, int(round(duration / h)))
+    law = None
+    if run.controller == "impedance":
+        target = tuple(run.gains["target"])
+        law = laws3d.impedance_law(sc, locked, q, target, h)
+    elif run.controller != laws3d.DEFAULT:
+        law = laws3d.joint_law(run.controller, locked, q, duration, h)
+    if law is not None:
+        run.gains = {**run.gains, **laws3d.gains_of(law)}
+    qr = q[robot.nq - robot.n_joints:].copy()
     t0 = float(g.t[-1])
     TL = t0 + h * np.arange(n + 1)
-    # the compiled loop: the locked robot's RK4 under tau = -D qd
-    QL, VL, PL, UL = damped(locked, q, v, D, h, n)
+    if law is None:   # the compiled loop: the locked robot's RK4 under tau = -D qd
+        QL, VL, PL, UL = damped(locked, q, v, D, h, n)
+    else:   # the compiled loop under the law's step, held over h, the plant at h / SUBSTEPS
+        QL, VL, PL, UL = law_driven(locked, q, v, law, qr, TL, h, laws3d.SUBSTEPS)
     run.locked, run.t_lock, run.q_lock, run.v_lock = locked, TL, QL, VL
     run.momentum_lock, run.tau_lock, run.lock_pose = PL, UL, (c_local, R_local)
-
 
 
 PLOTS = ("contact.png", "rates.png", "base.png", "torques.png", "momentum.png")
 
 
-def save_plots_3d(run: Capture3DRun, out: Path) -> list[str]:
+def save_plots_3d(run: Capture3DRun, out: Path, prefix: str = "",
+                  rates: bool = True) -> list[str]:
     """The plots of a 3-D capture into ``out``: contact and hold force, true
-    and estimated target body rates with 3-sigma bands, the servicer's
-    attitude excursion, joint torques, the momentum's change."""
+    and estimated target body rates with 3-sigma bands (unless not
+    ``rates``), the servicer's attitude excursion, joint torques, the
+    momentum's change; each file's name after ``prefix``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -602,6 +683,7 @@ def save_plots_3d(run: Capture3DRun, out: Path) -> list[str]:
 
     def save(fig, name):
         fig.tight_layout()
+        name = name if name == "rates.png" else prefix + name
         fig.savefig(out / name, dpi=90)
         plt.close(fig)
         files.append(name)
@@ -615,22 +697,23 @@ def save_plots_3d(run: Capture3DRun, out: Path) -> list[str]:
     ax.legend()
     save(fig, "contact.png")
 
-    est = run.track.estimates
-    te = np.array([e.t for e in est])
-    we = np.degrees(np.array([e.rate for e in est]))
-    se = np.degrees(np.array([e.sigma()[9:12] for e in est]))
-    order = np.argsort(run.samples.arrival, kind="stable")
-    wt = np.degrees(run.samples.rate_true[order])
-    fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
-    for i, ax in enumerate(axes):
-        ax.fill_between(te, we[:, i] - 3 * se[:, i], we[:, i] + 3 * se[:, i], alpha=0.3,
-                        label="estimate +- 3 sigma")
-        ax.plot(te, we[:, i], lw=0.8, label="estimate")
-        ax.plot(te, wt[:, i], "k", lw=0.8, label="truth")
-        ax.set_ylabel(f"w_{'xyz'[i]} [deg/s]")
-    axes[0].legend(fontsize=7)
-    axes[-1].set_xlabel("t [s] (body frame)")
-    save(fig, "rates.png")
+    if rates:
+        est = run.track.estimates
+        te = np.array([e.t for e in est])
+        we = np.degrees(np.array([e.rate for e in est]))
+        se = np.degrees(np.array([e.sigma()[9:12] for e in est]))
+        order = np.argsort(run.samples.arrival, kind="stable")
+        wt = np.degrees(run.samples.rate_true[order])
+        fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
+        for i, ax in enumerate(axes):
+            ax.fill_between(te, we[:, i] - 3 * se[:, i], we[:, i] + 3 * se[:, i], alpha=0.3,
+                            label="estimate +- 3 sigma")
+            ax.plot(te, we[:, i], lw=0.8, label="estimate")
+            ax.plot(te, wt[:, i], "k", lw=0.8, label="truth")
+            ax.set_ylabel(f"w_{'xyz'[i]} [deg/s]")
+        axes[0].legend(fontsize=7)
+        axes[-1].set_xlabel("t [s] (body frame)")
+        save(fig, "rates.png")
 
     t = run.t
     fig, ax = plt.subplots(figsize=(7, 3.5))
