@@ -15,10 +15,7 @@ for Reacher-v5); record the figures in ``benchmarks/README.md``.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import subprocess
-import sys
 import time
 
 # GNU OpenMP's threads spin after a parallel region; on a machine whose cores
@@ -65,39 +62,6 @@ def vector_rate(env, steps: int, repeats: int = 3) -> tuple[float, float]:
     return wall, cpu
 
 
-@contextlib.contextmanager
-def busy_process():
-    """One other process spinning on a core while the block runs (the learner
-    of an RL user beside the environments)."""
-    p = subprocess.Popen([sys.executable, "-c", "while True: pass"])
-    time.sleep(0.5)
-    try:
-        yield
-    finally:
-        p.kill()
-        p.wait()
-
-
-def contention(steps: int = 300) -> dict:
-    """Tracking-v0 x 1024 on the paper's arm, quiet and beside one busy
-    process, with the adaptive thread count (the default) and with every
-    thread on every step (the code before it), interleaved."""
-    env = gym.make_vec("spacearm/Tracking-v0", num_envs=1024,
-                       vectorization_mode="vector_entry_point", scenario="paper-uncertain")
-    chooser = env._batch._threads
-    out = {}
-    for setting in ("quiet", "busy"):
-        for mode in ("adaptive", "all threads"):
-            env._batch._threads = chooser if mode == "adaptive" else None
-            if setting == "busy":
-                with busy_process():
-                    out[(setting, mode)] = vector_rate(env, steps)[0]
-            else:
-                out[(setting, mode)] = vector_rate(env, steps)[0]
-    env._batch._threads = chooser
-    return out
-
-
 def main() -> None:
     print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
     ours = gym.make("spacearm/Tracking-v0", scenario="paper-uncertain", t_final=10.0).unwrapped
@@ -128,11 +92,6 @@ def main() -> None:
     print(f"vector env, Capture-v0 (CTC + residual), N = {N}: {r_cap / 1e3:.0f} k steps/s "
           f"({c_cap / 1e3:.0f} k per CPU second x {numba.get_num_threads()})")
     print(f"load average while measuring: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    rates = contention()
-    print("Tracking-v0 x 1024, paper's arm [M steps/s]: quiet | one busy process beside it")
-    for mode in ("adaptive", "all threads"):
-        q, b = rates[("quiet", mode)], rates[("busy", mode)]
-        print(f"  {mode:<12} {q / 1e6:6.2f} | {b / 1e6:6.2f}  ({b / q:.0%} of quiet)")
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ from spacearm.layout import Layout
 from spacearm.simulation import compiling, kernel
 from spacearm.simulation.hardware import ACTUATOR, LIMITS, SENSOR
 from spacearm.simulation.status import STATUS_OK
-from spacearm.simulation.threads import AdaptiveThreads
 
 
 class Batch:
@@ -40,8 +39,7 @@ class Batch:
     periods : control periods per call of :meth:`step`
     sel : indices of the plant state appended to the observation
     delay : the sensor's delay [samples]
-    parallel : run the environments on all cores (or on one, when that is
-        measured faster: a shared machine, :mod:`spacearm.simulation.threads`)
+    parallel : run the environments on all cores
     """
 
     def __init__(self, plant, controller, n_envs: int, ref: np.ndarray, n_sub: int, dt: float,
@@ -95,7 +93,6 @@ class Batch:
         self._k = int(self.off[kernel.O_K])
         self._kernel = kernel.step_kernel(plant.backend.code, controller.code,
                                           model.backend.code, parallel)
-        self._threads = AdaptiveThreads() if parallel else None
         self._announce = (f"environments' step for {plant.name} / {type(controller).__name__}",
                           f"{plant.backend.name}, step", type(controller).__name__)
         self._memo: dict = {}
@@ -176,17 +173,11 @@ class Batch:
         control periods under the torques ``extra`` added to the controller's;
         fills ``obs``, ``tau`` and ``out`` = (status, joint, periods run)."""
         if self._announce is None:
-            if self._threads is None:
-                self._run()
-            else:
-                self._threads(self._run)
+            self._kernel(self.envs, self.sizes, self.clock, self.ref, self.periods, self.result)
             return
         with compiling.announced(*self._announce):   # the first step may compile
-            self._run()
+            self._kernel(self.envs, self.sizes, self.clock, self.ref, self.periods, self.result)
         self._announce = None
-
-    def _run(self) -> None:
-        self._kernel(self.envs, self.sizes, self.clock, self.ref, self.periods, self.result)
 
 
 # the episode so far, per environment (a row of Batch.metrics)
