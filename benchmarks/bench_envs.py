@@ -15,7 +15,10 @@ for Reacher-v5); record the figures in ``benchmarks/README.md``.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import subprocess
+import sys
 import time
 
 # GNU OpenMP's threads spin after a parallel region; on a machine whose cores
@@ -62,6 +65,36 @@ def vector_rate(env, steps: int, repeats: int = 3) -> tuple[float, float]:
     return wall, cpu
 
 
+@contextlib.contextmanager
+def busy_process():
+    """One other process spinning on a core while the block runs (the learner
+    of an RL user beside the environments)."""
+    p = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    time.sleep(0.5)
+    try:
+        yield
+    finally:
+        p.kill()
+        p.wait()
+
+
+def contention(steps: int = 300) -> dict:
+    """Tracking-v0 x 1024 on the paper's arm: quiet, beside one busy process,
+    and beside it on one thread (``numba.set_num_threads(1)``)."""
+    env = gym.make_vec("spacearm/Tracking-v0", num_envs=1024,
+                       vectorization_mode="vector_entry_point", scenario="paper-uncertain")
+    most = numba.get_num_threads()
+    out = {"quiet": vector_rate(env, steps)[0]}
+    with busy_process():
+        out["busy"] = vector_rate(env, steps)[0]
+        numba.set_num_threads(1)
+        try:
+            out["busy, one thread"] = vector_rate(env, steps)[0]
+        finally:
+            numba.set_num_threads(most)
+    return out
+
+
 def main() -> None:
     print(f"numba threads: {numba.get_num_threads()}, cores: {os.cpu_count()}")
     ours = gym.make("spacearm/Tracking-v0", scenario="paper-uncertain", t_final=10.0).unwrapped
@@ -92,6 +125,10 @@ def main() -> None:
     print(f"vector env, Capture-v0 (CTC + residual), N = {N}: {r_cap / 1e3:.0f} k steps/s "
           f"({c_cap / 1e3:.0f} k per CPU second x {numba.get_num_threads()})")
     print(f"load average while measuring: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    rates = contention()
+    print("Tracking-v0 x 1024, paper's arm, a shared machine [M steps/s]:")
+    for name, r in rates.items():
+        print(f"  {name:<18} {r / 1e6:6.2f}  ({r / rates['quiet']:.0%} of quiet)")
 
 
 if __name__ == "__main__":
