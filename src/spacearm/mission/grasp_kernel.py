@@ -65,6 +65,7 @@ from spacearm.mission.contact import (
     contact_forces,
 )
 from spacearm.models import spatial as sp
+from spacearm.simulation import kernel
 
 # the free base's coordinates and rates (Pinocchio's): q = (p, quat, joints),
 # v = (v, w, joints) in the base frame
@@ -647,8 +648,7 @@ def _law_run(CTRL: int, MODEL: int, VERSION: int):
     """The locked system under the registered controller ``CTRL`` (model
     backend ``MODEL``): :func:`law_driven`'s compiled loop, one per pair
     (the controller's step is the kernel's, :func:`kernel.controller_step`)."""
-    from spacearm.simulation.kernel import controller_step
-
+    kernel.prepare(MODEL, MODEL)   # what the model's backend calls through slots
     def law_run(c, model, tree, state, qr, clock, logs, work):
         """``c``, ``model``: the controller's arrays and model bundle
         (:class:`~spacearm.simulation.once.ControllerSample`'s); ``tree`` =
@@ -685,7 +685,7 @@ def _law_run(CTRL: int, MODEL: int, VERSION: int):
                 r[2 * nj + i] = 0.0
             for i in range(c.log.shape[0]):
                 c.log[i] = np.nan
-            controller_step(CTRL, c, model, T[k], y, r, tj)
+            kernel.controller_step(CTRL, c, model, T[k], y, r, tj)
             for i in range(NB):
                 tau[i] = 0.0
             for i in range(nj):

@@ -21,16 +21,20 @@ import numpy as np
 
 from spacearm._jit import jit, unique_cache_name, version
 from spacearm.controllers.base import ControllerArrays
+from spacearm.simulation import kernel
 
 
 @cache
 def _once(CTRL: int, MODEL: int, VERSION: int):
-    from spacearm.simulation.kernel import controller_step
+    # the model's backend may call through slots, filled before its first call
+    kernel.prepare(MODEL, MODEL)
 
     def once(c, model, t, y, r, tau):
         if VERSION < 0:  # never: ties the cache entry to the source version
             return
-        controller_step(CTRL, c, model, t, y, r, tau)
+        # a module's attribute, not a closure's variable: numba keys a cached
+        # closure on the pickled values of its variables
+        kernel.controller_step(CTRL, c, model, t, y, r, tau)
     return jit(unique_cache_name(once, "once", CTRL, MODEL))
 
 
