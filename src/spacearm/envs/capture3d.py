@@ -53,7 +53,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from spacearm.envs.tracking import _number, _whole, check_actions
-from spacearm.envs.vector import env_seeds
+from spacearm.envs.vector import env_seeds, vector_arguments
 from spacearm.mission import grasp_kernel as gk
 from spacearm.mission.contact import S_C, S_H, S_P, STATE_SIZE
 from spacearm.mission.gripper import OUTCOMES, target_state
@@ -283,14 +283,8 @@ class Capture3DVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, **kwargs) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
-                or not 1 <= num_envs <= 100_000:
-            raise ValueError(f"num_envs: expected a whole number in [1, 100000], "
-                             f"got {num_envs!r}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self.num_envs = N = int(num_envs)
+        self.num_envs = N = vector_arguments(num_envs, render_mode, 100_000)
         self.task = task = Capture3DTask(**kwargs)
         self.batch = Capture3DBatch(task, N)
         n = task.n_joints

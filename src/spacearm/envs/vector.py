@@ -34,6 +34,17 @@ from spacearm.simulation import kernel
 from spacearm.simulation import status as st
 
 
+def vector_arguments(num_envs, render_mode, most: int) -> int:
+    """``num_envs`` as an int, checked (1 .. ``most``), and ``render_mode``
+    None or "rgb_array", or a ValueError naming the argument."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
+            or not 1 <= num_envs <= most:
+        raise ValueError(f"num_envs: expected a whole number in [1, {most}], got {num_envs!r}")
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+    return int(num_envs)
+
+
 def env_seeds(seed, num_envs: int) -> list:
     """One seed per environment: ``seed + i`` for an int, a list of N as
     given, None for every one (Gymnasium's vector ``reset`` convention)."""
@@ -62,14 +73,8 @@ class BatchVectorEnv(VectorEnv):
 
     def _setup(self, make_task, num_envs, render_mode, kwargs: dict):
         """Check the arguments, then build the task ``make_task(**kwargs)``."""
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
-                or not 1 <= num_envs <= 1_000_000:
-            raise ValueError(f"num_envs: expected a whole number in [1, 1000000], "
-                             f"got {num_envs!r}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self.num_envs = N = int(num_envs)
+        self.num_envs = N = vector_arguments(num_envs, render_mode, 1_000_000)
         self.task = task = make_task(**kwargs)
         n = task.n_joints
         self.single_action_space = spaces.Box(-1.0, 1.0, (n,), np.float64)
