@@ -15,10 +15,7 @@ for Reacher-v5); record the figures in ``benchmarks/README.md``.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import subprocess
-import sys
 import time
 
 # GNU OpenMP's threads spin after a parallel region; on a machine whose cores
@@ -30,6 +27,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import gymnasium as gym  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
+from bench_speed import busy_process  # noqa: E402  (a sibling script)
 
 import spacearm as sa  # noqa: E402, F401  (registers the environments)
 
@@ -63,19 +61,6 @@ def vector_rate(env, steps: int, repeats: int = 3) -> tuple[float, float]:
         wall = max(wall, n * steps / (time.perf_counter() - t))
         cpu = max(cpu, n * steps * numba.get_num_threads() / (time.process_time() - c))
     return wall, cpu
-
-
-@contextlib.contextmanager
-def busy_process():
-    """One other process spinning on a core while the block runs (the learner
-    of an RL user beside the environments)."""
-    p = subprocess.Popen([sys.executable, "-c", "while True: pass"])
-    time.sleep(0.5)
-    try:
-        yield
-    finally:
-        p.kill()
-        p.wait()
 
 
 def contention(steps: int = 300) -> dict:

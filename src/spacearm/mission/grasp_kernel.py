@@ -607,6 +607,28 @@ def grasp_step(model, contact, hold, state, tau_j, h, work, report):
                 hold[H_R + 3 * a + b] = g
 
 
+@jit(inline="always")
+def _log_row(tree, state, W, logs, k):
+    """Row k of the logs (Q, V, P, U): the configuration, the velocity and
+    the momentum of ``state`` = (q, v) on ``tree`` = (topo, body, gravity)."""
+    topo, body, _ = tree
+    q, v = state
+    Q, V, P, _ = logs
+    for r in range(q.shape[0]):
+        Q[k, r] = q[r]
+    for r in range(v.shape[0]):
+        V[k, r] = v[r]
+    sp.momentum(topo, body, q, v, W, P[k])
+
+
+@jit(inline="always")
+def _hold_last_torque(U, n):
+    """U[n] = U[n - 1]: the last row repeats the torque held over the last step."""
+    if n > 0:
+        for i in range(U.shape[1]):
+            U[n, i] = U[n - 1, i]
+
+
 @jit
 def damped_run(tree, state, D, h, logs, work):
     """The locked system under the joint damping ``tau = -D qd``: ``tree`` =
@@ -617,16 +639,12 @@ def damped_run(tree, state, D, h, logs, work):
     U[k], U[n] = U[n - 1]); ``work`` = (W, scratch, tau)."""
     topo, body, gravity = tree
     q, v = state
-    Q, V, P, U = logs
+    Q, _, _, U = logs
     W, scratch, tau = work
     n = Q.shape[0] - 1
     nv = v.shape[0]
     for k in range(n + 1):
-        for r in range(q.shape[0]):
-            Q[k, r] = q[r]
-        for r in range(nv):
-            V[k, r] = v[r]
-        sp.momentum(topo, body, q, v, W, P[k])
+        _log_row(tree, state, W, logs, k)
         if k == n:
             break
         for r in range(NB):
@@ -638,9 +656,7 @@ def damped_run(tree, state, D, h, logs, work):
             tau[NB + i] = t
             U[k, i] = t
         sp.rk4_step(topo, body, gravity, (q, v), (tau, tau, tau), h, (W, scratch))
-    if n > 0:
-        for i in range(nv - NB):
-            U[n, i] = U[n - 1, i]
+    _hold_last_torque(U, n)
 
 
 @cache
@@ -664,17 +680,13 @@ def _law_run(CTRL: int, MODEL: int, VERSION: int):
         topo, body, gravity = tree
         q, v = state
         T, h, substeps = clock
-        Q, V, P, U = logs
+        Q, _, _, U = logs
         W, scratch, tau, y, r, tj = work
         n = Q.shape[0] - 1
         nv = v.shape[0]
         nj = nv - NB
         for k in range(n + 1):
-            for i in range(q.shape[0]):
-                Q[k, i] = q[i]
-            for i in range(nv):
-                V[k, i] = v[i]
-            sp.momentum(topo, body, q, v, W, P[k])
+            _log_row(tree, state, W, logs, k)
             if k == n:
                 break
             for i in range(nj):
@@ -693,9 +705,7 @@ def _law_run(CTRL: int, MODEL: int, VERSION: int):
                 U[k, i] = tj[i]
             for _ in range(substeps):
                 sp.rk4_step(topo, body, gravity, (q, v), (tau, tau, tau), h, (W, scratch))
-        if n > 0:
-            for i in range(nj):
-                U[n, i] = U[n - 1, i]
+        _hold_last_torque(U, n)
     return jit(unique_cache_name(law_run, "law_run", CTRL, MODEL))
 
 
