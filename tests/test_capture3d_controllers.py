@@ -103,6 +103,23 @@ def test_the_joint_laws_share_the_flight_to_the_lock(runs):
     assert not np.array_equal(a.grasp.q[k], c.grasp.q[k])
 
 
+def test_the_impedance_flown_alone_is_the_one_on_the_shared_approach(runs):
+    """fly_controllers gives the impedance the joint laws' approach
+    (estimation, plan, approach flight): a flight of its own from scratch
+    gives the same bits, up to closure and after it."""
+    from spacearm.mission.capture3d import fly_capture_3d
+
+    shared = runs["impedance"]
+    alone = fly_capture_3d(shared.scenario, controller="impedance")
+    assert alone.plan is not shared.plan
+    for name in ("q_approach", "v_approach", "tau_approach"):
+        np.testing.assert_array_equal(getattr(alone, name), getattr(shared, name))
+    np.testing.assert_array_equal(alone.plan.z, shared.plan.z)
+    np.testing.assert_array_equal(alone.grasp.q, shared.grasp.q)
+    np.testing.assert_array_equal(alone.tau_grasp, shared.tau_grasp)
+    np.testing.assert_array_equal(alone.q_lock, shared.q_lock)
+
+
 def test_the_impedance_brings_the_gripper_back_to_its_pose_at_closure(runs):
     """The compliant capture's spring: at the end the gripper sits at its
     pose relative to the base at closure (the set-point), to what the

@@ -48,6 +48,8 @@ def test_fast_path_matches_pinocchio(pair):
         fid = model.getFrameId(link)
         Jp = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
         assert np.allclose(robot.jacobian(q, link), Jp, atol=1e-12)
+        pin.framesForwardKinematics(model, data, q)
+        assert np.allclose(robot.frame_pose(q, link), data.oMf[fid].homogeneous, atol=1e-12)
 
 
 def test_fast_and_validating_paths_agree_bitwise(pair):
@@ -60,7 +62,8 @@ def test_fast_and_validating_paths_agree_bitwise(pair):
                         robot.forward_dynamics(list(q), list(v), list(x))),
                        (robot.inverse_dynamics(q, v, x), robot.inverse_dynamics(list(q), v, x)),
                        (robot.mass_matrix(q), robot.mass_matrix(list(q))),
-                       (robot.jacobian(q, link), robot.jacobian(list(q), link))):
+                       (robot.jacobian(q, link), robot.jacobian(list(q), link)),
+                       (robot.frame_pose(q, link), robot.frame_pose(list(q), link))):
         assert np.array_equal(fast, slow)
 
 
@@ -93,6 +96,8 @@ def test_bad_input_gets_the_same_one_line_errors(pair):
         robot.mass_matrix(np.zeros(robot.nq + 2))
     with pytest.raises(SpacearmError, match=r"^link: expected one of"):
         robot.jacobian(q, "no_such_link")
+    with pytest.raises(SpacearmError, match=r"^q: expected shape"):
+        robot.frame_pose(q[:-1], robot.link_names[-1])
     # a strided view and an int array are converted by the validating path
     wide = np.zeros((robot.nq, 2))
     wide[:, 0] = q

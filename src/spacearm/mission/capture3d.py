@@ -496,10 +496,16 @@ def target_momentum(tgt: Target, t: float) -> np.ndarray:
 
 
 def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
-                   progress=None, controller: str | None = None) -> Capture3DRun:
+                   progress=None, controller: str | None = None,
+                   approach: Capture3DRun | None = None) -> Capture3DRun:
     """Fly the scenario (``hold`` overrides ``[scenario] hold``) with the
     ``[detumble]`` damping after closure, or the registered ``controller``
-    (:mod:`spacearm.mission.laws3d`)."""
+    (:mod:`spacearm.mission.laws3d`).
+
+    ``approach``: an earlier flight of the same scenario whose estimation,
+    plan and approach flight are taken instead of being flown again (no law
+    changes them: every law acts from closure on, and they are seeded), as
+    :func:`spacearm.mission.compare3d.fly_controllers` does."""
     from spacearm.mission import laws3d
 
     law_name = laws3d.DEFAULT if controller is None else laws3d.check_law(controller)
@@ -509,60 +515,26 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
     tc = sc.t_capture
     hold = s["hold"] if hold is None else hold
     t0 = tc - s["grasp_lead"]
-    runtime: dict[str, float] = {}
-
-    clock = time.perf_counter()
-    samples = sc.sensor.measure(tgt, tc)
-    track = sc.filter.run(_draw_initial(sc), samples)
-    runtime["estimation"] = time.perf_counter() - clock
-    say(f"estimation: {len(samples.stamp)} samples to t_c = {tc:g} s")
-
-    clock = time.perf_counter()
-    first = s["first_plan"]
-    fx_plan = fx   # the fixture the servicer plans for: off by [scenario] fixture_error
-    if any(s["fixture_error"]):
-        fx_plan = dataclasses.replace(fx, position=np.asarray(fx.position, float)
-                                      + np.asarray(s["fixture_error"], float))
-    predict = predictor_from_track(tgt, fx_plan, sc.filter, track, None,
-                                   tc + sc.approach.hold_time
-                                   + 1.0)
-    plan = plan_approach_3d(robot, sc.q0, tgt, sc.approach, s["approach_step"],
-                            predict=lambda t: predict(max(t, first)))
-    runtime["planning"] = time.perf_counter() - clock
-    say(f"approach: {len(plan.replans)} plans from the estimate")
-    # the grasp point predicted at t_c by the last re-plan's estimate, beside the truth
-    t_last = float(plan.replans[-1]) if len(plan.replans) else first
-    pred = sc.filter.predict_fixture(track.at(max(t_last, first)), fx_plan, tc)
-    com, quat, rate = tgt.state_at(tc)
-    p_true, v_true, _ = tgt.fixture_motion(com, quat, rate)
-    prediction = {"from_estimate_at_s": max(t_last, first), **pred.beside(p_true, v_true)}
-
-    nj = robot.n_joints
-    Hs = robot.generalized_inertia(plan.x0[:robot.nq])
+    if approach is None:
+        runtime: dict[str, float] = {}
+        samples, track, plan, prediction, TA, QA, VA, PA, UA = _fly_approach(sc, runtime, say)
+    else:
+        if approach.scenario is not sc:
+            raise ValueError("approach: a flight of another scenario")
+        runtime = {k: approach.runtime[k] for k in ("estimation", "planning", "approach")}
+        samples, track, plan, prediction = (approach.samples, approach.track, approach.plan,
+                                            approach.prediction)
+        TA, QA, VA, PA, UA = (approach.t_approach, approach.q_approach, approach.v_approach,
+                              approach.momentum_approach, approach.tau_approach)
+    q, v = QA[-1].copy(), VA[-1].copy()
     kp, kd = s["kp"], s["kd"]
+    Hs = robot.generalized_inertia(plan.x0[:robot.nq])
 
     def control(t, q, v):   # the plan's torque and a joint PD (internal torques)
         qr = interp_rows(t, plan.t, plan.q)
         qdr = interp_rows(t, plan.t, plan.qd)
         ff = interp_rows(t, plan.t_plan, plan.tau)
         return ff + Hs @ (kp * (qr - q[7:]) + kd * (qdr - v[6:]))
-
-    clock = time.perf_counter()
-    h = s["approach_step"]
-    n = max(1, int(round(t0 / h)))
-    h = t0 / n
-    x = plan.x0
-    q, v = x[:robot.nq].copy(), x[robot.nq:].copy()
-    TA = h * np.arange(n + 1)
-    QA, VA = np.empty((n + 1, robot.nq)), np.empty((n + 1, robot.nv))
-    PA, UA = np.empty((n + 1, 6)), np.zeros((n + 1, nj))
-    PA[:] = _target_momenta(tgt, TA)
-    # the compiled loop: the Robot's RK4 under control()'s torques
-    law = TrackingLaw(plan.t, plan.q, plan.qd, plan.t_plan, plan.tau, Hs, np.array([kp, kd]))
-    QA, VA, PA, UA = tracked(robot, q, v, law, TA, PA)
-    q, v = QA[-1].copy(), VA[-1].copy()
-    runtime["approach"] = time.perf_counter() - clock
-    say(f"approach flown to t = {t0:g} s")
 
     clock = time.perf_counter()
     com, quat, rate = tgt.state_at(t0)
@@ -610,6 +582,61 @@ def fly_capture_3d(sc: Capture3DScenario, hold: float | None = None,
         runtime["detumble"] = time.perf_counter() - clock
         say(f"locked at t = {run.t_lock[0]:g} s, detumbled to {run.t_lock[-1]:g} s")
     return run
+
+
+def _fly_approach(sc: Capture3DScenario, runtime: dict, say) -> tuple:
+    """The estimation to t_c, the plan from the estimate and the approach flown
+    to the grasp's start (t_c - grasp_lead): what every law shares."""
+    s = sc.settings
+    robot, tgt, fx = sc.robot, sc.target, sc.fixture
+    tc = sc.t_capture
+    t0 = tc - s["grasp_lead"]
+    clock = time.perf_counter()
+    samples = sc.sensor.measure(tgt, tc)
+    track = sc.filter.run(_draw_initial(sc), samples)
+    runtime["estimation"] = time.perf_counter() - clock
+    say(f"estimation: {len(samples.stamp)} samples to t_c = {tc:g} s")
+
+    clock = time.perf_counter()
+    first = s["first_plan"]
+    fx_plan = fx   # the fixture the servicer plans for: off by [scenario] fixture_error
+    if any(s["fixture_error"]):
+        fx_plan = dataclasses.replace(fx, position=np.asarray(fx.position, float)
+                                      + np.asarray(s["fixture_error"], float))
+    predict = predictor_from_track(tgt, fx_plan, sc.filter, track, None,
+                                   tc + sc.approach.hold_time
+                                   + 1.0)
+    plan = plan_approach_3d(robot, sc.q0, tgt, sc.approach, s["approach_step"],
+                            predict=lambda t: predict(max(t, first)))
+    runtime["planning"] = time.perf_counter() - clock
+    say(f"approach: {len(plan.replans)} plans from the estimate")
+    # the grasp point predicted at t_c by the last re-plan's estimate, beside the truth
+    t_last = float(plan.replans[-1]) if len(plan.replans) else first
+    pred = sc.filter.predict_fixture(track.at(max(t_last, first)), fx_plan, tc)
+    com, quat, rate = tgt.state_at(tc)
+    p_true, v_true, _ = tgt.fixture_motion(com, quat, rate)
+    prediction = {"from_estimate_at_s": max(t_last, first), **pred.beside(p_true, v_true)}
+
+    nj = robot.n_joints
+    Hs = robot.generalized_inertia(plan.x0[:robot.nq])
+    kp, kd = s["kp"], s["kd"]
+
+    clock = time.perf_counter()
+    h = s["approach_step"]
+    n = max(1, int(round(t0 / h)))
+    h = t0 / n
+    x = plan.x0
+    q, v = x[:robot.nq].copy(), x[robot.nq:].copy()
+    TA = h * np.arange(n + 1)
+    QA, VA = np.empty((n + 1, robot.nq)), np.empty((n + 1, robot.nv))
+    PA, UA = np.empty((n + 1, 6)), np.zeros((n + 1, nj))
+    PA[:] = _target_momenta(tgt, TA)
+    # the compiled loop: the Robot's RK4 under control()'s torques
+    law = TrackingLaw(plan.t, plan.q, plan.qd, plan.t_plan, plan.tau, Hs, np.array([kp, kd]))
+    QA, VA, PA, UA = tracked(robot, q, v, law, TA, PA)
+    runtime["approach"] = time.perf_counter() - clock
+    say(f"approach flown to t = {t0:g} s")
+    return samples, track, plan, prediction, TA, QA, VA, PA, UA
 
 
 def _lock_and_detumble(run: Capture3DRun, duration: float) -> None:

@@ -3,7 +3,9 @@
 
 The joint laws (:data:`laws3d.JOINT_LAWS`) change the run from the lock on
 only: they share one flight to the lock (the damping's) and each flies its
-own locked phase; the impedance acts from closure and flies its own grasp.
+own locked phase; the impedance acts from closure and flies its own grasp from the same
+approach (estimation, plan and approach flight: seeded, and no law changes
+them).
 """
 
 from __future__ import annotations
@@ -21,19 +23,21 @@ def fly_controllers(sc, names, hold: float | None = None, progress=None) -> dict
 
     The joint laws change the run from the lock on only, so they share one
     flight to the lock (the damping's) and each flies its own locked phase;
-    the impedance acts from closure and flies its own grasp."""
+    the impedance acts from closure and flies its own grasp from that
+    flight's approach."""
     say = progress or (lambda line: None)
     runs: dict = {}
     shared = None
     for name in names:
         if name != DEFAULT:
             check_law(name)
-        if name == "impedance":
-            say("impedance: the compliant capture from closure")
-            runs[name] = fly_capture_3d(sc, hold, progress, controller=name)
-            continue
-        if shared is None:
+        if shared is None and (name != "impedance"
+                               or any(other != "impedance" for other in names)):
             shared = fly_capture_3d(sc, hold, progress)
+        if name == "impedance":   # the same approach (seeded, no law changes it)
+            say("impedance: the compliant capture from closure")
+            runs[name] = fly_capture_3d(sc, hold, progress, controller=name, approach=shared)
+            continue
         if name == DEFAULT:
             runs[name] = shared
             continue

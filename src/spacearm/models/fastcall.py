@@ -127,12 +127,20 @@ def _entries(VERSION: int) -> dict:
         sp.point_jacobian(topo, body, q, W, bi, point, J)
         return OK
 
+    def kinematics(topo, body, q, W):
+        """W's poses = the forward kinematics at q, checked."""
+        if VERSION < 0 or not _good_q(topo, q):
+            return BAD
+        sp.forward_kinematics(topo, body, q, W)
+        return OK
+
     vec, mat, topo = types.float64[::1], types.float64[:, ::1], types.int64[:, ::1]
     return {
         "aba": (aba, (topo, mat, vec, vec, vec, vec, mat, vec)),
         "rnea": (rnea, (topo, mat, vec, vec, vec, vec, mat, vec)),
         "crba": (crba, (topo, mat, vec, mat, mat)),
         "jacobian": (jacobian, (topo, mat, vec, mat, types.int64, vec, mat)),
+        "kinematics": (kinematics, (topo, mat, vec, mat)),
     }
 
 

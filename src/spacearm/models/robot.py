@@ -762,6 +762,10 @@ class Robot:
     def _fast_jacobian(self) -> _FastArgs | None:
         return self._fast_args("jacobian")
 
+    @cached_property
+    def _fast_kinematics(self) -> _FastArgs | None:
+        return self._fast_args("kinematics")
+
     def _into(self, out, value: np.ndarray) -> np.ndarray:
         """``value``, or written into ``out`` (checked) and ``out``."""
         if out is None:
@@ -806,7 +810,13 @@ class Robot:
     def frame_pose(self, q, link) -> np.ndarray:
         """World pose (4x4) of a link's frame."""
         bi, pose = self._link(link)
-        sp.forward_kinematics(self.tree.topo, self.tree.body, self.full_q(q), self._W)
+        f = self._fast_kinematics
+        try:
+            fast = f is not None and f.call(f.topo, f.body, q, f.W) == fastcall.OK
+        except TypeError:
+            fast = False
+        if not fast:
+            sp.forward_kinematics(self.tree.topo, self.tree.body, self.full_q(q), self._W)
         T = np.eye(4)
         if bi >= 0:
             T[:3, :3] = self._W[bi, sp.W_OR:sp.W_OR + 9].reshape(3, 3)
