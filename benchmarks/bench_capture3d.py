@@ -16,6 +16,14 @@ contact; its state and momentum logged at every step, as the capture logs
 them: ``grasp_kernel.damped_run`` with zero damping), the floor any capture
 at that step pays.
 
+``--campaign N``: instead, the first N samples of the packaged campaign
+``capture-3d-dispersions`` (its five controllers through
+``mission.compare3d.fly_controllers``, as ``spacearm campaign`` flies them),
+CPU time per sample, extrapolated to the campaign's 300 samples against
+section 7's 5 min; the baseline in the same run, interleaved sample by
+sample: the impedance flown from scratch (its own estimation, plan and
+approach flight, as before the shared approach), whose rows are the same.
+
 Run: ``python benchmarks/bench_capture3d.py [--repeats 5] [--packaged-steps]``
 on a quiet machine (nothing else running: the figures on a loaded machine
 say nothing), and record them in ``benchmarks/README.md``.
@@ -33,6 +41,7 @@ from spacearm.mission.grasp_kernel import damped
 
 BUDGET_S = 2.0        # issue 19, section 7
 DURATION_S = 60.0
+CAMPAIGN_BUDGET_S = 300.0   # the 300 samples of capture-3d-dispersions
 
 
 def scenario(packaged_steps: bool):
@@ -49,7 +58,12 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--packaged-steps", action="store_true",
                     help="keep the scenario's 4 ms approach and locked steps")
+    ap.add_argument("--campaign", type=int, default=0, metavar="N",
+                    help="time N samples of capture-3d-dispersions instead")
     args = ap.parse_args()
+    if args.campaign:
+        campaign(args.campaign)
+        return
     sc = scenario(args.packaged_steps)
     hold = DURATION_S - sc.t_capture
     t = time.perf_counter()
@@ -84,6 +98,43 @@ def main() -> None:
     print(f"baseline, the bare RK4 of {robot.name} for {DURATION_S:g} s at {h * 1e3:g} ms: "
           f"{bare:.3f} s; the capture costs {best / bare:.1f} x that")
     print("(figures from a loaded machine say nothing: measure on a quiet one)")
+
+
+def campaign(n: int) -> None:
+    from spacearm.campaign import sampling
+    from spacearm.campaign.spec import load_campaign
+    from spacearm.mission.compare3d import fly_controllers
+    from spacearm.mission.planning import PlanningError
+
+    camp = load_campaign("capture-3d-dispersions")
+    names = list(camp.controllers)
+    joint = [name for name in names if name != "impedance"]
+
+    def shared(sc):
+        fly_controllers(sc, names)
+
+    def apart(sc):   # the baseline: the impedance from scratch
+        fly_controllers(sc, joint)
+        fly_capture_3d(sc, controller="impedance")
+
+    shared(sampling.build(camp, 0, sampling.values(camp, 0)))   # compile, warm
+    cost = {"shared": 0.0, "apart": 0.0}
+    for i in range(n):
+        for name, fly in (("shared", shared), ("apart", apart)):
+            sc = sampling.build(camp, i, sampling.values(camp, i))
+            t = time.process_time()
+            try:
+                fly(sc)
+            except PlanningError:
+                pass
+            cost[name] += time.process_time() - t
+    per = {k: v / n for k, v in cost.items()}
+    total = camp.samples * per["shared"]
+    print(f"capture-3d-dispersions, {n} samples x {len(names)} controllers, CPU s per sample: "
+          f"shared approach {per['shared']:.3f}, impedance apart (baseline) "
+          f"{per['apart']:.3f}: {per['apart'] / per['shared']:.2f} x")
+    print(f"extrapolated to {camp.samples} samples on one core: {total:.0f} s "
+          f"({total / CAMPAIGN_BUDGET_S:.2f} of the {CAMPAIGN_BUDGET_S:g} s budget)")
 
 
 if __name__ == "__main__":
