@@ -9,7 +9,13 @@ whatever the backend, the number of workers or the chunk size.
 * ``local``: the chunks one after another, each through the compiled batch
   kernel on all cores, the Python work of one batch (metrics, the next
   chunk's scenarios, writing) overlapping the kernel of the next
-  (:func:`spacearm.campaign.runner.run_chunks`).
+  (:func:`spacearm.campaign.runner.run_chunks`).  The capture kinds' chunks
+  are driven from Python (planning, phases), so on Linux they run in forked
+  copies of this process, one per core, after this process has run the
+  first chunk (which compiles or loads every kernel the copies then share);
+  each copy sends its finished chunks back through a pipe, and this process
+  writes them.  A copy that dies leaves its unfinished chunks to this
+  process, which runs them itself: the rows are the same.
 * ``dask``: ``dask.distributed``.  ``workers=N`` starts a ``LocalCluster`` of
   N worker processes (one thread each; numba's threads share the cores among
   them) listening on the loopback interface only, with its dashboard off
@@ -23,10 +29,14 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Callable, Sequence
+import pickle
+import selectors
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import closing
 
 from spacearm.campaign.runner import run_chunk, run_chunks
-from spacearm.output import check_interrupted
+from spacearm.output import _CHILDREN, check_interrupted, fork_child
 from spacearm.validation import SpacearmError
 
 Done = Callable[[int, int, object], None]
@@ -38,7 +48,8 @@ class ClusterLost(Exception):
 
 
 class LocalBackend:
-    """The chunks in this process, each on all cores."""
+    """The chunks in this process, each on all cores (the capture kinds':
+    in forked copies of it, one per core)."""
 
     name = "local"
 
@@ -46,9 +57,106 @@ class LocalBackend:
         return f"local ({os.cpu_count()} cores)"
 
     def run(self, camp, chunks: Sequence[tuple[int, int]], done: Done) -> None:
-        for a, b, table in run_chunks(camp, chunks):   # the next batch runs meanwhile
-            check_interrupted()   # a signal during the kernel call: stop before writing
-            done(a, b, table)
+        forked = (camp.kind in PYTHON_DRIVEN and _cores() > 1 and len(chunks) > 1
+                  and sys.platform.startswith("linux"))
+        rows = (_forked_chunks(camp, chunks, _cores()) if forked
+                else run_chunks(camp, chunks))   # the next batch runs meanwhile
+        with closing(rows):   # a failed write ends the forked copies at once
+            for a, b, table in rows:
+                check_interrupted()   # a signal during the kernel call: stop before writing
+                done(a, b, table)
+
+
+PYTHON_DRIVEN = ("capture", "capture-3d")   # campaign kinds whose chunks hold the GIL
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:   # not Linux
+        return os.cpu_count() or 1
+
+
+def _threads_started() -> bool:
+    """Whether numba's threading layer runs in this process (an OpenMP pool
+    does not survive a fork): then the chunks stay in this process."""
+    from numba.np.ufunc import parallel
+
+    return bool(getattr(parallel, "_is_initialized", True))
+
+
+def _forked_chunks(camp, chunks: Sequence[tuple[int, int]],
+                   workers: int) -> Iterator[tuple[int, int, object]]:
+    """``(start, stop, rows)`` of each chunk, in the order they finish: the
+    first chunk here, the others dealt round-robin to ``workers`` forked
+    copies (:func:`spacearm.output.fork_child`: SIGINT left to this process,
+    which ends them; each ends by itself if this process dies).  Each copy
+    writes ``len + pickle((start, stop, rows))`` per finished chunk to its
+    pipe.  The chunks a copy did not deliver (it died) are run here at the
+    end."""
+    yield from run_chunks(camp, chunks[:1])
+    rest = list(chunks[1:])
+    if _threads_started():
+        yield from run_chunks(camp, rest)
+        return
+    sel = selectors.DefaultSelector()
+    children, pending = [], {}
+    try:
+        for k in range(min(workers, len(rest))):
+            part = rest[k::workers]
+            r, w = os.pipe()
+
+            def work(part=part, r=r, w=w):
+                os.close(r)
+                with os.fdopen(w, "wb") as out:
+                    for a, b, table in run_chunks(camp, part):
+                        data = pickle.dumps((a, b, table), protocol=pickle.HIGHEST_PROTOCOL)
+                        out.write(len(data).to_bytes(8, "little") + data)
+                        out.flush()
+
+            child = fork_child(work)
+            os.close(w)
+            pending[r] = list(part)
+            if child is None:   # no fork here: the part is run below
+                os.close(r)
+                continue
+            children.append(child)
+            sel.register(r, selectors.EVENT_READ)
+        while sel.get_map():
+            for key, _ in sel.select():
+                r = key.fd
+                head = _read(r, 8)
+                data = _read(r, int.from_bytes(head, "little")) if len(head) == 8 else b""
+                if not data:   # the copy ended: every chunk sent, or it died
+                    sel.unregister(r)
+                    os.close(r)
+                    continue
+                a, b, table = pickle.loads(data)
+                pending[r].remove((a, b))
+                yield a, b, table
+        yield from run_chunks(camp, sorted(ab for part in pending.values() for ab in part))
+    finally:
+        for key in list(sel.get_map().values()):
+            os.close(key.fd)
+        sel.close()
+        for child in children:
+            if child.poll() is None:
+                child.terminate()
+            child.wait()
+            if child in _CHILDREN:
+                _CHILDREN.remove(child)
+
+
+def _read(fd: int, n: int) -> bytes:
+    """``n`` bytes from the pipe ``fd``, or b"" if it ends before them."""
+    parts, got = [], 0
+    while got < n:
+        chunk = os.read(fd, min(n - got, 1 << 20))
+        if not chunk:
+            return b""
+        parts.append(chunk)
+        got += len(chunk)
+    return b"".join(parts)
 
 
 class DaskBackend:

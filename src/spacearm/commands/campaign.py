@@ -25,7 +25,9 @@ DIR/campaign.json).  At the end DIR holds:
                    failures marked, failure causes, the campaign file)
   campaign.toml campaign.json   the campaign as run, its identity
 
-Backends: local (the compiled batch kernel on all cores); dask (a
+Backends: local (the compiled batch kernel on all cores; the capture kinds'
+chunks, driven from Python, in forked copies of the process, one per core);
+dask (a
 LocalCluster of --workers processes on 127.0.0.1, dashboard off unless
 --dashboard; or --scheduler ADDRESS to join a running cluster, tcp:// or
 tls:// with Dask's own security configuration).
