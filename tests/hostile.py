@@ -81,3 +81,28 @@ def check(tmp_path: Path, argv: list[str], culprits: list[str], capsys, code: in
     assert snapshot(tmp_path) == before
     assert stages(tmp_path) == [] and stages(tmp_path.parent) == []
     return line
+
+
+# -- processes (Linux /proc) ------------------------------------------------------------
+
+def children(pid: int) -> list[int]:
+    """The pids whose parent is ``pid`` (zombies included)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie does not)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"

@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 import pytest
-from hostile import one_line
+from hostile import alive, children, one_line
 
 import spacearm
 from spacearm.campaign import load_campaign, run_chunk
@@ -116,20 +116,6 @@ def test_a_copy_killed_before_it_delivers_leaves_its_chunks_to_the_parent(campai
         assert rows[ab].equals(table), ab
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-            except OSError:
-                continue
-            fields = stat.rsplit(")", 1)[1].split()
-            if int(fields[1]) == pid and fields[0] != "Z":
-                out.append(int(d.name))
-    return out
-
-
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: no copies")
 def test_sigint_while_the_copies_run_then_resume(campaign, tmp_path):
     path, alone = campaign
@@ -141,7 +127,7 @@ def test_sigint_while_the_copies_run_then_resume(campaign, tmp_path):
     end = time.monotonic() + TIMEOUT
     kids: list[int] = []
     while time.monotonic() < end and not kids and proc.poll() is None:
-        kids = _children(proc.pid)
+        kids = [k for k in children(proc.pid) if alive(k)]
         time.sleep(0.01)
     if not kids:
         proc.kill()
@@ -151,8 +137,7 @@ def test_sigint_while_the_copies_run_then_resume(campaign, tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in one_line(err) and "--resume" in err
     time.sleep(0.2)
-    assert not [k for k in kids if Path(f"/proc/{k}").exists()
-                and Path(f"/proc/{k}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"]
+    assert not [k for k in kids if alive(k)]
     res = subprocess.run(cmd + ["--resume"], env=_env(), capture_output=True, text=True,
                          timeout=TIMEOUT)
     assert res.returncode == 0, res.stderr

@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
-from hostile import one_line, snapshot, stages
+from hostile import alive, children, one_line, snapshot, stages
 
 import spacearm
 
@@ -50,27 +50,6 @@ def wait_for(cond, proc: subprocess.Popen, what: str):
         time.sleep(0.02)
     proc.kill()
     pytest.fail(f"no {what} within {TIMEOUT} s")
-
-
-def children(pid: int) -> list[int]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                out.append(int(d.name))
-    return out
-
-
-def alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"
 
 
 def finish(proc: subprocess.Popen, sig: int) -> str:
