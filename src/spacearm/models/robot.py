@@ -127,14 +127,18 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      aw * bw - ax * bx - ay * by - az * bz])
 
 
+_OK = fastcall.OK
+
+
 class _FastArgs(NamedTuple):
     """A Robot's checked compiled entry and what it takes besides the call's
-    inputs."""
+    inputs (unpacked at each call: a tuple's unpacking costs less than its
+    fields read one by one, on a path of about a microsecond)."""
     call: object
     topo: np.ndarray
     body: np.ndarray
     W: np.ndarray
-    nv: int
+    shape: tuple    # of the result
 
 
 class Robot:
@@ -653,9 +657,10 @@ class Robot:
         fast path, :mod:`spacearm.models.fastcall`)."""
         f = self._fast_rnea
         if f is not None:
-            o = np.empty(f.nv) if out is None else out
+            call, topo, body, W, shape = f
+            o = np.empty(shape) if out is None else out
             try:
-                if f.call(f.topo, f.body, self.gravity, q, v, a, f.W, o) == fastcall.OK:
+                if call(topo, body, self.gravity, q, v, a, W, o) == _OK:
                     return o
             except TypeError:
                 pass
@@ -669,9 +674,10 @@ class Robot:
         joints: G^T M G).  ``out``: an optional (nv, nv) float64 array."""
         f = self._fast_crba
         if f is not None:
-            o = np.empty((f.nv, f.nv)) if out is None else out
+            call, topo, body, W, shape = f
+            o = np.empty(shape) if out is None else out
             try:
-                if f.call(f.topo, f.body, q, f.W, o) == fastcall.OK:
+                if call(topo, body, q, W, o) == _OK:
                     return o
             except TypeError:
                 pass
@@ -717,9 +723,10 @@ class Robot:
         ``out``: an optional (nv,) float64 array to write into."""
         f = self._fast_aba
         if f is not None:
-            o = np.empty(f.nv) if out is None else out
+            call, topo, body, W, shape = f
+            o = np.empty(shape) if out is None else out
             try:
-                if f.call(f.topo, f.body, self.gravity, q, v, tau, f.W, o) == fastcall.OK:
+                if call(topo, body, self.gravity, q, v, tau, W, o) == _OK:
                     return o
             except TypeError:
                 pass
@@ -741,9 +748,10 @@ class Robot:
         with coupled mimic joints)."""
         if self.coupled or fastcall.tree_sizes_py(self.tree.topo) != (self.nq, self.nv):
             return None
+        shape = {"crba": (self.nv, self.nv), "jacobian": (6, self.nv)}.get(name, (self.nv,))
         return _FastArgs(fastcall.entry(name, version()),
                          np.ascontiguousarray(self.tree.topo, dtype=np.int64),
-                         np.ascontiguousarray(self.tree.body, dtype=float), self._W, self.nv)
+                         np.ascontiguousarray(self.tree.body, dtype=float), self._W, shape)
 
     # one per entry, so that a first call compiles its own entry only
     @cached_property
@@ -812,7 +820,7 @@ class Robot:
         bi, pose = self._link(link)
         f = self._fast_kinematics
         try:
-            fast = f is not None and f.call(f.topo, f.body, q, f.W) == fastcall.OK
+            fast = f is not None and f.call(f.topo, f.body, q, f.W) == _OK
         except TypeError:
             fast = False
         if not fast:
@@ -831,9 +839,11 @@ class Robot:
         if f is not None and point is None:
             at = self._link_origins.get(link) if isinstance(link, str) else None
             if at is not None:
-                o = np.empty((6, f.nv)) if out is None else out
+                call, topo, body, W, shape = f
+                bi, origin = at
+                o = np.empty(shape) if out is None else out
                 try:
-                    if f.call(f.topo, f.body, q, f.W, at[0], at[1], o) == fastcall.OK:
+                    if call(topo, body, q, W, bi, origin, o) == _OK:
                         return o
                 except TypeError:
                     pass
