@@ -62,7 +62,8 @@ def test_mass_matrix_against_a_long_double_sum_over_bodies():
     for _ in range(16):
         q = rng.uniform(-np.pi, np.pi, robot.nq)
         worst = max(worst, _scaled_error(robot.mass_matrix(q), reference_mass_matrix(robot, q)))
-    # measured 3.3e-14 (each entry against sqrt(M_ii M_jj)); Pinocchio 7.5e-15
+    # measured 3.7e-14 (each entry against sqrt(M_ii M_jj); 3.3e-14 before the
+    # ancestors' entries by axis lines, 2026-12-24); Pinocchio 7.5e-15
     assert worst < 1e-13
 
 

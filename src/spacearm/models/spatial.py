@@ -109,7 +109,7 @@ WORKSPACE = Layout("workspace", head=(
     ("a", VEC6),      # spatial acceleration, or the velocity product c (ABA)
     ("f", VEC6),      # spatial force; p^A in ABA
     ("ia", MAT6),     # spatial inertia: composite (CRBA) or articulated (ABA)
-    ("u", VEC6),      # U = I^A S of a one-DOF joint
+    ("u", VEC6),      # U = I^A S of a one-DOF joint (ABA); the joint's axis line (CRBA)
     ("d", 1),         # D = S^T U of a one-DOF joint (spatial.aba keeps 1 / D here)
     ("uu", 1),        # u = tau - S^T p^A
     ("orel", VEC3),   # origin relative to its root's, world axes (CRBA)
@@ -606,11 +606,18 @@ def _composite_add(W, i, p):
 
 @jit(inline="always")
 def _world_axis(body, W, i):
-    """W[i, W_U:W_U+3] = body i's joint axis in world axes."""
+    """W[i, W_U:W_U+6] = body i's joint axis line in world axes: its
+    direction a, then its moment o x a about the root's origin (o: body i's
+    origin relative to the root's, after :func:`_origin_from_root`)."""
     for a in range(3):
-        W[i, W_U + a] = (W[i, W_OR + 3 * a + X] * body[i, B_AXIS + X]
-                         + W[i, W_OR + 3 * a + Y] * body[i, B_AXIS + Y]
-                         + W[i, W_OR + 3 * a + Z] * body[i, B_AXIS + Z])
+        W[i, W_U + LIN + a] = (W[i, W_OR + 3 * a + X] * body[i, B_AXIS + X]
+                               + W[i, W_OR + 3 * a + Y] * body[i, B_AXIS + Y]
+                               + W[i, W_OR + 3 * a + Z] * body[i, B_AXIS + Z])
+    ax, ay, az = W[i, W_U + LIN + X], W[i, W_U + LIN + Y], W[i, W_U + LIN + Z]
+    ox, oy, oz = W[i, W_OREL + X], W[i, W_OREL + Y], W[i, W_OREL + Z]
+    W[i, W_U + ANG + X] = oy * az - oz * ay
+    W[i, W_U + ANG + Y] = oz * ax - ox * az
+    W[i, W_U + ANG + Z] = ox * ay - oy * ax
 
 
 @jit(inline="always")
@@ -705,7 +712,16 @@ def _free_block(W, i, vi, H):
 @jit(nrt=False, forceinline=False)
 def crba(topo, body, q, W, H):
     """Joint-space mass matrix H(q) (composite rigid bodies, Table 6.2, in
-    world axes about the composites' centres of mass)."""
+    world axes about the composites' centres of mass).
+
+    Subtree i's momentum at a unit rate of its joint, (L, K) about its
+    centre c, gives the diagonal entry a_i . K + L . (a_i x (c - o_i))
+    (without cancellation: :func:`_axis_momentum`); an ancestor j's entry is
+    the same momentum's component along j's axis line, a_j . K_0 + L . m_j,
+    with K_0 = K + c x L the moment about the root's origin and m_j = o_j x
+    a_j the line's moment (Plücker coordinates, positions from the root: a
+    base far from the world origin costs no digits).  A free joint is a root:
+    its axes pass through the root's origin, m = 0."""
     forward_kinematics(topo, body, q, W)
     nb = topo.shape[0]
     for i in range(nb):
@@ -722,28 +738,37 @@ def crba(topo, body, q, W, H):
             _free_block(W, i, vi, H)
             continue
         _world_axis(body, W, i)
+        a = (W[i, W_U + LIN + X], W[i, W_U + LIN + Y], W[i, W_U + LIN + Z])
         f = _momentum_of_rate(topo, W, i)
         c = (W[i, W_IA + CI_C + X], W[i, W_IA + CI_C + Y], W[i, W_IA + CI_C + Z])
-        j = i
+        lx, ly, lz = f[LIN + X], f[LIN + Y], f[LIN + Z]
+        kx = f[ANG + X] + c[Y] * lz - c[Z] * ly     # K_0 = K + c x L
+        ky = f[ANG + Y] + c[Z] * lx - c[X] * lz
+        kz = f[ANG + Z] + c[X] * ly - c[Y] * lx
+        if topo[i, T_JTYPE] == J_REVOLUTE:
+            H[vi, vi] = _axis_momentum(W, i, c, a, f)
+        else:                  # a_i . L
+            H[vi, vi] = a[X] * lx + a[Y] * ly + a[Z] * lz
+        j = topo[i, T_PARENT]
         while j >= 0:
             vj = topo[j, T_VI]
             jt = topo[j, T_JTYPE]
             if jt == J_FREE:
-                # linear unit rates (R e_k): R^T L; angular (R e_k about o_j)
+                # linear unit rates (R e_k): R^T L; angular (R e_k through the origin)
                 for k in range(3):
-                    u = (W[j, W_OR + XX + k], W[j, W_OR + YX + k], W[j, W_OR + ZX + k])
-                    h = u[X] * f[LIN + X] + u[Y] * f[LIN + Y] + u[Z] * f[LIN + Z]
+                    ux, uy, uz = W[j, W_OR + XX + k], W[j, W_OR + YX + k], W[j, W_OR + ZX + k]
+                    h = ux * lx + uy * ly + uz * lz
                     H[vj + LIN + k, vi] = h
                     H[vi, vj + LIN + k] = h
-                    h = _axis_momentum(W, j, c, u, f)
+                    h = ux * kx + uy * ky + uz * kz
                     H[vj + ANG + k, vi] = h
                     H[vi, vj + ANG + k] = h
             else:
-                if jt == J_REVOLUTE:
-                    h = _axis_momentum(W, j, c, (W[j, W_U + X], W[j, W_U + Y], W[j, W_U + Z]), f)
-                else:                  # a_j . L
-                    h = (W[j, W_U + X] * f[LIN + X] + W[j, W_U + Y] * f[LIN + Y]
-                         + W[j, W_U + Z] * f[LIN + Z])
+                h = W[j, W_U + LIN + X] * lx + W[j, W_U + LIN + Y] * ly + W[j, W_U + LIN + Z] * lz
+                if jt == J_REVOLUTE:   # a_j . K_0 + L . m_j; a prismatic one: a_j . L
+                    h = (W[j, W_U + LIN + X] * kx + W[j, W_U + LIN + Y] * ky
+                         + W[j, W_U + LIN + Z] * kz + W[j, W_U + ANG + X] * lx
+                         + W[j, W_U + ANG + Y] * ly + W[j, W_U + ANG + Z] * lz)
                 H[vj, vi] = h
                 H[vi, vj] = h
             j = topo[j, T_PARENT]
