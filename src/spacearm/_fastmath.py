@@ -200,3 +200,107 @@ def libm_tanh_array(x, out):
     """``out[i] = math.tanh(x[i])`` in compiled code, for comparison."""
     for i in range(x.shape[0]):
         out[i] = math.tanh(x[i])
+
+
+# ---- sin and cos of any moderate argument: Cody-Waite reduction by pi/2
+#
+# x = k pi/2 + r with k = round(x 2/pi) and |r| <= pi/4 (a hair more after the
+# rounding of x 2/pi), pi/2 in three parts: PIO2_1 and PIO2_2 have 33
+# significant bits (k PIO2_1 and k PIO2_2 are exact for |k| < 2**20, and
+# x - k PIO2_1 is exact by Sterbenz's lemma), PIO2_3 is the next 53 bits; the
+# three carry pi/2 to 1e-37.  Then sin r and cos r by the polynomials of sin1
+# and cos1 (their Taylor truncation at |r| = pi/4 is below 1e-21 relative),
+# the quadrant k mod 4 swapping them and their signs.  Above SINCOS_MAX (and
+# for inf and nan) glibc's sin and cos are called: the reduction's absolute
+# error grows with k, and no plant angle or disturbance phase gets there.
+TWO_OVER_PI = 0.6366197723675814          # 2 / pi
+PIO2_1 = 1.5707963267341256               # pi/2 to 33 bits
+PIO2_2 = 6.077100506303966e-11            # the next 33 bits
+PIO2_3 = 2.0222662487959506e-21           # the next 53 bits
+SINCOS_MAX = 32768.0                      # |x| above: glibc (k < 2**15)
+# the largest difference from math.sin / math.cos for |x| <= SINCOS_MAX, in ulps of
+# glibc's result (tests/test_fastmath.py: dense grids and the doubles nearest to
+# every multiple of pi/2 below SINCOS_MAX, where the reduction cancels most)
+MAX_ULP_SINCOS_ANY = 2
+
+
+@jit(inline="always")
+def sincos(x):
+    """``(sin x, cos x)`` within MAX_ULP_SINCOS_ANY ulps of glibc's, no libm call
+    for |x| <= SINCOS_MAX (|x| <= 1: sin1 and cos1 directly; beyond, Cody-Waite
+    reduction, then their polynomials)."""
+    a = abs(x)
+    if a <= 1.0:                               # no reduction needed
+        return sin1(x), cos1(x)
+    if not a <= SINCOS_MAX:                    # huge, inf, nan
+        return math.sin(x), math.cos(x)
+    k = (x * TWO_OVER_PI + ROUND) - ROUND      # round(x 2/pi)
+    r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3
+    s = sin1(r)
+    c = cos1(r)
+    n = int(k)
+    # the quadrant by selects, not branches (LLVM: blends; a branch on n & 3
+    # mispredicts when the angle crosses quadrants often)
+    sn = c if n & 1 else s
+    cs = s if n & 1 else c
+    sn = -sn if n & 2 else sn
+    cs = -cs if (n + 1) & 2 else cs
+    return sn, cs
+
+
+@jit(inline="always")
+def sin(x):
+    """sin x within MAX_ULP_SINCOS_ANY ulps of ``math.sin`` (:func:`sincos`; LLVM drops
+    the unused cosine)."""
+    s, _ = sincos(x)
+    return s
+
+
+@jit(inline="always")
+def cos(x):
+    """cos x within MAX_ULP_SINCOS_ANY ulps of ``math.cos`` (:func:`sincos`)."""
+    _, c = sincos(x)
+    return c
+
+
+@jit
+def sincos_array(x, s, c):
+    """``s[i], c[i] = sincos(x[i])``: the compiled function, for tests and benchmarks."""
+    for i in range(x.shape[0]):
+        s[i], c[i] = sincos(x[i])
+
+
+# ---- sin and cos of x + d from those of x, for a small d (the stages of an RK4 step:
+# the angle moves by h q' from the step's start).  sin(x + d) = s cos d + c sin d and
+# cos(x + d) = c cos d - s sin d with sin d, cos d by short Taylor polynomials: for
+# |d| <= SHIFT_MAX the first omitted terms, d^11 / 11! and d^10 / 10!, are below 3e-19
+# relative.  This is sin and cos of the exact sum x + d, not of its rounding fl(x + d),
+# which is what sin(x + d) evaluates: against the exact sum (mpmath, 40 000 random x
+# in [-4, 4], |d| <= SHIFT_MAX) the shift is within 6 ulps where |result| >= 1/64
+# (98.5 % within 1), glibc's sin and cos of fl(x + d) within 65 (the rounding of the
+# sum moves the angle by up to half an ulp of x, i.e. many ulps of a small result).
+SHIFT_MAX = 0.0625                        # |d| above: sincos(x + d)
+# the largest error of sincos_shift(x, sincos(x), d) against sin and cos of the exact
+# x + d (mpmath), in ulps of the result, where |result| >= 1/64 (tests/test_fastmath.py)
+MAX_ULP_SHIFT = 6
+
+
+@jit(inline="always")
+def sincos_shift(x, s, c, d):
+    """``(sin(x + d), cos(x + d))`` from ``s, c = sincos(x)`` in a few multiply-adds
+    for |d| <= SHIFT_MAX (else :func:`sincos` of the rounded sum)."""
+    if not abs(d) <= SHIFT_MAX:
+        return sincos(x + d)
+    w = d * d
+    w2 = w * w
+    sd = d + (d * w) * ((S3 + S5 * w) + (S7 + S9 * w) * w2)
+    cd = 1.0 + w * ((K2 + K4 * w) + (K6 + K8 * w) * w2)
+    return s * cd + c * sd, c * cd - s * sd
+
+
+@jit
+def sincos_shift_array(x, d, s, c):
+    """``s[i], c[i] = sincos_shift(x[i], *sincos(x[i]), d[i])`` (tests, benchmarks)."""
+    for i in range(x.shape[0]):
+        s0, c0 = sincos(x[i])
+        s[i], c[i] = sincos_shift(x[i], s0, c0, d[i])

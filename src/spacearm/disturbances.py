@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spacearm._jit import jit
+from spacearm._fastmath import sin as fast_sin
+from spacearm._jit import jit, unique_cache_name
 from spacearm.layout import Layout
 from spacearm.validation import check_joints, per_joint
 
@@ -35,19 +36,26 @@ def disturbed(tau, dist, t, out, at):
         out[at + i] = u
 
 
-@jit(nrt=False)
-def disturbed2(tau, dist, t):
-    """The two joint torques net of the disturbance, tau - T_d(t) (eq. 2), as
-    scalars (the two-link closed form's RK4)."""
-    t1 = tau[J1] - dist[DIST_HEAD + D_BIAS * 2 + J1]
-    t2 = tau[J2] - dist[DIST_HEAD + D_BIAS * 2 + J2]
-    if dist[DIST_HEAD + D_AMP * 2 + J1] != 0.0:
-        t1 -= dist[DIST_HEAD + D_AMP * 2 + J1] * math.sin(
-            dist[DIST_HEAD + D_OMEGA * 2 + J1] * t + dist[DIST_HEAD + D_PHASE * 2 + J1])
-    if dist[DIST_HEAD + D_AMP * 2 + J2] != 0.0:
-        t2 -= dist[DIST_HEAD + D_AMP * 2 + J2] * math.sin(
-            dist[DIST_HEAD + D_OMEGA * 2 + J2] * t + dist[DIST_HEAD + D_PHASE * 2 + J2])
-    return t1, t2
+def _disturbed2(sin, name):
+    def disturbed2(tau, dist, t):
+        """The two joint torques net of the disturbance, tau - T_d(t) (eq. 2), as
+        scalars (the two-link closed form's RK4)."""
+        t1 = tau[J1] - dist[DIST_HEAD + D_BIAS * 2 + J1]
+        t2 = tau[J2] - dist[DIST_HEAD + D_BIAS * 2 + J2]
+        if dist[DIST_HEAD + D_AMP * 2 + J1] != 0.0:
+            t1 -= dist[DIST_HEAD + D_AMP * 2 + J1] * sin(
+                dist[DIST_HEAD + D_OMEGA * 2 + J1] * t + dist[DIST_HEAD + D_PHASE * 2 + J1])
+        if dist[DIST_HEAD + D_AMP * 2 + J2] != 0.0:
+            t2 -= dist[DIST_HEAD + D_AMP * 2 + J2] * sin(
+                dist[DIST_HEAD + D_OMEGA * 2 + J2] * t + dist[DIST_HEAD + D_PHASE * 2 + J2])
+        return t1, t2
+    return jit(unique_cache_name(disturbed2, name), nrt=False)
+
+
+# glibc's sin (the glibc closed-form backend), and spacearm._fastmath's (within
+# its MAX_ULP_SINCOS_ANY ulps, no libm call: the default closed-form backend)
+disturbed2 = _disturbed2(math.sin, "glibc")
+disturbed2_fast = _disturbed2(fast_sin, "fast")
 
 
 @dataclass(frozen=True)

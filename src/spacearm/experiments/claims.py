@@ -728,7 +728,10 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("cost_relative", "Low computational cost: against CTC", "sec. 4.1, 5", "qualitative",
           Rule("cost-ctc", "NSMCTC's step <= {ratio_ctc} x CTC's, timed interleaved in one "
                "process", {"ratio_ctc": 5.0}, positive=_cost_control("smc"),
-               negative=_cost_control("ctc", ctc="pd")),
+               # the negative control: NSMCTC against PD (a step that evaluates no
+               # model); CTC against PD was ~6x until the closed form's sin and cos
+               # left libm (issue 22: CTC ~18 ns, PD ~4.5 ns), too close to the threshold
+               negative=_cost_control("nsmctc", ctc="pd")),
           _judge_cost_relative),
 )
 

@@ -18,8 +18,10 @@ from spacearm.models.params import ArmParams, BaseParams, Payload
 from spacearm.models.robot import Robot, check_plant, packaged_robots
 
 # the backends, most specialised first (a Robot takes the first that accepts it);
-# coupled mimic joints run on the coupled tree only (the others refuse them)
+# coupled mimic joints run on the coupled tree only (the others refuse them); the
+# fixed-base closed form on glibc's sin and cos is reached by Robot.using only
 backends.register(closed_form.FIXED)
+backends.register(closed_form.FIXED_GLIBC)   # only by Robot.using: FIXED accepts first
 backends.register(closed_form.FREE)
 backends.register(tree.PLANAR)
 backends.register(coupled.COUPLED)

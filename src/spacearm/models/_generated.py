@@ -10,6 +10,7 @@ Every function takes the plant parameter vector ``p`` (layout
 # ruff: noqa
 from math import cos, sin
 
+from spacearm._fastmath import cos as fast_cos, sin as fast_sin
 from spacearm._jit import jit
 
 PARAM_NAMES = ('m1', 'm2', 'l1', 'l2', 'lc1', 'lc2', 'lcy1', 'lcy2', 'I1', 'I2', 'g', 'm0', 'I0', 'bx', 'by')
@@ -80,6 +81,74 @@ def fb_accel(p, q1, q2, qd1, qd2, tau1, tau2):
     r1 = -g*m2*x10 - qd1**2*x7 + tau2
     det = m00 * m11 - m01 * m01
     return (m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det
+
+
+@jit(nrt=False)
+def fb_terms_fast(p, q1, q2, qd1, qd2, M, C, G):
+    m1 = p[0]
+    m2 = p[1]
+    l1 = p[2]
+    lc1 = p[4]
+    lc2 = p[5]
+    lcy1 = p[6]
+    lcy2 = p[7]
+    I1 = p[8]
+    I2 = p[9]
+    g = p[10]
+    x0 = fast_sin(q2)
+    x1 = l1*m2
+    x2 = lcy2*x0*x1
+    x3 = fast_cos(q2)
+    x4 = lc2*x1*x3
+    x5 = I2 + lc2**2*m2 + lcy2**2*m2
+    x6 = -x2 + x4 + x5
+    x7 = x1*(lc2*x0 + lcy2*x3)
+    x8 = fast_cos(q1)
+    x9 = fast_sin(q1)
+    x10 = lc2*(-x0*x9 + x3*x8) - lcy2*(x0*x8 + x3*x9)
+    M[0, 0] = I1 + l1**2*m2 + lc1**2*m1 + lcy1**2*m1 - 2*x2 + 2*x4 + x5
+    M[0, 1] = x6
+    M[1, 0] = x6
+    M[1, 1] = x5
+    C[0, 0] = -qd2*x7
+    C[0, 1] = x7*(-qd1 - qd2)
+    C[1, 0] = qd1*x7
+    C[1, 1] = 0
+    G[0] = g*(m1*(lc1*x8 - lcy1*x9) + m2*(l1*x8 + x10))
+    G[1] = g*m2*x10
+
+
+@jit(nrt=False)
+def fb_accel_sc(p, s1, c1, s2, c2, qd1, qd2, tau1, tau2):
+    m1 = p[0]
+    m2 = p[1]
+    l1 = p[2]
+    lc1 = p[4]
+    lc2 = p[5]
+    lcy1 = p[6]
+    lcy2 = p[7]
+    I1 = p[8]
+    I2 = p[9]
+    g = p[10]
+    x0 = s2
+    x1 = l1*m2
+    x2 = lcy2*x0*x1
+    x3 = c2
+    x4 = lc2*x1*x3
+    x5 = I2 + lc2**2*m2 + lcy2**2*m2
+    x6 = lc2*x0 + lcy2*x3
+    x7 = x1*x6
+    x8 = c1
+    x9 = s1
+    x10 = lc2*(-x0*x9 + x3*x8) - lcy2*(x0*x8 + x3*x9)
+    m00 = I1 + l1**2*m2 + lc1**2*m1 + lcy1**2*m1 - 2*x2 + 2*x4 + x5
+    m01 = -x2 + x4 + x5
+    m11 = x5
+    r0 = -g*(m1*(lc1*x8 - lcy1*x9) + m2*(l1*x8 + x10)) + l1*m2*qd1*qd2*x6 - qd2*x7*(-qd1 - qd2) + tau1
+    r1 = -g*m2*x10 - qd1**2*x7 + tau2
+    det = m00 * m11 - m01 * m01
+    inv = 1.0 / det
+    return (m11 * r0 - m01 * r1) * inv, (m00 * r1 - m01 * r0) * inv
 
 
 @jit(nrt=False)

@@ -27,6 +27,8 @@ the Euler-Lagrange equations (paper eq. 1) read ``M qdd + C qd + G = Q`` with
 
 from __future__ import annotations
 
+import re
+
 import sympy as sp
 
 # Layout of the plant parameter vector shared by every compiled function.
@@ -144,6 +146,7 @@ Every function takes the plant parameter vector ``p`` (layout
 # ruff: noqa
 from math import cos, sin
 
+from spacearm._fastmath import cos as fast_cos, sin as fast_sin
 from spacearm._jit import jit
 
 PARAM_NAMES = {names!r}
@@ -192,16 +195,44 @@ def _emit_multi(name, args, groups, P):
     return "\n".join(lines) + "\n"
 
 
-def _emit_accel(name, M, C, G, qd, P):
+def _emit_accel(name, M, C, G, qd, P, fast=False):
     """Scalar forward dynamics ``qdd = M^-1 (tau - C qd - G)`` of a 2-DOF
-    model, returned as a tuple (no arrays: the simulator's innermost call)."""
+    model, returned as a tuple (no arrays: the simulator's innermost call).
+
+    ``fast``: one division, ``1 / det``, which depends on q2 only and so runs
+    beside the right-hand side instead of after it (two multiplications end
+    the stage's critical path, not two divisions)."""
     tau1, tau2 = sp.symbols("tau1 tau2", real=True)
     r = sp.Matrix([tau1, tau2]) - C * qd - G
     lines = _body(["@jit(nrt=False)", f"def {name}(p, q1, q2, qd1, qd2, tau1, tau2):"],
                   [M[0, 0], M[0, 1], M[1, 1], r[0], r[1]], ["m00", "m01", "m11", "r0", "r1"], P)
     lines.append("    det = m00 * m11 - m01 * m01")
-    lines.append("    return (m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det")
+    if fast:
+        lines.append("    inv = 1.0 / det")
+        lines.append("    return (m11 * r0 - m01 * r1) * inv, (m00 * r1 - m01 * r0) * inv")
+    else:
+        lines.append("    return (m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det")
     return "\n".join(lines) + "\n"
+
+
+def _fast(block: str, name: str) -> str:
+    """The same generated function, named ``name``, with sin and cos from
+    :mod:`spacearm._fastmath` (no libm call; within its MAX_ULP_SINCOS_ANY ulps
+    of glibc's) instead of glibc's: the closed form's default backend."""
+    block = re.sub(r"\bsin\(", "fast_sin(", re.sub(r"\bcos\(", "fast_cos(", block))
+    return re.sub(r"^def \w+\(", f"def {name}(", block, count=1, flags=re.M)
+
+
+def _of_sincos(block: str, name: str) -> str:
+    """The same generated function of the two angles' sines and cosines
+    ``s1, c1, s2, c2`` instead of the angles (the RK4 stages get them from the
+    step's start by :func:`spacearm._fastmath.sincos_shift`), named ``name``."""
+    for k in (1, 2):
+        block = block.replace(f"sin(q{k})", f"s{k}").replace(f"cos(q{k})", f"c{k}")
+    block = block.replace("(p, q1, q2,", "(p, s1, c1, s2, c2,", 1)
+    if re.search(r"\bq[12]\b", block):
+        raise ValueError(f"{name}: the angles enter other than by their sin and cos")
+    return re.sub(r"^def \w+\(", f"def {name}(", block, count=1, flags=re.M)
 
 
 def _mat_outputs(A):
@@ -220,9 +251,15 @@ def generate_source() -> str:
     blocks = [_HEADER.format(names=PARAM_NAMES)]
     qa = ["q1", "q2"]
     qda = ["qd1", "qd2"]
-    blocks.append(_emit_multi("fb_terms", qa + qda, [("M", _mat_outputs(fb["M"])),
-                             ("C", _mat_outputs(fb["C"])), ("G", _vec_outputs(fb["G"]))], P))
+    terms = _emit_multi("fb_terms", qa + qda, [("M", _mat_outputs(fb["M"])),
+                        ("C", _mat_outputs(fb["C"])), ("G", _vec_outputs(fb["G"]))], P)
+    blocks.append(terms)
     blocks.append(_emit_accel("fb_accel", fb["M"], fb["C"], fb["G"], fb["qd"], P))
+    # the hot pair again without libm (the fixed-base closed form's default;
+    # the two above are its glibc backend, spacearm.models.backends.closed_form)
+    blocks.append(_fast(terms, "fb_terms_fast"))
+    blocks.append(_of_sincos(_emit_accel("fb_accel", fb["M"], fb["C"], fb["G"], fb["qd"], P,
+                                         fast=True), "fb_accel_sc"))
     blocks.append(_emit("fb_mass", qa, _mat_outputs(fb["M"]), P))
     blocks.append(_emit("fb_coriolis", qa + qda, _mat_outputs(fb["C"]), P))
     blocks.append(_emit("fb_gravity", qa, _vec_outputs(fb["G"]), P))

@@ -31,8 +31,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from spacearm._fastmath import sincos, sincos_shift
 from spacearm._jit import jit, view
-from spacearm.disturbances import disturbed2
+from spacearm.disturbances import disturbed2, disturbed2_fast
 from spacearm.layout import Layout
 from spacearm.models import _generated as gen
 from spacearm.models.backends import NO_TOPOLOGY, Backend
@@ -75,6 +76,13 @@ class ClosedFixedPlant(NamedTuple):
     work: np.ndarray     # unused
 
 
+class ClosedFixedPlantGlibc(NamedTuple):
+    """:class:`ClosedFixedPlant` on glibc's sin and cos (:data:`FIXED_GLIBC`)."""
+    topo: np.ndarray
+    params: np.ndarray
+    work: np.ndarray
+
+
 class ClosedFreePlant(NamedTuple):
     topo: np.ndarray
     params: np.ndarray   # ArmParams and BaseParams packed
@@ -82,6 +90,12 @@ class ClosedFreePlant(NamedTuple):
 
 
 class ClosedFixedModel(NamedTuple):
+    topo: np.ndarray
+    params: np.ndarray
+    work: np.ndarray     # MODEL_WORK
+
+
+class ClosedFixedModelGlibc(NamedTuple):
     topo: np.ndarray
     params: np.ndarray
     work: np.ndarray     # MODEL_WORK
@@ -201,7 +215,40 @@ def gim_terms(p, q1, q2, qd1, qd2, work, M, C):
 
 @jit(inline="always")
 def fixed_step(plant, x, t, dt, tau, dist):
-    """RK4 of the fixed-base arm in scalars (the hot path of the paper's runs)."""
+    """RK4 of the fixed-base arm in scalars, the default (the hot path of the
+    paper's runs): the stages' sin and cos of q1, q2 from the step's start by
+    ``sincos_shift`` (the angle of a stage is q + d, |d| = |h q'| small), the
+    disturbance's sines by ``_fastmath.sin``, no libm call, one division per
+    stage; within 1e-13 of :data:`FIXED_GLIBC`'s results (docs/paper-notes.md)."""
+    p = plant.params
+    q1, q2, w1, w2 = x[X_Q1], x[X_Q2], x[X_QD1], x[X_QD2]
+    h = 0.5 * dt
+    s1, c1 = sincos(q1)
+    s2, c2 = sincos(q2)
+    u1, u2 = disturbed2_fast(tau, dist, t)
+    a1, a2 = gen.fb_accel_sc(p, s1, c1, s2, c2, w1, w2, u1, u2)
+    u1, u2 = disturbed2_fast(tau, dist, t + h)
+    sb1, cb1 = sincos_shift(q1, s1, c1, h * w1)
+    sb2, cb2 = sincos_shift(q2, s2, c2, h * w2)
+    b1, b2 = gen.fb_accel_sc(p, sb1, cb1, sb2, cb2, w1 + h * a1, w2 + h * a2, u1, u2)
+    sc1, cc1 = sincos_shift(q1, s1, c1, h * (w1 + h * a1))
+    sc2, cc2 = sincos_shift(q2, s2, c2, h * (w2 + h * a2))
+    e1, e2 = gen.fb_accel_sc(p, sc1, cc1, sc2, cc2, w1 + h * b1, w2 + h * b2, u1, u2)
+    u1, u2 = disturbed2_fast(tau, dist, t + dt)
+    sd1, cd1 = sincos_shift(q1, s1, c1, dt * (w1 + h * b1))
+    sd2, cd2 = sincos_shift(q2, s2, c2, dt * (w2 + h * b2))
+    d1, d2 = gen.fb_accel_sc(p, sd1, cd1, sd2, cd2, w1 + dt * e1, w2 + dt * e2, u1, u2)
+    x[X_Q1] = q1 + dt / 6.0 * (w1 + 2.0 * (w1 + h * a1) + 2.0 * (w1 + h * b1) + (w1 + dt * e1))
+    x[X_Q2] = q2 + dt / 6.0 * (w2 + 2.0 * (w2 + h * a2) + 2.0 * (w2 + h * b2) + (w2 + dt * e2))
+    x[X_QD1] = w1 + dt / 6.0 * (a1 + 2.0 * b1 + 2.0 * e1 + d1)
+    x[X_QD2] = w2 + dt / 6.0 * (a2 + 2.0 * b2 + 2.0 * e2 + d2)
+
+
+@jit(inline="always")
+def fixed_step_glibc(plant, x, t, dt, tau, dist):
+    """RK4 of the fixed-base arm on glibc's sin and cos (:data:`FIXED_GLIBC`: the
+    results of before issue 22 bit for bit): the disturbance at the step's three
+    distinct times, once each."""
     p = plant.params
     q1, q2, w1, w2 = x[X_Q1], x[X_Q2], x[X_QD1], x[X_QD2]
     h = 0.5 * dt
@@ -269,6 +316,14 @@ def _combine(M, C, G, a, vr, out):
 @jit(inline="always")
 def fixed_torque(model, q, qd, a, vr, out):
     """M a + C vr + G of the fixed-base arm (eq. 23's model terms)."""
+    M, C, G = _model_views(model.work)
+    gen.fb_terms_fast(model.params, q[J1], q[J2], qd[J1], qd[J2], M, C, G)
+    _combine(M, C, G, a, vr, out)
+
+
+@jit(inline="always")
+def fixed_torque_glibc(model, q, qd, a, vr, out):
+    """:func:`fixed_torque` on glibc's sin and cos."""
     M, C, G = _model_views(model.work)
     gen.fb_terms(model.params, q[J1], q[J2], qd[J1], qd[J2], M, C, G)
     _combine(M, C, G, a, vr, out)
@@ -399,6 +454,16 @@ FIXED = Backend(
     plant_params=lambda robot: robot.two_link.vector, plant_work=lambda robot: 0,
     model_params=lambda robot: robot.two_link.vector,
     model_work=lambda robot: MW_END, topology=lambda robot: NO_TOPOLOGY)
+
+# the same on glibc's sin and cos: the results of before issue 22 bit for bit (the
+# default FIXED is within 1e-13 of them: docs/paper-notes.md); registered after
+# FIXED, which accepts the same robots, so that only Robot.using(GLIBC) chooses it
+GLIBC = "two-link closed form, fixed base, glibc"
+FIXED_GLIBC = Backend(
+    name=GLIBC, plant=ClosedFixedPlantGlibc, model=ClosedFixedModelGlibc,
+    step=fixed_step_glibc, torque=fixed_torque_glibc, accepts=FIXED.accepts,
+    plant_params=FIXED.plant_params, plant_work=FIXED.plant_work,
+    model_params=FIXED.model_params, model_work=FIXED.model_work, topology=FIXED.topology)
 
 FREE = Backend(
     name="two-link closed form, planar floating base", plant=ClosedFreePlant, model=GimModel,
