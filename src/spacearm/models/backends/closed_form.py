@@ -18,6 +18,12 @@ several times cheaper.
   Christoffel matrix: with zero momentum the base coordinates are cyclic and
   the Routhian is ``1/2 qd^T H*(q) qd``, so ``H* qdd + C* qd = tau`` exactly.
 
+The fixed base's hot pair (the plant's RK4, the controller's M, C, G) takes sin
+and cos from :mod:`spacearm._fastmath` (no libm call; within a few ulps of
+glibc's, docs/paper-notes.md); :data:`FIXED_GLIBC` (``Robot.using(GLIBC)``) is
+the same backend on glibc's sin and cos, the results of before issue 22 bit for
+bit.
+
 :class:`FixedArmForms` and :class:`FreeArmForms` are the Python face of the
 same compiled functions (``robot.closed_form``): the tests check them against
 the paper's Properties 1-3, MuJoCo and the tree algorithms.
