@@ -224,7 +224,7 @@ SINCOS_MAX = 32768.0                      # |x| above: glibc (k < 2**15)
 MAX_ULP_SINCOS_ANY = 2
 
 
-@jit(inline="always")
+@jit(nrt=False, forceinline=True)   # typed once; LLVM inlines it (compile time)
 def sincos(x):
     """``(sin x, cos x)`` within MAX_ULP_SINCOS_ANY ulps of glibc's, no libm call
     for |x| <= SINCOS_MAX (|x| <= 1: sin1 and cos1 directly; beyond, Cody-Waite
@@ -248,7 +248,7 @@ def sincos(x):
     return sn, cs
 
 
-@jit(inline="always")
+@jit(nrt=False, forceinline=True)   # typed once; LLVM inlines it (compile time)
 def sin(x):
     """sin x within MAX_ULP_SINCOS_ANY ulps of ``math.sin`` (:func:`sincos`; LLVM drops
     the unused cosine)."""
@@ -256,7 +256,7 @@ def sin(x):
     return s
 
 
-@jit(inline="always")
+@jit(nrt=False, forceinline=True)   # typed once; LLVM inlines it (compile time)
 def cos(x):
     """cos x within MAX_ULP_SINCOS_ANY ulps of ``math.cos`` (:func:`sincos`)."""
     _, c = sincos(x)
@@ -285,7 +285,7 @@ SHIFT_MAX = 0.0625                        # |d| above: sincos(x + d)
 MAX_ULP_SHIFT = 6
 
 
-@jit(inline="always")
+@jit(nrt=False, forceinline=True)   # typed once; LLVM inlines it (compile time)
 def sincos_shift(x, s, c, d):
     """``(sin(x + d), cos(x + d))`` from ``s, c = sincos(x)`` in a few multiply-adds
     for |d| <= SHIFT_MAX (else :func:`sincos` of the rounded sum)."""
