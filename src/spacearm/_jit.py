@@ -7,6 +7,7 @@ removes a branch from every division in the hot loop.
 """
 
 import hashlib
+import os
 from functools import cache
 from pathlib import Path
 
@@ -16,6 +17,10 @@ from numba.core.errors import TypingError
 from numba.core.imputils import impl_ret_borrowed
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array
+
+from spacearm import _numba_tune
+
+_numba_tune.apply()   # numba's inlining copies its IR in one go (_numba_tune)
 
 OPTIONS = {"cache": True, "error_model": "numpy"}
 
@@ -105,7 +110,7 @@ def source_version() -> int:
     """
     h = hashlib.sha1()
     root = Path(__file__).resolve().parent
-    paths = [root / "_jit.py", root / "_fastmath.py", root / "layout.py", root / "disturbances.py",
+    paths = [root / "_jit.py", root / "_numba_tune.py", root / "_fastmath.py", root / "layout.py", root / "disturbances.py",
              *(root / "simulation" / f for f in ("kernel.py", "hardware.py", "status.py")),
              root / "models" / "_generated.py", root / "models" / "spatial.py",
              root / "models" / "planar.py", *(root / "models" / "backends").glob("*.py"),
@@ -153,6 +158,12 @@ class Linked:
     loaded from the cache (the kernels' factories, the backends' packing).
     Until then the slot holds numba's ``nrt_unresolved_abort``: a call
     raises RuntimeError, it does not crash.
+
+    :meth:`start` compiles it in a forked copy of the process instead, which
+    writes numba's disk cache while this process compiles something else (the
+    kernel that calls it: its typing does not wait for a function being
+    compiled elsewhere); :meth:`ready` then waits for the copy and loads the
+    function from the cache (or compiles it, should the copy have failed).
     """
 
     def __init__(self, fn, argtypes, name: str):
@@ -166,6 +177,7 @@ class Linked:
         self.symbol = f"spacearm.linked.{name}.{digest}"
         self._slot = ctypes.c_void_p(0)
         self._filled = False
+        self._child = None    # the forked copy compiling it (start), until ready
         ll.add_symbol(self.symbol, ctypes.addressof(self._slot))
         self._default()
 
@@ -176,15 +188,86 @@ class Linked:
         rtsys.initialize(cpu_target.target_context)
         self._slot.value = rtsys.library.get_pointer_to_function("nrt_unresolved_abort")
 
-    def ready(self):
-        """Compile or load the function; put its address in the slot."""
-        if self._filled:
-            return self
-        self.fn.compile(self.argtypes)
+    @property
+    def pending(self) -> bool:
+        """Whether a forked copy is compiling it (:meth:`start`)."""
+        return self._child is not None
+
+    def _fill(self):
         cres = self.fn.overloads[self.argtypes]
         self._slot.value = cres.library.get_pointer_to_function(cres.fndesc.mangled_name)
         self._filled = True
         return self
+
+    def load(self) -> bool:
+        """Fill the slot from numba's disk cache only (no compile): whether
+        it is filled."""
+        if not self._filled and self._child is None and load_cached(self.fn, self.argtypes):
+            self._fill()
+        return self._filled
+
+    def start(self, fork) -> bool:
+        """Compile it in a forked copy of this process, ``fork(work)``
+        (:func:`spacearm.output.fork_child`: the copy ignores SIGINT and ends
+        with this process), unless it is filled or being compiled already;
+        whether a copy was started.  The copy is forked while holding numba's
+        compiler lock, so that no other thread of this process is inside
+        numba's compiler (whose locks the copy would inherit held)."""
+        if self._filled or self._child is not None:
+            return False
+        from numba.core.compiler_lock import global_compiler_lock
+
+        def work():
+            os.environ["SPACEARM_COMPILE_NOTICE"] = "0"   # the parent says it
+            self.fn.compile(self.argtypes)                # into the disk cache
+
+        with global_compiler_lock:
+            self._child = fork(work)
+        return self._child is not None
+
+    def ready(self):
+        """Compile or load the function; put its address in the slot.  If a
+        forked copy compiles it (:meth:`start`), wait for it first and load
+        what it wrote to the cache."""
+        if self._filled:
+            return self
+        if self._child is not None:
+            child = self._child
+            try:
+                child.wait()
+            except BaseException:   # interrupted: the copy must not outlive the wait
+                child.kill()
+                child.wait()
+                raise
+            finally:
+                self._child = None
+        self.fn.compile(self.argtypes)
+        return self._fill()
+
+
+def load_cached(fn, argtypes) -> bool:
+    """Load ``fn`` (a dispatcher) for ``argtypes`` from numba's disk cache,
+    never compiling: whether it is in memory now.  What ``Dispatcher.compile``
+    does before it compiles (numba 0.6x); False where the dispatcher has no
+    such cache."""
+    from numba.core.compiler_lock import global_compiler_lock
+
+    argtypes = tuple(argtypes)
+    if argtypes in fn.overloads:
+        return True
+    cache_ = getattr(fn, "_cache", None)
+    if cache_ is None or not hasattr(cache_, "load_overload"):
+        return False
+    with global_compiler_lock:
+        cres = cache_.load_overload(argtypes, fn.targetctx)
+        if cres is None:
+            return False
+        if hasattr(fn, "_cache_hits"):
+            fn._cache_hits[argtypes] += 1
+        if not cres.objectmode:
+            fn.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+        fn.add_overload(cres)
+    return True
 
 
 def linked_call(linked: Linked):
@@ -198,7 +281,8 @@ def linked_call(linked: Linked):
         got = tuple(types.unliteral(a) for a in args)
         if got != linked.argtypes:
             raise TypingError(f"{linked.symbol}: compiled for {linked.argtypes}, called with {got}")
-        linked.ready()
+        if not linked.pending:   # else a forked copy compiles it, and ready() waits
+            linked.ready()
         return types.void(*linked.argtypes)
 
     def codegen(context, builder, sig, args):

@@ -34,6 +34,8 @@ Per control sample k (t_k = t0 + k Ts, Ts = n_sub dt), for n joints:
 from __future__ import annotations
 
 import math
+import os
+import sys
 from functools import cache
 from typing import NamedTuple
 
@@ -577,6 +579,53 @@ def kernel(plant: int, ctrl: int, model: int):
     backend, the controller, the model's backend), over a batch (GIL released)."""
     prepare(plant, model)
     return _kernel(plant, ctrl, model, version())
+
+
+def _linked(plant: int, model: int) -> tuple:
+    """The slot functions of the plant's and the model's backends, each once."""
+    return tuple(dict.fromkeys(backends.by_code(plant).linked
+                               + backends.by_code(model).linked))
+
+
+def compile_jobs() -> int:
+    """How many processes a cold compile may use: 2 on a machine of two
+    cores or more, unless ``SPACEARM_COMPILE_JOBS=1`` (or 0) in the
+    environment; 1 where processes cannot be forked (not Linux)."""
+    if not sys.platform.startswith("linux"):
+        return 1
+    try:
+        jobs = int(os.environ.get("SPACEARM_COMPILE_JOBS", "2"))
+    except ValueError:
+        jobs = 2
+    return max(1, min(jobs, 2, os.cpu_count() or 1))
+
+
+def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
+    """:func:`kernel`, compiled (or loaded) for the arguments ``args`` of its
+    call, with every slot filled: ready to run.
+
+    On a cold cache, with :func:`compile_jobs` 2, the first slot function
+    that is not cached (a tree's plant step: the RK4 of the ABA, the largest
+    single compile) is compiled in a forked copy of this process
+    (:meth:`spacearm._jit.Linked.start`) while this one compiles the other
+    slots and the kernel; then it waits for the copy and loads its work from
+    numba's disk cache.  Both cores work on a first run: the same compiled
+    code, sooner."""
+    from spacearm import _jit
+
+    run = _kernel(plant, ctrl, model, version())
+    todo = [fn for fn in _linked(plant, model) if not fn.load()]
+    if todo and compile_jobs() > 1:
+        sig = tuple(run.typeof_pyval(a) for a in args)
+        if len(todo) > 1 or not _jit.load_cached(run, sig):   # work for both processes
+            from spacearm.output import fork_child
+
+            todo[0].start(fork_child)
+            for fn in todo[1:]:
+                fn.ready()
+            run.compile(sig)
+    prepare(plant, model)   # waits for the copy; loads or compiles what is left
+    return run
 
 
 # ---------------------------------------------------------------- the step kernel

@@ -439,8 +439,8 @@ class _Batch:
                                stride=int(log_every))
         with compiling.announced(f"simulator for {self.plant0.name} / {type(self.ctrl0).__name__}",
                                  self.plant0.backend.name, type(self.ctrl0).__name__):
-            _run_sliced(kernel.kernel(*self.codes), self.batch, self.sizes, self.clock, window,
-                        ref, logs, out, self.threads)
+            args = (self.batch, self.sizes, self.clock, window, ref, logs, out)
+            _run_sliced(kernel.compiled_kernel(*self.codes, args), *args, self.threads)
         results = []
         idx_all = np.arange(0, b - a, log_every)
         for r in range(n):
