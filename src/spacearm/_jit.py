@@ -273,6 +273,10 @@ def load_cached(fn, argtypes) -> bool:
 def linked_call(linked: Linked):
     """An ``@intrinsic`` calling ``linked`` through its slot (compiled code
     only; the arguments must have the types ``linked.argtypes``)."""
+    from llvmlite import ir
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
     def typer(typingctx, args):
         got = tuple(types.unliteral(a) for a in args)
         if got != linked.argtypes:
@@ -282,7 +286,19 @@ def linked_call(linked: Linked):
         return types.void(*linked.argtypes)
 
     def codegen(context, builder, sig, args):
-        return _slot_call(context, builder, linked, args)
+        fnty = context.call_conv.get_function_type(types.void, linked.argtypes)
+        mod = builder.module
+        try:
+            slot = mod.get_global(linked.symbol)
+        except KeyError:
+            slot = ir.GlobalVariable(mod, ir.IntType(8).as_pointer(), name=linked.symbol)
+            slot.linkage = "external"
+        fn = builder.bitcast(builder.load(slot), fnty.as_pointer())
+        status, _ = context.call_conv.call_function(builder, fn, types.void, linked.argtypes,
+                                                    args)
+        with cgutils.if_unlikely(builder, status.is_error):
+            context.call_conv.return_status_propagate(builder, status)
+        return context.get_dummy_value()
 
     n = len(linked.argtypes)
     names = ", ".join(f"a{i}" for i in range(n))
@@ -293,30 +309,10 @@ def linked_call(linked: Linked):
     return intrinsic(ns["call"])
 
 
-def _slot_call(context, builder, linked: Linked, args):
-    """Emit a call of ``linked`` through its slot (its result: none)."""
-    from llvmlite import ir
-
-    fnty = context.call_conv.get_function_type(types.void, linked.argtypes)
-    mod = builder.module
-    try:
-        slot = mod.get_global(linked.symbol)
-    except KeyError:
-        slot = ir.GlobalVariable(mod, ir.IntType(8).as_pointer(), name=linked.symbol)
-        slot.linkage = "external"
-    fn = builder.bitcast(builder.load(slot), fnty.as_pointer())
-    status, _ = context.call_conv.call_function(builder, fn, types.void, linked.argtypes, args)
-    with cgutils.if_unlikely(builder, status.is_error):
-        context.call_conv.return_status_propagate(builder, status)
-    return context.get_dummy_value()
-
-
 def chosen_call(choose, n_args: int, n_codes: int):
     """An ``@intrinsic`` of ``n_args`` arguments that calls the compiled
     function ``choose(*types)`` picks when the call is typed, with the
     arguments after the first ``n_codes`` (compile-time codes, dropped).
-    ``choose`` may pick a :class:`Linked` function: called through its slot
-    when the arguments have its slot's types, linked in otherwise.
 
     What numba does for a call of a dispatcher, without the overload that
     would otherwise pick it: numba compiles an ``@overload``'s implementation
@@ -329,13 +325,6 @@ def chosen_call(choose, n_args: int, n_codes: int):
     def typer(typingctx, args):
         fn = choose(*args)
         argtypes = tuple(types.unliteral(a) for a in args[n_codes:])
-        if isinstance(fn, Linked) and fn.argtypes == argtypes:   # called through its slot
-            if not fn.pending:   # else a forked copy compiles it, and ready() waits
-                fn.ready()
-            chosen[tuple(args)] = fn
-            return types.void(*args)
-        if isinstance(fn, Linked):   # other types than its slot's: linked in
-            fn = fn.fn
         fn.compile(argtypes)
         cres = fn.overloads[argtypes]
         chosen[tuple(args)] = cres
@@ -343,8 +332,6 @@ def chosen_call(choose, n_args: int, n_codes: int):
 
     def codegen(context, builder, sig, args):
         cres = chosen[tuple(sig.args)]
-        if isinstance(cres, Linked):
-            return _slot_call(context, builder, cres, args[n_codes:])
         context.active_code_library.add_linking_library(cres.library)
         vals = [context.cast(builder, v, fr, to) for v, fr, to in
                 zip(args[n_codes:], sig.args[n_codes:], cres.signature.args)]

@@ -135,11 +135,6 @@ class Controller:
     sample_time: float = 1e-3
 
     step: ClassVar = None
-    # a long step (NSMCTC's network) is compiled once per model backend and
-    # called by the kernels through a slot (spacearm._jit.Linked): its cold
-    # compile runs beside the kernel's, and it is not optimised again in every
-    # kernel; a short one (PD, CTC, SMC: tens of ns) is inlined into them
-    LINKED_STEP: ClassVar[bool] = False
     LOG: ClassVar[Layout] = logged("controller")
     JOINT_FIELDS: ClassVar[tuple[str, ...]] = ()
 

@@ -464,7 +464,6 @@ class NSMCTC(Controller):
     state_inputs: bool = True
 
     step = nsmctc_step
-    LINKED_STEP = True   # hundreds of operations: a slot call costs nothing beside them
     LOG = NSMCTC_LOG
     JOINT_FIELDS = ("kp", "kd", "lam1", "lam2", "A", "alpha", "k1", "k2", "k0")
     JOINT_ARRAYS = {"w0": N_HIDDEN}

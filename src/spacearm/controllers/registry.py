@@ -22,7 +22,6 @@ from spacearm.validation import SpacearmError
 CONTROLLERS: dict[str, type] = {}
 _CODES: dict[type, int] = {}
 _STEPS: list = []
-_LINKED: list[bool] = []
 
 
 def register(name: str, cls: type) -> int:
@@ -43,7 +42,6 @@ def register(name: str, cls: type) -> int:
     CONTROLLERS[name] = cls
     _CODES[cls] = len(_STEPS)
     _STEPS.append(cls.step)
-    _LINKED.append(bool(getattr(cls, "LINKED_STEP", False)))
     # the kernels inline it: its source enters their cache key
     track(f"{cls.step.py_func.__module__}.{cls.step.py_func.__qualname__}",
           inspect.getsourcefile(cls.step.py_func))
@@ -72,9 +70,3 @@ def code_of(cls: type) -> int:
 def steps() -> list:
     """The step functions, indexed by code."""
     return list(_STEPS)
-
-
-def linked_step(code: int) -> bool:
-    """Whether the kernels call the step of ``code`` through a slot
-    (``Controller.LINKED_STEP``) instead of inlining it."""
-    return 0 <= code < len(_LINKED) and _LINKED[code]

@@ -200,42 +200,6 @@ the kernel of every plant, the step kernel and the cost loop inline.  There
 is no catch-all: an unregistered code fails to compile, naming it."""
 
 
-def _choose_linked_controller(code, c, model, t, y, r, tau):
-    ctrl = literal_code(code, "controller")
-    model_code = backends._of_class(backends._bundle_class(model, "model"), "model").code
-    linked = _controller_linked(ctrl, model_code, version())
-    return linked if linked is not None else _controller_call(ctrl, model_code, version())
-
-
-# controller_step, but a controller with LINKED_STEP is called through a slot
-# (the kernels' control period: kernel() and step_kernel() fill the slot)
-_controller_step_slot = chosen_call(_choose_linked_controller, 7, 1)
-
-
-def _controller_types(MODEL: int) -> tuple:
-    """The types of a controller step's arguments (after its code) in the
-    kernels: the bundles of contiguous views, the time, y, r, tau."""
-    from numba import typeof, types
-
-    f1, i2 = np.zeros(1), np.zeros((1, 1), dtype=np.int64)
-    model_t = typeof(backends.by_code(MODEL).model(i2, f1, f1))
-    vec = types.Array(types.float64, 1, "C")
-    return (typeof(ControllerArrays(f1, f1, f1, f1)), model_t, types.float64, vec, vec, vec)
-
-
-@cache
-def _controller_linked(CTRL: int, MODEL: int, VERSION: int):
-    """The step of controller ``CTRL`` with the model backend ``MODEL`` as a
-    slot function (:class:`spacearm._jit.Linked`), for a controller whose
-    class sets ``LINKED_STEP``; None for the others (inlined)."""
-    from spacearm._jit import Linked
-
-    if not registry.linked_step(CTRL):
-        return None
-    return Linked(_controller_call(CTRL, MODEL, VERSION), _controller_types(MODEL),
-                  f"controller.{CTRL}.{MODEL}.{VERSION}")
-
-
 @cache
 def _controller_call(CTRL: int, MODEL: int, VERSION: int):
     def call(c, model, t, y, r, tau):
@@ -291,7 +255,7 @@ def control_period(CTRL, run, clock, r, sample, row, logs):
     # 2. control law (updates the controller's state in place, once per sample)
     if last:  # the last torque is logged, never applied: keep the state
         _copy(c.state, sig.keep)  # as it was, so that a chained run adapts t_N once
-    _controller_step_slot(CTRL, c, run.model, t, sig.y, r, sig.tau)
+    controller_step(CTRL, c, run.model, t, sig.y, r, sig.tau)
     if last:
         _copy(sig.keep, c.state)
     # 3. actuator, logging
@@ -602,33 +566,25 @@ def _kernel(plant: int, ctrl: int, model: int, version: int):
     return _make_kernel(plant, ctrl, model, version)
 
 
-def prepare(plant: int, model: int, ctrl: int | None = None) -> None:
+def prepare(plant: int, model: int) -> None:
     """Compile or load what the plant's and the model's backends call through
-    slots (:meth:`spacearm.models.backends.Backend.prepare`), and the
-    controller ``ctrl``'s step if the kernels call it through one
-    (``LINKED_STEP``): before any kernel of theirs runs, compiled now or
-    loaded from the cache."""
+    slots (:meth:`spacearm.models.backends.Backend.prepare`): before any
+    kernel of theirs runs, compiled now or loaded from the cache."""
     backends.by_code(plant).prepare()
     backends.by_code(model).prepare()
-    if ctrl is not None:
-        linked = _controller_linked(ctrl, model, version())
-        if linked is not None:
-            linked.ready()
 
 
 def kernel(plant: int, ctrl: int, model: int):
     """The compiled run kernel of one combination of codes (the plant's
     backend, the controller, the model's backend), over a batch (GIL released)."""
-    prepare(plant, model, ctrl)
+    prepare(plant, model)
     return _kernel(plant, ctrl, model, version())
 
 
-def _linked(plant: int, ctrl: int, model: int) -> tuple:
-    """The slot functions of a kernel: the plant's and the model's backends',
-    then the controller's step if it has one, each once."""
-    step = _controller_linked(ctrl, model, version())
-    return tuple(dict.fromkeys(backends.by_code(plant).linked + backends.by_code(model).linked
-                               + ((step,) if step is not None else ())))
+def _linked(plant: int, model: int) -> tuple:
+    """The slot functions of the plant's and the model's backends, each once."""
+    return tuple(dict.fromkeys(backends.by_code(plant).linked
+                               + backends.by_code(model).linked))
 
 
 def compile_jobs() -> int:
@@ -650,7 +606,7 @@ def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
 
     On a cold cache, with :func:`compile_jobs` 2, the first slot function
     that is not cached (a tree's plant step: the RK4 of the ABA, the largest
-    single compile; else a ``LINKED_STEP`` controller's step) is compiled in a forked copy of this process
+    single compile) is compiled in a forked copy of this process
     (:meth:`spacearm._jit.Linked.start`) while this one compiles the other
     slots and the kernel; then it waits for the copy and loads its work from
     numba's disk cache.  Both cores work on a first run: the same compiled
@@ -658,7 +614,7 @@ def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
     from spacearm import _jit
 
     run = _kernel(plant, ctrl, model, version())
-    todo = [fn for fn in _linked(plant, ctrl, model) if not fn.load()]
+    todo = [fn for fn in _linked(plant, model) if not fn.load()]
     if todo and compile_jobs() > 1:
         sig = tuple(run.typeof_pyval(a) for a in args)
         if len(todo) > 1 or not _jit.load_cached(run, sig):   # work for both processes
@@ -668,7 +624,7 @@ def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
             for fn in todo[1:]:
                 fn.ready()
             run.compile(sig)
-    prepare(plant, model, ctrl)   # waits for the copy; loads or compiles what is left
+    prepare(plant, model)   # waits for the copy; loads or compiles what is left
     return run
 
 
@@ -859,5 +815,5 @@ def step_kernel(plant: int, ctrl: int, model: int, parallel: bool = True):
     advanced by whole control periods (:func:`_make_step_kernel`); ``parallel``
     over all cores (a vector environment), or on the calling thread (one
     environment: no thread-pool start per call)."""
-    prepare(plant, model, ctrl)
+    prepare(plant, model)
     return _step_kernel(plant, ctrl, model, version(), bool(parallel))
