@@ -65,3 +65,147 @@ def test_other_types_fail_to_compile_naming_the_function():
 
     with pytest.raises(TypingError, match="spacearm.linked.test.fill_types"):
         caller(np.zeros(4))
+
+
+# ---------------------------------------------------- compiled in a forked copy
+
+FRESH = r"""
+import json, os, sys
+from numba import njit, types
+from numba.core import event as ev
+from spacearm._jit import Linked, jit, linked_call
+from spacearm.output import fork_child
+
+F1 = types.Array(types.float64, 1, "C")
+
+@jit(nrt=False)
+def scale(a, x):
+    for i in range(a.shape[0]):
+        a[i] = a[i] * x + 1.0
+
+linked = Linked(scale, (F1, types.float64), "test.forked_scale")
+call = linked_call(linked)
+compiled = []
+
+class Seen(ev.Listener):
+    def on_start(self, e):
+        compiled.append(e.data["dispatcher"].py_func.__name__)
+    def on_end(self, e):
+        pass
+
+with ev.install_listener("numba:compile", Seen()):
+    loaded = linked.load()                 # from the disk cache only
+    started = (not loaded) and linked.start(fork_child)
+    pending = linked.pending
+
+    @jit(nrt=False)
+    def caller(a):                         # typed while the copy compiles `scale`
+        call(a, 3.0)
+        return a[0] + a[1] + a[2] + a[3]
+
+    from spacearm._jit import load_cached
+    if not load_cached(caller, (F1,)):
+        caller.compile((F1,))
+    linked.ready()                         # waits for the copy, loads its work
+import numpy as np
+a = np.arange(4.0)
+print(json.dumps({"loaded": loaded, "started": started, "pending": pending,
+                  "compiled": compiled, "sum": caller(a), "a": a.tolist(),
+                  "pending_after": linked.pending}))
+"""
+
+
+def _fresh(cache, code=FRESH):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(cache / "numba")}
+    script = cache / "fresh_linked.py"   # a file: numba caches no function of `-c`
+    script.write_text(code)
+    out = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+                         text=True, timeout=300, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="fork: Linux")
+def test_a_slot_compiled_in_a_forked_copy_is_loaded_then_hits_the_cache(tmp_path):
+    first = _fresh(tmp_path)
+    # a cold cache: the copy compiled `scale`, this process only the caller
+    assert (first["loaded"], first["started"], first["pending"]) == (False, True, True)
+    assert "scale" not in first["compiled"] and "caller" in first["compiled"]
+    assert not first["pending_after"]
+    np.testing.assert_array_equal(first["a"], [1.0, 4.0, 7.0, 10.0])   # a * 3 + 1
+    assert first["sum"] == 22.0
+    # a new process: both from the cache, no copy, nothing compiled
+    second = _fresh(tmp_path)
+    assert (second["loaded"], second["started"]) == (True, False)
+    assert second["compiled"] == []
+    assert second["a"] == first["a"]
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="fork: Linux")
+def test_an_interrupted_wait_ends_the_copy():
+    """Ctrl-C while waiting for the copy (which ignores SIGINT, as every
+    forked copy does): the copy is ended and reaped, and the interrupt goes on."""
+    import os
+    import signal
+    import threading
+    import time
+
+    from spacearm.output import fork_child
+
+    linked = Linked(_fill, (F1, types.float64), "test.fill_interrupted")
+    linked._child = fork_child(lambda: time.sleep(60))   # a compile that takes long
+    child = linked._child
+    timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            linked.ready()
+    finally:
+        timer.cancel()
+    assert child.poll() == -signal.SIGKILL
+    assert not linked.pending and not linked._filled
+
+
+def test_numbas_inlining_is_tuned_and_computes_the_same(tmp_path):
+    """spacearm._numba_tune (one memo per inlined copy, shared source
+    locations): applied on the numba versions it was checked against; a
+    function built of inlined helpers gives the same bits as with numba's
+    own copies (SPACEARM_NUMBA_TUNE=0, a new process)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    import numba
+
+    from spacearm import _numba_tune
+
+    assert _numba_tune.applied() == numba.__version__.startswith(_numba_tune.CHECKED)
+    code = r"""
+import json, math, numpy as np
+from spacearm import _numba_tune
+from spacearm._fastmath import tanh_array
+x = np.linspace(-25.0, 25.0, 2001); out = np.empty_like(x)
+tanh_array(x, out)
+print(json.dumps({"applied": _numba_tune.applied(), "bits": out.view(np.int64).tolist()}))
+"""
+    res = {}
+    for flag in ("1", "0"):
+        env = {**os.environ, "SPACEARM_NUMBA_TUNE": flag, "NUMBA_DISABLE_JIT": "0",
+               "NUMBA_CACHE_DIR": str(tmp_path / f"numba-{flag}")}
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, timeout=300, check=True)
+        res[flag] = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["0"]["applied"] is False
+    assert res["1"]["applied"] == _numba_tune.applied()
+    assert res["1"]["bits"] == res["0"]["bits"]
+    import math
+    got = np.array(res["1"]["bits"], dtype=np.int64).view(np.float64)
+    ref = np.tanh(np.linspace(-25.0, 25.0, 2001))
+    assert np.max(np.abs(got - ref)) <= 4 * np.spacing(1.0)
+    assert math.copysign(1.0, got[0]) == -1.0
+

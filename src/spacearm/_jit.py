@@ -110,7 +110,8 @@ def source_version() -> int:
     """
     h = hashlib.sha1()
     root = Path(__file__).resolve().parent
-    paths = [root / "_jit.py", root / "_numba_tune.py", root / "_fastmath.py", root / "layout.py", root / "disturbances.py",
+    paths = [root / "_jit.py", root / "_numba_tune.py", root / "_fastmath.py",
+             root / "layout.py", root / "disturbances.py",
              *(root / "simulation" / f for f in ("kernel.py", "hardware.py", "status.py")),
              root / "models" / "_generated.py", root / "models" / "spatial.py",
              root / "models" / "planar.py", *(root / "models" / "backends").glob("*.py"),
