@@ -154,11 +154,13 @@ def test_an_interrupted_wait_ends_the_copy():
     import threading
     import time
 
+    from spacearm import _jit
     from spacearm.output import fork_child
 
     linked = Linked(_fill, (F1, types.float64), "test.fill_interrupted")
-    linked._child = fork_child(lambda: time.sleep(60))   # a compile that takes long
-    child = linked._child
+    child = fork_child(lambda: time.sleep(60))   # a compile that takes long
+    _jit._AWAY[(linked.fn, linked.argtypes)] = child
+    assert linked.pending
     timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     try:

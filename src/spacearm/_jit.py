@@ -178,7 +178,6 @@ class Linked:
         self.symbol = f"spacearm.linked.{name}.{digest}"
         self._slot = ctypes.c_void_p(0)
         self._filled = False
-        self._child = None    # the forked copy compiling it (start), until ready
         ll.add_symbol(self.symbol, ctypes.addressof(self._slot))
         self._default()
 
@@ -192,7 +191,7 @@ class Linked:
     @property
     def pending(self) -> bool:
         """Whether a forked copy is compiling it (:meth:`start`)."""
-        return self._child is not None
+        return compiling_away(self.fn, self.argtypes)
 
     def _fill(self):
         cres = self.fn.overloads[self.argtypes]
@@ -203,28 +202,15 @@ class Linked:
     def load(self) -> bool:
         """Fill the slot from numba's disk cache only (no compile): whether
         it is filled."""
-        if not self._filled and self._child is None and load_cached(self.fn, self.argtypes):
+        if not self._filled and not self.pending and load_cached(self.fn, self.argtypes):
             self._fill()
         return self._filled
 
     def start(self, fork) -> bool:
-        """Compile it in a forked copy of this process, ``fork(work)``
-        (:func:`spacearm.output.fork_child`: the copy ignores SIGINT and ends
-        with this process), unless it is filled or being compiled already;
-        whether a copy was started.  The copy is forked while holding numba's
-        compiler lock, so that no other thread of this process is inside
-        numba's compiler (whose locks the copy would inherit held)."""
-        if self._filled or self._child is not None:
-            return False
-        from numba.core.compiler_lock import global_compiler_lock
-
-        def work():
-            os.environ["SPACEARM_COMPILE_NOTICE"] = "0"   # the parent says it
-            self.fn.compile(self.argtypes)                # into the disk cache
-
-        with global_compiler_lock:
-            self._child = fork(work)
-        return self._child is not None
+        """Compile it in a forked copy of this process (:func:`compile_away`),
+        unless it is filled or being compiled already; whether a copy was
+        started."""
+        return not self._filled and compile_away(self.fn, self.argtypes, fork)
 
     def ready(self):
         """Compile or load the function; put its address in the slot.  If a
@@ -232,18 +218,72 @@ class Linked:
         what it wrote to the cache."""
         if self._filled:
             return self
-        if self._child is not None:
-            child = self._child
-            try:
-                child.wait()
-            except BaseException:   # interrupted: the copy must not outlive the wait
-                child.kill()
-                child.wait()
-                raise
-            finally:
-                self._child = None
+        join_away(self.fn, self.argtypes)
         self.fn.compile(self.argtypes)
         return self._fill()
+
+
+# ------------------------------------------------- compiled in a forked copy
+
+# (dispatcher, argtypes) -> the forked copy of this process compiling it
+_AWAY: dict = {}
+
+
+def compile_away(fn, argtypes, fork) -> bool:
+    """Compile the dispatcher ``fn`` for ``argtypes`` in a forked copy of this
+    process, ``fork(work)`` (:func:`spacearm.output.fork_child`: the copy
+    ignores SIGINT and ends with this process), which writes numba's disk
+    cache while this process compiles something else; :func:`join_away`
+    waits for it, and ``fn.compile`` then loads its work from the cache.
+    Whether a copy was started (not if one runs already, if ``fn`` is
+    compiled, or if ``fork`` returns None).
+
+    The copy is forked while holding numba's compiler lock, so that no other
+    thread of this process is inside numba's compiler (whose locks the copy
+    would inherit held).  It says nothing on stderr (the compile notice is
+    this process's)."""
+    argtypes = tuple(argtypes)
+    if (fn, argtypes) in _AWAY or argtypes in fn.overloads:
+        return False
+    from numba.core.compiler_lock import global_compiler_lock
+
+    def work():
+        os.environ["SPACEARM_COMPILE_NOTICE"] = "0"
+        fn.compile(argtypes)
+
+    with global_compiler_lock:
+        child = fork(work)
+    if child is None:
+        return False
+    _AWAY[(fn, argtypes)] = child
+    return True
+
+
+class _Away:
+    """A call whose function a forked copy compiles (:func:`chosen_call`)."""
+
+    def __init__(self, fn, argtypes):
+        self.fn, self.argtypes = fn, argtypes
+
+
+def compiling_away(fn, argtypes) -> bool:
+    """Whether a forked copy compiles ``fn`` for ``argtypes`` (:func:`compile_away`)."""
+    return (fn, tuple(argtypes)) in _AWAY
+
+
+def join_away(fn, argtypes) -> None:
+    """Wait for the forked copy compiling ``fn`` for ``argtypes``, if any.  An
+    interrupt (Ctrl-C) while waiting kills the copy (which ignores SIGINT)
+    and goes on; a copy that failed leaves the compile to this process."""
+    child = _AWAY.pop((fn, tuple(argtypes)), None)
+    if child is None:
+        return
+    try:
+        child.wait()
+    except BaseException:   # interrupted: the copy must not outlive the wait
+        child.kill()
+        child.wait()
+        raise
 
 
 def load_cached(fn, argtypes) -> bool:
@@ -314,6 +354,10 @@ def chosen_call(choose, n_args: int, n_codes: int):
     """An ``@intrinsic`` of ``n_args`` arguments that calls the compiled
     function ``choose(*types)`` picks when the call is typed, with the
     arguments after the first ``n_codes`` (compile-time codes, dropped).
+    A function that a forked copy compiles (:func:`compile_away`; it must
+    return nothing) is typed without waiting for it, and its code is awaited
+    and loaded from the disk cache when the call is lowered: the caller's
+    typing (and the compiles it starts) runs beside the copy.
 
     What numba does for a call of a dispatcher, without the overload that
     would otherwise pick it: numba compiles an ``@overload``'s implementation
@@ -326,6 +370,9 @@ def chosen_call(choose, n_args: int, n_codes: int):
     def typer(typingctx, args):
         fn = choose(*args)
         argtypes = tuple(types.unliteral(a) for a in args[n_codes:])
+        if compiling_away(fn, argtypes):   # typed now (it returns nothing), awaited when lowered
+            chosen[tuple(args)] = _Away(fn, argtypes)
+            return types.none(*args)
         fn.compile(argtypes)
         cres = fn.overloads[argtypes]
         chosen[tuple(args)] = cres
@@ -333,6 +380,14 @@ def chosen_call(choose, n_args: int, n_codes: int):
 
     def codegen(context, builder, sig, args):
         cres = chosen[tuple(sig.args)]
+        if isinstance(cres, _Away):   # compiled in a forked copy: in the disk cache now
+            fn, argtypes = cres.fn, cres.argtypes
+            join_away(fn, argtypes)
+            fn.compile(argtypes)
+            cres = fn.overloads[argtypes]
+            if cres.signature.return_type != sig.return_type:
+                raise TypingError(f"{fn.py_func.__qualname__}: returns "
+                                  f"{cres.signature.return_type}, typed as {sig.return_type}")
         context.active_code_library.add_linking_library(cres.library)
         vals = [context.cast(builder, v, fr, to) for v, fr, to in
                 zip(args[n_codes:], sig.args[n_codes:], cres.signature.args)]

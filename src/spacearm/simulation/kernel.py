@@ -604,28 +604,48 @@ def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
     """:func:`kernel`, compiled (or loaded) for the arguments ``args`` of its
     call, with every slot filled: ready to run.
 
-    On a cold cache, with :func:`compile_jobs` 2, the first slot function
-    that is not cached (a tree's plant step: the RK4 of the ABA, the largest
-    single compile) is compiled in a forked copy of this process
-    (:meth:`spacearm._jit.Linked.start`) while this one compiles the other
-    slots and the kernel; then it waits for the copy and loads its work from
-    numba's disk cache.  Both cores work on a first run: the same compiled
-    code, sooner."""
+    On a cold cache, with :func:`compile_jobs` 2, one independent part of
+    the work is compiled in a forked copy of this process
+    (:func:`spacearm._jit.compile_away`), which writes numba's disk cache,
+    while this process compiles the rest; then it loads the copy's work.  The
+    part is the first slot function that is not cached (a tree's plant step:
+    the RK4 of the ABA, the largest single compile), else the controller's
+    step (with its model), whose call the kernel's typing passes without
+    waiting (:func:`spacearm._jit.chosen_call`).  Both cores work on a first
+    run: the same compiled code, sooner."""
     from spacearm import _jit
 
     run = _kernel(plant, ctrl, model, version())
     todo = [fn for fn in _linked(plant, model) if not fn.load()]
-    if todo and compile_jobs() > 1:
+    if compile_jobs() > 1:
         sig = tuple(run.typeof_pyval(a) for a in args)
-        if len(todo) > 1 or not _jit.load_cached(run, sig):   # work for both processes
+        if not _jit.load_cached(run, sig):
             from spacearm.output import fork_child
 
-            todo[0].start(fork_child)
+            if todo:
+                todo[0].start(fork_child)
+            else:
+                step = _controller_call(ctrl, model, version())
+                argtypes = _controller_types(model)
+                if not _jit.load_cached(step, argtypes):
+                    _jit.compile_away(step, argtypes, fork_child)
             for fn in todo[1:]:
                 fn.ready()
             run.compile(sig)
-    prepare(plant, model)   # waits for the copy; loads or compiles what is left
+    prepare(plant, model)   # waits for a copy still running; loads or compiles what is left
     return run
+
+
+def _controller_types(MODEL: int) -> tuple:
+    """The types of a controller step's arguments after its code, as the
+    kernels' control period passes them: the bundles of contiguous views,
+    the time, y, r and tau (contiguous)."""
+    from numba import typeof, types
+
+    f1, i2 = np.zeros(1), np.zeros((1, 1), dtype=np.int64)
+    vec = types.Array(types.float64, 1, "C")
+    return (typeof(ControllerArrays(f1, f1, f1, f1)),
+            typeof(backends.by_code(MODEL).model(i2, f1, f1)), types.float64, vec, vec, vec)
 
 
 # ---------------------------------------------------------------- the step kernel
