@@ -211,3 +211,60 @@ print(json.dumps({"applied": _numba_tune.applied(), "bits": out.view(np.int64).t
     assert np.max(np.abs(got - ref)) <= 4 * np.spacing(1.0)
     assert math.copysign(1.0, got[0]) == -1.0
 
+
+
+CHOSEN = r"""
+import json
+from numba import types
+from numba.core import event as ev
+from spacearm._jit import chosen_call, compile_away, compiling_away, jit, load_cached
+from spacearm.output import fork_child
+
+F1 = types.Array(types.float64, 1, "C")
+
+@jit(nrt=False)
+def step(a, x):
+    for i in range(a.shape[0]):
+        a[i] = a[i] * x - 2.0
+
+call = chosen_call(lambda a, x: step, 2, 0)
+compiled = []
+
+class Seen(ev.Listener):
+    def on_start(self, e):
+        compiled.append(e.data["dispatcher"].py_func.__name__)
+    def on_end(self, e):
+        pass
+
+@jit(nrt=False)
+def caller(a):
+    call(a, 0.5)
+
+with ev.install_listener("numba:compile", Seen()):
+    cached = load_cached(step, (F1, types.float64))
+    away = (not cached) and compile_away(step, (F1, types.float64), fork_child)
+    pending = compiling_away(step, (F1, types.float64))
+    if not load_cached(caller, (F1,)):
+        caller.compile((F1,))         # typed without waiting; the copy's work linked in
+import numpy as np
+a = np.arange(3.0)
+caller(a)
+print(json.dumps({"cached": cached, "away": away, "pending": pending, "compiled": compiled,
+                  "after": compiling_away(step, (F1, types.float64)), "a": a.tolist()}))
+"""
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="fork: Linux")
+def test_a_chosen_call_of_a_function_compiled_away_waits_only_when_lowered(tmp_path):
+    """kernel.compiled_kernel compiles the controller's step in a forked copy:
+    the kernel's typing of the call does not wait, its lowering loads the
+    copy's work from the cache (this process never compiles it); a new
+    process loads both."""
+    first = _fresh(tmp_path, CHOSEN)
+    assert (first["cached"], first["away"], first["pending"], first["after"]) == (
+        False, True, True, False)
+    assert "step" not in first["compiled"] and "caller" in first["compiled"]
+    np.testing.assert_array_equal(first["a"], [-2.0, -1.5, -1.0])   # a * 0.5 - 2
+    second = _fresh(tmp_path, CHOSEN)
+    assert (second["cached"], second["away"], second["compiled"]) == (True, False, [])
+    assert second["a"] == first["a"]
