@@ -10,9 +10,14 @@ budgets, each in a fresh Python process with an empty ``NUMBA_CACHE_DIR``:
   and NSMCTC through ``scenarios.run`` and ``evaluate``, then
   ``sa.simulate`` of a FixedBaseArm), budget 10 s.
 
-The figure is the CPU time (user + system) of the child process, from
-``os.wait4``: the time the machine spent, which other jobs inflate much less
-than the wall time (printed beside it, with the load average).  A second run
+The figures are the CPU time (user + system) of the child process, from
+``os.wait4`` (with the forked copies it compiles in and reaps:
+``SPACEARM_COMPILE_JOBS``, ``kernel.compiled_kernel``): the time the machine
+spent, which other jobs inflate much less than the wall time; and the wall
+time, what the user waits, which the forked compile makes shorter than the
+CPU time on a machine with a free core (on a loaded one it cannot: compare
+``--jobs 1`` and ``--jobs 2`` in one sitting).  The load average is printed
+beside them.  A second run
 on the now warm cache is printed too (what every later run costs).  With
 ``--baseline OTHER/src`` (the ``src`` folder of another checkout, e.g. ``git
 worktree add --detach /tmp/base <commit>``) both versions are measured,
@@ -56,6 +61,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 SRC = HERE.parent / "src"
 BUDGET_S = {"servicer-simulate": 15.0, "api-snippet": 10.0}
+JOBS = None   # SPACEARM_COMPILE_JOBS of the children (--jobs), else theirs
 
 KERNELS = {  # name -> (scenario, controller)
     "paper-ctc": ("paper", "ctc"),
@@ -140,6 +146,8 @@ def measure_target(name: str, src: Path) -> dict:
     with tempfile.TemporaryDirectory(prefix="spacearm-bench-compile-") as tmp:
         env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(tmp, "numba"),
                "PYTHONPATH": str(src), "MPLBACKEND": "Agg"}
+        if JOBS is not None:
+            env["SPACEARM_COMPILE_JOBS"] = str(JOBS)
         before = load()
         cold_cpu, cold_wall = run_child(target_argv(name, os.path.join(tmp, "out1")), env)
         warm_cpu, warm_wall = run_child(target_argv(name, os.path.join(tmp, "out2")), env)
@@ -161,15 +169,19 @@ def targets(args) -> dict:
                       f"({m['cold_wall_s']:6.1f} s wall), warm {m['warm_cpu_s']:5.1f} s CPU; "
                       f"load {m['load_before']} -> {m['load_after']}", flush=True)
     rows = {}
-    print(f"\n{'target':18s}{'budget':>8s}" + "".join(f"{v + ' cold':>16s}" for v in versions)
-          + "   (best CPU of the rounds, s)")
+    print(f"\n{'target':18s}{'budget':>8s}" + "".join(f"{v + ' cold':>22s}" for v in versions)
+          + "   (best CPU / best wall of the rounds, s)")
     for t in args.targets:
         best = {v: min(m["cold_cpu_s"] for m in rounds[v][t]) for v in versions}
+        wall = {v: min(m["cold_wall_s"] for m in rounds[v][t]) for v in versions}
         rows[t] = {"budget_s": BUDGET_S[t], **{f"{v}_cold_cpu_s": b for v, b in best.items()},
+                   **{f"{v}_cold_wall_s": b for v, b in wall.items()},
                    "rounds": {v: rounds[v][t] for v in versions}}
-        line = f"{t:18s}{BUDGET_S[t]:8.1f}" + "".join(f"{b:16.1f}" for b in best.values())
+        line = f"{t:18s}{BUDGET_S[t]:8.1f}" + "".join(f"{best[v]:13.1f} /{wall[v]:6.1f}"
+                                                      for v in versions)
         if "baseline" in best:
-            line += f"   current/baseline {best['current'] / best['baseline']:.2f}"
+            line += (f"   current/baseline CPU {best['current'] / best['baseline']:.2f}, "
+                     f"wall {wall['current'] / wall['baseline']:.2f}")
         print(line)
     return rows
 
@@ -200,7 +212,11 @@ def main(argv=None) -> int:
                     help="measure these kernels instead of the targets")
     ap.add_argument("--passes", action="store_true", help="list the kernel's slowest passes")
     ap.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    ap.add_argument("--jobs", type=int, choices=(1, 2), default=None,
+                    help="SPACEARM_COMPILE_JOBS of the targets' processes (default: theirs)")
     args = ap.parse_args(argv)
+    global JOBS
+    JOBS = args.jobs
     if args.kernels is None:
         rows = targets(args)
         if args.json:

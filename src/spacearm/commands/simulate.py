@@ -497,6 +497,24 @@ def _warn_velocity(sc, peak_rate) -> None:
                 "enforced in it)\n")
 
 
+def _compile_ahead(args) -> None:
+    """A robot on a free base runs on the spatial tree: start compiling its
+    plant step (the RK4 of the ABA, the longest part of a first run) in a
+    forked copy now, beside the loading and the checks of the robot, which
+    compile too (:func:`spacearm.simulation.kernel.compile_ahead`)."""
+    if args.robot is None:
+        return
+    from spacearm.models.robot import intended_bases, packaged_robots
+
+    base = args.base or (intended_bases(args.robot)[0] if args.robot in packaged_robots()
+                         else None)
+    if base == "free":
+        from spacearm.models.backends import tree
+        from spacearm.simulation import kernel
+
+        kernel.compile_ahead(tree.SPATIAL)
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -504,6 +522,7 @@ def run(args) -> int:
 
     files = FILES + (("animation.gif",) if args.animate else ())
     out = check_out_dir(args.out, files)
+    _compile_ahead(args)
     sc, ctrl, trajectory, t_final = _load(args)
     from spacearm import basemotion, units
 

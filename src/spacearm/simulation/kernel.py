@@ -636,6 +636,24 @@ def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
     return run
 
 
+def compile_ahead(backend) -> bool:
+    """Start compiling the first slot function of ``backend`` (a
+    :class:`~spacearm.models.backends.Backend`) that is not cached, in a
+    forked copy of this process (:func:`compile_jobs` 2), for a kernel that
+    this process compiles later (:func:`compiled_kernel` then waits for the
+    copy): whether a copy was started.  For a caller that knows the backend
+    before the robot is built and checked, which compiles too (``spacearm
+    simulate`` with a robot on a free base: the spatial tree)."""
+    if compile_jobs() < 2:
+        return False
+    from spacearm.output import fork_child
+
+    for fn in backend.linked:
+        if not fn.load():
+            return fn.start(fork_child)
+    return False
+
+
 def _controller_types(MODEL: int) -> tuple:
     """The types of a controller step's arguments after its code, as the
     kernels' control period passes them: the bundles of contiguous views,
