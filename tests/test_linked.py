@@ -268,3 +268,25 @@ def test_a_chosen_call_of_a_function_compiled_away_waits_only_when_lowered(tmp_p
     second = _fresh(tmp_path, CHOSEN)
     assert (second["cached"], second["away"], second["compiled"]) == (True, False, [])
     assert second["a"] == first["a"]
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="fork: Linux")
+def test_compile_jobs_uses_a_second_process_only_on_a_free_core(monkeypatch):
+    import os
+
+    from spacearm.simulation import kernel
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.delenv("SPACEARM_COMPILE_JOBS", raising=False)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.3, 0.3, 0.3))
+    assert kernel.compile_jobs() == 2
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.9, 1.5, 1.0))   # another job on a core
+    assert kernel.compile_jobs() == 1
+    monkeypatch.setenv("SPACEARM_COMPILE_JOBS", "2")                 # asked for: given
+    assert kernel.compile_jobs() == 2
+    monkeypatch.setenv("SPACEARM_COMPILE_JOBS", "1")
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert kernel.compile_jobs() == 1
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    monkeypatch.setenv("SPACEARM_COMPILE_JOBS", "2")
+    assert kernel.compile_jobs() == 1

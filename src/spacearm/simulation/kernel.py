@@ -588,16 +588,22 @@ def _linked(plant: int, model: int) -> tuple:
 
 
 def compile_jobs() -> int:
-    """How many processes a cold compile may use: 2 on a machine of two
-    cores or more, unless ``SPACEARM_COMPILE_JOBS=1`` (or 0) in the
-    environment; 1 where processes cannot be forked (not Linux)."""
+    """How many processes a cold compile uses: ``SPACEARM_COMPILE_JOBS`` (1
+    or 2) in the environment, else 2 when a core is free (Linux, two cores or
+    more, the load average of the last minute below the cores minus one: on
+    a busy machine a second compiling process would only share this one's
+    core), else 1.  Never 2 where processes cannot be forked (not Linux)."""
     if not sys.platform.startswith("linux"):
         return 1
+    cores = os.cpu_count() or 1
+    given = os.environ.get("SPACEARM_COMPILE_JOBS", "").strip()
+    if given in ("1", "2"):
+        return min(int(given), max(cores, 1), 2)
     try:
-        jobs = int(os.environ.get("SPACEARM_COMPILE_JOBS", "2"))
-    except ValueError:
-        jobs = 2
-    return max(1, min(jobs, 2, os.cpu_count() or 1))
+        idle = os.getloadavg()[0] < cores - 1
+    except OSError:
+        idle = False
+    return 2 if cores >= 2 and idle else 1
 
 
 def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
