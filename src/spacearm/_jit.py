@@ -243,19 +243,19 @@ def compile_away(fn, argtypes, fork) -> bool:
     would inherit held).  It says nothing on stderr (the compile notice is
     this process's)."""
     argtypes = tuple(argtypes)
-    if (fn, argtypes) in _AWAY or argtypes in fn.overloads:
-        return False
     from numba.core.compiler_lock import global_compiler_lock
 
     def work():
         os.environ["SPACEARM_COMPILE_NOTICE"] = "0"
         fn.compile(argtypes)
 
-    with global_compiler_lock:
+    with global_compiler_lock:   # also makes the check and the fork one step for threads
+        if (fn, argtypes) in _AWAY or argtypes in fn.overloads:
+            return False
         child = fork(work)
-    if child is None:
-        return False
-    _AWAY[(fn, argtypes)] = child
+        if child is None:
+            return False
+        _AWAY[(fn, argtypes)] = child
     return True
 
 
