@@ -36,7 +36,7 @@ import os
 
 import numba
 
-CHECKED = ("0.60", "0.61", "0.62", "0.63", "0.64", "0.65", "0.66", "0.67", "0.68")
+CHECKED = ("0.68",)   # the numba versions whose inline_closurecall this was read against
 _applied = False
 
 
