@@ -7,6 +7,7 @@ removes a branch from every division in the hot loop.
 """
 
 import hashlib
+import os
 from functools import cache
 from pathlib import Path
 
@@ -16,6 +17,10 @@ from numba.core.errors import TypingError
 from numba.core.imputils import impl_ret_borrowed
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array
+
+from spacearm import _numba_tune
+
+_numba_tune.apply()   # numba's inlining copies its IR in one go (_numba_tune)
 
 OPTIONS = {"cache": True, "error_model": "numpy"}
 
@@ -105,7 +110,8 @@ def source_version() -> int:
     """
     h = hashlib.sha1()
     root = Path(__file__).resolve().parent
-    paths = [root / "_jit.py", root / "_fastmath.py", root / "layout.py", root / "disturbances.py",
+    paths = [root / "_jit.py", root / "_numba_tune.py", root / "_fastmath.py",
+             root / "layout.py", root / "disturbances.py",
              *(root / "simulation" / f for f in ("kernel.py", "hardware.py", "status.py")),
              root / "models" / "_generated.py", root / "models" / "spatial.py",
              root / "models" / "planar.py", *(root / "models" / "backends").glob("*.py"),
@@ -153,6 +159,12 @@ class Linked:
     loaded from the cache (the kernels' factories, the backends' packing).
     Until then the slot holds numba's ``nrt_unresolved_abort``: a call
     raises RuntimeError, it does not crash.
+
+    :meth:`start` compiles it in a forked copy of the process instead, which
+    writes numba's disk cache while this process compiles something else (the
+    kernel that calls it: its typing does not wait for a function being
+    compiled elsewhere); :meth:`ready` then waits for the copy and loads the
+    function from the cache (or compiles it, should the copy have failed).
     """
 
     def __init__(self, fn, argtypes, name: str):
@@ -176,15 +188,127 @@ class Linked:
         rtsys.initialize(cpu_target.target_context)
         self._slot.value = rtsys.library.get_pointer_to_function("nrt_unresolved_abort")
 
-    def ready(self):
-        """Compile or load the function; put its address in the slot."""
-        if self._filled:
-            return self
-        self.fn.compile(self.argtypes)
+    @property
+    def pending(self) -> bool:
+        """Whether a forked copy is compiling it (:meth:`start`)."""
+        return compiling_away(self.fn, self.argtypes)
+
+    def _fill(self):
         cres = self.fn.overloads[self.argtypes]
         self._slot.value = cres.library.get_pointer_to_function(cres.fndesc.mangled_name)
         self._filled = True
         return self
+
+    def load(self) -> bool:
+        """Fill the slot from numba's disk cache only (no compile): whether
+        it is filled."""
+        if not self._filled and not self.pending and load_cached(self.fn, self.argtypes):
+            self._fill()
+        return self._filled
+
+    def start(self, fork) -> bool:
+        """Compile it in a forked copy of this process (:func:`compile_away`),
+        unless it is filled or being compiled already; whether a copy was
+        started."""
+        return not self._filled and compile_away(self.fn, self.argtypes, fork)
+
+    def ready(self):
+        """Compile or load the function; put its address in the slot.  If a
+        forked copy compiles it (:meth:`start`), wait for it first and load
+        what it wrote to the cache."""
+        if self._filled:
+            return self
+        join_away(self.fn, self.argtypes)
+        self.fn.compile(self.argtypes)
+        return self._fill()
+
+
+# ------------------------------------------------- compiled in a forked copy
+
+# (dispatcher, argtypes) -> the forked copy of this process compiling it
+_AWAY: dict = {}
+
+
+def compile_away(fn, argtypes, fork) -> bool:
+    """Compile the dispatcher ``fn`` for ``argtypes`` in a forked copy of this
+    process, ``fork(work)`` (:func:`spacearm.output.fork_child`: the copy
+    ignores SIGINT and ends with this process), which writes numba's disk
+    cache while this process compiles something else; :func:`join_away`
+    waits for it, and ``fn.compile`` then loads its work from the cache.
+    Whether a copy was started (not if one runs already, if ``fn`` is
+    compiled, or if ``fork`` returns None).
+
+    The copy is forked while holding numba's compiler lock, so that no other
+    thread of this process is inside numba's compiler (whose locks the copy
+    would inherit held).  It says nothing on stderr (the compile notice is
+    this process's)."""
+    argtypes = tuple(argtypes)
+    from numba.core.compiler_lock import global_compiler_lock
+
+    def work():
+        os.environ["SPACEARM_COMPILE_NOTICE"] = "0"
+        fn.compile(argtypes)
+
+    with global_compiler_lock:   # also makes the check and the fork one step for threads
+        if (fn, argtypes) in _AWAY or argtypes in fn.overloads:
+            return False
+        child = fork(work)
+        if child is None:
+            return False
+        _AWAY[(fn, argtypes)] = child
+    return True
+
+
+class _Away:
+    """A call whose function a forked copy compiles (:func:`chosen_call`)."""
+
+    def __init__(self, fn, argtypes):
+        self.fn, self.argtypes = fn, argtypes
+
+
+def compiling_away(fn, argtypes) -> bool:
+    """Whether a forked copy compiles ``fn`` for ``argtypes`` (:func:`compile_away`)."""
+    return (fn, tuple(argtypes)) in _AWAY
+
+
+def join_away(fn, argtypes) -> None:
+    """Wait for the forked copy compiling ``fn`` for ``argtypes``, if any.  An
+    interrupt (Ctrl-C) while waiting kills the copy (which ignores SIGINT)
+    and goes on; a copy that failed leaves the compile to this process."""
+    child = _AWAY.pop((fn, tuple(argtypes)), None)
+    if child is None:
+        return
+    try:
+        child.wait()
+    except BaseException:   # interrupted: the copy must not outlive the wait
+        child.kill()
+        child.wait()
+        raise
+
+
+def load_cached(fn, argtypes) -> bool:
+    """Load ``fn`` (a dispatcher) for ``argtypes`` from numba's disk cache,
+    never compiling: whether it is in memory now.  What ``Dispatcher.compile``
+    does before it compiles (numba 0.6x); False where the dispatcher has no
+    such cache."""
+    from numba.core.compiler_lock import global_compiler_lock
+
+    argtypes = tuple(argtypes)
+    if argtypes in fn.overloads:
+        return True
+    cache_ = getattr(fn, "_cache", None)
+    if cache_ is None or not hasattr(cache_, "load_overload"):
+        return False
+    with global_compiler_lock:
+        cres = cache_.load_overload(argtypes, fn.targetctx)
+        if cres is None:
+            return False
+        if hasattr(fn, "_cache_hits"):
+            fn._cache_hits[argtypes] += 1
+        if not cres.objectmode:
+            fn.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+        fn.add_overload(cres)
+    return True
 
 
 def linked_call(linked: Linked):
@@ -198,7 +322,8 @@ def linked_call(linked: Linked):
         got = tuple(types.unliteral(a) for a in args)
         if got != linked.argtypes:
             raise TypingError(f"{linked.symbol}: compiled for {linked.argtypes}, called with {got}")
-        linked.ready()
+        if not linked.pending:   # else a forked copy compiles it, and ready() waits
+            linked.ready()
         return types.void(*linked.argtypes)
 
     def codegen(context, builder, sig, args):
@@ -229,6 +354,10 @@ def chosen_call(choose, n_args: int, n_codes: int):
     """An ``@intrinsic`` of ``n_args`` arguments that calls the compiled
     function ``choose(*types)`` picks when the call is typed, with the
     arguments after the first ``n_codes`` (compile-time codes, dropped).
+    A function that a forked copy compiles (:func:`compile_away`; it must
+    return nothing) is typed without waiting for it, and its code is awaited
+    and loaded from the disk cache when the call is lowered: the caller's
+    typing (and the compiles it starts) runs beside the copy.
 
     What numba does for a call of a dispatcher, without the overload that
     would otherwise pick it: numba compiles an ``@overload``'s implementation
@@ -241,6 +370,9 @@ def chosen_call(choose, n_args: int, n_codes: int):
     def typer(typingctx, args):
         fn = choose(*args)
         argtypes = tuple(types.unliteral(a) for a in args[n_codes:])
+        if compiling_away(fn, argtypes):   # typed now (it returns nothing), awaited when lowered
+            chosen[tuple(args)] = _Away(fn, argtypes)
+            return types.none(*args)
         fn.compile(argtypes)
         cres = fn.overloads[argtypes]
         chosen[tuple(args)] = cres
@@ -248,6 +380,14 @@ def chosen_call(choose, n_args: int, n_codes: int):
 
     def codegen(context, builder, sig, args):
         cres = chosen[tuple(sig.args)]
+        if isinstance(cres, _Away):   # compiled in a forked copy: in the disk cache now
+            fn, argtypes = cres.fn, cres.argtypes
+            join_away(fn, argtypes)
+            fn.compile(argtypes)
+            cres = fn.overloads[argtypes]
+            if cres.signature.return_type != sig.return_type:
+                raise TypingError(f"{fn.py_func.__qualname__}: returns "
+                                  f"{cres.signature.return_type}, typed as {sig.return_type}")
         context.active_code_library.add_linking_library(cres.library)
         vals = [context.cast(builder, v, fr, to) for v, fr, to in
                 zip(args[n_codes:], sig.args[n_codes:], cres.signature.args)]

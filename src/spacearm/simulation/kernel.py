@@ -34,6 +34,8 @@ Per control sample k (t_k = t0 + k Ts, Ts = n_sub dt), for n joints:
 from __future__ import annotations
 
 import math
+import os
+import sys
 from functools import cache
 from typing import NamedTuple
 
@@ -577,6 +579,97 @@ def kernel(plant: int, ctrl: int, model: int):
     backend, the controller, the model's backend), over a batch (GIL released)."""
     prepare(plant, model)
     return _kernel(plant, ctrl, model, version())
+
+
+def _linked(plant: int, model: int) -> tuple:
+    """The slot functions of the plant's and the model's backends, each once."""
+    return tuple(dict.fromkeys(backends.by_code(plant).linked
+                               + backends.by_code(model).linked))
+
+
+def compile_jobs() -> int:
+    """How many processes a cold compile uses: ``SPACEARM_COMPILE_JOBS`` (1
+    or 2) in the environment, else 2 when a core is free (Linux, two cores or
+    more, the load average of the last minute below the cores minus one: on
+    a busy machine a second compiling process would only share this one's
+    core), else 1.  Never 2 where processes cannot be forked (not Linux)."""
+    if not sys.platform.startswith("linux"):
+        return 1
+    cores = os.cpu_count() or 1
+    given = os.environ.get("SPACEARM_COMPILE_JOBS", "").strip()
+    if given in ("1", "2"):
+        return min(int(given), max(cores, 1), 2)
+    try:
+        idle = os.getloadavg()[0] < cores - 1
+    except OSError:
+        idle = False
+    return 2 if cores >= 2 and idle else 1
+
+
+def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
+    """:func:`kernel`, compiled (or loaded) for the arguments ``args`` of its
+    call, with every slot filled: ready to run.
+
+    On a cold cache, with :func:`compile_jobs` 2, one independent part of
+    the work is compiled in a forked copy of this process
+    (:func:`spacearm._jit.compile_away`), which writes numba's disk cache,
+    while this process compiles the rest; then it loads the copy's work.  The
+    part is the first slot function that is not cached (a tree's plant step:
+    the RK4 of the ABA, the largest single compile), else the controller's
+    step (with its model), whose call the kernel's typing passes without
+    waiting (:func:`spacearm._jit.chosen_call`).  Both cores work on a first
+    run: the same compiled code, sooner."""
+    from spacearm import _jit
+
+    run = _kernel(plant, ctrl, model, version())
+    todo = [fn for fn in _linked(plant, model) if not fn.load()]
+    if compile_jobs() > 1:
+        sig = tuple(run.typeof_pyval(a) for a in args)
+        if not _jit.load_cached(run, sig):
+            from spacearm.output import fork_child
+
+            if todo:
+                todo[0].start(fork_child)
+            else:
+                step = _controller_call(ctrl, model, version())
+                argtypes = _controller_types(model)
+                if not _jit.load_cached(step, argtypes):
+                    _jit.compile_away(step, argtypes, fork_child)
+            for fn in todo[1:]:
+                fn.ready()
+            run.compile(sig)
+    prepare(plant, model)   # waits for a copy still running; loads or compiles what is left
+    return run
+
+
+def compile_ahead(backend) -> bool:
+    """Start compiling the first slot function of ``backend`` (a
+    :class:`~spacearm.models.backends.Backend`) that is not cached, in a
+    forked copy of this process (:func:`compile_jobs` 2), for a kernel that
+    this process compiles later (:func:`compiled_kernel` then waits for the
+    copy): whether a copy was started.  For a caller that knows the backend
+    before the robot is built and checked, which compiles too (``spacearm
+    simulate`` with a robot on a free base: the spatial tree)."""
+    if compile_jobs() < 2:
+        return False
+    from spacearm.output import fork_child
+
+    for fn in backend.linked:
+        if not fn.load():
+            return fn.start(fork_child)
+    return False
+
+
+def _controller_types(MODEL: int) -> tuple:
+    """The types of a controller step's arguments after its code, as the
+    kernels' control period passes them: the bundles of contiguous views,
+    the time, y, r and tau (contiguous)."""
+    from numba import typeof, types
+
+    f1, i2 = np.zeros(1), np.zeros((1, 1), dtype=np.int64)
+    vec = types.Array(types.float64, 1, "C")
+    return (typeof(ControllerArrays(f1, f1, f1, f1)),
+            typeof(backends.by_code(MODEL).model(i2, f1, f1)), types.float64, vec, vec, vec)
 
 
 # ---------------------------------------------------------------- the step kernel
