@@ -26,14 +26,12 @@ import os
 import time
 
 import numpy as np
+from bench_nsmctc_step import step_loop  # a sibling script
 from numba import njit
 
 import spacearm as sa
-from spacearm._jit import version
-from spacearm.controllers.base import ControllerArrays
-from spacearm.experiments import cost
 from spacearm.models.backends import closed_form as cf
-from spacearm.scenarios import load_scenario, run
+from spacearm.scenarios import load_scenario
 
 LAWS = ("pd", "ctc", "smc", "nsmctc")
 
@@ -83,18 +81,10 @@ def step_loops(sc, law):
         ctrl = sc.controller(law)
         if var == "glibc":
             ctrl = on_glibc(sc, law)[1]
-        r = run(sc, ctrl, trajectory="sine", t_final=1.0)
-        Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))
-        R = np.ascontiguousarray(np.hstack([r.q_ref, r.qd_ref, r.qdd_ref]))
-        m = ctrl.model
-        loop = cost._step_loop(ctrl.code, m.backend.code, version())
-        b = m.backend.model(np.ascontiguousarray(m.topology), m.model_params,
-                            np.zeros(m.model_work_size()))
+        loop, b, Y, R, fresh = step_loop(sc, ctrl, 1.0)
 
-        def go(ctrl=ctrl, loop=loop, b=b, Y=Y, R=R):
-            c = ControllerArrays(ctrl.params_vector(), ctrl.initial_state(),
-                                 np.zeros(ctrl.work_size()), np.zeros(len(ctrl.log_names())))
-            loop(c, b, Y, R, np.zeros(2), 10)
+        def go(loop=loop, b=b, Y=Y, R=R, fresh=fresh):
+            loop(fresh(), b, Y, R, np.zeros(2), 10)
         out[var] = (go, 10 * Y.shape[0])
     return out
 
