@@ -53,7 +53,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from spacearm.envs.tracking import _number, _whole, check_actions
-from spacearm.envs.vector import env_seeds, vector_arguments
+from spacearm.envs.vector import declare_spaces, env_seeds, vector_arguments
 from spacearm.mission import grasp_kernel as gk
 from spacearm.mission.contact import S_C, S_H, S_P, STATE_SIZE
 from spacearm.mission.gripper import OUTCOMES, target_state
@@ -287,16 +287,7 @@ class Capture3DVectorEnv(VectorEnv):
         self.num_envs = N = vector_arguments(num_envs, render_mode, 100_000)
         self.task = task = Capture3DTask(**kwargs)
         self.batch = Capture3DBatch(task, N)
-        n = task.n_joints
-        self.single_action_space = spaces.Box(-1.0, 1.0, (n,), np.float64)
-        self.single_observation_space = spaces.Box(task.obs_low, task.obs_high,
-                                                   dtype=np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, (N, n), np.float64)
-        self.observation_space = spaces.Box(np.tile(task.obs_low, (N, 1)),
-                                            np.tile(task.obs_high, (N, 1)), dtype=np.float64)
-        self._rngs = [seeding.np_random(None)[0] for _ in range(N)]
-        self._steps = np.zeros(N, dtype=np.int64)
-        self._autoreset = np.zeros(N, dtype=bool)
+        declare_spaces(self, task, N)
         self._ready = False
 
     def _infos(self, truncated=None) -> dict:

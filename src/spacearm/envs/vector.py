@@ -58,6 +58,21 @@ def env_seeds(seed, num_envs: int) -> list:
     return seeds
 
 
+def declare_spaces(env, task, N: int) -> None:
+    """``env``'s action and observation spaces (single and batched: actions in
+    [-1, 1] per joint, the task's observation bounds), one seeded generator,
+    step counter and autoreset flag per environment."""
+    n = task.n_joints
+    env.single_action_space = spaces.Box(-1.0, 1.0, (n,), np.float64)
+    env.single_observation_space = spaces.Box(task.obs_low, task.obs_high, dtype=np.float64)
+    env.action_space = spaces.Box(-1.0, 1.0, (N, n), np.float64)
+    env.observation_space = spaces.Box(np.tile(task.obs_low, (N, 1)),
+                                       np.tile(task.obs_high, (N, 1)), dtype=np.float64)
+    env._rngs = [seeding.np_random(None)[0] for _ in range(N)]
+    env._steps = np.zeros(N, dtype=np.int64)
+    env._autoreset = np.zeros(N, dtype=bool)
+
+
 class BatchVectorEnv(VectorEnv):
     """What the vector environments share: N environments of one task
     (``TrackingTask`` or ``CaptureTask``), its batch ``self._batch`` (the
@@ -76,17 +91,8 @@ class BatchVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.num_envs = N = vector_arguments(num_envs, render_mode, 1_000_000)
         self.task = task = make_task(**kwargs)
-        n = task.n_joints
-        self.single_action_space = spaces.Box(-1.0, 1.0, (n,), np.float64)
-        self.single_observation_space = spaces.Box(task.obs_low, task.obs_high,
-                                                   dtype=np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, (N, n), np.float64)
-        self.observation_space = spaces.Box(np.tile(task.obs_low, (N, 1)),
-                                            np.tile(task.obs_high, (N, 1)), dtype=np.float64)
-        self._rngs = [seeding.np_random(None)[0] for _ in range(N)]
+        declare_spaces(self, task, N)
         self._samples: list = [None] * N
-        self._steps = np.zeros(N, dtype=np.int64)
-        self._autoreset = np.zeros(N, dtype=bool)
         self._status = np.zeros(N, dtype=np.int64)
         self._names = np.array([st.name(c) for c in sorted(st.STATUSES)], dtype=object)
         self._trails: list[list] = [[] for _ in range(N)]

@@ -214,6 +214,11 @@ class FixtureMotion:
 
     def attitude(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(R body -> world (3, 3), body rate (3,)) at time t >= t0."""
+        q, w = self._state(t)
+        return quat_matrix(q), w
+
+    def _state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(quaternion, body rate) at t: the tabulated node before t, advanced."""
         x = (t - self.t0) / self.step
         k = min(max(int(math.floor(x)), 0), self.Q.shape[0] - 1)
         q, w = self.Q[k].copy(), self.W[k].copy()
@@ -221,20 +226,13 @@ class FixtureMotion:
         if abs(dt) > 1e-15:
             m = max(1, math.ceil(abs(dt) / self.step * self.sub))
             advance(self.I9, self.Iinv9, q, w, dt / m, m)
-        return quat_matrix(q), w
+        return q, w
 
     def attitudes(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`attitude` at many times: (R (n, 3, 3), body rates (n, 3))."""
         Q, W = np.empty((len(times), 4)), np.empty((len(times), 3))
         for i, t in enumerate(np.asarray(times, float)):
-            x = (t - self.t0) / self.step
-            k = min(max(int(math.floor(x)), 0), self.Q.shape[0] - 1)
-            q, w = self.Q[k].copy(), self.W[k].copy()
-            dt = t - (self.t0 + k * self.step)
-            if abs(dt) > 1e-15:
-                m = max(1, math.ceil(abs(dt) / self.step * self.sub))
-                advance(self.I9, self.Iinv9, q, w, dt / m, m)
-            Q[i], W[i] = q, w
+            Q[i], W[i] = self._state(float(t))
         return Rotation.from_quat(Q).as_matrix(), W
 
     def goals(self, times: np.ndarray, t_c: float, distance: float = 0.0,

@@ -787,7 +787,6 @@ def tracked_run(tree, state, law, clock, logs, work):
     T, h = clock
     Q, V, P, U = logs
     W, scratch, tau, m6, e = work
-    kp, kd = law.gains[GAIN_KP], law.gains[GAIN_KD]
     n = T.shape[0] - 1
     nv = v.shape[0]
     nj = nv - NB
@@ -801,20 +800,10 @@ def tracked_run(tree, state, law, clock, logs, work):
             P[k, r] += m6[r]
         if k == n:
             break
-        t = T[k]
-        j, u = _bracket(t, law.t_ref)
-        for i in range(nj):
-            qr = _lerp(law.q_ref, law.t_ref, j, u, i)
-            qdr = _lerp(law.qd_ref, law.t_ref, j, u, i)
-            e[i] = kp * (qr - q[NQB + i]) + kd * (qdr - v[NB + i])
-        j, u = _bracket(t, law.t_ff)
         for r in range(NB):
             tau[r] = 0.0
+        _tracking(law, T[k], q, v, tau[NB:], e)
         for i in range(nj):
-            acc = 0.0
-            for m in range(nj):
-                acc += law.Hs[i, m] * e[m]
-            tau[NB + i] = _lerp(law.ff, law.t_ff, j, u, i) + acc
             U[k, i] = tau[NB + i]
         sp.rk4_step(topo, body, gravity, (q, v), (tau, tau, tau), h, (W, scratch))
 
