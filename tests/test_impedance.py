@@ -82,6 +82,25 @@ def test_frame_pose_and_jacobian_match_pinocchio(name, base):
         np.testing.assert_allclose(J, Jp, atol=1e-13)
 
 
+@pytest.mark.parametrize("name, base", [("servicer_7dof", "free"), ("servicer_7dof", "fixed"),
+                                        ("planar_3link", "fixed"), ("planar_3link", "planar")])
+def test_the_neutral_pose_numpy_matches_the_compiled_kinematics(name, base):
+    """pack_chain folds the base bodies' neutral poses in with NumPy (nothing
+    compiled at a scenario's load): the same poses as the compiled forward
+    kinematics at the neutral configuration, for every body."""
+    from spacearm.models import spatial as sp
+    from spacearm.models.chain import _neutral_pose
+
+    robot = Robot.packaged(name, base=base)
+    topo, body = robot.tree.topo, robot.tree.body
+    W = sp.make_workspace(topo.shape[0])
+    sp.forward_kinematics(topo, body, robot.full_q(robot.neutral()), W)
+    for b in range(topo.shape[0]):
+        R, p = _neutral_pose(topo, body, b)
+        np.testing.assert_allclose(R.ravel(), W[b, sp.W_OR:sp.W_OR + 9], atol=1e-15)
+        np.testing.assert_allclose(p, W[b, sp.W_OP:sp.W_OP + 3], atol=1e-15)
+
+
 def test_a_bad_link_or_a_base_link_is_refused_naming_it():
     robot = Robot.packaged("planar_3link", base="fixed")
     with pytest.raises(SpacearmError, match=r"^link: expected one of"):

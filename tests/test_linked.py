@@ -271,6 +271,26 @@ def test_a_chosen_call_of_a_function_compiled_away_waits_only_when_lowered(tmp_p
 
 
 @pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="fork: Linux")
+def test_running_elsewhere_counts_a_busy_process():
+    """The count compile_jobs decides by: a process spinning beside this one
+    is counted (it is runnable at every sample)."""
+    import subprocess
+    import sys
+
+    from spacearm.simulation import kernel
+
+    quiet = kernel.running_elsewhere()
+    spin = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        import time
+        time.sleep(0.3)
+        busy = kernel.running_elsewhere()
+    finally:
+        spin.kill()
+        spin.wait()
+    assert busy >= 1 and busy >= quiet
+
+
 def test_compile_jobs_uses_a_second_process_only_on_a_free_core(monkeypatch):
     import os
 
@@ -278,15 +298,162 @@ def test_compile_jobs_uses_a_second_process_only_on_a_free_core(monkeypatch):
 
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     monkeypatch.delenv("SPACEARM_COMPILE_JOBS", raising=False)
-    monkeypatch.setattr(os, "getloadavg", lambda: (0.3, 0.3, 0.3))
+    monkeypatch.setattr(kernel, "running_elsewhere", lambda: 0)
     assert kernel.compile_jobs() == 2
-    monkeypatch.setattr(os, "getloadavg", lambda: (1.9, 1.5, 1.0))   # another job on a core
+    monkeypatch.setattr(kernel, "running_elsewhere", lambda: 1)      # another job on a core
     assert kernel.compile_jobs() == 1
     monkeypatch.setenv("SPACEARM_COMPILE_JOBS", "2")                 # asked for: given
     assert kernel.compile_jobs() == 2
     monkeypatch.setenv("SPACEARM_COMPILE_JOBS", "1")
-    monkeypatch.setattr(os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(kernel, "running_elsewhere", lambda: 0)
     assert kernel.compile_jobs() == 1
     monkeypatch.setattr(os, "cpu_count", lambda: 1)
     monkeypatch.setenv("SPACEARM_COMPILE_JOBS", "2")
     assert kernel.compile_jobs() == 1
+
+
+# ------------------------------------------- several compiled in turn in one copy
+
+TURNS = r"""
+import json, time
+from numba import types
+from numba.core import event as ev
+from spacearm import _jit
+from spacearm.output import fork_child
+
+F1 = types.Array(types.float64, 1, "C")
+
+@_jit.jit(nrt=False)
+def first(a):
+    for i in range(a.shape[0]):
+        a[i] = a[i] * 2.0
+
+@_jit.jit(nrt=False)
+def second(a):
+    for i in range(a.shape[0]):
+        a[i] = a[i] + 5.0
+
+compiled = []
+
+class Seen(ev.Listener):
+    def on_start(self, e):
+        compiled.append(e.data["dispatcher"].py_func.__name__)
+    def on_end(self, e):
+        pass
+
+with ev.install_listener("numba:compile", Seen()):
+    started = _jit.compile_away_in_turn([(first, (F1,)), (second, (F1,))], fork_child)
+    again = _jit.compile_away_in_turn([(first, (F1,))], fork_child)   # compiling already
+    time.sleep(0.5)                      # the copy claims `first` (a waiting one is taken back)
+    _jit.join_away(first, (F1,))         # waits for `first` only, then loads it
+    first.compile((F1,))
+    time.sleep(3.0)                      # the copy goes on to `second`, then ends
+    _jit.join_away(second, (F1,))
+    second.compile((F1,))
+import numpy as np
+a = np.arange(3.0)
+first(a)
+second(a)
+print(json.dumps({"started": started, "again": again, "compiled": compiled,
+                  "a": a.tolist(), "left": _jit.any_away()}))
+"""
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="fork: Linux")
+def test_a_copy_compiles_several_in_turn_and_each_is_awaited_alone(tmp_path):
+    """kernel._prefetch: one forked copy compiles the kernels a scenario's
+    other laws need, in turn; this process waits for the one it needs and
+    loads it from the cache (never compiling either)."""
+    out = _fresh(tmp_path, TURNS)
+    assert (out["started"], out["again"], out["left"]) == (True, False, False)
+    assert out["compiled"] == []
+    assert out["a"] == [5.0, 7.0, 9.0]   # a * 2 + 5
+
+
+def test_a_function_the_copy_has_not_started_is_taken_back():
+    """The state machine of compile_away_in_turn with a copy that never gets
+    to work: this process takes back what is still waiting, and the copy
+    would skip it (its claim fails)."""
+    from spacearm import _jit
+
+    class Idle:   # a forked copy that has not started its first compile
+        def poll(self):
+            return None
+
+    @_jit.jit(nrt=False)
+    def one(a):
+        a[0] = 1.0
+
+    @_jit.jit(nrt=False)
+    def two(a):
+        a[0] = 2.0
+
+    assert _jit.compile_away_in_turn([(one, (F1,)), (two, (F1,))], lambda work: Idle())
+    turn = _jit._AWAY[(two, (F1,))]
+    assert _jit.compiling_away(one, (F1,)) is False     # waiting: taken back
+    assert (one, (F1,)) not in _jit._AWAY
+    _jit.join_away(two, (F1,))                          # waiting: taken back, no wait
+    assert not _jit.any_away()
+    assert not turn._claim(_jit._Turn.COMPILING)        # the copy skips it
+    assert bytes(turn.shared[0][:]) == bytes([_jit._Turn.TAKEN] * 2)
+
+
+PREFETCH = r"""
+import json, os, re, sys
+from numba.core import event as ev
+from spacearm import _jit
+from spacearm.scenarios import SCENARIOS, load_scenario, run
+
+text = open(SCENARIOS["paper"]).read()
+for law in ("smc", "nsmctc"):   # a scenario comparing PD and CTC only
+    text = re.sub(r"\n\[controllers\." + law + r"\].*?(?=\n\[)", "", text, flags=re.S)
+path = os.path.join(sys.argv[1], "two-laws.toml")
+open(path, "w").write(text)
+sc = load_scenario(path)
+compiled = []
+
+class Seen(ev.Listener):
+    def on_start(self, e):
+        compiled.append(e.data["dispatcher"].py_func.__qualname__)
+    def on_end(self, e):
+        pass
+
+a = run(sc, "pd", t_final=0.05)
+away = sorted(k[0].py_func.__qualname__ for k in _jit._AWAY)
+with ev.install_listener("numba:compile", Seen()):
+    b = run(sc, "ctc", t_final=0.05)
+print(json.dumps({"away": away, "compiled": compiled, "tau": b.tau[-1].tolist(),
+                  "declared": list(sc.declared_codes())}))
+"""
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="fork: Linux")
+def test_a_scenarios_other_law_is_compiled_ahead_and_computes_the_same(tmp_path):
+    """scenarios.run on a cold cache with a core free: the kernel of the
+    scenario's other declared law compiles in a forked copy while this
+    process compiles and runs the first; the second run loads it (compiles
+    nothing), and computes what a process without the prefetch computes."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    def fresh(tag, **env):
+        d = tmp_path / tag
+        d.mkdir()
+        script = d / "prefetch.py"
+        script.write_text(PREFETCH)
+        full = {**os.environ, "NUMBA_CACHE_DIR": str(d / "numba"),
+                "SPACEARM_COMPILE_JOBS": "2", **env}
+        out = subprocess.run([sys.executable, str(script), str(d)], env=full,
+                             capture_output=True, text=True, timeout=600, check=True)
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    on = fresh("on")
+    assert len(on["declared"]) == 2
+    assert on["away"] == ["_make_kernel.<locals>.make.<locals>.kernel_batch_0_1_0"]
+    assert not any("kernel_batch" in name for name in on["compiled"])
+    off = fresh("off", SPACEARM_PREFETCH="0")
+    assert off["away"] == []
+    assert any("kernel_batch" in name for name in off["compiled"])
+    assert on["tau"] == off["tau"]

@@ -8,6 +8,7 @@ removes a branch from every division in the hot loop.
 
 import hashlib
 import os
+import time
 from functools import cache
 from pathlib import Path
 
@@ -259,6 +260,87 @@ def compile_away(fn, argtypes, fork) -> bool:
     return True
 
 
+class _Turn:
+    """Function ``i`` of a forked copy compiling several in turn
+    (:func:`compile_away_in_turn`), and their shared state: per function
+    WAITING, COMPILING (the copy), TAKEN (back by this process, which
+    compiles it itself) or DONE (in the disk cache, or failed: this process
+    then compiles it)."""
+
+    WAITING, COMPILING, TAKEN, DONE = 0, 1, 2, 3
+
+    def __init__(self, shared, i: int):
+        self.shared, self.i = shared, i   # shared: [state bytes, lock, child]
+
+    def _claim(self, to: int) -> bool:
+        state, lock, _ = self.shared
+        if not lock.acquire(timeout=2.0):   # a copy killed inside: take everything back
+            return to == self.TAKEN
+        try:
+            if state[self.i] != self.WAITING:
+                return False
+            state[self.i] = to
+            return True
+        finally:
+            lock.release()
+
+    def take_back(self) -> bool:
+        """Whether this process takes it back (the copy had not started it)."""
+        return self._claim(self.TAKEN)
+
+    def wait(self) -> None:
+        state, _, child = self.shared
+        while state[self.i] != self.DONE and child.poll() is None:
+            time.sleep(0.02)
+
+
+def compile_away_in_turn(items, fork) -> bool:
+    """:func:`compile_away` for several ``(fn, argtypes)`` in one forked copy,
+    one after the other in the order given (a copy each would share a free
+    core between them and finish them all late).  :func:`compiling_away` of
+    one that the copy has not started takes it back (this process compiles
+    it, beside the copy's work on another); :func:`join_away` of one it
+    compiles waits for that one only.  Those compiled, or compiling
+    elsewhere already, are left out; whether a copy was started."""
+    import mmap
+    import multiprocessing
+
+    from numba.core.compiler_lock import global_compiler_lock
+
+    with global_compiler_lock:
+        todo = [(fn, tuple(a)) for fn, a in items
+                if (fn, tuple(a)) not in _AWAY and tuple(a) not in fn.overloads]
+        if not todo:
+            return False
+        state = mmap.mmap(-1, len(todo))   # anonymous and shared with the copy
+        lock = multiprocessing.get_context("fork").Lock()
+        shared = [state, lock, None]   # the child, once forked
+        turns = [_Turn(shared, i) for i in range(len(todo))]
+
+        def work():
+            os.environ["SPACEARM_COMPILE_NOTICE"] = "0"
+            _AWAY.clear()   # the parent's copies are not this one's to wait for
+            for turn, (fn, argtypes) in zip(turns, todo):
+                if turn._claim(_Turn.COMPILING):
+                    try:
+                        fn.compile(argtypes)
+                    finally:
+                        state[turn.i] = _Turn.DONE
+
+        child = fork(work)
+        if child is None:
+            return False
+        shared[2] = child
+        for turn, key in zip(turns, todo):
+            _AWAY[key] = turn
+    return True
+
+
+def any_away() -> bool:
+    """Whether a forked copy compiles anything for this process."""
+    return bool(_AWAY)
+
+
 class _Away:
     """A call whose function a forked copy compiles (:func:`chosen_call`)."""
 
@@ -267,8 +349,14 @@ class _Away:
 
 
 def compiling_away(fn, argtypes) -> bool:
-    """Whether a forked copy compiles ``fn`` for ``argtypes`` (:func:`compile_away`)."""
-    return (fn, tuple(argtypes)) in _AWAY
+    """Whether a forked copy compiles ``fn`` for ``argtypes`` (:func:`compile_away`);
+    one that a copy compiling in turn has not started is taken back (False)."""
+    key = (fn, tuple(argtypes))
+    entry = _AWAY.get(key)
+    if isinstance(entry, _Turn) and entry.take_back():
+        del _AWAY[key]
+        return False
+    return entry is not None
 
 
 def join_away(fn, argtypes) -> None:
@@ -278,8 +366,17 @@ def join_away(fn, argtypes) -> None:
     child = _AWAY.pop((fn, tuple(argtypes)), None)
     if child is None:
         return
+    if isinstance(child, _Turn):
+        if child.take_back():
+            return
+        turn, child = child, child.shared[2]
+    else:
+        turn = None
     try:
-        child.wait()
+        if turn is not None:   # that one only: the copy goes on with the others
+            turn.wait()
+        else:
+            child.wait()
     except BaseException:   # interrupted: the copy must not outlive the wait
         child.kill()
         child.wait()

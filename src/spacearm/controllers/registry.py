@@ -67,6 +67,14 @@ def code_of(cls: type) -> int:
                             "(spacearm.controllers.register)") from None
 
 
+def class_of(code: int) -> type:
+    """The class registered under ``code``."""
+    for cls, c in _CODES.items():
+        if c == code:
+            return cls
+    raise SpacearmError(f"controller: no controller is registered under code {code}")
+
+
 def steps() -> list:
     """The step functions, indexed by code."""
     return list(_STEPS)

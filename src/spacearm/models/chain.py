@@ -90,6 +90,25 @@ def pose_size(n):
     return PO_HEAD + (PO_O + VEC3) * n
 
 
+def _neutral_pose(topo, body, b: int) -> tuple[np.ndarray, np.ndarray]:
+    """World rotation and position of body ``b`` at the neutral configuration
+    (every joint at zero, a free joint at the identity): the product of the
+    joint placements from the root, as ``spatial.forward_kinematics`` gives
+    there (a free joint's placement is its coordinates, the identity), in
+    NumPy (packing a chain compiles nothing)."""
+    path = []
+    while b >= 0:
+        path.append(b)
+        b = int(topo[b, sp.T_PARENT])
+    R, p = np.eye(3), np.zeros(3)
+    for i in reversed(path):
+        if int(topo[i, sp.T_JTYPE]) == sp.J_FREE:
+            continue
+        p = p + R @ body[i, sp.B_POS:sp.B_POS + 3]
+        R = R @ body[i, sp.B_ROT:sp.B_ROT + 9].reshape(3, 3)
+    return R, p
+
+
 def pack_chain(robot, link: str, point=(0.0, 0.0, 0.0)) -> np.ndarray:
     """The chain of ``link`` of ``robot`` (a point in the link's frame), packed
     by :data:`CHAIN` (``robot.n_joints`` rows)."""
@@ -115,9 +134,6 @@ def pack_chain(robot, link: str, point=(0.0, 0.0, 0.0)) -> np.ndarray:
     if not joints:
         raise SpacearmError(f"link: {link!r} is on the base of {robot.name}; no joint "
                             "moves it")
-    # the base bodies at their neutral configuration (their poses in the world)
-    W = sp.make_workspace(topo.shape[0])
-    sp.forward_kinematics(topo, body, robot.full_q(robot.neutral()), W)
     rows = {f: np.zeros((n, m)) for f, m in CHAIN.arrays}
     jidx = np.zeros(n)
     jtype = np.zeros(n)
@@ -129,8 +145,7 @@ def pack_chain(robot, link: str, point=(0.0, 0.0, 0.0)) -> np.ndarray:
         pt = body[b, sp.B_POS:sp.B_POS + 3]
         parent = int(topo[b, sp.T_PARENT])
         if r == 0 and parent >= 0:   # placed on a base body: fold its neutral pose in
-            Rp = W[parent, sp.W_OR:sp.W_OR + 9].reshape(3, 3)
-            pp = W[parent, sp.W_OP:sp.W_OP + 3]
+            Rp, pp = _neutral_pose(topo, body, parent)
             Rt, pt = Rp @ Rt, pp + Rp @ pt
         jidx[r] = int(topo[b, sp.T_VI]) - nb
         jtype[r] = jt

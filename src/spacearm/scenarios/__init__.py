@@ -48,6 +48,7 @@ from spacearm.scenarios.sections import (
     true_arm,
 )
 from spacearm.simulation import Actuator, JointLimits, Sensor, SimResult, simulate
+from spacearm.simulation.kernel import likely_next
 from spacearm.trajectories import TRAJECTORIES, Trajectory
 from spacearm.trajectories.base import si as si_value
 from spacearm.validation import SpacearmError
@@ -211,6 +212,17 @@ class Scenario:
                                            if k not in overrides}
         return make_controller(self.doc, self.source, name, self.model, self.sample_time,
                                **extra, **overrides)
+
+    def declared_codes(self) -> tuple[int, ...]:
+        """The registry codes of the laws this scenario gives a
+        ``[controllers.NAME]`` table of gains, in its order: the ones a user
+        compares on it (:func:`run` compiles their steps ahead,
+        :func:`spacearm.simulation.kernel.likely_next`)."""
+        from spacearm.controllers import registry
+
+        tables = self.doc.get("controllers") or {}
+        return tuple(registry.code_of(CONTROLLERS[canonical(name)])
+                     for name, table in tables.items() if table and canonical(name) in CONTROLLERS)
 
     def fitted(self, name: str, trajectory: str | None = None):
         """The gains :mod:`spacearm.controllers.defaults` fits to this
@@ -690,7 +702,7 @@ def run(scenario: Scenario | str | Path, controller: str | Controller = "nsmctc"
     """
     sc, ctrl, ref, t_final, kw = _prepared(scenario, controller, trajectory, t_final, options)
     try:
-        with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"), likely_next(sc.declared_codes()):
             return simulate(sc.plant, ctrl, ref, t_final, sc.dt, **kw)
     except SpacearmError as exc:
         err = _reference_error(sc, trajectory, exc)

@@ -88,6 +88,7 @@ class _FirstCompile(event.Listener):
     def __init__(self, line: str):
         self.line = line
         self.started = None
+        self.waited = False   # for a copy compiling ahead (no compile of its own)
 
     def on_start(self, ev):
         if self.started is None:
@@ -114,8 +115,25 @@ def announced(what: str, backend: str, controller: str):
     line = (f"spacearm: compiling the {what} (first run only, about "
             f"{_rounded(estimate(backend, controller))})")
     listener = _FirstCompile(line)
-    with event.install_listener("numba:compile", listener):
-        yield
+    _ACTIVE.append(listener)
+    try:
+        with event.install_listener("numba:compile", listener):
+            yield
+    finally:
+        _ACTIVE.remove(listener)
     _said.add(key)   # compiled or loaded: in memory for the rest of the process
-    if listener.started is not None:
+    if listener.started is not None and not listener.waited:
         _record(key, time.perf_counter() - listener.started)
+
+
+_ACTIVE: list[_FirstCompile] = []
+
+
+def waiting() -> None:
+    """Inside :func:`announced`: this process waits for a forked copy that
+    compiles the kernel ahead (:func:`spacearm.simulation.kernel.likely_next`),
+    which numba's compile events do not show; say so as for a compile (the
+    wait is not recorded as the compile's duration)."""
+    if _ACTIVE and _ACTIVE[-1].started is None:
+        _ACTIVE[-1].waited = True
+        _ACTIVE[-1].on_start(None)

@@ -36,6 +36,9 @@ from __future__ import annotations
 import math
 import os
 import sys
+import time
+from contextlib import contextmanager
+from contextvars import ContextVar
 from functools import cache
 from typing import NamedTuple
 
@@ -590,9 +593,10 @@ def _linked(plant: int, model: int) -> tuple:
 def compile_jobs() -> int:
     """How many processes a cold compile uses: ``SPACEARM_COMPILE_JOBS`` (1
     or 2) in the environment, else 2 when a core is free (Linux, two cores or
-    more, the load average of the last minute below the cores minus one: on
-    a busy machine a second compiling process would only share this one's
-    core), else 1.  Never 2 where processes cannot be forked (not Linux)."""
+    more, fewer other processes running now than the cores minus one,
+    :func:`running_elsewhere`: on a busy machine a second compiling process
+    would only share this one's core), else 1.  Never 2 where processes
+    cannot be forked (not Linux)."""
     if not sys.platform.startswith("linux"):
         return 1
     cores = os.cpu_count() or 1
@@ -600,10 +604,32 @@ def compile_jobs() -> int:
     if given in ("1", "2"):
         return min(int(given), max(cores, 1), 2)
     try:
-        idle = os.getloadavg()[0] < cores - 1
+        idle = running_elsewhere() < cores - 1
     except OSError:
         idle = False
     return 2 if cores >= 2 and idle else 1
+
+
+def running_elsewhere(samples: int = 5, period: float = 0.004) -> float:
+    """How many processes other than this one run now: the kernel's count of
+    runnable tasks (``procs_running`` of /proc/stat, this process counted),
+    the median of a few samples ~20 ms apart, minus one.  Not the load
+    average: that one lags a minute behind, so a machine that has just
+    finished a job (``pip install``, the run before) looked busy, and a
+    first run compiled on one core beside an idle one."""
+    counts = []
+    for k in range(samples):
+        if k:
+            time.sleep(period)
+        with open("/proc/stat", "rb") as f:
+            for line in f:
+                if line.startswith(b"procs_running"):
+                    counts.append(int(line.split()[1]))
+                    break
+    if not counts:
+        raise OSError("/proc/stat: no procs_running")
+    counts.sort()
+    return counts[len(counts) // 2] - 1
 
 
 def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
@@ -622,6 +648,13 @@ def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
     from spacearm import _jit
 
     run = _kernel(plant, ctrl, model, version())
+    if _jit.any_away():   # a copy compiling this kernel ahead (_prefetch): wait for it
+        sig = tuple(run.typeof_pyval(a) for a in args)
+        if _jit.compiling_away(run, sig) and not _jit.load_cached(run, sig):
+            from spacearm.simulation import compiling
+
+            compiling.waiting()
+        _jit.join_away(run, sig)
     todo = [fn for fn in _linked(plant, model) if not fn.load()]
     if compile_jobs() > 1:
         sig = tuple(run.typeof_pyval(a) for a in args)
@@ -635,11 +668,68 @@ def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
                 argtypes = _controller_types(model)
                 if not _jit.load_cached(step, argtypes):
                     _jit.compile_away(step, argtypes, fork_child)
+                _prefetch(plant, ctrl, model, sig)
             for fn in todo[1:]:
                 fn.ready()
             run.compile(sig)
     prepare(plant, model)   # waits for a copy still running; loads or compiles what is left
     return run
+
+
+# the controller codes a caller runs next on the same plant and model (a
+# scenario's declared laws: :func:`likely_next`)
+_LIKELY: ContextVar[tuple[int, ...]] = ContextVar("spacearm_likely_next", default=())
+
+
+@contextmanager
+def likely_next(codes):
+    """Around a run whose caller will probably run the controllers ``codes``
+    next on the same model (:func:`spacearm.scenarios.run`: the laws the
+    scenario declares a table for): a cold compile of this run's kernel then
+    starts the compile of those controllers' kernels (:func:`_prefetch`)."""
+    token = _LIKELY.set(tuple(codes))
+    try:
+        yield
+    finally:
+        _LIKELY.reset(token)
+
+
+def _prefetch(plant: int, ctrl: int, model: int, sig: tuple) -> None:
+    """At a cold compile with a core free (:func:`compile_jobs` 2), of a
+    kernel that needs no slot function compiled: the kernels of the
+    controllers :func:`likely_next` names, other than ``ctrl`` and not
+    cached, for the same plant, model and argument types ``sig``, compiled
+    in turn in a forked copy of this process at the lowest priority
+    (``nice`` 19: it takes only a core nobody else wants), silent, ending
+    with this process; the longest compile first (NSMCTC's), since this
+    process takes back any the copy has not started when it gets to it
+    (:func:`spacearm._jit.compile_away_in_turn`), and waits for one the copy
+    compiles.  The README's snippet runs CTC, SMC and NSMCTC in turn: the
+    copy compiles NSMCTC's kernel while this process compiles CTC's and
+    SMC's.  ``SPACEARM_PREFETCH=0`` switches it off."""
+    if os.environ.get("SPACEARM_PREFETCH", "1") == "0":
+        return
+    from spacearm import _jit
+    from spacearm.output import fork_child
+    from spacearm.simulation.compiling import CONTROLLER_FACTOR
+
+    codes = [c for c in dict.fromkeys(_LIKELY.get()) if c != ctrl]
+    codes.sort(key=lambda c: -CONTROLLER_FACTOR.get(registry.class_of(c).__name__, 1.0))
+    kernels = [_kernel(plant, code, model, version()) for code in codes]
+    todo = [(k, sig) for k in kernels if not _jit.load_cached(k, sig)]
+    _jit.compile_away_in_turn(todo, lambda work: fork_child(_in_background(work)))
+
+
+def _in_background(work):
+    """``work`` at the lowest priority, with /dev/null for its standard streams
+    (a copy outliving its parent's last line must not hold a pipe open)."""
+    def quiet():
+        os.nice(19)
+        null = os.open(os.devnull, os.O_RDWR)
+        for fd in (0, 1, 2):
+            os.dup2(null, fd)
+        work()
+    return quiet
 
 
 def compile_ahead(backend) -> bool:
