@@ -69,6 +69,18 @@ def test_other_types_fail_to_compile_naming_the_function():
 
 # ---------------------------------------------------- compiled in a forked copy
 
+SEEN = r"""
+from numba.core import event as ev
+
+compiled = []
+
+class Seen(ev.Listener):
+    def on_start(self, e):
+        compiled.append(e.data["dispatcher"].py_func.__name__)
+    def on_end(self, e):
+        pass
+"""   # the compile events a script sees (its own, not its copies')
+
 FRESH = r"""
 import json, os, sys
 from numba import njit, types
@@ -85,14 +97,7 @@ def scale(a, x):
 
 linked = Linked(scale, (F1, types.float64), "test.forked_scale")
 call = linked_call(linked)
-compiled = []
-
-class Seen(ev.Listener):
-    def on_start(self, e):
-        compiled.append(e.data["dispatcher"].py_func.__name__)
-    def on_end(self, e):
-        pass
-
+""" + SEEN + r"""
 with ev.install_listener("numba:compile", Seen()):
     loaded = linked.load()                 # from the disk cache only
     started = (not loaded) and linked.start(fork_child)
@@ -228,14 +233,7 @@ def step(a, x):
         a[i] = a[i] * x - 2.0
 
 call = chosen_call(lambda a, x: step, 2, 0)
-compiled = []
-
-class Seen(ev.Listener):
-    def on_start(self, e):
-        compiled.append(e.data["dispatcher"].py_func.__name__)
-    def on_end(self, e):
-        pass
-
+""" + SEEN + r"""
 @jit(nrt=False)
 def caller(a):
     call(a, 0.5)
@@ -333,14 +331,7 @@ def second(a):
     for i in range(a.shape[0]):
         a[i] = a[i] + 5.0
 
-compiled = []
-
-class Seen(ev.Listener):
-    def on_start(self, e):
-        compiled.append(e.data["dispatcher"].py_func.__name__)
-    def on_end(self, e):
-        pass
-
+""" + SEEN + r"""
 with ev.install_listener("numba:compile", Seen()):
     started = _jit.compile_away_in_turn([(first, (F1,)), (second, (F1,))], fork_child)
     again = _jit.compile_away_in_turn([(first, (F1,))], fork_child)   # compiling already

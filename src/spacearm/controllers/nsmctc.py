@@ -84,7 +84,7 @@ PARAMS = Layout(
           ("adapt_gains", 1), ("adapt_slope", 1), ("network", 1), ("literal", 1),  # flags
           ("ts", 1),       # sample time
           ("lnmax", 1),    # bound on the equivalent slope Lambda_N in the reference (0: none)
-          ("v", N_HIDDEN * N_INPUT),   # hidden input weights (10 x 4, INPUTS per neuron)
+          ("v", N_HIDDEN * N_INPUT),   # hidden input weights (4 x 10: per INPUT, its neurons)
           ("bias", N_HIDDEN),          # hidden biases
           ("additive", 1),  # flag: the additive reading of eq. (45)-(46)
           ("paper_net", 1),  # flag: one n-10-n network over every joint's s (Fig. 3)
@@ -152,7 +152,7 @@ def _default_hidden() -> np.ndarray:
     return np.concatenate([v.ravel(), b])
 
 
-@jit
+@jit(nrt=False, forceinline=True)   # inlined by LLVM: the update loops vectorise
 def _clip(v, lo, hi):
     return lo if v < lo else (hi if v > hi else v)
 
@@ -233,22 +233,27 @@ def nsmctc_step(c, model, t, y, r, tau):
     if use_net and paper_net and not literal:
         # the paper's network (Fig. 3): one hidden layer of 10 tanh neurons over
         # every joint's sliding variable plus its offset K_i0 (eq. 28-31)
+        # (input-major: the neurons of one input in one vectorised loop, each
+        # neuron's sum in the order bias + input 0 + input 1 + ... as before)
         for j in range(N_HIDDEN):
-            act = cp[P_BIAS + j]
-            for i in range(n):
-                act += (cp[P_HEAD + P_VJ * n + i * N_HIDDEN + j]
-                        * (s[i] + cp[P_HEAD + P_K0 * n + i]))
-            phi[j] = act
+            phi[j] = cp[P_BIAS + j]
+        for i in range(n):
+            x_i = s[i] + cp[P_HEAD + P_K0 * n + i]
+            vj = P_HEAD + P_VJ * n + i * N_HIDDEN
+            for j in range(N_HIDDEN):
+                phi[j] += cp[vj + j] * x_i
         _tanh_all(phi, libm)
     elif use_net and not literal:
         # one network per joint over z = [s, sin s, q [rad], qd [rad/s]] (eq. 29)
+        # (the weights input-major, PARAMS "v": one vectorised loop per joint)
         for i in range(n):
             k0_i = cp[P_HEAD + P_K0 * n + i]
+            s_i, sin_i, q_i, qd_i = s[i], sin_s[i], y[i], y[n + i]
+            h = hid[i * N_HIDDEN:(i + 1) * N_HIDDEN]   # (views: indices LLVM sees >= 0)
             for j in range(N_HIDDEN):
-                base = P_V + j * N_INPUT
-                hid[i * N_HIDDEN + j] = (
-                    cp[base + Z_S] * s[i] + cp[base + Z_SIN_S] * sin_s[i]
-                    + cp[base + Z_Q] * y[i] + cp[base + Z_QD] * y[n + i]
+                h[j] = (
+                    cp[P_V + Z_S * N_HIDDEN + j] * s_i + cp[P_V + Z_SIN_S * N_HIDDEN + j] * sin_i
+                    + cp[P_V + Z_Q * N_HIDDEN + j] * q_i + cp[P_V + Z_QD * N_HIDDEN + j] * qd_i
                     + cp[P_BIAS + j] + k0_i)
         _tanh_all(hid, libm)                                 # eq. (29)-(32)
     for i in range(n):
@@ -289,6 +294,8 @@ def nsmctc_step(c, model, t, y, r, tau):
         # network
         tau_nn = 0.0
         w0 = S_HEAD + S_W * n + i * N_HIDDEN
+        w = cs[w0:w0 + N_HIDDEN]
+        h = hid[i * N_HIDDEN:(i + 1) * N_HIDDEN]
         if use_net:
             if literal:
                 # eq. (30)-(31), (41)-(44): U1, U2, U_CTC = W-hat (e + e' + e''),
@@ -299,10 +306,10 @@ def nsmctc_step(c, model, t, y, r, tau):
                 tau_nn = (u1 + u2) * u_ctc * 0.5 * e[i] * e[i]
             elif paper_net:
                 for j in range(N_HIDDEN):                    # output neuron i (eq. 41, 44)
-                    tau_nn += cs[w0 + j] * phi[j]
+                    tau_nn += w[j] * phi[j]
             else:
                 for j in range(N_HIDDEN):
-                    tau_nn += cs[w0 + j] * hid[i * N_HIDDEN + j]  # eq. (41), (44)
+                    tau_nn += w[j] * h[j]                    # eq. (41), (44)
         extra[i] = sw + tau_nn
         log[L_HEAD + L_S * n + i] = s[i]
         log[L_HEAD + L_KP * n + i] = kp
@@ -320,12 +327,10 @@ def nsmctc_step(c, model, t, y, r, tau):
                 cs[w0] = _clip(cs[w0] + ts * cp[P_ETA_W] * sig, -wmax, wmax)  # eq. (42)
             elif not paper_net:
                 for j in range(N_HIDDEN):
-                    cs[w0 + j] = _clip(cs[w0 + j] - ts * cp[P_ETA_W] * hid[i * N_HIDDEN + j]
-                                       * sig, -wmax, wmax)    # eq. (42)
+                    w[j] = _clip(w[j] - ts * cp[P_ETA_W] * h[j] * sig, -wmax, wmax)  # eq. (42)
             else:
                 for j in range(N_HIDDEN):
-                    cs[w0 + j] = _clip(cs[w0 + j] - ts * cp[P_ETA_W] * phi[j] * sig,
-                                       -wmax, wmax)           # eq. (42)
+                    w[j] = _clip(w[j] - ts * cp[P_ETA_W] * phi[j] * sig, -wmax, wmax)  # eq. (42)
         sech2 = 1.0 - s[i] * s[i]  # f'(y) = 1 - tanh(y)^2 = 4e^{-2y}/(1+e^{-2y})^2
         if adapt_gains:
             if literal:
@@ -539,7 +544,7 @@ class NSMCTC(Controller):
             vj=(paper_hidden(self.n_joints) * self.hidden_scale).ravel(),
             ts=self.sample_time,
             lnmax=self.slope_max if self.slope_max is not None else 0.0,   # 0: none
-            v=v.ravel(), bias=hidden[N_HIDDEN * N_INPUT:],
+            v=v.T.ravel(), bias=hidden[N_HIDDEN * N_INPUT:],   # input-major
             kp=self.kp, kd=self.kd, lam1=self.lam1, lam2=self.lam2, A=self.A,
             alpha=self.alpha, k1=self.k1, k2=self.k2, k0=self.k0)
 

@@ -593,7 +593,7 @@ def _linked(plant: int, model: int) -> tuple:
 def compile_jobs() -> int:
     """How many processes a cold compile uses: ``SPACEARM_COMPILE_JOBS`` (1
     or 2) in the environment, else 2 when a core is free (Linux, two cores or
-    more, fewer other processes running now than the cores minus one,
+    more, fewer threads of other processes running now than the cores minus one,
     :func:`running_elsewhere`: on a busy machine a second compiling process
     would only share this one's core), else 1.  Never 2 where processes
     cannot be forked (not Linux)."""
@@ -611,25 +611,35 @@ def compile_jobs() -> int:
 
 
 def running_elsewhere(samples: int = 5, period: float = 0.004) -> float:
-    """How many processes other than this one run now: the kernel's count of
-    runnable tasks (``procs_running`` of /proc/stat, this process counted),
-    the median of a few samples ~20 ms apart, minus one.  Not the load
-    average: that one lags a minute behind, so a machine that has just
-    finished a job (``pip install``, the run before) looked busy, and a
-    first run compiled on one core beside an idle one."""
+    """How many threads of other processes are running or runnable now (state
+    R in /proc/PID/task/TID/stat), the median of a few samples ~20 ms apart
+    (a scan costs ~2 ms).  Not this process's own threads: a BLAS pool
+    spinning after a NumPy call is not a competing job.  A copy compiling
+    ahead (:func:`_prefetch`) counts: a second compiling process beside it
+    would take its core and delay the kernel it compiles.  Not the load
+    average: that one lags a minute behind, so a machine that had just
+    finished a job (``pip install``, the run before) looked busy, and a first
+    run compiled in one process beside an idle core."""
+    me = str(os.getpid())
     counts = []
     for k in range(samples):
         if k:
             time.sleep(period)
-        with open("/proc/stat", "rb") as f:
-            for line in f:
-                if line.startswith(b"procs_running"):
-                    counts.append(int(line.split()[1]))
-                    break
-    if not counts:
-        raise OSError("/proc/stat: no procs_running")
+        n = 0
+        for pid in os.listdir("/proc"):
+            if not pid.isdigit() or pid == me:
+                continue
+            try:
+                for tid in os.listdir(f"/proc/{pid}/task"):
+                    with open(f"/proc/{pid}/task/{tid}/stat", "rb") as f:
+                        stat = f.read()
+                    end = stat.rindex(b")")   # the name may hold spaces and parentheses
+                    n += stat[end + 2:end + 3] == b"R"
+            except (OSError, ValueError):   # gone meanwhile
+                continue
+        counts.append(n)
     counts.sort()
-    return counts[len(counts) // 2] - 1
+    return counts[len(counts) // 2]
 
 
 def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
