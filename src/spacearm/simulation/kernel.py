@@ -658,30 +658,31 @@ def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
     from spacearm import _jit
 
     run = _kernel(plant, ctrl, model, version())
+    if run.signatures:   # compiled or loaded in this process: one signature per kernel
+        prepare(plant, model)
+        return run
+    sig = tuple(run.typeof_pyval(a) for a in args)
     if _jit.any_away():   # a copy compiling this kernel ahead (_prefetch): wait for it
-        sig = tuple(run.typeof_pyval(a) for a in args)
         if _jit.compiling_away(run, sig) and not _jit.load_cached(run, sig):
             from spacearm.simulation import compiling
 
             compiling.waiting()
         _jit.join_away(run, sig)
     todo = [fn for fn in _linked(plant, model) if not fn.load()]
-    if compile_jobs() > 1:
-        sig = tuple(run.typeof_pyval(a) for a in args)
-        if not _jit.load_cached(run, sig):
-            from spacearm.output import fork_child
+    if not _jit.load_cached(run, sig) and compile_jobs() > 1:   # a cold compile, a core free
+        from spacearm.output import fork_child
 
-            if todo:
-                todo[0].start(fork_child)
-            else:
-                step = _controller_call(ctrl, model, version())
-                argtypes = _controller_types(model)
-                if not _jit.load_cached(step, argtypes):
-                    _jit.compile_away(step, argtypes, fork_child)
-                _prefetch(plant, ctrl, model, sig)
-            for fn in todo[1:]:
-                fn.ready()
-            run.compile(sig)
+        if todo:
+            todo[0].start(fork_child)
+        else:
+            step = _controller_call(ctrl, model, version())
+            argtypes = _controller_types(model)
+            if not _jit.load_cached(step, argtypes):
+                _jit.compile_away(step, argtypes, fork_child)
+            _prefetch(plant, ctrl, model, sig)
+        for fn in todo[1:]:
+            fn.ready()
+        run.compile(sig)
     prepare(plant, model)   # waits for a copy still running; loads or compiles what is left
     return run
 
@@ -750,13 +751,11 @@ def compile_ahead(backend) -> bool:
     copy): whether a copy was started.  For a caller that knows the backend
     before the robot is built and checked, which compiles too (``spacearm
     simulate`` with a robot on a free base: the spatial tree)."""
-    if compile_jobs() < 2:
-        return False
     from spacearm.output import fork_child
 
     for fn in backend.linked:
-        if not fn.load():
-            return fn.start(fork_child)
+        if not fn.load():   # cold: only then is the machine's load read (~30 ms)
+            return compile_jobs() > 1 and fn.start(fork_child)
     return False
 
 
