@@ -669,17 +669,20 @@ def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
             compiling.waiting()
         _jit.join_away(run, sig)
     todo = [fn for fn in _linked(plant, model) if not fn.load()]
-    if not _jit.load_cached(run, sig) and compile_jobs() > 1:   # a cold compile, a core free
-        from spacearm.output import fork_child
+    if not _jit.load_cached(run, sig):   # a cold compile
+        if compile_jobs() > 1:   # a core free: a copy takes one part
+            from spacearm.output import fork_child
 
-        if todo:
-            todo[0].start(fork_child)
-        else:
-            step = _controller_call(ctrl, model, version())
-            argtypes = _controller_types(model)
-            if not _jit.load_cached(step, argtypes):
-                _jit.compile_away(step, argtypes, fork_child)
-            _prefetch(plant, ctrl, model, sig)
+            if todo:
+                todo[0].start(fork_child)
+            else:
+                step = _controller_call(ctrl, model, version())
+                argtypes = _controller_types(model)
+                if not _jit.load_cached(step, argtypes):
+                    _jit.compile_away(step, argtypes, fork_child)
+                _prefetch(plant, ctrl, model, sig)
+        # the rest now, beside any copy of this process (this one's, or one that
+        # compile_ahead started, which running_elsewhere counts as busy)
         for fn in todo[1:]:
             fn.ready()
         run.compile(sig)
