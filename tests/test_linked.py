@@ -389,6 +389,25 @@ def test_a_function_the_copy_has_not_started_is_taken_back():
     assert bytes(turn.shared[0][:]) == bytes([_jit._Turn.TAKEN] * 2)
 
 
+def test_an_ended_copy_compiling_in_turn_is_forgotten():
+    """A copy that has ended (every kernel compiled, or it failed) leaves no
+    entry behind: the process no longer waits for or asks about it."""
+    from spacearm import _jit
+
+    class Ended:
+        def poll(self):
+            return 0
+
+    @_jit.jit(nrt=False)
+    def three(a):
+        a[0] = 3.0
+
+    assert _jit.compile_away_in_turn([(three, (F1,))], lambda work: Ended())
+    assert (three, (F1,)) in _jit._AWAY
+    assert not _jit.any_away()
+    assert (three, (F1,)) not in _jit._AWAY
+
+
 PREFETCH = r"""
 import json, os, re, sys
 from numba.core import event as ev

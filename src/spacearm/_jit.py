@@ -337,7 +337,13 @@ def compile_away_in_turn(items, fork) -> bool:
 
 
 def any_away() -> bool:
-    """Whether a forked copy compiles anything for this process."""
+    """Whether a forked copy compiles anything for this process.  A copy
+    compiling in turn that has ended is reaped and forgotten here (what it
+    compiled is in the disk cache; what it did not, this process compiles):
+    no kernel it was given need be asked for."""
+    for key, entry in list(_AWAY.items()):
+        if isinstance(entry, _Turn) and entry.shared[2].poll() is not None:
+            del _AWAY[key]
     return bool(_AWAY)
 
 
