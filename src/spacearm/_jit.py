@@ -343,7 +343,7 @@ def any_away() -> bool:
     no kernel it was given need be asked for."""
     for key, entry in list(_AWAY.items()):
         if isinstance(entry, _Turn) and entry.shared[2].poll() is not None:
-            del _AWAY[key]
+            _AWAY.pop(key, None)   # (another thread may have taken it meanwhile)
     return bool(_AWAY)
 
 
@@ -360,7 +360,7 @@ def compiling_away(fn, argtypes) -> bool:
     key = (fn, tuple(argtypes))
     entry = _AWAY.get(key)
     if isinstance(entry, _Turn) and entry.take_back():
-        del _AWAY[key]
+        _AWAY.pop(key, None)
         return False
     return entry is not None
 
