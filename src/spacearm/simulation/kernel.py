@@ -610,7 +610,7 @@ def compile_jobs() -> int:
     return 2 if cores >= 2 and idle else 1
 
 
-def running_elsewhere(samples: int = 5, period: float = 0.004) -> float:
+def running_elsewhere(samples: int = 5, period: float = 0.004) -> int:
     """How many threads of other processes are running or runnable now (state
     R in /proc/PID/task/TID/stat), the median of a few samples ~20 ms apart
     (a scan costs ~2 ms).  Not this process's own threads: a BLAS pool
@@ -654,7 +654,11 @@ def compiled_kernel(plant: int, ctrl: int, model: int, args: tuple):
     the RK4 of the ABA, the largest single compile), else the controller's
     step (with its model), whose call the kernel's typing passes without
     waiting (:func:`spacearm._jit.chosen_call`).  Both cores work on a first
-    run: the same compiled code, sooner."""
+    run: the same compiled code, sooner.  Under :func:`likely_next` the same
+    cold compile also starts the prefetch of the named controllers' kernels
+    (:func:`_prefetch`), and a kernel such a copy is compiling is awaited
+    instead of compiled again.  A kernel already in memory returns at once
+    (nothing is read from the machine or the disk on a warm call)."""
     from spacearm import _jit
 
     run = _kernel(plant, ctrl, model, version())
