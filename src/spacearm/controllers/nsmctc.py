@@ -114,9 +114,15 @@ NSMCTC_LOG = logged(
 (L_HEAD, L_S, L_KP, L_KD, L_LAM1, L_LAM2, L_TAU_NN, L_W,
  L_TAU_SW) = NSMCTC_LOG.constants()
 
-# the controller's scratch: the paper network's hidden layer, per-joint blocks, then
-# the per-joint networks' hidden layers (joint-major, one tanh loop over all of them)
-WORK = Layout("nsmctc work", head=(("phi", N_HIDDEN),),
+# a tanh loop over a whole number of SIMD vectors (8 doubles: one AVX-512 register,
+# two AVX2 ones) leaves no scalar remainder, whose iterations cost more than a vector's
+LANES = 8
+PHI_LANES = -(-N_HIDDEN // LANES) * LANES     # the paper network's hidden layer, padded
+
+# the controller's scratch: the paper network's hidden layer (padded), per-joint
+# blocks, then the per-joint networks' hidden layers (joint-major, one tanh loop over
+# all of them, padded to whole vectors by work_size: the lanes past n * N_HIDDEN stay 0)
+WORK = Layout("nsmctc work", head=(("phi", PHI_LANES),),
               joint=("v", "ar", "vr", "e", "ed", "s", "yv", "extra", "tmp", "sin_s", "cos_s"),
               arrays=(("hid", N_HIDDEN),))
 (W_HEAD, W_PHI, W_V, W_AR, W_VR, W_E, W_ED, W_S, W_YV, W_EXTRA, W_TMP, W_SIN_S, W_COS_S,
@@ -154,7 +160,16 @@ def _default_hidden() -> np.ndarray:
 
 @jit(nrt=False, forceinline=True)   # inlined by LLVM: the update loops vectorise
 def _clip(v, lo, hi):
-    return lo if v < lo else (hi if v > hi else v)
+    # (for lo <= hi the value of ``lo if v < lo else (hi if v > hi else v)``, nan
+    # kept; two selects, which LLVM keeps branch-free in the unrolled update loops)
+    v = hi if v > hi else v
+    return lo if v < lo else v
+
+
+@jit(inline="always")
+def _padded(m):
+    """m rounded up to whole SIMD vectors of LANES doubles."""
+    return (m + LANES - 1) // LANES * LANES
 
 
 @jit(inline="always")
@@ -217,14 +232,47 @@ def nsmctc_step(c, model, t, y, r, tau):
     tmp = _block(cw, W_TMP, n)
     sin_s = _block(cw, W_SIN_S, n)
     cos_s = _block(cw, W_COS_S, n)
-    phi = cw[W_PHI:W_PHI + N_HIDDEN]
-    hid = cw[W_HEAD + W_HID * n:W_HEAD + (W_HID + N_HIDDEN) * n]
+    phi = cw[W_PHI:W_PHI + PHI_LANES]                     # (padded: tanh(0) = 0 beyond)
+    h0 = W_HEAD + W_HID * n
+    hid = cw[h0:h0 + _padded(n * N_HIDDEN)]
     libm = cp[P_LIBM] > 0.5
-    # every tanh of the step first, each layer in one loop (vectorised by LLVM
-    # with the fast tanh): the sliding layer, then the network's hidden layer
     for i in range(n):
         e[i] = y[i] - r[i]                                   # eq. (4)
         ed[i] = y[n + i] - r[n + i]                          # eq. (5)
+        kp = cs[S_HEAD + S_KP * n + i]
+        kd = cs[S_HEAD + S_KD * n + i]
+        lam_eq = cs[S_HEAD + S_L1 * n + i] / cs[S_HEAD + S_L2 * n + i]   # eq. (61)
+        if literal:
+            v[i] = r[2 * n + i] - kd * ed[i] - kp * e[i]     # eq. (22)-(23)
+            vr[i] = r[n + i] - lam_eq * e[i]                 # eq. (8)
+            ar[i] = r[2 * n + i] - lam_eq * ed[i]            # eq. (9)
+        elif additive:
+            # tau_CTC of eq. (23): the model feed-forward once, CTC's PD inside it
+            v[i] = r[2 * n + i] - kd * ed[i] - kp * e[i]     # eq. (22)-(23)
+        else:
+            # one model feed-forward for CTC and SMC: the sliding reference of
+            # eq. (8)-(9) with the (bounded) equivalent slope, plus CTC's PD (eq. 22)
+            lam_c = lam_eq if cp[P_LNMAX] <= 0.0 else min(lam_eq, cp[P_LNMAX])  # slope_max
+            vr[i] = r[n + i] - lam_c * e[i]                  # eq. (8)
+            v[i] = r[2 * n + i] - lam_c * ed[i] - kd * ed[i] - kp * e[i]  # eq. (9) + (22)
+    # the model's torque first: it needs none of the network, so the processor runs
+    # it beside the chain of tanh that follows (placed after it, the chain's length
+    # of code kept it out of the window of instructions in flight)
+    q = y[0:n]
+    qd = y[n:2 * n]
+    if literal:
+        # tau_CTC of eq. (23) plus tau_SMC of eq. (17): the model twice
+        model_torque(model, q, qd, v, qd, tau)
+        model_torque(model, q, qd, ar, vr, tmp)
+        for i in range(n):
+            tau[i] = tau[i] + tmp[i]
+    elif additive:
+        model_torque(model, q, qd, v, qd, tau)                      # tau_CTC, eq. (23)
+    else:
+        model_torque(model, q, qd, v, vr, tau)
+    # then every tanh of the step, each layer in one loop (vectorised by LLVM with
+    # the fast tanh): the sliding layer, then the network's hidden layer
+    for i in range(n):
         yv[i] = (cs[S_HEAD + S_L1 * n + i] * e[i]
                  + cs[S_HEAD + S_L2 * n + i] * ed[i])        # eq. (27)
         s[i] = yv[i]
@@ -272,19 +320,6 @@ def nsmctc_step(c, model, t, y, r, tau):
         alpha_i = cp[P_HEAD + P_ALPHA * n + i]
         k0_i = cp[P_HEAD + P_K0 * n + i]
         lam_eq = l1 / l2                                     # eq. (61)
-        if literal:
-            v[i] = r[2 * n + i] - kd * ed[i] - kp * e[i]     # eq. (22)-(23)
-            vr[i] = r[n + i] - lam_eq * e[i]                 # eq. (8)
-            ar[i] = r[2 * n + i] - lam_eq * ed[i]            # eq. (9)
-        elif additive:
-            # tau_CTC of eq. (23): the model feed-forward once, CTC's PD inside it
-            v[i] = r[2 * n + i] - kd * ed[i] - kp * e[i]     # eq. (22)-(23)
-        else:
-            # one model feed-forward for CTC and SMC: the sliding reference of
-            # eq. (8)-(9) with the (bounded) equivalent slope, plus CTC's PD (eq. 22)
-            lam_c = lam_eq if cp[P_LNMAX] <= 0.0 else min(lam_eq, cp[P_LNMAX])  # slope_max
-            vr[i] = r[n + i] - lam_c * e[i]                  # eq. (8)
-            v[i] = r[2 * n + i] - lam_c * ed[i] - kd * ed[i] - kp * e[i]  # eq. (9) + (22)
         sw = -a_i * s[i] - alpha_i * sin_s[i]                # eq. (17)
         lam_s = 0.0
         if additive:
@@ -354,18 +389,6 @@ def nsmctc_step(c, model, t, y, r, tau):
             cs[S_HEAD + S_L1 * n + i] = _clip(l1_new, cp[P_L1_MIN], cp[P_L1_MAX])
             cs[S_HEAD + S_L2 * n + i] = _clip(l2_new, cp[P_L2_MIN], cp[P_L2_MAX])
     cs[S_INIT] = 1.0
-    q = y[0:n]
-    qd = y[n:2 * n]
-    if literal:
-        # tau_CTC of eq. (23) plus tau_SMC of eq. (17): the model twice
-        model_torque(model, q, qd, v, qd, tau)
-        model_torque(model, q, qd, ar, vr, tmp)
-        for i in range(n):
-            tau[i] = tau[i] + tmp[i]
-    elif additive:
-        model_torque(model, q, qd, v, qd, tau)                      # tau_CTC, eq. (23)
-    else:
-        model_torque(model, q, qd, v, vr, tau)
     for i in range(n):
         tau[i] = tau[i] + extra[i]                                   # eq. (45)-(46)
 
@@ -522,7 +545,8 @@ class NSMCTC(Controller):
         super().__post_init__()
 
     def work_size(self) -> int:
-        return WORK.size(self.n_joints)
+        n = self.n_joints
+        return WORK.size(n) + _padded.py_func(n * N_HIDDEN) - n * N_HIDDEN
 
     def params_vector(self) -> np.ndarray:
         hidden = _default_hidden()
