@@ -98,10 +98,17 @@ def test_bad_input_gets_the_same_one_line_errors(pair):
         robot.jacobian(q, "no_such_link")
     with pytest.raises(SpacearmError, match=r"^q: expected shape"):
         robot.frame_pose(q[:-1], robot.link_names[-1])
-    # a strided view and an int array are converted by the validating path
+    # a strided view and an int array are converted by the validating path (the
+    # view passes the Python guard of the call past numba's dispatch: the
+    # compiled entry's own contiguity check sends it there)
     wide = np.zeros((robot.nq, 2))
     wide[:, 0] = q
+    link = robot.link_names[-1]
     assert np.array_equal(robot.mass_matrix(wide[:, 0]), robot.mass_matrix(q))
+    assert np.array_equal(robot.jacobian(wide[:, 0], link), robot.jacobian(q, link))
+    for call in (robot.mass_matrix, lambda x: robot.jacobian(x, link)):
+        with pytest.raises(SpacearmError, match=r"^q: expected shape"):
+            call(q[None, :])    # 2-D: never unboxed as a vector
     if robot.base == "free":
         q2 = q.copy()
         q2[3:7] *= 2.0
@@ -110,6 +117,8 @@ def test_bad_input_gets_the_same_one_line_errors(pair):
     else:
         qi = np.zeros(robot.nq, dtype=np.int64)
         assert np.array_equal(robot.mass_matrix(qi), robot.mass_matrix(np.zeros(robot.nq)))
+        qi[1] = 1   # int64 items have float64's size: never reinterpreted as floats
+        assert np.array_equal(robot.jacobian(qi, link), robot.jacobian(qi.astype(float), link))
 
 
 MIMIC_URDF = """<robot name="m">

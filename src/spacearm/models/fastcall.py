@@ -15,6 +15,12 @@ on its first use (:func:`entry`), and compiles no other: any other
 input (a list, an int array, a strided view) raises TypeError at dispatch,
 which the Robot catches for the same validating path.  No input is copied or
 converted on the fast path, and nothing is allocated but the result.
+
+What such a call costs beyond the algorithm is mostly numba's: resolving the
+type of each argument (about 20 ns each) and unboxing each array (about 60 ns).
+So the Robot's constant arrays travel as one (:func:`pack_tree`), and where
+its one input is a plain vector (:func:`plain`) the Robot calls the compiled
+overload past the type resolution (:func:`direct`).
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from __future__ import annotations
 import math
 from functools import cache
 
+import numpy as np
 from numba import types
 
 from spacearm._jit import jit, unique_cache_name
@@ -57,6 +64,58 @@ def tree_sizes_py(topo) -> tuple[int, int]:
             int(topo[last, sp.T_VI]) + (FREE_NV if free else 1))
 
 
+# A Robot's constant arrays in one float64 vector, the first argument of every
+# entry: unboxing an array argument costs about 60 ns of a call from Python, and
+# a Jacobian took seven.  The tree's topo (its int64 entries' bits), its body
+# rows, the Robot's workspace (which the Robot uses as a view into the pack) and
+# a row per link: the body that carries it (-1: the world) and its origin there.
+PACK = Layout("tree pack", head=(("nb", 1), ("nl", 1)))
+PACK_HEAD, PK_NB, PK_NL = PACK.constants()
+LINK = Layout("tree pack link", head=(("body", 1), ("origin", VEC3)))
+LINK_SIZE, LK_BODY, LK_ORIGIN = LINK.constants()
+
+
+@jit(inline="always")
+def pack_offsets(nb, nl):
+    """Where the topo, body, workspace and link rows of a pack start, and its size."""
+    topo0 = PACK_HEAD
+    body0 = topo0 + nb * sp.TOPO_SIZE
+    w0 = body0 + nb * sp.BODY_SIZE
+    link0 = w0 + (nb + 1) * sp.W_SIZE
+    return topo0, body0, w0, link0, link0 + nl * LINK_SIZE
+
+
+def pack_tree(topo, body, link_body, link_origin) -> np.ndarray:
+    """The pack of a tree (its workspace zero)."""
+    nb, nl = topo.shape[0], len(link_body)
+    topo0, body0, w0, link0, end = pack_offsets.py_func(nb, nl)
+    pack = np.zeros(end)
+    pack[PK_NB], pack[PK_NL] = nb, nl
+    pack[topo0:body0].view(np.int64)[:] = np.asarray(topo, dtype=np.int64).ravel()
+    pack[body0:w0] = np.asarray(body, dtype=float).ravel()
+    links = pack[link0:end].reshape(nl, LINK_SIZE)
+    links[:, LK_BODY] = link_body
+    links[:, LK_ORIGIN:LK_ORIGIN + VEC3] = link_origin
+    return pack
+
+
+def pack_workspace(pack) -> np.ndarray:
+    """The workspace in a pack (a view): the Robot's own."""
+    nb = int(pack[PK_NB])
+    _, _, w0, link0, _ = pack_offsets.py_func(nb, int(pack[PK_NL]))
+    return pack[w0:link0].reshape(nb + 1, sp.W_SIZE)
+
+
+@jit(inline="always")
+def _unpack(pack):
+    """(topo, body, W) of a pack: views, nothing copied."""
+    nb = int(pack[PK_NB])
+    topo0, body0, w0, link0, _ = pack_offsets(nb, int(pack[PK_NL]))
+    return (pack[topo0:body0].view(np.int64).reshape((nb, sp.TOPO_SIZE)),
+            pack[body0:w0].reshape((nb, sp.BODY_SIZE)),
+            pack[w0:link0].reshape((nb + 1, sp.W_SIZE)))
+
+
 @jit(inline="always")
 def _finite(x):
     for k in range(x.shape[0]):
@@ -66,10 +125,17 @@ def _finite(x):
 
 
 @jit(inline="always")
+def _packed(x):
+    """A vector's items adjacent (always so past numba's dispatch; checked for
+    a call of :func:`direct`, whose unboxing takes a strided vector too)."""
+    return x.shape[0] <= 1 or x.strides[0] == x.itemsize
+
+
+@jit(inline="always")
 def _good_q(topo, q):
-    """q of the right size, finite, every free joint's quaternion unit."""
+    """q of the right size, adjacent items, finite, every free joint's quaternion unit."""
     nq, _ = tree_sizes(topo)
-    if q.shape[0] != nq or not _finite(q):
+    if q.shape[0] != nq or not _packed(q) or not _finite(q):
         return False
     for i in range(topo.shape[0]):
         if topo[i, sp.T_JTYPE] == sp.J_FREE:
@@ -93,8 +159,9 @@ def _entries(VERSION: int) -> dict:
     functions it calls and links in (``spatial``'s algorithms), and keys a
     closure's entry on the constants it captures."""
 
-    def aba(topo, body, gravity, q, v, tau, W, out):
+    def aba(pack, gravity, q, v, tau, out):
         """out = ABA(q, v, tau), checked."""
+        topo, body, W = _unpack(pack)
         _, nv = tree_sizes(topo)
         if VERSION < 0 or not (_good_q(topo, q) and _good_v(topo, v) and _good_v(topo, tau)
                                and out.shape[0] == nv):
@@ -102,8 +169,9 @@ def _entries(VERSION: int) -> dict:
         sp.aba(topo, body, gravity, q, v, tau, W, out)
         return OK
 
-    def rnea(topo, body, gravity, q, v, a, W, out):
+    def rnea(pack, gravity, q, v, a, out):
         """out = RNEA(q, v, a), checked."""
+        topo, body, W = _unpack(pack)
         _, nv = tree_sizes(topo)
         if VERSION < 0 or not (_good_q(topo, q) and _good_v(topo, v) and _good_v(topo, a)
                                and out.shape[0] == nv):
@@ -111,40 +179,68 @@ def _entries(VERSION: int) -> dict:
         sp.rnea(topo, body, gravity, q, v, a, W, out)
         return OK
 
-    def crba(topo, body, q, W, H):
+    def crba(pack, q, H):
         """H = CRBA(q), checked."""
+        topo, body, W = _unpack(pack)
         _, nv = tree_sizes(topo)
         if VERSION < 0 or not (_good_q(topo, q) and H.shape[0] == nv and H.shape[1] == nv):
             return BAD
         sp.crba(topo, body, q, W, H)
         return OK
 
-    def jacobian(topo, body, q, W, bi, point, J):
-        """J = the point Jacobian (6, nv) of ``point`` in body ``bi``, checked."""
+    def jacobian(pack, q, link, J):
+        """J = the Jacobian (6, nv) of the origin of the pack's link ``link``, checked."""
+        topo, body, W = _unpack(pack)
         _, nv = tree_sizes(topo)
-        if VERSION < 0 or not (_good_q(topo, q) and J.shape[0] == VEC6 and J.shape[1] == nv):
+        nb, nl = int(pack[PK_NB]), int(pack[PK_NL])
+        if VERSION < 0 or not (0 <= link < nl and _good_q(topo, q) and J.shape[0] == VEC6
+                               and J.shape[1] == nv):
             return BAD
-        sp.point_jacobian(topo, body, q, W, bi, point, J)
+        row = pack_offsets(nb, nl)[3] + link * LINK_SIZE
+        sp.point_jacobian(topo, body, q, W, int(pack[row + LK_BODY]),
+                          pack[row + LK_ORIGIN:row + LK_ORIGIN + VEC3], J)
         return OK
 
-    def kinematics(topo, body, q, W):
-        """W's poses = the forward kinematics at q, checked."""
+    def kinematics(pack, q):
+        """The pack's workspace poses = the forward kinematics at q, checked."""
+        topo, body, W = _unpack(pack)
         if VERSION < 0 or not _good_q(topo, q):
             return BAD
         sp.forward_kinematics(topo, body, q, W)
         return OK
 
-    vec, mat, topo = types.float64[::1], types.float64[:, ::1], types.int64[:, ::1]
+    vec, mat = types.float64[::1], types.float64[:, ::1]
     return {
-        "aba": (aba, (topo, mat, vec, vec, vec, vec, mat, vec)),
-        "rnea": (rnea, (topo, mat, vec, vec, vec, vec, mat, vec)),
-        "crba": (crba, (topo, mat, vec, mat, mat)),
-        "jacobian": (jacobian, (topo, mat, vec, mat, types.int64, vec, mat)),
-        "kinematics": (kinematics, (topo, mat, vec, mat)),
+        "aba": (aba, (vec, vec, vec, vec, vec, vec)),
+        "rnea": (rnea, (vec, vec, vec, vec, vec, vec)),
+        "crba": (crba, (vec, vec, mat)),
+        "jacobian": (jacobian, (vec, vec, types.int64, mat)),
+        "kinematics": (kinematics, (vec, vec)),
     }
 
 
 ENTRIES = tuple(_entries(0))
+
+
+def direct(compiled):
+    """The one compiled overload of an :func:`entry`, called past numba's
+    dispatch: no type resolution of its 5-7 arguments (about 0.13 us of a
+    call from Python), and no check of their types either, so a caller
+    passes only arrays of the signature's types, as :func:`plain` tells."""
+    return compiled.overloads[compiled.signatures[0]].entry_point
+
+
+F64 = np.dtype(np.float64)
+
+
+def plain(a) -> bool:
+    """``a`` is a float64 vector (an ndarray, not a subclass): what numba's
+    unboxing may take for the entries' vectors without their dispatch (it
+    checks the item size only; a wrong dimension would overrun its array
+    structure).  Contiguity is the entry's own check (:func:`_packed`): a
+    strided vector returns BAD like any bad input.  Written inline where a
+    call costs too much."""
+    return type(a) is np.ndarray and a.dtype is F64 and a.ndim == 1
 
 
 @cache

@@ -128,6 +128,7 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 _OK = fastcall.OK
+_NDARRAY, _F64, _empty = np.ndarray, fastcall.F64, np.empty
 
 
 class _FastArgs(NamedTuple):
@@ -135,10 +136,17 @@ class _FastArgs(NamedTuple):
     inputs (unpacked at each call: a tuple's unpacking costs less than its
     fields read one by one, on a path of about a microsecond)."""
     call: object
-    topo: np.ndarray
-    body: np.ndarray
-    W: np.ndarray
+    direct: object   # the same entry past numba's dispatch (fastcall.direct)
+    pack: np.ndarray   # the tree's arrays and the Robot's workspace (fastcall.pack_tree)
     shape: tuple    # of the result
+
+
+class _FastLink(NamedTuple):
+    """The Jacobian's fast call for one link (one lookup on a path of 0.8 us)."""
+    direct: object
+    pack: np.ndarray
+    link: int   # its row in the pack
+    shape: tuple
 
 
 class Robot:
@@ -172,7 +180,12 @@ class Robot:
         self.source = source
         self.urdf = urdf
         self._scaled_from = None   # (nominal Robot, mass_scale, inertia_scale) of scaled()
-        self._W = sp.make_workspace(tree.topo.shape[0])
+        # the tree's arrays and links in one vector for the fast path, the
+        # workspace a view into it (fastcall.pack_tree)
+        self._pack = fastcall.pack_tree(
+            tree.topo, tree.body, tree.link_body,
+            [np.asarray(pose)[:3, 3] for pose in tree.link_pose] or np.zeros((0, 3)))
+        self._W = fastcall.pack_workspace(self._pack)
         # the two-link parameters this robot was built from (FixedBaseArm,
         # FreeFloatingArm): exactly the closed form's, where reading them back
         # from the tree could differ in the last bit
@@ -657,10 +670,10 @@ class Robot:
         fast path, :mod:`spacearm.models.fastcall`)."""
         f = self._fast_rnea
         if f is not None:
-            call, topo, body, W, shape = f
+            call, _, pack, shape = f
             o = np.empty(shape) if out is None else out
             try:
-                if call(topo, body, self.gravity, q, v, a, W, o) == _OK:
+                if call(pack, self.gravity, q, v, a, o) == _OK:
                     return o
             except TypeError:
                 pass
@@ -674,13 +687,18 @@ class Robot:
         joints: G^T M G).  ``out``: an optional (nv, nv) float64 array."""
         f = self._fast_crba
         if f is not None:
-            call, topo, body, W, shape = f
-            o = np.empty(shape) if out is None else out
-            try:
-                if call(topo, body, q, W, o) == _OK:
+            call, direct, pack, shape = f
+            if out is None and type(q) is _NDARRAY and q.dtype is _F64 and q.ndim == 1:
+                o = _empty(shape)   # (fastcall.plain(q), inline: past numba's dispatch)
+                if direct(pack, q, o) == _OK:
                     return o
-            except TypeError:
-                pass
+            else:
+                o = np.empty(shape) if out is None else out
+                try:
+                    if call(pack, q, o) == _OK:
+                        return o
+                except TypeError:
+                    pass
         H = np.zeros((self.tree.nv, self.tree.nv))
         sp.crba(self.tree.topo, self.tree.body, self.full_q(q), self._W, H)
         G = self.coupling
@@ -723,10 +741,10 @@ class Robot:
         ``out``: an optional (nv,) float64 array to write into."""
         f = self._fast_aba
         if f is not None:
-            call, topo, body, W, shape = f
+            call, _, pack, shape = f
             o = np.empty(shape) if out is None else out
             try:
-                if call(topo, body, self.gravity, q, v, tau, W, o) == _OK:
+                if call(pack, self.gravity, q, v, tau, o) == _OK:
                     return o
             except TypeError:
                 pass
@@ -749,9 +767,8 @@ class Robot:
         if self.coupled or fastcall.tree_sizes_py(self.tree.topo) != (self.nq, self.nv):
             return None
         shape = {"crba": (self.nv, self.nv), "jacobian": (6, self.nv)}.get(name, (self.nv,))
-        return _FastArgs(fastcall.entry(name, version()),
-                         np.ascontiguousarray(self.tree.topo, dtype=np.int64),
-                         np.ascontiguousarray(self.tree.body, dtype=float), self._W, shape)
+        compiled = fastcall.entry(name, version())
+        return _FastArgs(compiled, fastcall.direct(compiled), self._pack, shape)
 
     # one per entry, so that a first call compiles its own entry only
     @cached_property
@@ -820,7 +837,7 @@ class Robot:
         bi, pose = self._link(link)
         f = self._fast_kinematics
         try:
-            fast = f is not None and f.call(f.topo, f.body, q, f.W) == _OK
+            fast = f is not None and f.call(f.pack, q) == _OK
         except TypeError:
             fast = False
         if not fast:
@@ -835,15 +852,18 @@ class Robot:
         """(6, nv): the linear velocity of ``point`` (link frame, default its
         origin) and the link's angular velocity, both in world axes.
         ``out``: an optional (6, nv) float64 array to write into."""
-        f = self._fast_jacobian
-        if f is not None and point is None:
-            at = self._link_origins.get(link) if isinstance(link, str) else None
-            if at is not None:
-                call, topo, body, W, shape = f
-                bi, origin = at
-                o = np.empty(shape) if out is None else out
+        if point is None and type(link) is str:
+            fast = self._fast_links.get(link)   # (fastcall.plain(q), inline:)
+            if (fast is not None and out is None and type(q) is _NDARRAY and q.dtype is _F64
+                    and q.ndim == 1):
+                direct, pack, k, shape = fast
+                o = _empty(shape)
+                if direct(pack, q, k, o) == _OK:
+                    return o
+            elif fast is not None:
+                o = np.empty(fast.shape) if out is None else out
                 try:
-                    if call(topo, body, q, W, bi, origin, o) == _OK:
+                    if self._fast_jacobian.call(fast.pack, q, fast.link, o) == _OK:
                         return o
                 except TypeError:
                     pass
@@ -856,10 +876,13 @@ class Robot:
         return self._into(out, J if G is None else J @ G)
 
     @cached_property
-    def _link_origins(self) -> dict:
-        """link name -> (body, the link origin in the body's frame)."""
-        return {name: (int(self.tree.link_body[k]),
-                       np.ascontiguousarray(self.tree.link_pose[k][:3, 3], dtype=float))
+    def _fast_links(self) -> dict:
+        """link name -> what the Jacobian's fast path passes for it (its row in the
+        pack, fastcall.pack_tree); empty without a fast path."""
+        f = self._fast_jacobian
+        if f is None:
+            return {}
+        return {name: _FastLink(f.direct, f.pack, k, f.shape)
                 for k, name in enumerate(self.tree.link_names)}
 
     # ---------------------------------------------------- floating-base (GIM, J*)

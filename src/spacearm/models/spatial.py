@@ -41,6 +41,7 @@ import math
 
 import numpy as np
 
+from spacearm._fastmath import sincos
 from spacearm._jit import jit, view
 from spacearm.layout import (
     ANG,
@@ -140,8 +141,7 @@ def make_workspace(nb: int) -> np.ndarray:
 
 @jit(inline="always")
 def _axis_rotation(ax, ay, az, th):
-    c = math.cos(th)
-    s = math.sin(th)
+    s, c = sincos(th)
     k = 1.0 - c
     return (c + ax * ax * k, ax * ay * k - az * s, ax * az * k + ay * s,
             ay * ax * k + az * s, c + ay * ay * k, ay * az * k - ax * s,
@@ -174,8 +174,7 @@ def _local_pose(topo, body, q, qo, W, i):
             # R_t's other two columns k, l (k, l, m right-handed) into each
             # other, k -> c k + s l, l -> c l - s k
             th = q[qi] * (ax + ay + az)   # the axis is +-e_m
-            c = math.cos(th)
-            s = math.sin(th)
+            s, c = sincos(th)
             kk = Y if ax != 0.0 else (Z if ay != 0.0 else X)
             ll = Z if ax != 0.0 else (X if ay != 0.0 else Y)
             mm = X if ax != 0.0 else (Y if ay != 0.0 else Z)
