@@ -128,7 +128,8 @@ def _finite(x):
 def _packed(x):
     """A vector's items adjacent (always so past numba's dispatch; checked for
     a call of :func:`direct`, whose unboxing takes a strided vector too)."""
-    return x.shape[0] <= 1 or x.strides[0] == x.itemsize
+    (step,) = x.strides
+    return x.shape[0] <= 1 or step == x.itemsize
 
 
 @jit(inline="always")

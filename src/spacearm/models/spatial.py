@@ -1358,8 +1358,16 @@ def model_torque_on(rnea_fn, crba_fn):
         for k in range(3):
             zero_g[k] = 0.0
         # C* vr = c*((vr + qd) / 2) - c*((vr - qd) / 2), c* = b_m - X^T b_b
+        # (vr = qd, as CTC's: the second term is c*(0) = 0, its pass skipped, as
+        # the fixed base's above)
+        same = True
+        for j in range(n):
+            if vr[j] != qd[j]:
+                same = False
         w = u   # reuse
         for sign in (1.0, -1.0):
+            if sign < 0.0 and same:
+                break
             for j in range(n):
                 w[j] = 0.5 * (vr[j] + sign * qd[j])
             _base_following_bias(rnea_fn, (topo, body, zero_g), q, w, X, W, (vfull, zacc, b))
