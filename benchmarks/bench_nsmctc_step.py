@@ -18,10 +18,8 @@ import time
 
 import numpy as np
 
-from spacearm._jit import version
-from spacearm.controllers.base import ControllerArrays
 from spacearm.experiments import cost
-from spacearm.scenarios import load_scenario, run
+from spacearm.scenarios import load_scenario
 
 CONFIGS = (
     ("pd", "pd", {}),
@@ -38,25 +36,6 @@ CONFIGS = (
 )
 
 
-def step_loop(sc, ctrl, t_final: float):
-    """(loop, model bundle, Y, R, fresh) to time ``ctrl``'s step alone over the
-    states and references of a ``t_final`` s sine run of ``sc``: the cost loop
-    of ``experiments.cost``, compiled; ``fresh()`` a new controller state."""
-    r = run(sc, ctrl, trajectory="sine", t_final=t_final)
-    Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))
-    R = np.ascontiguousarray(np.hstack([r.q_ref, r.qd_ref, r.qdd_ref]))
-    m = ctrl.model
-    loop = cost._step_loop(ctrl.code, m.backend.code, version())
-    b = m.backend.model(np.ascontiguousarray(m.topology), m.model_params,
-                        np.zeros(m.model_work_size()))
-
-    def fresh():
-        return ControllerArrays(ctrl.params_vector(), ctrl.initial_state(),
-                                np.zeros(ctrl.work_size()), np.zeros(len(ctrl.log_names())))
-    loop(fresh(), b, Y, R, np.zeros(Y.shape[1] // 2), 1)
-    return loop, b, Y, R, fresh
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", nargs="?", default="paper")
@@ -67,16 +46,15 @@ def main(argv=None) -> None:
     sc = load_scenario(args.scenario)
     prep = {}
     for label, name, over in CONFIGS:
-        prep[label] = step_loop(sc, sc.controller(name, **over), args.t_final)
+        prep[label] = cost.step_loop(sc, sc.controller(name, **over), args.t_final)
     best = dict.fromkeys(prep, np.inf)
     for _ in range(args.rounds):
-        for label, (loop, b, Y, R, fresh) in prep.items():
-            c = fresh()
-            tau = np.zeros(Y.shape[1] // 2)
+        for label, p in prep.items():
+            c, tau = p.arrays(), np.zeros(p.Y.shape[1] // 2)
             t0 = time.process_time()
-            loop(c, b, Y, R, tau, args.reps)
+            p.run(c, tau, args.reps)
             dt = time.process_time() - t0
-            best[label] = min(best[label], dt / (args.reps * Y.shape[0]) * 1e9)
+            best[label] = min(best[label], dt / (args.reps * p.Y.shape[0]) * 1e9)
     ctc = best["ctc"]
     print(f"{'controller':24s} {'ns/step':>8s} {'x CTC':>6s}")
     for label, ns in best.items():

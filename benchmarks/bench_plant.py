@@ -26,10 +26,10 @@ import os
 import time
 
 import numpy as np
-from bench_nsmctc_step import step_loop  # a sibling script
 from numba import njit
 
 import spacearm as sa
+from spacearm.experiments import cost
 from spacearm.models.backends import closed_form as cf
 from spacearm.scenarios import load_scenario
 
@@ -81,11 +81,11 @@ def step_loops(sc, law):
         ctrl = sc.controller(law)
         if var == "glibc":
             ctrl = on_glibc(sc, law)[1]
-        loop, b, Y, R, fresh = step_loop(sc, ctrl, 1.0)
+        p = cost.step_loop(sc, ctrl, 1.0)
 
-        def go(loop=loop, b=b, Y=Y, R=R, fresh=fresh):
-            loop(fresh(), b, Y, R, np.zeros(2), 10)
-        out[var] = (go, 10 * Y.shape[0])
+        def go(p=p):
+            p.run(p.arrays(), np.zeros(2), 10)
+        out[var] = (go, 10 * p.Y.shape[0])
     return out
 
 

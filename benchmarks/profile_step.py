@@ -36,23 +36,21 @@ def child(args) -> None:
     """Compile the loop, dump its code, then run it until ``args.seconds`` pass."""
     import numpy as np
 
-    sys.path.insert(0, str(Path(__file__).parent))
-    from bench_nsmctc_step import step_loop
-
+    from spacearm.experiments import cost
     from spacearm.scenarios import load_scenario
 
     sc = load_scenario(args.scenario)
-    loop, model, Y, R, fresh = step_loop(sc, sc.controller(args.law, **_overrides(args)), 1.0)
-    cres = loop.overloads[loop.signatures[0]]
+    p = cost.step_loop(sc, sc.controller(args.law, **_overrides(args)), 1.0)
+    cres = p.loop.overloads[p.loop.signatures[0]]
     address = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
     out = Path(args.dump)
     (out / "code.bin").write_bytes(ctypes.string_at(address, CODE_BYTES))
     (out / "address.json").write_text(json.dumps(address))
-    c, tau = fresh(), np.zeros(Y.shape[1] // 2)
+    c, tau = p.arrays(), np.zeros(p.Y.shape[1] // 2)
     t0, steps = time.perf_counter(), 0
     while time.perf_counter() - t0 < args.seconds:
-        loop(c, model, Y, R, tau, 20)
-        steps += 20 * Y.shape[0]
+        p.run(c, tau, 20)
+        steps += 20 * p.Y.shape[0]
     (out / "ns_per_step.json").write_text(json.dumps((time.perf_counter() - t0) / steps * 1e9))
 
 

@@ -143,3 +143,25 @@ def test_coupled_mimic_robot_takes_the_validating_path():
     G = np.array([[1.0], [0.5]])
     full = independent.mass_matrix(np.array([0.3, 0.25]))
     assert np.allclose(H, G.T @ full @ G, rtol=1e-14)
+
+
+@pytest.mark.parametrize("copy_of", ["pickle", "deepcopy"])
+def test_a_copied_robot_keeps_its_workspace_in_its_pack(copy_of):
+    """The fast entries write the workspace inside the Robot's pack, which
+    ``frame_pose`` then reads as ``_W``: a copy must keep the one a view of the
+    other (a plain copy of both would read poses the entries never wrote)."""
+    import copy
+    import pickle
+
+    robot = Robot.from_urdf(PATH, "free")
+    link = robot.link_names[-1]
+    q = np.zeros(robot.nq)
+    q[6] = 1.0
+    robot.jacobian(q, link)          # entries compiled: the copy must not carry them
+    twin = pickle.loads(pickle.dumps(robot)) if copy_of == "pickle" else copy.deepcopy(robot)
+    assert np.shares_memory(twin._W, twin._pack)
+    for k in range(3):
+        q[7:] = 0.3 * (k + 1)
+        assert np.array_equal(twin.frame_pose(q, link), robot.frame_pose(q, link))
+        assert np.array_equal(twin.jacobian(q, link), robot.jacobian(q, link))
+        assert np.array_equal(twin.mass_matrix(q), robot.mass_matrix(q))

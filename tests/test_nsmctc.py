@@ -167,27 +167,17 @@ def test_the_scratch_contents_never_reach_the_torque(reading):
     the same step, and the lanes that pad its tanh loops to whole SIMD vectors
     are computed and never read.  Scratch full of nan gives the bits of scratch
     full of zeros, on the paper arm and on the 7-joint servicer."""
-    from spacearm._jit import version
-    from spacearm.controllers.base import ControllerArrays
     from spacearm.experiments import cost
-    from spacearm.scenarios import load_scenario, run
+    from spacearm.scenarios import load_scenario
 
     for scenario in ("paper", "servicer"):
         sc = load_scenario(scenario)
-        ctrl = sc.controller("nsmctc", **reading)
-        r = run(sc, ctrl, trajectory="sine", t_final=0.05)
-        Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))
-        R = np.ascontiguousarray(np.hstack([r.q_ref, r.qd_ref, r.qdd_ref]))
-        m = ctrl.model
-        loop = cost._step_loop(ctrl.code, m.backend.code, version())
-        model = m.backend.model(np.ascontiguousarray(m.topology), m.model_params,
-                                np.zeros(m.model_work_size()))
+        p = cost.step_loop(sc, sc.controller("nsmctc", **reading), 0.05)
         ends = []
         for fill in (0.0, np.nan):
-            c = ControllerArrays(ctrl.params_vector(), ctrl.initial_state(),
-                                 np.full(ctrl.work_size(), fill), np.zeros(len(ctrl.log_names())))
-            tau = np.zeros(ctrl.n_joints)
-            acc = loop(c, model, Y, R, tau, 1)
+            c = p.arrays(work_fill=fill)
+            tau = np.zeros(p.ctrl.n_joints)
+            acc = p.run(c, tau)
             ends.append((acc, tau.copy(), c.state.copy()))
         assert np.isfinite(ends[0][0])
         assert ends[0][0] == ends[1][0]

@@ -14,6 +14,7 @@ from __future__ import annotations
 import platform
 import time
 from functools import cache
+from typing import NamedTuple
 
 import numpy as np
 
@@ -56,21 +57,48 @@ J1 = 0   # the first joint (the loop's checksum: its use keeps the steps alive)
 SECOND_PROCESS = tuple(CONTROLLERS)
 
 
+class StepLoop(NamedTuple):
+    """A controller's compiled step loop and what it runs over: the model
+    bundle, the states ``Y`` and references ``R`` of a sine run."""
+    ctrl: object
+    loop: object
+    model: object
+    Y: np.ndarray
+    R: np.ndarray
+
+    def arrays(self, state=None, work_fill: float = 0.0) -> ControllerArrays:
+        """Fresh controller arrays: ``state`` (default the initial one), scratch
+        filled with ``work_fill``, a zero log."""
+        c = self.ctrl
+        return ControllerArrays(c.params_vector(), c.initial_state() if state is None else state,
+                                np.full(c.work_size(), work_fill), np.zeros(len(c.log_names())))
+
+    def run(self, c: ControllerArrays, tau: np.ndarray | None = None, reps: int = 1) -> float:
+        """Call the step over every row, ``reps`` times; the checksum."""
+        tau = np.zeros(self.Y.shape[1] // 2) if tau is None else tau
+        return self.loop(c, self.model, self.Y, self.R, tau, reps)
+
+
+def step_loop(sc: Scenario, ctrl, t_final: float) -> StepLoop:
+    """``ctrl``'s step loop over the states and references of a ``t_final`` s
+    sine run of ``sc`` (its own closed loop), compiled and called once."""
+    r = run(sc, ctrl, trajectory="sine", t_final=t_final)
+    Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))
+    R = np.ascontiguousarray(np.hstack([r.q_ref, r.qd_ref, r.qdd_ref]))
+    m = ctrl.model
+    loop = _step_loop(ctrl.code, m.backend.code, version())
+    bundle = m.backend.model(np.ascontiguousarray(m.topology), m.model_params,
+                             np.zeros(m.model_work_size()))
+    prepared = StepLoop(ctrl, loop, bundle, Y, R)
+    prepared.run(prepared.arrays())   # compiled (or loaded) and warm
+    return prepared
+
+
 def warm_loops(sc: Scenario, names) -> None:
     """Compile (into numba's disk cache) the timing loop of each controller of
     ``names``, over a 10 ms run; nothing is timed."""
     for name in names:
-        ctrl = sc.controller(name)
-        r = run(sc, ctrl, trajectory="sine", t_final=0.01)
-        Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))
-        R = np.ascontiguousarray(np.hstack([r.q_ref, r.qd_ref, r.qdd_ref]))
-        model = ctrl.model
-        loop = _step_loop(ctrl.code, model.backend.code, version())
-        bundle = model.backend.model(np.ascontiguousarray(model.topology), model.model_params,
-                                     np.zeros(model.model_work_size()))
-        loop(ControllerArrays(ctrl.params_vector(), ctrl.initial_state(),
-                              np.zeros(ctrl.work_size()), np.zeros(len(ctrl.log_names()))),
-             bundle, Y, R, np.zeros(Y.shape[1] // 2), 1)
+        step_loop(sc, sc.controller(name), 0.01)
 
 
 def cost_per_step(sc: Scenario, *, t_final: float = 2.0, repeats: int = 5,
@@ -79,32 +107,16 @@ def cost_per_step(sc: Scenario, *, t_final: float = 2.0, repeats: int = 5,
     in ``CONTROLLERS``), timed interleaved: each of the ``repeats`` rounds
     times every controller once, in turn, in this one process, so that a
     change of the machine's load between two moments falls on all of them."""
-    prepared = {}
-    for name in (CONTROLLERS if names is None else names):
-        ctrl = sc.controller(name)
-        r = run(sc, ctrl, trajectory="sine", t_final=t_final)
-        Y = np.ascontiguousarray(np.hstack([r.q, r.qd]))
-        R = np.ascontiguousarray(np.hstack([r.q_ref, r.qd_ref, r.qdd_ref]))
-        model = ctrl.model
-        loop = _step_loop(ctrl.code, model.backend.code, version())
-        cp = ctrl.params_vector()
-        bundle = model.backend.model(np.ascontiguousarray(model.topology), model.model_params,
-                                     np.zeros(model.model_work_size()))
-
-        def arrays(cs, cp=cp, ctrl=ctrl):
-            return ControllerArrays(cp, cs, np.zeros(ctrl.work_size()),
-                                    np.zeros(len(ctrl.log_names())))
-
-        loop(arrays(ctrl.initial_state()), bundle, Y, R, np.zeros(Y.shape[1] // 2), 1)  # warm
-        prepared[name] = (ctrl, loop, bundle, Y, R, arrays)
+    prepared = {name: step_loop(sc, sc.controller(name), t_final)
+                for name in (CONTROLLERS if names is None else names)}
     best = dict.fromkeys(prepared, float("inf"))
     for _ in range(repeats):
-        for name, (ctrl, loop, bundle, Y, R, arrays) in prepared.items():
-            c = arrays(ctrl.initial_state())
+        for name, p in prepared.items():
+            c, tau = p.arrays(), np.zeros(p.Y.shape[1] // 2)
             t0 = time.perf_counter()
-            loop(c, bundle, Y, R, np.zeros(Y.shape[1] // 2), 1)
+            p.run(c, tau)
             best[name] = min(best[name], time.perf_counter() - t0)
-    ns = {name: best[name] / prepared[name][3].shape[0] * 1e9 for name in prepared}
+    ns = {name: best[name] / prepared[name].Y.shape[0] * 1e9 for name in prepared}
     return {
         "ns_per_step": ns,
         "samples": int(round(t_final / sc.sample_time)) + 1,

@@ -192,6 +192,17 @@ class Robot:
         self._two_link = two_link
         self._backend: str | None = None   # forced by using()
 
+    # a copy (pickle, deepcopy) makes its workspace a view into its own pack
+    # again, and compiles its fast entries anew on first use (a compiled
+    # dispatcher does not pickle)
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items()
+                if k != "_W" and not k.startswith("_fast")}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._W = fastcall.pack_workspace(self._pack)
+
     # ------------------------------------------------------------------ loading
     @classmethod
     def from_urdf_string(cls, text: str, base: str | None = None, gravity=(0.0, 0.0, 0.0),
