@@ -121,7 +121,8 @@ PHI_LANES = -(-N_HIDDEN // LANES) * LANES     # the paper network's hidden layer
 
 # the controller's scratch: the paper network's hidden layer (padded), per-joint
 # blocks, then the per-joint networks' hidden layers (joint-major, one tanh loop over
-# all of them, padded to whole vectors by work_size: the lanes past n * N_HIDDEN stay 0)
+# all of them, padded to whole vectors by work_size: the lanes past n * N_HIDDEN are
+# computed and never read)
 WORK = Layout("nsmctc work", head=(("phi", PHI_LANES),),
               joint=("v", "ar", "vr", "e", "ed", "s", "yv", "extra", "tmp", "sin_s", "cos_s"),
               arrays=(("hid", N_HIDDEN),))
@@ -232,7 +233,7 @@ def nsmctc_step(c, model, t, y, r, tau):
     tmp = _block(cw, W_TMP, n)
     sin_s = _block(cw, W_SIN_S, n)
     cos_s = _block(cw, W_COS_S, n)
-    phi = cw[W_PHI:W_PHI + PHI_LANES]                     # (padded: tanh(0) = 0 beyond)
+    phi = cw[W_PHI:W_PHI + PHI_LANES]                     # (padded: never read beyond)
     h0 = W_HEAD + W_HID * n
     hid = cw[h0:h0 + _padded(n * N_HIDDEN)]
     libm = cp[P_LIBM] > 0.5
