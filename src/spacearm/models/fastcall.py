@@ -16,8 +16,9 @@ input (a list, an int array, a strided view) raises TypeError at dispatch,
 which the Robot catches for the same validating path.  No input is copied or
 converted on the fast path, and nothing is allocated but the result.
 
-What such a call costs beyond the algorithm is mostly numba's: resolving the
-type of each argument (about 20 ns each) and unboxing each array (about 60 ns).
+What such a call costs beyond the algorithm is mostly numba's (measured on
+no-op functions): its compiled wrapper about 30 ns plus about 30 ns per array
+argument to unbox, and the dispatcher's type resolution about as much again.
 So the Robot's constant arrays travel as one (:func:`pack_tree`), and where
 its one input is a plain vector (:func:`plain`) the Robot calls the compiled
 overload past the type resolution (:func:`direct`).
@@ -65,10 +66,11 @@ def tree_sizes_py(topo) -> tuple[int, int]:
 
 
 # A Robot's constant arrays in one float64 vector, the first argument of every
-# entry: unboxing an array argument costs about 60 ns of a call from Python, and
-# a Jacobian took seven.  The tree's topo (its int64 entries' bits), its body
-# rows, the Robot's workspace (which the Robot uses as a view into the pack) and
-# a row per link: the body that carries it (-1: the world) and its origin there.
+# entry: each array argument costs about 30 ns to unbox and as much to type at
+# a call from Python, and a Jacobian took seven.  The tree's topo (its int64
+# entries' bits), its body rows, the Robot's workspace (which the Robot uses as
+# a view into the pack) and a row per link: the body that carries it (-1: the
+# world) and its origin there.
 PACK = Layout("tree pack", head=(("nb", 1), ("nl", 1)))
 PACK_HEAD, PK_NB, PK_NL = PACK.constants()
 LINK = Layout("tree pack link", head=(("body", 1), ("origin", VEC3)))
@@ -225,7 +227,7 @@ ENTRIES = tuple(_entries(0))
 
 def direct(compiled):
     """The one compiled overload of an :func:`entry`, called past numba's
-    dispatch: no type resolution of its 5-7 arguments (about 0.13 us of a
+    dispatch: no type resolution of its 3-6 arguments (about 0.1 us of a
     call from Python), and no check of their types either, so a caller
     passes only arrays of the signature's types, as :func:`plain` tells."""
     return compiled.overloads[compiled.signatures[0]].entry_point
