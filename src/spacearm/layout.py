@@ -28,6 +28,7 @@ No compiled code indexes such a vector by a bare number.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -57,18 +58,26 @@ class Layout:
     def doc(self, field: str) -> str | None:
         return dict(self.docs).get(field)
 
-    @property
+    @cached_property
     def head_size(self) -> int:
         return sum(size for _, size in self.head)
 
+    @cached_property
+    def _head_slots(self) -> dict[str, tuple[int, int]]:
+        """field -> (offset, size) of each head field (computed once: ``pack``
+        runs at every simulate of every controller)."""
+        slots, off = {}, 0
+        for name, size in self.head:
+            slots[name] = (off, size)
+            off += size
+        return slots
+
     def offset(self, field: str) -> int:
         """Offset of a head field."""
-        off = 0
-        for name, size in self.head:
-            if name == field:
-                return off
-            off += size
-        raise KeyError(f"{self.name}: no head field {field!r}")
+        slot = self._head_slots.get(field)
+        if slot is None:
+            raise KeyError(f"{self.name}: no head field {field!r}")
+        return slot[0]
 
     def block(self, field: str) -> int:
         """Index of a per-joint block (its values start at head_size + block * n)."""
@@ -112,10 +121,13 @@ class Layout:
         """The vector for n joints; head fields take a number or ``size``
         numbers, blocks a number (broadcast) or n numbers."""
         v = np.zeros(self.size(n))
-        for f, size in self.head:
+        for f, (off, size) in self._head_slots.items():
             if f in values:
-                v[self.offset(f):self.offset(f) + size] = np.broadcast_to(
-                    np.asarray(values.pop(f), dtype=float), (size,))
+                x = values.pop(f)
+                if size == 1 and isinstance(x, (int, float)):   # (bool: an int)
+                    v[off] = x
+                else:
+                    v[off:off + size] = np.broadcast_to(np.asarray(x, dtype=float), (size,))
         for f in self.joint:
             if f in values:
                 start = self.head_size + self.block(f) * n

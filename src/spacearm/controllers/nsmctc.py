@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -139,24 +140,33 @@ NETWORKS = ("per-joint", "paper")
 ETA_UNITS = ("per second", "per sample")
 
 
+@cache
 def paper_hidden(n: int) -> np.ndarray:
     """The input weights of the paper's network, (n inputs, N_HIDDEN hidden),
-    input-major: a deterministic seeded spread, as :func:`_default_hidden`."""
+    input-major: a deterministic seeded spread, as :func:`_default_hidden`
+    (drawn once per n; read-only)."""
     rng = np.random.default_rng(20240102)
-    return rng.normal(0.0, 1.0, size=(n, N_HIDDEN))
+    return _read_only(rng.normal(0.0, 1.0, size=(n, N_HIDDEN)))
 
 
+@cache
 def _default_hidden() -> np.ndarray:
     """Fixed hidden-layer weights: a deterministic spread over the inputs.
 
     Hidden neuron j sees ``v_j . z_scaled + b_j``; the directions are drawn
     once from a seeded generator so that every run (and LM tuning) starts
-    from the same network.
+    from the same network (drawn once per process: every simulate packs the
+    controller's parameters; read-only).
     """
     rng = np.random.default_rng(20240101)
     v = rng.normal(0.0, 1.0, size=(N_HIDDEN, N_INPUT))
     b = np.linspace(-1.5, 1.5, N_HIDDEN)
-    return np.concatenate([v.ravel(), b])
+    return _read_only(np.concatenate([v.ravel(), b]))
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
 
 
 @jit(nrt=False, forceinline=True)   # inlined by LLVM: the update loops vectorise
