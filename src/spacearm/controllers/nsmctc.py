@@ -125,10 +125,11 @@ PHI_LANES = -(-N_HIDDEN // LANES) * LANES     # the paper network's hidden layer
 # all of them, padded to whole vectors by work_size: the lanes past n * N_HIDDEN are
 # computed and never read)
 WORK = Layout("nsmctc work", head=(("phi", PHI_LANES),),
-              joint=("v", "ar", "vr", "e", "ed", "s", "yv", "extra", "tmp", "sin_s", "cos_s"),
+              joint=("v", "ar", "vr", "e", "ed", "s", "yv", "extra", "tmp", "sin_s", "cos_s",
+                     "lam"),
               arrays=(("hid", N_HIDDEN),))
 (W_HEAD, W_PHI, W_V, W_AR, W_VR, W_E, W_ED, W_S, W_YV, W_EXTRA, W_TMP, W_SIN_S, W_COS_S,
- W_HID) = WORK.constants()
+ W_LAM, W_HID) = WORK.constants()
 
 VARIANTS = ("coherent", "literal", "additive")
 # the network: "per-joint" (one 4-10-1 network per joint over [s, sin s, q, q'],
@@ -243,6 +244,7 @@ def nsmctc_step(c, model, t, y, r, tau):
     tmp = _block(cw, W_TMP, n)
     sin_s = _block(cw, W_SIN_S, n)
     cos_s = _block(cw, W_COS_S, n)
+    lam = _block(cw, W_LAM, n)      # the equivalent slope Lambda1 / Lambda2 (eq. 61)
     phi = cw[W_PHI:W_PHI + PHI_LANES]                     # (padded: never read beyond)
     h0 = W_HEAD + W_HID * n
     hid = cw[h0:h0 + _padded(n * N_HIDDEN)]
@@ -253,6 +255,7 @@ def nsmctc_step(c, model, t, y, r, tau):
         kp = cs[S_HEAD + S_KP * n + i]
         kd = cs[S_HEAD + S_KD * n + i]
         lam_eq = cs[S_HEAD + S_L1 * n + i] / cs[S_HEAD + S_L2 * n + i]   # eq. (61)
+        lam[i] = lam_eq
         if literal:
             v[i] = r[2 * n + i] - kd * ed[i] - kp * e[i]     # eq. (22)-(23)
             vr[i] = r[n + i] - lam_eq * e[i]                 # eq. (8)
@@ -330,7 +333,7 @@ def nsmctc_step(c, model, t, y, r, tau):
         a_i = cp[P_HEAD + P_A * n + i]
         alpha_i = cp[P_HEAD + P_ALPHA * n + i]
         k0_i = cp[P_HEAD + P_K0 * n + i]
-        lam_eq = l1 / l2                                     # eq. (61)
+        lam_eq = lam[i]                                      # eq. (61), before the updates
         sw = -a_i * s[i] - alpha_i * sin_s[i]                # eq. (17)
         lam_s = 0.0
         if additive:

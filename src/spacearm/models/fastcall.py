@@ -20,8 +20,8 @@ What such a call costs beyond the algorithm is mostly numba's (measured on
 no-op functions): its compiled wrapper about 30 ns plus about 30 ns per array
 argument to unbox, and the dispatcher's type resolution about as much again.
 So the Robot's constant arrays travel as one (:func:`pack_tree`), and where
-its one input is a plain vector (:func:`plain`) the Robot calls the compiled
-overload past the type resolution (:func:`direct`).
+its one input is a plain vector the Robot calls the compiled overload past
+the type resolution (:func:`direct`).
 """
 
 from __future__ import annotations
@@ -228,22 +228,16 @@ ENTRIES = tuple(_entries(0))
 def direct(compiled):
     """The one compiled overload of an :func:`entry`, called past numba's
     dispatch: no type resolution of its 3-6 arguments (about 0.1 us of a
-    call from Python), and no check of their types either, so a caller
-    passes only arrays of the signature's types, as :func:`plain` tells."""
+    call from Python), and no check of their types either.  numba's unboxing
+    checks only the item size (an int64 vector would be read as floats) and
+    a wrong dimension overruns its array structure, so a caller passes an
+    ndarray (not a subclass) of dtype :data:`F64` and the signature's
+    dimension; the contiguity is the entry's own check (:func:`_packed`: a
+    strided vector returns BAD like any bad input)."""
     return compiled.overloads[compiled.signatures[0]].entry_point
 
 
-F64 = np.dtype(np.float64)
-
-
-def plain(a) -> bool:
-    """``a`` is a float64 vector (an ndarray, not a subclass): what numba's
-    unboxing may take for the entries' vectors without their dispatch (it
-    checks the item size only; a wrong dimension would overrun its array
-    structure).  Contiguity is the entry's own check (:func:`_packed`): a
-    strided vector returns BAD like any bad input.  Written inline where a
-    call costs too much."""
-    return type(a) is np.ndarray and a.dtype is F64 and a.ndim == 1
+F64 = np.dtype(np.float64)   # (the descriptor itself: ``a.dtype is F64``)
 
 
 @cache

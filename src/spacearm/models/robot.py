@@ -700,7 +700,7 @@ class Robot:
         if f is not None:
             call, direct, pack, shape = f
             if out is None and type(q) is _NDARRAY and q.dtype is _F64 and q.ndim == 1:
-                o = _empty(shape)   # (fastcall.plain(q), inline: past numba's dispatch)
+                o = _empty(shape)   # (q plain: fastcall.direct's rule, past numba's dispatch)
                 if direct(pack, q, o) == _OK:
                     return o
             else:
@@ -864,7 +864,7 @@ class Robot:
         origin) and the link's angular velocity, both in world axes.
         ``out``: an optional (6, nv) float64 array to write into."""
         if point is None and type(link) is str:
-            fast = self._fast_links.get(link)   # (fastcall.plain(q), inline:)
+            fast = self._fast_links.get(link)   # (q plain: fastcall.direct's rule)
             if (fast is not None and out is None and type(q) is _NDARRAY and q.dtype is _F64
                     and q.ndim == 1):
                 direct, pack, k, shape = fast

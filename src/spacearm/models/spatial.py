@@ -1241,6 +1241,15 @@ def model_scratch_size(nv):
 
 
 @jit(inline="always")
+def _equal(a, b, n):
+    """a[:n] == b[:n] entry by entry (vr = qd: CTC's model torque, one pass)."""
+    for k in range(n):
+        if a[k] != b[k]:
+            return False
+    return True
+
+
+@jit(inline="always")
 def _base_following_bias(rnea_fn, tree, q, w, X, W, buffers):
     """b = the full velocity product (no gravity) of the motion with joint
     rates w and the base at zero momentum (base velocity -X w, X = Hbb^-1 Hbm,
@@ -1301,11 +1310,7 @@ def model_torque_on(rnea_fn, crba_fn):
             for k in range(nv):
                 vfull[k] = 0.5 * (vr[k] + qd[k])
             rnea_fn(topo, body, gravity, q, vfull, a, W, out)
-            same = True
-            for k in range(nv):
-                if vr[k] != qd[k]:
-                    same = False
-            if not same:
+            if not _equal(vr, qd, nv):
                 for k in range(3):
                     zero_g[k] = 0.0
                 for k in range(nv):
@@ -1360,10 +1365,7 @@ def model_torque_on(rnea_fn, crba_fn):
         # C* vr = c*((vr + qd) / 2) - c*((vr - qd) / 2), c* = b_m - X^T b_b
         # (vr = qd, as CTC's: the second term is c*(0) = 0, its pass skipped, as
         # the fixed base's above)
-        same = True
-        for j in range(n):
-            if vr[j] != qd[j]:
-                same = False
+        same = _equal(vr, qd, n)
         w = u   # reuse
         for sign in (1.0, -1.0):
             if sign < 0.0 and same:
