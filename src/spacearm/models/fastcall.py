@@ -32,7 +32,7 @@ from functools import cache
 import numpy as np
 from numba import types
 
-from spacearm._jit import jit, unique_cache_name
+from spacearm._jit import jit, unique_cache_name, view
 from spacearm.layout import QW, QX, QY, QZ, VEC3, VEC6, Layout
 from spacearm.models import spatial as sp
 
@@ -113,9 +113,9 @@ def _unpack(pack):
     """(topo, body, W) of a pack: views, nothing copied."""
     nb = int(pack[PK_NB])
     topo0, body0, w0, link0, _ = pack_offsets(nb, int(pack[PK_NL]))
-    return (pack[topo0:body0].view(np.int64).reshape((nb, sp.TOPO_SIZE)),
-            pack[body0:w0].reshape((nb, sp.BODY_SIZE)),
-            pack[w0:link0].reshape((nb + 1, sp.W_SIZE)))
+    return (view(pack[topo0:body0].view(np.int64), (nb, sp.TOPO_SIZE)),
+            view(pack[body0:w0], (nb, sp.BODY_SIZE)),
+            view(pack[w0:link0], (nb + 1, sp.W_SIZE)))
 
 
 @jit(inline="always")
