@@ -129,6 +129,25 @@ def test_vector_trajectories_equal_single_environments_bitwise():
     assert sum(int(np.sum(v[3])) for v in V) == 2 * N
 
 
+def test_a_batch_of_servicers_prefetching_rows_equals_single_environments_bitwise():
+    # the servicer's rows are long enough for the step kernel to prefetch the next
+    # environment's (kernel.PREFETCH_ROW), the paper arm's are not: the hint must
+    # change no bit, and its last environment has no next one to read
+    from spacearm.simulation.kernel import PREFETCH_ROW
+    robot = sa.Robot.packaged("servicer_7dof", base="free")
+    kw = dict(robot=robot, t_final=0.01)
+    N, steps, seed = 3, 12, 7
+    venv = gym.make_vec("spacearm/Tracking-v0", num_envs=N,
+                        vectorization_mode="vector_entry_point", **kw)
+    rows = venv._batch.F.shape[1] + venv._batch.W.shape[1]
+    paper = gym.make_vec("spacearm/Tracking-v0", num_envs=1,
+                         vectorization_mode="vector_entry_point", scenario="paper")
+    assert rows >= PREFETCH_ROW > paper._batch.F.shape[1] + paper._batch.W.shape[1]
+    actions = np.random.default_rng(1).uniform(-0.2, 0.2, (steps, N, robot.n_joints))
+    V, _ = _compare_with_single_envs("spacearm/Tracking-v0", kw, N, seed, actions)
+    assert sum(int(np.sum(v[3])) for v in V) == N     # each truncated once: 10 steps
+
+
 def _compare_with_single_envs(env_id, kw, N, seed, actions):
     """Step a vector env and N single envs (seeds seed + i) with the same
     actions and next-step autoreset; the observations, rewards and flags

@@ -12,6 +12,7 @@ import time
 from functools import cache
 from pathlib import Path
 
+from llvmlite import ir
 from numba import njit, types
 from numba.core import cgutils
 from numba.core.errors import TypingError
@@ -532,3 +533,36 @@ def view(typingctx, a, shape):
         return impl_ret_borrowed(context, builder, out, dst._getvalue())
 
     return out(a, shape), codegen
+
+
+@intrinsic
+def prefetch(typingctx, a, start, stop):
+    """Ask the processor to bring ``a[start:stop]`` (a C-contiguous 1-D array) into
+    its caches, one hint per 64-byte line (LLVM's ``llvm.prefetch``: a read, to the
+    second level and beyond, leaving the first to the work at hand); nothing is read or written, and no result depends on it.  For
+    a loop over many environments whose data no cache holds: the next one's lines
+    arrive while the current one computes.  Compiled code only."""
+    if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C"
+            and isinstance(start, types.Integer) and isinstance(stop, types.Integer)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        ary = make_array(signature.args[0])(context, builder, args[0])
+        lo = context.cast(builder, args[1], signature.args[1], types.intp)
+        hi = context.cast(builder, args[2], signature.args[2], types.intp)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
+            "llvm.prefetch.p0i8")
+        base = builder.bitcast(ary.data, i8p)
+        item = ary.itemsize
+        start_b = builder.mul(lo, item)
+        stop_b = builder.mul(hi, item)
+        with cgutils.for_range_slice(builder, start_b, stop_b, ir.Constant(lo.type, 64),
+                                     intp=lo.type) as (off, _):
+            builder.call(fn, [builder.gep(base, [off]), ir.Constant(i32, 0),
+                              ir.Constant(i32, 2), ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return types.none(a, start, stop), codegen
