@@ -539,9 +539,10 @@ def view(typingctx, a, shape):
 def prefetch(typingctx, a, start, stop):
     """Ask the processor to bring ``a[start:stop]`` (a C-contiguous 1-D array) into
     its caches, one hint per 64-byte line (LLVM's ``llvm.prefetch``: a read, to the
-    second level and beyond, leaving the first to the work at hand); nothing is read or written, and no result depends on it.  For
-    a loop over many environments whose data no cache holds: the next one's lines
-    arrive while the current one computes.  Compiled code only."""
+    second level and beyond, leaving the first to the work at hand).  Nothing is
+    read or written and no result depends on it (a hint never faults).  For a loop
+    over many environments whose data no cache holds: the next one's lines arrive
+    while the current one computes.  Compiled code only."""
     if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C"
             and isinstance(start, types.Integer) and isinstance(stop, types.Integer)):
         return None

@@ -47,7 +47,15 @@ from numba import prange
 from numba.core.errors import TypingError
 from numba.extending import overload
 
-from spacearm._jit import chosen_call, jit, literal_code, prefetch, shared, unique_cache_name, version
+from spacearm._jit import (
+    chosen_call,
+    jit,
+    literal_code,
+    prefetch,
+    shared,
+    unique_cache_name,
+    version,
+)
 from spacearm.controllers import registry
 from spacearm.controllers.base import ControllerArrays
 from spacearm.layout import Layout
