@@ -52,6 +52,28 @@ def test_fast_path_matches_pinocchio(pair):
         assert np.allclose(robot.frame_pose(q, link), data.oMf[fid].homogeneous, atol=1e-12)
 
 
+def test_a_gravity_set_after_construction_reaches_the_fast_path():
+    """The fast entries read the gravity from the Robot's pack: assigning it (or
+    writing into the array) must change their results as it changes Pinocchio's."""
+    robot = Robot.from_urdf(PATH, "fixed")
+    model = pin.buildModelFromUrdf(str(PATH))
+    data = model.createData()
+    for g in ((0.0, 0.0, -9.81), (1.5, -2.0, 0.5)):
+        robot.gravity = g
+        model.gravity.linear = np.array(g)
+        q, v, x = _state(model, 3)
+        assert np.allclose(robot.inverse_dynamics(q, v, x), pin.rnea(model, data, q, v, x),
+                           rtol=1e-10, atol=1e-10)
+        assert np.allclose(robot.forward_dynamics(q, v, x), pin.aba(model, data, q, v, x),
+                           rtol=1e-10, atol=1e-10)
+    robot.gravity[2] = 4.0                          # in place, as a numpy array allows
+    model.gravity.linear = np.array([1.5, -2.0, 4.0])
+    assert np.allclose(robot.gravity_forces(q), pin.computeGeneralizedGravity(model, data, q),
+                       rtol=1e-10, atol=1e-10)
+    with pytest.raises(SpacearmError, match="gravity"):
+        robot.gravity = (0.0, 9.81)
+
+
 def test_fast_and_validating_paths_agree_bitwise(pair):
     """A list takes the validating path (TypeError at dispatch), an array the
     fast one: the same compiled algorithm, the same bits."""

@@ -19,7 +19,7 @@ converted on the fast path, and nothing is allocated but the result.
 What such a call costs beyond the algorithm is mostly numba's (measured on
 no-op functions): its compiled wrapper about 30 ns plus about 30 ns per array
 argument to unbox, and the dispatcher's type resolution about as much again.
-So the Robot's constant arrays travel as one (:func:`pack_tree`), and where
+So the Robot's constant arrays and its gravity travel as one (:func:`pack_tree`), and where
 its one input is a plain vector the Robot calls the compiled overload past
 the type resolution (:func:`direct`).
 """
@@ -71,8 +71,8 @@ def tree_sizes_py(topo) -> tuple[int, int]:
 # entries' bits), its body rows, the Robot's workspace (which the Robot uses as
 # a view into the pack) and a row per link: the body that carries it (-1: the
 # world) and its origin there.
-PACK = Layout("tree pack", head=(("nb", 1), ("nl", 1)))
-PACK_HEAD, PK_NB, PK_NL = PACK.constants()
+PACK = Layout("tree pack", head=(("nb", 1), ("nl", 1), ("gravity", VEC3)))
+PACK_HEAD, PK_NB, PK_NL, PK_GRAVITY = PACK.constants()
 LINK = Layout("tree pack link", head=(("body", 1), ("origin", VEC3)))
 LINK_SIZE, LK_BODY, LK_ORIGIN = LINK.constants()
 
@@ -87,18 +87,24 @@ def pack_offsets(nb, nl):
     return topo0, body0, w0, link0, link0 + nl * LINK_SIZE
 
 
-def pack_tree(topo, body, link_body, link_origin) -> np.ndarray:
+def pack_tree(topo, body, link_body, link_origin, gravity) -> np.ndarray:
     """The pack of a tree (its workspace zero)."""
     nb, nl = topo.shape[0], len(link_body)
     topo0, body0, w0, link0, end = pack_offsets.py_func(nb, nl)
     pack = np.zeros(end)
     pack[PK_NB], pack[PK_NL] = nb, nl
+    pack[PK_GRAVITY:PK_GRAVITY + VEC3] = gravity
     pack[topo0:body0].view(np.int64)[:] = np.asarray(topo, dtype=np.int64).ravel()
     pack[body0:w0] = np.asarray(body, dtype=float).ravel()
     links = pack[link0:end].reshape(nl, LINK_SIZE)
     links[:, LK_BODY] = link_body
     links[:, LK_ORIGIN:LK_ORIGIN + VEC3] = link_origin
     return pack
+
+
+def pack_gravity(pack) -> np.ndarray:
+    """The gravity in a pack (a view): the Robot's own."""
+    return pack[PK_GRAVITY:PK_GRAVITY + VEC3]
 
 
 def pack_workspace(pack) -> np.ndarray:
@@ -162,9 +168,10 @@ def _entries(VERSION: int) -> dict:
     functions it calls and links in (``spatial``'s algorithms), and keys a
     closure's entry on the constants it captures."""
 
-    def aba(pack, gravity, q, v, tau, out):
-        """out = ABA(q, v, tau), checked."""
+    def aba(pack, q, v, tau, out):
+        """out = ABA(q, v, tau), checked (the gravity the pack's)."""
         topo, body, W = _unpack(pack)
+        gravity = pack[PK_GRAVITY:PK_GRAVITY + VEC3]
         _, nv = tree_sizes(topo)
         if VERSION < 0 or not (_good_q(topo, q) and _good_v(topo, v) and _good_v(topo, tau)
                                and out.shape[0] == nv):
@@ -172,9 +179,10 @@ def _entries(VERSION: int) -> dict:
         sp.aba(topo, body, gravity, q, v, tau, W, out)
         return OK
 
-    def rnea(pack, gravity, q, v, a, out):
-        """out = RNEA(q, v, a), checked."""
+    def rnea(pack, q, v, a, out):
+        """out = RNEA(q, v, a), checked (the gravity the pack's)."""
         topo, body, W = _unpack(pack)
+        gravity = pack[PK_GRAVITY:PK_GRAVITY + VEC3]
         _, nv = tree_sizes(topo)
         if VERSION < 0 or not (_good_q(topo, q) and _good_v(topo, v) and _good_v(topo, a)
                                and out.shape[0] == nv):
@@ -214,8 +222,8 @@ def _entries(VERSION: int) -> dict:
 
     vec, mat = types.float64[::1], types.float64[:, ::1]
     return {
-        "aba": (aba, (vec, vec, vec, vec, vec, vec)),
-        "rnea": (rnea, (vec, vec, vec, vec, vec, vec)),
+        "aba": (aba, (vec, vec, vec, vec, vec)),
+        "rnea": (rnea, (vec, vec, vec, vec, vec)),
         "crba": (crba, (vec, vec, mat)),
         "jacobian": (jacobian, (vec, vec, types.int64, mat)),
         "kinematics": (kinematics, (vec, vec)),

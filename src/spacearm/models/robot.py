@@ -176,7 +176,6 @@ class Robot:
                  options: dict | None = None) -> None:
         self.tree = tree
         self._options = dict(options or {})   # strict, mimic of from_urdf (fixed_base_model)
-        self.gravity = _gravity(gravity)
         self.source = source
         self.urdf = urdf
         self._scaled_from = None   # (nominal Robot, mass_scale, inertia_scale) of scaled()
@@ -184,8 +183,10 @@ class Robot:
         # workspace a view into it (fastcall.pack_tree)
         self._pack = fastcall.pack_tree(
             tree.topo, tree.body, tree.link_body,
-            [np.asarray(pose)[:3, 3] for pose in tree.link_pose] or np.zeros((0, 3)))
+            [np.asarray(pose)[:3, 3] for pose in tree.link_pose] or np.zeros((0, 3)),
+            _gravity(gravity))
         self._W = fastcall.pack_workspace(self._pack)
+        self._gravity = fastcall.pack_gravity(self._pack)
         # the two-link parameters this robot was built from (FixedBaseArm,
         # FreeFloatingArm): exactly the closed form's, where reading them back
         # from the tree could differ in the last bit
@@ -197,11 +198,22 @@ class Robot:
     # dispatcher does not pickle)
     def __getstate__(self) -> dict:
         return {k: v for k, v in self.__dict__.items()
-                if k != "_W" and not k.startswith("_fast")}
+                if k not in ("_W", "_gravity") and not k.startswith("_fast")}
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._W = fastcall.pack_workspace(self._pack)
+        self._gravity = fastcall.pack_gravity(self._pack)
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """(3,) [m/s^2], world frame: a view into the pack the compiled entries
+        read (assigning it, or writing into it, changes what they use)."""
+        return self._gravity
+
+    @gravity.setter
+    def gravity(self, value) -> None:
+        self._gravity[:] = _gravity(value)
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -684,7 +696,7 @@ class Robot:
             call, _, pack, shape = f
             o = np.empty(shape) if out is None else out
             try:
-                if call(pack, self.gravity, q, v, a, o) == _OK:
+                if call(pack, q, v, a, o) == _OK:
                     return o
             except TypeError:
                 pass
@@ -755,7 +767,7 @@ class Robot:
             call, _, pack, shape = f
             o = np.empty(shape) if out is None else out
             try:
-                if call(pack, self.gravity, q, v, tau, o) == _OK:
+                if call(pack, q, v, tau, o) == _OK:
                     return o
             except TypeError:
                 pass
