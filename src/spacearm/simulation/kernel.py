@@ -908,9 +908,9 @@ def _env_periods(PLANT: int, CTRL: int, MODEL: int, VERSION: int):
 
 
 # an environment's rows (parameters and workspace, in doubles) from which the step
-# kernel prefetches the next environment's: measured on 1024 environments, two
-# cores, the 7-DOF servicer's (3410 doubles) 10 % faster, the paper arm's (255) 10 %
-# slower (the hardware's own prefetch keeps up with short rows)
+# kernel of a backend that asks for it (Backend.prefetch: the trees) prefetches the
+# next environment's: measured on 1024 environments, two cores, the 7-DOF
+# servicer's (3410 doubles) ~10 % faster; the paper arm's closed form (255) never
 PREFETCH_ROW = 1024
 
 
@@ -920,6 +920,8 @@ def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
     period one :func:`control_period` (the same compiled step as a whole
     run's, :func:`_env_periods`).  ``ref`` (K + 1, 3n) is the reference at
     every sample k (t_k = k Ts), shared by all environments."""
+    PREFETCH = backends.by_code(PLANT).prefetch   # (a closed form's kernel: none)
+
     def make():
         def step(envs, sizes, clock, ref, n_periods, result):
             if VERSION < 0:  # never: ties the cache entry to the source version
@@ -930,7 +932,7 @@ def _make_step_kernel(PLANT, CTRL, MODEL, VERSION, PARALLEL):
             off = envs.off
             scratch = np.zeros((1, 1))
             nenv = envs.F.shape[0]
-            ahead = envs.F.shape[1] + envs.W.shape[1] >= PREFETCH_ROW
+            ahead = PREFETCH and envs.F.shape[1] + envs.W.shape[1] >= PREFETCH_ROW
             for b in prange(nenv):  # a plain range when not compiled parallel
                 if ahead and b + 1 < nenv:
                     # the next environment's rows into the caches while this one

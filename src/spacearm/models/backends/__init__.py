@@ -67,6 +67,10 @@ class Backend:
     linked : tuple of :class:`spacearm._jit.Linked`
         The compiled functions its step and torque call through slots, not
         linked into the kernels; :meth:`prepare` compiles or loads them.
+    prefetch : bool
+        Whether an environment's batch step prefetches the next environment's
+        rows (the trees': a body's parameters and workspace are hundreds of
+        doubles; :data:`spacearm.simulation.kernel.PREFETCH_ROW`).
     """
 
     name: str
@@ -81,6 +85,7 @@ class Backend:
     model_work: Callable
     topology: Callable
     linked: tuple = ()
+    prefetch: bool = False
 
     def prepare(self) -> None:
         """Compile or load :attr:`linked` (before compiled code that calls

@@ -306,4 +306,5 @@ def _topology(robot) -> np.ndarray:
 COUPLED = Backend(
     name="coupled tree", plant=CoupledPlant, model=CoupledModel, step=coupled_step,
     torque=coupled_torque, accepts=lambda robot: robot.coupled, plant_params=pack,
-    plant_work=plant_work, model_params=pack, model_work=model_work, topology=_topology)
+    plant_work=plant_work, model_params=pack, model_work=model_work, topology=_topology,
+    prefetch=True)

@@ -233,10 +233,10 @@ PLANAR = Backend(
     torque=planar_torque, accepts=lambda robot: not robot.coupled and robot.moves_in_plane,
     plant_params=pack,
     plant_work=plant_work, model_params=pack, model_work=model_work, topology=_topology,
-    linked=PLANAR_LINKED)
+    linked=PLANAR_LINKED, prefetch=True)
 
 SPATIAL = Backend(
     name="spatial tree", plant=TreePlant, model=TreeModel, step=spatial_step,
     torque=spatial_torque, accepts=lambda robot: not robot.coupled, plant_params=pack,
     plant_work=plant_work, model_params=pack, model_work=model_work, topology=_topology,
-    linked=SPATIAL_LINKED)
+    linked=SPATIAL_LINKED, prefetch=True)
