@@ -35,6 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from profile_step import profiler_options, sampled_addresses  # (a sibling script)
+
 SPAN = 0x40000   # a sample this far past a function's start is not counted as its
 
 
@@ -132,10 +134,7 @@ def readable(mangled: str) -> str:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("workload", choices=("servicer-env", "servicer-batch", "paper-nsmctc"))
-    ap.add_argument("--seconds", type=float, default=5.0)
-    ap.add_argument("--top", type=int, default=15)
-    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--dump", help=argparse.SUPPRESS)
+    profiler_options(ap, top=15)
     args = ap.parse_args(argv)
     if args.child:
         child(args)
@@ -155,13 +154,11 @@ def main(argv=None) -> None:
                        check=True)
         (dump / "done").write_text("")
         proc.wait()
-        ips = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip"], check=True,
-                             capture_output=True, text=True).stdout.split()
+        ips = sampled_addresses(data)
         functions = json.loads((dump / "functions.json").read_text())
     starts = [a for a, _ in functions]
     counts = collections.Counter()
-    for ip in ips:
-        x = int(ip, 16)
+    for x in ips:
         k = bisect.bisect_right(starts, x) - 1
         counts[readable(functions[k][1]) if k >= 0 and x - starts[k] < SPAN
                else "(outside numba's code)"] += 1

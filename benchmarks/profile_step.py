@@ -83,16 +83,29 @@ def blocks(listing: str, hits: dict) -> list[tuple[int, int, int, int, str]]:
             for b in out]
 
 
+def profiler_options(ap: argparse.ArgumentParser, top: int) -> None:
+    """The options every profiler here takes: how long, how many rows, and the
+    child process's own two (it runs the workload, the parent runs perf)."""
+    ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--top", type=int, default=top)
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--dump", help=argparse.SUPPRESS)
+
+
+def sampled_addresses(data: Path) -> list[int]:
+    """The instruction address of every sample in perf's ``data`` file."""
+    out = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip"], check=True,
+                         capture_output=True, text=True).stdout
+    return [int(ip, 16) for ip in out.split()]
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("scenario", nargs="?", default="paper")
     ap.add_argument("--law", default="nsmctc")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="controller options, e.g. variant='additive'")
-    ap.add_argument("--seconds", type=float, default=5.0)
-    ap.add_argument("--top", type=int, default=20)
-    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--dump", help=argparse.SUPPRESS)
+    profiler_options(ap, top=20)
     args = ap.parse_args(argv)
     if args.child:
         child(args)
@@ -105,14 +118,13 @@ def main(argv=None) -> None:
             cmd += ["--set", *args.set]
         subprocess.run(["perf", "record", "-q", "-e", "cpu-clock", "-F", "10000", "-o",
                         str(data), *cmd], check=True)
-        ips = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip"], check=True,
-                             capture_output=True, text=True).stdout.split()
+        ips = sampled_addresses(data)
         address = json.loads((Path(tmp) / "address.json").read_text())
         ns = json.loads((Path(tmp) / "ns_per_step.json").read_text())
         listing = subprocess.run(["objdump", "-D", "-b", "binary", "-mi386:x86-64",
                                   str(Path(tmp) / "code.bin")], check=True,
                                  capture_output=True, text=True).stdout
-    offsets = [int(ip, 16) - address for ip in ips]
+    offsets = [ip - address for ip in ips]
     hits = collections.Counter(o for o in offsets if 0 <= o < CODE_BYTES)
     total = sum(hits.values())
     print(f"{args.law} {' '.join(args.set)} on {args.scenario}: {ns:.1f} ns per step under "
